@@ -15,7 +15,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aerial_vantage.config import BuildingConfig, load_world
+from aerial_vantage.config import BuildingConfig, LaserConfig, load_world
 from aerial_vantage.experiment.bench import PLANE_COUNTS, scaling_world, synthetic_scene
 from aerial_vantage.sensing.embree_caster import embree_available
 from aerial_vantage.sim.simulation import AUTO_EMBREE_MIN_STATIC, Simulation, choose_backend
@@ -81,13 +81,16 @@ def _city(n: int):
     return dataclasses.replace(world, buildings=boxes, walls=())
 
 
-def test_auto_backend_uses_embree_only_for_large_cities() -> None:
+def test_auto_backend_uses_embree_for_3d_lasers_and_large_cities() -> None:
     big = "embree" if embree_available() else "mujoco"
-    assert choose_backend(_city(AUTO_EMBREE_MIN_STATIC)) == "mujoco"
-    assert choose_backend(_city(AUTO_EMBREE_MIN_STATIC + 1)) == big
+    ring = LaserConfig(elevation_min_deg=0.0, elevation_max_deg=0.0)  # 360 rays
+    assert choose_backend(_city(AUTO_EMBREE_MIN_STATIC), laser=ring) == "mujoco"
+    assert choose_backend(_city(AUTO_EMBREE_MIN_STATIC + 1), laser=ring) == big
+    assert choose_backend(_city(1)) == big  # the default 32,760-ray laser
     assert choose_backend(_city(500), "mujoco") == "mujoco"
     assert choose_backend(_city(1), "embree") == "embree"
-    assert choose_backend(load_world("urban_blocks")) == "mujoco"
+    assert choose_backend(load_world("urban_blocks")) == big
+    assert choose_backend(load_world("office")) == "mujoco"  # planar, 16 boxes
     assert len(scaling_world(10).buildings) == 100 and choose_backend(scaling_world(10)) == big
     # The Simulation's default is that choice, and gives the explicit backend's scan exactly.
     world = scaling_world(10)

@@ -12,11 +12,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from aerial_vantage.sensing.laser import RayCaster
+from aerial_vantage.sensing.laser import RayCaster, merge_nearer
+
+
+RANGE_SLACK = 1.0
+"""Static hits are searched up to the laser's range plus this (m): 50 sigma of the largest
+range noise the tests use, so noise never pulls a hit the search skipped back into range."""
 
 
 def embree_available() -> bool:
-    """True if ``embreex`` can be imported (``pip install -e '.[fast]'``)."""
+    """True if ``embreex`` can be imported (``pip install embreex``)."""
     try:
         import embreex  # noqa: F401
     except ImportError:
@@ -25,18 +30,31 @@ def embree_available() -> bool:
 
 
 class HybridCaster:
-    """Static triangles through Embree, dynamic geoms through ``dynamic``.
+    """Static triangles through Embree, the ground plane analytically, dynamic geoms through
+    ``dynamic``.
+
+    Embree's per-ray cost is dominated by how far a ray travels through the BVH, so each
+    ray's search is cut at the nearer of the laser's range and its own hit on the ground
+    plane z = ``ground[0]`` (solved exactly in float64, within the plane's half extent): a
+    ray that reaches the ground first, or leaves the range, costs Embree almost nothing.
 
     Parameters
     ----------
     vertices : (nv, 3) float64
-        Static mesh vertices (m, world frame).
+        Static mesh vertices (m, world frame), without the ground.
     faces : (nf, 3) int
         Triangles.
     face_geom : (nf,) int32
         The MuJoCo geom id each triangle belongs to (reported as the hit geom).
     dynamic : RayCaster
         Caster for everything that moves (it must ignore the static geoms).
+    ground : (z, half_extent, geom_id) or None
+        The ground plane, intersected analytically from above (half_extent <= 0: unbounded);
+        None for no ground.
+    max_range : float
+        The laser's range (m). Static hits beyond ``max_range + RANGE_SLACK`` are reported as
+        misses (inf); nearer ones are kept even past the range, as ``mj_multiRay`` reports
+        them, so that the laser's noise and clipping see the same hits with either backend.
     """
 
     def __init__(
@@ -45,6 +63,8 @@ class HybridCaster:
         faces: NDArray[np.int64],
         face_geom: NDArray[np.int32],
         dynamic: RayCaster,
+        ground: tuple[float, float, int] | None = None,
+        max_range: float = np.inf,
     ) -> None:
         from embreex import rtcore_scene
         from embreex.mesh_construction import TriangleMesh
@@ -60,40 +80,102 @@ class HybridCaster:
             raise ValueError(
                 f"face_geom must be ({self.faces.shape[0]},), got {self.face_geom.shape}"
             )
+        if not max_range > 0:
+            raise ValueError(f"max_range must be > 0, got {max_range}")
+        self.ground = None if ground is None else (float(ground[0]), float(ground[1]), int(ground[2]))
+        self.max_range = float(max_range)
+        self.reach = self.max_range + RANGE_SLACK
         v0, v1, v2 = (self.vertices[self.faces[:, k]] for k in range(3))
         normal = np.cross(v1 - v0, v2 - v0)
-        self.normal = normal / np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
-        self.offset = np.einsum("ij,ij->i", self.normal, v0)
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+        # Face planes n . x = offset, for the float64 re-intersection.
+        self._normal = normal
+        self._offset = np.einsum("ij,ij->i", normal, v0)
         self.dynamic = dynamic
-        self.scene = rtcore_scene.EmbreeScene()
-        self._mesh = TriangleMesh(
-            self.scene, self.vertices.astype(np.float32), self.faces.astype(np.int32)
-        )
+        self.scene = None
+        if self.faces.shape[0]:
+            self.scene = rtcore_scene.EmbreeScene()
+            self._mesh = TriangleMesh(
+                self.scene, self.vertices.astype(np.float32), self.faces.astype(np.int32)
+            )
+
+    def _ground_hit(
+        self, origins: NDArray[np.float64], directions: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """(n,) distance to the ground plane (inf where the ray misses it or its extent);
+        ``origins`` (3,) or (n, 3)."""
+        n = directions.shape[0]
+        if self.ground is None:
+            return np.full(n, np.inf)
+        z, extent, _ = self.ground
+        o = origins.T  # (3,) or (3, n): o[k] broadcasts against directions[:, k]
+        dz = directions[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            t = (z - o[2]) / dz
+            t[~((t > 0) & (dz < 0))] = np.inf  # like mj_rayPlane: from above only
+            if extent > 0:
+                # inf * 0 is NaN and fails the comparison: misses stay misses.
+                out = np.abs(o[0] + t * directions[:, 0]) > extent
+                out |= np.abs(o[1] + t * directions[:, 1]) > extent
+                t[out] = np.inf
+        return t
+
+    def cast_static(
+        self, origins: NDArray[np.float64], directions: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+        """The static city only (boxes and ground), one origin (3,) or one per ray (n, 3).
+
+        Returns distances (n,) (inf = miss, or a hit beyond the reach) and geom ids (n,)
+        (-1 = miss).
+        """
+        origins = np.asarray(origins, dtype=np.float64)
+        directions = np.asarray(directions, dtype=np.float64)
+        n = directions.shape[0]
+        if origins.shape not in ((3,), (n, 3)):
+            raise ValueError(f"origins must be (3,) or ({n}, 3), got {origins.shape}")
+        dist = self._ground_hit(origins, directions)
+        geom = np.full(n, -1, dtype=np.int32)
+        if self.ground is not None:
+            geom[dist < np.inf] = self.ground[2]
+        if self.scene is not None and n:
+            # Embree's search stops at tfar: the nearer of the reach and the ground hit, with
+            # a little slack so float32 cannot miss a face exactly at the limit.
+            tfar = np.minimum(dist, self.reach).astype(np.float32)
+            tfar += np.float32(1e-3)
+            o32 = np.empty((n, 3), dtype=np.float32)
+            o32[:] = origins
+            prim = self.scene.run(o32, directions.astype(np.float32), dists=tfar)
+            idx = np.flatnonzero(prim >= 0)
+            if idx.size:
+                # Re-intersect in float64 with the reported triangle's plane: exact distances.
+                f = prim[idx]
+                nrm = self._normal[f]
+                o = origins if origins.ndim == 1 else origins[idx]
+                denom = np.einsum("ij,ij->i", nrm, directions[idx])
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    if o.ndim == 1:
+                        exact = (self._offset[f] - nrm @ o) / denom
+                    else:
+                        exact = (self._offset[f] - np.einsum("ij,ij->i", nrm, o)) / denom
+                keep = (np.abs(denom) > 1e-12) & (exact < dist[idx])
+                idx, f = idx[keep], f[keep]
+                dist[idx] = exact[keep]
+                geom[idx] = self.face_geom[f]
+        far = dist > self.reach
+        dist[far] = np.inf
+        geom[far] = -1
+        return dist, geom
+
+    def cast_dynamic(
+        self, origin: NDArray[np.float64], directions: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+        """The moving bodies only (the ``dynamic`` caster)."""
+        return self.dynamic.cast(origin, directions)
 
     def cast(
         self, origin: NDArray[np.float64], directions: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
         """Distances (n,) (inf = miss) and geom ids (n,) (-1 = miss)."""
-        n = directions.shape[0]
-        o32 = np.ascontiguousarray(np.broadcast_to(np.asarray(origin, dtype=np.float32), (n, 3)))
-        d32 = np.ascontiguousarray(directions, dtype=np.float32)
-        res = self.scene.run(o32, d32, output=1)
-        prim = res["primID"]
-        hit = prim >= 0
-        dist = np.full(n, np.inf)
-        geom = np.full(n, -1, dtype=np.int32)
-        if hit.any():
-            f = prim[hit]
-            nrm = self.normal[f]
-            denom = np.einsum("ij,ij->i", nrm, directions[hit])
-            safe = np.abs(denom) > 1e-12
-            exact = (self.offset[f] - nrm @ np.asarray(origin, dtype=np.float64)) / np.where(
-                safe, denom, 1.0
-            )
-            dist[hit] = np.where(safe, exact, res["tfar"][hit])
-            geom[hit] = self.face_geom[f]
-        dyn_dist, dyn_geom = self.dynamic.cast(origin, directions)
-        nearer = dyn_dist < dist
-        dist[nearer] = dyn_dist[nearer]
-        geom[nearer] = dyn_geom[nearer]
-        return dist, geom
+        dist, geom = self.cast_static(origin, directions)
+        return merge_nearer(dist, geom, *self.cast_dynamic(origin, directions))
+

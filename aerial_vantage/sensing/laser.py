@@ -42,6 +42,35 @@ class RayCaster(Protocol):
         """
 
 
+class SplitCaster(RayCaster, Protocol):
+    """A backend whose static part does not move: the laser casts the moving bodies at each
+    sub-step and the whole static image once, at the end of the sweep, from each column's
+    own origin (same result as casting everything per group; one call instead of many)."""
+
+    def cast_static(
+        self, origins: NDArray[np.float64], directions: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+        """Like :meth:`cast`, against the static geometry, with origins (3,) or (n, 3)."""
+
+    def cast_dynamic(
+        self, origin: NDArray[np.float64], directions: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+        """Like :meth:`cast`, against the moving bodies only."""
+
+
+def merge_nearer(
+    dist: NDArray[np.float64],
+    geom: NDArray[np.int32],
+    other_dist: NDArray[np.float64],
+    other_geom: NDArray[np.int32],
+) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+    """Per ray, the nearer of two casts (in place in ``dist``, ``geom``, which are returned)."""
+    nearer = other_dist < dist
+    dist[nearer] = other_dist[nearer]
+    geom[nearer] = other_geom[nearer]
+    return dist, geom
+
+
 def ray_grid(config: LaserConfig) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Azimuths (w,) and elevations (h,) in rad of the laser's image.
 
@@ -66,10 +95,14 @@ def sensor_directions(
     azimuths: NDArray[np.float64], elevations: NDArray[np.float64], heading: float = 0.0
 ) -> NDArray[np.float64]:
     """(h, w, 3) float64 unit directions in the world frame for a sensor with ``heading``."""
-    a = azimuths[None, :] + heading
-    e = elevations[:, None]
-    ce = np.cos(e)
-    return np.stack(np.broadcast_arrays(ce * np.cos(a), ce * np.sin(a), np.sin(e)), axis=-1)
+    a = np.asarray(azimuths, dtype=np.float64) + heading
+    e = np.asarray(elevations, dtype=np.float64)
+    ce = np.cos(e)[:, None]
+    out = np.empty((e.size, a.size, 3))
+    np.multiply(ce, np.cos(a)[None, :], out=out[..., 0])
+    np.multiply(ce, np.sin(a)[None, :], out=out[..., 1])
+    out[..., 2] = np.sin(e)[:, None]
+    return out
 
 
 class Laser:
@@ -111,6 +144,9 @@ class Laser:
         self._times = np.zeros(w)
         self._dirs = sensor_directions(self.azimuths, self.elevations)
         self._heading = 0.0
+        self._split = callable(getattr(caster, "cast_static", None)) and callable(
+            getattr(caster, "cast_dynamic", None)
+        )
         self.rays_cast = 0
         self.cast_seconds = 0.0
 
@@ -131,9 +167,12 @@ class Laser:
         c0, c1 = int(cols[0]), int(cols[-1]) + 1
         dirs = np.ascontiguousarray(self._dirs[:, c0:c1].reshape(-1, 3))
         t0 = perf_counter()
-        dist, geom = self.caster.cast(np.asarray(origin, dtype=np.float64), dirs)
+        if self._split:  # the static image is cast in finish(), from these origins
+            dist, geom = self.caster.cast_dynamic(np.asarray(origin, dtype=np.float64), dirs)
+        else:
+            dist, geom = self.caster.cast(np.asarray(origin, dtype=np.float64), dirs)
+            self.rays_cast += dist.size
         self.cast_seconds += perf_counter() - t0
-        self.rays_cast += dist.size
         h = self._dist.shape[0]
         self._dist[:, c0:c1] = dist.reshape(h, c1 - c0)
         self._geom[:, c0:c1] = geom.reshape(h, c1 - c0)
@@ -143,6 +182,8 @@ class Laser:
     def finish(self) -> RangeScan:
         """Apply the sensor model (limits, noise, dropouts) and return the scan."""
         cfg = self.config
+        if self._split:
+            self._cast_static()
         r = self._dist.copy()
         hit = np.isfinite(r)
         if cfg.noise_sigma > 0:
@@ -169,6 +210,19 @@ class Laser:
             max_range=cfg.max_range,
             fov=min(math.radians(cfg.fov_deg), 2 * math.pi),
         )
+
+    def _cast_static(self) -> None:
+        """The static image in one call, each ray from its column's origin, merged with the
+        moving bodies cast during the sweep (the nearer hit wins)."""
+        h, w = self._dist.shape
+        origins = np.broadcast_to(self._origins[None], (h, w, 3)).reshape(-1, 3)
+        t0 = perf_counter()
+        dist, geom = self.caster.cast_static(origins, self._dirs.reshape(-1, 3))  # type: ignore[attr-defined]
+        dist, geom = merge_nearer(dist, geom, self._dist.ravel(), self._geom.ravel())
+        self.cast_seconds += perf_counter() - t0
+        self.rays_cast += dist.size
+        self._dist = dist.reshape(h, w)
+        self._geom = geom.reshape(h, w)
 
     def sweep(self, origin: NDArray[np.float64], heading: float, time: float) -> RangeScan:
         """A whole sweep from one pose (all groups at once)."""

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from aerial_vantage.config import LaserConfig, WorldConfig
 from aerial_vantage.errors import UserError
 from aerial_vantage.sensing.embree_caster import HybridCaster, embree_available
-from aerial_vantage.sensing.laser import Laser, RayCaster
+from aerial_vantage.sensing.laser import Laser, RayCaster, ray_grid
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim.dynamics import DYNAMICS_MODES, VelocityController, clip_norm
 from aerial_vantage.sim.raycast import BodyCaster, MujocoRayCaster, geomgroup, segment_clear
@@ -44,20 +44,30 @@ LASER_BACKENDS = ("mujoco", "embree")
 BACKEND_CHOICES = ("auto", *LASER_BACKENDS)
 """Values of ``Simulation(backend=...)``."""
 
+AUTO_EMBREE_MIN_RAYS = 4096
+"""``backend="auto"`` uses Embree for lasers of at least this many rays per sweep (every 3-D
+laser): its one static call per sweep beats ``mj_multiRay`` at any city size (measured with
+``aerial-vantage bench``: 3.3 vs 4.6 ms on ``urban_blocks``, 3.4 vs 10.2 ms with 90 boxes).
+A planar ring of a few hundred rays is cheaper through ``mj_multiRay`` below
+:data:`AUTO_EMBREE_MIN_STATIC` boxes."""
 AUTO_EMBREE_MIN_STATIC = 50
-"""``backend="auto"`` uses Embree for cities with more static boxes than this: below it one
-Embree call per sweep group costs more than ``mj_multiRay``'s test of every geom (measured
-crossover 50-60 boxes on a 2-core Xeon; ``aerial-vantage bench`` reports both)."""
+"""... or for cities with more static boxes than this, whatever the laser."""
 
 
-def choose_backend(world: WorldConfig, backend: str = "auto") -> str:
+def choose_backend(
+    world: WorldConfig, backend: str = "auto", laser: LaserConfig | None = None
+) -> str:
     """The laser backend ``backend`` resolves to: ``"auto"`` -> ``"embree"`` when embreex is
-    installed and the world has more than :data:`AUTO_EMBREE_MIN_STATIC` buildings and walls,
-    else ``"mujoco"``; the other names are returned as they are."""
+    installed and the laser casts at least :data:`AUTO_EMBREE_MIN_RAYS` rays per sweep or the
+    world has more than :data:`AUTO_EMBREE_MIN_STATIC` buildings and walls, else
+    ``"mujoco"``; the other names are returned as they are. ``laser`` overrides
+    ``world.sensor``."""
     if backend != "auto":
         return backend
     n_static = len(world.buildings) + len(world.walls)
-    return "embree" if n_static > AUTO_EMBREE_MIN_STATIC and embree_available() else "mujoco"
+    azimuths, elevations = ray_grid(laser or world.sensor)
+    big = azimuths.size * elevations.size >= AUTO_EMBREE_MIN_RAYS or n_static > AUTO_EMBREE_MIN_STATIC
+    return "embree" if big and embree_available() else "mujoco"
 
 
 STATIC_GROUPS = geomgroup(GROUP_GROUND, GROUP_STATIC)
@@ -124,7 +134,7 @@ class Simulation:
             TARGET: VelocityController(world.target.max_speed, world.target.max_accel),
         }
         self.motion = make_motion(world.target)
-        self.backend = choose_backend(world, backend)
+        self.backend = choose_backend(world, backend, self.laser_config)
         self.caster = self._make_caster(self.backend)
         self.reset(seed)
 
@@ -137,7 +147,7 @@ class Simulation:
             )
         if backend == "embree":
             if not embree_available():
-                raise UserError("laser backend 'embree' needs embreex: pip install -e '.[fast]'")
+                raise UserError("laser backend 'embree' needs embreex: pip install embreex")
             dynamic = BodyCaster(
                 MujocoRayCaster(
                     self.model,
@@ -149,24 +159,27 @@ class Simulation:
                 [self._bid[TARGET]],
             )
             vertices, faces, face_geom = self._static_triangles()
-            return HybridCaster(vertices, faces, face_geom, dynamic)
+            ground = self.model.geom("ground")
+            return HybridCaster(
+                vertices,
+                faces,
+                face_geom,
+                dynamic,
+                ground=(float(ground.pos[2]), float(ground.size[0]), int(ground.id)),
+                max_range=cutoff,
+            )
         raise UserError(f"laser backend must be one of {BACKEND_CHOICES}, got {backend!r}")
 
     def _static_triangles(self) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int32]]:
-        """The city as triangles (boxes, then the ground plane's quad) and each one's geom id."""
+        """The city's boxes as triangles and each one's geom id (the ground is analytic)."""
         mesh = boxes_mesh(world_boxes(self.world))
         ids = np.array(
-            [self.model.geom(n).id for n in static_geom_names(self.world)], dtype=np.int32
+            [self.model.geom(n).id for n in static_geom_names(self.world) if n != "ground"],
+            dtype=np.int32,
         )
         face_geom = np.repeat(ids, 12) if ids.size else np.zeros(0, np.int32)
-        e = float(self.model.geom("ground").size[0])
-        ground_v = np.array([[-e, -e, 0.0], [e, -e, 0.0], [e, e, 0.0], [-e, e, 0.0]])
-        vertices = np.vstack([np.asarray(mesh.vertices).reshape(-1, 3), ground_v])
-        nv = vertices.shape[0] - 4
-        faces = np.vstack(
-            [np.asarray(mesh.faces).reshape(-1, 3), nv + np.array([[0, 1, 2], [0, 2, 3]])]
-        )
-        face_geom = np.concatenate([face_geom, np.full(2, self.model.geom("ground").id, np.int32)])
+        vertices = np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3)
+        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
         return vertices, faces, face_geom
 
     # ------------------------------------------------------------------ episode set-up
