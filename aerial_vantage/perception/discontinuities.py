@@ -310,38 +310,55 @@ class _TargetRuns(NamedTuple):
     """(k,) number of rays in the run."""
 
 
-def _target_runs(target: NDArray[np.bool_], axis: int, wraps: bool) -> _TargetRuns:
+def _target_runs(
+    target: NDArray[np.bool_], axis: int, wraps: bool, rays: NDArray[np.intp] | None = None
+) -> _TargetRuns:
     """Runs of target rays along ``axis`` (0: within columns, 1: within rows, wrapping
-    around a closed row)."""
-    h, w = target.shape
-    lines = np.flatnonzero(target.any(axis=1 if axis == 1 else 0))
-    x = target[lines] if axis == 1 else target[:, lines].T
-    n = x.shape[1]
-    shift = 0
-    if wraps and axis == 1:
-        # Rotate the rows so that no run crosses the seam (the target never fills a row).
-        free = np.flatnonzero(~x.any(axis=0))
-        if free.size == 0:
-            empty = np.zeros(0, np.intp)
-            return _TargetRuns(empty, empty, empty, empty, empty)
-        shift = int(free[0])
-        x = np.roll(x, -shift, axis=1)
-    pad = np.zeros((x.shape[0], 1), dtype=np.int8)  # np.pad costs more than the diff itself
-    edge = np.diff(np.concatenate([pad, x.astype(np.int8), pad], axis=1), axis=1)
-    li, p0 = np.nonzero(edge == 1)
-    _, p1 = np.nonzero(edge == -1)
-    li = lines[li]
-    p1 = p1 - 1
-    length = p1 - p0 + 1
-    pb, pa = p0 - 1, p1 + 1
-    ok_b = pb >= 0
-    ok_a = pa < n
-    if shift:
-        p0, p1, pb, pa = ((q + shift) % n for q in (p0, p1, pb, pa))
-        ok_b = ok_a = np.ones(p0.size, dtype=bool)
+    around a closed row); ``rays`` = ``np.flatnonzero(target)`` if already known.
 
-    def flat(line: NDArray[np.intp], pos: NDArray[np.intp]) -> NDArray[np.intp]:
-        return line * w + pos if axis == 1 else pos * w + line
+    Built from the target's few rays rather than from the whole image: the rays sorted along
+    the axis, a run breaks where the line changes or a position is skipped. In a closed row
+    the run that ends at the last column continues into the one that starts at column 0; a
+    row that is all target has no run (nothing on either side to compare).
+    """
+    h, w = target.shape
+    n = w if axis == 1 else h
+    idx = np.flatnonzero(target) if rays is None else np.asarray(rays, dtype=np.intp)
+    line, pos = np.divmod(idx, w)  # row-major: line = row, pos = column
+    if axis == 0:
+        order = np.lexsort((line, pos))  # by column, then row
+        line, pos = pos[order], line[order]
+    if idx.size == 0:
+        empty = np.zeros(0, np.intp)
+        return _TargetRuns(empty, empty, empty, empty, empty)
+    brk = np.ones(idx.size, dtype=bool)
+    brk[1:] = (line[1:] != line[:-1]) | (pos[1:] != pos[:-1] + 1)
+    starts = np.flatnonzero(brk)
+    ends = np.append(starts[1:], idx.size) - 1
+    li, p0, p1 = line[starts], pos[starts], pos[ends]
+    length = p1 - p0 + 1
+    if wraps and axis == 1:
+        keep = length < n  # a full row has no neighbours
+        head = np.flatnonzero(keep & (p0 == 0))
+        tail = np.flatnonzero(keep & (p1 == n - 1))
+        # Per line the run at column 0 comes first and the run at n - 1 last: pair them up.
+        k = np.searchsorted(li[tail], li[head])
+        k_ok = k < tail.size
+        pair = np.zeros(head.size, dtype=bool)
+        pair[k_ok] = li[tail[k[k_ok]]] == li[head[k_ok]]
+        head, tail = head[pair], tail[k[pair]]
+        p1[tail] = p1[head]
+        length[tail] += length[head]
+        keep[head] = False
+        li, p0, p1, length = li[keep], p0[keep], p1[keep], length[keep]
+        pb, pa = (p0 - 1) % n, (p1 + 1) % n
+        ok_b = ok_a = np.ones(li.size, dtype=bool)
+    else:
+        pb, pa = p0 - 1, p1 + 1
+        ok_b, ok_a = pb >= 0, pa < n
+
+    def flat(line_: NDArray[np.intp], pos_: NDArray[np.intp]) -> NDArray[np.intp]:
+        return line_ * w + pos_ if axis == 1 else pos_ * w + line_
 
     first, last = flat(li, p0), flat(li, p1)
     before = np.where(ok_b, flat(li, np.where(ok_b, pb, 0)), -1)
@@ -492,8 +509,9 @@ def find_discontinuities(
     wraps = wraps_around(scan)
     D = float(scan.max_range)
     abs_tol, rel_tol = config.jump_abs_tol, config.jump_rel_tol
-    has_target = bool(target.any())
-    runs = [_target_runs(target, ax, wraps) if has_target else None for ax in (0, 1)]
+    target_rays = np.flatnonzero(target)
+    has_target = target_rays.size > 0
+    runs = [_target_runs(target, ax, wraps, target_rays) if has_target else None for ax in (0, 1)]
 
     near_l, far_l, dir_l, axis_l = [], [], [], []
     rf = r.ravel()

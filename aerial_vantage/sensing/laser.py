@@ -102,6 +102,7 @@ def sensor_directions(
     np.multiply(ce, np.cos(a)[None, :], out=out[..., 0])
     np.multiply(ce, np.sin(a)[None, :], out=out[..., 1])
     out[..., 2] = np.sin(e)[:, None]
+    out.flags.writeable = False  # shared by every scan of this heading
     return out
 
 

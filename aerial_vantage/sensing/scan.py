@@ -10,10 +10,36 @@ its own origin (the sensor position at the moment it was cast).
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+_ONES3 = np.ones(3)
+
+_checked_directions: weakref.ref | None = None
+"""The last read-only directions array found to hold finite unit vectors. A laser keeps one
+such array while its heading stays, so each of its scans does not pay the check again; an
+array that can be written to is always checked."""
+
+
+def _check_directions(d: NDArray[np.float64]) -> None:
+    """``ValueError`` unless every row of ``d`` (..., 3) is a finite unit vector."""
+    global _checked_directions
+    frozen = isinstance(d, np.ndarray) and not d.flags.writeable and d.flags.owndata
+    if frozen and _checked_directions is not None and _checked_directions() is d:
+        return
+    f = np.asarray(d).reshape(-1, 3)
+    sq = (f * f) @ _ONES3  # |d|^2, a BLAS reduction (faster than an einsum here)
+    sq -= 1.0
+    worst = max(float(sq.max()), -float(sq.min()))  # max/min propagate NaN
+    if not np.isfinite(worst):
+        raise ValueError("RangeScan.directions must be finite unit vectors (found NaN/inf)")
+    if worst > 2e-6:
+        raise ValueError("RangeScan.directions must be unit vectors")
+    if frozen:
+        _checked_directions = weakref.ref(d)
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,13 +123,7 @@ class RangeScan:
                 raise ValueError(f"RangeScan.{name} must have shape {shp}, got {got}")
         if h * w:
             # |d|^2 - 1 is NaN for non-finite directions, so one reduction checks both.
-            d = self.directions
-            sq = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2]
-            worst = float(np.max(np.abs(sq - 1.0)))
-            if not np.isfinite(worst):
-                raise ValueError("RangeScan.directions must be finite unit vectors (found NaN/inf)")
-            if worst > 2e-6:
-                raise ValueError("RangeScan.directions must be unit vectors")
+            _check_directions(self.directions)
         if not np.all(np.isfinite(self.origins)):
             raise ValueError("RangeScan.origins must be finite")
         if np.any(self.ranges < 0):  # NaN and inf compare False: only real negatives fail
