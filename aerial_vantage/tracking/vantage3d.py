@@ -71,7 +71,8 @@ no escape surface threatens (fig. 3.11).
 Symbols of this module: region constants, :func:`omega_n`, :func:`omega_p`, :func:`t_dn`,
 :func:`t_dl`, :func:`t_dr`, :func:`t_esc_range`, :func:`time_from_rate`,
 :func:`planes_from_edges`, :class:`PlaneGeometry`, :func:`plane_geometry`, :func:`rates`,
-:func:`vantage_time`, :func:`vantage_time_gradient`, :func:`escape_time`,
+:func:`vantage_time`, :func:`vantage_time_gradient` (and both at once,
+:func:`vantage_time_and_gradient`), :func:`escape_time`,
 :func:`newton_directions`, :func:`conservative_directions`, :func:`plane_actions`,
 :class:`PlaneActions`, :func:`range_action`, :class:`RangeAction`, :func:`fov_action`,
 :class:`FovAction`, :func:`to_plane_frame`, :func:`shortest_distance_to_escape`,
@@ -681,7 +682,20 @@ def vantage_time_gradient(
     eta: float = 1.0,
     cap: float = TIME_CAP,
 ) -> NDArray[np.float64]:
-    """∇t_r.v with respect to the tracker velocity (eq. 5.5), world frame.
+    """∇t_r.v with respect to the tracker velocity (eq. 5.5), world frame: the gradient of
+    :func:`vantage_time_and_gradient`."""
+    return vantage_time_and_gradient(geom, target_velocity, v, eta, cap)[1]
+
+
+def vantage_time_and_gradient(
+    geom: PlaneGeometry,
+    target_velocity: ArrayLike,
+    v: ArrayLike,
+    eta: float = 1.0,
+    cap: float = TIME_CAP,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """t_r.v (:func:`vantage_time`, eq. 5.4) and its gradient ∇t_r.v with respect to the
+    tracker velocity (eq. 5.5), world frame, from one evaluation.
 
     The plane-frame components (∂t/∂v_r, ∂t/∂v_n, ∂t/∂v_p) are :func:`to_plane_frame` of the
     result. For the linear forms, ∇t = -Dist a / v_eff² (eqs. 5.6, 5.9); for eq. 5.7 the
@@ -695,7 +709,10 @@ def vantage_time_gradient(
 
     Returns
     -------
-    Same shape as v, float64 (s^2/m).
+    t : (n,) or (n, K) float64
+        t_r.v in [-cap, cap] (s).
+    grad : same shape as v, float64
+        ∇t_r.v (s^2/m).
     """
     v = _f(v)
     vt = np.where(np.isfinite(_f(target_velocity)), _f(target_velocity), 0.0)
@@ -728,7 +745,7 @@ def vantage_time_gradient(
         g_q = -(ex(t * t) * d_a + 2.0 * ex(t) * d_b) / ex(den)
     ok_q = quad & (np.abs(t) < cap) & (np.abs(den) > TOL.speed)
     g = np.where(ex(quad), np.where(ex(ok_q), g_q, 0.0), g_lin)
-    return np.where(np.isfinite(g), g, 0.0)
+    return t, np.where(np.isfinite(g), g, 0.0)
 
 
 def escape_time(
@@ -789,13 +806,18 @@ def newton_directions(
     eta: float = 1.0,
     cap: float = TIME_CAP,
     h: float = 1e-4,
-) -> NDArray[np.float64]:
+    *,
+    tol: float = 1e-6,
+    return_time: bool = False,
+) -> NDArray[np.float64] | tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Minimise t_r.v over the directions u of v = speed · u by Newton-Raphson (eq. 5.8).
 
     Each step works in the tangent plane of the unit sphere at u: the gradient comes from
-    :func:`vantage_time_gradient` (eq. 5.5), the Hessian from forward differences of it; where
-    the Hessian is not positive definite a bounded gradient step is taken instead. A step is
-    kept only if it lowers t_r.v, so the result is never worse than the warm start u0.
+    :func:`vantage_time_and_gradient` (eq. 5.5), the Hessian from forward differences of it;
+    where the Hessian is not positive definite a bounded gradient step is taken instead. A
+    step is kept only if it lowers t_r.v, so the result is never worse than the warm start
+    u0. The time and gradient at a point and at its two tangent neighbours come from one
+    evaluation, so a step costs one evaluation (the last one only the time).
 
     Parameters
     ----------
@@ -806,26 +828,37 @@ def newton_directions(
     speed : float
         |v| (m/s), > 0.
     steps : int
-        Number of Newton-Raphson steps.
+        Most Newton-Raphson steps.
+    tol : float
+        Converged (no further step) when every tangent step is below this (rad).
+    return_time : bool
+        Also return t_r.v at the result.
 
     Returns
     -------
-    (m, 3) float64 unit directions.
+    u : (m, 3) float64
+        Unit directions.
+    t : (m,) float64
+        t_r.v at ``speed * u`` (only with ``return_time``).
     """
     u = _unit(_f(u0), geom.r_hat)
-    if len(geom) == 0 or steps <= 0 or speed <= TOL.speed:
-        return u
     vt = _f(target_velocity)
-    f0 = vantage_time(geom, vt, speed * u, eta, cap)
-    g0 = vantage_time_gradient(geom, vt, speed * u, eta, cap)
-    for _ in range(int(steps)):
-        e1, e2 = _tangent_basis(u)
+    if len(geom) == 0 or steps <= 0 or speed <= TOL.speed:
+        return (u, vantage_time(geom, vt, speed * u, eta, cap)) if return_time else u
+
+    def probe(u_: NDArray[np.float64]) -> tuple:
+        """Basis, times and gradients at u_ and u_ + h e_k, with the neighbours' norms."""
+        e1, e2 = _tangent_basis(u_)
         basis = np.stack([e1, e2], axis=1)  # (m, 2, 3)
-        grad = speed * np.einsum("mj,mkj->mk", g0, basis)
-        shifted = u[:, None, :] + h * basis
+        shifted = u_[:, None, :] + h * basis
         norm = np.linalg.norm(shifted, axis=2)
-        us = shifted / norm[..., None]
-        gs = vantage_time_gradient(geom, vt, speed * us, eta, cap)  # (m, 2, 3)
+        pts = np.concatenate([u_[:, None, :], shifted / norm[..., None]], axis=1)  # (m, 3, 3)
+        t, g = vantage_time_and_gradient(geom, vt, speed * pts, eta, cap)
+        return basis, norm, pts[:, 1:], t[:, 0], g[:, 0], g[:, 1:]
+
+    basis, norm, us, f0, g0, gs = probe(u)
+    for step in range(int(steps)):
+        grad = speed * np.einsum("mj,mkj->mk", g0, basis)
         # dv/dα_j at the shifted point: speed (e_j - u_s (u_s·e_j)) / |u + h e_k|
         proj = (
             basis[:, None, :, :]
@@ -853,13 +886,26 @@ def newton_directions(
         dnorm = np.linalg.norm(delta, axis=1, keepdims=True)
         delta = np.where(dnorm > 0.5, delta * 0.5 / np.maximum(dnorm, 1e-300), delta)
         delta = np.where(gnorm > 0, delta, 0.0)
-        u_new = _unit(u + delta[:, :1] * e1 + delta[:, 1:] * e2, u)
-        f1 = vantage_time(geom, vt, speed * u_new, eta, cap)
+        if not np.any(np.abs(delta) > tol):
+            break  # converged (a warm start from the previous step usually is)
+        u_new = _unit(u + delta[:, :1] * basis[:, 0] + delta[:, 1:] * basis[:, 1], u)
+        if step == int(steps) - 1:
+            f1 = vantage_time(geom, vt, speed * u_new, eta, cap)
+            better = f1 < f0
+            u = np.where(better[:, None], u_new, u)
+            f0 = np.where(better, f1, f0)
+            break
+        basis1, norm1, us1, f1, g1, gs1 = probe(u_new)
         better = f1 < f0
-        u = np.where(better[:, None], u_new, u)
+        b1, b2 = better[:, None], better[:, None, None]
+        u = np.where(b1, u_new, u)
         f0 = np.where(better, f1, f0)
-        g0 = np.where(better[:, None], vantage_time_gradient(geom, vt, speed * u, eta, cap), g0)
-    return u
+        g0 = np.where(b1, g1, g0)
+        basis = np.where(b2, basis1, basis)
+        norm = np.where(b1, norm1, norm)
+        us = np.where(b2, us1, us)
+        gs = np.where(b2, gs1, gs)
+    return (u, f0) if return_time else u
 
 
 def _subset_geometry(geom: PlaneGeometry, index: NDArray) -> PlaneGeometry:
@@ -1006,8 +1052,9 @@ def plane_actions(
             w = _f(warm_start)[lat]
             good = np.all(np.isfinite(w), axis=1) & (np.abs(np.linalg.norm(w, axis=1) - 1.0) < 1e-6)
             start = np.where(good[:, None], w, start)
-        refined = newton_directions(sub, vt, start, speed, newton_steps, eta, cap)
-        t_ref = vantage_time(sub, vt, speed * refined, eta, cap)
+        refined, t_ref = newton_directions(
+            sub, vt, start, speed, newton_steps, eta, cap, return_time=True
+        )
         t_lin = vantage_time(sub, vt, speed * u[lat], eta, cap)
         u[lat] = np.where((t_ref < t_lin)[:, None], refined, u[lat])
     u, _, infeasible = conservative_directions(geom, vt, u, speed, eta, (a, c, b))
