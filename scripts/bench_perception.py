@@ -13,6 +13,7 @@ stages (wall clock).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -28,6 +29,7 @@ from aerial_vantage.perception.discontinuities import find_discontinuities  # no
 from aerial_vantage.perception.pipeline import check_scan, pixel_angle  # noqa: E402
 from aerial_vantage.perception.planes import occlusion_planes  # noqa: E402
 from aerial_vantage.perception.surface import obstacle_points, range_surface  # noqa: E402
+from aerial_vantage.sensing.laser import sensor_directions  # noqa: E402
 
 
 def city(seed: int = 0, blocks: int = 6, block: float = 20.0, street: float = 10.0) -> list:
@@ -79,6 +81,12 @@ def main() -> None:
                 ),
             )
         )
+
+    # As the laser does, every scan of one heading shares one read-only direction array
+    # (RangeScan.validate checks such an array once).
+    shared = sensor_directions(scans[0][1].azimuths, scans[0][1].elevations, 0.0)
+    if np.allclose(shared, scans[0][1].directions, atol=1e-12):
+        scans = [(x, dataclasses.replace(scan, directions=shared)) for x, scan in scans]
 
     config = PerceptionConfig()
     perception = Perception(config)

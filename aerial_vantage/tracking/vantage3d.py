@@ -119,6 +119,9 @@ REGION_V = 3
 """Nearest point is an occlusion vertex O_v (D_V)."""
 REGION_NAMES = {REGION_N: "O_p", REGION_L: "O_e", REGION_R: "B_e", REGION_V: "O_v"}
 
+_BRUTE_FORCE_PAIRS = 40_000
+"""Warm-start matching compares all pairs of B_e midpoints below this many pairs."""
+
 TIME_CAP = 100.0
 """Default bound (s) on every vantage / escape time."""
 
@@ -808,6 +811,7 @@ def newton_directions(
     h: float = 1e-4,
     *,
     tol: float = 1e-6,
+    alternative: ArrayLike | None = None,
     return_time: bool = False,
 ) -> NDArray[np.float64] | tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Minimise t_r.v over the directions u of v = speed · u by Newton-Raphson (eq. 5.8).
@@ -831,6 +835,9 @@ def newton_directions(
         Most Newton-Raphson steps.
     tol : float
         Converged (no further step) when every tangent step is below this (rad).
+    alternative : (m, 3) float64, optional
+        Unit directions evaluated with the first step (no extra evaluation): where one has
+        the lower t_r.v, it is returned instead of the iteration's result.
     return_time : bool
         Also return t_r.v at the result.
 
@@ -843,20 +850,35 @@ def newton_directions(
     """
     u = _unit(_f(u0), geom.r_hat)
     vt = _f(target_velocity)
-    if len(geom) == 0 or steps <= 0 or speed <= TOL.speed:
-        return (u, vantage_time(geom, vt, speed * u, eta, cap)) if return_time else u
+    alt = None if alternative is None else _unit(_f(alternative), u)
 
-    def probe(u_: NDArray[np.float64]) -> tuple:
-        """Basis, times and gradients at u_ and u_ + h e_k, with the neighbours' norms."""
+    def better_of_alternative(u_, f_):
+        if alt is None:
+            return u_, f_
+        t_alt = vantage_time(geom, vt, speed * alt, eta, cap)
+        take = t_alt < f_
+        return np.where(take[:, None], alt, u_), np.where(take, t_alt, f_)
+
+    if len(geom) == 0 or steps <= 0 or speed <= TOL.speed:
+        u, f0 = better_of_alternative(u, vantage_time(geom, vt, speed * u, eta, cap))
+        return (u, f0) if return_time else u
+
+    def probe(u_: NDArray[np.float64], extra: NDArray[np.float64] | None = None) -> tuple:
+        """Basis, times and gradients at u_ and u_ + h e_k, with the neighbours' norms (and
+        the time at ``extra``, evaluated alongside)."""
         e1, e2 = _tangent_basis(u_)
         basis = np.stack([e1, e2], axis=1)  # (m, 2, 3)
         shifted = u_[:, None, :] + h * basis
         norm = np.linalg.norm(shifted, axis=2)
-        pts = np.concatenate([u_[:, None, :], shifted / norm[..., None]], axis=1)  # (m, 3, 3)
+        parts = [u_[:, None, :], shifted / norm[..., None]]
+        if extra is not None:
+            parts.append(extra[:, None, :])
+        pts = np.concatenate(parts, axis=1)  # (m, 3 or 4, 3)
         t, g = vantage_time_and_gradient(geom, vt, speed * pts, eta, cap)
-        return basis, norm, pts[:, 1:], t[:, 0], g[:, 0], g[:, 1:]
+        t_extra = t[:, 3] if extra is not None else None
+        return basis, norm, pts[:, 1:3], t[:, 0], g[:, 0], g[:, 1:3], t_extra
 
-    basis, norm, us, f0, g0, gs = probe(u)
+    basis, norm, us, f0, g0, gs, t_alt = probe(u, alt)
     for step in range(int(steps)):
         grad = speed * np.einsum("mj,mkj->mk", g0, basis)
         # dv/dα_j at the shifted point: speed (e_j - u_s (u_s·e_j)) / |u + h e_k|
@@ -895,7 +917,7 @@ def newton_directions(
             u = np.where(better[:, None], u_new, u)
             f0 = np.where(better, f1, f0)
             break
-        basis1, norm1, us1, f1, g1, gs1 = probe(u_new)
+        basis1, norm1, us1, f1, g1, gs1, _ = probe(u_new)
         better = f1 < f0
         b1, b2 = better[:, None], better[:, None, None]
         u = np.where(b1, u_new, u)
@@ -905,6 +927,10 @@ def newton_directions(
         norm = np.where(b1, norm1, norm)
         us = np.where(b2, us1, us)
         gs = np.where(b2, gs1, gs)
+    if t_alt is not None:
+        take = t_alt < f0
+        u = np.where(take[:, None], alt, u)
+        f0 = np.where(take, t_alt, f0)
     return (u, f0) if return_time else u
 
 
@@ -1052,11 +1078,10 @@ def plane_actions(
             w = _f(warm_start)[lat]
             good = np.all(np.isfinite(w), axis=1) & (np.abs(np.linalg.norm(w, axis=1) - 1.0) < 1e-6)
             start = np.where(good[:, None], w, start)
-        refined, t_ref = newton_directions(
-            sub, vt, start, speed, newton_steps, eta, cap, return_time=True
+        # Never worse than the first-order direction a / |a| (compared on t_r.v).
+        u[lat] = newton_directions(
+            sub, vt, start, speed, newton_steps, eta, cap, alternative=u[lat]
         )
-        t_lin = vantage_time(sub, vt, speed * u[lat], eta, cap)
-        u[lat] = np.where((t_ref < t_lin)[:, None], refined, u[lat])
     u, _, infeasible = conservative_directions(geom, vt, u, speed, eta, (a, c, b))
     b_norm = np.linalg.norm(b, axis=1)
     escape_mode = infeasible & (b_norm > TOL.length)
@@ -1539,8 +1564,15 @@ class VantageTracker:
         if self._prev_mid.shape[0] == 0 or rows.size == 0:
             return warm
         mid = 0.5 * (planes.edge_start[rows] + planes.edge_end[rows])
-        dist, j = cKDTree(self._prev_mid).query(mid, distance_upper_bound=self.params.match_radius)
-        hit = np.isfinite(dist)
+        prev = self._prev_mid
+        if rows.size * prev.shape[0] <= _BRUTE_FORCE_PAIRS:
+            # A few hundred planes: all pairwise distances cost less than building a tree.
+            d2 = ((mid[:, None, :] - prev[None, :, :]) ** 2).sum(axis=2)
+            j = np.argmin(d2, axis=1)
+            hit = d2[np.arange(j.size), j] <= self.params.match_radius**2
+        else:
+            dist, j = cKDTree(prev).query(mid, distance_upper_bound=self.params.match_radius)
+            hit = np.isfinite(dist)
         warm[rows[hit]] = self._prev_dir[j[hit]]
         return warm
 
