@@ -37,3 +37,18 @@ def test_embree_matches_mujoco_while_flying():
         both = np.isfinite(a.ranges) & np.isfinite(b.ranges)
         assert (np.isfinite(a.ranges) != np.isfinite(b.ranges)).sum() <= 2
         np.testing.assert_allclose(a.ranges[both], b.ranges[both], atol=1e-3, rtol=0)
+
+
+def test_embree_matches_mujoco_with_noise_and_dropout():
+    """Both backends report the same hits, so the seeded noise and dropouts fall alike."""
+    import dataclasses
+
+    world = load_world("urban_blocks")
+    world = dataclasses.replace(
+        world, sensor=dataclasses.replace(world.sensor, noise_sigma=0.02, dropout=0.05)
+    )
+    a, b = (Simulation(world, seed=3, backend=name).sweep() for name in ("mujoco", "embree"))
+    np.testing.assert_array_equal(np.isnan(a.ranges), np.isnan(b.ranges))
+    both = np.isfinite(a.ranges) & np.isfinite(b.ranges)
+    assert (np.isfinite(a.ranges) != np.isfinite(b.ranges)).sum() <= 2
+    np.testing.assert_allclose(a.ranges[both], b.ranges[both], atol=1e-3, rtol=0)

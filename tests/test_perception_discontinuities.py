@@ -133,6 +133,57 @@ def test_edge_right_behind_the_target_is_still_found(raycast, make_wall):
     assert np.all(on_top | (np.abs(d.point[ccw, 1] - 5.0) < 0.2))
 
 
+def test_edge_behind_a_target_on_the_seam_is_still_found(raycast, make_wall):
+    """A target straddling the azimuth seam is one run of rays, bridged across the seam:
+    the wall end right behind it is found in the rows the target covers as without it."""
+    wall = make_wall((8.0, -5.0), (8.0, 0.0), 3.0)  # its end at azimuth 0, the seam
+    heading = np.deg2rad(0.5)
+    plain = find_discontinuities(raycast((0.0, 0.0, 1.5), [wall], heading=heading))
+    scan = raycast((0.0, 0.0, 1.5), [wall], heading=heading, target=((5.0, 0.0, 1.5), 0.3))
+    w = scan.shape[1]
+    covered = np.flatnonzero(scan.target_mask[:, 0] & scan.target_mask[:, w - 1])
+    assert covered.size >= 3  # the target's rays run across the seam
+    d = find_discontinuities(scan)
+    az = (plain.direction == FAR_CCW) | (plain.direction == FAR_CW)
+    az_t = (d.direction == FAR_CCW) | (d.direction == FAR_CW)
+    rows_plain = set(plain.near[az, 0]) & set(covered)
+    assert rows_plain and rows_plain <= set(d.near[az_t, 0])
+
+
+def test_target_runs_match_a_ray_by_ray_walk():
+    """_target_runs against a direct walk along each row / column (wrapping rows)."""
+    from aerial_vantage.perception.discontinuities import _target_runs
+
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        h, w = int(rng.integers(1, 6)), int(rng.integers(2, 9))
+        t = rng.random((h, w)) < rng.uniform(0.1, 0.9)
+        for axis in (0, 1):
+            for wraps in (False, True):
+                runs = _target_runs(t, axis, wraps)
+                got = set(zip(runs.first, runs.last, runs.before, runs.after, runs.length))
+                want = set()
+                lines = t if axis == 1 else t.T
+                n = lines.shape[1]
+                circular = wraps and axis == 1
+                for li, line in enumerate(lines):
+                    if circular and line.all():
+                        continue
+                    flat = (lambda p, li=li: li * w + p) if axis == 1 else (lambda p, li=li: p * w + li)
+                    starts = [
+                        p for p in range(n) if line[p] and (not line[p - 1] if (p or circular) else True)
+                    ]
+                    for p0 in starts:
+                        k = 0
+                        while k < n and line[(p0 + k) % n] and (circular or p0 + k < n):
+                            k += 1
+                        p1 = (p0 + k - 1) % n if circular else p0 + k - 1
+                        before = flat((p0 - 1) % n) if circular else (flat(p0 - 1) if p0 > 0 else -1)
+                        after = flat((p1 + 1) % n) if circular else (flat(p1 + 1) if p1 < n - 1 else -1)
+                        want.add((flat(p0), flat(p1), before, after, k))
+                assert got == want, (t.astype(int), axis, wraps)
+
+
 def test_azimuth_seam_is_compared_for_full_circle(raycast, make_wall):
     # A wall end straddles heading + 180 deg (columns 179/180) or the seam (columns 359/0).
     scan = raycast(

@@ -159,3 +159,24 @@ def test_describe_scene_is_json_ready(raycast, make_wall):
     empty = Perception()(raycast((0.0, 0.0, 2.0), ground=False), state(scan))
     t = describe_scene(empty)["target"]
     assert t["position"] is None and t["steps_since_seen"] is None and t["velocity_sigma"] is None
+
+
+def test_read_only_directions_are_checked_once_and_never_trusted_blindly(raycast):
+    """A laser's read-only direction array is validated once; any other array, read-only
+    or not, is still checked, so a bad one never slips through behind a good one."""
+    from aerial_vantage.sensing.laser import sensor_directions
+
+    scan = raycast((0.0, 0.0, 2.0))
+    frozen = sensor_directions(scan.azimuths, scan.elevations, scan.heading)
+    assert not frozen.flags.writeable
+    good = replace(scan, directions=frozen)
+    good.validate()
+    good.validate()  # the second check of the same array is skipped
+    bad = frozen.copy()
+    bad[3, 4] = np.nan
+    bad.flags.writeable = False
+    with pytest.raises(ValueError, match="directions"):
+        replace(scan, directions=bad).validate()
+    with pytest.raises(ValueError, match="directions"):
+        replace(scan, directions=2.0 * frozen).validate()
+    good.validate()

@@ -188,7 +188,9 @@ class Laser:
         r = self._dist.copy()
         hit = np.isfinite(r)
         if cfg.noise_sigma > 0:
-            r[hit] += self.rng.normal(0.0, cfg.noise_sigma, size=int(hit.sum()))
+            # One draw per ray, used only on hits: the random stream does not depend on how
+            # many far hits a backend happens to report beyond the range.
+            r[hit] += self.rng.normal(0.0, cfg.noise_sigma, size=r.shape)[hit]
         r[hit & (r > cfg.max_range)] = np.inf
         r[hit & (r < cfg.min_range)] = np.nan
         if cfg.dropout > 0:
