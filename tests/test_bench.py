@@ -16,7 +16,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from aerial_vantage.config import BuildingConfig, LaserConfig, load_world
-from aerial_vantage.experiment.bench import PLANE_COUNTS, scaling_world, synthetic_scene
+from aerial_vantage.experiment.bench import (
+    PLANE_COUNTS,
+    moving_target_scenes,
+    scaling_world,
+    synthetic_scene,
+)
 from aerial_vantage.sensing.embree_caster import embree_available
 from aerial_vantage.sim.simulation import AUTO_EMBREE_MIN_STATIC, Simulation, choose_backend
 
@@ -50,6 +55,15 @@ def test_bench_rejects_a_bad_json_path(tmp_path: Path, capsys) -> None:
 
     assert main(["bench", "--quick", "--json", str(tmp_path / "x.txt")]) == 2
     assert ".json" in capsys.readouterr().err
+
+
+def test_moving_target_scenes_step_the_target_along_its_velocity() -> None:
+    scene = synthetic_scene(10, np.random.default_rng(0), max_range=60.0)
+    steps = moving_target_scenes(scene, 4, 0.1)
+    q = np.array([s.target.position for s in steps])
+    np.testing.assert_allclose(np.diff(q, axis=0), 0.1 * np.tile(scene.target.velocity, (3, 1)))
+    np.testing.assert_array_equal(q[0], scene.target.position)
+    assert all(s.planes is scene.planes for s in steps)  # the city does not move
 
 
 @settings(max_examples=25, deadline=None)

@@ -7,7 +7,8 @@ Measured (medians over repeated runs, wall clock, one process):
    one ``backend="auto"`` picks;
 2. perception ms per scan (RangeScan -> LocalScene) over scans of a short flight;
 3. tracker ms per step against the number of occlusion planes (10, 50, 200) for each
-   registered 3-D tracker, on synthetic LocalScenes (:func:`synthetic_scene`);
+   registered 3-D tracker, on synthetic LocalScenes (:func:`synthetic_scene`) whose target
+   moves from step to step (:func:`moving_target_scenes`);
 4. the full control step (sense + perceive + plan) of vantage and servo episodes on the
    benchmark world, and their ratio;
 5. the episode real-time factor (simulated time / wall time) of the same episodes;
@@ -308,14 +309,35 @@ def three_d_trackers() -> dict[str, Any]:
     return out
 
 
+def moving_target_scenes(scene, steps: int, dt: float) -> list:
+    """``steps`` copies of ``scene`` with the target moved along its velocity by one control
+    period each: consecutive control steps, so a tracker's warm starts are as near (and as
+    far) from the new optimum as in an episode."""
+    from dataclasses import replace as _replace
+
+    t = scene.target
+    v = np.asarray(t.velocity, dtype=np.float64)
+    out = []
+    for k in range(steps):
+        q = np.asarray(t.position, dtype=np.float64) + k * dt * v
+        out.append(_replace(scene, target=_replace(t, position=q, last_seen_position=q.copy())))
+    return out
+
+
 def bench_trackers(world, s: BenchSettings) -> dict[str, Any]:
-    """Tracker ms per ``act`` on synthetic scenes of 10, 50 and 200 planes."""
+    """Tracker ms per ``act`` on synthetic scenes of 10, 50 and 200 planes, over consecutive
+    steps of a target moving at its estimated velocity (:func:`moving_target_scenes`)."""
     from aerial_vantage.experiment.episode import tracker_context
     from aerial_vantage.tracking.registry import make_tracker
 
     context = tracker_context(world, world.sensor)
     rng = np.random.default_rng(0)
-    scenes = {n: synthetic_scene(n, rng, max_range=world.sensor.max_range) for n in PLANE_COUNTS}
+    scenes = {
+        n: moving_target_scenes(
+            synthetic_scene(n, rng, max_range=world.sensor.max_range), s.repeats + 1, context.dt
+        )
+        for n in PLANE_COUNTS
+    }
     out: dict[str, Any] = {}
     for name, cls in three_d_trackers().items():
         if isinstance(cls, str):
@@ -323,11 +345,15 @@ def bench_trackers(world, s: BenchSettings) -> dict[str, Any]:
             continue
         tracker = make_tracker(name, context, {})
         per_n = {}
-        for n, scene in scenes.items():
+        for n, steps in scenes.items():
             tracker.reset()
-            per_n[str(n)] = 1e3 * median_seconds(
-                lambda tr=tracker, sc=scene: tr.act(sc, context.dt), s.repeats
-            )
+            tracker.act(steps[0], context.dt)  # warm-up: the first step has no warm start
+            times = []
+            for scene in steps[1:]:
+                t0 = perf_counter()
+                tracker.act(scene, context.dt)
+                times.append(perf_counter() - t0)
+            per_n[str(n)] = 1e3 * statistics.median(times)
         out[name] = per_n
     return out
 

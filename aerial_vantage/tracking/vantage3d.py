@@ -810,7 +810,7 @@ def newton_directions(
     cap: float = TIME_CAP,
     h: float = 1e-4,
     *,
-    tol: float = 1e-6,
+    tol: float = 1e-3,
     alternative: ArrayLike | None = None,
     return_time: bool = False,
 ) -> NDArray[np.float64] | tuple[NDArray[np.float64], NDArray[np.float64]]:
