@@ -87,6 +87,22 @@ def _merge_labels(n: int, a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[n
             root = nxt
 
 
+def _shrink_empty_runs(
+    index: NDArray[np.intp], size: int
+) -> tuple[NDArray[np.intp], int, NDArray[np.bool_]]:
+    """Map (size,) from the rows (or columns) 0..size-1 of an image whose occupied ones are
+    ``index`` to a smaller image that keeps every occupied one and the first empty one after
+    each occupied run (and the first); its size; and which ones were occupied. Pixels
+    adjacent before are adjacent after, pixels apart stay apart, the order is kept."""
+    occupied = np.zeros(size, dtype=bool)
+    occupied[index] = True
+    keep = occupied.copy()
+    keep[1:] |= occupied[:-1]
+    keep[0] = True
+    new = np.cumsum(keep) - 1
+    return new, int(new[-1]) + 1, occupied
+
+
 def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
     """Connected chains of near-side rays, one label per chain (step 1 of the module).
 
@@ -142,13 +158,22 @@ def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
     np.maximum.at(hi, px_layer, px_row)
     height = np.maximum(hi - lo + 1, 0)
     offset = np.cumsum(height + 1) - (height + 1)
-    stack = np.zeros((int(np.sum(height + 1)), w), dtype=bool)
-    stack[offset[px_layer] + px_row - lo[px_layer], px_col] = True
+    px_stack_row = offset[px_layer] + px_row - lo[px_layer]
+    # Most of that image is empty: every run of empty rows or columns is shrunk to one, which
+    # keeps 8-connectivity (and the raster order of the labels) exactly and makes the
+    # labelling several times cheaper.
+    rmap, n_rows, _ = _shrink_empty_runs(px_stack_row, int(np.sum(height + 1)))
+    cmap, n_cols, col_used = _shrink_empty_runs(px_col, w)
+    stack = np.zeros((n_rows, n_cols), dtype=bool)
+    stack[rmap[px_stack_row], cmap[px_col]] = True
     lab, n = ndimage.label(stack, structure=_EIGHT)
-    chain = lab[offset[layer] + row - lo[layer], col]
+    chain = lab[rmap[offset[layer] + row - lo[layer]], cmap[col]]
     if disc.wraps and w > 2:
-        # Column w-1 borders column 0: merge chains touching across the seam.
-        left, right = lab[:, 0], lab[:, w - 1]
+        # Column w-1 borders column 0: merge chains touching across the seam (an empty end
+        # column has shrunk into its neighbour, but then holds no label to merge).
+        blank = np.zeros(n_rows, dtype=lab.dtype)
+        left = lab[:, cmap[0]] if col_used[0] else blank
+        right = lab[:, cmap[w - 1]] if col_used[w - 1] else blank
         a = np.concatenate([right[1:], right, right[:-1]])
         b = np.concatenate([left[:-1], left, left[1:]])
         pair = (a > 0) & (b > 0) & (a != b)
