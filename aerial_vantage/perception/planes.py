@@ -224,10 +224,18 @@ def principal_axis(C: NDArray[np.float64]) -> NDArray[np.float64]:
     k = C.shape[0]
     if k == 0:
         return np.zeros((0, 3))
-    good = np.all(np.isfinite(C), axis=(1, 2)) & (np.abs(C).max(axis=(1, 2), initial=0.0) > 0)
-    v = np.tile([1.0, 0.0, 0.0], (k, 1))
+    # The full checks (finite, not all zero) only where the cheap ones through the trace
+    # do not already settle them: a PSD matrix with a non-zero trace is not zero.
+    trace = C[:, 0, 0] + C[:, 1, 1] + C[:, 2, 2]
+    good = trace != 0
+    if not good.all():
+        good |= np.any(C != 0, axis=(1, 2))
+    if not np.isfinite(trace).all() or not np.isfinite(C).all():
+        good &= np.all(np.isfinite(C), axis=(1, 2))
+    v = np.zeros((k, 3))
+    v[:, 0] = 1.0
     if good.any():
-        w = np.linalg.eigh(C[good])[1][:, :, 2]
+        w = np.linalg.eigh(C if good.all() else C[good])[1][:, :, 2]
         i = np.argmax(np.abs(w), axis=1)
         w *= np.sign(w[np.arange(w.shape[0]), i])[:, None]
         v[good] = w
