@@ -150,6 +150,38 @@ def test_edge_behind_a_target_on_the_seam_is_still_found(raycast, make_wall):
     assert rows_plain and rows_plain <= set(d.near[az_t, 0])
 
 
+def _walk_runs(t: np.ndarray, axis: int, wraps: bool) -> set:
+    """Runs of True along rows (axis 1, closed if ``wraps``) or columns (axis 0), found ray
+    by ray: (first, last, before, after, length) as flat indices, -1 outside the image."""
+    h, w = t.shape
+    lines = t if axis == 1 else t.T
+    n = lines.shape[1]
+    closed = wraps and axis == 1
+    runs = set()
+    for li, line in enumerate(lines):
+        if closed and line.all():
+            continue  # a full row has no neighbours
+
+        def flat(p: int, li: int = li) -> int:
+            return li * w + p if axis == 1 else p * w + li
+
+        for p0 in range(n):
+            prev_on = line[p0 - 1] if (p0 > 0 or closed) else False
+            if not line[p0] or prev_on:
+                continue
+            k = 1
+            while k < n and line[(p0 + k) % n] and (closed or p0 + k < n):
+                k += 1
+            p1 = (p0 + k - 1) % n
+            if closed:
+                before, after = flat((p0 - 1) % n), flat((p1 + 1) % n)
+            else:
+                before = flat(p0 - 1) if p0 > 0 else -1
+                after = flat(p1 + 1) if p1 < n - 1 else -1
+            runs.add((flat(p0), flat(p1), before, after, k))
+    return runs
+
+
 def test_target_runs_match_a_ray_by_ray_walk():
     """_target_runs against a direct walk along each row / column (wrapping rows)."""
     from aerial_vantage.perception.discontinuities import _target_runs
@@ -160,28 +192,9 @@ def test_target_runs_match_a_ray_by_ray_walk():
         t = rng.random((h, w)) < rng.uniform(0.1, 0.9)
         for axis in (0, 1):
             for wraps in (False, True):
-                runs = _target_runs(t, axis, wraps)
-                got = set(zip(runs.first, runs.last, runs.before, runs.after, runs.length))
-                want = set()
-                lines = t if axis == 1 else t.T
-                n = lines.shape[1]
-                circular = wraps and axis == 1
-                for li, line in enumerate(lines):
-                    if circular and line.all():
-                        continue
-                    flat = (lambda p, li=li: li * w + p) if axis == 1 else (lambda p, li=li: p * w + li)
-                    starts = [
-                        p for p in range(n) if line[p] and (not line[p - 1] if (p or circular) else True)
-                    ]
-                    for p0 in starts:
-                        k = 0
-                        while k < n and line[(p0 + k) % n] and (circular or p0 + k < n):
-                            k += 1
-                        p1 = (p0 + k - 1) % n if circular else p0 + k - 1
-                        before = flat((p0 - 1) % n) if circular else (flat(p0 - 1) if p0 > 0 else -1)
-                        after = flat((p1 + 1) % n) if circular else (flat(p1 + 1) if p1 < n - 1 else -1)
-                        want.add((flat(p0), flat(p1), before, after, k))
-                assert got == want, (t.astype(int), axis, wraps)
+                r = _target_runs(t, axis, wraps)
+                got = set(zip(r.first, r.last, r.before, r.after, r.length, strict=True))
+                assert got == _walk_runs(t, axis, wraps), (t.astype(int), axis, wraps)
 
 
 def test_azimuth_seam_is_compared_for_full_circle(raycast, make_wall):

@@ -545,8 +545,15 @@ def find_discontinuities(
     # past target rays and a few dropouts.
     back = np.where((direction == FAR_UP) | (direction == FAR_CCW), -1, 1)
     grid = (h, w, wraps, runs, target, unknown_f, hit_f, config.target_bridge_max)
-    n_p, has_prev = _surface_neighbour(near, axis, back, grid)
-    f_p, has_next = _surface_neighbour(far, axis, -back, grid)
+    # Both sides in one call (half the array operations of two).
+    m = near.size
+    nb, has = _surface_neighbour(
+        np.concatenate([near, far]),
+        np.concatenate([axis, axis]),
+        np.concatenate([back, -back]),
+        grid,
+    )
+    n_p, f_p, has_prev, has_next = nb[:m], nb[m:], has[:m], has[m:]
     has_next &= np.isfinite(r_f)
     r_p = rf[n_p]
     p_p = np.take(origins, n_p % w, axis=0) + np.where(has_prev, r_p, 1.0)[:, None] * np.take(

@@ -14,7 +14,6 @@ from numpy.typing import NDArray
 
 from aerial_vantage.sensing.laser import RayCaster, merge_nearer
 
-
 RANGE_SLACK = 1.0
 """Static hits are searched up to the laser's range plus this (m): 50 sigma of the largest
 range noise the tests use, so noise never pulls a hit the search skipped back into range."""
@@ -82,7 +81,9 @@ class HybridCaster:
             )
         if not max_range > 0:
             raise ValueError(f"max_range must be > 0, got {max_range}")
-        self.ground = None if ground is None else (float(ground[0]), float(ground[1]), int(ground[2]))
+        self.ground = (
+            None if ground is None else (float(ground[0]), float(ground[1]), int(ground[2]))
+        )
         self.max_range = float(max_range)
         self.reach = self.max_range + RANGE_SLACK
         v0, v1, v2 = (self.vertices[self.faces[:, k]] for k in range(3))
@@ -178,4 +179,3 @@ class HybridCaster:
         """Distances (n,) (inf = miss) and geom ids (n,) (-1 = miss)."""
         dist, geom = self.cast_static(origin, directions)
         return merge_nearer(dist, geom, *self.cast_dynamic(origin, directions))
-

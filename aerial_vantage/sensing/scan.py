@@ -132,6 +132,7 @@ class RangeScan:
             )
         if not (0 <= self.min_range < self.max_range):
             raise ValueError(
-                f"RangeScan needs 0 <= min_range < max_range, got {self.min_range}, {self.max_range}"
+                "RangeScan needs 0 <= min_range < max_range, "
+                f"got {self.min_range}, {self.max_range}"
             )
         return self
