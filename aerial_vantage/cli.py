@@ -241,7 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--lookout",
         type=float,
         metavar="L",
-        help="stealth2d: lookout distance L (m) from the stealth edges (default V*dt)",
+        help="stealth2d: lookout distance L (m) from the stealth edges (default V * 0.5 s)",
     )
     run.add_argument(
         "--mobility",

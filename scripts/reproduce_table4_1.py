@@ -3,10 +3,13 @@
 Runs ``stealth2d`` on the bundled planar worlds of figs. 4.6-4.8 — corridor, forest and the
 zigzag with a large and a small lookout distance L (sec. 4.3.2) — and prints the table's
 columns (total steps, steps the target is visible, times lost and regained) beside the
-thesis' numbers, plus stealth measures the thesis only shows in its figures: steps the
-tracker was exposed (inside the target's true visibility) and exposed deeper than its
-lookout band (margin + L: more than one control period from cover), and the mean
-tracker-target distance (the zigzag's "falls behind", fig. 4.7f).
+thesis' numbers, plus stealth measures the thesis only shows in its figures, both from ground
+truth (``aerial_vantage.experiment.metrics``): ``LoS`` — steps the target had a clear line of
+sight to the tracker (symmetric, so it equals the visible steps up to the FoV), and
+``Exposed`` — the episode metric ``exposed_steps``, steps the tracker lay deeper than L inside
+the target's true visibility region, unable to leave its sight within Δt (the "slack" of the
+chapter-4 introduction); and the mean tracker-target distance (the zigzag's "falls
+behind", fig. 4.7f).
 
 The maze and city-block rows run on the chapter-3 worlds ``maze`` and ``city_blocks_2d``
 (the thesis' own maze and city for chapter 4 are not given; these have the same kind of
@@ -26,13 +29,9 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
-import shapely
 
 from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
-from aerial_vantage.tracking.stealth import StealthParams
-from aerial_vantage.tracking.stealth_geometry import exposure_depth
-from aerial_vantage.world.geometry import footprint_polygons, world_boxes
 
 
 @dataclass(frozen=True)
@@ -47,15 +46,19 @@ class Row:
 
 
 ROWS = (
-    Row("Corridor", "corridor", {"lookout": 1.0}, (102, 102, 0)),
+    Row("Corridor", "corridor", {}, (102, 102, 0)),
+    Row("Corridor (L = V x 0.1 s)", "corridor", {"lookout_time": 0.1}, (102, 102, 0)),
     Row("Forest", "forest", {"lookout": 3.0}, (214, 214, 0)),
     Row("Zigzag (large L)", "zigzag", {"lookout": 3.0}, (130, 130, 0)),
-    Row("Zigzag (small L)", "zigzag", {}, (130, 130, 0)),
+    Row("Zigzag (small L)", "zigzag", {"lookout": 0.2}, (130, 130, 0)),
     Row("Maze", "maze", {"lookout": 1.0}, (730, 663, 8)),
     Row("City Blocks", "city_blocks_2d", {"lookout": 1.0}, (468, 466, 2)),
 )
 """The lookout distances: large L = 3 m (the lookout regions of the two sides of the zigzag
-merge), small L = V Δt (the default); the corridor's turn needs L of about 1 m."""
+merge), small L = 0.2 m (V times one control period). The thesis gives no L for the corridor;
+its turn needs about 1 m, the default L = V Δt with Δt = 0.5 s (with Δt one control period
+the band is too thin to carry the tracker across the pivot of the line of sight from one
+corner of the block to the other, and the target is lost there)."""
 
 
 def run_row(row: Row, risk: str, steps: int | None, seed: int) -> dict:
@@ -66,27 +69,19 @@ def run_row(row: Row, risk: str, steps: int | None, seed: int) -> dict:
     m = result.metrics
     tracker = result.array("tracker_pos")[:, :2]
     target = result.array("target_pos")[:, :2]
-    obstacles = shapely.union_all(footprint_polygons(world_boxes(world)))
-    max_range = world.sensor.max_range
-    depth = np.array(
-        [exposure_depth(a, b, obstacles, max_range) for a, b in zip(tracker, target, strict=True)]
-    )
-    p = StealthParams(**params)
-    band = p.margin + (p.lookout if p.lookout > 0 else world.tracker.max_speed * world.dt)
-    lengths = m["loss_lengths"]
-    regained = sum(
-        1 for k, n in zip(np.cumsum(lengths), lengths, strict=True) if n and k < m["steps"]
-    )
+    visible = result.array("visible").astype(bool)
+    lost_at = np.flatnonzero(visible[:-1] & ~visible[1:]) + 1
+    regained = sum(1 for k in lost_at if visible[k:].any())  # seen again before the end
     return {
         "environment": row.label,
         "risk": risk,
-        "lookout_m": band - p.margin,
+        "lookout_m": m["exposure_slack"],
         "steps": m["steps"],
         "visible": m["visible_steps"],
         "lost": m["times_lost"],
-        "regained": min(regained, m["times_lost"]),
-        "exposed": int((depth > 0).sum()),
-        "exposed_deep": int((depth > band).sum()),
+        "regained": regained,
+        "los": m["los_steps"],
+        "exposed": m["exposed_steps"],
         "mean_distance_m": float(np.linalg.norm(tracker - target, axis=1).mean()),
         "collisions": m["collisions"],
         "thesis": row.thesis,
@@ -106,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = [run_row(row, risk, args.steps, args.seed) for risk in risks for row in ROWS]
 
     print(
-        "| Environment | Risk | L (m) | Steps | Visible | Lost/regained | Exposed | Exposed > band "
+        "| Environment | Risk | L (m) | Steps | Visible | Lost/regained | LoS | Exposed (> L) "
         "| Mean dist (m) | Collisions | Thesis (steps, visible, regained) |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -114,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"| {r['environment']} | {r['risk']} | {r['lookout_m']:.1f} | {r['steps']} "
             f"| {r['visible']} "
-            f"| {r['lost']}/{r['regained']} | {r['exposed']} | {r['exposed_deep']} "
+            f"| {r['lost']}/{r['regained']} | {r['los']} | {r['exposed']} "
             f"| {r['mean_distance_m']:.1f} | {r['collisions']} | {r['thesis']} |"
         )
     if args.csv:

@@ -92,4 +92,9 @@ def test_tracker_parameters_are_checked_by_type(params, message):
 
     with pytest.raises(UserError, match=message):
         make_tracker("vantage", TrackerContext(max_speed=3.0), params)
-    assert make_tracker("vantage", TrackerContext(max_speed=3.0), {"newton_steps": 2.0}).params.newton_steps == 2
+    assert (
+        make_tracker(
+            "vantage", TrackerContext(max_speed=3.0), {"newton_steps": 2.0}
+        ).params.newton_steps
+        == 2
+    )

@@ -22,6 +22,7 @@ from aerial_vantage.tracking.planar_constraints import (
     braking_distance,
     constrain_action,
     feasible_region,
+    fov_cone,
     obstacle_region,
     reachable_region,
     sagitta,
@@ -203,3 +204,43 @@ def test_constrained_move_keeps_clearance(points, request, velocity):
         end = out.velocity * 0.2
         slack = sagitta(np.linalg.norm(request) * 0.2, s)
         assert np.all(np.linalg.norm(pts - end, axis=1) >= s - slack - 1e-6)
+
+
+def test_fov_cone_keeps_inside_and_projects_outside():
+    # Target due north (bearing pi/2), cone half-angle 45 deg.
+    half = math.radians(45.0)
+    np.testing.assert_array_equal(fov_cone([0.3, 1.0], math.pi / 2, half), [0.3, 1.0])
+    # Due east: projected on the cone's right side (bearing 45 deg), |v| cos 45 deg long.
+    v = fov_cone([1.0, 0.0], math.pi / 2, half)
+    np.testing.assert_allclose(v, [0.5, 0.5])
+    # Pointing away from the target (more than 90 deg outside the cone): stay.
+    np.testing.assert_array_equal(fov_cone([0.0, -1.0], math.pi / 2, half), [0.0, 0.0])
+    # Across the -pi / pi cut: target due west, request south-west-ish beyond the cone.
+    v = fov_cone([-0.2, -1.0], math.pi, half)
+    side = np.array([math.cos(math.pi + half), math.sin(math.pi + half)])
+    np.testing.assert_allclose(v, (np.array([-0.2, -1.0]) @ side) * side)
+    # A cone of pi or more leaves every velocity alone; zero stays zero.
+    np.testing.assert_array_equal(fov_cone([0.0, -1.0], math.pi / 2, math.pi), [0.0, -1.0])
+    np.testing.assert_array_equal(fov_cone([0.0, 0.0], 0.0, half), [0.0, 0.0])
+    with pytest.raises(ValueError):
+        fov_cone([1.0, 0.0, 0.0], 0.0, half)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    angle=st.floats(-math.pi, math.pi),
+    speed=st.floats(0.0, 3.0),
+    bearing=st.floats(-math.pi, math.pi),
+    half=st.floats(0.0, math.pi / 2),
+)
+def test_fov_cone_result_is_in_the_cone_and_no_longer(angle, speed, bearing, half):
+    v = speed * np.array([math.cos(angle), math.sin(angle)])
+    out = fov_cone(v, bearing, half)
+    assert np.linalg.norm(out) <= np.linalg.norm(v) + 1e-12
+    if np.linalg.norm(out) > 1e-9:
+        off = math.atan2(out[1], out[0]) - bearing
+        off = (off + math.pi) % (2 * math.pi) - math.pi
+        assert abs(off) <= half + 1e-9
+    # Rotating the frame rotates the result.
+    R = np.array([[math.cos(0.7), -math.sin(0.7)], [math.sin(0.7), math.cos(0.7)]])
+    np.testing.assert_allclose(fov_cone(R @ v, bearing + 0.7, half), R @ out, atol=1e-9)

@@ -193,6 +193,8 @@ def record(step: int, visible: bool, mode: str = "track", collision: bool = Fals
         visible,
         collision,
         False,
+        math.nan,
+        False,
         mode,
         math.nan,
         math.nan,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import os
 import subprocess
 import sys
@@ -33,3 +34,28 @@ def test_reproduction_script_writes_its_figure(script, tmp_path):
     assert "visible" in proc.stdout and "vantage" in proc.stdout and "servo" in proc.stdout
     png = next(tmp_path.glob("*.png"))
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_table4_1_prints_both_exposures(tmp_path):
+    """Table 4.1: every row, with the raw line-of-sight count beside the stealth metric."""
+    out = tmp_path / "t41.csv"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(SCRIPTS / "reproduce_table4_1.py"),
+            "--steps",
+            "15",
+            "--csv",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "| LoS | Exposed (> L) |" in proc.stdout
+    rows = list(csv.DictReader(out.open()))
+    assert [r["environment"] for r in rows][:2] == ["Corridor", "Corridor (L = V x 0.1 s)"]
+    assert len(rows) == 7
+    for r in rows:
+        assert int(r["steps"]) == 15 and 0 <= int(r["exposed"]) <= int(r["los"]) <= 15

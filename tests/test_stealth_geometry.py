@@ -9,12 +9,14 @@ import math
 import numpy as np
 import pytest
 import shapely
+import shapely.affinity
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 
 from aerial_vantage.tracking.planar_constraints import obstacle_region
 from aerial_vantage.tracking.stealth_geometry import (
+    Occluders,
     best_vertex,
     disc,
     exposed,
@@ -24,6 +26,7 @@ from aerial_vantage.tracking.stealth_geometry import (
     lookout_regions,
     ray_boundary_hit,
     target_visibility,
+    true_stealth_edge,
     visibility_region,
 )
 
@@ -367,9 +370,120 @@ def test_exposed_line_of_sight_and_range():
 def test_exposure_depth_is_the_distance_to_the_true_shadow():
     wall = Polygon([(4, -1), (5, -1), (5, 1), (4, 1)])
     # the target at (9, 0) sees past the corner (5, 1) along (-4, 1): |cross| / |(-4, 1)|
-    assert exposure_depth([0, 3], [9, 0], wall, 60.0) == pytest.approx(3 / math.sqrt(17), rel=2e-5)
+    assert exposure_depth([0, 3], [9, 0], wall, 60.0) == pytest.approx(3 / math.sqrt(17), abs=1e-12)
     assert exposure_depth([0, 0], [9, 0], wall, 60.0) == 0.0  # hidden
-    # open space: the range circle, polygonised by 720 rays (sagitta 20 * (1 - cos(pi/720)))
-    assert exposure_depth([3, 4], [0, 0], None, 20.0) == pytest.approx(15.0, abs=2e-4)
+    # open space: exactly the distance to the range circle
+    assert exposure_depth([3, 4], [0, 0], None, 20.0) == pytest.approx(15.0, abs=1e-12)
+    assert exposure_depth([3, 4], [0, 0], shapely.MultiPolygon(), 20.0) == pytest.approx(15.0)
+    assert exposure_depth([30, 0], [0, 0], None, 20.0) == 0.0  # out of range
+    # 3-D inputs use x, y; a prepared Occluders gives the same
+    occ = Occluders.from_geometry(wall)
+    assert exposure_depth([0, 3, 1.5], [9, 0, 1.5], occ, 60.0) == pytest.approx(3 / math.sqrt(17))
     region = visibility_region([9, 0], wall, 60.0)
     assert region.is_valid and not region.contains(Point(0, 0)) and region.contains(Point(0, 3))
+
+
+def test_exposure_depth_on_the_shadow_line_is_zero():
+    """Grazing the corner counts as seen (closed sets), at depth 0: one step hides it."""
+    wall = Polygon([(4, -1), (5, -1), (5, 1), (4, 1)])
+    q = np.array([5.0, 1.0]) + 1.0 * np.array([-4.0, 1.0])  # on the ray (9, 0) -> (5, 1)
+    assert exposed(q, [9, 0], wall, 60.0)
+    assert exposure_depth(q, [9, 0], wall, 60.0) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_exposure_depth_ignores_the_walls_it_cannot_hide_behind():
+    """In front of the face the target sees, the wall is 0.1 m away, but the way out of
+    sight is round its corner: the depth is the distance to the corner (5, 1), where the
+    shadow edge starts."""
+    wall = Polygon([(4, -1), (5, -1), (5, 1), (4, 1)])
+    assert exposure_depth([5.1, 0.0], [9, 0], wall, 60.0) == pytest.approx(math.sqrt(1.01))
+
+
+def test_exposure_depth_zero_thickness_wall():
+    thin = LineString([(4, -1), (4, 1)])
+    # shadow ray from (4, 1) along (-5, 1); q = (0, 3): |cross((-5, 1), (-4, 2))| / sqrt(26)
+    assert exposure_depth([0, 3], [9, 0], thin, 60.0) == pytest.approx(6 / math.sqrt(26))
+    assert exposure_depth([0, 0], [9, 0], thin, 60.0) == 0.0
+
+
+def test_exposure_depth_range_circle_behind_an_obstacle():
+    """D_max - r only counts where the circle behind q is in sight: here a wall stands
+    between q and the circle, and the nearest way out is the shadow edge at its corner
+    (9.5, 3) (sqrt(0.25 + 9)), not the hidden circle point 1 m behind q."""
+    wall = shapely.box(9.5, -3.0, 12.0, 3.0)
+    assert exposure_depth([9.0, 0.0], [0.0, 0.0], wall, 10.0) == pytest.approx(math.sqrt(9.25))
+    # beside the wall the circle is in sight again: 10 - |q|
+    q = np.array([0.0, 9.0])
+    assert exposure_depth(q, [0.0, 0.0], wall, 10.0) == pytest.approx(1.0)
+
+
+def test_true_stealth_edge_stops_at_the_next_obstacle():
+    a = shapely.box(2.0, -0.5, 3.0, 0.5)
+    b = shapely.box(6.0, 0.5, 7.0, 3.0)
+    occ = Occluders.from_geometry([a, b])
+    # the line of sight grazing (2, 0.5) runs along (4, 1) into b's face x = 6 at y = 1.5
+    np.testing.assert_allclose(true_stealth_edge([2, 0.5], [0, 0], occ, 60.0), [[2, 0.5], [6, 1.5]])
+    # b's corner (7, 0.5) is behind a: no edge; (6, 3) casts one out to the range
+    assert true_stealth_edge([7.0, 0.5], [0, 0], occ, 60.0) is None
+    edge = true_stealth_edge([6.0, 3.0], [0, 0], occ, 20.0)
+    np.testing.assert_allclose(edge, [[6, 3], [20 * 2 / math.sqrt(5), 20 / math.sqrt(5)]])
+    # q near the clipped edge: the perpendicular foot lies on it
+    assert exposure_depth([4.0, 1.5], [0, 0], occ, 60.0) == pytest.approx(2 / math.sqrt(17))
+
+
+def test_occluders_split_obstacles_into_convex_pieces():
+    square = shapely.box(0, 0, 1, 1)
+    ell = Polygon([(3, 0), (6, 0), (6, 1), (4, 1), (4, 3), (3, 3)])  # non-convex
+    hook = LineString([(8, 0), (8, 2), (9, 2)])  # zero-thickness walls
+    occ = Occluders.from_geometry([square, ell, hook])
+    assert occ.pieces.shape == (1 + 4 + 2, 4, 2)  # the square, 4 triangles, 2 segments
+    assert Occluders.from_geometry(None).pieces.shape == (0, 2, 2)
+    assert len(Occluders.from_geometry(shapely.Point(0, 0))) == 0
+    # the L as triangles gives the depth of the L as two overlapping boxes: grazing rays that
+    # run into a neighbouring piece cast no edge
+    as_boxes = Occluders.from_geometry(
+        [shapely.box(3, 0, 6, 1), shapely.box(3, 0, 4, 3), square, hook]
+    )
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        q, x_t = rng.uniform(-2, 10, 2), rng.uniform(-2, 10, 2)
+        if ell.buffer(1e-9).contains(Point(x_t)):
+            continue
+        expected = exposure_depth(q, x_t, as_boxes, 9.0)
+        assert exposure_depth(q, x_t, occ, 9.0) == pytest.approx(expected, abs=1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.floats(-math.pi, math.pi),
+    st.floats(-20.0, 20.0),
+    st.floats(-20.0, 20.0),
+)
+def test_exposure_depth_is_rigid_invariant_and_a_lower_bound(seed, angle, tx, ty):
+    """In a random rigid frame the depth does not change, and every point the tracker reaches
+    in a straight line shorter than it, without crossing an obstacle, is in the target's
+    sight. (That it is tight, the hand-made cases above show: shadows can be slivers too
+    thin to find by sampling.)"""
+    rng = np.random.default_rng(seed)
+    boxes = [
+        shapely.box(*(c := rng.uniform(-8, 8, 2)), *(c + rng.uniform(0.3, 3, 2))) for _ in range(6)
+    ]
+    u = shapely.union_all(boxes)
+    x_t, q = rng.uniform(-10, 10, 2), rng.uniform(-10, 10, 2)
+    assume(not u.buffer(1e-6).contains(Point(x_t)) and not u.buffer(1e-6).contains(Point(q)))
+    d_max = float(rng.uniform(8.0, 20.0))
+    depth = exposure_depth(q, x_t, boxes, d_max)
+    assert depth >= 0.0 and (depth == 0.0 or exposed(q, x_t, u, d_max))
+    c, s_ = math.cos(angle), math.sin(angle)
+    rot, shift = np.array([[c, -s_], [s_, c]]), np.array([tx, ty])
+    moved = [shapely.affinity.affine_transform(b, [c, -s_, s_, c, tx, ty]) for b in boxes]
+    depth_moved = exposure_depth(rot @ q + shift, rot @ x_t + shift, moved, d_max)
+    assert depth_moved == pytest.approx(depth, abs=1e-7)
+    if depth == 0.0:
+        return
+    theta = rng.uniform(0, 2 * math.pi, 100)
+    ring = np.column_stack([np.cos(theta), np.sin(theta)])
+    for p in q + ring * (depth * rng.uniform(0, 1 - 1e-9, (100, 1))):
+        if not shapely.intersects(LineString([q, p]), u):
+            assert exposed(p, x_t, u, d_max)

@@ -15,6 +15,7 @@ from aerial_vantage.errors import UserError
 from aerial_vantage.perception.scene import LocalScene, TargetEstimate
 from aerial_vantage.tracking.registry import TRACKERS, TrackerContext, make_tracker
 from aerial_vantage.tracking.stealth import (
+    DEFAULT_LOOKOUT_TIME,
     STATUS_NO_COVER,
     STATUS_RECOVER,
     STATUS_STEALTH,
@@ -58,12 +59,26 @@ def test_registered_and_built_from_params():
     assert tracker.name == "stealth2d" and tracker.planar is True
     assert tracker.params == StealthParams(lookout=1.5, risk="sde", drop_ov_cap=False)
     assert tracker.lookout_distance(DT) == 1.5
-    assert make_tracker("stealth2d", CTX).lookout_distance(DT) == pytest.approx(V * DT)  # L = V Δt
+    # L = V Δt, Δt the lookout time span (not the control period)
+    assert make_tracker("stealth2d", CTX).lookout_distance(DT) == pytest.approx(
+        V * DEFAULT_LOOKOUT_TIME
+    )
+    assert make_tracker("stealth2d", CTX, {"lookout_time": 0.1}).lookout_distance(
+        DT
+    ) == pytest.approx(V * 0.1)
 
 
 @pytest.mark.parametrize(
     "params",
-    [{"risk": "servo"}, {"lookout": -1.0}, {"margin": -0.1}, {"nope": 1}, {"drop_ov_cap": 1}],
+    [
+        {"risk": "servo"},
+        {"lookout": -1.0},
+        {"margin_fraction": -0.1},
+        {"margin_fraction": 1.0},
+        {"margin": 0.25},
+        {"nope": 1},
+        {"drop_ov_cap": 1},
+    ],
 )
 def test_bad_parameters_are_user_errors(params):
     with pytest.raises(UserError):
@@ -75,10 +90,11 @@ def test_stealth_action_keeps_the_tracker_in_the_lookout_region(
 ):
     """Fig. 4.6a: the target walks north past the short east face; the tracker keeps to the
     lookout band beside the target's line of sight past the south-east corner: in view, and
-    never deeper than margin + L inside the target's visibility."""
+    never deeper than L inside the target's visibility (the band lies inside S_g). A thin
+    band, L = V x one control period, the hardest to keep to."""
     segments, obstacles = corridor
-    tracker = StealthTracker(CTX, StealthParams(risk="vantage"))
-    band = tracker.params.margin + tracker.lookout_distance(DT)
+    tracker = StealthTracker(CTX, StealthParams(risk="vantage", lookout=V * DT))
+    band = tracker.lookout_distance(DT)
     x, x_t, v_t = np.array([9.32, -3.55]), np.array([13.5, 0.5]), np.array([0.0, 1.0])
     statuses = []
     for _ in range(25):
@@ -113,7 +129,7 @@ def test_diagnostics_carry_the_geometry_for_recordings(corridor, planar_scene_fr
     assert all(r.ndim == 2 and r.shape[1] == 2 for r in d["lookout_regions"])
     assert all(r.ndim == 2 and r.shape[1] == 2 for r in d["feasible_region"])
     assert all(p.shape == (3, 2) for p in d["feasible_pieces"])
-    assert d["lookout"] == pytest.approx(V * DT)
+    assert d["lookout"] == pytest.approx(V * DEFAULT_LOOKOUT_TIME)
 
 
 def test_best_vertex_maximises_the_request_over_the_feasible_vertices(

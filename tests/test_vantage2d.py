@@ -10,12 +10,21 @@ import shapely
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from aerial_vantage.perception.scene import (
+    LocalScene,
+    OcclusionPlanes,
+    RangeSurface,
+    TargetEstimate,
+    TrackerState,
+)
 from aerial_vantage.tracking.vantage2d import (
     EDGE_ESCAPE,
     EDGE_SAFE,
     EDGE_VANTAGE,
     PlanarRecovery,
+    TargetHistory,
     action_velocity,
+    centring_yaw_rate,
     combine_actions,
     escape_action,
     fov_risk,
@@ -23,6 +32,7 @@ from aerial_vantage.tracking.vantage2d import (
     gap_zones,
     heading_distribution,
     heading_probabilities,
+    history_velocity,
     occlusion_escape_time,
     occlusion_geometry,
     occlusion_risk,
@@ -31,6 +41,7 @@ from aerial_vantage.tracking.vantage2d import (
     subtended_interval,
     vantage_conditions,
     vantage_gradient,
+    vantage_optimum,
     vantage_time,
     wrapped_normal_mass,
     zone_intervals,
@@ -377,3 +388,154 @@ def test_bearing_yaw_rate_by_hand():
     assert bearing_yaw_rate([0, 0], 0.0, point, 1.5, 0.1) == pytest.approx(0.5)
     assert bearing_yaw_rate([0, 0], 0.0, [-1.0, -0.1], 1.5, 0.1) == pytest.approx(-1.5)
     assert bearing_yaw_rate([0, 0], 0.0, [0.0, 0.0], 1.5, 0.1) == 0.0
+
+
+def test_eq_3_7_conservative_constraint_binds_on_the_chord():
+    # r = 4, r' = 1, e = 0.5, v_e' = 0.4, V = 2: the direction of eq. 3.8 violates
+    # e v_r + v_n r' - r v_e' > 0 (1.455 < 1.6), but the half-plane v.c >= 1.6 with
+    # c = (e, r') in (r_hat, n_hat) still cuts the speed disc (2 |c| = 2.24): the optimum of
+    # eq. 3.7 is the end of that chord with the larger V_eff, and the edge stays in vantage mode.
+    g = occlusion_geometry(X, OV, SIDE, [5.0, -0.5], [0.0, 0.4])
+    np.testing.assert_allclose([g.r[0], g.e[0], g.r_prime[0], g.v_e[0]], [4.0, 0.5, 1.0, 0.4])
+    w = np.array([1.0, -0.25])  # r_hat + (r'/r) n_hat
+    c = np.array([0.5, -1.0])  # e r_hat + r' n_hat
+    free = 2.0 * w / np.linalg.norm(w)
+    assert free @ c < 1.6
+    v, feasible = vantage_optimum(g, max_speed=2.0)
+    assert feasible[0]
+    np.testing.assert_allclose(np.linalg.norm(v[0]), 2.0)
+    np.testing.assert_allclose(v[0] @ c, 1.6)
+    # The other end of the chord has the smaller V_eff.
+    foot = 1.6 * c / (c @ c)
+    other = 2.0 * foot - v[0]
+    assert v[0] @ w > other @ w
+    risk = occlusion_risk(g, max_speed=2.0, dt=0.1)
+    assert risk.mode[0] == EDGE_VANTAGE
+    v_eff = v[0] @ w - 0.4
+    np.testing.assert_allclose(risk.v_eff, [v_eff])
+    np.testing.assert_allclose(risk.phi, [3.5 / v_eff])
+    np.testing.assert_allclose(risk.action[0], (3.5 / v_eff) / v_eff * np.linalg.norm(w) * v[0] / 2)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    target=st.tuples(st.floats(-8, 12), st.floats(-8, 8)),
+    v=st.tuples(st.floats(-2, 2), st.floats(-2, 2)),
+    frame=st.floats(-math.pi, math.pi),
+    eta=st.sampled_from([0.75, 1.0]),
+)
+def test_vantage_optimum_beats_every_feasible_velocity(target, v, frame, eta):
+    """The velocity of eq. 3.7 is feasible and no sampled feasible velocity has a larger V_eff."""
+    R = rotation(frame)
+    g = occlusion_geometry(X, (R @ OV[0])[None], SIDE, R @ np.array(target), R @ np.array(v))
+    opt, feasible = vantage_optimum(g, max_speed=2.0, eta=eta)
+    w = g.r_hat[0] + g.r_prime[0] / g.r[0] * g.n_hat[0]
+    c = g.e[0] * g.r_hat[0] + eta * g.r_prime[0] * g.n_hat[0]
+    beta = eta * g.r[0] * g.v_e[0]
+    a = np.linspace(-math.pi, math.pi, 721)
+    samples = np.concatenate([s * np.column_stack([np.cos(a), np.sin(a)]) for s in (0.5, 1.0, 2.0)])
+    ok = samples @ c > beta
+    if not feasible[0]:
+        assert not ok.any()
+        np.testing.assert_array_equal(opt[0], [0.0, 0.0])
+        return
+    assert np.linalg.norm(opt[0]) <= 2.0 + 1e-9
+    assert opt[0] @ c >= beta - 1e-9
+    if ok.any():
+        assert opt[0] @ w >= (samples[ok] @ w).max() - 1e-9
+
+
+def test_escape_in_dr_heads_for_the_vertex():
+    # Target in D_R racing at O_v at V: t_r.v cannot be brought below t_esc (eq. 3.10 is
+    # infeasible), and t_esc = e / v_e' does not depend on the action. The swing has no lever
+    # (r' = 0), so the whole speed goes to the secondary objective t_r.v: along r_hat, at
+    # unit gain the full speed V.
+    q = np.array([2.0, -1.0])
+    v = 2.0 * (OV[0] - q) / np.linalg.norm(OV[0] - q)
+    g = occlusion_geometry(X, OV, SIDE, q, v)
+    assert not g.in_dn[0]
+    risk = occlusion_risk(g, max_speed=2.0, dt=0.1)
+    assert risk.mode[0] == EDGE_ESCAPE
+    np.testing.assert_allclose(risk.t_esc, [math.sqrt(5.0) / 2.0])
+    np.testing.assert_allclose(risk.action, [[0.1 / 2.0, 0.0]])
+    np.testing.assert_allclose(action_velocity(risk.action[0], 2.0, 0.1), [2.0, 0.0])
+
+
+def test_escape_swing_leaves_the_rest_of_the_speed_to_t_rv():
+    # D_N with a short lever (r = 4, r' = 0.5, e = 2) and the target closing at 1.2 m/s: eq. 3.7
+    # is infeasible (r v_e' = 4.8 > V sqrt(e^2 + r'^2) = 4.12). t_esc = 2 / 1.2 s; the swing asks
+    # for V (tau / t_esc) (r'/r) = 0.45 m/s at unit gain, and the rest of V goes along eq. 3.8's
+    # direction (r r_hat + r' n_hat) / |.|.
+    g = occlusion_geometry(X, OV, SIDE, [4.5, -2.0], [0.0, 1.2])
+    np.testing.assert_allclose([g.e[0], g.r_prime[0], g.v_e[0]], [2.0, 0.5, 1.2])
+    risk = occlusion_risk(g, max_speed=2.0, dt=0.1, horizon=3.0)
+    assert risk.mode[0] == EDGE_ESCAPE
+    np.testing.assert_allclose(risk.t_esc, [2.0 / 1.2])
+    swing = (0.1 / 2.0) * (3.0 * 1.2 / 2.0) * 0.125 * np.array([0.0, -1.0])
+    np.testing.assert_allclose(np.linalg.norm(swing) * 2.0**2 / 0.1, 0.45)
+    towards = np.array([4.0, -0.5]) / math.hypot(4.0, 0.5)
+    np.testing.assert_allclose(risk.action[0], swing + (1.0 - 0.45 / 2.0) * (0.1 / 2.0) * towards)
+    assert np.linalg.norm(action_velocity(risk.action[0], 2.0, 0.1)) <= 2.0
+
+
+def test_history_velocity_is_the_least_squares_line():
+    t = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
+    x = np.column_stack([1.0 + 1.5 * t, -2.0 + 0.5 * t])
+    v, sigma = history_velocity(t, x, 0.1)
+    np.testing.assert_allclose(v, [1.5, 0.5])
+    np.testing.assert_allclose(sigma, 0.1 / math.sqrt(np.sum((t - t.mean()) ** 2)))
+    noisy = x + np.random.default_rng(0).normal(0.0, 0.05, x.shape)
+    np.testing.assert_allclose(history_velocity(t, noisy, 0.1)[0], np.polyfit(t, noisy, 1)[0])
+    assert history_velocity([1.0, 1.0], [[0.0, 0.0], [1.0, 1.0]], 0.1)[1] == math.inf
+
+
+def _scene_with_target(position, velocity, time, detected=True, tracked=True):
+    est = TargetEstimate(
+        detected, tracked, np.r_[position, 1.5], np.r_[velocity, 0.0], 2.5, 0, np.r_[position, 1.5]
+    )
+    return LocalScene(
+        TrackerState(np.array([0.0, 0.0, 1.5]), np.zeros(3), 0.0, time),
+        OcclusionPlanes.empty(),
+        RangeSurface(np.zeros((1, 1), bool), np.zeros((0, 3)), 0.0, 10.0),
+        np.zeros((0, 3)),
+        est,
+    )
+
+
+def test_target_history_fits_its_window_and_forgets_a_lost_target():
+    h = TargetHistory(window=4, position_sigma=0.1)
+    noisy = np.array([5.0, 5.0])  # the perception's own (3-point) estimate
+    # Fewer than three detections: the perception's estimate.
+    for k in range(2):
+        v, s = h.update(_scene_with_target([0.2 * k, 0.0], noisy, 0.1 * k))
+        np.testing.assert_array_equal(v, noisy)
+    for k in range(2, 7):
+        v, _ = h.update(_scene_with_target([0.2 * k, 0.0], noisy, 0.1 * k))
+        np.testing.assert_allclose(v, [2.0, 0.0])
+    assert len(h.times) == 4
+    # A missed scan within the hold keeps the fit without adding a point.
+    v, _ = h.update(_scene_with_target([1.2, 0.0], noisy, 0.7, detected=False))
+    np.testing.assert_allclose(v, [2.0, 0.0])
+    assert len(h.times) == 4
+    h.update(_scene_with_target([1.2, 0.0], noisy, 0.8, detected=False, tracked=False))
+    assert h.times == []
+    off = TargetHistory(window=0, position_sigma=0.1)
+    for k in range(5):
+        v, _ = off.update(_scene_with_target([0.2 * k, 0.0], noisy, 0.1 * k))
+    np.testing.assert_array_equal(v, noisy)
+
+
+def test_centring_yaw_turns_with_the_target_and_centres_it():
+    # 180 deg FoV facing +x; target at bearing 30 deg, 2 m away, moving at omega_T = 0.2 rad/s.
+    d = 2.0 * np.array([math.cos(math.pi / 6), math.sin(math.pi / 6)])
+    perp = np.array([-d[1], d[0]]) / 2.0
+    f = fov_risk([0, 0], 0.0, math.pi, d, 0.2 * 2.0 * perp, [0, 0])
+    np.testing.assert_allclose(centring_yaw_rate(f, 1.0, 1.5), 0.2 + math.pi / 6)
+    np.testing.assert_allclose(centring_yaw_rate(f, 0.3, 1.5), 1.5)  # clipped
+    # Centred and still: no turn; the mirror image turns the other way.
+    still = fov_risk([0, 0], 0.0, math.pi, [2.0, 0.0], [0.0, 0.0], [0, 0])
+    assert centring_yaw_rate(still, 0.3, 1.5) == 0.0
+    mirror = fov_risk([0, 0], 0.0, math.pi, d * [1, -1], -0.2 * 2.0 * perp * [-1, 1], [0, 0])
+    np.testing.assert_allclose(centring_yaw_rate(mirror, 1.0, 1.5), -(0.2 + math.pi / 6))
+    omni = fov_risk([0, 0], 0.0, 2 * math.pi, d, [0.0, 1.0], [0, 0])
+    assert centring_yaw_rate(omni, 0.3, 1.5) == 0.0

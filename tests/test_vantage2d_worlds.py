@@ -70,3 +70,13 @@ def test_closed_room_mirrors_room_with_exit():
     minx, miny, maxx, maxy = exit_patch.bounds
     assert (minx, maxx) == pytest.approx((-1.2, 1.2))
     assert 5.8 <= miny and maxy <= 6.2
+
+
+def test_table_3_1_worlds_have_the_half_degree_ring():
+    # Section 3.8's 0.5 deg resolution, made omnidirectional: at 1 deg the maze's first wall,
+    # seen edge-on, hides the opening at its end from perception. The range is the default.
+    for name in ("maze", "city_blocks_2d"):
+        sensor = load_world(WORLDS / f"{name}.toml").sensor
+        assert sensor.azimuth_resolution_deg == 0.5
+        assert sensor.fov_deg == 360.0
+        assert sensor.max_range == 60.0

@@ -17,7 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from aerial_vantage.config import LaserConfig, WorldConfig, load_world
-from aerial_vantage.experiment.metrics import StepRecord, episode_metrics
+from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
 from aerial_vantage.perception import LocalScene, TrackerState
 from aerial_vantage.perception.pipeline import Perception
 from aerial_vantage.sensing.scan import RangeScan
@@ -89,6 +89,16 @@ def tracker_context(world: WorldConfig, laser: LaserConfig) -> TrackerContext:
     )
 
 
+def exposure_slack(tracker: Tracker, max_speed: float, dt: float) -> float:
+    """The slack L (m) of the ``exposed_steps`` metric: the tracker's own lookout distance if
+    it has one (the stealth tracker, sec. 4.1.2), else the default L = V Δt of the stealth
+    tracker (Δt = :data:`~aerial_vantage.tracking.stealth.DEFAULT_LOOKOUT_TIME`)."""
+    from aerial_vantage.tracking.stealth import DEFAULT_LOOKOUT_TIME
+
+    lookout = getattr(tracker, "lookout_distance", None)
+    return float(lookout(dt)) if callable(lookout) else float(max_speed) * DEFAULT_LOOKOUT_TIME
+
+
 def run_episode(
     world: WorldConfig | str,
     tracker: str | Tracker = "servo",
@@ -152,6 +162,7 @@ def run_episode(
         "mobility": mobility,
         "laser": sim.laser_config,
     }
+    slack = exposure_slack(tracker, world.tracker.max_speed, sim.dt)
     for obs in observers:
         obs.start(world, info)
 
@@ -188,6 +199,7 @@ def run_episode(
             command = np.array(
                 [command[0], command[1], PLANAR_ALTITUDE_GAIN * (altitude - tracker_pos[2])]
             )
+        los, depth = sim.tracker_los(), sim.tracker_exposure_depth()
         record = StepRecord(
             step=k,
             time=sim.time,
@@ -200,7 +212,9 @@ def run_episode(
             detected=bool(scene.target.detected),
             tracked=bool(scene.target.tracked),
             collision=False,
-            exposed=sim.tracker_exposed(),
+            los=los,
+            exposure_depth=depth,
+            exposed=is_exposed(los, depth, slack),
             mode=output.mode,
             risk=float(output.diagnostics.get("risk", float("nan"))),
             sde=float(output.diagnostics.get("sde", float("nan"))),
@@ -225,7 +239,7 @@ def run_episode(
             progress(k)
 
     result = EpisodeResult(
-        world.name, tracker.name, seed, records, episode_metrics(records), sim.warnings()
+        world.name, tracker.name, seed, records, episode_metrics(records, slack), sim.warnings()
     )
     for obs in observers:
         obs.finish(result)

@@ -10,12 +10,30 @@ Episode metrics (all from ground truth, never shown to a tracker):
 * ``collisions`` — contact onsets between the tracker and anything else;
 * ``max_tracker_altitude`` — highest tracker z (m);
 * ``step_ms_median`` — median wall time (ms) of sensing + perception + planning per step;
-* ``exposed_steps`` — steps in which the tracker lay inside the target's true visibility
-  region (the stealth metric of chapter 4; computed for planar worlds).
+* ``los_steps`` — steps in which the target had a clear line of sight to the tracker
+  within its range D_max (the same as the tracker's): the raw, symmetric exposure. With the
+  target's omnidirectional view it equals ``visible_steps`` up to the tracker's FoV, so
+  every step that tracks the target also "exposes" the tracker;
+* ``exposed_steps`` — the stealth metric of chapter 4: steps in which the tracker lay in the
+  target's true visibility region (line of sight from the target, range D_max, the true
+  obstacle footprints at the planar altitude) *deeper* than the slack ``exposure_slack``,
+  i.e. it could not have left the target's sight within Δt (L = V Δt). The thesis
+  resolves the symmetric dilemma this way (chapter 4, "Stealth in Tracking": "we assume that
+  the tracker can operate safely near the boundary of the target's visibility region and
+  quickly run outside if it detects risk of exposure. This provides the tracker the 'slack'
+  needed to achieve its dual objectives"). Always <= ``los_steps``. On a world without
+  ``[planar]`` there is no depth, and every line-of-sight step counts;
+* ``exposure_slack`` — that slack (m): the stealth tracker's lookout distance L, and for
+  every other tracker the stealth tracker's default L = V Δt (sec. 4.1.2, Δt =
+  ``DEFAULT_LOOKOUT_TIME`` = 0.5 s), so the metric compares across trackers.
+
+Per step (:class:`StepRecord`, the trajectory CSV): ``los``, ``exposure_depth`` (m, NaN
+without ``[planar]``) and ``exposed``.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -45,8 +63,13 @@ class StepRecord:
     """The tracker's estimate still holds the target (detected or within the hold)."""
     collision: bool
     """A contact onset of the tracker during the step."""
+    los: bool
+    """Ground truth, raw: the target has a clear line of sight to the tracker within range."""
+    exposure_depth: float
+    """Ground truth: depth (m) of the tracker inside the target's true visibility region on
+    the planar slice (0 if hidden; NaN for a world without ``[planar]``)."""
     exposed: bool
-    """The tracker lies in the target's true visibility region (stealth metric)."""
+    """The stealth metric: ``los`` and ``exposure_depth`` deeper than the episode's slack."""
     mode: str
     risk: float
     """Total risk Φ reported by the tracker (NaN if it has none)."""
@@ -63,6 +86,13 @@ class StepRecord:
         return self.sense_ms + self.perceive_ms + self.plan_ms
 
 
+def is_exposed(los: bool, depth: float, slack: float) -> bool:
+    """The stealth metric of one step (module docstring): line of sight, and deeper than
+    ``slack`` (m) inside the target's true visibility region; a NaN depth (no ``[planar]``)
+    counts every line of sight."""
+    return bool(los) and (math.isnan(depth) or depth > slack)
+
+
 def loss_runs(visible: np.ndarray) -> tuple[int, list[int], int | None]:
     """(times_lost, loss_lengths, first_loss_step) of a boolean visibility series."""
     v = np.asarray(visible, dtype=bool)
@@ -75,8 +105,14 @@ def loss_runs(visible: np.ndarray) -> tuple[int, list[int], int | None]:
     return int(lost_at.size), lengths, first
 
 
-def episode_metrics(records: list[StepRecord]) -> dict[str, Any]:
-    """The episode metrics of the module docstring from the step records."""
+def episode_metrics(
+    records: list[StepRecord], exposure_slack: float | None = None
+) -> dict[str, Any]:
+    """The episode metrics of the module docstring from the step records.
+
+    ``exposure_slack`` (m) is the slack the records' ``exposed`` were judged with; it is
+    reported beside ``exposed_steps`` (None if unknown).
+    """
     n = len(records)
     visible = np.array([r.visible for r in records], dtype=bool)
     times_lost, lengths, first = loss_runs(visible) if n else (0, [], None)
@@ -92,7 +128,9 @@ def episode_metrics(records: list[StepRecord]) -> dict[str, Any]:
         "collisions": int(sum(r.collision for r in records)),
         "max_tracker_altitude": float(max(z)) if n else float("nan"),
         "step_ms_median": float(np.median(ms)) if n else float("nan"),
+        "los_steps": int(sum(r.los for r in records)),
         "exposed_steps": int(sum(r.exposed for r in records)),
+        "exposure_slack": None if exposure_slack is None else float(exposure_slack),
     }
 
 

@@ -87,20 +87,22 @@ def default_blueprint(bounds: SceneBounds | None = None, *, planar: bool = False
         line_grid=rrb.LineGrid3D(visible=False),
     )
     states = rrb.StateTimelineView(name="target / tracker mode", origin=P.STATES)
+    visible = [f"/{P.VISIBLE}", f"/{P.DETECTED}", f"/{P.EVENTS}/**"]
+    # the stealth metric (chapter 4) is defined on the planar slice
+    stealth = [_series("exposure depth (m)", P.EXPOSURE_DEPTH)] if planar else []
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(city, states, row_shares=[7, 1]),
             rrb.Vertical(
                 plan,
-                _series(
-                    "visible + events", "/", [f"/{P.VISIBLE}", f"/{P.DETECTED}", f"/{P.EVENTS}/**"]
-                ),
+                _series("visible + events", "/", visible + ([f"/{P.EXPOSED}"] if planar else [])),
                 _series("risk Φ (s)", P.RISK),
                 _series("SDE (m)", P.SDE),
+                *stealth,
                 _series("altitude (m)", "metrics/altitude"),
                 _series("speed (m/s)", "metrics/speed"),
                 rrb.TextLogView(name="events", origin=P.LOG),
-                row_shares=[5, 2, 2, 2, 2, 2, 3],
+                row_shares=[5, 2, 2, 2, *([2] * len(stealth)), 2, 2, 3],
             ),
             column_shares=[3, 2],
         ),

@@ -291,7 +291,8 @@ class RerunRecorder:
                 P.LOG,
                 rr.TextLog(
                     f"finished: visible {100 * m.get('visible_fraction', 0.0):.1f}%, "
-                    f"lost {m.get('times_lost')}x, collisions {m.get('collisions')}, "
+                    f"lost {m.get('times_lost')}x, exposed {m.get('exposed_steps')} steps, "
+                    f"collisions {m.get('collisions')}, "
                     f"events {len(self.events)}",
                     level=rr.TextLogLevel.INFO,
                 ),
@@ -357,6 +358,8 @@ class RerunRecorder:
             (P.SDE, P.COLOR_SDE, "SDE"),
             (P.N_PLANES, P.PLANE_COLORS[0], "occlusion planes"),
             (P.STEP_MS, (200, 200, 200), "sense + perceive + plan (ms)"),
+            (P.EXPOSED, P.COLOR_LOST, "exposed (deeper than L, ground truth)"),
+            (P.EXPOSURE_DEPTH, P.COLOR_LOST, "depth in the target's view (ground truth)"),
         ):
             rec.log(path, rr.SeriesLines(colors=[color], names=name), static=True)
         for kind, (_, color, marker) in EVENT_STYLE.items():
@@ -766,6 +769,9 @@ class RerunRecorder:
         rec.log(P.TARGET_ALTITUDE, rr.Scalars(float(record.target_pos[2])))
         rec.log(P.N_PLANES, rr.Scalars(float(record.n_planes)))
         rec.log(P.STEP_MS, rr.Scalars(float(record.sense_ms + record.perceive_ms + record.plan_ms)))
+        rec.log(P.EXPOSED, rr.Scalars(float(record.exposed)))
+        if np.isfinite(record.exposure_depth):
+            rec.log(P.EXPOSURE_DEPTH, rr.Scalars(float(record.exposure_depth)))
         if np.isfinite(record.risk):
             rec.log(P.RISK, rr.Scalars(record.risk))
         if np.isfinite(record.sde):

@@ -39,6 +39,8 @@ def record_snapshot(
         detected=bool(scene.target.detected),
         tracked=bool(scene.target.tracked),
         collision=False,
+        los=False,
+        exposure_depth=float("nan"),
         exposed=False,
         mode=MODE_IDLE,
         risk=float("nan"),

@@ -14,6 +14,7 @@ Accessors are named (``body_position("tracker")``); nothing outside ``sim/`` ind
 
 from __future__ import annotations
 
+import functools
 import math
 
 import mujoco
@@ -28,6 +29,7 @@ from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim.dynamics import DYNAMICS_MODES, VelocityController, clip_norm
 from aerial_vantage.sim.raycast import BodyCaster, MujocoRayCaster, geomgroup, segment_clear
 from aerial_vantage.sim.target import make_motion
+from aerial_vantage.tracking.stealth_geometry import Occluders, exposure_depth
 from aerial_vantage.world.builder import (
     GROUP_GROUND,
     GROUP_HELI_VISUAL,
@@ -37,7 +39,7 @@ from aerial_vantage.world.builder import (
     build_world,
     static_geom_names,
 )
-from aerial_vantage.world.geometry import world_boxes
+from aerial_vantage.world.geometry import footprint_polygons, world_boxes
 from aerial_vantage.world.mesh import boxes_mesh
 
 LASER_BACKENDS = ("mujoco", "embree")
@@ -66,7 +68,8 @@ def choose_backend(
         return backend
     n_static = len(world.buildings) + len(world.walls)
     azimuths, elevations = ray_grid(laser or world.sensor)
-    big = azimuths.size * elevations.size >= AUTO_EMBREE_MIN_RAYS or n_static > AUTO_EMBREE_MIN_STATIC
+    rays = azimuths.size * elevations.size
+    big = rays >= AUTO_EMBREE_MIN_RAYS or n_static > AUTO_EMBREE_MIN_STATIC
     return "embree" if big and embree_available() else "mujoco"
 
 
@@ -280,16 +283,44 @@ class Simulation:
                     return False
         return self.segment_clear(a, b)
 
-    def tracker_exposed(self) -> bool:
-        """Ground truth of the stealth metric (chapter 4): the tracker lies in the target's
-        true visibility region, i.e. the line of sight from the target to the tracker is clear
-        of static geoms and within the same range D_max. The target's view is omnidirectional,
-        so this differs from :meth:`target_visible` only by the tracker's field of view."""
+    # Ground truth of the stealth metric (chapter 4). The true obstacles below are held by the
+    # simulation alone; no tracker sees them.
+
+    def tracker_los(self) -> bool:
+        """Ground truth, raw: the line of sight from the target to the tracker's laser is clear
+        of static geoms and within the same range D_max. Symmetric: the target's view is
+        omnidirectional, so this differs from :meth:`target_visible` only by the tracker's
+        field of view (the ``los`` of the metrics)."""
         a = self.body_position(TARGET)
         b = self.sensor_position()
         if float(np.linalg.norm(b - a)) > self.laser_config.max_range:
             return False
         return self.segment_clear(a, b)
+
+    @functools.cached_property
+    def _occluders(self) -> Occluders | None:
+        """The true obstacle footprints cut by the planar slice (boxes with 0 <= z < height),
+        one convex piece per box; None for a world without ``[planar]``."""
+        if self.world.planar is None:
+            return None
+        z = float(self.world.planar.altitude)
+        boxes = world_boxes(self.world)
+        return Occluders.from_geometry(footprint_polygons(boxes)[boxes.height > z])
+
+    def tracker_exposure_depth(self) -> float:
+        """Ground truth: how deep (m) the tracker lies inside the target's true visibility
+        region on the planar slice (line of sight from the target, range D_max, the true
+        footprints at the planar altitude); 0.0 when hidden, NaN for a world without
+        ``[planar]`` (chapter 4 is planar); see
+        :func:`~aerial_vantage.tracking.stealth_geometry.exposure_depth`."""
+        if self._occluders is None:
+            return float("nan")
+        return exposure_depth(
+            self.sensor_position(),
+            self.body_position(TARGET),
+            self._occluders,
+            self.laser_config.max_range,
+        )
 
     def tracker_in_contact(self) -> bool:
         """True if any contact involves one of the tracker's geoms."""

@@ -15,9 +15,11 @@
   closer edge gets the higher risk), normalised over the occlusion and range edges.
 
 Both get the vantage tracker's emergency actions, as in the thesis' comparisons (section
-3.7.1): the constraints of section 3.6 (:mod:`~aerial_vantage.tracking.planar_constraints`)
-and, for sde2d, the local recovery of section 3.6.3. The sensor-limit edges (section 3.4.2)
-use the shared terms of :mod:`~aerial_vantage.tracking.vantage2d` for sde2d, so that the
+3.7.1): the constraints of section 3.6 (:mod:`~aerial_vantage.tracking.planar_constraints`,
+with the FoV cone of a limited FoV) and, for sde2d, the local recovery of section 3.6.3. The
+sensor-limit edges (section 3.4.2) use the shared terms of
+:mod:`~aerial_vantage.tracking.vantage2d` for sde2d — the target velocity from the same short
+history of detections, the same range-edge term and FoV yaw, the same gain — so that the
 comparison with vantage2d isolates the occlusion risk; servo2d turns its FoV onto the target.
 
 Symbols as in :mod:`aerial_vantage.tracking.vantage2d` (r, r̂, n̂, e, r', δθ).
@@ -40,7 +42,9 @@ from aerial_vantage.tracking.vantage2d import (
     RECOVER_DONE,
     TWO_PI,
     PlanarRecovery,
+    TargetHistory,
     bearing_yaw_rate,
+    centring_yaw_rate,
     check_non_negative,
     check_positive,
     combine_actions,
@@ -121,6 +125,9 @@ class Servo2DParams:
     """Yaw-rate bound (rad/s) for keeping the target centred in a limited FoV."""
     avoid_obstacles: bool = True
     """Obstacle avoidance, eq. 3.24."""
+    fov_margin: float = math.radians(45.0)
+    """Margin (rad) of the FoV cone the velocity is kept in for a limited FoV (shared with
+    the other planar trackers; the servo flies at the target, inside the cone)."""
     local_recovery: bool = False
     """Use the local recovery of section 3.6.3 instead of heading straight for the last seen
     position (the thesis' servo does the latter, section 3.7.2)."""
@@ -131,7 +138,7 @@ class Servo2DParams:
 
     def __post_init__(self) -> None:
         check_positive(self, ("gain", "max_yaw_rate", "arrive_tolerance"))
-        check_non_negative(self, ("standoff", "recovery_steps"))
+        check_non_negative(self, ("standoff", "recovery_steps", "fov_margin"))
 
 
 class Servo2DTracker:
@@ -190,8 +197,9 @@ class Servo2DTracker:
 class SDE2DParams:
     """Parameters of the planar SDE tracker."""
 
-    gain: float = 1.0
-    """Dimensionless gain: the velocity is gain V² Δt Σ p_i (-∇φ_i), clipped to V."""
+    gain: float = 3.0
+    """Dimensionless gain: the velocity is gain V² Δt Σ p_i (-∇φ_i), clipped to V, and the
+    range edge's gain V² / Δt (the shared term); the same value as vantage2d's gain."""
     max_yaw_rate: float = 1.5
     """Yaw-rate bound (rad/s) for guarding FoV edges (eqs. 3.16-3.17)."""
     escape_horizon: float = 3.0
@@ -199,14 +207,28 @@ class SDE2DParams:
     (:func:`~aerial_vantage.tracking.vantage2d.escape_action`)."""
     avoid_obstacles: bool = True
     """Obstacle avoidance, eq. 3.24."""
+    fov_margin: float = math.radians(45.0)
+    """Margin (rad) of the FoV cone the velocity is kept in for a limited FoV, as vantage2d."""
+    fov_centring: float = 0.3
+    """τ_c (s) of the FoV yaw, as vantage2d
+    (:func:`~aerial_vantage.tracking.vantage2d.centring_yaw_rate`); 0 = the escape-rate yaw."""
+    velocity_window: int = 6
+    """Detections of the target's short history for v' of the sensor-limit terms, as
+    vantage2d (:class:`~aerial_vantage.tracking.vantage2d.TargetHistory`)."""
+    position_sigma: float = 0.1
+    """σ_p (m) of a detected target position."""
     recovery_steps: int = 10
     """Swing steps of the local recovery of section 3.6.3."""
     arrive_tolerance: float = 0.5
     """Distance (m) to the last seen position at which recovery gives up."""
 
     def __post_init__(self) -> None:
-        check_positive(self, ("max_yaw_rate", "escape_horizon", "arrive_tolerance"))
-        check_non_negative(self, ("gain", "recovery_steps"))
+        check_positive(
+            self, ("max_yaw_rate", "escape_horizon", "arrive_tolerance", "position_sigma")
+        )
+        check_non_negative(
+            self, ("gain", "recovery_steps", "fov_margin", "fov_centring", "velocity_window")
+        )
 
 
 class SDE2DTracker:
@@ -220,6 +242,7 @@ class SDE2DTracker:
         self.context = context
         self.params = params = SDE2DParams() if params is None else params
         self.recovery = PlanarRecovery(params.recovery_steps, params.arrive_tolerance)
+        self.history = TargetHistory(params.velocity_window, params.position_sigma)
         self.reset()
 
     @classmethod
@@ -227,8 +250,9 @@ class SDE2DTracker:
         return cls(context, build_params(SDE2DParams, cls.name, params))
 
     def reset(self) -> None:
-        """Forget the recovery memory."""
+        """Forget the recovery memory and the target's history."""
         self.recovery.reset()
+        self.history.reset()
 
     def act(self, scene: LocalScene, dt: float) -> TrackerOutput:
         planar = require_planar(scene, self.name)
@@ -238,6 +262,7 @@ class SDE2DTracker:
         target = np.asarray(est.position, dtype=np.float64)[:2]
         diagnostics: dict[str, Any] = {"risk": 0.0, "sde": math.nan}
         V = self.context.max_speed
+        target_velocity, _ = self.history.update(scene)
 
         if not (est.tracked and np.all(np.isfinite(target))):
             v_request, phase = self.recovery.velocity(origin, V)
@@ -251,7 +276,6 @@ class SDE2DTracker:
                 self, planar, scene, v_request, yaw_rate, mode, diagnostics, dt
             )
 
-        target_velocity = np.nan_to_num(np.asarray(est.velocity, dtype=np.float64)[:2])
         edges = gap_geometries(planar)
         if est.detected:
             self.recovery.observe(planar, target, edges)
@@ -298,6 +322,8 @@ class SDE2DTracker:
             w_max = self.params.max_yaw_rate
             if (fov.delta_theta < 0).any():
                 yaw_rate = w_max * (1.0 if fov.delta_theta[1] < 0 else -1.0)
+            elif self.params.fov_centring > 0:
+                yaw_rate = centring_yaw_rate(fov, self.params.fov_centring, w_max)
             else:
                 turn = escape_action(fov.t_esc, np.array([-1.0, 1.0]), w_max, dt, tau)
                 omega = float(turn.sum()) * self.params.gain * w_max**2 / dt

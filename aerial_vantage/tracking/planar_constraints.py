@@ -12,7 +12,11 @@ points directly as on the hardware of section 3.8:
 
     C = { q : d(q, B) <= s_r + s_b }                                         (eq. 3.24)
 
-with s_r the tracker's radius and s_b its braking distance towards each point. Linearising
+with s_r the tracker's radius and s_b its braking distance towards each point. A sensor with
+a limited FoV adds a second constraint (:func:`fov_cone`): its rigid mounting turns the FoV
+with the body, and a base that turns to face its velocity (the differential drive of section
+3.8) would turn it off the target by moving outside the cone of half-angle fov/2 - margin
+about the target's bearing. Linearising
 the risk about the tracker position (eq. 3.23), φ(x + Δx) ≈ φ(x) + ∇φ·Δx, the constrained
 minimum lies at a vertex of L; the vertices are projected on v* = -∇Φ and the best one is
 taken (section 3.6.1).
@@ -26,6 +30,7 @@ Symbols
 s_r     tracker radius (m)
 s_b     braking distance (m): v_b² / (2 a_max), v_b = approach speed towards a point
 R, C, L reachable, constraint and feasible regions (shapely geometries)
+β       bearing of the target from the tracker (rad); ψ the cone's half-angle (rad)
 """
 
 from __future__ import annotations
@@ -58,6 +63,45 @@ STATUS_STAY = "stay"
 STATUS_CLEARANCE = "clearance"
 """The tracker is already inside C: back away from the violated obstacle points, keeping the
 part of the request that slides along them."""
+
+
+def fov_cone(velocity: ArrayLike, bearing: float, half_angle: float) -> NDArray[np.float64]:
+    """Keep a velocity inside the cone of half-angle ψ about the target's bearing β.
+
+    The FoV constraint of a rigidly mounted sensor with a limited FoV (section 3.4.2: "if
+    the sensor is attached rigidly to the tracker base, the turning of the tracker itself
+    acts to rotate the FoV"): a base that turns to face its velocity keeps the target in
+    view only while it moves within ψ = fov/2 - margin of β. A velocity outside the cone is
+    replaced by its projection on the nearer side of the cone (zero if it points away from
+    both), which is continuous in the velocity; one inside is kept exactly.
+
+    Parameters
+    ----------
+    velocity : (2,) float64
+        Requested velocity (m/s).
+    bearing : float
+        β (rad).
+    half_angle : float
+        ψ (rad), >= 0; ψ >= π leaves every velocity unchanged.
+
+    Returns
+    -------
+    (2,) float64
+        The constrained velocity (m/s), never longer than ``velocity``.
+    """
+    v = np.asarray(velocity, dtype=np.float64)
+    if v.shape != (2,):
+        raise ValueError(f"velocity must have shape (2,), got {v.shape}")
+    if not half_angle >= 0:
+        raise ValueError(f"half_angle must be >= 0, got {half_angle}")
+    if half_angle >= np.pi or not np.any(v) or not np.isfinite(bearing):
+        return v.copy()
+    off = float(np.angle(np.exp(1j * (np.arctan2(v[1], v[0]) - bearing))))  # wrapped to (-π, π]
+    if abs(off) <= half_angle:
+        return v.copy()
+    side = bearing + np.copysign(half_angle, off)
+    b = np.array([np.cos(side), np.sin(side)])
+    return max(float(v @ b), 0.0) * b
 
 
 def sagitta(step: float, radius: ArrayLike) -> NDArray[np.float64]:

@@ -14,12 +14,14 @@ chapter-3 tracker of that risk (:class:`~aerial_vantage.tracking.baselines2d.SDE
 :class:`~aerial_vantage.tracking.vantage2d.Vantage2DTracker`) runs inside this one and gives
 the unconstrained action; only its direction enters the linear program of Theorem 3.
 
-Two engineering choices beyond the thesis, both parameters: the lookout band starts
-``margin`` inside V′ (the estimated G′ carries the target estimate's error, so a tracker right
-on it may already be hidden), and R has the radius |v*| Δt of the request's speed, as for the
-chapter-3 trackers (a target in no danger asks for no motion, where the vertex rule alone
-always jumps to the rim of 𝓛). V′ is built for the predicted target x′ + v′ Δt (the problem
-statement of sec. 4.1.2 asks for x(t+1) ∈ S(t+1)).
+Two engineering choices beyond the thesis, both parameters: the lookout band is the part of
+S_g deeper than ``margin_fraction`` L inside V′, {q ∈ V′ : m L <= dist(q, G′) <= L} (the
+estimated G′ carries the target estimate's error, so a tracker right on it may already be
+hidden; the band stays within S_g, so a tracker in it can leave the target's sight within
+Δt, as the ``exposed_steps`` metric checks against ground truth), and R has the radius
+|v*| Δt of the request's speed, as for the chapter-3 trackers (a target in no danger asks for
+no motion, where the vertex rule alone always jumps to the rim of 𝓛). V′ is built for the
+predicted target x′ + v′ Δt (the problem statement of sec. 4.1.2 asks for x(t+1) ∈ S(t+1)).
 
 Emergencies: a lost target triggers the chapter-3 tracker's local recovery (sec. 3.6.3, as
 in the maze of sec. 4.3.4); a tracker whose 𝓛 is empty believes itself exposed and runs for
@@ -32,7 +34,7 @@ Symbols
 x, x′      tracker and target positions; the geometry is built relative to x (Δx coordinates)
 V, V′      tracker's visibility polygon, target's visibility inside it
 G′, O_v    stealth edge and its supporting obstacle vertex
-L          lookout distance (m), L = V Δt by default
+L          lookout distance (m), L = V Δt by default, Δt = ``lookout_time`` (0.5 s)
 S′_g, S    lookout region of one stealth edge, their union
 R, C, 𝓛    reachable disc (radius V Δt), clearance region (eq. 3.24), feasible region
 v*         the unconstrained action of the chosen risk (its direction is -∇Φ)
@@ -81,12 +83,24 @@ STAY_TOL = 1e-7
 """Slack (m) of the test that the tracker's own position lies in a region."""
 
 
+DEFAULT_LOOKOUT_TIME = 0.5
+"""Default Δt (s) of L = V Δt. The thesis leaves Δt as "a determined time span" (sec. 4.1.2).
+One control period (0.1 s, L = 0.2 m at V = 2 m/s) makes the lookout band thinner than what
+the tracker can know of the target's view: the target estimate on the planar slice is off by
+0.3-1 m where the target half hides behind a corner, exactly where the stealth edges move.
+Five periods give L = 1 m at V = 2 m/s; the ``exposed_steps`` metric uses the same slack for
+every tracker."""
+
+
 @dataclass(frozen=True)
 class StealthParams:
     """Parameters of the stealth tracker (``tracker_params`` of a run)."""
 
     lookout: float = 0.0
-    """Lookout distance L (m) of sec. 4.1.2; 0 = V Δt, the thesis' choice."""
+    """Lookout distance L (m) of sec. 4.1.2; 0 = V Δt with Δt = ``lookout_time``."""
+    lookout_time: float = DEFAULT_LOOKOUT_TIME
+    """Δt (s) of L = V Δt: the "determined time span" within which the tracker must be able to
+    leave the target's sight (sec. 4.1.2)."""
     risk: str = "vantage"
     """Risk Φ: ``"vantage"`` (chapter 3) or ``"sde"`` (the thesis' experiments, sec. 4.3; it
     drives to the rim of 𝓛 even when the target is safe, and lost the target more often in
@@ -103,11 +117,12 @@ class StealthParams:
     """Distance (m) to the last seen position at which recovery gives up."""
     max_yaw_rate: float = 1.5
     """Yaw-rate bound (rad/s) for a limited FoV (eqs. 3.16-3.17)."""
-    margin: float = 0.25
-    """Safety depth (m) inside V′: the lookout band is {q ∈ V′ : margin <= dist(q, G′) <=
-    margin + L}. The estimated G′ is off by the target estimate's error (the centroid of
-    last sweep's hits) and the laser's corner sampling, so a tracker right on it may already
-    have lost the target."""
+    margin_fraction: float = 0.5
+    """m, in [0, 1): the lookout band is {q ∈ V′ : m L <= dist(q, G′) <= L}, the part of
+    S_g (sec. 4.1.2) at least m L deep. The estimated G′ is off by the target estimate's
+    error (the centroid of last sweep's hits) and the laser's corner sampling, so a tracker
+    right on it may already have lost the target; a band wider than S_g would leave it
+    unable to run outside within Δt."""
     predict: bool = True
     """Build V′ for the predicted target x′(t+1) = x′ + v′ Δt: the problem statement of
     sec. 4.1.2 asks for x′(t+1) ∈ V(x(t+1)) and x(t+1) ∈ S(t+1)."""
@@ -118,12 +133,17 @@ class StealthParams:
                 f"tracker 'stealth2d': parameter 'risk' must be one of {', '.join(RISKS)}, "
                 f"got {self.risk!r}"
             )
-        for key in ("lookout", "recovery_steps", "margin"):
+        for key in ("lookout", "lookout_time", "recovery_steps"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
                 raise UserError(
                     f"tracker 'stealth2d': parameter {key!r} must be a number >= 0, got {value!r}"
                 )
+        if not (math.isfinite(self.margin_fraction) and 0.0 <= self.margin_fraction < 1.0):
+            raise UserError(
+                "tracker 'stealth2d': parameter 'margin_fraction' must be a number in [0, 1), "
+                f"got {self.margin_fraction!r}"
+            )
         for key in ("sigma", "arrive_tolerance", "max_yaw_rate"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0):
@@ -144,8 +164,8 @@ class StealthPlan:
     edges : sg.StealthEdges
         Its stealth edges G′.
     lookouts : list of shapely.Polygon
-        The lookout band of each stealth edge: S′_g of width L + margin, minus the first
-        ``margin`` of depth into V′ (empty for unsupported edges).
+        The lookout band of each stealth edge: S′_g of width L, minus the first
+        ``margin_fraction`` L of depth into V′ (empty for unsupported edges).
     feasible : sg.FeasibleRegion
         𝓛 (eq. 4.2).
     lookout : float
@@ -160,7 +180,15 @@ class StealthPlan:
 
 
 class StealthTracker:
-    """Track the target on ``scene.planar`` from inside the lookout regions (chapter 4)."""
+    """Track the target on ``scene.planar`` from inside the lookout regions (chapter 4).
+
+    Besides the chapter-3 tracker's, the diagnostics of :meth:`act` hold ``stealth_status``
+    (``STATUS_*``), ``lookout`` (L, m), ``v_prime`` ((m, 2) V′), ``stealth_edges``
+    ((g, 2, 2) G′ from O_v to the far end), ``lookout_regions`` / ``feasible_region`` /
+    ``feasible_pieces`` (rings, for recordings), ``in_lookout`` (the tracker stands in a
+    lookout band) and ``lookout_vertices`` ((j, 2) the O_v of every band it stands in: which
+    lookout region it uses, so a switch between regions shows as a change of O_v).
+    """
 
     name: ClassVar[str] = "stealth2d"
     planar: ClassVar[bool] = True
@@ -190,8 +218,11 @@ class StealthTracker:
         self.risk_tracker.reset()
 
     def lookout_distance(self, dt: float) -> float:
-        """L (m): the parameter, or V Δt (sec. 4.1.2)."""
-        return self.params.lookout if self.params.lookout > 0 else self.context.max_speed * dt
+        """L (m): the parameter, or V Δt (sec. 4.1.2) with Δt = ``lookout_time`` (not the
+        control period ``dt``, which only bounds one step's reach)."""
+        if self.params.lookout > 0:
+            return self.params.lookout
+        return self.context.max_speed * self.params.lookout_time
 
     def plan(
         self,
@@ -222,11 +253,11 @@ class StealthTracker:
         )
         lookout = self.lookout_distance(dt)
         v_prime = vis.shape()
-        margin = self.params.margin
+        margin = self.params.margin_fraction * lookout
         keep_in = v_prime.buffer(-margin, join_style="mitre") if margin > 0 else v_prime
         lookouts = [
             s.intersection(keep_in) if not s.is_empty else s
-            for s in sg.lookout_regions(vis.edges, lookout + margin, self.params.drop_ov_cap)
+            for s in sg.lookout_regions(vis.edges, lookout, self.params.drop_ov_cap)
         ]
         reach = self.context.max_speed * dt if reach is None else reach
         feasible = sg.feasible_region(reachable_region(reach), lookouts, avoid=clearance)
@@ -282,7 +313,8 @@ class StealthTracker:
         if speed > self.context.max_speed:
             velocity = velocity * (self.context.max_speed / speed)
 
-        s_union = shapely.union_all(plan.lookouts) if plan.lookouts else shapely.Polygon()
+        here = shapely.Point(x).buffer(STAY_TOL)
+        inside = np.array([not s.is_empty and s.intersects(here) for s in plan.lookouts], bool)
         diagnostics.update(
             stealth_status=status,
             lookout=plan.lookout,
@@ -291,7 +323,8 @@ class StealthTracker:
             lookout_regions=[r for s in plan.lookouts for r in sg.geometry_rings(s)],
             feasible_region=sg.geometry_rings(plan.feasible.region),
             feasible_pieces=plan.feasible.pieces,
-            in_lookout=bool(s_union.buffer(STAY_TOL).contains(shapely.Point(x))),
+            in_lookout=bool(inside.any()),
+            lookout_vertices=plan.edges.start[inside].reshape(-1, 2),
         )
         out = np.zeros(3)
         out[:2] = velocity

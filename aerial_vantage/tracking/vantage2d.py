@@ -3,16 +3,18 @@
 Sections implemented here:
 
 * 3.3   vantage time t_r.v (eq. 3.4) vs escape time t_esc (eq. 3.5); t_r.v is optimised
-        conservatively, only while t_r.v < t_esc, else t_esc.
+        conservatively, subject to t_r.v < t_esc, and t_esc only where that is infeasible.
 * 3.4.1 occlusion edges: the danger zone D split into D_N and D_R, the risk φ (eqs. 3.6,
-        3.9), its gradient (eqs. 3.8, 3.11) and the constraints (eqs. 3.7, 3.10).
-* 3.4.2 sensor limits: FoV edges by rotating the body (ω_R, eqs. 3.16-3.17), range edges
-        D_max and D_min (eqs. 3.18-3.19).
-* 3.5   multiple edges: heading probabilities over gap zones of width δ with the overlap
-        split of eq. 3.21, and the combination v* = Σ p_i v_i* (eq. 3.20).
+        3.9), its gradient (eqs. 3.8, 3.11) and the constrained optimum of eqs. 3.7, 3.10.
+* 3.4.2 sensor limits: FoV edges by rotating the body (ω_R, eqs. 3.16-3.17: turning with
+        the target and centring it), range edges D_max and D_min (eqs. 3.18-3.19).
+* 3.5   multiple edges: the target's velocity from a short history of detections, heading
+        probabilities over gap zones of width δ with the overlap split of eq. 3.21, and the
+        combination v* = Σ p_i v_i* (eq. 3.20).
 * 3.6.3 local target recovery.
 
-The constraints of section 3.6 (feasible region, eq. 3.24, vertex choice) are in
+The constraints of section 3.6 (feasible region, eq. 3.24, vertex choice, and the FoV cone
+of a rigidly mounted sensor with a limited FoV) are in
 :mod:`aerial_vantage.tracking.planar_constraints`.
 
 Symbols (fig. 3.7), per occlusion gap G abutting the obstacle vertex O_v:
@@ -64,7 +66,7 @@ from aerial_vantage.perception.scene import (
 )
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, TrackerOutput
 from aerial_vantage.tracking.mobility import wrap_angle
-from aerial_vantage.tracking.planar_constraints import constrain_action
+from aerial_vantage.tracking.planar_constraints import constrain_action, fov_cone
 from aerial_vantage.tracking.registry import TrackerContext, build_params
 
 EPS = 1e-9
@@ -311,7 +313,9 @@ class OcclusionRisk:
     v_eff : (g,) float64
         V_eff at the optimum (m/s).
     action : (g, 2) float64
-        v_i*: -∇t_r.v (eqs. 3.8 / 3.11) in EDGE_VANTAGE, ∇t_esc in EDGE_ESCAPE, 0 in EDGE_SAFE.
+        v_i*: -∇t_r.v (eqs. 3.8 / 3.11) along the optimum of eq. 3.7 in EDGE_VANTAGE; in
+        EDGE_ESCAPE ∇t_esc, then the speed it leaves along eq. 3.8's direction
+        (:func:`occlusion_risk`); 0 in EDGE_SAFE.
     mode : (g,) int8
         EDGE_SAFE, EDGE_VANTAGE or EDGE_ESCAPE.
     """
@@ -323,53 +327,114 @@ class OcclusionRisk:
     mode: NDArray[np.int8]
 
 
+def vantage_optimum(
+    geom: OcclusionGeometry, max_speed: float, eta: float = 1.0
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """The optimum of eq. 3.7 (eq. 3.10 in D_R): the velocity that minimises t_r.v.
+
+    Minimising t_r.v = (η r - e) / V_eff for a target inside D maximises
+    V_eff = v·w - v_e' with w = r̂ + (r'/r) n̂, subject to |v| <= V and the conservative
+    constraint t_r.v < t_esc, e v_r + η (v_n r' - r v_e') > 0, i.e. v·c > β with
+    c = e r̂ + η r' n̂ and β = η r v_e' (a half-plane). Without the half-plane the optimum is
+    v = V w / |w| (the direction of eq. 3.8, eq. 3.13). When that point violates it but the
+    half-plane still cuts the disc (V |c| > β), the optimum lies on the chord v·c = β, at
+    the end with the larger v·w. When V |c| <= β no action keeps t_r.v below t_esc: the
+    problem is infeasible and the edge switches to t_esc (section 3.3). The "gains"
+    constraint of eq. 3.7 (V_eff > 0) is checked on the result by the caller.
+
+    Parameters
+    ----------
+    geom : OcclusionGeometry
+        g gaps; those with r = 0 are reported infeasible.
+    max_speed : float
+        V (m/s).
+    eta : float
+        η = V'/V.
+
+    Returns
+    -------
+    v : (g, 2) float64
+        The optimal velocity (m/s); 0 where infeasible.
+    feasible : (g,) bool
+    """
+    r, e, rp, v_e = geom.r, geom.e, geom.r_prime, geom.v_e
+    valid = r > EPS
+    k = rp / np.where(valid, r, 1.0)
+    w = geom.r_hat + k[:, None] * geom.n_hat
+    c = e[:, None] * geom.r_hat + (eta * rp)[:, None] * geom.n_hat
+    beta = eta * r * v_e
+    w_norm = np.linalg.norm(w, axis=1)
+    c_norm = np.linalg.norm(c, axis=1)
+    v = max_speed * w / np.where(w_norm > EPS, w_norm, 1.0)[:, None]
+    free = valid & (np.einsum("gi,gi->g", v, c) > beta)
+    chord = valid & ~free & (max_speed * c_norm > beta + EPS)
+    if chord.any():
+        c_hat = c[chord] / c_norm[chord, None]
+        c_perp = np.stack([-c_hat[:, 1], c_hat[:, 0]], axis=1)
+        foot = (beta[chord] / c_norm[chord])[:, None] * c_hat
+        half = np.sqrt(np.maximum(max_speed**2 - np.einsum("gi,gi->g", foot, foot), 0.0))
+        side = np.where(np.einsum("gi,gi->g", c_perp, w[chord]) >= 0.0, 1.0, -1.0)
+        v[chord] = foot + (side * half)[:, None] * c_perp
+    feasible = free | chord
+    v[~feasible] = 0.0
+    return v, feasible
+
+
 def occlusion_risk(
     geom: OcclusionGeometry, max_speed: float, dt: float, eta: float = 1.0, horizon: float = 3.0
 ) -> OcclusionRisk:
     """Risk φ and action v_i* of each occlusion gap with the conservative switch of section 3.3.
 
-    The optimum of eq. 3.7 (eq. 3.10) under |v| <= V maximises V_eff = v·(r̂ + (r'/r) n̂) - v_e',
-    so it is v = V (r r̂ + r' n̂) / sqrt(r² + r'²) (the direction of eq. 3.8, cf. eq. 3.13) with
-    V_eff = V sqrt(1 + (r'/r)²) - v_e'. When the target is inside D (η r > e) and that action
-    satisfies both constraints of eq. 3.7, t_r.v is minimised and the action is -∇φ of
-    eq. 3.8 there; otherwise losing the target through G cannot be prevented and t_esc is
-    maximised instead: ∇t_esc = e (r'/r) / v_e'² n̂ for the tracker at rest, i.e. the swing
-    n̂ with the lever r'/r, zero in D_R where the tracker's motion does not change the
-    target's distance to O_v; its size follows the escape rate (:func:`escape_action`).
-    Outside D the target is safe (Theorem 1) and the edge asks for nothing.
+    Inside D (η r > e) t_r.v is minimised subject to the constraints of eq. 3.7 (eq. 3.10)
+    (:func:`vantage_optimum`). Where the optimum exists and D gains on the target there
+    (V_eff > 0), the edge is in EDGE_VANTAGE with φ = t_r.v at the optimum and the action
+    along the optimal velocity, sized by the gradient of eq. 3.8, |∇φ| = (φ / V_eff) |w|
+    ("the magnitude of v acts as a weight", section 3.4.1): without the conservative
+    constraint active this is exactly -∇φ = (φ / V_eff) ((r'/r) n̂ + r̂) of eq. 3.8 (eq. 3.11
+    in D_R).
 
-    At r' = 0 both cases of D meet with identical φ and action, so the action is continuous
-    across the D_N / D_R boundary (remark after eq. 3.11).
+    Otherwise losing the target through G cannot be prevented and t_esc is maximised
+    instead (section 3.3): ∇t_esc = e (r'/r) / v_e'² n̂ for the tracker at rest, the swing n̂
+    with the lever r'/r, sized by the escape rate (:func:`escape_action`). t_esc does not
+    depend on v_r, and in D_R, where the target's nearest point of G is O_v, not on the
+    action at all; the speed the swing leaves over (at unit gain, V - |swing| V²/Δt) therefore
+    goes to the secondary objective, t_r.v, along eq. 3.8's direction (r r̂ + r' n̂) — the
+    direction of the local recovery of section 3.6.3 that follows the escape — instead of
+    idling while the target walks to the gap. Outside D the target is safe (Theorem 1) and
+    the edge asks for nothing.
+
+    At r' = 0 both cases of D meet with identical φ and action in either mode, so the action
+    is continuous across the D_N / D_R boundary (remark after eq. 3.11).
     """
     r, e, rp, v_e = geom.r, geom.e, geom.r_prime, geom.v_e
     valid = r > EPS
     r_safe = np.where(valid, r, 1.0)
     k = rp / r_safe
-    norm = np.sqrt(1.0 + k**2)
-    v_r = max_speed / norm
-    v_n = max_speed * k / norm
-    v_eff = effective_velocity(v_r, v_n, r_safe, rp, v_e)
-    gains, conservative = vantage_conditions(r_safe, e, rp, v_r, v_n, v_e, eta)
+    w = geom.r_hat + k[:, None] * geom.n_hat
+    w_norm = np.linalg.norm(w, axis=1)
+    v_opt, feasible = vantage_optimum(geom, max_speed, eta)
+    v_eff = np.einsum("gi,gi->g", v_opt, w) - v_e
+    no_opt = ~feasible
+    # Where eq. 3.7 has no optimum, report V_eff of the unconstrained direction.
+    v_eff[no_opt] = max_speed * w_norm[no_opt] - v_e[no_opt]
     in_d = (eta * r - e > 0) & valid
     with np.errstate(divide="ignore", invalid="ignore"):
         phi = np.where(valid, (eta * r - e) / np.where(np.abs(v_eff) > EPS, v_eff, EPS), -np.inf)
     t_esc = occlusion_escape_time(e, r_safe, rp, 0.0, v_e)
-    vantage = in_d & gains & conservative
+    vantage = in_d & feasible & (v_eff > EPS)
     escape = in_d & ~vantage
     action = np.zeros((r.shape[0], 2))
     if vantage.any():
-        action[vantage] = vantage_gradient(
-            phi[vantage],
-            v_eff[vantage],
-            r_safe[vantage],
-            rp[vantage],
-            geom.r_hat[vantage],
-            geom.n_hat[vantage],
-        )
+        size = phi[vantage] / v_eff[vantage] * w_norm[vantage]  # |∇φ| of eq. 3.8
+        action[vantage] = (size / max_speed)[:, None] * v_opt[vantage]
     if escape.any():
         # the swing's lever r'/r, bounded: a tracker next to O_v (r -> 0) gains nothing more
         lever = np.minimum(k[escape], MAX_LEVER)[:, None] * geom.n_hat[escape]
-        action[escape] = escape_action(t_esc[escape], lever, max_speed, dt, horizon)
+        swing = escape_action(t_esc[escape], lever, max_speed, dt, horizon)
+        swing_speed = np.linalg.norm(swing, axis=1) * max_speed**2 / dt
+        left = np.clip(1.0 - swing_speed / max_speed, 0.0, 1.0)
+        towards = w[escape] / np.where(w_norm[escape] > EPS, w_norm[escape], 1.0)[:, None]
+        action[escape] = swing + (left * dt / max_speed)[:, None] * towards
     mode = np.full(r.shape[0], EDGE_SAFE, dtype=np.int8)
     mode[vantage] = EDGE_VANTAGE
     mode[escape] = EDGE_ESCAPE
@@ -558,9 +623,111 @@ def fov_risk(
     return FovRisk(delta_theta, omega_eff, t_esc, grad * np.array([-1.0, 1.0]))  # eq. 3.17
 
 
+def centring_yaw_rate(fov: FovRisk, horizon: float, max_yaw_rate: float) -> float:
+    """Yaw rate (rad/s) that guards both FoV edges and centres the target (section 3.4.2).
+
+    With the body turning at ω_R = ω_T the target's bearing stays put, so neither FoV edge
+    gains on it: both escape times of eq. 3.16 are infinite. The thesis prefers the target
+    "within the boundaries of FoV, preferably around its center", so the bearing θ from the
+    FoV centre is turned away within ``horizon`` τ_c on top: ω_R = ω_T + θ / τ_c, clipped to
+    the yaw-rate bound. A FoV of 2π has nothing to guard (0).
+
+    Parameters
+    ----------
+    fov : FovRisk
+        :func:`fov_risk` of the tracker at rest (ω_eff of the left edge is then ω_T).
+    horizon : float
+        τ_c (s), > 0.
+    max_yaw_rate : float
+        Yaw-rate bound (rad/s).
+    """
+    if not np.all(np.isfinite(fov.delta_theta)):
+        return 0.0
+    theta = 0.5 * float(fov.delta_theta[0] - fov.delta_theta[1])  # eq. 3.16's δθ: θ + f/2, f/2 - θ
+    omega = float(fov.omega_eff[1]) + theta / horizon
+    return float(np.clip(np.nan_to_num(omega), -max_yaw_rate, max_yaw_rate))
+
+
 # --------------------------------------------------------------------------------------
 # 3.5  Multiple edges: prediction and combination
 # --------------------------------------------------------------------------------------
+
+
+def history_velocity(
+    times: ArrayLike, positions: ArrayLike, position_sigma: float
+) -> tuple[NDArray[np.float64], float]:
+    """The target velocity v' from a short history of its positions (section 3.5.1).
+
+    "We maintain an estimate of v' by storing a short history of the target trajectory and
+    extrapolating": the least-squares straight line x'(t) = x'_0 + v' t through the stored
+    detections, v' = Σ (t_k - t̄) x'_k / Σ (t_k - t̄)². With independent position noise of
+    standard deviation σ_p per axis its standard deviation per axis is
+    σ_v = σ_p / sqrt(Σ (t_k - t̄)²).
+
+    Parameters
+    ----------
+    times : (n,) float64
+        Detection times (s), n >= 2, not all equal.
+    positions : (n, 2) float64
+        Detected positions (m).
+    position_sigma : float
+        σ_p (m).
+
+    Returns
+    -------
+    velocity : (2,) float64
+        v' (m/s).
+    sigma : float
+        σ_v (m/s); inf when the times do not span an interval.
+    """
+    t = np.asarray(times, dtype=np.float64).reshape(-1)
+    x = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    if t.shape[0] != x.shape[0]:
+        raise ValueError(f"times has {t.shape[0]} entries but positions has {x.shape[0]} rows")
+    tc = t - t.mean()
+    sxx = float(tc @ tc)
+    if not sxx > EPS:
+        return np.zeros(2), math.inf
+    return tc @ (x - x.mean(axis=0)) / sxx, position_sigma / math.sqrt(sxx)
+
+
+class TargetHistory:
+    """The short history of detections behind :func:`history_velocity` (section 3.5.1).
+
+    Keeps the last ``window`` detected positions of the target with their times; forgets
+    them when the target is lost (old positions would give a meaningless velocity on
+    re-detection). With fewer than three detections, or ``window`` < 3, the perception's own
+    estimate is used.
+    """
+
+    def __init__(self, window: int, position_sigma: float) -> None:
+        self.window = int(window)
+        self.position_sigma = float(position_sigma)
+        self.reset()
+
+    def reset(self) -> None:
+        self.times: list[float] = []
+        self.positions: list[NDArray[np.float64]] = []
+
+    def update(self, scene: LocalScene) -> tuple[NDArray[np.float64], float]:
+        """Record this scan's detection and return (v' (2,) m/s, σ_v m/s)."""
+        est = scene.target
+        velocity = np.nan_to_num(np.asarray(est.velocity, dtype=np.float64)[:2])
+        sigma = float(est.velocity_sigma)
+        if not est.tracked:
+            self.reset()
+            return velocity, sigma
+        position = np.asarray(est.position, dtype=np.float64)[:2]
+        time = float(scene.tracker.time)
+        if self.window >= 3 and est.detected and np.all(np.isfinite(position)):
+            if self.times and time <= self.times[-1]:
+                self.reset()  # a new episode (time ran back)
+            self.times.append(time)
+            self.positions.append(position.copy())
+            del self.times[: -self.window], self.positions[: -self.window]
+        if len(self.times) < 3:
+            return velocity, sigma
+        return history_velocity(self.times, self.positions, self.position_sigma)
 
 
 def heading_distribution(
@@ -1013,8 +1180,11 @@ class Vantage2DParams:
     """Gap-zone width δ (m), section 3.5.1; 0 = the target's one-step reach η V Δt."""
     eta: float = 1.0
     """η = V'/V, the assumed ratio of the target's speed bound to the tracker's."""
-    gain: float = 1.0
-    """Dimensionless gain of :func:`action_velocity` (1 = full speed one step deep in D)."""
+    gain: float = 3.0
+    """Dimensionless gain of :func:`action_velocity` (1 = full speed one step deep in D).
+    Section 3.6.1 moves at full speed along v* (the best vertex of L) whatever its size; a
+    finite gain keeps the action fading to zero as the target leaves D, and 3 asks for full
+    speed a third of a step deep."""
     max_yaw_rate: float = 1.5
     """Yaw-rate bound (rad/s) for guarding FoV edges (eqs. 3.16-3.17)."""
     escape_horizon: float = 3.0
@@ -1028,10 +1198,42 @@ class Vantage2DParams:
     """Steps of the swing of section 3.6.3 before heading for the last seen position."""
     arrive_tolerance: float = 0.5
     """Distance (m) to the last seen position at which recovery gives up."""
+    fov_margin: float = math.radians(45.0)
+    """Margin (rad) inside each FoV limit of the cone the velocity is kept in for a limited
+    FoV (:func:`~aerial_vantage.tracking.planar_constraints.fov_cone`)."""
+    fov_centring: float = 0.3
+    """τ_c (s) of :func:`centring_yaw_rate`: a limited FoV turns with the target and centres
+    it within τ_c; 0 = the escape-rate yaw of eqs. 3.16-3.17 over the FoV gap edges."""
+    velocity_window: int = 6
+    """Detections in the short history whose straight-line fit gives v' (section 3.5.1,
+    :func:`history_velocity`); below 3 the perception's estimate is used as it is."""
+    position_sigma: float = 0.1
+    """σ_p (m): the standard deviation of a detected target position, for σ_v of the fit."""
 
     def __post_init__(self) -> None:
-        check_positive(self, ("sigma", "eta", "max_yaw_rate", "escape_horizon", "arrive_tolerance"))
-        check_non_negative(self, ("delta", "gain", "min_range", "recovery_steps"))
+        check_positive(
+            self,
+            (
+                "sigma",
+                "eta",
+                "max_yaw_rate",
+                "escape_horizon",
+                "arrive_tolerance",
+                "position_sigma",
+            ),
+        )
+        check_non_negative(
+            self,
+            (
+                "delta",
+                "gain",
+                "min_range",
+                "recovery_steps",
+                "velocity_window",
+                "fov_margin",
+                "fov_centring",
+            ),
+        )
 
 
 class Vantage2DTracker:
@@ -1050,6 +1252,7 @@ class Vantage2DTracker:
         self.context = context
         self.params = params = Vantage2DParams() if params is None else params
         self.recovery = PlanarRecovery(params.recovery_steps, params.arrive_tolerance)
+        self.history = TargetHistory(params.velocity_window, params.position_sigma)
         self.reset()
 
     @classmethod
@@ -1057,8 +1260,9 @@ class Vantage2DTracker:
         return cls(context, build_params(Vantage2DParams, cls.name, params))
 
     def reset(self) -> None:
-        """Forget the recovery memory."""
+        """Forget the recovery memory and the target's history."""
         self.recovery.reset()
+        self.history.reset()
 
     # -- the steps of one decision ---------------------------------------------------------
 
@@ -1158,15 +1362,13 @@ class Vantage2DTracker:
         target = np.asarray(est.position, dtype=np.float64)[:2]
         edges = gap_geometries(planar, self.params.min_range)
         diagnostics: dict[str, Any] = {"sde": math.nan, "risk": 0.0}
+        target_velocity, velocity_sigma = self.history.update(scene)  # section 3.5.1
 
         if est.tracked and np.all(np.isfinite(target)):
-            target_velocity = np.nan_to_num(np.asarray(est.velocity, dtype=np.float64)[:2])
             if est.detected:
                 self.recovery.observe(planar, target, edges)
             terms = self.edge_actions(planar, target, target_velocity, dt)
-            probs = self.edge_weights(
-                planar, edges, target, target_velocity, est.velocity_sigma, dt
-            )
+            probs = self.edge_weights(planar, edges, target, target_velocity, velocity_sigma, dt)
             p = probs.p
             v_star = combine_actions(p, terms["action"])  # eq. 3.20
             v_request = action_velocity(v_star, self.context.max_speed, dt, self.params.gain)
@@ -1188,6 +1390,7 @@ class Vantage2DTracker:
                 heading_pieces=probs.pieces,
                 heading_mass=probs.mass,
                 v_star=v_star,
+                target_velocity=target_velocity,
                 risk=float(p[occl] @ vantage_risk) if occl.shape[0] else 0.0,
                 sde=float(sde.min()) if sde.shape[0] else math.inf,
             )
@@ -1208,10 +1411,12 @@ class Vantage2DTracker:
     def _fov_yaw_rate(
         self, planar: PlanarScene, terms: dict[str, Any], p: NDArray, dt: float
     ) -> float:
-        """ω_R = gain (ω_max² / Δt) Σ p_i v_i* over the FoV edges (eqs. 3.17, 3.20), clipped.
+        """The body's yaw rate ω_R for a limited FoV (section 3.4.2).
 
-        A target already outside the FoV (δθ < 0 on one side) is turned towards at full rate;
-        a scene that reports no FoV gap edges counts both FoV edges in full.
+        A target already outside the FoV (δθ < 0 on one side) is turned towards at full rate.
+        Otherwise, with ``fov_centring`` > 0, :func:`centring_yaw_rate`; with 0,
+        ω_R = gain (ω_max² / Δt) Σ p_i v_i* over the FoV edges (eqs. 3.17, 3.20), clipped (a
+        scene that reports no FoV gap edges counts both FoV edges in full).
         """
         if planar.fov >= TWO_PI - EPS:
             return 0.0
@@ -1219,6 +1424,8 @@ class Vantage2DTracker:
         outside = terms["fov"].delta_theta < 0
         if outside.any():
             return w_max * (1.0 if outside[1] else -1.0)
+        if self.params.fov_centring > 0:
+            return centring_yaw_rate(terms["fov"], self.params.fov_centring, w_max)
         if np.any(np.asarray(planar.gaps.kind) == GAP_FOV):
             demand = float(p @ terms["yaw"])
         else:
@@ -1277,8 +1484,20 @@ def constrained_output(
     diagnostics: dict[str, Any],
     dt: float,
 ) -> TrackerOutput:
-    """Apply the constraints of section 3.6 and package the TrackerOutput (z = 0)."""
+    """Apply the constraints of section 3.6 and package the TrackerOutput (z = 0).
+
+    With a limited FoV and a tracked target the request is first kept within
+    fov/2 - ``tracker.params.fov_margin`` of the target's bearing (:func:`fov_cone`), then
+    the obstacle constraint of eq. 3.24 and the vertex choice of section 3.6.1 apply.
+    """
     ctx = tracker.context
+    target = np.asarray(scene.target.position, dtype=np.float64)[:2]
+    if planar.fov < TWO_PI - EPS and scene.target.tracked and np.all(np.isfinite(target)):
+        # A rigid sensor with a limited FoV: keep moving within fov/2 - margin of the target.
+        d = target - np.asarray(planar.origin, dtype=np.float64)[:2]
+        if float(np.linalg.norm(d)) > EPS:
+            half = max(0.5 * planar.fov - tracker.params.fov_margin, 0.0)
+            v_request = fov_cone(v_request, math.atan2(d[1], d[0]), half)
     constrained = constrain_action(
         v_request,
         planar,

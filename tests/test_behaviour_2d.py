@@ -1,0 +1,102 @@
+"""Tables 3.1 and 3.2 as behaviour tests: on the bundled planar worlds vantage2d keeps the
+target in view at least as long as sde2d and servo2d (thesis sections 3.7.1, 3.7.2).
+
+Whole episodes take minutes, so each test runs a stretch of a bundled path that holds its
+first sharp turn, from the same start for every tracker:
+
+* maze and city blocks (Table 3.1: holonomic, omnidirectional, the world's laser): the target
+  starts further along its first leg, the trackers at the world's own tracker start, so the
+  target turns its first corner with a head start of about 15 m;
+* office (Table 3.2: differential drive, 180 deg FoV, 8 m): the first steps of the paths of
+  ``scripts/reproduce_table3_2.py``, as they are.
+
+The full episodes (``scripts/reproduce_table3_1.py``) agree with these stretches except in
+one place: later in the maze, past the pillar of the southern hall, the visual servo keeps the
+target in view throughout while vantage2d loses it once (the pillar hides the wall end the
+target turns round until the tracker is already too far behind).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from aerial_vantage.config import load_world, parse_world, resolve_world
+from aerial_vantage.experiment import run_episode
+
+SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+TRACKERS = ("vantage2d", "sde2d", "servo2d")
+
+
+def stretch(name: str, target_start: tuple[float, float], steps: int):
+    """The bundled world ``name`` with its target starting at ``target_start`` (a point of its
+    first leg, so the rest of the path is unchanged) and ``steps`` control steps."""
+    raw = tomllib.loads(resolve_world(name).read_text())
+    z = raw["planar"]["altitude"]
+    raw["target"] = {**raw["target"], "start": [*target_start, z]}
+    raw["steps"] = steps
+    world = parse_world(raw, f"{name} (stretch)")
+    first = load_world(name)
+    a, b = first.target.start[:2], first.target.waypoints[0][:2]
+    # The new start lies on the first leg of the bundled path.
+    cross = (b[0] - a[0]) * (target_start[1] - a[1]) - (b[1] - a[1]) * (target_start[0] - a[0])
+    assert abs(cross) < 1e-9
+    return world
+
+
+def visible(world, **kwargs) -> dict[str, float]:
+    """Visible fraction of each planar tracker over ``world``."""
+    return {
+        t: run_episode(world, t, seed=0, **kwargs).metrics["visible_fraction"] for t in TRACKERS
+    }
+
+
+@pytest.fixture(scope="module")
+def office_path(tmp_path_factory):
+    """``office_path(k)`` of the Table 3.2 script (path 1 is the bundled office)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.syspath_prepend(str(SCRIPTS))
+        mp.setenv("MPLBACKEND", "Agg")
+        import reproduce_table3_2
+
+        yield reproduce_table3_2.office_path
+
+
+def test_maze_first_turn_vantage_keeps_up_with_servo_and_beats_sde():
+    """Table 3.1, maze: the target walks up the first corridor and turns round the end of the
+    wall into the second one (a hairpin). vantage2d and the servo keep it in view; sde2d,
+    still 16 m behind at the corridor's west wall, loses it in the turn (100 / 100 / 61 %)."""
+    frac = visible(stretch("maze", (4.0, 16.0), 180), dynamics="point")
+    assert frac["vantage2d"] >= frac["servo2d"]
+    assert frac["vantage2d"] > frac["sde2d"] + 0.1
+
+
+def test_city_blocks_first_crossing_vantage_beats_servo_and_sde():
+    """Table 3.1, city blocks: the target turns east at the first crossing 16 m ahead of the
+    trackers. vantage2d, swinging across the street to look past the block corner, loses it
+    for fewer steps than the servo, which flies straight at the target, or sde2d
+    (89 / 79 / 64 %)."""
+    frac = visible(stretch("city_blocks_2d", (16.0, 12.0), 150), dynamics="point")
+    assert frac["vantage2d"] >= frac["servo2d"]
+    assert frac["vantage2d"] > frac["sde2d"]
+
+
+def test_office_path_1_vantage_keeps_the_target_sde_loses_it(office_path):
+    """Table 3.2, path 1: out of the south-west room, along the corridor and into the middle
+    north room; sde2d, 8 m behind in the corridor, loses the target as it turns into the
+    room's door, vantage2d and servo2d keep it (100 / 82 / 100 %)."""
+    frac = visible(office_path(1), steps=300, mobility="diffdrive")
+    assert frac["vantage2d"] >= frac["servo2d"]
+    assert frac["vantage2d"] > frac["sde2d"]
+
+
+def test_office_path_3_vantage_keeps_the_target_servo_loses_it(office_path):
+    """Table 3.2, path 3: out of the north-east room through its door and west along the
+    corridor; the servo, following through the door, loses the target behind the door jamb
+    as it turns west, vantage2d and sde2d keep it (100 / 100 / 97 %)."""
+    frac = visible(office_path(3), steps=160, mobility="diffdrive")
+    assert frac["vantage2d"] >= frac["servo2d"]
+    assert frac["vantage2d"] >= frac["sde2d"]
+    assert frac["vantage2d"] > min(frac["servo2d"], frac["sde2d"])
