@@ -211,14 +211,21 @@ def _patch_points(
     return np.concatenate([pts + off, pts - off], axis=1)
 
 
-def _pole_crossing(planes: OcclusionPlanes, q: NDArray[np.float64]) -> NDArray[np.int8]:
-    """(n,) int8: +1 if the ray q + t z (t > 0) crosses the patch, -1 for t < 0, else 0."""
-    n = planes.n_hat
+def _pole_crossing(
+    planes: OcclusionPlanes, q: NDArray[np.float64], rows: NDArray[np.intp] | None = None
+) -> NDArray[np.int8]:
+    """(n,) int8: +1 if the ray q + t z (t > 0) crosses the patch, -1 for t < 0, else 0;
+    for the planes ``rows`` only if given (without copying the other fields)."""
+    pick = (lambda x: x) if rows is None else (lambda x: np.take(x, rows, axis=0))
+    n = pick(planes.n_hat)
+    start = pick(planes.edge_start)
     nz = n[:, 2]
     crosses = np.abs(nz) > 1e-9  # a vertical plane never meets the vertical line
-    t = np.einsum("ij,ij->i", planes.edge_start - q, n) / np.where(crosses, nz, 1.0)
+    t = np.einsum("ij,ij->i", start - q, n) / np.where(crosses, nz, 1.0)
     hit = q[None, :] + t[:, None] * np.array([0.0, 0.0, 1.0])
-    quad = np.stack([planes.edge_start, planes.edge_end, planes.far_end, planes.far_start], axis=1)
+    quad = np.stack(
+        [start, pick(planes.edge_end), pick(planes.far_end), pick(planes.far_start)], axis=1
+    )
     edges = np.roll(quad, -1, axis=1) - quad
     side = np.einsum("ij,ikj->ik", n, cross3(edges, hit[:, None, :] - quad))
     inside = np.all(side >= 0, axis=1) | np.all(side <= 0, axis=1)
@@ -260,7 +267,7 @@ def patch_angles(planes: OcclusionPlanes, target: ArrayLike, delta: float) -> tu
     # a patch around a pole of the target's sphere spans wide azimuths; test only those
     wide = np.flatnonzero(theta2 - theta1 > 0.5 * np.pi)
     if wide.size:
-        pole[wide] = _pole_crossing(planes.subset(wide), q)
+        pole[wide] = _pole_crossing(planes, q, wide)
     full = pole != 0
     theta1 = np.where(full, -np.pi, theta1)
     theta2 = np.where(full, np.pi, theta2)
