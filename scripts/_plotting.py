@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -11,6 +14,19 @@ import numpy as np  # noqa: E402
 from aerial_vantage.world.geometry import box_corners, world_boxes  # noqa: E402
 
 TRACKER_COLORS = {"vantage": "tab:green", "servo": "tab:orange", "sde": "tab:purple"}
+
+
+def output_dir(value: str) -> Path:
+    """argparse type of ``--out``: a directory, created (with its parents) if missing, so
+    that no run is lost to a missing folder when its figure is saved at the end."""
+    path = Path(value)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{value!r} is a file; expected a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise argparse.ArgumentTypeError(f"cannot create directory {value!r}: {err}") from err
+    return path
 
 
 def draw_footprints(ax, world) -> None:

@@ -16,7 +16,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from _plotting import TRACKER_COLORS, draw_footprints, lost_spans, plt, table
+from _plotting import TRACKER_COLORS, draw_footprints, lost_spans, output_dir, plt, table
 
 from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
@@ -26,7 +26,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default=".")
+    parser.add_argument(
+        "--out", default=".", type=output_dir, help="directory of the figures (created)"
+    )
     args = parser.parse_args()
     world = load_world("urban_blocks")
     results = {

@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from _plotting import TRACKER_COLORS, draw_footprints, lost_spans, plt, table
+from _plotting import TRACKER_COLORS, draw_footprints, lost_spans, output_dir, plt, table
 
 from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
@@ -25,7 +25,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default=".")
+    parser.add_argument(
+        "--out", default=".", type=output_dir, help="directory of the figures (created)"
+    )
     args = parser.parse_args()
     world = load_world("two_buildings")
     roof = min(b.size[2] for b in world.buildings)

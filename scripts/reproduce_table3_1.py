@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from _plotting import output_dir
 from _tables import print_table, top_view
 
 from aerial_vantage.config import load_world
@@ -27,7 +28,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default=".")
+    parser.add_argument(
+        "--out", default=".", type=output_dir, help="directory of the figures (created)"
+    )
     args = parser.parse_args()
     rows = []
     for label, name in WORLDS:

@@ -15,6 +15,7 @@ import argparse
 import tomllib
 from pathlib import Path
 
+from _plotting import output_dir
 from _tables import print_table, top_view
 
 from aerial_vantage.config import parse_world, resolve_world
@@ -75,7 +76,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default=".")
+    parser.add_argument(
+        "--out", default=".", type=output_dir, help="directory of the figures (created)"
+    )
     args = parser.parse_args()
     rows = []
     for k in (1, 2, 3):

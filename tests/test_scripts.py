@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import os
 import subprocess
@@ -59,3 +60,19 @@ def test_table4_1_prints_both_exposures(tmp_path):
     assert len(rows) == 7
     for r in rows:
         assert int(r["steps"]) == 15 and 0 <= int(r["exposed"]) <= int(r["los"]) <= 15
+
+
+def test_reproduction_scripts_create_their_output_directory(tmp_path):
+    """--out names a directory that is created if missing (a run must not be lost to it at
+    the end); a file there is refused up front with a message naming it."""
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        from _plotting import output_dir
+    finally:
+        sys.path.remove(str(SCRIPTS))
+
+    made = output_dir(str(tmp_path / "a" / "b"))
+    assert made.is_dir()
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(argparse.ArgumentTypeError, match="is a file"):
+        output_dir(str(tmp_path / "f"))
