@@ -77,13 +77,17 @@ def velocity_weights(times: NDArray[np.float64]) -> NDArray[np.float64]:
     if n == 1:
         return np.zeros(1)
     tau = t - t[-1]
-    # The polynomial of degree n - 1 (n <= 3) through the positions, x' = V c with V the
-    # Vandermonde matrix in tau: c = V^-1 x', and the coefficient of tau^1 is the
-    # derivative at tau = 0 (the latest time), so the weights are row 1 of V^-1.
     if n > 3:
         coef = polynomial.polyfit(tau, np.eye(n), 2)
         return coef[1]
-    return np.linalg.solve(polynomial.polyvander(tau, n - 1), np.eye(n))[1]
+    # The polynomial of degree n - 1 (n <= 3) through the positions: its derivative at the
+    # latest time is sum_k L_k'(0) x'_k, with L_k the Lagrange basis on the nodes tau
+    # (closed form; a linear solve costs far more for three points).
+    if n == 2:
+        g = 1.0 / float(tau[1] - tau[0])
+        return np.array([-g, g])
+    a, b = float(tau[0]), float(tau[1])  # tau[2] = 0
+    return np.array([-b / ((a - b) * a), -a / ((b - a) * b), -1.0 / a - 1.0 / b])
 
 
 def quadratic_velocity(
