@@ -346,7 +346,7 @@ def choose_action(
         raise ValueError(f"dt must be > 0, got {dt}")
     active: list[str] = []
     v = speed_limit(request, max_speed)
-    if not np.allclose(v, request, rtol=0.0, atol=1e-12):
+    if float(np.max(np.abs(v - request))) > 1e-12:  # np.allclose costs more than the check
         active.append("speed")
     safe_radius = radius + params.clearance
 
