@@ -14,20 +14,22 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 
-from aerial_vantage.tracking.planar_constraints import obstacle_region
-from aerial_vantage.tracking.stealth_geometry import (
+from aerial_vantage.sim.exposure import (
     Occluders,
-    best_vertex,
-    disc,
     exposed,
     exposure_depth,
+    true_stealth_edge,
+    visibility_region,
+)
+from aerial_vantage.tracking.planar_constraints import obstacle_region
+from aerial_vantage.tracking.stealth_geometry import (
+    best_vertex,
+    disc,
     feasible_region,
     lookout_region,
     lookout_regions,
     ray_boundary_hit,
     target_visibility,
-    true_stealth_edge,
-    visibility_region,
 )
 
 # --------------------------------------------------------------------------------------

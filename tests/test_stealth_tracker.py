@@ -13,6 +13,7 @@ from shapely.geometry import Point, Polygon
 
 from aerial_vantage.errors import UserError
 from aerial_vantage.perception.scene import LocalScene, TargetEstimate
+from aerial_vantage.sim.exposure import exposed
 from aerial_vantage.tracking.registry import TRACKERS, TrackerContext, make_tracker
 from aerial_vantage.tracking.stealth import (
     DEFAULT_LOOKOUT_TIME,
@@ -23,7 +24,6 @@ from aerial_vantage.tracking.stealth import (
     StealthParams,
     StealthTracker,
 )
-from aerial_vantage.tracking.stealth_geometry import exposed
 from aerial_vantage.tracking.vantage2d import Vantage2DParams, Vantage2DTracker
 
 V = 2.0

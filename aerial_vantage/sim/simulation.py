@@ -27,9 +27,9 @@ from aerial_vantage.sensing.embree_caster import HybridCaster, embree_available
 from aerial_vantage.sensing.laser import Laser, RayCaster, ray_grid
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim.dynamics import DYNAMICS_MODES, VelocityController, clip_norm
+from aerial_vantage.sim.exposure import Occluders, exposure_depth
 from aerial_vantage.sim.raycast import BodyCaster, MujocoRayCaster, geomgroup, segment_clear
 from aerial_vantage.sim.target import make_motion
-from aerial_vantage.tracking.stealth_geometry import Occluders, exposure_depth
 from aerial_vantage.world.builder import (
     GROUP_GROUND,
     GROUP_HELI_VISUAL,
@@ -312,7 +312,7 @@ class Simulation:
         region on the planar slice (line of sight from the target, range D_max, the true
         footprints at the planar altitude); 0.0 when hidden, NaN for a world without
         ``[planar]`` (chapter 4 is planar); see
-        :func:`~aerial_vantage.tracking.stealth_geometry.exposure_depth`."""
+        :func:`~aerial_vantage.sim.exposure.exposure_depth`."""
         if self._occluders is None:
             return float("nan")
         return exposure_depth(
