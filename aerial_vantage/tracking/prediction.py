@@ -323,7 +323,8 @@ def range_probability(surface: RangeSurface, model: HeadingModel) -> float:
     if d.shape[0] > RANGE_SAMPLES:
         # an evenly strided subset estimates the same mean density
         d = d[:: -(-d.shape[0] // RANGE_SAMPLES)]
-    d = d[np.all(np.isfinite(d), axis=1)]
+    if not np.isfinite(d).all():
+        d = d[np.all(np.isfinite(d), axis=1)]
     if d.shape[0] == 0:
         return 0.0
     cell = (surface.fov / mask.shape[1]) ** 2

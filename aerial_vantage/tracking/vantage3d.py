@@ -1102,7 +1102,11 @@ def plane_actions(
     s = np.where(infeasible, max_speed, np.clip(s, 0.0, max_speed))
     v_esc = max_speed * _unit(b, geom.n_hat)
     action = np.where(escape_mode[:, None], v_esc, s[:, None] * u).reshape(-1, 3)
-    risk = np.where(escape_mode, escape_time(geom, vt, v_esc, eta, cap), t_rv)
+    risk = (
+        np.where(escape_mode, escape_time(geom, vt, v_esc, eta, cap), t_rv)
+        if escape_mode.any()
+        else t_rv
+    )
     return PlaneActions(t_rv, t_esc, escape_mode, risk, u, action)
 
 
