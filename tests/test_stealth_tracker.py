@@ -73,6 +73,8 @@ def test_registered_and_built_from_params():
     [
         {"risk": "servo"},
         {"lookout": -1.0},
+        {"lookout_time": 0.0},
+        {"lookout_time": float("inf")},
         {"margin_fraction": -0.1},
         {"margin_fraction": 1.0},
         {"margin": 0.25},

@@ -133,12 +133,17 @@ class StealthParams:
                 f"tracker 'stealth2d': parameter 'risk' must be one of {', '.join(RISKS)}, "
                 f"got {self.risk!r}"
             )
-        for key in ("lookout", "lookout_time", "recovery_steps"):
+        for key in ("lookout", "recovery_steps"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
                 raise UserError(
                     f"tracker 'stealth2d': parameter {key!r} must be a number >= 0, got {value!r}"
                 )
+        if not (math.isfinite(self.lookout_time) and self.lookout_time > 0):
+            raise UserError(
+                "tracker 'stealth2d': parameter 'lookout_time' must be a time > 0 s, "
+                f"got {self.lookout_time!r}"
+            )
         if not (math.isfinite(self.margin_fraction) and 0.0 <= self.margin_fraction < 1.0):
             raise UserError(
                 "tracker 'stealth2d': parameter 'margin_fraction' must be a number in [0, 1), "
