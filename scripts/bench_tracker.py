@@ -21,6 +21,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from aerial_vantage.experiment.bench import moving_target_scenes  # noqa: E402
 from aerial_vantage.perception.scene import LocalScene, RangeSurface, TargetEstimate, TrackerState  # noqa: E402
 from aerial_vantage.tracking.registry import TrackerContext, make_tracker  # noqa: E402
 from aerial_vantage.tracking.vantage3d import planes_from_edges  # noqa: E402
@@ -47,18 +48,20 @@ def random_scene(n: int, rng: np.random.Generator) -> LocalScene:
 
 
 def bench(tracker_name: str, n: int, repeat: int, seed: int = 0) -> tuple[float, float]:
-    """Median wall and CPU (this thread) time, ms, of act() on a fixed random scene with n planes.
+    """Median wall and CPU (this thread) time, ms, of act() over consecutive steps of a random
+    scene with n planes whose target moves one control period per step (as in an episode:
+    the warm starts are one step old, not already converged).
 
     The CPU time excludes waiting for the core, which matters on a shared machine.
     """
     rng = np.random.default_rng(seed)
-    scene = random_scene(n, rng)
+    steps = moving_target_scenes(random_scene(n, rng), repeat + 5, 0.1)
     tracker = make_tracker(tracker_name, TrackerContext(max_speed=6.0))
-    for _ in range(5):
+    for scene in steps[:5]:
         tracker.act(scene, 0.1)
     wall = np.empty(repeat)
     cpu = np.empty(repeat)
-    for i in range(repeat):
+    for i, scene in enumerate(steps[5:]):
         t0, c0 = time.perf_counter(), time.thread_time()
         tracker.act(scene, 0.1)
         wall[i], cpu[i] = time.perf_counter() - t0, time.thread_time() - c0
