@@ -243,6 +243,19 @@ def test_random_box_discontinuities_are_consistent(raycast, x, y, sx, sy, height
     assert np.allclose(u, mid, atol=1e-9)
 
 
+def test_grazing_rays_past_a_roof_onto_the_ground_are_no_edge(raycast):
+    """Past a low box's roof the next rays graze the ground metres apart (35.8 m, then 47.7 m,
+    then beyond range): one continuous ground, no discontinuity (hypothesis found it)."""
+    box = ((4.0, 0.0, 0.0), (6.0, 1.0, 2.0))
+    scan = raycast((0.0, 0.0, 2.5), [box])
+    d = find_discontinuities(scan)
+    hits = scan.hit_points()[d.near[:, 0], d.near[:, 1]]
+    assert np.all(hits[:, 2] > 0.05)  # every near ray is on the box, none on the ground
+    unaware = find_discontinuities(scan, PerceptionConfig(ground_height=None))
+    on_ground = scan.hit_points()[unaware.near[:, 0], unaware.near[:, 1]][:, 2] < 0.05
+    assert on_ground.any()  # without the ground plane the range jump alone would be an edge
+
+
 def test_config_rejects_bad_tolerances():
     with pytest.raises(ValueError, match="jump_abs_tol"):
         PerceptionConfig(jump_abs_tol=0.0)

@@ -8,6 +8,7 @@ a 3-D scan). Symbols: r_n, r_f near / far range of a discontinuity, D_max the ma
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -64,6 +65,13 @@ class PerceptionConfig:
     target_position_sigma: float = 0.1
     """Standard deviation (m, per axis) of the target's centroid position, used for the
     velocity uncertainty."""
+    ground_height: float | None = 0.0
+    """Height (m) of the ground plane in the world frame (z = 0 by the worlds' convention:
+    what a helicopter's altimeter measures from), or None if unknown. Two neighbouring rays
+    that both end on the ground see one continuous surface, however far apart their ranges
+    (grazing rays past a roof edge land metres apart on it): no discontinuity."""
+    ground_tol: float = 0.05
+    """Distance (m) from the ground plane within which a hit counts as on the ground."""
 
     def __post_init__(self) -> None:
         positive = {
@@ -72,6 +80,7 @@ class PerceptionConfig:
             "line_tol_px": self.line_tol_px,
             "voxel_size": self.voxel_size,
             "target_position_sigma": self.target_position_sigma,
+            "ground_tol": self.ground_tol,
         }
         for name, value in positive.items():
             if not value > 0:
@@ -94,6 +103,10 @@ class PerceptionConfig:
             "max_obstacle_points": self.max_obstacle_points,
             "direction_stride": self.direction_stride,
         }
+        if self.ground_height is not None and not math.isfinite(self.ground_height):
+            raise ValueError(
+                f"PerceptionConfig.ground_height must be finite or None, got {self.ground_height!r}"
+            )
         for name, value in at_least_one.items():
             if not (isinstance(value, int) and value >= 1):
                 raise ValueError(f"PerceptionConfig.{name} must be an integer >= 1, got {value!r}")

@@ -385,9 +385,14 @@ def _axis_pairs(
     abs_tol, rel_tol = config.jump_abs_tol, config.jump_rel_tol
 
     def jumps(ra: NDArray[np.float64], rb: NDArray[np.float64]) -> NDArray[np.bool_]:
-        # Two no-returns are both D_max: no jump. A NaN fails every comparison.
+        # |ra - rb| > max(abs_tol, rel_tol min(ra, rb)), in place (a full-image test per
+        # axis). Two no-returns are both D_max: no jump. A NaN fails every comparison.
+        d = np.subtract(ra, rb)
+        np.abs(d, out=d)
         lo = np.minimum(ra, rb)
-        return np.maximum(ra, rb) - lo > np.maximum(abs_tol, rel_tol * lo)
+        lo *= rel_tol
+        np.maximum(lo, abs_tol, out=lo)
+        return d > lo
 
     flat = r_e.ravel()
     if axis == 0:
@@ -575,6 +580,13 @@ def find_discontinuities(
     forward = has_prev & (np.abs(np.minimum(s_f, D) - np.minimum(r_f, D)) <= tol)
     backward = has_next & (np.abs(s_n - r_n) <= tol)
     keep = ~(forward | backward)
+    if config.ground_height is not None:
+        # Both rays end on the ground: one continuous surface (a plane has no occluding edge
+        # between two neighbouring rays that both reach it).
+        g, tol_g = config.ground_height, config.ground_tol
+        with np.errstate(invalid="ignore"):
+            z_f = o_f[:, 2] + r_f * d_f[:, 2]  # a no-return gives inf or NaN: not ground
+        keep &= ~((np.abs(p_n[:, 2] - g) <= tol_g) & (np.abs(z_f - g) <= tol_g))
     both = np.flatnonzero(keep & has_prev & has_next)
     keep[both] = ~surfaces_meet_between(
         *(np.take(x, both, axis=0) for x in (p_p, p_n, p_f, p_q, o_n, d_n, d_f)), tol[both]
