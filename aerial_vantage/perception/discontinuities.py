@@ -140,9 +140,14 @@ def ray_states(scan: RangeScan) -> tuple[NDArray[np.bool_], NDArray[np.bool_], N
     """
     r = np.asarray(scan.ranges, dtype=np.float64)
     target = np.asarray(scan.target_mask, dtype=bool)
-    hit = np.isfinite(r) & ~target
-    no_return = np.isposinf(r) & ~target
-    return hit, no_return, ~(hit | no_return)
+    other = ~target
+    hit = np.isfinite(r)
+    hit &= other
+    no_return = np.isposinf(r)
+    no_return &= other
+    unknown = hit | no_return
+    np.logical_not(unknown, out=unknown)
+    return hit, no_return, unknown
 
 
 def wraps_around(scan: RangeScan) -> bool:
@@ -521,7 +526,9 @@ def find_discontinuities(
     near_l, far_l, dir_l, axis_l = [], [], [], []
     rf = r.ravel()
     # Effective ranges: no return counts as D_max, unknown rays (dropouts, target) are NaN.
-    r_known = np.where(no_return, D, np.where(hit, r, np.nan))
+    r_known = r.copy()
+    np.copyto(r_known, D, where=no_return)
+    np.copyto(r_known, np.nan, where=unknown)
     for axis, code_fwd, code_bwd in ((0, FAR_UP, FAR_DOWN), (1, FAR_CCW, FAR_CW)):
         if r.shape[axis] < 2:
             continue
