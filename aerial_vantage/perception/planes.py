@@ -224,13 +224,13 @@ def principal_axis(C: NDArray[np.float64]) -> NDArray[np.float64]:
     k = C.shape[0]
     if k == 0:
         return np.zeros((0, 3))
-    # The full checks (finite, not all zero) only where the cheap ones through the trace
-    # do not already settle them: a PSD matrix with a non-zero trace is not zero.
+    # Per-row checks only when needed: the zero test where the trace does not settle it (a
+    # PSD matrix with a non-zero trace is not zero), the finite test if any entry is not.
     trace = C[:, 0, 0] + C[:, 1, 1] + C[:, 2, 2]
     good = trace != 0
     if not good.all():
         good |= np.any(C != 0, axis=(1, 2))
-    if not np.isfinite(trace).all() or not np.isfinite(C).all():
+    if not np.isfinite(C).all():
         good &= np.all(np.isfinite(C), axis=(1, 2))
     v = np.zeros((k, 3))
     v[:, 0] = 1.0

@@ -852,16 +852,16 @@ def newton_directions(
     vt = _f(target_velocity)
     alt = None if alternative is None else _unit(_f(alternative), u)
 
-    def better_of_alternative(u_, f_):
-        if alt is None:
-            return u_, f_
-        t_alt = vantage_time(geom, vt, speed * alt, eta, cap)
-        take = t_alt < f_
-        return np.where(take[:, None], alt, u_), np.where(take, t_alt, f_)
+    def result(u_, f_, t_alt_):
+        """The better of u_ and the alternative, and its time."""
+        if alt is not None:
+            take = t_alt_ < f_
+            u_, f_ = np.where(take[:, None], alt, u_), np.where(take, t_alt_, f_)
+        return (u_, f_) if return_time else u_
 
     if len(geom) == 0 or steps <= 0 or speed <= TOL.speed:
-        u, f0 = better_of_alternative(u, vantage_time(geom, vt, speed * u, eta, cap))
-        return (u, f0) if return_time else u
+        t_alt = None if alt is None else vantage_time(geom, vt, speed * alt, eta, cap)
+        return result(u, vantage_time(geom, vt, speed * u, eta, cap), t_alt)
 
     def probe(u_: NDArray[np.float64], extra: NDArray[np.float64] | None = None) -> tuple:
         """Basis, times and gradients at u_ and u_ + h e_k, with the neighbours' norms (and
@@ -927,11 +927,7 @@ def newton_directions(
         norm = np.where(b1, norm1, norm)
         us = np.where(b2, us1, us)
         gs = np.where(b2, gs1, gs)
-    if t_alt is not None:
-        take = t_alt < f0
-        u = np.where(take[:, None], alt, u)
-        f0 = np.where(take, t_alt, f0)
-    return (u, f0) if return_time else u
+    return result(u, f0, t_alt)
 
 
 def _subset_geometry(geom: PlaneGeometry, index: NDArray) -> PlaneGeometry:
