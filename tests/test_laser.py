@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from aerial_vantage.config import (
     BuildingConfig,
@@ -114,3 +116,70 @@ def test_sweep_casts_columns_from_the_moving_pose():
     assert np.all(np.diff(x) >= -1e-9)  # later columns were cast from further along the path
     assert x[-1] == pytest.approx(x[0] + 2.0 * sim.dt * (1 - 1 / sim.n_substeps))
     assert np.unique(scan.times).size == sim.n_substeps
+
+
+class _Unbounded:
+    """A split caster without moving-body bounds: the laser casts every group."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def cast(self, origin, directions):
+        return self.inner.cast(origin, directions)
+
+    def cast_static(self, origins, directions):
+        return self.inner.cast_static(origins, directions)
+
+    def cast_dynamic(self, origin, directions):
+        return self.inner.cast_dynamic(origin, directions)
+
+
+@pytest.mark.parametrize(
+    "target_offset, skips",
+    [((6.0, 0.0, 0.0), True), ((0.5, -4.0, 1.5), True), ((0.0, 0.0, -1.2), False)],
+)
+def test_skipping_groups_that_cannot_see_the_target_changes_no_ray(target_offset, skips):
+    """The groups the moving-body bound skips would have found nothing: the scan is the same
+    as when every group is cast, target rays included. Right below the tracker the target's
+    cone holds the pole, so no group is skipped."""
+    from aerial_vantage.config import load_world
+
+    world = load_world("urban_blocks")
+    sims = [Simulation(world, seed=0, backend="embree", dynamics="point") for _ in range(2)]
+    start = np.asarray(world.tracker.start)
+    for sim in sims:
+        sim.place(tracker=start, target=start + np.asarray(target_offset))
+    sims[1].laser.caster = _Unbounded(sims[1].laser.caster)
+    sims[1].laser._spheres = None
+    for k in range(3):
+        a, b = (s.step(np.array([1.0, 0.5 * k, 0.0]), 0.4) for s in sims)
+        np.testing.assert_array_equal(a.ranges, b.ranges)
+        np.testing.assert_array_equal(a.geom_ids, b.geom_ids)
+        assert a.target_mask.any()
+    assert (sims[0].laser.groups_skipped > 0) == skips
+    assert sims[1].laser.groups_skipped == 0
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.floats(-30.0, 30.0),
+    st.floats(-30.0, 30.0),
+    st.floats(-10.0, 10.0),
+    st.floats(0.05, 3.0),
+    st.floats(-4.0, 4.0),
+    st.floats(0.01, 1.0),
+)
+def test_sector_bound_never_misses_a_ray_that_meets_the_sphere(x, y, z, radius, lo, width):
+    """Sampled rays of the sector that pass through the sphere imply the bound says True."""
+    from aerial_vantage.sensing.laser import sector_may_meet
+
+    centre = np.array([x, y, z])
+    elevations = (-0.5, 0.3)
+    az = np.linspace(lo, lo + width, 25)
+    el = np.linspace(*elevations, 25)
+    a, e = np.meshgrid(az, el)
+    d = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1).reshape(-1, 3)
+    along = d @ centre
+    meets = (along > 0) & (centre @ centre - along**2 <= radius**2)
+    if np.linalg.norm(centre) <= radius or meets.any():
+        assert sector_may_meet(centre, radius, (lo, lo + width), elevations)

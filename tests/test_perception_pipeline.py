@@ -180,3 +180,18 @@ def test_read_only_directions_are_checked_once_and_never_trusted_blindly(raycast
     with pytest.raises(ValueError, match="directions"):
         replace(scan, directions=2.0 * frozen).validate()
     good.validate()
+
+
+def test_laser_directions_are_trusted_from_construction_only_when_finite():
+    """The laser's direction arrays are unit by construction and recorded as checked; one
+    built from a non-finite heading is not, and the scan check still refuses it."""
+    from aerial_vantage.sensing import scan as scan_module
+    from aerial_vantage.sensing.laser import sensor_directions
+
+    az, el = np.radians(np.arange(0.0, 360.0, 10.0)), np.radians([-10.0, 0.0, 10.0])
+    good = sensor_directions(az, el, 0.3)
+    assert scan_module._checked_directions() is good
+    bad = sensor_directions(az, el, float("nan"))
+    assert scan_module._checked_directions() is good
+    with pytest.raises(ValueError, match="directions"):
+        scan_module._check_directions(bad)

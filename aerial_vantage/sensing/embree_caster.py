@@ -2,9 +2,10 @@
 moving bodies left to another caster (MuJoCo's rays against the helicopters only).
 
 ``mj_multiRay`` tests every geom for every ray, so its cost grows linearly with the number of
-buildings; Embree's BVH grows about logarithmically. Embree works in float32, so each hit is
-re-intersected in float64 with the plane of the triangle it reported: distances then agree
-with MuJoCo's to well below a millimetre, at any distance from the origin.
+buildings; Embree's BVH grows about logarithmically. Embree works in float32: a distance is
+off by about 6e-8 of the coordinates' and the range's size (measured on the bundled worlds
+and a 3,025-building city: at most 0.015 mm from MuJoCo's float64 distance; 0.1 mm would
+take a tracker 1.5 km from the world origin), far below the 1 mm the backends must agree to.
 """
 
 from __future__ import annotations
@@ -86,13 +87,10 @@ class HybridCaster:
         )
         self.max_range = float(max_range)
         self.reach = self.max_range + RANGE_SLACK
-        v0, v1, v2 = (self.vertices[self.faces[:, k]] for k in range(3))
-        normal = np.cross(v1 - v0, v2 - v0)
-        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
-        # Face planes n . x = offset, for the float64 re-intersection.
-        self._normal = normal
-        self._offset = np.einsum("ij,ij->i", normal, v0)
         self.dynamic = dynamic
+        # float32 copy of the last read-only direction array (the laser's, one per heading).
+        self._dirs_key: NDArray[np.float64] | None = None
+        self._dirs32 = np.zeros((0, 3), dtype=np.float32)
         self.scene = None
         if self.faces.shape[0]:
             self.scene = rtcore_scene.EmbreeScene()
@@ -145,33 +143,44 @@ class HybridCaster:
             tfar += np.float32(1e-3)
             o32 = np.empty((n, 3), dtype=np.float32)
             o32[:] = origins
-            prim = self.scene.run(o32, directions.astype(np.float32), dists=tfar)
-            idx = np.flatnonzero(prim >= 0)
-            if idx.size:
-                # Re-intersect in float64 with the reported triangle's plane: exact distances.
-                f = prim[idx]
-                nrm = self._normal[f]
-                o = origins if origins.ndim == 1 else origins[idx]
-                denom = np.einsum("ij,ij->i", nrm, directions[idx])
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    if o.ndim == 1:
-                        exact = (self._offset[f] - nrm @ o) / denom
-                    else:
-                        exact = (self._offset[f] - np.einsum("ij,ij->i", nrm, o)) / denom
-                keep = (np.abs(denom) > 1e-12) & (exact < dist[idx])
-                idx, f = idx[keep], f[keep]
-                dist[idx] = exact[keep]
-                geom[idx] = self.face_geom[f]
+            hit = self.scene.run(o32, self._float32(directions), dists=tfar, output=1)
+            prim = hit["primID"]
+            t = hit["tfar"].astype(np.float64)  # the hit distance where prim >= 0
+            nearer = (prim >= 0) & (t < dist)
+            np.copyto(dist, t, where=nearer)
+            np.copyto(geom, self.face_geom[prim], where=nearer)
         far = dist > self.reach
         dist[far] = np.inf
         geom[far] = -1
         return dist, geom
+
+    def _float32(self, directions: NDArray[np.float64]) -> NDArray[np.float32]:
+        """``directions`` in float32. The copy of a frozen array (read-only, and so is what
+        it views: the laser's direction cache of one heading) is kept for the next sweep."""
+        key = self._dirs_key
+        if key is not None and directions.__array_interface__ == key.__array_interface__:
+            return self._dirs32
+        d32 = directions.astype(np.float32)
+        base = directions.base
+        if not directions.flags.writeable and (
+            not isinstance(base, np.ndarray) or not base.flags.writeable
+        ):
+            self._dirs_key, self._dirs32 = directions, d32  # the key keeps the memory alive
+        return d32
 
     def cast_dynamic(
         self, origin: NDArray[np.float64], directions: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
         """The moving bodies only (the ``dynamic`` caster)."""
         return self.dynamic.cast(origin, directions)
+
+    def moving_spheres(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Bounding spheres of the moving bodies (:class:`~aerial_vantage.sensing.laser.
+        BoundedCaster`), if the dynamic caster knows them; else one infinite sphere."""
+        spheres = getattr(self.dynamic, "spheres", None)
+        if callable(spheres):
+            return spheres()
+        return np.zeros((1, 3)), np.array([np.inf])
 
     def cast(
         self, origin: NDArray[np.float64], directions: NDArray[np.float64]

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aerial_vantage.config import LaserConfig
-from aerial_vantage.sensing.scan import RangeScan
+from aerial_vantage.sensing.scan import RangeScan, mark_directions_checked
 
 
 class RayCaster(Protocol):
@@ -56,6 +56,43 @@ class SplitCaster(RayCaster, Protocol):
         self, origin: NDArray[np.float64], directions: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
         """Like :meth:`cast`, against the moving bodies only."""
+
+
+class BoundedCaster(Protocol):
+    """A split backend that can also bound its moving bodies, so that the laser skips the
+    sub-step casts of column groups none of them can be seen in (optional)."""
+
+    def moving_spheres(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Centres (k, 3) (m, world frame) and radii (k,) of spheres that contain everything
+        :meth:`SplitCaster.cast_dynamic` can hit, now."""
+
+
+def sector_may_meet(
+    centre: NDArray[np.float64],
+    radius: float,
+    azimuth_range: tuple[float, float],
+    elevation_range: tuple[float, float],
+) -> bool:
+    """Whether a ray from the origin with a world azimuth in ``azimuth_range`` (rad, lo <= hi,
+    any turn) and an elevation in ``elevation_range`` (rad) can meet the sphere of
+    ``radius`` about ``centre`` (relative to the origin). Conservative: True whenever the
+    sphere's cone of directions overlaps the sector (and when the origin is inside)."""
+    cx, cy, cz = float(centre[0]), float(centre[1]), float(centre[2])
+    horizontal = math.hypot(cx, cy)
+    dist = math.hypot(horizontal, cz)
+    if dist <= radius * (1.0 + 1e-9) + 1e-12:
+        return True
+    rho = math.asin(radius / dist) + 1e-9  # the cone's half-angle
+    elev = math.atan2(cz, horizontal)
+    if elev - rho > elevation_range[1] or elev + rho < elevation_range[0]:
+        return False
+    if abs(elev) + rho >= 0.5 * math.pi:
+        return True  # the cone holds a pole: every azimuth
+    spread = math.asin(min(1.0, math.sin(rho) / math.cos(elev)))
+    lo, hi = azimuth_range
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    off = (math.atan2(cy, cx) - mid + math.pi) % (2.0 * math.pi) - math.pi
+    return abs(off) <= half + spread
 
 
 def merge_nearer(
@@ -103,6 +140,8 @@ def sensor_directions(
     np.multiply(ce, np.sin(a)[None, :], out=out[..., 1])
     out[..., 2] = np.sin(e)[:, None]
     out.flags.writeable = False  # shared by every scan of this heading
+    if np.isfinite(a).all() and np.isfinite(e).all():
+        mark_directions_checked(out)  # unit by construction: cos^2 + sin^2
     return out
 
 
@@ -148,6 +187,15 @@ class Laser:
         self._split = callable(getattr(caster, "cast_static", None)) and callable(
             getattr(caster, "cast_dynamic", None)
         )
+        self._spheres = getattr(caster, "moving_spheres", None) if self._split else None
+        if not callable(self._spheres):
+            self._spheres = None
+        # Per group, its columns' azimuth span (sensor frame), for the moving-body bound.
+        self._group_azimuths = [
+            (float(self.azimuths[c[0]]), float(self.azimuths[c[-1]])) for c in self.groups
+        ]
+        self._elevation_range = (float(self.elevations[0]), float(self.elevations[-1]))
+        self.groups_skipped = 0
         self.rays_cast = 0
         self.cast_seconds = 0.0
 
@@ -168,10 +216,15 @@ class Laser:
         c0, c1 = int(cols[0]), int(cols[-1]) + 1
         dirs = np.ascontiguousarray(self._dirs[:, c0:c1].reshape(-1, 3))
         t0 = perf_counter()
-        if self._split:  # the static image is cast in finish(), from these origins
-            dist, geom = self.caster.cast_dynamic(np.asarray(origin, dtype=np.float64), dirs)
+        origin = np.asarray(origin, dtype=np.float64)
+        if self._split and not self._group_may_see_moving(k, origin):
+            dist = np.full(dirs.shape[0], np.inf)
+            geom = np.full(dirs.shape[0], -1, dtype=np.int32)
+            self.groups_skipped += 1
+        elif self._split:  # the static image is cast in finish(), from these origins
+            dist, geom = self.caster.cast_dynamic(origin, dirs)
         else:
-            dist, geom = self.caster.cast(np.asarray(origin, dtype=np.float64), dirs)
+            dist, geom = self.caster.cast(origin, dirs)
             self.rays_cast += dist.size
         self.cast_seconds += perf_counter() - t0
         h = self._dist.shape[0]
@@ -179,6 +232,19 @@ class Laser:
         self._geom[:, c0:c1] = geom.reshape(h, c1 - c0)
         self._origins[c0:c1] = origin
         self._times[c0:c1] = time
+
+    def _group_may_see_moving(self, k: int, origin: NDArray[np.float64]) -> bool:
+        """False only if no ray of group ``k`` can meet a moving body's bounding sphere (a
+        caster without bounds: always True)."""
+        if self._spheres is None:
+            return True
+        centres, radii = self._spheres()
+        lo, hi = self._group_azimuths[k]
+        sector = (lo + self._heading, hi + self._heading)
+        return any(
+            sector_may_meet(c - origin, float(r), sector, self._elevation_range)
+            for c, r in zip(centres, radii, strict=True)
+        )
 
     def finish(self) -> RangeScan:
         """Apply the sensor model (limits, noise, dropouts) and return the scan."""

@@ -24,6 +24,16 @@ such array while its heading stays, so each of its scans does not pay the check 
 array that can be written to is always checked."""
 
 
+def mark_directions_checked(d: NDArray[np.float64]) -> None:
+    """Record a frozen (read-only, owning) array of unit directions as checked, for arrays
+    that hold finite unit vectors by construction (the laser's, built from finite angles by
+    cos and sin), so that the first scan of a new heading does not pay the check either.
+    Anything else is ignored and checked as usual."""
+    global _checked_directions
+    if isinstance(d, np.ndarray) and not d.flags.writeable and d.flags.owndata:
+        _checked_directions = weakref.ref(d)
+
+
 def _check_directions(d: NDArray[np.float64]) -> None:
     """``ValueError`` unless every row of ``d`` (..., 3) is a finite unit vector."""
     global _checked_directions

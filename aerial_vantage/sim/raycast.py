@@ -101,6 +101,10 @@ class BodyCaster:
             reach = np.linalg.norm(m.geom_pos[geoms], axis=1) + m.geom_rbound[geoms]
             self.radius.append(float(reach.max()) if geoms.size else 0.0)
 
+    def spheres(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Centres (k, 3) and radii (k,) of the bodies' bounding spheres, now."""
+        return self.inner.data.xpos[self.body_ids], np.asarray(self.radius)
+
     def cast(
         self, origin: NDArray[np.float64], directions: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
