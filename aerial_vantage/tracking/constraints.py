@@ -22,11 +22,14 @@ L        feasible set R - C (eq. 3.22)
 Symbols of this module: :data:`TOL`, :class:`Tolerances`, :class:`EmergencyParams`,
 :func:`speed_limit`, :func:`braking_distance`, :func:`obstacle_feasible`,
 :func:`altitude_feasible`, :func:`candidate_velocities`, :func:`choose_action`,
-:class:`ConstrainedAction`, :func:`cross3`.
+:class:`ConstrainedAction`, :func:`cross3`, and the small-array helpers shared by the tracking
+modules (:func:`all_finite`, :func:`row_norms`, :func:`vector_norm`), which give the same results as
+their numpy counterparts at less call overhead.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,15 +52,41 @@ class Tolerances:
 TOL = Tolerances()
 """The tolerances used by the 3-D tracking modules (constraints, prediction, vantage3d, ...)."""
 
+einsum = np.einsum
+"""The einsum of the tracking modules (one name, should a cheaper equivalent appear)."""
+
+
+def all_finite(v: NDArray[np.float64]) -> bool:
+    """np.isfinite(v).all(), cheaper on small arrays (a 3-vector is checked as floats)."""
+    if v.ndim == 1 and v.size <= 8:
+        return all(map(math.isfinite, v.tolist()))
+    return np.count_nonzero(np.isfinite(v)) == v.size
+
+
+def row_norms(v: NDArray[np.float64], axis: int = -1, keepdims: bool = False) -> NDArray:
+    """Euclidean norms along ``axis``: np.linalg.norm(v, axis=axis, keepdims=keepdims), the
+    same arithmetic without its dispatch."""
+    return np.sqrt(np.add.reduce(v * v, axis=axis, keepdims=keepdims))
+
+
+def vector_norm(v: NDArray[np.float64]) -> float:
+    """Euclidean norm of a vector: float(np.linalg.norm(v)), the same arithmetic without its
+    dispatch."""
+    return math.sqrt(v.dot(v))
+
 
 def cross3(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """a × b over the last axis (..., 3), broadcasting; cheaper than np.cross on small batches."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
+    x, y, z = out[..., 0], out[..., 1], out[..., 2]
+    np.multiply(a1, b2, out=x)
+    x -= a2 * b1
+    np.multiply(a2, b0, out=y)
+    y -= a0 * b2
+    np.multiply(a0, b1, out=z)
+    z -= a1 * b0
     return out
 
 
@@ -130,7 +159,13 @@ def speed_limit(v: ArrayLike, max_speed: float) -> NDArray[np.float64]:
     v = np.asarray(v, dtype=np.float64)
     if v.shape[-1:] != (3,):
         raise ValueError(f"v must have shape (..., 3), got {v.shape}")
-    v = np.where(np.all(np.isfinite(v), axis=-1, keepdims=True), v, 0.0)
+    if v.ndim == 1:  # one velocity: the same arithmetic on floats
+        x, y, z = v.tolist()
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            return np.zeros(3)
+        speed = math.sqrt(x * x + y * y + z * z)
+        return v * (max_speed / max(speed, TOL.speed) if speed > max_speed else 1.0)
+    v = np.where(np.isfinite(v).all(axis=-1, keepdims=True), v, 0.0)
     speed = np.linalg.norm(v, axis=-1, keepdims=True)
     scale = np.where(speed > max_speed, max_speed / np.maximum(speed, TOL.speed), 1.0)
     return v * scale
@@ -153,6 +188,11 @@ def braking_distance(approach_speed: ArrayLike, max_accel: float) -> NDArray[np.
     """
     vb = np.maximum(np.asarray(approach_speed, dtype=np.float64), 0.0)
     return vb * vb / (2.0 * max(max_accel, TOL.speed))
+
+
+_ONES3 = np.ones(3)
+_CULL_MARGIN = 1e-3
+"""Margin (m) of the first pass of :func:`obstacle_feasible` over all points."""
 
 
 def obstacle_feasible(
@@ -194,26 +234,29 @@ def obstacle_feasible(
         raise ValueError(f"candidates must have shape (k, 3), got {c.shape}")
     x = _vec3("position", position)
     o = np.asarray(obstacle_points, dtype=np.float64).reshape(-1, 3)
-    o = o[np.all(np.isfinite(o), axis=1)]
-    if o.shape[0] == 0 or c.shape[0] == 0:
+    if not all_finite(o):
+        o = o[np.isfinite(o).all(axis=1)]
+    if o.shape[0] == 0 or c.shape[0] == 0 or not all_finite(x):  # (no point is near a NaN x)
         return np.ones(c.shape[0], dtype=bool)
-    # Only points within reach of the fastest candidate can constrain anything.
-    vmax = float(np.sqrt(np.max(np.einsum("ij,ij->i", c, c))))
+    # Only points within reach of the fastest candidate can constrain anything. The first
+    # pass, |x - o|² as |o|² - 2 o·x + |x|², costs less than forming x - o for every point;
+    # its rounding lies far below the _CULL_MARGIN added to the reach, so it keeps every
+    # point that can, and the extra ones it keeps are feasible.
+    vmax = math.sqrt(einsum("ij,ij->i", c, c).max())
     reach = safe_radius + vmax * dt + braking_distance(vmax, max_accel) + TOL.length
-    rel = x - o
-    dist0 = np.sqrt(np.einsum("ij,ij->i", rel, rel))
-    near = dist0 < reach
-    if not np.any(near):
+    near = (o * o) @ _ONES3 - 2.0 * (o @ x) < (reach + _CULL_MARGIN) ** 2 - x.dot(x)
+    if not np.count_nonzero(near):
         return np.ones(c.shape[0], dtype=bool)
-    rel, dist0 = rel[near], dist0[near]
+    rel = x - o[near]
+    dist0 = np.sqrt(einsum("ij,ij->i", rel, rel))
     away = rel / np.maximum(dist0, TOL.length)[:, None]
     # approach speed v_b of each candidate towards each point: (k, m)
     vb = -(c @ away.T)
     required = safe_radius + braking_distance(vb, max_accel)  # eq. 3.24: s_r + s_b
     step_end = rel[None, :, :] + c[:, None, :] * dt
-    dist1 = np.sqrt(np.einsum("kmj,kmj->km", step_end, step_end))
+    dist1 = np.sqrt(einsum("kmj,kmj->km", step_end, step_end))
     ok = dist1 >= np.minimum(required, dist0[None, :]) - TOL.length
-    return np.all(ok, axis=1)
+    return ok.all(axis=1)
 
 
 def altitude_feasible(
@@ -249,6 +292,13 @@ def altitude_feasible(
     if c.ndim != 2 or c.shape[1] != 3:
         raise ValueError(f"candidates must have shape (k, 3), got {c.shape}")
     vz = c[:, 2]
+    if vz.shape[0] == 1:  # one candidate (the request): the same arithmetic on floats
+        w = float(vz[0])
+        z1, two_a = altitude + w * dt, 2.0 * max(max_accel, TOL.speed)
+        down, up = max(-w, 0.0), max(w, 0.0)  # braking_distance of the descent / the climb
+        ground = z1 - down * down / two_a >= min(ground_clearance, altitude) - TOL.length
+        ceiling_ = z1 + up * up / two_a <= max(ceiling, altitude) + TOL.length
+        return np.array([ground]), np.array([ceiling_])
     z1 = altitude + vz * dt
     ground_ok = (
         z1 - braking_distance(-vz, max_accel) >= min(ground_clearance, altitude) - TOL.length
@@ -340,13 +390,13 @@ def choose_action(
     if request.shape != (3,):
         raise ValueError(f"v_star must have shape (3,), got {request.shape}")
     x = _vec3("position", position)
-    if not np.all(np.isfinite(request)):
+    if not all_finite(request):
         request = np.zeros(3)
     if not dt > 0:
         raise ValueError(f"dt must be > 0, got {dt}")
     active: list[str] = []
     v = speed_limit(request, max_speed)
-    if float(np.max(np.abs(v - request))) > 1e-12:  # np.allclose costs more than the check
+    if float(np.abs(v - request).max()) > 1e-12:  # np.allclose costs more than the check
         active.append("speed")
     safe_radius = radius + params.clearance
 

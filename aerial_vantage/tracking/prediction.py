@@ -48,7 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.special import erf
 
 from aerial_vantage.perception.scene import OcclusionPlanes, RangeSurface, TargetEstimate
-from aerial_vantage.tracking.constraints import TOL, cross3
+from aerial_vantage.tracking.constraints import TOL, all_finite, cross3, einsum
 
 AZIMUTH_UNIFORM = "uniform"
 AZIMUTH_GAUSSIAN = "gaussian"
@@ -59,6 +59,7 @@ RANGE_SAMPLES = 256
 """At most this many no-return directions are used to estimate the range surface's mass."""
 _SQRT2 = np.sqrt(2.0)
 _TWO_PI = 2.0 * np.pi
+_SQRT_TWO_PI = float(np.sqrt(_TWO_PI))
 
 
 @dataclass(frozen=True)
@@ -109,7 +110,7 @@ def heading_model(
     v = np.asarray(velocity, dtype=np.float64)
     if v.shape != (3,):
         raise ValueError(f"velocity must have shape (3,), got {v.shape}")
-    vx, vy, vz = (float(c) for c in v)
+    vx, vy, vz = v.tolist()
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     if not math.isfinite(speed) or speed <= TOL.speed or not math.isfinite(velocity_sigma):
         return HeadingModel(sigma=SIGMA_UNKNOWN, sigma_theta=SIGMA_UNKNOWN, azimuth=AZIMUTH_UNIFORM)
@@ -134,12 +135,12 @@ def zenith_mass(
     -------
     (...) float64 in [0, 1].
     """
-    p1 = np.clip(np.asarray(phi1, dtype=np.float64), 0.0, np.pi)
-    p2 = np.clip(np.asarray(phi2, dtype=np.float64), 0.0, np.pi)
+    p1 = np.asarray(phi1, dtype=np.float64).clip(0.0, np.pi)
+    p2 = np.asarray(phi2, dtype=np.float64).clip(0.0, np.pi)
     s = _SQRT2 * max(sigma, TOL.angle)
     z = erf((np.pi - phi_v) / s) - erf(-phi_v / s)
     mass = (erf((p2 - phi_v) / s) - erf((p1 - phi_v) / s)) / max(z, 1e-300)
-    return np.clip(mass, 0.0, 1.0)
+    return mass.clip(0.0, 1.0)
 
 
 def azimuth_mass(theta1: ArrayLike, theta2: ArrayLike, model: HeadingModel) -> NDArray[np.float64]:
@@ -154,7 +155,7 @@ def azimuth_mass(theta1: ArrayLike, theta2: ArrayLike, model: HeadingModel) -> N
     """
     t1 = np.asarray(theta1, dtype=np.float64)
     t2 = np.asarray(theta2, dtype=np.float64)
-    span = np.clip(t2 - t1, 0.0, _TWO_PI)
+    span = (t2 - t1).clip(0.0, _TWO_PI)
     if model.azimuth == AZIMUTH_UNIFORM:
         return span / _TWO_PI
     s = _SQRT2 * max(model.sigma_theta, TOL.angle)
@@ -164,7 +165,7 @@ def azimuth_mass(theta1: ArrayLike, theta2: ArrayLike, model: HeadingModel) -> N
     mass = np.zeros(np.broadcast(lo, hi).shape)
     for k in (-1, 0, 1):
         mass = mass + 0.5 * (erf((hi + k * _TWO_PI) / s) - erf((lo + k * _TWO_PI) / s))
-    return np.clip(mass, 0.0, 1.0)
+    return mass.clip(0.0, 1.0)
 
 
 def heading_density(theta: ArrayLike, phi: ArrayLike, model: HeadingModel) -> NDArray[np.float64]:
@@ -179,56 +180,100 @@ def heading_density(theta: ArrayLike, phi: ArrayLike, model: HeadingModel) -> ND
     phi = np.asarray(phi, dtype=np.float64)
     s = max(model.sigma, TOL.angle)
     z = 0.5 * (erf((np.pi - model.phi_v) / (_SQRT2 * s)) - erf(-model.phi_v / (_SQRT2 * s)))
-    p_phi = np.exp(-0.5 * ((phi - model.phi_v) / s) ** 2) / (np.sqrt(_TWO_PI) * s * max(z, 1e-300))
+    p_phi = np.exp(-0.5 * ((phi - model.phi_v) / s) ** 2) / (_SQRT_TWO_PI * s * max(z, 1e-300))
     if model.azimuth == AZIMUTH_UNIFORM:
-        p_theta = np.full(np.shape(theta), 1.0 / _TWO_PI)
+        # a constant; an array only where theta widens the result's shape
+        p_theta = 1.0 / _TWO_PI
+        if np.shape(theta) != np.shape(p_phi):
+            p_theta = np.full(np.shape(theta), p_theta)
     else:
         st = max(model.sigma_theta, TOL.angle)
         d = np.mod(theta - model.theta_v + np.pi, _TWO_PI) - np.pi
         p_theta = sum(np.exp(-0.5 * ((d + k * _TWO_PI) / st) ** 2) for k in (-1, 0, 1)) / (
-            np.sqrt(_TWO_PI) * st
+            _SQRT_TWO_PI * st
         )
     return p_phi * p_theta
 
 
 def _patch_points(
     planes: OcclusionPlanes, q: NDArray[np.float64], delta: float
-) -> NDArray[np.float64]:
-    """(n, 10, 3): the patch's corners and the point of B_e nearest q, offset by ±δ along n_hat.
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The patch's corners (edge_start, edge_end, far_end, far_start) and the point of B_e
+    nearest q, (n, 5, 3), and those points offset by ±δ along n_hat, (n, 10, 3).
 
     The nearest point of B_e stands in for the side where the patch comes closest to the
     target, where its angular extent peaks between the corners.
     """
     a, b = planes.edge_start, planes.edge_end
     ab = b - a
-    s = np.clip(
-        np.einsum("ij,ij->i", q - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), TOL.length**2),
-        0.0,
-        1.0,
-    )
-    pts = np.stack([a, b, planes.far_end, planes.far_start, a + s[:, None] * ab], axis=1)
+    s = einsum("ij,ij->i", q - a, ab) / np.maximum(einsum("ij,ij->i", ab, ab), TOL.length**2)
+    nearest = a + s.clip(0.0, 1.0)[:, None] * ab
+    pts = np.concatenate([a, b, planes.far_end, planes.far_start, nearest], 1).reshape(-1, 5, 3)
     off = delta * planes.n_hat[:, None, :]
-    return np.concatenate([pts + off, pts - off], axis=1)
+    out = np.empty((pts.shape[0], 10, 3))
+    np.add(pts, off, out=out[:, :5])
+    np.subtract(pts, off, out=out[:, 5:])
+    return pts, out
+
+
+POLE_MARGIN = 0.01
+"""Margin (m) of the pole test's (x, y) pre-check, far above the rounding of the edge test."""
 
 
 def _pole_crossing(
-    planes: OcclusionPlanes, q: NDArray[np.float64], rows: NDArray[np.intp] | None = None
+    planes: OcclusionPlanes,
+    q: NDArray[np.float64],
+    rows: NDArray[np.intp] | None = None,
+    quad: NDArray[np.float64] | None = None,
 ) -> NDArray[np.int8]:
     """(n,) int8: +1 if the ray q + t z (t > 0) crosses the patch, -1 for t < 0, else 0;
-    for the planes ``rows`` only if given (without copying the other fields)."""
-    pick = (lambda x: x) if rows is None else (lambda x: np.take(x, rows, axis=0))
+    for the planes ``rows`` only if given (without copying the other fields). ``quad``
+    (m, 4, 3): the corners of these patches (edge_start, edge_end, far_end, far_start), if
+    already gathered.
+
+    The edge test (:func:`_pole_test`) works on the patch projected along n̂ onto the plane
+    through edge_start, which the vertical line through q meets at one point. It runs only
+    where q's (x, y) lies within :data:`POLE_MARGIN` of the (x, y) bounds of the projected
+    corners: elsewhere that point lies outside the patch.
+    """
+    pick = (lambda x: x) if rows is None else (lambda x: x[rows])
     n = pick(planes.n_hat)
-    start = pick(planes.edge_start)
+    if quad is None:
+        quad = np.stack(
+            [
+                pick(planes.edge_start),
+                pick(planes.edge_end),
+                pick(planes.far_end),
+                pick(planes.far_start),
+            ],
+            axis=1,
+        )
+    rel = quad - q
+    depth = einsum("mkj,mj->mk", rel - rel[:, :1], n)  # corners' offsets along n̂
+    xy = rel[..., :2] - depth[..., None] * n[:, None, :2]  # projected corners' (x, y) - q's
+    near = ((xy.min(axis=1) <= POLE_MARGIN) & (xy.max(axis=1) >= -POLE_MARGIN)).all(axis=1)
+    pole = np.zeros(n.shape[0], dtype=np.int8)
+    test = near.nonzero()[0]
+    if test.size:
+        pole[test] = _pole_test(n[test], quad[test], q)
+    return pole
+
+
+def _pole_test(
+    n: NDArray[np.float64], quad: NDArray[np.float64], q: NDArray[np.float64]
+) -> NDArray[np.int8]:
+    """The edge test of :func:`_pole_crossing` for patches with normals n (m, 3) and corners
+    quad (m, 4, 3): where the vertical line through q meets each patch's plane, and whether
+    that point lies on the inner side of all four edges."""
+    start = quad[:, 0]
     nz = n[:, 2]
     crosses = np.abs(nz) > 1e-9  # a vertical plane never meets the vertical line
-    t = np.einsum("ij,ij->i", start - q, n) / np.where(crosses, nz, 1.0)
-    hit = q[None, :] + t[:, None] * np.array([0.0, 0.0, 1.0])
-    quad = np.stack(
-        [start, pick(planes.edge_end), pick(planes.far_end), pick(planes.far_start)], axis=1
-    )
-    edges = np.roll(quad, -1, axis=1) - quad
-    side = np.einsum("ij,ikj->ik", n, cross3(edges, hit[:, None, :] - quad))
-    inside = np.all(side >= 0, axis=1) | np.all(side <= 0, axis=1)
+    t = einsum("ij,ij->i", start - q, n) / np.where(crosses, nz, 1.0)
+    hit = np.repeat(q[None, :], t.shape[0], axis=0)  # q + t ẑ (rows of non-finite t are unused)
+    hit[:, 2] += t
+    edges = quad[:, [1, 2, 3, 0]] - quad
+    side = einsum("ij,ikj->ik", n, cross3(edges, hit[:, None, :] - quad))
+    inside = (side >= 0.0).all(axis=1) | (side <= 0.0).all(axis=1)
     ok = inside & crosses & np.isfinite(t)
     return np.where(ok, np.sign(t), 0).astype(np.int8)
 
@@ -254,7 +299,8 @@ def patch_angles(planes: OcclusionPlanes, target: ArrayLike, delta: float) -> tu
     q = np.asarray(target, dtype=np.float64)
     if q.shape != (3,):
         raise ValueError(f"target must have shape (3,), got {q.shape}")
-    rel = _patch_points(planes, q, delta) - q
+    corners, points = _patch_points(planes, q, delta)
+    rel = points - q
     theta = np.arctan2(rel[..., 1], rel[..., 0])
     phi = np.arctan2(np.hypot(rel[..., 0], rel[..., 1]), rel[..., 2])
     centre = rel.sum(axis=1)
@@ -263,16 +309,17 @@ def patch_angles(planes: OcclusionPlanes, target: ArrayLike, delta: float) -> tu
     theta1 = theta_c + dtheta.min(axis=1)
     theta2 = theta_c + dtheta.max(axis=1)
     phi1, phi2 = phi.min(axis=1), phi.max(axis=1)
-    pole = np.zeros(theta1.shape, dtype=np.int8)
     # a patch around a pole of the target's sphere spans wide azimuths; test only those
-    wide = np.flatnonzero(theta2 - theta1 > 0.5 * np.pi)
+    wide = (theta2 - theta1 > 0.5 * np.pi).nonzero()[0]
     if wide.size:
-        pole[wide] = _pole_crossing(planes, q, wide)
-    full = pole != 0
-    theta1 = np.where(full, -np.pi, theta1)
-    theta2 = np.where(full, np.pi, theta2)
-    phi1 = np.where(pole > 0, 0.0, phi1)
-    phi2 = np.where(pole < 0, np.pi, phi2)
+        pole = np.zeros(theta1.shape, dtype=np.int8)
+        pole[wide] = _pole_crossing(planes, q, wide, corners[wide, :4])
+        if np.count_nonzero(pole):
+            full = pole != 0
+            theta1 = np.where(full, -np.pi, theta1)
+            theta2 = np.where(full, np.pi, theta2)
+            phi1 = np.where(pole > 0, 0.0, phi1)
+            phi2 = np.where(pole < 0, np.pi, phi2)
     return theta1, theta2, phi1, phi2
 
 
@@ -281,16 +328,16 @@ def patch_distance(planes: OcclusionPlanes, target: ArrayLike) -> NDArray[np.flo
     q = np.asarray(target, dtype=np.float64)
     quad = np.stack([planes.edge_start, planes.edge_end, planes.far_end, planes.far_start], axis=1)
     n = planes.n_hat
-    h = np.einsum("ij,ij->i", q - planes.edge_start, n)
+    h = einsum("ij,ij->i", q - planes.edge_start, n)
     foot = q[None, :] - h[:, None] * n
     edges = np.roll(quad, -1, axis=1) - quad
-    side = np.einsum("ij,ikj->ik", n, cross3(edges, foot[:, None, :] - quad))
+    side = einsum("ij,ikj->ik", n, cross3(edges, foot[:, None, :] - quad))
     inside = np.all(side >= 0, axis=1) | np.all(side <= 0, axis=1)
     w = q[None, None, :] - quad
-    ee = np.maximum(np.einsum("ikj,ikj->ik", edges, edges), TOL.length**2)
-    s = np.clip(np.einsum("ikj,ikj->ik", w, edges) / ee, 0.0, 1.0)
+    ee = np.maximum(einsum("ikj,ikj->ik", edges, edges), TOL.length**2)
+    s = np.clip(einsum("ikj,ikj->ik", w, edges) / ee, 0.0, 1.0)
     gap = w - s[..., None] * edges
-    seg = np.sqrt(np.einsum("nkj,nkj->nk", gap, gap).min(axis=1))
+    seg = np.sqrt(einsum("nkj,nkj->nk", gap, gap).min(axis=1))
     return np.where(inside, np.abs(h), seg)
 
 
@@ -323,16 +370,18 @@ def range_probability(surface: RangeSurface, model: HeadingModel) -> float:
     if d.shape[0] > RANGE_SAMPLES:
         # an evenly strided subset estimates the same mean density
         d = d[:: -(-d.shape[0] // RANGE_SAMPLES)]
-    if not np.isfinite(d).all():
+    if not all_finite(d):
         d = d[np.all(np.isfinite(d), axis=1)]
     if d.shape[0] == 0:
         return 0.0
     cell = (surface.fov / mask.shape[1]) ** 2
     area = float(np.count_nonzero(mask)) * cell
-    norm = np.sqrt(np.einsum("ij,ij->i", d, d))
-    phi = np.arccos(np.clip(d[:, 2] / np.maximum(norm, TOL.length), -1.0, 1.0))
+    norm = np.sqrt(einsum("ij,ij->i", d, d))
+    phi = np.arccos((d[:, 2] / np.maximum(norm, TOL.length)).clip(-1.0, 1.0))
     theta = np.arctan2(d[:, 1], d[:, 0]) if model.azimuth != AZIMUTH_UNIFORM else np.zeros_like(phi)
-    return float(np.clip(heading_density(theta, phi, model).mean() * area, 0.0, 1.0))
+    density = heading_density(theta, phi, model)
+    mass = float(np.add.reduce(density) / density.size * area)  # the mean, as ndarray.mean
+    return min(max(mass, 0.0), 1.0)  # (NaN stays NaN)
 
 
 def fov_probability(model: HeadingModel, elevation_min: float, elevation_max: float) -> float:
@@ -344,16 +393,25 @@ def fov_probability(model: HeadingModel, elevation_min: float, elevation_max: fl
     the range surface.
     """
     top = (
-        zenith_mass(0.0, np.pi / 2 - elevation_max, model.phi_v, model.sigma)
+        _zenith_mass_float(0.0, np.pi / 2 - elevation_max, model.phi_v, model.sigma)
         if elevation_max < np.pi / 2
         else 0.0
     )
     bottom = (
-        zenith_mass(np.pi / 2 - elevation_min, np.pi, model.phi_v, model.sigma)
+        _zenith_mass_float(np.pi / 2 - elevation_min, np.pi, model.phi_v, model.sigma)
         if elevation_min > -np.pi / 2
         else 0.0
     )
     return float(top + bottom)
+
+
+def _zenith_mass_float(phi1: float, phi2: float, phi_v: float, sigma: float) -> float:
+    """:func:`zenith_mass` (eq. 5.12) of one interval, the same arithmetic on floats."""
+    p1, p2 = min(max(phi1, 0.0), np.pi), min(max(phi2, 0.0), np.pi)  # (NaN stays NaN)
+    s = _SQRT2 * max(sigma, TOL.angle)
+    z = erf((np.pi - phi_v) / s) - erf(-phi_v / s)
+    mass = (erf((p2 - phi_v) / s) - erf((p1 - phi_v) / s)) / max(z, 1e-300)
+    return float(min(max(mass, 0.0), 1.0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -428,7 +486,7 @@ def escape_probabilities(
     n = len(planes)
     model = heading_model(target.velocity, target.velocity_sigma, sigma_min, azimuth)
     q = np.asarray(target.position, dtype=np.float64)
-    if not np.all(np.isfinite(q)):
+    if not all_finite(q):
         zero = np.zeros(n)
         return EscapeProbabilities(zero, 0.0, zero, 0.0, model)
     raw = np.zeros(n)

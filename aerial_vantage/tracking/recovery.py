@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aerial_vantage.perception.scene import LocalScene, OcclusionPlanes
-from aerial_vantage.tracking.constraints import TOL
+from aerial_vantage.tracking.constraints import TOL, all_finite, vector_norm
 
 PHASE_TRACK = "track"
 PHASE_SWING = "swing"
@@ -157,7 +157,7 @@ class TargetRecovery:
         """
         self.lost_steps = 0
         q = np.asarray(scene.target.position, dtype=np.float64)
-        if not np.all(np.isfinite(q)):
+        if not all_finite(q):
             return
         self.last_seen = q.copy()
         planes = scene.planes
@@ -167,9 +167,9 @@ class TargetRecovery:
             s = min(max(float((q - a) @ ab) / max(float(ab @ ab), TOL.length**2), 0.0), 1.0)
             foot = a + s * ab
             normal = planes.n_hat[dominant]
-            if np.all(np.isfinite(foot)) and np.all(np.isfinite(normal)):
+            if all_finite(foot) and all_finite(normal):
                 self.occlusion_point = foot
-                self.normal = normal / max(float(np.linalg.norm(normal)), TOL.length)
+                self.normal = normal / max(vector_norm(normal), TOL.length)
                 return
         self.occlusion_point = None
         self.normal = None

@@ -83,6 +83,7 @@ Symbols of this module: region constants, :func:`omega_n`, :func:`omega_p`, :fun
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
@@ -102,8 +103,12 @@ from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, Tr
 from aerial_vantage.tracking.constraints import (
     TOL,
     EmergencyParams,
+    all_finite,
     constrain_for,
     cross3,
+    einsum,
+    row_norms,
+    vector_norm,
 )
 from aerial_vantage.tracking.prediction import AZIMUTH_MODELS, escape_probabilities
 from aerial_vantage.tracking.recovery import PHASE_UNKNOWN, TargetRecovery
@@ -131,14 +136,34 @@ def _f(x: ArrayLike) -> NDArray[np.float64]:
 
 
 def _dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Row-wise dot product over the last axis."""
-    return np.einsum("...j,...j->...", a, b)
+    """Row-wise dot product over the last axis (the same sums for rows (n, 3) of equal shape,
+    whose subscripts parse faster)."""
+    if a.ndim == 2 and a.shape == b.shape:
+        return einsum("ij,ij->i", a, b)
+    return einsum("...j,...j->...", a, b)
 
 
-def _unit(v: NDArray[np.float64], fallback: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rows of v normalised; rows shorter than TOL.length become ``fallback``."""
-    norm = np.sqrt(np.einsum("...j,...j->...", v, v))[..., None]
-    return np.where(norm > TOL.length, v / np.maximum(norm, TOL.length), fallback)
+def _unit(v: NDArray[np.float64], fallback: Any) -> NDArray[np.float64]:
+    """Rows of v normalised; rows shorter than TOL.length become ``fallback``: a row, an array
+    of v's shape, or a function returning one (called only when some row needs it)."""
+    norm = np.sqrt(_dot(v, v))[..., None]
+    unit = v / np.maximum(norm, TOL.length)
+    long = norm > TOL.length
+    if np.count_nonzero(long) == long.size:
+        return unit
+    return np.where(long, unit, fallback() if callable(fallback) else fallback)
+
+
+def _finite(x: ArrayLike) -> NDArray[np.float64]:
+    """x as float64 with non-finite entries replaced by 0 (an unknown target velocity); x
+    itself when it is all finite."""
+    x = _f(x)
+    return x if all_finite(x) else np.where(np.isfinite(x), x, 0.0)
+
+
+_QUIET = {"divide": "ignore", "invalid": "ignore", "over": "ignore"}
+"""np.errstate of the divisions below, whose degenerate results are replaced explicitly. The
+public functions set it once; their private kernels (``_name``) run inside it."""
 
 
 # --------------------------------------------------------------------------------------
@@ -191,12 +216,17 @@ def time_from_rate(dist: ArrayLike, v_eff: ArrayLike, cap: float = TIME_CAP) -> 
     cap : float
         Bound (s).
     """
-    dist = _f(dist)
-    v_eff = _f(v_eff)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t_in = np.where(v_eff > TOL.speed, dist / np.maximum(v_eff, TOL.speed), cap)
-        t_out = dist / np.maximum(np.abs(v_eff), TOL.speed)
-    t = np.where(dist > 0, np.minimum(t_in, cap), np.maximum(t_out, -cap))
+    with np.errstate(**_QUIET):
+        return _time_from_rate(_f(dist), _f(v_eff), cap)
+
+
+def _time_from_rate(dist: NDArray, v_eff: NDArray, cap: float) -> NDArray[np.float64]:
+    """:func:`time_from_rate` (eqs. 3.4, 5.2) of float64 arrays, inside
+    ``np.errstate(**_QUIET)``."""
+    t_out = dist / np.maximum(np.abs(v_eff), TOL.speed)
+    # where v_eff > TOL.speed, Dist / v_eff is t_out; elsewhere inside D, ∂D does not gain
+    t_in = np.where(v_eff > TOL.speed, np.minimum(t_out, cap), cap)
+    t = np.where(dist > 0.0, t_in, np.maximum(t_out, -cap))
     return np.where(np.isfinite(t), t, cap)
 
 
@@ -227,10 +257,16 @@ def t_dn(
     cap : float
         Time bound (s).
     """
-    r = np.maximum(_f(r), TOL.length)
-    dist = eta * r - _f(e)
-    v_eff = eta * _f(v_r) + _f(v_n) * _f(r_prime) / r - _f(v_n_target)  # eq. 5.6
-    return time_from_rate(dist, v_eff, cap)
+    with np.errstate(**_QUIET):
+        return _t_dn(_f(r), _f(e), _f(r_prime), _f(v_r), _f(v_n), _f(v_n_target), eta, cap)
+
+
+def _t_dn(r, e, r_prime, v_r, v_n, v_n_target, eta: float, cap: float) -> NDArray[np.float64]:
+    """:func:`t_dn` (eq. 5.6) of float64 arrays, inside ``np.errstate(**_QUIET)``."""
+    r = np.maximum(r, TOL.length)
+    dist = eta * r - e
+    v_eff = eta * v_r + v_n * r_prime / r - v_n_target  # eq. 5.6
+    return _time_from_rate(dist, v_eff, cap)
 
 
 def t_dr(
@@ -254,9 +290,15 @@ def t_dr(
     v_r_target : (...) float64
         v'_r: the target's velocity towards B_e / O_v (m/s).
     """
-    dist = eta * _f(r) - _f(e)
-    v_eff = eta * _f(v_r) - _f(v_r_target)  # eq. 5.9
-    return time_from_rate(dist, v_eff, cap)
+    with np.errstate(**_QUIET):
+        return _t_dr(_f(r), _f(e), _f(v_r), _f(v_r_target), eta, cap)
+
+
+def _t_dr(r, e, v_r, v_r_target, eta: float, cap: float) -> NDArray[np.float64]:
+    """:func:`t_dr` (eq. 5.9) of float64 arrays, inside ``np.errstate(**_QUIET)``."""
+    dist = eta * r - e
+    v_eff = eta * v_r - v_r_target  # eq. 5.9
+    return _time_from_rate(dist, v_eff, cap)
 
 
 def t_dl(
@@ -292,27 +334,39 @@ def t_dl(
     (...) float64 in [-cap, cap].
     """
     t_x, e, v_x, v_z, r, v_r = np.broadcast_arrays(_f(t_x), _f(e), _f(v_x), _f(v_z), _f(r), _f(v_r))
+    with np.errstate(**_QUIET):
+        return _t_dl(t_x, e, v_x, v_z, r, v_r, eta, cap)
+
+
+def _t_dl(t_x, e, v_x, v_z, r, v_r, eta: float, cap: float) -> NDArray[np.float64]:
+    """:func:`t_dl` (eq. 5.7) of float64 arrays that broadcast together, inside
+    ``np.errstate(**_QUIET)``."""
     radius = eta * r
+    toward = -t_x * v_x + e * v_z  # the section rate's numerator
     a = v_x * v_x + v_z * v_z - (eta * v_r) ** 2
-    b = -t_x * v_x + e * v_z + eta * eta * r * v_r
-    c = t_x * t_x + e * e - radius * radius
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        disc = b * b - a * c
-        sq = np.sqrt(np.maximum(disc, 0.0))
-        # numerically stable pair of roots of a t² + 2 b t + c = 0
-        qq = -(b + np.where(b >= 0, sq, -sq))
-        roots = np.stack([qq / a, c / qq], axis=0)
-        ok = (
-            (disc >= 0)
-            & np.isfinite(roots)
-            & (roots > 0)
-            & (eta * (r - v_r * roots) >= -TOL.length)
-        )
-        t_in = np.min(np.where(ok, roots, np.inf), axis=0)
-        dist_x = np.sqrt(t_x * t_x + e * e)
-        rate = eta * v_r + np.where(dist_x > TOL.length, (-t_x * v_x + e * v_z) / dist_x, v_z)
-    t_out = time_from_rate(radius - dist_x, rate, cap)
-    t = np.where(c < 0, np.minimum(t_in, cap), t_out)
+    b = toward + eta * eta * r * v_r
+    dist2 = t_x * t_x + e * e
+    c = dist2 - radius * radius
+    disc = b * b - a * c
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    # numerically stable pair of roots of a t² + 2 b t + c = 0
+    qq = -(b + np.where(b >= 0.0, sq, -sq))
+    roots = np.empty((2, *qq.shape))
+    np.divide(qq, a, out=roots[0, ...])
+    np.divide(c, qq, out=roots[1, ...])
+    ok = (
+        (disc >= 0.0)
+        & np.isfinite(roots)
+        & (roots > 0.0)
+        & (eta * (r - v_r * roots) >= -TOL.length)
+    )
+    both = np.where(ok, roots, np.inf)
+    t = np.minimum(np.minimum(both[0], both[1]), cap)
+    inside = c < 0
+    if np.count_nonzero(inside) < inside.size:  # outside the zone: the first-order form
+        dist_x = np.sqrt(dist2)
+        rate = eta * v_r + np.where(dist_x > TOL.length, toward / dist_x, v_z)
+        t = np.where(inside, t, _time_from_rate(radius - dist_x, rate, cap))
     return np.where(np.isfinite(t), t, cap)
 
 
@@ -328,9 +382,9 @@ def t_esc_range(
     """
     dist = np.maximum(d_max - _f(e), 0.0)
     den = _f(v_r_target) - _f(v_r)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(**_QUIET):
         t = np.where(den > TOL.speed, dist / np.maximum(den, TOL.speed), cap)
-    return np.clip(np.where(np.isfinite(t), t, cap), 0.0, cap)
+    return np.where(np.isfinite(t), t, cap).clip(0.0, cap)
 
 
 # --------------------------------------------------------------------------------------
@@ -482,13 +536,14 @@ def plane_geometry(planes: OcclusionPlanes, target: ArrayLike, eta: float = 1.0)
     PlaneGeometry
     """
     q = _f(target)
-    if q.shape != (3,) or not np.all(np.isfinite(q)):
+    if q.shape != (3,) or not all_finite(q):
         raise ValueError(f"target must be a finite (3,) position, got {q}")
     xr = _f(planes.origin)
     r_hat, n_hat, p_hat = planes.r_hat, planes.n_hat, planes.p_hat
     va, vb = planes.edge_start, planes.edge_end
-    r = np.maximum(_dot(va - xr, r_hat), TOL.length)
-    pa = _dot(va - xr, p_hat)
+    to_a = va - xr
+    r = np.maximum(_dot(to_a, r_hat), TOL.length)
+    pa = _dot(to_a, p_hat)
     pb = np.maximum(_dot(vb - xr, p_hat), pa)
     rel = q - xr
     rho = r_hat @ rel
@@ -497,42 +552,39 @@ def plane_geometry(planes: OcclusionPlanes, target: ArrayLike, eta: float = 1.0)
     rp = rho - r  # r'
     # lateral edges O_e through O_v = edge_start (a) and edge_end (b), in G's (r̂, p̂) plane
     da, db = np.hypot(r, pa), np.hypot(r, pb)
-    lam_a = (rp * pa - (pi - pa) * r) / da
-    lam_b = (-rp * pb + (pi - pb) * r) / db
-    dpa = (rp * r + (pi - pa) * pa) / da
-    dpb = (rp * r + (pi - pb) * pb) / db
-    in_n = (rp > 0) & (lam_a <= 0) & (lam_b <= 0)
-    in_la = (lam_a > 0) & (dpa > 0)
-    in_lb = (lam_b > 0) & (dpb > 0)
-    in_r = (rp <= 0) & (pi >= pa) & (pi <= pb)
-    dist_va = np.sqrt(_dot(q - va, q - va))
-    dist_vb = np.sqrt(_dot(q - vb, q - vb))
+    pi_a, pi_b, rp_r = pi - pa, pi - pb, rp * r
+    lam_a = (rp * pa - pi_a * r) / da
+    lam_b = (-rp * pb + pi_b * r) / db
+    dpa = (rp_r + pi_a * pa) / da
+    dpb = (rp_r + pi_b * pb) / db
+    in_n = (rp > 0.0) & (lam_a <= 0.0) & (lam_b <= 0.0)
+    in_la = (lam_a > 0.0) & (dpa > 0.0)
+    in_lb = (lam_b > 0.0) & (dpb > 0.0)
+    in_r = (rp <= 0.0) & (pi >= pa) & (pi <= pb)
+    qa, qb = q - va, q - vb
+    dist_va = np.sqrt(_dot(qa, qa))
+    dist_vb = np.sqrt(_dot(qb, qb))
     region = np.full(r.shape, REGION_V, dtype=np.int8)
     region[in_r] = REGION_R
     region[in_la | in_lb] = REGION_L
     region[in_n] = REGION_N
-    side_b = np.where(
-        region == REGION_V, dist_vb < dist_va, np.where(in_la & ~in_lb, False, lam_b >= lam_a)
-    )
+    is_n, is_l, is_r = region == REGION_N, region == REGION_L, region == REGION_R
+    is_v = region == REGION_V
+    side_b = np.where(is_v, dist_vb < dist_va, (lam_b >= lam_a) & ~(in_la & ~in_lb))
     side = side_b.astype(np.int8)
     sb = side_b[:, None]
     vertex = np.where(sb, vb, va)
     p_side = np.where(side_b, pb, pa)
     d = np.where(side_b, db, da)
-    j_hat = (r[:, None] * r_hat + p_side[:, None] * p_hat) / d[:, None]
-    i_hat = (
-        np.where(
-            sb, -pb[:, None] * r_hat + r[:, None] * p_hat, pa[:, None] * r_hat - r[:, None] * p_hat
-        )
-        / d[:, None]
-    )
+    r_col, d_col = r[:, None], d[:, None]
+    r_p_hat = r_col * p_hat
+    j_hat = (r_col * r_hat + p_side[:, None] * p_hat) / d_col
+    i_hat = np.where(sb, -pb[:, None] * r_hat + r_p_hat, pa[:, None] * r_hat - r_p_hat) / d_col
     lam = np.where(side_b, lam_b, lam_a)
     d_prime = np.where(side_b, dpb, dpa)
     beta = np.arctan2(p_side, r)
-    beyond = region <= REGION_L
-    e_v = np.where(beyond, np.maximum(e, 0.0), e)
+    e_v = np.where(is_n | is_l, np.maximum(e, 0.0), e)
     # shortest distance E to G and the direction from the nearest point to the target
-    is_n, is_l, is_r = region == REGION_N, region == REGION_L, region == REGION_R
     sde = np.where(
         is_n,
         e_v,
@@ -604,7 +656,11 @@ def rates(
     vt = _f(target_velocity)
     if vt.shape != (3,):
         raise ValueError(f"target_velocity must have shape (3,), got {vt.shape}")
-    vt = np.where(np.isfinite(vt), vt, 0.0)
+    return _rates(geom, _finite(vt), eta)
+
+
+def _rates(geom: PlaneGeometry, vt: NDArray[np.float64], eta: float) -> tuple:
+    """:func:`rates` for a finite v' (3,)."""
     b = geom.kappa[:, None] * geom.s_hat
     a = eta * geom.r_hat + b
     c = geom.s_hat @ vt
@@ -615,7 +671,7 @@ def _components(v: NDArray[np.float64], *axes: NDArray[np.float64]) -> list[NDAr
     """Components of v (n, 3) or (n, K, 3) along per-plane axes (n, 3)."""
     if v.ndim == 2:
         return [_dot(v, ax) for ax in axes]
-    return [np.einsum("nkj,nj->nk", v, ax) for ax in axes]
+    return [einsum("nkj,nj->nk", v, ax) for ax in axes]
 
 
 def _col(x: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -624,12 +680,12 @@ def _col(x: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _dl_section(geom: PlaneGeometry, vt: NDArray[np.float64], v: NDArray[np.float64]) -> tuple:
-    """Section quantities of eq. 5.7: t_x, e, v_x, v_z, v_r and the lever k = d'/d."""
+    """Section quantities of eq. 5.7: t_x, e, v_x, v_z, v_r, the lever k = d'/d, and v_n."""
     v_r, v_n, v_i = _components(v, geom.r_hat, geom.n_hat, geom.i_hat)
     k = _col(np.maximum(geom.d_prime, 0.0) / np.maximum(geom.d, TOL.length), v)
     v_x = _col(geom.i_hat @ vt, v) + k * v_i  # lateral: the edge point moves by -(d'/d) v·î
     v_z = _col(geom.n_hat @ vt, v) + k * v_n
-    return _col(-geom.lam, v), _col(geom.e_v, v), v_x, v_z, v_r, k
+    return _col(-geom.lam, v), _col(geom.e_v, v), v_x, v_z, v_r, k, v_n
 
 
 def vantage_time(
@@ -653,15 +709,40 @@ def vantage_time(
     -------
     (n,) or (n, K) float64 in [-cap, cap].
     """
-    v = _f(v)
-    vt = np.where(np.isfinite(_f(target_velocity)), _f(target_velocity), 0.0)
-    v_r, v_n = _components(v, geom.r_hat, geom.n_hat)
+    with np.errstate(**_QUIET):
+        return _vantage_time(geom, _finite(target_velocity), _f(v), eta, cap)
+
+
+def _vantage_time(
+    geom: PlaneGeometry,
+    vt: NDArray[np.float64],
+    v: NDArray[np.float64],
+    eta: float,
+    cap: float,
+    c: NDArray[np.float64] | None = None,
+    section: tuple | None = None,
+) -> NDArray[np.float64]:
+    """:func:`vantage_time` (eq. 5.4) for a finite v', inside ``np.errstate(**_QUIET)``; ``c``
+    (ŝ · v' of :func:`rates`) and ``section`` (:func:`_dl_section`) if already known."""
     r = _col(geom.r, v)
-    region = _col(geom.region, v)
-    t = t_dr(r, _col(geom.sde, v), v_r, _col(-(geom.s_hat @ vt), v), eta, cap)
+    is_l = geom.region == REGION_L
+    n_lateral = np.count_nonzero(is_l)
+    if n_lateral and section is None:
+        section = _dl_section(geom, vt, v)
+    if n_lateral and n_lateral == len(geom):  # every plane in D_L (Newton's planes): eq. 5.7
+        t_x, e_l, v_x, v_z, v_rl = section[:5]
+        return _t_dl(t_x, e_l, v_x, v_z, r, v_rl, eta, cap)
     is_n = geom.region == REGION_N
-    if np.any(is_n):
-        t_n = t_dn(
+    if section is not None:
+        v_r, v_n = section[4], section[6]
+    elif np.count_nonzero(is_n):
+        v_r, v_n = _components(v, geom.r_hat, geom.n_hat)
+    else:
+        (v_r,) = _components(v, geom.r_hat)
+    c = geom.s_hat @ vt if c is None else c
+    t = _t_dr(r, _col(geom.sde, v), v_r, _col(-c, v), eta, cap)
+    if np.count_nonzero(is_n):
+        t_n = _t_dn(
             r,
             _col(geom.e_v, v),
             _col(geom.r_prime, v),
@@ -671,10 +752,10 @@ def vantage_time(
             eta,
             cap,
         )
-        t = np.where(region == REGION_N, t_n, t)
-    if np.any(geom.region == REGION_L):
-        t_x, e_l, v_x, v_z, v_rl, _ = _dl_section(geom, vt, v)
-        t = np.where(region == REGION_L, t_dl(t_x, e_l, v_x, v_z, r, v_rl, eta, cap), t)
+        t = np.where(_col(is_n, v), t_n, t)
+    if n_lateral:
+        t_x, e_l, v_x, v_z, v_rl = section[:5]
+        t = np.where(_col(is_l, v), _t_dl(t_x, e_l, v_x, v_z, r, v_rl, eta, cap), t)
     return t
 
 
@@ -717,22 +798,20 @@ def vantage_time_and_gradient(
     grad : same shape as v, float64
         ∇t_r.v (s^2/m).
     """
-    v = _f(v)
-    vt = np.where(np.isfinite(_f(target_velocity)), _f(target_velocity), 0.0)
-    a, c, _ = rates(geom, vt, eta)
-    a_b = a if v.ndim == 2 else a[:, None, :]
+    with np.errstate(**_QUIET):
+        return _vantage_time_and_gradient(geom, _finite(target_velocity), _f(v), eta, cap)
+
+
+def _vantage_time_and_gradient(
+    geom: PlaneGeometry, vt: NDArray[np.float64], v: NDArray[np.float64], eta: float, cap: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`vantage_time_and_gradient` (eqs. 5.4, 5.5) for a finite v', inside
+    ``np.errstate(**_QUIET)``."""
+    a, c, _ = _rates(geom, vt, eta)
     dist = _col(geom.dist, v)
-    v_eff = _dot(v, a_b) + _col(c, v)
-    t = vantage_time(geom, vt, v, eta, cap)
-    live = (np.abs(t) < cap) & (np.abs(v_eff) > TOL.speed)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sign = np.where(dist > 0, 1.0, np.sign(v_eff))
-        g_lin = np.where(
-            live[..., None],
-            (-dist * sign / np.maximum(v_eff * v_eff, TOL.speed**2))[..., None] * a_b,
-            0.0,
-        )
-    t_x, e_l, v_x, v_z, v_r, k = _dl_section(geom, vt, v)
+    section = _dl_section(geom, vt, v)
+    t = _vantage_time(geom, vt, v, eta, cap, c, section)
+    t_x, e_l, v_x, v_z, v_r, k, _ = section
     r = _col(geom.r, v)
     aa = v_x * v_x + v_z * v_z - (eta * v_r) ** 2
     bb = -t_x * v_x + e_l * v_z + eta * eta * r * v_r
@@ -743,11 +822,21 @@ def vantage_time_and_gradient(
     d_a = 2.0 * ex(k) * (ex(v_x) * i_hat + ex(v_z) * n_hat) - 2.0 * eta * eta * ex(v_r) * r_hat
     d_b = ex(k) * (ex(-t_x) * i_hat + ex(e_l) * n_hat) + eta * eta * ex(r) * r_hat
     den = 2.0 * (aa * t + bb)
-    quad = (_col(geom.region, v) == REGION_L) & (dist > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        g_q = -(ex(t * t) * d_a + 2.0 * ex(t) * d_b) / ex(den)
+    quad = (_col(geom.region, v) == REGION_L) & (dist > 0.0)
+    g_q = -(ex(t * t) * d_a + 2.0 * ex(t) * d_b) / ex(den)
     ok_q = quad & (np.abs(t) < cap) & (np.abs(den) > TOL.speed)
-    g = np.where(ex(quad), np.where(ex(ok_q), g_q, 0.0), g_lin)
+    g = np.where(ex(ok_q), g_q, 0.0)
+    if np.count_nonzero(quad) < quad.size:  # some planes take the linear forms
+        a_b = a if v.ndim == 2 else a[:, None, :]
+        v_eff = _dot(v, a_b) + _col(c, v)
+        live = (np.abs(t) < cap) & (np.abs(v_eff) > TOL.speed)
+        sign = np.where(dist > 0.0, 1.0, np.sign(v_eff))
+        g_lin = np.where(
+            live[..., None],
+            (-dist * sign / np.maximum(v_eff * v_eff, TOL.speed**2))[..., None] * a_b,
+            0.0,
+        )
+        g = np.where(ex(quad), g, g_lin)
     return t, np.where(np.isfinite(g), g, 0.0)
 
 
@@ -772,13 +861,19 @@ def escape_time(
     -------
     (n,) float64 in [0, cap].
     """
-    v = _f(v)
-    vt = np.where(np.isfinite(_f(target_velocity)), _f(target_velocity), 0.0)
-    _, c, b = rates(geom, vt, eta)
+    _, c, b = rates(geom, target_velocity, eta)
+    with np.errstate(**_QUIET):
+        return _escape_time(geom, c, b, _f(v), cap)
+
+
+def _escape_time(
+    geom: PlaneGeometry, c: NDArray, b: NDArray, v: NDArray[np.float64], cap: float
+) -> NDArray[np.float64]:
+    """:func:`escape_time` (eq. 3.5) from the rates ``c``, ``b`` of :func:`rates`, inside
+    ``np.errstate(**_QUIET)``."""
     den = -c - _dot(v, b)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(den > TOL.speed, geom.sde / np.maximum(den, TOL.speed), cap)
-    return np.clip(np.where(np.isfinite(t), t, cap), 0.0, cap)
+    t = np.where(den > TOL.speed, geom.sde / np.maximum(den, TOL.speed), cap)
+    return np.where(np.isfinite(t), t, cap).clip(0.0, cap)
 
 
 def to_plane_frame(v: ArrayLike, geom: PlaneGeometry) -> NDArray[np.float64]:
@@ -848,8 +943,28 @@ def newton_directions(
     t : (m,) float64
         t_r.v at ``speed * u`` (only with ``return_time``).
     """
-    u = _unit(_f(u0), geom.r_hat)
-    vt = _f(target_velocity)
+    with np.errstate(**_QUIET):
+        u, f = _newton_directions(
+            geom, _finite(target_velocity), _f(u0), speed, steps, eta, cap, h, tol, alternative
+        )
+    return (u, f) if return_time else u
+
+
+def _newton_directions(
+    geom: PlaneGeometry,
+    vt: NDArray[np.float64],
+    u0: NDArray[np.float64],
+    speed: float,
+    steps: int,
+    eta: float,
+    cap: float,
+    h: float,
+    tol: float,
+    alternative: ArrayLike | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`newton_directions` (eq. 5.8) for a finite v', inside ``np.errstate(**_QUIET)``:
+    the directions and their t_r.v."""
+    u = _unit(u0, geom.r_hat)
     alt = None if alternative is None else _unit(_f(alternative), u)
 
     def result(u_, f_, t_alt_):
@@ -857,11 +972,11 @@ def newton_directions(
         if alt is not None:
             take = t_alt_ < f_
             u_, f_ = np.where(take[:, None], alt, u_), np.where(take, t_alt_, f_)
-        return (u_, f_) if return_time else u_
+        return u_, f_
 
     if len(geom) == 0 or steps <= 0 or speed <= TOL.speed:
-        t_alt = None if alt is None else vantage_time(geom, vt, speed * alt, eta, cap)
-        return result(u, vantage_time(geom, vt, speed * u, eta, cap), t_alt)
+        t_alt = None if alt is None else _vantage_time(geom, vt, speed * alt, eta, cap)
+        return result(u, _vantage_time(geom, vt, speed * u, eta, cap), t_alt)
 
     def probe(u_: NDArray[np.float64], extra: NDArray[np.float64] | None = None) -> tuple:
         """Basis, times and gradients at u_ and u_ + h e_k, with the neighbours' norms (and
@@ -869,50 +984,48 @@ def newton_directions(
         e1, e2 = _tangent_basis(u_)
         basis = np.stack([e1, e2], axis=1)  # (m, 2, 3)
         shifted = u_[:, None, :] + h * basis
-        norm = np.linalg.norm(shifted, axis=2)
+        norm = row_norms(shifted, axis=2)
         parts = [u_[:, None, :], shifted / norm[..., None]]
         if extra is not None:
             parts.append(extra[:, None, :])
         pts = np.concatenate(parts, axis=1)  # (m, 3 or 4, 3)
-        t, g = vantage_time_and_gradient(geom, vt, speed * pts, eta, cap)
+        t, g = _vantage_time_and_gradient(geom, vt, speed * pts, eta, cap)
         t_extra = t[:, 3] if extra is not None else None
         return basis, norm, pts[:, 1:3], t[:, 0], g[:, 0], g[:, 1:3], t_extra
 
     basis, norm, us, f0, g0, gs, t_alt = probe(u, alt)
     for step in range(int(steps)):
-        grad = speed * np.einsum("mj,mkj->mk", g0, basis)
+        grad = speed * einsum("mj,mkj->mk", g0, basis)
         # dv/dα_j at the shifted point: speed (e_j - u_s (u_s·e_j)) / |u + h e_k|
         proj = (
-            basis[:, None, :, :]
-            - us[:, :, None, :] * np.einsum("mkj,mij->mki", us, basis)[..., None]
+            basis[:, None, :, :] - us[:, :, None, :] * einsum("mkj,mij->mki", us, basis)[..., None]
         )
-        grad_s = speed * np.einsum("mkj,mkij->mki", gs, proj) / norm[..., None]
+        grad_s = speed * einsum("mkj,mkij->mki", gs, proj) / norm[..., None]
         hess = (grad_s - grad[:, None, :]) / h  # hess[m, k, i] = ∂²t/∂α_k∂α_i
         hess = 0.5 * (hess + np.swapaxes(hess, 1, 2))
         h11, h12, h22 = hess[:, 0, 0], hess[:, 0, 1], hess[:, 1, 1]
         det = h11 * h22 - h12 * h12
-        pd = (h11 > 0) & (det > 1e-12 * np.maximum(h11 * h22, 1e-300))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            newton = (
-                -np.stack(
-                    [h22 * grad[:, 0] - h12 * grad[:, 1], h11 * grad[:, 1] - h12 * grad[:, 0]],
-                    axis=1,
-                )
-                / det[:, None]
+        pd = (h11 > 0.0) & (det > 1e-12 * np.maximum(h11 * h22, 1e-300))
+        newton = (
+            -np.stack(
+                [h22 * grad[:, 0] - h12 * grad[:, 1], h11 * grad[:, 1] - h12 * grad[:, 0]],
+                axis=1,
             )
-        gnorm = np.linalg.norm(grad, axis=1, keepdims=True)
+            / det[:, None]
+        )
+        gnorm = row_norms(grad, axis=1, keepdims=True)
         descent = -0.25 * grad / np.maximum(gnorm, 1e-300)
         delta = np.where(
-            pd[:, None] & np.all(np.isfinite(newton), axis=1, keepdims=True), newton, descent
+            pd[:, None] & np.isfinite(newton).all(axis=1, keepdims=True), newton, descent
         )
-        dnorm = np.linalg.norm(delta, axis=1, keepdims=True)
+        dnorm = row_norms(delta, axis=1, keepdims=True)
         delta = np.where(dnorm > 0.5, delta * 0.5 / np.maximum(dnorm, 1e-300), delta)
-        delta = np.where(gnorm > 0, delta, 0.0)
-        if not np.any(np.abs(delta) > tol):
+        delta = np.where(gnorm > 0.0, delta, 0.0)
+        if not (np.abs(delta) > tol).any():
             break  # converged (a warm start from the previous step usually is)
         u_new = _unit(u + delta[:, :1] * basis[:, 0] + delta[:, 1:] * basis[:, 1], u)
         if step == int(steps) - 1:
-            f1 = vantage_time(geom, vt, speed * u_new, eta, cap)
+            f1 = _vantage_time(geom, vt, speed * u_new, eta, cap)
             better = f1 < f0
             u = np.where(better[:, None], u_new, u)
             f0 = np.where(better, f1, f0)
@@ -999,20 +1112,32 @@ def conservative_directions(
     """
     a, c, b = rates(geom, target_velocity, eta) if plane_rates is None else plane_rates
     u = _f(u)
-    inside = geom.dist > 0
+    with np.errstate(**_QUIET):
+        u_c, fix, infeasible, _, _ = _conservative(geom, a, c, b, u, speed, eta)
+    return (u_c.copy() if u_c is u else u_c), fix, infeasible
+
+
+def _conservative(
+    geom: PlaneGeometry, a: NDArray, c: NDArray, b: NDArray, u: NDArray, speed: float, eta: float
+) -> tuple:
+    """:func:`conservative_directions` (eq. 3.7) from the rates a, c, b, inside
+    ``np.errstate(**_QUIET)``: (u, changed, infeasible, g, h); u is the input array itself
+    when no direction violates the condition."""
     g = geom.sde[:, None] * a + geom.dist[:, None] * b
     h = -c * eta * geom.r  # eq. 3.7 in 3-D: g · v > h
-    violated = inside & (speed * _dot(g, u) <= h)
-    g_norm = np.linalg.norm(g, axis=1)
+    violated = (geom.dist > 0.0) & (speed * _dot(g, u) <= h)
+    if not np.count_nonzero(violated):
+        return u, violated, violated.copy(), g, h
+    g_norm = row_norms(g)
     g_hat = _unit(g, geom.r_hat)
     cos = h / np.maximum(speed * g_norm, TOL.speed) + 1e-9
     infeasible = violated & ((cos >= 1.0) | (g_norm <= TOL.length))
     a_perp = a - _dot(a, g_hat)[:, None] * g_hat
-    a_perp_hat = _unit(a_perp, _unit(cross3(g_hat, geom.p_hat), geom.n_hat))
-    cos = np.clip(cos, -1.0, 1.0)
+    a_perp_hat = _unit(a_perp, lambda: _unit(cross3(g_hat, geom.p_hat), geom.n_hat))
+    cos = cos.clip(-1.0, 1.0)
     boundary = cos[:, None] * g_hat + np.sqrt(1.0 - cos * cos)[:, None] * a_perp_hat
     fix = violated & ~infeasible
-    return np.where(fix[:, None], boundary, u), fix, infeasible
+    return np.where(fix[:, None], boundary, u), fix, infeasible, g, h
 
 
 def plane_actions(
@@ -1059,50 +1184,54 @@ def plane_actions(
     -------
     PlaneActions
     """
-    vt = np.where(np.isfinite(_f(target_velocity)), _f(target_velocity), 0.0)
-    a, c, b = rates(geom, vt, eta)
+    vt = _finite(target_velocity)
+    if vt.shape != (3,):
+        raise ValueError(f"target_velocity must have shape (3,), got {vt.shape}")
+    a, c, b = _rates(geom, vt, eta)
     u = _unit(a, geom.r_hat)
     speed = max(float(max_speed), TOL.speed)
-    lateral = (geom.region == REGION_L) & (geom.dist > 0)
+    inside = geom.dist > 0.0
+    lateral = (geom.region == REGION_L) & inside
     if refine is not None:
         lateral &= np.asarray(refine, dtype=bool)
-    lat = np.flatnonzero(lateral)
+    lat = lateral.nonzero()[0]
     if lat.size and newton_steps > 0:
         sub = _subset_geometry(geom, lat)
         start = u[lat]
         if warm_start is not None:
             w = _f(warm_start)[lat]
-            good = np.all(np.isfinite(w), axis=1) & (np.abs(np.linalg.norm(w, axis=1) - 1.0) < 1e-6)
+            good = np.isfinite(w).all(axis=1) & (np.abs(row_norms(w) - 1.0) < 1e-6)
             start = np.where(good[:, None], w, start)
         # Never worse than the first-order direction a / |a| (compared on t_r.v).
         u[lat] = newton_directions(
             sub, vt, start, speed, newton_steps, eta, cap, alternative=u[lat]
         )
-    u, _, infeasible = conservative_directions(geom, vt, u, speed, eta, (a, c, b))
-    b_norm = np.linalg.norm(b, axis=1)
-    escape_mode = infeasible & (b_norm > TOL.length)
-    v_full = speed * u
-    t_rv = vantage_time(geom, vt, v_full, eta, cap)
-    t_esc = escape_time(geom, vt, v_full, eta, cap)
-    # speed along u: v_eff = s a·u + c >= Dist / τ, and s g·u >= h to keep eq. 3.7
-    rate = _dot(a, u)
-    need = geom.dist / max(horizon, TOL.speed) - c
-    g_u = _dot(geom.sde[:, None] * a + geom.dist[:, None] * b, u)
-    h = -c * eta * geom.r
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(**_QUIET):
+        u, _, infeasible, g, h = _conservative(geom, a, c, b, u, speed, eta)
+        v_full = speed * u
+        t_rv = _vantage_time(geom, vt, v_full, eta, cap, c)
+        t_esc = _escape_time(geom, c, b, v_full, cap)
+        # speed along u: v_eff = s a·u + c >= Dist / τ, and s g·u >= h to keep eq. 3.7
+        rate = _dot(a, u)
+        need = geom.dist / max(horizon, TOL.speed) - c
+        g_u = _dot(g, u)
         s = np.where(
-            rate > TOL.speed, need / np.maximum(rate, TOL.speed), np.where(need > 0, max_speed, 0.0)
+            rate > TOL.speed,
+            need / np.maximum(rate, TOL.speed),
+            np.where(need > 0.0, max_speed, 0.0),
         )
-        s_cons = np.where((geom.dist > 0) & (g_u > TOL.speed), h / np.maximum(g_u, TOL.speed), 0.0)
-    s = np.maximum(np.where(np.isfinite(s), s, 0.0), np.where(np.isfinite(s_cons), s_cons, 0.0))
-    s = np.where(infeasible, max_speed, np.clip(s, 0.0, max_speed))
-    v_esc = max_speed * _unit(b, geom.n_hat)
-    action = np.where(escape_mode[:, None], v_esc, s[:, None] * u).reshape(-1, 3)
-    risk = (
-        np.where(escape_mode, escape_time(geom, vt, v_esc, eta, cap), t_rv)
-        if escape_mode.any()
-        else t_rv
-    )
+        s_cons = np.where(inside & (g_u > TOL.speed), h / np.maximum(g_u, TOL.speed), 0.0)
+        s = np.maximum(np.where(np.isfinite(s), s, 0.0), np.where(np.isfinite(s_cons), s_cons, 0.0))
+        s = np.where(infeasible, max_speed, s.clip(0.0, max_speed))
+        action = (s[:, None] * u).reshape(-1, 3)
+        risk = t_rv
+        escape_mode = infeasible
+        if np.count_nonzero(infeasible):
+            escape_mode = infeasible & (row_norms(b) > TOL.length)
+        if np.count_nonzero(escape_mode):
+            v_esc = max_speed * _unit(b, geom.n_hat)
+            action = np.where(escape_mode[:, None], v_esc, action)
+            risk = np.where(escape_mode, _escape_time(geom, c, b, v_esc, cap), t_rv)
     return PlaneActions(t_rv, t_esc, escape_mode, risk, u, action)
 
 
@@ -1144,8 +1273,13 @@ def lateral_shift(
         The shift velocity of each plane (zero outside the band, or where the target is not
         in the danger zone).
     """
+    over = geom.region == REGION_N
+    if not np.count_nonzero(over):
+        return np.zeros((len(geom), 3))
     mu = -geom.lam
-    near_end = (geom.region == REGION_N) & (geom.dist > 0) & (mu >= 0) & (mu < zone)
+    near_end = over & (geom.dist > 0.0) & (mu >= 0.0) & (mu < zone)
+    if not np.count_nonzero(near_end):
+        return np.zeros((len(geom), 3))
     cos_b = np.abs(np.cos(geom.beta))
     with np.errstate(divide="ignore", invalid="ignore"):
         v_p = (
@@ -1218,17 +1352,20 @@ def range_action(
     RangeAction
     """
     x, q = _f(tracker), _f(target)
-    vt = np.where(np.isfinite(_f(target_velocity)), _f(target_velocity), 0.0)
+    vt = _finite(target_velocity)
     rel = q - x
-    e = float(np.linalg.norm(rel))
-    if e <= TOL.length or not np.isfinite(e):
+    e = vector_norm(rel)
+    if e <= TOL.length or not math.isfinite(e):
         return RangeAction(float(cap), np.zeros(3), float(max_range))
     r_hat_t = rel / e
     v_rt = float(vt @ r_hat_t)
     v_r = v_rt + (e - standoff) / max(horizon, TOL.speed)
     v_r = min(max(v_r, -max_speed), max_speed)
-    t = float(t_esc_range(max_range, e, v_r, v_rt, cap))
-    return RangeAction(t, v_r * r_hat_t, float(max_range - e))
+    # eq. 5.10 (t_esc_range) on floats
+    dist, den = max(max_range - e, 0.0), v_rt - v_r
+    t = dist / max(den, TOL.speed) if den > TOL.speed else cap
+    t = min(max(t, 0.0), cap) if math.isfinite(t) else cap
+    return RangeAction(float(t), v_r * r_hat_t, float(max_range - e))
 
 
 @dataclass(frozen=True, eq=False)
@@ -1289,22 +1426,25 @@ def fov_action(
     FovAction
     """
     x, q = _f(tracker), _f(target)
-    vt = np.where(np.isfinite(_f(target_velocity)), _f(target_velocity), 0.0)
+    vt = _finite(target_velocity)
     rel = q - x
-    length = float(np.linalg.norm(rel))
-    rho = float(np.hypot(rel[0], rel[1]))
-    if length <= TOL.length or not np.isfinite(length):
+    length = vector_norm(rel)
+    rx, ry, rz = rel.tolist()
+    rho = float(np.hypot(rx, ry))
+    if length <= TOL.length or not math.isfinite(length):
         return FovAction(float(cap), np.zeros(3), float(elevation_max - elevation_min) / 2)
-    h_hat = np.array([rel[0], rel[1], 0.0]) / rho if rho > TOL.length else np.array([1.0, 0.0, 0.0])
-    e_hat = (rho * np.array([0.0, 0.0, 1.0]) - rel[2] * h_hat) / length
-    elevation = float(np.arctan2(rel[2], rho))
+    hx, hy = (rx / rho, ry / rho) if rho > TOL.length else (1.0, 0.0)  # ĥ, horizontal
+    # ê = (ρ ẑ - rel_z ĥ) / L, component by component
+    e_hat = np.array([rho * 0.0 - rz * hx, rho * 0.0 - rz * hy, rho * 1.0 - rz * 0.0]) / length
+    elevation = float(np.arctan2(rz, rho))
     top, bottom = elevation_max - elevation, elevation - elevation_min
     tau = max(horizon, TOL.speed)
-    lo = float(vt @ e_hat) - top * length / tau
-    hi = float(vt @ e_hat) + bottom * length / tau
+    vt_e = float(vt @ e_hat)
+    lo = vt_e - top * length / tau
+    hi = vt_e + bottom * length / tau
     v_e = max(lo, min(0.0, hi)) if lo <= hi else 0.5 * (lo + hi)
     v_e = min(max(v_e, -max_speed), max_speed)
-    omega = (float(vt @ e_hat) - v_e) / length  # ω_T - ω_R, positive towards the upper limit
+    omega = (vt_e - v_e) / length  # ω_T - ω_R, positive towards the upper limit
     t_top = top / omega if omega > TOL.angle else cap
     t_bottom = bottom / -omega if omega < -TOL.angle else cap
     # a target outside the band (a lagging estimate) has already escaped
@@ -1357,24 +1497,22 @@ def valid_planes(planes: OcclusionPlanes) -> NDArray[np.bool_]:
     """(n,) bool: planes with finite data and a non-degenerate edge and frame."""
     if len(planes) == 0:
         return np.zeros(0, dtype=bool)
-    stack = np.stack(
-        [
-            planes.edge_start,
-            planes.edge_end,
-            planes.r_hat,
-            planes.n_hat,
-            planes.p_hat,
-            planes.far_start,
-            planes.far_end,
-        ],
-        axis=1,
+    fields = (
+        planes.edge_start,
+        planes.edge_end,
+        planes.r_hat,
+        planes.n_hat,
+        planes.p_hat,
+        planes.far_start,
+        planes.far_end,
     )
-    ok = np.all(np.isfinite(stack), axis=(1, 2))
+    stack = np.concatenate(fields, axis=1)  # (n, 21): one row of all seven vectors per plane
+    ok = np.isfinite(stack).all(axis=1)
     edge = planes.edge_end - planes.edge_start
     ok &= _dot(edge, edge) > TOL.length**2
-    frame_norm = np.einsum("nkj,nkj->nk", stack[:, 2:5], stack[:, 2:5])
-    ok &= np.all(np.abs(frame_norm - 1.0) < 2e-3, axis=1)
-    return ok & bool(np.all(np.isfinite(planes.origin)))
+    frame = stack.reshape(-1, 7, 3)[:, 2:5]
+    ok &= (np.abs(einsum("nkj,nkj->nk", frame, frame) - 1.0) < 2e-3).all(axis=1)
+    return ok & all_finite(planes.origin)
 
 
 # --------------------------------------------------------------------------------------
@@ -1586,7 +1724,7 @@ class VantageTracker:
         yaw = fov_yaw_rate(scene, ctx.fov, p.yaw_gain)
         target = scene.target
         q = np.asarray(target.position, dtype=np.float64)
-        if not target.tracked or not np.all(np.isfinite(q)):
+        if not target.tracked or not all_finite(q):
             rec = self.recovery.act(scene, dt)
             out = self._constrain(rec.velocity, scene, dt)
             diag = _empty_diagnostics(n) | rec.diagnostics
@@ -1600,9 +1738,11 @@ class VantageTracker:
             return TrackerOutput(out.velocity, yaw, mode, diag)
 
         ok = valid_planes(scene.planes)
-        planes = scene.planes if bool(np.all(ok)) else scene.planes.subset(ok)
-        vt = np.asarray(target.velocity, dtype=np.float64)
-        vt = np.where(np.isfinite(vt), vt, 0.0)
+        all_ok = np.count_nonzero(ok) == ok.size
+        planes = scene.planes if all_ok else scene.planes.subset(ok)
+        # where the valid planes' values go in the per-plane diagnostics (n,)
+        index = slice(None) if all_ok else ok.nonzero()[0]
+        vt = _finite(target.velocity)
         geom = plane_geometry(planes, q, p.eta)
         probs = escape_probabilities(
             planes,
@@ -1614,14 +1754,14 @@ class VantageTracker:
             distances=geom.sde,
             elevation_limits=(ctx.elevation_min, ctx.elevation_max),
         )
-        lateral = np.flatnonzero((geom.region == REGION_L) & (geom.dist > 0))
+        lateral = ((geom.region == REGION_L) & (geom.dist > 0.0)).nonzero()[0]
         acts = plane_actions(
             geom,
             vt,
             max_speed=ctx.max_speed,
             horizon=p.horizon,
             newton_steps=p.newton_steps,
-            warm_start=self._warm_start(planes, lateral),
+            warm_start=self._warm_start(planes, lateral) if lateral.size else None,
             eta=p.eta,
             cap=p.time_cap,
             refine=probs.plane >= p.newton_min_prob,
@@ -1633,9 +1773,9 @@ class VantageTracker:
             zone=p.lateral_zone,
             margin=p.lateral_margin,
         )
-        if np.any(shift):
+        if np.count_nonzero(shift):
             action = acts.action + shift
-            norm = np.linalg.norm(action, axis=1, keepdims=True)
+            norm = row_norms(action, axis=1, keepdims=True)
             action = np.where(
                 norm > ctx.max_speed, action * ctx.max_speed / np.maximum(norm, TOL.speed), action
             )
@@ -1668,11 +1808,13 @@ class VantageTracker:
         weight = combination_weights(prob, actions, p.combination)
         v_star = weight @ actions
         risk = float(prob @ np.concatenate([acts.risk, [rng.t_esc, fov.t_esc]]))  # Φ = Σ p_i φ_i
-        index = np.flatnonzero(ok)
         w_plane = weight[: len(planes)]
-        rank = w_plane if len(planes) and w_plane.max() > 0 else probs.plane
-        dominant_sub = int(np.argmax(rank)) if len(planes) and rank.max() > 0 else -1
-        dominant = int(index[dominant_sub]) if dominant_sub >= 0 else -1
+        dominant_sub = -1
+        if len(planes):
+            rank = w_plane if w_plane.max() > 0 else probs.plane
+            best = int(rank.argmax())
+            dominant_sub = best if rank[best] > 0 else -1
+        dominant = -1 if dominant_sub < 0 else dominant_sub if all_ok else int(index[dominant_sub])
         self.recovery.observe(scene, dominant)
         out = self._constrain(v_star, scene, dt)
 
@@ -1683,7 +1825,7 @@ class VantageTracker:
         diag["plane_action"][index] = acts.action
         diag["plane_region"][index] = geom.region
         diag["plane_escape_mode"][index] = acts.escape_mode
-        sde = max(scene.max_range - float(np.linalg.norm(q - scene.tracker.position)), 0.0)
+        sde = max(scene.max_range - vector_norm(q - scene.tracker.position), 0.0)
         if len(geom):
             sde = min(sde, float(geom.sde.min()))
         diag |= {
