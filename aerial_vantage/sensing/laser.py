@@ -196,6 +196,7 @@ class Laser:
         ]
         self._elevation_range = (float(self.elevations[0]), float(self.elevations[-1]))
         self.groups_skipped = 0
+        self._moving_columns: list[tuple[int, int]] = []
         self.rays_cast = 0
         self.cast_seconds = 0.0
 
@@ -214,22 +215,24 @@ class Laser:
         """Cast the columns of group ``k`` from ``origin`` at ``time``."""
         cols = self.groups[k]
         c0, c1 = int(cols[0]), int(cols[-1]) + 1
-        dirs = np.ascontiguousarray(self._dirs[:, c0:c1].reshape(-1, 3))
         t0 = perf_counter()
         origin = np.asarray(origin, dtype=np.float64)
         if self._split and not self._group_may_see_moving(k, origin):
-            dist = np.full(dirs.shape[0], np.inf)
-            geom = np.full(dirs.shape[0], -1, dtype=np.int32)
+            self._dist[:, c0:c1] = np.inf
+            self._geom[:, c0:c1] = -1
             self.groups_skipped += 1
-        elif self._split:  # the static image is cast in finish(), from these origins
-            dist, geom = self.caster.cast_dynamic(origin, dirs)
         else:
-            dist, geom = self.caster.cast(origin, dirs)
-            self.rays_cast += dist.size
+            dirs = np.ascontiguousarray(self._dirs[:, c0:c1].reshape(-1, 3))
+            if self._split:  # the static image is cast in finish(), from these origins
+                dist, geom = self.caster.cast_dynamic(origin, dirs)
+                self._moving_columns.append((c0, c1))
+            else:
+                dist, geom = self.caster.cast(origin, dirs)
+                self.rays_cast += dist.size
+            h = self._dist.shape[0]
+            self._dist[:, c0:c1] = dist.reshape(h, c1 - c0)
+            self._geom[:, c0:c1] = geom.reshape(h, c1 - c0)
         self.cast_seconds += perf_counter() - t0
-        h = self._dist.shape[0]
-        self._dist[:, c0:c1] = dist.reshape(h, c1 - c0)
-        self._geom[:, c0:c1] = geom.reshape(h, c1 - c0)
         self._origins[c0:c1] = origin
         self._times[c0:c1] = time
 
@@ -287,11 +290,17 @@ class Laser:
         origins = np.broadcast_to(self._origins[None], (h, w, 3)).reshape(-1, 3)
         t0 = perf_counter()
         dist, geom = self.caster.cast_static(origins, self._dirs.reshape(-1, 3))  # type: ignore[attr-defined]
-        dist, geom = merge_nearer(dist, geom, self._dist.ravel(), self._geom.ravel())
+        dist, geom = dist.reshape(h, w), geom.reshape(h, w)
+        # Only the groups cast against the moving bodies can hold a nearer moving hit.
+        for c0, c1 in self._moving_columns:
+            moving = self._dist[:, c0:c1]
+            nearer = moving < dist[:, c0:c1]
+            np.copyto(dist[:, c0:c1], moving, where=nearer)
+            np.copyto(geom[:, c0:c1], self._geom[:, c0:c1], where=nearer)
+        self._moving_columns.clear()
         self.cast_seconds += perf_counter() - t0
         self.rays_cast += dist.size
-        self._dist = dist.reshape(h, w)
-        self._geom = geom.reshape(h, w)
+        self._dist, self._geom = dist, geom
 
     def sweep(self, origin: NDArray[np.float64], heading: float, time: float) -> RangeScan:
         """A whole sweep from one pose (all groups at once)."""
