@@ -1,19 +1,20 @@
 """Tables 3.1 and 3.2 as behaviour tests: on the bundled planar worlds vantage2d keeps the
 target in view at least as long as sde2d and servo2d (thesis sections 3.7.1, 3.7.2).
 
-Whole episodes take minutes, so each test runs a stretch of a bundled path that holds its
-first sharp turn, from the same start for every tracker:
+Whole episodes take minutes, so each test runs a stretch of a bundled path that holds a
+sharp turn, from the same start for every tracker:
 
 * maze and city blocks (Table 3.1: holonomic, omnidirectional, the world's laser): the target
   starts further along its first leg, the trackers at the world's own tracker start, so the
   target turns its first corner with a head start of about 15 m;
+* the maze's southern hall (Table 3.1): the target's path from its leg along the hall's south
+  wall on, the trackers where vantage2d used to stand, by the pillar (the one place where the
+  full episode lost the target, see the test);
 * office (Table 3.2: differential drive, 180 deg FoV, 8 m): the first steps of the paths of
   ``scripts/reproduce_table3_2.py``, as they are.
 
-The full episodes (``scripts/reproduce_table3_1.py``) agree with these stretches except in
-one place: later in the maze, past the pillar of the southern hall, the visual servo keeps the
-target in view throughout while vantage2d loses it once (the pillar hides the wall end the
-target turns round until the tracker is already too far behind).
+The full episodes (``scripts/reproduce_table3_1.py``, ``scripts/reproduce_table3_2.py``)
+agree with these stretches.
 """
 
 from __future__ import annotations
@@ -46,6 +47,21 @@ def stretch(name: str, target_start: tuple[float, float], steps: int):
     return world
 
 
+def pillar_stretch(steps: int):
+    """The bundled maze from the target's leg along the southern hall's south wall on: the
+    target starts at (30, 3) on its way to (36, 3), the trackers at (27, 3.7), south-west of
+    the pillar's south-east corner (30, 5)."""
+    raw = tomllib.loads(resolve_world("maze").read_text())
+    z = raw["planar"]["altitude"]
+    waypoints = raw["target"]["waypoints"]
+    leg = [w[:2] for w in waypoints].index([36.0, 3.0])
+    assert waypoints[leg - 1][:2] == [22.0, 3.0]  # (30, 3) lies on the leg (22, 3) -> (36, 3)
+    raw["target"] = {**raw["target"], "start": [30.0, 3.0, z], "waypoints": waypoints[leg:]}
+    raw["tracker"] = {**raw["tracker"], "start": [27.0, 3.7, z]}
+    raw["steps"] = steps
+    return parse_world(raw, "maze (southern hall)")
+
+
 def visible(world, **kwargs) -> dict[str, float]:
     """Visible fraction of each planar tracker over ``world``."""
     return {
@@ -69,6 +85,19 @@ def test_maze_first_turn_vantage_keeps_up_with_servo_and_beats_sde():
     wall into the second one (a hairpin). vantage2d and the servo keep it in view; sde2d,
     still 16 m behind at the corridor's west wall, loses it in the turn (100 / 100 / 61 %)."""
     frac = visible(stretch("maze", (4.0, 16.0), 180), dynamics="point")
+    assert frac["vantage2d"] >= frac["servo2d"]
+    assert frac["vantage2d"] > frac["sde2d"] + 0.1
+
+
+def test_maze_pillar_hall_vantage_keeps_up_with_servo_and_beats_sde():
+    """Table 3.1, maze: the target turns north at the hall's east end, walks 15 m up and turns
+    west round the end of the wall into the northern hall. The pillar's corner hides that wall
+    end from a tracker south-west of it. Guarding the pillar's gap while the target closes on
+    it (Theorem 1's action, vantage2d's EDGE_GUARD) swings the tracker out and uncovers the
+    wall end in time; without it the target rode the danger zone's boundary, the tracker
+    stayed by the pillar 16 m behind and lost the target for 62 steps in the turn
+    (79 %). Now 100 / 100 / 72 %."""
+    frac = visible(pillar_stretch(300), dynamics="point")
     assert frac["vantage2d"] >= frac["servo2d"]
     assert frac["vantage2d"] > frac["sde2d"] + 0.1
 

@@ -19,6 +19,7 @@ from aerial_vantage.perception.scene import (
 )
 from aerial_vantage.tracking.vantage2d import (
     EDGE_ESCAPE,
+    EDGE_GUARD,
     EDGE_SAFE,
     EDGE_VANTAGE,
     PlanarRecovery,
@@ -139,12 +140,51 @@ def test_conservative_switch_to_escape_time():
     np.testing.assert_allclose(risk.action, [[0.0, -(0.1 / 2.0) * (3.0 / 0.1) * 0.75]])
 
 
-def test_target_outside_danger_zone_is_safe():
-    g = occlusion_geometry(X, OV, SIDE, [1.0, -5.0], [0.0, 1.0])
+def test_target_outside_danger_zone_moving_away_is_safe():
+    g = occlusion_geometry(X, OV, SIDE, [1.0, -5.0], [0.0, -1.0])
     risk = occlusion_risk(g, max_speed=2.0, dt=0.1)
     assert risk.mode[0] == EDGE_SAFE
     assert risk.phi[0] < 0
+    assert np.isinf(risk.t_esc[0])
     np.testing.assert_array_equal(risk.action, [[0.0, 0.0]])
+
+
+def test_target_outside_danger_zone_closing_is_guarded():
+    # Target at (1, -5) in D_R, outside D: e = sqrt 34 > r = 4. Moving +y it closes on O_v at
+    # v_e' = 5 / sqrt 34, t_esc = 34 / 5 = 6.8 s. Theorem 1's action (eq. 3.13 with r' = 0) is
+    # r_hat, sized by the escape rate (dt / V)(tau / t_esc) = (0.1 / 2)(3 / 6.8).
+    g = occlusion_geometry(X, OV, SIDE, [1.0, -5.0], [0.0, 1.0])
+    risk = occlusion_risk(g, max_speed=2.0, dt=0.1, horizon=3.0)
+    assert risk.mode[0] == EDGE_GUARD
+    assert risk.phi[0] < 0
+    np.testing.assert_allclose(risk.t_esc, [6.8])
+    np.testing.assert_allclose(risk.action, [[(0.1 / 2.0) * (3.0 / 6.8), 0.0]])
+    # Without the guard a target outside D asks for nothing.
+    unguarded = occlusion_risk(g, max_speed=2.0, dt=0.1, horizon=3.0, guard=False)
+    assert unguarded.mode[0] == EDGE_SAFE
+    np.testing.assert_array_equal(unguarded.action, [[0.0, 0.0]])
+
+
+@pytest.mark.parametrize("in_dn", [True, False])
+def test_action_continuous_across_the_danger_zone_boundary(in_dn):
+    # Just inside and just outside dD (e = r = 4 -/+ 1e-7): EDGE_VANTAGE on one side, EDGE_GUARD
+    # on the other, the same action. In D_N (r' = 3, closing at 1 m/s) both are the escape
+    # rate (0.1 / 2)(3 / 4) along eq. 3.13's direction (4, -3) / 5.
+    def target(e):
+        if in_dn:
+            return [7.0, -e]
+        a = math.radians(250.0)  # behind O_v: D_R
+        return [4.0 + e * math.cos(a), e * math.sin(a)]
+
+    out = []
+    for e in (4.0 - 1e-7, 4.0 + 1e-7):
+        q = np.asarray(target(e))
+        v = [0.0, 1.0] if in_dn else list((OV[0] - q) / np.linalg.norm(OV[0] - q))
+        out.append(occlusion_risk(occlusion_geometry(X, OV, SIDE, q, v), 2.0, 0.1))
+    assert out[0].mode[0] == EDGE_VANTAGE and out[1].mode[0] == EDGE_GUARD
+    np.testing.assert_allclose(out[0].action, out[1].action, atol=1e-8)
+    if in_dn:
+        np.testing.assert_allclose(out[1].action, [[0.0375 * 0.8, -0.0375 * 0.6]])
 
 
 @settings(max_examples=60, deadline=None)

@@ -207,10 +207,16 @@ class StealthTracker:
             arrive_tolerance=params.arrive_tolerance,
             max_yaw_rate=params.max_yaw_rate,
         )
+        # Without the guard of a target outside D (vantage2d's EDGE_GUARD): the step here is
+        # bounded by the request's speed, and the guard's pre-emptive motion walks the tracker
+        # to the rim of the lookout regions, where the target estimate's error exposes it
+        # (fig. 4.6's corridor: 21 exposed steps of 250 instead of 11).
         self.risk_tracker: SDE2DTracker | Vantage2DTracker = (
             SDE2DTracker(context, SDE2DParams(**common))
             if params.risk == "sde"
-            else Vantage2DTracker(context, Vantage2DParams(sigma=params.sigma, **common))
+            else Vantage2DTracker(
+                context, Vantage2DParams(sigma=params.sigma, guard=False, **common)
+            )
         )
         self.reset()
 

@@ -5,7 +5,8 @@ Sections implemented here:
 * 3.3   vantage time t_r.v (eq. 3.4) vs escape time t_esc (eq. 3.5); t_r.v is optimised
         conservatively, subject to t_r.v < t_esc, and t_esc only where that is infeasible.
 * 3.4.1 occlusion edges: the danger zone D split into D_N and D_R, the risk φ (eqs. 3.6,
-        3.9), its gradient (eqs. 3.8, 3.11) and the constrained optimum of eqs. 3.7, 3.10.
+        3.9), its gradient (eqs. 3.8, 3.11) and the constrained optimum of eqs. 3.7, 3.10;
+        outside D, the action of Theorem 1 (eq. 3.13) for a target closing on G.
 * 3.4.2 sensor limits: FoV edges by rotating the body (ω_R, eqs. 3.16-3.17: turning with
         the target and centring it), range edges D_max and D_min (eqs. 3.18-3.19).
 * 3.5   multiple edges: the target's velocity from a short history of detections, heading
@@ -81,12 +82,20 @@ PROB_SEGMENT_LENGTH = 5.0
 
 # Per-edge modes (diagnostics "gap_mode").
 EDGE_SAFE = 0
-"""Target outside D (or the edge does not threaten it): no action."""
+"""Target outside D and not closing on G (or the edge does not threaten it): no action."""
 EDGE_VANTAGE = 1
 """t_r.v minimised (eqs. 3.7 / 3.10 feasible)."""
 EDGE_ESCAPE = 2
 """t_esc maximised (escape unavoidable by eq. 3.7, or a sensor-limit edge)."""
-EDGE_MODE_NAMES = {EDGE_SAFE: "safe", EDGE_VANTAGE: "vantage", EDGE_ESCAPE: "escape"}
+EDGE_GUARD = 3
+"""Target outside D but closing on G: the action of Theorem 1 (eq. 3.13) keeps ∂D away from
+it, sized by the escape rate (:func:`occlusion_risk`)."""
+EDGE_MODE_NAMES = {
+    EDGE_SAFE: "safe",
+    EDGE_VANTAGE: "vantage",
+    EDGE_ESCAPE: "escape",
+    EDGE_GUARD: "guard",
+}
 
 KIND_MIN_RANGE = 3
 """Kind code of the D_min pseudo-edge appended to the scene's gaps (not a GapEdges kind)."""
@@ -313,11 +322,12 @@ class OcclusionRisk:
     v_eff : (g,) float64
         V_eff at the optimum (m/s).
     action : (g, 2) float64
-        v_i*: -∇t_r.v (eqs. 3.8 / 3.11) along the optimum of eq. 3.7 in EDGE_VANTAGE; in
-        EDGE_ESCAPE ∇t_esc, then the speed it leaves along eq. 3.8's direction
+        v_i*: -∇t_r.v (eqs. 3.8 / 3.11) along the optimum of eq. 3.7 in EDGE_VANTAGE (at
+        least the escape rate of EDGE_GUARD); in EDGE_ESCAPE ∇t_esc, then the speed it leaves
+        along eq. 3.8's direction; in EDGE_GUARD the escape rate along eq. 3.13's direction
         (:func:`occlusion_risk`); 0 in EDGE_SAFE.
     mode : (g,) int8
-        EDGE_SAFE, EDGE_VANTAGE or EDGE_ESCAPE.
+        EDGE_SAFE, EDGE_VANTAGE, EDGE_ESCAPE or EDGE_GUARD.
     """
 
     phi: NDArray[np.float64]
@@ -381,7 +391,12 @@ def vantage_optimum(
 
 
 def occlusion_risk(
-    geom: OcclusionGeometry, max_speed: float, dt: float, eta: float = 1.0, horizon: float = 3.0
+    geom: OcclusionGeometry,
+    max_speed: float,
+    dt: float,
+    eta: float = 1.0,
+    horizon: float = 3.0,
+    guard: bool = True,
 ) -> OcclusionRisk:
     """Risk φ and action v_i* of each occlusion gap with the conservative switch of section 3.3.
 
@@ -400,10 +415,25 @@ def occlusion_risk(
     action at all; the speed the swing leaves over (at unit gain, V - |swing| V²/Δt) therefore
     goes to the secondary objective, t_r.v, along eq. 3.8's direction (r r̂ + r' n̂) — the
     direction of the local recovery of section 3.6.3 that follows the escape — instead of
-    idling while the target walks to the gap. Outside D the target is safe (Theorem 1) and
-    the edge asks for nothing.
+    idling while the target walks to the gap.
 
-    At r' = 0 both cases of D meet with identical φ and action in either mode, so the action
+    Outside D the target cannot escape through G as long as its distance to ∂D does not
+    decrease (Theorem 1, eqs. 3.12-3.15). A target that closes on G (finite t_esc with the
+    tracker at rest) closes on ∂D too, so with ``guard`` the edge is in EDGE_GUARD and takes
+    the action of the proof, v_r / v_n = r / r' (eq. 3.13: the direction w / |w| of eq. 3.8,
+    w = r̂ + (r'/r) n̂). It moves ∂D away from the target fastest, and its r̂ part brings the
+    tracker towards O_v, where D (η r wide, eq. 3.2) shrinks and G can be eliminated: the
+    "future risk" of section 3.3 (fig. 3.3 c). It is sized by the escape rate,
+    (Δt / V)(τ / t_esc) (:func:`escape_action`), t_esc measuring "how much time the tracker
+    has before the target escapes" (section 3.3). Without it the target walks up to ∂D
+    before the tracker moves and then rides ∂D, where one step of reaction in discrete time
+    loses it; and an occluder hidden behind G, which swinging G uncovers farther from the
+    tracker, finds the tracker far behind. In EDGE_VANTAGE the size is at least the same
+    escape rate, so that the action is continuous across ∂D as well, where |∇φ| -> 0. A
+    target outside D that does not close on G (t_esc = inf) is safe: no action. Without
+    ``guard`` the edge outside D asks for nothing and EDGE_VANTAGE has no floor.
+
+    At r' = 0 both cases of D meet with identical φ and action in every mode, so the action
     is continuous across the D_N / D_R boundary (remark after eq. 3.11).
     """
     r, e, rp, v_e = geom.r, geom.e, geom.r_prime, geom.v_e
@@ -423,10 +453,18 @@ def occlusion_risk(
     t_esc = occlusion_escape_time(e, r_safe, rp, 0.0, v_e)
     vantage = in_d & feasible & (v_eff > EPS)
     escape = in_d & ~vantage
+    guarded = valid & ~in_d & np.isfinite(t_esc) if guard else np.zeros_like(valid)
+    # The size of Theorem 1's action, (Δt / V)(τ / t_esc); 0 where the target does not close.
+    rate = escape_action(t_esc, np.ones(r.shape[0]), max_speed, dt, horizon)
     action = np.zeros((r.shape[0], 2))
     if vantage.any():
         size = phi[vantage] / v_eff[vantage] * w_norm[vantage]  # |∇φ| of eq. 3.8
+        if guard:
+            size = np.maximum(size, rate[vantage])  # continuous with EDGE_GUARD across ∂D
         action[vantage] = (size / max_speed)[:, None] * v_opt[vantage]
+    if guarded.any():
+        w_hat = w[guarded] / np.where(w_norm[guarded] > EPS, w_norm[guarded], 1.0)[:, None]
+        action[guarded] = rate[guarded][:, None] * w_hat  # eq. 3.13: v_r / v_n = r / r'
     if escape.any():
         # the swing's lever r'/r, bounded: a tracker next to O_v (r -> 0) gains nothing more
         lever = np.minimum(k[escape], MAX_LEVER)[:, None] * geom.n_hat[escape]
@@ -438,6 +476,7 @@ def occlusion_risk(
     mode = np.full(r.shape[0], EDGE_SAFE, dtype=np.int8)
     mode[vantage] = EDGE_VANTAGE
     mode[escape] = EDGE_ESCAPE
+    mode[guarded] = EDGE_GUARD
     return OcclusionRisk(phi, t_esc, v_eff, action, mode)
 
 
@@ -1209,6 +1248,9 @@ class Vantage2DParams:
     :func:`history_velocity`); below 3 the perception's estimate is used as it is."""
     position_sigma: float = 0.1
     """σ_p (m): the standard deviation of a detected target position, for σ_v of the fit."""
+    guard: bool = True
+    """Theorem 1's action for a target outside D that closes on G (EDGE_GUARD, eq. 3.13, at
+    the escape rate; :func:`occlusion_risk`); False: a target outside D asks for nothing."""
 
     def __post_init__(self) -> None:
         check_positive(
@@ -1298,7 +1340,7 @@ class Vantage2DTracker:
             geom = occlusion_geometry(
                 origin, gaps.start[occl], gaps.side[occl], target, target_velocity
             )
-            occ = occlusion_risk(geom, V, dt, self.params.eta, tau)
+            occ = occlusion_risk(geom, V, dt, self.params.eta, tau, self.params.guard)
             risk[occl], t_esc[occl], mode[occl], action[occl] = (
                 occ.phi,
                 occ.t_esc,
