@@ -231,6 +231,15 @@ def test_occlusion_risk_is_frame_invariant(frame, shift, target, v):
     s = np.array(shift)
     geom = occlusion_geometry(X, OV, SIDE, target, v)
     assume(abs(geom.r[0] - geom.e[0]) > 1e-6)  # not on the boundary of D, where rounding decides
+    # Nor on the boundary of eq. 3.7's conservative half-plane v.c > beta (t_r.v = t_esc) at
+    # the unconstrained optimum or at the disc's edge: there rounding decides between the
+    # vantage and the escape mode (e.g. r = 4, e = 2, r' = 0, v_e' = 1: v.c = beta = 4).
+    r, e, rp = geom.r[0], geom.e[0], geom.r_prime[0]
+    w = geom.r_hat[0] + (rp / r) * geom.n_hat[0]
+    c = e * geom.r_hat[0] + rp * geom.n_hat[0]
+    beta = r * geom.v_e[0]
+    assume(abs(2.0 * (w @ c) / np.linalg.norm(w) - beta) > 1e-6)
+    assume(abs(2.0 * np.linalg.norm(c) - beta) > 1e-6)
     base = occlusion_risk(geom, 2.0, 0.1)
     moved = occlusion_risk(
         occlusion_geometry(
