@@ -44,6 +44,7 @@ occlusion plane through the sensor does not depend on that depth.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -231,6 +232,16 @@ def line_ray_range(
     ):
         if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] != p_near.shape[0]:
             raise ValueError(f"line_ray_range: {name} must have shape (m, 3), got {x.shape}")
+    return _line_ray_range(p_prev, p_near, origin, direction)
+
+
+def _line_ray_range(
+    p_prev: NDArray[np.float64],
+    p_near: NDArray[np.float64],
+    origin: NDArray[np.float64],
+    direction: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """:func:`line_ray_range` on arrays already checked."""
     u = p_near - p_prev
     w0 = p_near - origin
     a = np.einsum("ij,ij->i", u, u)
@@ -242,7 +253,9 @@ def line_ray_range(
     safe = np.where(ok, den, 1.0)
     t = (b * e - d) / safe
     s = (a * e - b * d) / safe
-    return np.where(ok & (t >= 0.0) & (s > 0.0), s, np.inf)
+    ok &= t >= 0.0
+    ok &= s > 0.0
+    return np.where(ok, s, np.inf)
 
 
 def surfaces_meet_between(
@@ -368,6 +381,8 @@ def _target_runs(
     first, last = flat(li, p0), flat(li, p1)
     before = np.where(ok_b, flat(li, np.where(ok_b, pb, 0)), -1)
     after = np.where(ok_a, flat(li, np.where(ok_a, pa, 0)), -1)
+    if axis == 1:  # runs of rows come in row-major order: sorted by first ray already
+        return _TargetRuns(first, last, before, after, length)
     order = np.argsort(first)
     return _TargetRuns(first[order], last[order], before[order], after[order], length[order])
 
@@ -390,8 +405,8 @@ def _axis_pairs(
     abs_tol, rel_tol = config.jump_abs_tol, config.jump_rel_tol
 
     def jumps(ra: NDArray[np.float64], rb: NDArray[np.float64]) -> NDArray[np.bool_]:
-        # |ra - rb| > max(abs_tol, rel_tol min(ra, rb)), in place (a full-image test per
-        # axis). Two no-returns are both D_max: no jump. A NaN fails every comparison.
+        # |ra - rb| > max(abs_tol, rel_tol min(ra, rb)). Two no-returns are both D_max: no
+        # jump. A NaN fails every comparison.
         d = np.subtract(ra, rb)
         np.abs(d, out=d)
         lo = np.minimum(ra, rb)
@@ -400,59 +415,99 @@ def _axis_pairs(
         return d > lo
 
     flat = r_e.ravel()
-    if axis == 0:
-        a = np.flatnonzero(jumps(flat[:-w], flat[w:]))
-        pairs = [(a, a + w)]
-    else:
-        # Consecutive flat rays (contiguous, so cheaper than column slices); the pair from
-        # the end of one row to the start of the next is not a neighbour pair.
-        a = np.flatnonzero(jumps(flat[:-1], flat[1:]))
+    # Consecutive rays along the axis are ``step`` apart in the flat image (rows: contiguous,
+    # so cheaper than column slices; the pair from the end of one row to the start of the
+    # next is not a neighbour pair). Over the whole image only |ra - rb| > abs_tol is
+    # tested, which every jump passes; the full threshold then on those few candidates.
+    step = w if axis == 0 else 1
+    d = np.subtract(flat[:-step], flat[step:])
+    np.abs(d, out=d)
+    a = np.flatnonzero(d > abs_tol)
+    if axis == 1:
         a = a[a % w != w - 1]
-        pairs = [(a, a + 1)]
-        if wraps:
-            # The seam: column w-1 borders column 0.
-            rows = np.flatnonzero(jumps(r_e[:, w - 1], r_e[:, 0]))
-            pairs.append((rows * w + w - 1, rows * w))
+    b = a + step
+    keep = jumps(flat.take(a), flat.take(b))
+    a_l, b_l = [a[keep]], [b[keep]]
+    if axis == 1 and wraps:
+        # The seam: column w-1 borders column 0.
+        rows = np.flatnonzero(jumps(r_e[:, w - 1], r_e[:, 0]))
+        a_l.append(rows * w + w - 1)
+        b_l.append(rows * w)
     if runs is not None and runs.first.size:
         # The target is transparent: compare the rays on either side of a run of its rays.
         ok = (runs.before >= 0) & (runs.after >= 0) & (runs.length <= config.target_bridge_max)
         fa, fb = runs.before[ok], runs.after[ok]
-        jump = jumps(flat[fa], flat[fb])
-        pairs.append((fa[jump], fb[jump]))
-    a = np.concatenate([p[0] for p in pairs]).astype(np.intp)
-    b = np.concatenate([p[1] for p in pairs]).astype(np.intp)
-    return a, b
+        jump = jumps(flat.take(fa), flat.take(fb))
+        a_l.append(fa[jump])
+        b_l.append(fb[jump])
+    if len(a_l) == 1:
+        return a_l[0], b_l[0]
+    return np.concatenate(a_l), np.concatenate(b_l)
 
 
-def _step_back(
-    near: NDArray[np.intp],
-    axis: NDArray[np.intp],
-    back: NDArray[np.intp],
-    shape: tuple[int, int],
-    wraps: bool,
+_STEP_CODE_ROWS = np.array([1, -1, 0, 0], dtype=np.intp)
+"""Row step of each direction code (FAR_UP, FAR_DOWN, FAR_CCW, FAR_CW) taken as a step."""
+_STEP_CODE_COLS = np.array([0, 0, 1, -1], dtype=np.intp)
+"""Column step of each direction code."""
+
+
+@functools.lru_cache(maxsize=8)
+def _neighbour_grid(
+    h: int, w: int, wraps: bool
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_], NDArray[np.intp]]:
+    """Look-up tables for one step from a ray along the image axes (cached per grid).
+
+    The image is framed by a one-ray border: ``pad`` (h*w,) maps a ray to its position in
+    the framed (h + 2, w + 2) grid, ``step`` (4,) is the framed flat step for each direction
+    code (FAR_UP ... FAR_CW), and for every framed position ``ray`` holds the ray it stands
+    for (across the azimuth seam of a closed row, the ray on the other side; outside the
+    image, the nearest ray, with row and column clipped) and ``inside`` whether it is one.
+    """
+    big_w = w + 2
+    rows, cols = np.divmod(np.arange((h + 2) * big_w), big_w)
+    rows -= 1
+    cols -= 1
+    if wraps:
+        cols %= w
+    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+    ray = rows.clip(0, h - 1) * w + cols.clip(0, w - 1)
+    i, j = np.divmod(np.arange(h * w), w)
+    pad = (i + 1) * big_w + j + 1
+    step = _STEP_CODE_ROWS * big_w + _STEP_CODE_COLS
+    for x in (pad, ray, inside, step):
+        x.flags.writeable = False
+    return pad, ray, inside, step
+
+
+def _step(
+    start: NDArray[np.intp],
+    code: NDArray[np.int8],
+    grid: tuple,
     runs: list,
-    target: NDArray[np.bool_],
+    target_f: NDArray[np.bool_],
     limit: int,
 ) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
-    """Flat index of the ray one step from each ``near`` ray along its ``axis`` in the
-    direction ``back`` (+1/-1), passing over a run of at most ``limit`` target rays; and
+    """Flat index of the ray one step from each ``start`` ray in the image direction
+    ``code`` (FAR_UP ... FAR_CW), passing over a run of at most ``limit`` target rays; and
     whether it exists."""
-    h, w = shape
-    i, j = np.divmod(near, w)
-    i2 = i + np.where(axis == 0, back, 0)
-    j2 = j + np.where(axis == 1, back, 0)
-    if wraps:
-        j2 %= w
-    ok = (i2 >= 0) & (i2 < h) & (j2 >= 0) & (j2 < w)
-    idx = np.clip(i2, 0, h - 1) * w + np.clip(j2, 0, w - 1)
-    on_target = np.flatnonzero(ok & target.ravel()[idx])
+    pad, ray, inside, step = grid
+    p = pad.take(start)
+    p += step.take(code)
+    idx, ok = ray.take(p), inside.take(p)
+    if runs[0] is None:  # no target in the scan
+        return idx, ok
+    on_target = np.flatnonzero(ok & target_f.take(idx))
+    if on_target.size == 0:
+        return idx, ok
+    code_t = code.take(on_target)
     for ax in (0, 1):
-        sel = on_target[axis[on_target] == ax]
-        if sel.size == 0 or runs[ax] is None:
+        sel = on_target[(code_t >> 1) == ax]  # codes 0, 1 step along rows, 2, 3 along columns
+        if sel.size == 0:
             continue
         run = runs[ax]
-        # Stepping forward enters a run at its first ray, backward at its last.
-        fwd = back[sel] > 0
+        # Stepping forward (FAR_UP, FAR_CCW) enters a run at its first ray, backward at its
+        # last.
+        fwd = (code[sel] & 1) == 0
         k_first = np.clip(np.searchsorted(run.first, idx[sel]), 0, max(run.first.size - 1, 0))
         by_last = np.argsort(run.last)
         k_last = by_last[
@@ -468,22 +523,24 @@ def _step_back(
 
 def _surface_neighbour(
     start: NDArray[np.intp],
-    axis: NDArray[np.intp],
-    step: NDArray[np.intp],
+    code: NDArray[np.int8],
     grid: tuple,
+    runs: list,
+    target_f: NDArray[np.bool_],
+    unknown_f: NDArray[np.bool_],
+    hit_f: NDArray[np.bool_],
+    limit: int,
 ) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
-    """Flat index of the next ray from each ``start`` ray one ``step`` (+1/-1) along its
-    ``axis``, past target rays and up to a few dropouts; and whether it is a hit."""
-    h, w, wraps, runs, target, unknown_f, hit_f, limit = grid
-    idx, ok = _step_back(start, axis, step, (h, w), wraps, runs, target, limit)
+    """Flat index of the next ray from each ``start`` ray one step in the direction
+    ``code``, past target rays and up to a few dropouts; and whether it is a hit."""
+    idx, ok = _step(start, code, grid, runs, target_f, limit)
     for _ in range(_MAX_DROPOUT_STEPS):
-        dropout = np.flatnonzero(ok & unknown_f[idx] & ~target.ravel()[idx])
+        dropout = np.flatnonzero(ok & unknown_f.take(idx) & ~target_f.take(idx))
         if dropout.size == 0:
             break
-        idx[dropout], ok[dropout] = _step_back(
-            idx[dropout], axis[dropout], step[dropout], (h, w), wraps, runs, target, limit
-        )
-    return idx, ok & hit_f[idx]
+        idx[dropout], ok[dropout] = _step(idx[dropout], code[dropout], grid, runs, target_f, limit)
+    ok &= hit_f.take(idx)
+    return idx, ok
 
 
 def find_discontinuities(
@@ -523,67 +580,73 @@ def find_discontinuities(
     has_target = target_rays.size > 0
     runs = [_target_runs(target, ax, wraps, target_rays) if has_target else None for ax in (0, 1)]
 
-    near_l, far_l, dir_l, axis_l = [], [], [], []
     rf = r.ravel()
     # Effective ranges: no return counts as D_max, unknown rays (dropouts, target) are NaN.
-    r_known = r.copy()
-    np.copyto(r_known, D, where=no_return)
+    r_known = np.where(no_return, D, r)
     np.copyto(r_known, np.nan, where=unknown)
-    for axis, code_fwd, code_bwd in ((0, FAR_UP, FAR_DOWN), (1, FAR_CCW, FAR_CW)):
-        if r.shape[axis] < 2:
-            continue
-        a, b = _axis_pairs(r_known, runs[axis], axis, wraps, config)
-        a_near = rf[a] < rf[b]
-        near_l.append(np.where(a_near, a, b))
-        far_l.append(np.where(a_near, b, a))
-        dir_l.append(np.where(a_near, code_fwd, code_bwd).astype(np.int8))
-        axis_l.append(np.full(a.size, axis, dtype=np.intp))
-    if near_l:
-        near, far = np.concatenate(near_l), np.concatenate(far_l)
-        direction, axis = np.concatenate(dir_l), np.concatenate(axis_l)
+    # Test 1 along rows (axis 0: FAR_UP / FAR_DOWN), then along columns (FAR_CCW / FAR_CW).
+    a_l, b_l, code_l = [], [], []
+    for axis in (0, 1):
+        if r.shape[axis] >= 2:
+            a, b = _axis_pairs(r_known, runs[axis], axis, wraps, config)
+            a_l.append(a)
+            b_l.append(b)
+            code_l.append(np.full(a.size, 2 * axis, dtype=np.int8))
+    if a_l:
+        a, b, direction = np.concatenate(a_l), np.concatenate(b_l), np.concatenate(code_l)
     else:
-        near = far = axis = np.zeros(0, np.intp)
+        a = b = np.zeros(0, np.intp)
         direction = np.zeros(0, np.int8)
-
-    origins = np.asarray(scan.origins, dtype=np.float64)
-    dirs = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3)
-    hit_f, unknown_f = hit.ravel(), unknown.ravel()
-    r_n, r_f = rf[near], rf[far]
-    o_n, o_f = np.take(origins, near % w, axis=0), np.take(origins, far % w, axis=0)
-    d_n, d_f = np.take(dirs, near, axis=0), np.take(dirs, far, axis=0)
-    p_n = o_n + r_n[:, None] * d_n
-
-    # N' and F': the next rays of the near and the far surface, away from each other --
-    # past target rays and a few dropouts.
-    back = np.where((direction == FAR_UP) | (direction == FAR_CCW), -1, 1)
-    grid = (h, w, wraps, runs, target, unknown_f, hit_f, config.target_bridge_max)
-    # Both sides in one call (half the array operations of two).
+    a_near = rf.take(a) < rf.take(b)
+    near, far = np.where(a_near, a, b), np.where(a_near, b, a)
+    direction += ~a_near  # the far ray before the near one: FAR_DOWN, FAR_CW
     m = near.size
+
+    # N' and F': the next rays of the near and the far surface, away from each other (N'
+    # one step from N against the direction code, F' one step from F along it) -- past
+    # target rays and a few dropouts. Both sides in one call.
+    hit_f, unknown_f = hit.ravel(), unknown.ravel()
+    nf = np.concatenate([near, far])
     nb, has = _surface_neighbour(
-        np.concatenate([near, far]),
-        np.concatenate([axis, axis]),
-        np.concatenate([back, -back]),
-        grid,
+        nf,
+        np.concatenate([direction ^ 1, direction]),
+        _neighbour_grid(h, w, wraps),
+        runs,
+        target.ravel(),
+        unknown_f,
+        hit_f,
+        config.target_bridge_max,
     )
-    n_p, f_p, has_prev, has_next = nb[:m], nb[m:], has[:m], has[m:]
+    has_prev, has_next = has[:m], has[m:]
+
+    # The rays of N', F', N, F (four blocks of m, gathered at once) and their points p_p,
+    # p_q, p_n, p_f. A missing N' is put one metre in front of N along its ray, a missing F'
+    # (or F without a return) at 2 and 1 m along its ray: their tests below are masked out.
+    rays = np.concatenate([nb, nf])
+    origins = np.asarray(scan.origins, dtype=np.float64).take(rays % w, axis=0)
+    dirs = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3).take(rays, axis=0)
+    ranges = rf.take(rays)
+    r_n, r_f = ranges[2 * m : 3 * m], ranges[3 * m :]
     has_next &= np.isfinite(r_f)
-    r_p = rf[n_p]
-    p_p = np.take(origins, n_p % w, axis=0) + np.where(has_prev, r_p, 1.0)[:, None] * np.take(
-        dirs, n_p, axis=0
-    )
-    p_p = np.where(has_prev[:, None], p_p, p_n - d_n)
-    p_f = o_f + np.where(has_next, r_f, 1.0)[:, None] * d_f
-    p_q = np.take(origins, f_p % w, axis=0) + np.where(has_next, rf[f_p], 2.0)[:, None] * np.take(
-        dirs, f_p, axis=0
-    )
+    given = np.concatenate([has_prev, has_next, np.ones(m, dtype=bool), has_next])
+    scale = np.where(given, ranges, np.repeat(np.array([1.0, 2.0, 1.0, 1.0]), m))
+    points = scale[:, None] * dirs
+    points += origins
+    p_p, p_n = points[:m], points[2 * m : 3 * m]  # p_q, p_f: the other two blocks
+    o_n, o_f = origins[2 * m : 3 * m], origins[3 * m : 4 * m]
+    d_n, d_f = dirs[2 * m : 3 * m], dirs[3 * m : 4 * m]
+    np.copyto(p_p, p_n - d_n, where=~has_prev[:, None])
 
     # Test 2: does the near surface, extended past N, land on the far ray where F was
     # measured -- or the far surface, extended back past F, land on N -- or do the two meet
     # between the rays? Then the surface is continuous (seen at a grazing angle, running on
-    # behind a shadow, or folding at a concave corner) and N is no edge.
+    # behind a shadow, or folding at a concave corner) and N is no edge. Both landings in
+    # one call: (N' -> N onto the ray of F; F' -> F onto the ray of N).
     tol = np.maximum(abs_tol, rel_tol * r_n)
-    s_f = line_ray_range(p_p, p_n, o_f, d_f)
-    s_n = line_ray_range(p_q, p_f, o_n, d_n)
+    s_fn = _line_ray_range(
+        points[: 2 * m], points[2 * m :], np.concatenate([o_f, o_n]), np.concatenate([d_f, d_n])
+    )
+    s_f, s_n = s_fn[:m], s_fn[m:]
     forward = has_prev & (np.abs(np.minimum(s_f, D) - np.minimum(r_f, D)) <= tol)
     backward = has_next & (np.abs(s_n - r_n) <= tol)
     keep = ~(forward | backward)
@@ -595,33 +658,61 @@ def find_discontinuities(
             z_f = o_f[:, 2] + r_f * d_f[:, 2]  # a no-return gives inf or NaN: not ground
         keep &= ~((np.abs(p_n[:, 2] - g) <= tol_g) & (np.abs(z_f - g) <= tol_g))
     both = np.flatnonzero(keep & has_prev & has_next)
-    keep[both] = ~surfaces_meet_between(
-        *(np.take(x, both, axis=0) for x in (p_p, p_n, p_f, p_q, o_n, d_n, d_f)), tol[both]
+    if both.size:
+        blocks = (both + (np.arange(4) * m)[:, None]).ravel()  # both in each block of m
+        pts = points.take(blocks, axis=0)
+        nb_ = both.size
+        d_nf = dirs.take(blocks[2 * nb_ :], axis=0)
+        keep[both] = ~surfaces_meet_between(
+            pts[:nb_],
+            pts[2 * nb_ : 3 * nb_],
+            pts[3 * nb_ :],
+            pts[nb_ : 2 * nb_],
+            origins.take(blocks[2 * nb_ : 3 * nb_], axis=0),
+            d_nf[:nb_],
+            d_nf[nb_:],
+            tol.take(both),
+        )
+    kept = np.flatnonzero(keep)
+    k = kept.size
+    blocks = (kept + (np.arange(4) * m)[:, None]).ravel()  # kept in each block of m
+    near_far = nf.take(blocks[2 * k :] - 2 * m)
+    direction = direction.take(kept)
+    r_p, r_n, r_f = (
+        ranges.take(blocks[:k]),
+        ranges.take(blocks[2 * k : 3 * k]),
+        ranges.take(blocks[3 * k :]),
     )
-    near, far, direction, r_n, r_f, r_p, has_prev = (
-        x[keep] for x in (near, far, direction, r_n, r_f, r_p, has_prev)
-    )
-    o_n, d_n, d_f, p_n, p_p = (np.compress(keep, x, axis=0) for x in (o_n, d_n, d_f, p_n, p_p))
+    pts = points.take(np.concatenate([blocks[:k], blocks[2 * k : 3 * k]]), axis=0)
+    p_p, p_n = pts[:k], pts[k:]
+    o_n = origins.take(blocks[2 * k : 3 * k], axis=0)
+    d_nf = dirs.take(blocks[2 * k :], axis=0)
+    d_n, d_f = d_nf[:k], d_nf[k:]
+    has_prev = has_prev.take(kept)
 
     # Edge point: the near surface on the half-pixel ray between N and F.
     d_m = d_n + d_f
     d_m /= np.maximum(np.sqrt(np.einsum("ij,ij->i", d_m, d_m)), 1e-12)[:, None]
-    s_m = line_ray_range(p_p, p_n, o_n, d_m)
+    s_m = _line_ray_range(p_p, p_n, o_n, d_m)
     # Extend the near surface only where it runs on smoothly from N' to N.
     with np.errstate(invalid="ignore"):
         smooth = has_prev & ~range_jump(
             np.minimum(r_p, r_n), np.maximum(r_p, r_n), D, abs_tol, rel_tol
         )
     s_m = np.where(smooth & np.isfinite(s_m), s_m, r_n)
-    s_m = np.clip(s_m, r_n * (1.0 - config.refine_limit), r_n * (1.0 + config.refine_limit))
-    s_m = np.minimum(s_m, r_f)
+    s_m = s_m.clip(r_n * (1.0 - config.refine_limit), r_n * (1.0 + config.refine_limit))
+    np.minimum(s_m, r_f, out=s_m)
     point = o_n + s_m[:, None] * d_m
 
+    # (row, column) of N and F, both at once.
+    cells = np.empty((2, k, 2), dtype=np.intp)
+    if w:
+        np.divmod(near_far.reshape(2, k), w, out=(cells[:, :, 0], cells[:, :, 1]))
     return Discontinuities(
         shape=(h, w),
         wraps=wraps,
-        near=np.column_stack(np.divmod(near, w)) if w else np.zeros((0, 2), np.intp),
-        far=np.column_stack(np.divmod(far, w)) if w else np.zeros((0, 2), np.intp),
+        near=cells[0],
+        far=cells[1],
         direction=direction,
         near_range=r_n,
         far_range=r_f,

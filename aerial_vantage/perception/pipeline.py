@@ -41,11 +41,12 @@ def check_scan(scan: RangeScan) -> RangeScan:
         )
     # -inf is already refused by validate() (ranges must be non-negative)
     for name in ("azimuths", "elevations", "times"):
-        if not np.all(np.isfinite(getattr(scan, name))):
+        if not np.isfinite(getattr(scan, name)).all():
             raise ValueError(f"RangeScan.{name} must be finite")
-    if np.any(np.diff(scan.elevations) <= 0):
+    el, az = np.asarray(scan.elevations), np.asarray(scan.azimuths)
+    if np.count_nonzero(el[1:] <= el[:-1]):
         raise ValueError("RangeScan.elevations must increase (rows low to high)")
-    if np.any(np.diff(scan.azimuths) <= 0):
+    if np.count_nonzero(az[1:] <= az[:-1]):
         raise ValueError("RangeScan.azimuths must increase (columns counter-clockwise)")
     if not np.isfinite(scan.max_range):
         raise ValueError(f"RangeScan.max_range must be finite, got {scan.max_range}")

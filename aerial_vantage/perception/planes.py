@@ -62,7 +62,7 @@ def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Row-wise cross products of (n, 3) arrays (np.cross's axis handling costs more here)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
     out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
     out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
     out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
@@ -185,21 +185,35 @@ def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
     return labels, int(present.sum())
 
 
+_COV_PAIRS = (np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2]))
+"""The (a, b) entries of the upper triangle of a 3 x 3 covariance, row by row."""
+_COV_FULL = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])
+"""Where each of the 9 entries of the 3 x 3 covariance is in the upper triangle."""
+
+
+def _segment_sums(
+    values: NDArray[np.float64], seg: NDArray[np.intp], k: int
+) -> NDArray[np.float64]:
+    """Per-segment sums (k, c) of the rows of ``values`` (n, c): one ``bincount`` over all
+    columns (bin ``c * seg + column``), each sum in the order of the rows, as a per-column
+    ``bincount`` adds them."""
+    c = values.shape[1]
+    bins = (seg * c)[:, None] + np.arange(c)
+    return np.bincount(bins.ravel(), values.ravel(), minlength=k * c).reshape(k, c)
+
+
 def _moments(
     X: NDArray[np.float64], seg: NDArray[np.intp], k: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Per-segment count (k,), mean (k, 3) and covariance (k, 3, 3) of the points X (n, 3)."""
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Per-segment count (k,), mean (k, 3) and covariance (k, 3, 3) of the points X (n, 3),
+    and the points relative to their segment's mean (n, 3)."""
     cnt = np.bincount(seg, minlength=k).astype(np.float64)
-    safe = np.maximum(cnt, 1.0)
-    mean = (
-        np.column_stack([np.bincount(seg, X[:, c], minlength=k) for c in range(3)]) / safe[:, None]
-    )
-    Y = X - np.take(mean, seg, axis=0)
-    cov = np.empty((k, 3, 3))
-    for a in range(3):
-        for b in range(a, 3):
-            cov[:, a, b] = cov[:, b, a] = np.bincount(seg, Y[:, a] * Y[:, b], minlength=k) / safe
-    return cnt, mean, cov
+    safe = np.maximum(cnt, 1.0)[:, None]
+    mean = _segment_sums(X, seg, k) / safe
+    Y = X - mean.take(seg, axis=0)
+    products = Y.take(_COV_PAIRS[0], axis=1) * Y.take(_COV_PAIRS[1], axis=1)
+    upper = _segment_sums(products, seg, k) / safe
+    return cnt, mean, upper.take(_COV_FULL, axis=1).reshape(k, 3, 3), Y
 
 
 def principal_axis(C: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -221,24 +235,35 @@ def principal_axis(C: NDArray[np.float64]) -> NDArray[np.float64]:
     C = np.asarray(C, dtype=np.float64)
     if C.ndim != 3 or C.shape[1:] != (3, 3):
         raise ValueError(f"principal_axis: C must have shape (k, 3, 3), got {C.shape}")
+    return _principal_axis(C)
+
+
+def _principal_axis(C: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`principal_axis` of a (k, 3, 3) float64 array already checked."""
     k = C.shape[0]
     if k == 0:
         return np.zeros((0, 3))
     # Per-row checks only when needed: the zero test where the trace does not settle it (a
     # PSD matrix with a non-zero trace is not zero), the finite test if any entry is not.
-    trace = C[:, 0, 0] + C[:, 1, 1] + C[:, 2, 2]
-    good = trace != 0
-    if not good.all():
+    good = C.trace(axis1=1, axis2=2) != 0
+    n_good = np.count_nonzero(good)
+    if n_good < k:
         good |= np.any(C != 0, axis=(1, 2))
     if not np.isfinite(C).all():
         good &= np.all(np.isfinite(C), axis=(1, 2))
+    n_good = np.count_nonzero(good)
+    if n_good == 0:
+        v = np.zeros((k, 3))
+        v[:, 0] = 1.0
+        return v
+    w = np.linalg.eigh(C if n_good == k else C[good])[1][:, :, 2]
+    i = np.abs(w).argmax(axis=1)
+    w *= np.sign(w[np.arange(n_good), i])[:, None]
+    if n_good == k:
+        return np.ascontiguousarray(w)
     v = np.zeros((k, 3))
     v[:, 0] = 1.0
-    if good.any():
-        w = np.linalg.eigh(C if good.all() else C[good])[1][:, :, 2]
-        i = np.argmax(np.abs(w), axis=1)
-        w *= np.sign(w[np.arange(w.shape[0]), i])[:, None]
-        v[good] = w
+    v[good] = w
     return v
 
 
@@ -353,71 +378,85 @@ def split_chains(
     done: list[tuple[NDArray, ...]] = []
     for round_ in range(config.max_split_rounds + 1):
         # Local numbers 0..k-1 of the undecided pieces.
+        seg_a = seg.take(active)
         present = np.zeros(next_id, dtype=bool)
-        present[seg[active]] = True
+        present[seg_a] = True
         ids = np.flatnonzero(present)
-        s = (np.cumsum(present) - 1)[seg[active]]
+        s = (np.cumsum(present) - 1).take(seg_a)
         k = ids.size
-        X, tp, ta = np.take(V, active, axis=0), tol_perp[active], tol_along[active]
-        cnt, mean, cov = _moments(X, s, k)
-        ax = principal_axis(cov)
-        ax_s = np.take(ax, s, axis=0)
-        Y = X - np.take(mean, s, axis=0)
+        X, tp, ta = V.take(active, axis=0), tol_perp.take(active), tol_along.take(active)
+        cnt, mean, cov, Y = _moments(X, s, k)
+        ax = _principal_axis(cov)
+        ax_s = ax.take(s, axis=0)
         t = np.einsum("ij,ij->i", Y, ax_s)
-        n_g = np.take(_unit(_cross(mean, ax)), s, axis=0)
-        err = _line_error(X, Y - t[:, None] * ax_s, n_g, tp, ta)
+        n_g = _unit(_cross(mean, ax)).take(s, axis=0)
+        R = t[:, None] * ax_s
+        np.subtract(Y, R, out=R)
+        err = _line_error(X, R, n_g, tp, ta)
         emax = np.zeros(k)
         np.maximum.at(emax, s, err)
-        bad = (emax > 1.0) & (cnt >= min_split) & (round_ < config.max_split_rounds)
+        bad = emax > 1.0
+        bad &= cnt >= min_split
+        if round_ == config.max_split_rounds:
+            bad[:] = False
         t_min = np.full(k, np.inf)
         t_max = np.full(k, -np.inf)
         np.minimum.at(t_min, s, t)
         np.maximum.at(t_max, s, t)
+        n_bad = np.count_nonzero(bad)
+        if n_bad == 0:
+            done.append((ids, cnt, mean, ax, t_min, t_max))
+            break
         fin = ~bad
         done.append(
             (
                 ids[fin],
                 cnt[fin],
-                np.compress(fin, mean, axis=0),
-                np.compress(fin, ax, axis=0),
+                mean.compress(fin, axis=0),
+                ax.compress(fin, axis=0),
                 t_min[fin],
                 t_max[fin],
             )
         )
-        if not bad.any():
-            break
         # Chord between the extreme points of each bent piece; split at the farthest point.
-        n_loc = np.arange(s.size)
+        # Only the points of bent pieces (``b``, positions in ``active``) take part.
+        b = np.flatnonzero(bad.take(s))
+        s_b, t_b, X_b = s.take(b), t.take(b), X.take(b, axis=0)
+        tp_b, ta_b = tp.take(b), ta.take(b)
+        n_loc = np.arange(b.size)
         i_min = np.zeros(k, dtype=np.intp)
         i_max = np.zeros(k, dtype=np.intp)
-        at_min = t == t_min[s]
-        at_max = t == t_max[s]
-        i_min[s[at_min]] = n_loc[at_min]
-        i_max[s[at_max]] = n_loc[at_max]
-        x_min, x_max = np.take(X, i_min, axis=0), np.take(X, i_max, axis=0)
-        A = np.take(x_min, s, axis=0)
-        ab = np.take(x_max, s, axis=0) - A
-        Q = X - A
+        at_min = t_b == t_min.take(s_b)
+        at_max = t_b == t_max.take(s_b)
+        i_min[s_b[at_min]] = n_loc[at_min]
+        i_max[s_b[at_max]] = n_loc[at_max]
+        x_min, x_max = X_b.take(i_min, axis=0), X_b.take(i_max, axis=0)
+        A = x_min.take(s_b, axis=0)
+        ab = x_max.take(s_b, axis=0)
+        ab -= A
+        Q = X_b - A
         lam = np.einsum("ij,ij->i", Q, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-        n_c = np.take(_unit(_cross(x_min, x_max)), s, axis=0)
-        chord_err = np.where(bad[s], _line_error(X, Q - lam[:, None] * ab, n_c, tp, ta), -1.0)
+        n_c = _unit(_cross(x_min, x_max)).take(s_b, axis=0)
+        ab *= lam[:, None]
+        np.subtract(Q, ab, out=ab)
+        chord_err = _line_error(X_b, ab, n_c, tp_b, ta_b)
         cmax = np.full(k, -1.0)
-        np.maximum.at(cmax, s, chord_err)
+        np.maximum.at(cmax, s_b, chord_err)
         i_split = np.zeros(k, dtype=np.intp)
-        at_c = bad[s] & (chord_err == cmax[s])
-        i_split[s[at_c]] = n_loc[at_c]
+        at_c = chord_err == cmax.take(s_b)
+        i_split[s_b[at_c]] = n_loc[at_c]
         by_side = bad & ((i_split == i_min) | (i_split == i_max) | (cmax <= 1.0))
-        move = bad[s] & (t > t[i_split][s])
-        if by_side.any():
+        move = t_b > t_b.take(i_split).take(s_b)
+        if np.count_nonzero(by_side):
             # Second axis: the principal axis of the covariance without the first.
             lam1 = np.einsum("ki,kij,kj->k", ax, cov, ax)
-            ax2 = principal_axis(cov - lam1[:, None, None] * ax[:, :, None] * ax[:, None, :])
-            side = np.einsum("ij,ij->i", Y, np.take(ax2, s, axis=0)) > 0.0
-            move = np.where(by_side[s], side, move) & bad[s]
+            ax2 = _principal_axis(cov - lam1[:, None, None] * ax[:, :, None] * ax[:, None, :])
+            side = np.einsum("ij,ij->i", Y.take(b, axis=0), ax2.take(s_b, axis=0)) > 0.0
+            move = np.where(by_side.take(s_b), side, move)
         new_id = next_id + np.cumsum(bad) - 1
-        next_id += int(bad.sum())
-        seg[active[move]] = new_id[s[move]]
-        active = active[bad[s]]
+        next_id += n_bad
+        seg[active.take(b[move])] = new_id.take(s_b[move])
+        active = active.take(b)
     ids, cnt, mean, ax, t_lo, t_hi = (np.concatenate(c) for c in zip(*done, strict=True))
     order = np.argsort(ids)
     renumber = np.full(next_id, -1, dtype=np.intp)
@@ -557,9 +596,9 @@ def occlusion_planes(
     # dropped, and the better plane is extended over it.
     q = len(idx)
     if q > 1:
-        ii, jj = np.nonzero(
-            np.triu(n_hat @ n_hat.T >= np.cos(np.deg2rad(config.duplicate_angle_deg)), 1)
-        )
+        ii, jj = np.nonzero(n_hat @ n_hat.T >= np.cos(np.deg2rad(config.duplicate_angle_deg)))
+        upper = jj > ii  # each pair once, the better supported plane first
+        ii, jj = ii[upper], jj[upper]
         if ii.size:
             a0, a1, b0, b1 = (
                 np.take(x, k_, axis=0) for x, k_ in ((e0, ii), (e1, ii), (e0, jj), (e1, jj))

@@ -39,13 +39,14 @@ def target_centroid(scan: RangeScan) -> NDArray[np.float64] | None:
     """Centroid (3,) of the scan's target hits (m), or None if the target was not hit."""
     idx = np.flatnonzero(np.asarray(scan.target_mask, dtype=bool))
     h, w = scan.shape
-    r = np.asarray(scan.ranges, dtype=np.float64).ravel()[idx]
-    idx = idx[np.isfinite(r)]
+    r = np.asarray(scan.ranges, dtype=np.float64).ravel().take(idx)
+    finite = np.isfinite(r)
+    if np.count_nonzero(finite) < idx.size:
+        idx, r = idx[finite], r[finite]
     if idx.size == 0:
         return None
-    r = np.asarray(scan.ranges, dtype=np.float64).ravel()[idx]
-    d = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3)[idx]
-    p = np.asarray(scan.origins, dtype=np.float64)[idx % w] + r[:, None] * d
+    d = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3).take(idx, axis=0)
+    p = np.asarray(scan.origins, dtype=np.float64).take(idx % w, axis=0) + r[:, None] * d
     return p.mean(axis=0)
 
 
