@@ -248,12 +248,15 @@ def occlusion_escape_time(
 
     Returns
     -------
-    (g,) float64 (s); inf where the target does not close on G (denominator <= 0).
+    (g,) float64 (s); inf where the target does not close on G (a closing speed of at most
+    EPS m/s: rounding noise, which would otherwise give t_esc = 0 for a target on G that
+    does not move towards it).
     """
     e = np.asarray(e, dtype=np.float64)
     den = np.asarray(v_e) - np.asarray(v_n) * np.asarray(r_prime) / np.asarray(r, dtype=np.float64)
+    closing = den > EPS
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        return np.where(den > 0, e / np.where(den > 0, den, 1.0), np.inf)
+        return np.where(closing, e / np.where(closing, den, 1.0), np.inf)
 
 
 def vantage_conditions(
