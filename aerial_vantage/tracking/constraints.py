@@ -22,9 +22,9 @@ L        feasible set R - C (eq. 3.22)
 Symbols of this module: :data:`TOL`, :class:`Tolerances`, :class:`EmergencyParams`,
 :func:`speed_limit`, :func:`braking_distance`, :func:`obstacle_feasible`,
 :func:`altitude_feasible`, :func:`candidate_velocities`, :func:`choose_action`,
-:class:`ConstrainedAction`, :func:`cross3`, and the small-array helpers shared by the tracking
-modules (:func:`all_finite`, :func:`row_norms`, :func:`vector_norm`), which give the same results as
-their numpy counterparts at less call overhead.
+:class:`ConstrainedAction`, :func:`cross3`, and the small-array helpers shared by the
+tracking modules (:func:`all_finite`, :func:`row_norms`, :func:`vector_norm`), which give the
+same results as their numpy counterparts at less call overhead.
 """
 
 from __future__ import annotations
@@ -51,9 +51,6 @@ class Tolerances:
 
 TOL = Tolerances()
 """The tolerances used by the 3-D tracking modules (constraints, prediction, vantage3d, ...)."""
-
-einsum = np.einsum
-"""The einsum of the tracking modules (one name, should a cheaper equivalent appear)."""
 
 
 def all_finite(v: NDArray[np.float64]) -> bool:
@@ -242,19 +239,19 @@ def obstacle_feasible(
     # pass, |x - o|² as |o|² - 2 o·x + |x|², costs less than forming x - o for every point;
     # its rounding lies far below the _CULL_MARGIN added to the reach, so it keeps every
     # point that can, and the extra ones it keeps are feasible.
-    vmax = math.sqrt(einsum("ij,ij->i", c, c).max())
+    vmax = math.sqrt(np.einsum("ij,ij->i", c, c).max())
     reach = safe_radius + vmax * dt + braking_distance(vmax, max_accel) + TOL.length
     near = (o * o) @ _ONES3 - 2.0 * (o @ x) < (reach + _CULL_MARGIN) ** 2 - x.dot(x)
     if not np.count_nonzero(near):
         return np.ones(c.shape[0], dtype=bool)
     rel = x - o[near]
-    dist0 = np.sqrt(einsum("ij,ij->i", rel, rel))
+    dist0 = np.sqrt(np.einsum("ij,ij->i", rel, rel))
     away = rel / np.maximum(dist0, TOL.length)[:, None]
     # approach speed v_b of each candidate towards each point: (k, m)
     vb = -(c @ away.T)
     required = safe_radius + braking_distance(vb, max_accel)  # eq. 3.24: s_r + s_b
     step_end = rel[None, :, :] + c[:, None, :] * dt
-    dist1 = np.sqrt(einsum("kmj,kmj->km", step_end, step_end))
+    dist1 = np.sqrt(np.einsum("kmj,kmj->km", step_end, step_end))
     ok = dist1 >= np.minimum(required, dist0[None, :]) - TOL.length
     return ok.all(axis=1)
 

@@ -48,7 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.special import erf
 
 from aerial_vantage.perception.scene import OcclusionPlanes, RangeSurface, TargetEstimate
-from aerial_vantage.tracking.constraints import TOL, all_finite, cross3, einsum
+from aerial_vantage.tracking.constraints import TOL, all_finite, cross3
 
 AZIMUTH_UNIFORM = "uniform"
 AZIMUTH_GAUSSIAN = "gaussian"
@@ -206,7 +206,7 @@ def _patch_points(
     """
     a, b = planes.edge_start, planes.edge_end
     ab = b - a
-    s = einsum("ij,ij->i", q - a, ab) / np.maximum(einsum("ij,ij->i", ab, ab), TOL.length**2)
+    s = np.einsum("ij,ij->i", q - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), TOL.length**2)
     nearest = a + s.clip(0.0, 1.0)[:, None] * ab
     pts = np.concatenate([a, b, planes.far_end, planes.far_start, nearest], 1).reshape(-1, 5, 3)
     off = delta * planes.n_hat[:, None, :]
@@ -249,7 +249,7 @@ def _pole_crossing(
             axis=1,
         )
     rel = quad - q
-    depth = einsum("mkj,mj->mk", rel - rel[:, :1], n)  # corners' offsets along n̂
+    depth = np.einsum("mkj,mj->mk", rel - rel[:, :1], n)  # corners' offsets along n̂
     xy = rel[..., :2] - depth[..., None] * n[:, None, :2]  # projected corners' (x, y) - q's
     near = ((xy.min(axis=1) <= POLE_MARGIN) & (xy.max(axis=1) >= -POLE_MARGIN)).all(axis=1)
     pole = np.zeros(n.shape[0], dtype=np.int8)
@@ -268,11 +268,11 @@ def _pole_test(
     start = quad[:, 0]
     nz = n[:, 2]
     crosses = np.abs(nz) > 1e-9  # a vertical plane never meets the vertical line
-    t = einsum("ij,ij->i", start - q, n) / np.where(crosses, nz, 1.0)
+    t = np.einsum("ij,ij->i", start - q, n) / np.where(crosses, nz, 1.0)
     hit = np.repeat(q[None, :], t.shape[0], axis=0)  # q + t ẑ (rows of non-finite t are unused)
     hit[:, 2] += t
     edges = quad[:, [1, 2, 3, 0]] - quad
-    side = einsum("ij,ikj->ik", n, cross3(edges, hit[:, None, :] - quad))
+    side = np.einsum("ij,ikj->ik", n, cross3(edges, hit[:, None, :] - quad))
     inside = (side >= 0.0).all(axis=1) | (side <= 0.0).all(axis=1)
     ok = inside & crosses & np.isfinite(t)
     return np.where(ok, np.sign(t), 0).astype(np.int8)
@@ -328,16 +328,16 @@ def patch_distance(planes: OcclusionPlanes, target: ArrayLike) -> NDArray[np.flo
     q = np.asarray(target, dtype=np.float64)
     quad = np.stack([planes.edge_start, planes.edge_end, planes.far_end, planes.far_start], axis=1)
     n = planes.n_hat
-    h = einsum("ij,ij->i", q - planes.edge_start, n)
+    h = np.einsum("ij,ij->i", q - planes.edge_start, n)
     foot = q[None, :] - h[:, None] * n
     edges = np.roll(quad, -1, axis=1) - quad
-    side = einsum("ij,ikj->ik", n, cross3(edges, foot[:, None, :] - quad))
+    side = np.einsum("ij,ikj->ik", n, cross3(edges, foot[:, None, :] - quad))
     inside = np.all(side >= 0, axis=1) | np.all(side <= 0, axis=1)
     w = q[None, None, :] - quad
-    ee = np.maximum(einsum("ikj,ikj->ik", edges, edges), TOL.length**2)
-    s = np.clip(einsum("ikj,ikj->ik", w, edges) / ee, 0.0, 1.0)
+    ee = np.maximum(np.einsum("ikj,ikj->ik", edges, edges), TOL.length**2)
+    s = np.clip(np.einsum("ikj,ikj->ik", w, edges) / ee, 0.0, 1.0)
     gap = w - s[..., None] * edges
-    seg = np.sqrt(einsum("nkj,nkj->nk", gap, gap).min(axis=1))
+    seg = np.sqrt(np.einsum("nkj,nkj->nk", gap, gap).min(axis=1))
     return np.where(inside, np.abs(h), seg)
 
 
@@ -376,7 +376,7 @@ def range_probability(surface: RangeSurface, model: HeadingModel) -> float:
         return 0.0
     cell = (surface.fov / mask.shape[1]) ** 2
     area = float(np.count_nonzero(mask)) * cell
-    norm = np.sqrt(einsum("ij,ij->i", d, d))
+    norm = np.sqrt(np.einsum("ij,ij->i", d, d))
     phi = np.arccos((d[:, 2] / np.maximum(norm, TOL.length)).clip(-1.0, 1.0))
     theta = np.arctan2(d[:, 1], d[:, 0]) if model.azimuth != AZIMUTH_UNIFORM else np.zeros_like(phi)
     density = heading_density(theta, phi, model)

@@ -106,7 +106,6 @@ from aerial_vantage.tracking.constraints import (
     all_finite,
     constrain_for,
     cross3,
-    einsum,
     row_norms,
     vector_norm,
 )
@@ -139,8 +138,8 @@ def _dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Row-wise dot product over the last axis (the same sums for rows (n, 3) of equal shape,
     whose subscripts parse faster)."""
     if a.ndim == 2 and a.shape == b.shape:
-        return einsum("ij,ij->i", a, b)
-    return einsum("...j,...j->...", a, b)
+        return np.einsum("ij,ij->i", a, b)
+    return np.einsum("...j,...j->...", a, b)
 
 
 def _unit(v: NDArray[np.float64], fallback: Any) -> NDArray[np.float64]:
@@ -671,7 +670,7 @@ def _components(v: NDArray[np.float64], *axes: NDArray[np.float64]) -> list[NDAr
     """Components of v (n, 3) or (n, K, 3) along per-plane axes (n, 3)."""
     if v.ndim == 2:
         return [_dot(v, ax) for ax in axes]
-    return [einsum("nkj,nj->nk", v, ax) for ax in axes]
+    return [np.einsum("nkj,nj->nk", v, ax) for ax in axes]
 
 
 def _col(x: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -995,12 +994,11 @@ def _newton_directions(
 
     basis, norm, us, f0, g0, gs, t_alt = probe(u, alt)
     for step in range(int(steps)):
-        grad = speed * einsum("mj,mkj->mk", g0, basis)
+        grad = speed * np.einsum("mj,mkj->mk", g0, basis)
         # dv/dα_j at the shifted point: speed (e_j - u_s (u_s·e_j)) / |u + h e_k|
-        proj = (
-            basis[:, None, :, :] - us[:, :, None, :] * einsum("mkj,mij->mki", us, basis)[..., None]
-        )
-        grad_s = speed * einsum("mkj,mkij->mki", gs, proj) / norm[..., None]
+        along = np.einsum("mkj,mij->mki", us, basis)[..., None]
+        proj = basis[:, None, :, :] - us[:, :, None, :] * along
+        grad_s = speed * np.einsum("mkj,mkij->mki", gs, proj) / norm[..., None]
         hess = (grad_s - grad[:, None, :]) / h  # hess[m, k, i] = ∂²t/∂α_k∂α_i
         hess = 0.5 * (hess + np.swapaxes(hess, 1, 2))
         h11, h12, h22 = hess[:, 0, 0], hess[:, 0, 1], hess[:, 1, 1]
@@ -1511,7 +1509,7 @@ def valid_planes(planes: OcclusionPlanes) -> NDArray[np.bool_]:
     edge = planes.edge_end - planes.edge_start
     ok &= _dot(edge, edge) > TOL.length**2
     frame = stack.reshape(-1, 7, 3)[:, 2:5]
-    ok &= (np.abs(einsum("nkj,nkj->nk", frame, frame) - 1.0) < 2e-3).all(axis=1)
+    ok &= (np.abs(np.einsum("nkj,nkj->nk", frame, frame) - 1.0) < 2e-3).all(axis=1)
     return ok & all_finite(planes.origin)
 
 
