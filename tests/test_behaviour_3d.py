@@ -35,8 +35,9 @@ def wall_top_only(scene):
     return replace(scene, planes=scene.planes.subset(scene.planes.kind == PLANE_HORIZONTAL))
 
 
-def single_wall_case(start, waypoint, steps=12):
-    """Frame components (v_r, v_n, v_p) / |v| of the vantage action over the last 4 steps."""
+def single_wall_steps(start, waypoint, steps=12):
+    """Per step of the last 4: frame components (v_r, v_n, v_p) / |v| of the vantage action,
+    and those of the wall plane's own eq. 5.3 action (NaN when that action is zero)."""
     raw = tomllib.loads(resolve_world("single_wall").read_text())
     raw["tracker"] = {**raw["tracker"], "start": [0.0, -4.0, 5.0]}
     raw["target"] = {**raw["target"], "start": list(start), "waypoints": [list(waypoint)]}
@@ -50,21 +51,41 @@ def single_wall_case(start, waypoint, steps=12):
         scene_filter=wall_top_only,
         observers=[grab],
     )
-    rows = []
+    total, plane = [], []
     for _record, scene, output in grab.steps[-4:]:
         assert len(scene.planes) == 1, "the wall's top edge is one plane"
+        pl = scene.planes
+        frame = np.array([pl.r_hat[0], pl.n_hat[0], pl.p_hat[0]])
         v = output.velocity
         speed = np.linalg.norm(v)
         assert speed > 0.1
-        pl = scene.planes
-        rows.append(np.abs([v @ pl.r_hat[0], v @ pl.n_hat[0], v @ pl.p_hat[0]]) / speed)
-    return np.median(rows, axis=0)
+        total.append(np.abs(frame @ v) / speed)
+        a = np.asarray(output.diagnostics["plane_action"])[0]
+        size = np.linalg.norm(a)
+        plane.append(np.abs(frame @ a) / size if size > 0 else np.full(3, np.nan))
+    return np.array(total), np.array(plane)
+
+
+def single_wall_case(start, waypoint, steps=12):
+    """Median frame components (v_r, v_n, v_p) / |v| of the vantage action over the last 4
+    steps."""
+    return np.median(single_wall_steps(start, waypoint, steps)[0], axis=0)
 
 
 def test_fig5_12_case_i_target_in_front_of_the_wall_gives_pure_v_r():
-    v_r, v_n, v_p = single_wall_case((2.0, 6.0, 4.0), (2.0, 9.0, 6.5))
-    assert v_r > 0.9
-    assert v_n < 0.2 and v_p < 0.2
+    # "v_r is the only component produced by Equation 5.3": the plane's own action is pure
+    # v_r at every step it acts.
+    total, plane = single_wall_steps((2.0, 6.0, 4.0), (2.0, 9.0, 6.5))
+    acting = plane[np.isfinite(plane[:, 0])]
+    assert len(acting) >= 3
+    assert np.all(acting[:, 0] > 0.99)
+    assert np.all(acting[:, 1:] < 0.05)
+    # The whole action also carries the range and field-of-view actions, which follow the
+    # target's three-point velocity estimate (about 5 m/s of noise here, from a 15-ray
+    # centroid): v_r still leads and nothing goes sideways.
+    v_r, v_n, v_p = np.median(total, axis=0)
+    assert v_r > 0.8 and v_r > 2 * v_n
+    assert v_p < 0.2
 
 
 def test_fig5_12_case_ii_target_over_the_middle_gives_v_n_and_v_r():
