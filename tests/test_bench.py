@@ -22,8 +22,7 @@ from aerial_vantage.experiment.bench import (
     scaling_world,
     synthetic_scene,
 )
-from aerial_vantage.sensing.embree_caster import embree_available
-from aerial_vantage.sim.simulation import AUTO_EMBREE_MIN_STATIC, Simulation, choose_backend
+from aerial_vantage.sim.simulation import Simulation, choose_backend
 
 
 def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
@@ -95,19 +94,15 @@ def _city(n: int):
     return dataclasses.replace(world, buildings=boxes, walls=())
 
 
-def test_auto_backend_uses_embree_for_3d_lasers_and_large_cities() -> None:
-    big = "embree" if embree_available() else "mujoco"
+def test_auto_backend_is_mujoco_at_every_city_size() -> None:
     ring = LaserConfig(elevation_min_deg=0.0, elevation_max_deg=0.0)  # 360 rays
-    assert choose_backend(_city(AUTO_EMBREE_MIN_STATIC), laser=ring) == "mujoco"
-    assert choose_backend(_city(AUTO_EMBREE_MIN_STATIC + 1), laser=ring) == big
-    assert choose_backend(_city(1)) == big  # the default 32,760-ray laser
-    assert choose_backend(_city(500), "mujoco") == "mujoco"
+    assert choose_backend(_city(500), laser=ring) == "mujoco"
+    assert choose_backend(_city(1)) == "mujoco"  # the default 32,760-ray laser
     assert choose_backend(_city(1), "embree") == "embree"
-    assert choose_backend(load_world("urban_blocks")) == big
-    assert choose_backend(load_world("office")) == "mujoco"  # planar, 16 boxes
-    assert len(scaling_world(10).buildings) == 100 and choose_backend(scaling_world(10)) == big
+    assert choose_backend(load_world("urban_blocks")) == "mujoco"
+    assert len(scaling_world(10).buildings) == 100 and choose_backend(scaling_world(10)) == "mujoco"
     # The Simulation's default is that choice, and gives the explicit backend's scan exactly.
     world = scaling_world(10)
-    auto, explicit = Simulation(world), Simulation(world, backend=big)
-    assert auto.backend == big
+    auto, explicit = Simulation(world), Simulation(world, backend="mujoco")
+    assert auto.backend == "mujoco"
     np.testing.assert_array_equal(auto.sweep().ranges, explicit.sweep().ranges)

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from aerial_vantage.config import LaserConfig, WorldConfig
 from aerial_vantage.errors import UserError
 from aerial_vantage.sensing.embree_caster import HybridCaster, embree_available
-from aerial_vantage.sensing.laser import Laser, RayCaster, ray_grid
+from aerial_vantage.sensing.laser import Laser, RayCaster
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim.dynamics import DYNAMICS_MODES, VelocityController, clip_norm
 from aerial_vantage.sim.exposure import Occluders, exposure_depth
@@ -46,31 +46,24 @@ LASER_BACKENDS = ("mujoco", "embree")
 BACKEND_CHOICES = ("auto", *LASER_BACKENDS)
 """Values of ``Simulation(backend=...)``."""
 
-AUTO_EMBREE_MIN_RAYS = 4096
-"""``backend="auto"`` uses Embree for lasers of at least this many rays per sweep (every 3-D
-laser): its one static call per sweep beats ``mj_multiRay`` at any city size (measured with
-``aerial-vantage bench``: 3.3 vs 4.6 ms on ``urban_blocks``, 3.4 vs 10.2 ms with 90 boxes).
-A planar ring of a few hundred rays is cheaper through ``mj_multiRay`` below
-:data:`AUTO_EMBREE_MIN_STATIC` boxes."""
-AUTO_EMBREE_MIN_STATIC = 50
-"""... or for cities with more static boxes than this, whatever the laser."""
-
 
 def choose_backend(
     world: WorldConfig, backend: str = "auto", laser: LaserConfig | None = None
 ) -> str:
-    """The laser backend ``backend`` resolves to: ``"auto"`` -> ``"embree"`` when embreex is
-    installed and the laser casts at least :data:`AUTO_EMBREE_MIN_RAYS` rays per sweep or the
-    world has more than :data:`AUTO_EMBREE_MIN_STATIC` buildings and walls, else
-    ``"mujoco"``; the other names are returned as they are. ``laser`` overrides
-    ``world.sensor``."""
-    if backend != "auto":
-        return backend
-    n_static = len(world.buildings) + len(world.walls)
-    azimuths, elevations = ray_grid(laser or world.sensor)
-    rays = azimuths.size * elevations.size
-    big = rays >= AUTO_EMBREE_MIN_RAYS or n_static > AUTO_EMBREE_MIN_STATIC
-    return "embree" if big and embree_available() else "mujoco"
+    """The laser backend ``backend`` resolves to: ``"auto"`` -> ``"mujoco"``; the other
+    names are returned as they are. ``world`` and ``laser`` (which overrides
+    ``world.sensor``) are taken so that the choice can depend on them.
+
+    Since MuJoCo 4.2 (the least this package installs) accelerated ``mj_multiRay``, casting
+    everything through it beats the Embree hybrid on every world measured (sense
+    ms per episode step, Embree -> MuJoCo): ``urban_blocks`` 3.2 -> 2.2, ``city_grid``
+    2.9 -> 1.7, ``two_buildings`` 2.1 -> 1.4, 100 generated buildings 3.0 -> 1.8, 1,024
+    buildings 3.1 -> 1.5; only the long thin walls of ``maze`` are a little slower
+    (5.6 -> 6.0). ``aerial-vantage bench`` keeps measuring both. ``"embree"`` stays
+    available and gives the same scans within 1 mm.
+    """
+    del world, laser
+    return "mujoco" if backend == "auto" else backend
 
 
 STATIC_GROUPS = geomgroup(GROUP_GROUND, GROUP_STATIC)
