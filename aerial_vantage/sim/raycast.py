@@ -34,17 +34,13 @@ class MujocoRayCaster:
         self.groups = np.asarray(groups, dtype=np.uint8)
         self.exclude_body = int(exclude_body)
         self.cutoff = float(cutoff)
-        self._geom = np.zeros(0, dtype=np.int32)
-        self._dist = np.zeros(0)
 
     def cast(
         self, origin: NDArray[np.float64], directions: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
         """Distances (n,) (inf = miss) and geom ids (n,) (-1 = miss) of unit ``directions``."""
         n = directions.shape[0]
-        if self._dist.size != n:
-            self._geom = np.zeros(n, dtype=np.int32)
-            self._dist = np.zeros(n)
+        dist, geom = np.empty(n), np.empty(n, dtype=np.int32)
         mujoco.mj_multiRay(
             self.model,
             self.data,
@@ -53,15 +49,14 @@ class MujocoRayCaster:
             self.groups,
             1,
             self.exclude_body,
-            self._geom,
-            self._dist,
+            geom,
+            dist,
             None,
             n,
             self.cutoff,
         )
-        dist = self._dist.copy()
-        dist[self._geom < 0] = np.inf
-        return dist, self._geom.copy()
+        dist[geom < 0] = np.inf
+        return dist, geom
 
 
 def segment_clear(
