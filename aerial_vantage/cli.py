@@ -167,7 +167,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     for i, plane in enumerate(info["planes"]):
         fmt = lambda v: "(" + ", ".join(f"{x:.2f}" for x in v) + ")"  # noqa: E731
         print(
-            f"  plane {i:>3} {plane['kind']:<10} B_e {fmt(plane['edge_start'])} -> {fmt(plane['edge_end'])}  "
+            f"  plane {i:>3} {plane['kind']:<10} "
+            f"B_e {fmt(plane['edge_start'])} -> {fmt(plane['edge_end'])}  "
             f"n {fmt(plane['n_hat'])}  r {fmt(plane['r_hat'])}  p {fmt(plane['p_hat'])}"
         )
     if scene.target.detected:

@@ -41,13 +41,17 @@ def draw_footprints(ax, world) -> None:
 
 def table(results) -> str:
     """A plain-text table of episode metrics, one row per result."""
-    head = f"{'tracker':<9} {'steps':>5} {'visible %':>9} {'lost':>4} {'first loss':>10} {'collisions':>10} {'max z (m)':>9}"
+    head = (
+        f"{'tracker':<9} {'steps':>5} {'visible %':>9} {'lost':>4} {'first loss':>10} "
+        f"{'collisions':>10} {'max z (m)':>9}"
+    )
     rows = [head, "-" * len(head)]
     for r in results:
         m = r.metrics
         first = "-" if m["first_loss_step"] is None else str(m["first_loss_step"])
         rows.append(
-            f"{r.tracker:<9} {m['steps']:>5} {100 * m['visible_fraction']:>9.1f} {m['times_lost']:>4} "
+            f"{r.tracker:<9} {m['steps']:>5} {100 * m['visible_fraction']:>9.1f} "
+            f"{m['times_lost']:>4} "
             f"{first:>10} {m['collisions']:>10} {m['max_tracker_altitude']:>9.1f}"
         )
     return "\n".join(rows)

@@ -69,16 +69,16 @@ def main() -> None:
     parser.add_argument("--episode-steps", type=int, default=200)
     args = parser.parse_args()
     header = (
-        f"{'world':<14} {'static':>6} {'rays':>6} {'sweep ms':>9} {'Mrays/s':>8} {'MuJoCo steps/s':>15} "
-        f"{'ctrl steps/s':>13} {'episode s':>10} {'step ms':>8}"
+        f"{'world':<14} {'static':>6} {'rays':>6} {'sweep ms':>9} {'Mrays/s':>8} "
+        f"{'MuJoCo steps/s':>15} {'ctrl steps/s':>13} {'episode s':>10} {'step ms':>8}"
     )
     print(header)
     for name in args.worlds:
         r = bench_world(name, args.repeats, args.episode_steps)
         print(
-            f"{name:<14} {r['buildings']:>6} {r['rays']:>6} {r['sweep_ms']:>9.2f} {r['mrays_per_s']:>8.2f} "
-            f"{r['mj_steps_per_s']:>15.0f} {r['control_steps_per_s']:>13.1f} {r['episode_s']:>10.2f} "
-            f"{r['step_ms_median']:>8.2f}"
+            f"{name:<14} {r['buildings']:>6} {r['rays']:>6} {r['sweep_ms']:>9.2f} "
+            f"{r['mrays_per_s']:>8.2f} {r['mj_steps_per_s']:>15.0f} "
+            f"{r['control_steps_per_s']:>13.1f} {r['episode_s']:>10.2f} {r['step_ms_median']:>8.2f}"
         )
     print(
         "(medians; control step = target motion + physics sub-steps + laser sweep; "

@@ -68,7 +68,8 @@ class EpisodeResult:
         m = self.metrics
         first = "never" if m["first_loss_step"] is None else f"step {m['first_loss_step']}"
         return (
-            f"{self.world} / {self.tracker} / seed {self.seed}: visible {100 * m['visible_fraction']:.1f}% "
+            f"{self.world} / {self.tracker} / seed {self.seed}: "
+            f"visible {100 * m['visible_fraction']:.1f}% "
             f"of {m['steps']} steps, lost {m['times_lost']}x (first {first}), "
             f"collisions {m['collisions']}, max altitude {m['max_tracker_altitude']:.1f} m, "
             f"step {m['step_ms_median']:.2f} ms"
