@@ -144,7 +144,7 @@ def ray_states(scan: RangeScan) -> tuple[NDArray[np.bool_], NDArray[np.bool_], N
     other = ~target
     hit = np.isfinite(r)
     hit &= other
-    no_return = np.isposinf(r)
+    no_return = r == np.inf
     no_return &= other
     unknown = hit | no_return
     np.logical_not(unknown, out=unknown)
@@ -302,7 +302,8 @@ def surfaces_meet_between(
     s = (a * e - b * d) / safe
     p = p_near + t[:, None] * u
     q = p_far + s[:, None] * v
-    gap = np.sqrt(np.einsum("ij,ij->i", p - q, p - q))
+    pq = p - q
+    gap = np.sqrt(np.einsum("ij,ij->i", pq, pq))
     x = 0.5 * (p + q) - origin
     # x lies in the wedge between the two rays: x = alpha d_near + beta d_far (plus an
     # out-of-plane part) with alpha, beta >= 0.
@@ -311,6 +312,108 @@ def surfaces_meet_between(
     xf = np.einsum("ij,ij->i", x, d_far)
     between = (xn - c * xf >= 0) & (xf - c * xn >= 0)
     return ok & (t >= 0) & (s >= 0) & (gap <= tol) & between
+
+
+class _TargetBridges(NamedTuple):
+    """How the comparisons pass over the target's rays (it is transparent)."""
+
+    rays: NDArray[np.intp]
+    """(t,) the target's rays, flat indices, sorted."""
+    land: NDArray[np.intp]
+    """(4, t) for each direction code (FAR_UP ... FAR_CW) and target ray: the ray past the
+    run of target rays that a step in that direction enters at this ray (the run's first
+    ray stepping forward, FAR_UP / FAR_CCW, its last stepping backward); -1 where no step
+    enters there, where nothing lies past the run, or where the run is longer than the
+    bridge limit."""
+    pairs: tuple[tuple[NDArray[np.intp], NDArray[np.intp]], ...]
+    """Per axis (0: within columns, 1: within rows) the rays (before, after) on either side
+    of each run no longer than the bridge limit, in the order of the runs' first rays."""
+
+
+class _Runs(NamedTuple):
+    """Maximal runs of target rays along both image axes, as flat indices, one entry per
+    run: first the runs within columns (axis 0) by column and row, then those within rows
+    (axis 1) in row-major order.
+
+    A run through the azimuth seam of a closed row is two entries: the part that ends at
+    the last column stands for the whole run (entered forward at its first ray), the part
+    at column 0 is no run of its own (entered backward at its last ray); both get the whole
+    run's ``length``, ``before`` and ``after``. A full closed row has no neighbours: it is
+    neither a run of its own nor entered.
+    """
+
+    along_rows: NDArray[np.bool_]
+    """(k,) whether the run lies within a row (axis 1) rather than a column (axis 0)."""
+    first: NDArray[np.intp]
+    """(k,) first target ray (lowest row of a column run, first column of a row run)."""
+    last: NDArray[np.intp]
+    """(k,) last target ray."""
+    before: NDArray[np.intp]
+    """(k,) the ray before the run along its axis, -1 if outside the image."""
+    after: NDArray[np.intp]
+    """(k,) the ray after the run, -1 if outside the image."""
+    length: NDArray[np.intp]
+    """(k,) number of rays in the run."""
+    own: NDArray[np.bool_]
+    """(k,) whether the entry is a run of its own."""
+    enter_first: NDArray[np.bool_]
+    """(k,) whether a step forward (FAR_UP, FAR_CCW) enters the run at its first ray."""
+    enter_last: NDArray[np.bool_]
+    """(k,) whether a step backward (FAR_DOWN, FAR_CW) enters the run at its last ray."""
+
+
+def _runs(target_rays: NDArray[np.intp], h: int, w: int, wraps: bool) -> _Runs:
+    """:class:`_Runs` of the target rays ``target_rays`` (sorted flat indices, not empty)
+    of an (h, w) image whose rows close the circle if ``wraps``.
+
+    Built from the target's few rays rather than from the whole image, both axes at once:
+    the rays sorted line by line (columns, then rows), a run breaks where the line changes
+    or a position is skipped.
+    """
+    t = target_rays.size
+    row, col = np.divmod(target_rays, w)
+    by_col = np.lexsort((row, col))  # within columns: by column, then row
+    # Lines 0..w-1 are the columns, w..w+h-1 the rows; positions along them.
+    line = np.concatenate([col.take(by_col), row + w])
+    pos = np.concatenate([row.take(by_col), col])
+    ray = np.concatenate([target_rays.take(by_col), target_rays])
+    brk = np.empty(2 * t, dtype=bool)
+    brk[0] = True
+    np.not_equal(line[1:], line[:-1], out=brk[1:])
+    brk[1:] |= pos[1:] != pos[:-1] + 1
+    starts = brk.nonzero()[0]
+    ends = np.empty_like(starts)
+    ends[:-1] = starts[1:] - 1
+    ends[-1] = 2 * t - 1
+    along_rows = starts >= t
+    first, last = ray.take(starts), ray.take(ends)
+    p0, p1 = pos.take(starts), pos.take(ends)
+    length = p1 - p0 + 1
+    stride = np.where(along_rows, 1, w)
+    n_last = np.where(along_rows, w - 1, h - 1)
+    before = np.where(p0 > 0, first - stride, -1)
+    after = np.where(p1 < n_last, last + stride, -1)
+    own = np.ones(starts.size, dtype=bool)
+    enter_first, enter_last = own.copy(), own.copy()
+    if wraps and (np.count_nonzero(col == 0) or np.count_nonzero(col == w - 1)):
+        li = line.take(starts) - w  # the row of a row run
+        full = along_rows & (length == w)  # a full row has no neighbours
+        own[full] = enter_first[full] = enter_last[full] = False
+        head = (along_rows & (p0 == 0) & ~full).nonzero()[0]
+        tail = (along_rows & (p1 == w - 1) & ~full).nonzero()[0]
+        before[head] = li[head] * w + w - 1
+        after[tail] = li[tail] * w
+        # Per row the run at column 0 comes first and the run at w - 1 last: pair them.
+        k = np.searchsorted(li[tail], li[head])
+        k_ok = k < tail.size
+        pair = np.zeros(head.size, dtype=bool)
+        pair[k_ok] = li[tail[k[k_ok]]] == li[head[k_ok]]
+        head, tail = head[pair], tail[k[pair]]
+        length[tail] += length[head]
+        length[head] = length[tail]
+        after[tail], before[head] = after[head], before[tail]
+        own[head] = enter_first[head] = enter_last[tail] = False
+    return _Runs(along_rows, first, last, before, after, length, own, enter_first, enter_last)
 
 
 class _TargetRuns(NamedTuple):
@@ -332,117 +435,131 @@ def _target_runs(
     target: NDArray[np.bool_], axis: int, wraps: bool, rays: NDArray[np.intp] | None = None
 ) -> _TargetRuns:
     """Runs of target rays along ``axis`` (0: within columns, 1: within rows, wrapping
-    around a closed row); ``rays`` = ``np.flatnonzero(target)`` if already known.
-
-    Built from the target's few rays rather than from the whole image: the rays sorted along
-    the axis, a run breaks where the line changes or a position is skipped. In a closed row
-    the run that ends at the last column continues into the one that starts at column 0; a
-    row that is all target has no run (nothing on either side to compare).
-    """
+    around a closed row), one row per run (a run through the seam once, from its first ray
+    to its last, a full closed row not at all); ``rays`` = ``np.flatnonzero(target)`` if
+    already known. :func:`_runs` for one axis, as a table."""
     h, w = target.shape
-    n = w if axis == 1 else h
     idx = np.flatnonzero(target) if rays is None else np.asarray(rays, dtype=np.intp)
-    line, pos = np.divmod(idx, w)  # row-major: line = row, pos = column
-    if axis == 0:
-        order = np.lexsort((line, pos))  # by column, then row
-        line, pos = pos[order], line[order]
     if idx.size == 0:
         empty = np.zeros(0, np.intp)
         return _TargetRuns(empty, empty, empty, empty, empty)
-    brk = np.ones(idx.size, dtype=bool)
-    brk[1:] = (line[1:] != line[:-1]) | (pos[1:] != pos[:-1] + 1)
-    starts = np.flatnonzero(brk)
-    ends = np.append(starts[1:], idx.size) - 1
-    li, p0, p1 = line[starts], pos[starts], pos[ends]
-    length = p1 - p0 + 1
-    if wraps and axis == 1:
-        keep = length < n  # a full row has no neighbours
-        head = np.flatnonzero(keep & (p0 == 0))
-        tail = np.flatnonzero(keep & (p1 == n - 1))
-        # Per line the run at column 0 comes first and the run at n - 1 last: pair them up.
-        k = np.searchsorted(li[tail], li[head])
-        k_ok = k < tail.size
-        pair = np.zeros(head.size, dtype=bool)
-        pair[k_ok] = li[tail[k[k_ok]]] == li[head[k_ok]]
-        head, tail = head[pair], tail[k[pair]]
-        p1[tail] = p1[head]
-        length[tail] += length[head]
-        keep[head] = False
-        li, p0, p1, length = li[keep], p0[keep], p1[keep], length[keep]
-        pb, pa = (p0 - 1) % n, (p1 + 1) % n
-        ok_b = ok_a = np.ones(li.size, dtype=bool)
-    else:
-        pb, pa = p0 - 1, p1 + 1
-        ok_b, ok_a = pb >= 0, pa < n
-
-    def flat(line_: NDArray[np.intp], pos_: NDArray[np.intp]) -> NDArray[np.intp]:
-        return line_ * w + pos_ if axis == 1 else pos_ * w + line_
-
-    first, last = flat(li, p0), flat(li, p1)
-    before = np.where(ok_b, flat(li, np.where(ok_b, pb, 0)), -1)
-    after = np.where(ok_a, flat(li, np.where(ok_a, pa, 0)), -1)
-    if axis == 1:  # runs of rows come in row-major order: sorted by first ray already
-        return _TargetRuns(first, last, before, after, length)
-    order = np.argsort(first)
-    return _TargetRuns(first[order], last[order], before[order], after[order], length[order])
+    runs = _runs(idx, h, w, wraps)
+    # A run through the seam ends at the last ray of its part at column 0: the ray before
+    # that part's ``after``.
+    last = np.where(runs.enter_last, runs.last, runs.after - 1)
+    sel = (runs.own & (runs.along_rows == (axis == 1))).nonzero()[0]
+    order = sel[runs.first[sel].argsort()]
+    return _TargetRuns(
+        runs.first[order], last[order], runs.before[order], runs.after[order], runs.length[order]
+    )
 
 
-def _axis_pairs(
-    r_e: NDArray[np.float64],
-    runs: _TargetRuns | None,
-    axis: int,
+def _target_bridges(
+    target_rays: NDArray[np.intp], h: int, w: int, wraps: bool, limit: int
+) -> _TargetBridges:
+    """:class:`_TargetBridges` of the target rays ``target_rays`` (sorted flat indices,
+    not empty) of an (h, w) image whose rows close the circle if ``wraps``; runs longer
+    than ``limit`` rays are not passed over."""
+    runs = _runs(target_rays, h, w, wraps)
+    t = target_rays.size
+    short = runs.length <= limit
+    # Stepping forward (FAR_UP, FAR_CCW) enters a run at its first ray, backward at its
+    # last: code 2 * axis + (0 forward, 1 backward).
+    code = 2 * runs.along_rows.astype(np.intp)
+    land = np.full(4 * t, -1, dtype=np.intp)
+    land[code * t + np.searchsorted(target_rays, runs.first)] = np.where(
+        short & runs.enter_first, runs.after, -1
+    )
+    land[(code + 1) * t + np.searchsorted(target_rays, runs.last)] = np.where(
+        short & runs.enter_last, runs.before, -1
+    )
+    bridged = (runs.own & short & (runs.before >= 0) & (runs.after >= 0)).nonzero()[0]
+    n_cols = np.count_nonzero(~runs.along_rows.take(bridged))  # column runs come first
+    in_cols = bridged[:n_cols]
+    in_cols = in_cols[runs.first.take(in_cols).argsort()]  # in the order of first rays
+    in_rows = bridged[n_cols:]
+    return _TargetBridges(
+        target_rays,
+        land.reshape(4, t),
+        (
+            (runs.before.take(in_cols), runs.after.take(in_cols)),
+            (runs.before.take(in_rows), runs.after.take(in_rows)),
+        ),
+    )
+
+
+def _jump_pairs(
+    r: NDArray[np.float64],
+    no_return: NDArray[np.bool_],
+    unknown: NDArray[np.bool_],
+    max_range: float,
+    bridges: _TargetBridges | None,
     wraps: bool,
     config: PerceptionConfig,
-) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Flat indices (a, b) of neighbouring rays along one image axis that pass the range
-    threshold; b follows a along the axis, across a run of target rays if need be.
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.int8]]:
+    """Flat indices (a, b) of the neighbouring rays that pass the range threshold (test 1 of
+    the module), b following a along the image axis -- across a run of target rays if need
+    be --, and the direction code of b as seen from a (FAR_UP, FAR_CCW): first the pairs
+    along columns, then those along rows.
 
-    ``r_e`` (h, w) holds the effective ranges: hits as measured, no return as D_max,
-    unknown rays (dropouts, target) NaN -- a NaN never passes the threshold. ``runs`` are
-    the target's runs along this axis, or None without a target.
+    The threshold compares effective ranges: hits as measured, no return as D_max, unknown
+    rays (dropouts, target) NaN -- a NaN never passes it. ``bridges`` are the target's
+    (:class:`_TargetBridges`), or None without a target.
     """
-    h, w = r_e.shape
+    h, w = r.shape
     abs_tol, rel_tol = config.jump_abs_tol, config.jump_rel_tol
-
-    def jumps(ra: NDArray[np.float64], rb: NDArray[np.float64]) -> NDArray[np.bool_]:
-        # |ra - rb| > max(abs_tol, rel_tol min(ra, rb)). Two no-returns are both D_max: no
-        # jump. A NaN fails every comparison.
-        d = np.subtract(ra, rb)
-        np.abs(d, out=d)
-        lo = np.minimum(ra, rb)
-        lo *= rel_tol
-        np.maximum(lo, abs_tol, out=lo)
-        return d > lo
-
-    flat = r_e.ravel()
-    # Consecutive rays along the axis are ``step`` apart in the flat image (rows: contiguous,
+    flat = r.ravel()
+    a_l, b_l, n_axis = [], [], [0, 0]
+    # Consecutive rays along an axis are ``step`` apart in the flat image (rows: contiguous,
     # so cheaper than column slices; the pair from the end of one row to the start of the
-    # next is not a neighbour pair). Over the whole image only |ra - rb| > abs_tol is
-    # tested, which every jump passes; the full threshold then on those few candidates.
-    step = w if axis == 0 else 1
-    d = np.subtract(flat[:-step], flat[step:])
+    # next is not a neighbour pair). Over the whole image only the measured
+    # |ra - rb| > abs_tol is tested, which every jump of the effective ranges passes (a no
+    # return is farther than D_max, an unknown ray is never a jump); the full threshold then
+    # on those few candidates.
+    with np.errstate(invalid="ignore"):  # inf - inf: two no-returns, no candidate
+        d = [
+            np.subtract(flat[:-step], flat[step:]) if r.shape[axis] >= 2 else None
+            for axis, step in ((0, w), (1, 1))
+        ]
+    for axis in (0, 1):
+        if d[axis] is None:
+            continue
+        step = w if axis == 0 else 1
+        np.abs(d[axis], out=d[axis])
+        a = (d[axis] > abs_tol).nonzero()[0]
+        if axis == 1:
+            a = a[a % w != w - 1]
+        a_l += [a]
+        b_l += [a + step]
+        n_axis[axis] = a.size
+        if axis == 1 and wraps:
+            # The seam: column w-1 borders column 0.
+            rows = np.arange(0, h * w, w)
+            a_l += [rows + (w - 1)]
+            b_l += [rows]
+            n_axis[axis] += h
+        if bridges is not None:
+            # The target is transparent: compare the rays on either side of a run of its rays.
+            fa, fb = bridges.pairs[axis]
+            a_l += [fa]
+            b_l += [fb]
+            n_axis[axis] += fa.size
+    ab = np.concatenate(a_l + b_l) if a_l else np.zeros(0, np.intp)
+    n = ab.size // 2
+    r_e = flat.take(ab)
+    np.copyto(r_e, max_range, where=no_return.ravel().take(ab))
+    np.copyto(r_e, np.nan, where=unknown.ravel().take(ab))
+    ra, rb = r_e[:n], r_e[n:]
+    # |ra - rb| > max(abs_tol, rel_tol min(ra, rb)). Two no-returns are both D_max: no jump.
+    # A NaN fails every comparison.
+    d = np.subtract(ra, rb)
     np.abs(d, out=d)
-    a = np.flatnonzero(d > abs_tol)
-    if axis == 1:
-        a = a[a % w != w - 1]
-    b = a + step
-    keep = jumps(flat.take(a), flat.take(b))
-    a_l, b_l = [a[keep]], [b[keep]]
-    if axis == 1 and wraps:
-        # The seam: column w-1 borders column 0.
-        rows = np.flatnonzero(jumps(r_e[:, w - 1], r_e[:, 0]))
-        a_l.append(rows * w + w - 1)
-        b_l.append(rows * w)
-    if runs is not None and runs.first.size:
-        # The target is transparent: compare the rays on either side of a run of its rays.
-        ok = (runs.before >= 0) & (runs.after >= 0) & (runs.length <= config.target_bridge_max)
-        fa, fb = runs.before[ok], runs.after[ok]
-        jump = jumps(flat.take(fa), flat.take(fb))
-        a_l.append(fa[jump])
-        b_l.append(fb[jump])
-    if len(a_l) == 1:
-        return a_l[0], b_l[0]
-    return np.concatenate(a_l), np.concatenate(b_l)
+    lo = np.minimum(ra, rb)
+    lo *= rel_tol
+    np.maximum(lo, abs_tol, out=lo)
+    jump = (d > lo).nonzero()[0]
+    code = np.array([FAR_UP, FAR_CCW], dtype=np.int8).repeat(n_axis)
+    return ab.take(jump), ab.take(jump + n), code.take(jump)
 
 
 _STEP_CODE_ROWS = np.array([1, -1, 0, 0], dtype=np.intp)
@@ -483,41 +600,28 @@ def _step(
     start: NDArray[np.intp],
     code: NDArray[np.int8],
     grid: tuple,
-    runs: list,
+    bridges: _TargetBridges | None,
     target_f: NDArray[np.bool_],
-    limit: int,
 ) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
-    """Flat index of the ray one step from each ``start`` ray in the image direction
-    ``code`` (FAR_UP ... FAR_CW), passing over a run of at most ``limit`` target rays; and
-    whether it exists."""
+    """Flat index of the ray one step from each ``start`` ray (never a target ray) in the
+    image direction ``code`` (FAR_UP ... FAR_CW), passing over a run of target rays as
+    ``bridges`` allow; and whether it exists."""
     pad, ray, inside, step = grid
     p = pad.take(start)
     p += step.take(code)
     idx, ok = ray.take(p), inside.take(p)
-    if runs[0] is None:  # no target in the scan
+    if bridges is None:  # no target in the scan
         return idx, ok
-    on_target = np.flatnonzero(ok & target_f.take(idx))
+    on_target = (ok & target_f.take(idx)).nonzero()[0]
     if on_target.size == 0:
         return idx, ok
-    code_t = code.take(on_target)
-    for ax in (0, 1):
-        sel = on_target[(code_t >> 1) == ax]  # codes 0, 1 step along rows, 2, 3 along columns
-        if sel.size == 0:
-            continue
-        run = runs[ax]
-        # Stepping forward (FAR_UP, FAR_CCW) enters a run at its first ray, backward at its
-        # last.
-        fwd = (code[sel] & 1) == 0
-        k_first = np.clip(np.searchsorted(run.first, idx[sel]), 0, max(run.first.size - 1, 0))
-        by_last = np.argsort(run.last)
-        k_last = by_last[
-            np.clip(np.searchsorted(run.last[by_last], idx[sel]), 0, max(run.last.size - 1, 0))
-        ]
-        k = np.where(fwd, k_first, k_last)
-        entered = np.where(fwd, run.first[k], run.last[k]) == idx[sel]
-        land = np.where(fwd, run.after[k], run.before[k])
-        ok[sel] &= entered & (land >= 0) & (run.length[k] <= limit)
-        idx[sel] = np.where(ok[sel], land, idx[sel])
+    y = idx.take(on_target)
+    t = bridges.rays.size
+    at = code.take(on_target).astype(np.intp) * t + np.searchsorted(bridges.rays, y)
+    land = bridges.land.take(at)
+    passed = land >= 0
+    ok[on_target] = passed
+    idx[on_target] = np.where(passed, land, y)
     return idx, ok
 
 
@@ -525,20 +629,19 @@ def _surface_neighbour(
     start: NDArray[np.intp],
     code: NDArray[np.int8],
     grid: tuple,
-    runs: list,
+    bridges: _TargetBridges | None,
     target_f: NDArray[np.bool_],
     unknown_f: NDArray[np.bool_],
     hit_f: NDArray[np.bool_],
-    limit: int,
 ) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
     """Flat index of the next ray from each ``start`` ray one step in the direction
     ``code``, past target rays and up to a few dropouts; and whether it is a hit."""
-    idx, ok = _step(start, code, grid, runs, target_f, limit)
+    idx, ok = _step(start, code, grid, bridges, target_f)
     for _ in range(_MAX_DROPOUT_STEPS):
-        dropout = np.flatnonzero(ok & unknown_f.take(idx) & ~target_f.take(idx))
+        dropout = (ok & unknown_f.take(idx) & ~target_f.take(idx)).nonzero()[0]
         if dropout.size == 0:
             break
-        idx[dropout], ok[dropout] = _step(idx[dropout], code[dropout], grid, runs, target_f, limit)
+        idx[dropout], ok[dropout] = _step(idx[dropout], code[dropout], grid, bridges, target_f)
     ok &= hit_f.take(idx)
     return idx, ok
 
@@ -576,30 +679,37 @@ def find_discontinuities(
     wraps = wraps_around(scan)
     D = float(scan.max_range)
     abs_tol, rel_tol = config.jump_abs_tol, config.jump_rel_tol
-    target_rays = np.flatnonzero(target)
-    has_target = target_rays.size > 0
-    runs = [_target_runs(target, ax, wraps, target_rays) if has_target else None for ax in (0, 1)]
+    target_rays = target.ravel().nonzero()[0]
+    bridges = (
+        _target_bridges(target_rays, h, w, wraps, config.target_bridge_max)
+        if target_rays.size
+        else None
+    )
 
     rf = r.ravel()
-    # Effective ranges: no return counts as D_max, unknown rays (dropouts, target) are NaN.
-    r_known = np.where(no_return, D, r)
-    np.copyto(r_known, np.nan, where=unknown)
     # Test 1 along rows (axis 0: FAR_UP / FAR_DOWN), then along columns (FAR_CCW / FAR_CW).
-    a_l, b_l, code_l = [], [], []
-    for axis in (0, 1):
-        if r.shape[axis] >= 2:
-            a, b = _axis_pairs(r_known, runs[axis], axis, wraps, config)
-            a_l.append(a)
-            b_l.append(b)
-            code_l.append(np.full(a.size, 2 * axis, dtype=np.int8))
-    if a_l:
-        a, b, direction = np.concatenate(a_l), np.concatenate(b_l), np.concatenate(code_l)
-    else:
-        a = b = np.zeros(0, np.intp)
-        direction = np.zeros(0, np.int8)
+    a, b, direction = _jump_pairs(r, no_return, unknown, D, bridges, wraps, config)
     a_near = rf.take(a) < rf.take(b)
     near, far = np.where(a_near, a, b), np.where(a_near, b, a)
     direction += ~a_near  # the far ray before the near one: FAR_DOWN, FAR_CW
+    origins_all = np.asarray(scan.origins, dtype=np.float64)
+    dirs_all = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3)
+    if config.ground_height is not None and near.size:
+        # Both rays end on the ground: one continuous surface (a plane has no occluding edge
+        # between two neighbouring rays that both reach it). Decided by N and F alone, so
+        # first: the tests below then run on fewer pairs.
+        g, tol_g = config.ground_height, config.ground_tol
+        nf_z = np.concatenate([near, far])
+        z = rf.take(nf_z)
+        with np.errstate(invalid="ignore"):  # a no-return gives inf or NaN: not ground
+            z *= dirs_all[:, 2].take(nf_z)
+        z += origins_all[:, 2].take(nf_z % w)
+        z -= g
+        np.abs(z, out=z)
+        on_ground = z <= tol_g
+        off = ~(on_ground[: near.size] & on_ground[near.size :])
+        if not off.all():
+            near, far, direction = near[off], far[off], direction[off]
     m = near.size
 
     # N' and F': the next rays of the near and the far surface, away from each other (N'
@@ -611,11 +721,10 @@ def find_discontinuities(
         nf,
         np.concatenate([direction ^ 1, direction]),
         _neighbour_grid(h, w, wraps),
-        runs,
+        bridges,
         target.ravel(),
         unknown_f,
         hit_f,
-        config.target_bridge_max,
     )
     has_prev, has_next = has[:m], has[m:]
 
@@ -623,13 +732,13 @@ def find_discontinuities(
     # p_q, p_n, p_f. A missing N' is put one metre in front of N along its ray, a missing F'
     # (or F without a return) at 2 and 1 m along its ray: their tests below are masked out.
     rays = np.concatenate([nb, nf])
-    origins = np.asarray(scan.origins, dtype=np.float64).take(rays % w, axis=0)
-    dirs = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3).take(rays, axis=0)
+    origins = origins_all.take(rays % w, axis=0)
+    dirs = dirs_all.take(rays, axis=0)
     ranges = rf.take(rays)
     r_n, r_f = ranges[2 * m : 3 * m], ranges[3 * m :]
     has_next &= np.isfinite(r_f)
     given = np.concatenate([has_prev, has_next, np.ones(m, dtype=bool), has_next])
-    scale = np.where(given, ranges, np.repeat(np.array([1.0, 2.0, 1.0, 1.0]), m))
+    scale = np.where(given, ranges, np.array([1.0, 2.0, 1.0, 1.0]).repeat(m))
     points = scale[:, None] * dirs
     points += origins
     p_p, p_n = points[:m], points[2 * m : 3 * m]  # p_q, p_f: the other two blocks
@@ -650,14 +759,7 @@ def find_discontinuities(
     forward = has_prev & (np.abs(np.minimum(s_f, D) - np.minimum(r_f, D)) <= tol)
     backward = has_next & (np.abs(s_n - r_n) <= tol)
     keep = ~(forward | backward)
-    if config.ground_height is not None:
-        # Both rays end on the ground: one continuous surface (a plane has no occluding edge
-        # between two neighbouring rays that both reach it).
-        g, tol_g = config.ground_height, config.ground_tol
-        with np.errstate(invalid="ignore"):
-            z_f = o_f[:, 2] + r_f * d_f[:, 2]  # a no-return gives inf or NaN: not ground
-        keep &= ~((np.abs(p_n[:, 2] - g) <= tol_g) & (np.abs(z_f - g) <= tol_g))
-    both = np.flatnonzero(keep & has_prev & has_next)
+    both = (keep & has_prev & has_next).nonzero()[0]
     if both.size:
         blocks = (both + (np.arange(4) * m)[:, None]).ravel()  # both in each block of m
         pts = points.take(blocks, axis=0)
@@ -673,7 +775,7 @@ def find_discontinuities(
             d_nf[nb_:],
             tol.take(both),
         )
-    kept = np.flatnonzero(keep)
+    kept = keep.nonzero()[0]
     k = kept.size
     blocks = (kept + (np.arange(4) * m)[:, None]).ravel()  # kept in each block of m
     near_far = nf.take(blocks[2 * k :] - 2 * m)

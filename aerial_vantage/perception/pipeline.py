@@ -109,7 +109,7 @@ class Perception:
         """
         check_scan(scan)
         position = np.asarray(tracker.position, dtype=np.float64)
-        if position.shape != (3,) or not np.all(np.isfinite(position)):
+        if position.shape != (3,) or not np.isfinite(position).all():
             raise ValueError(
                 f"TrackerState.position must be a finite (3,) vector, got {tracker.position!r}"
             )

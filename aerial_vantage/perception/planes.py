@@ -57,15 +57,21 @@ def _norm(v: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    return v / np.maximum(_norm(v), 1e-300)[..., None]
+    n = _norm(v)
+    np.maximum(n, 1e-300, out=n)
+    return v / n[..., None]
+
+
+_CROSS_A = np.array([1, 2, 0])
+_CROSS_B = np.array([2, 0, 1])
+"""Cyclic component orders of a cross product: (a x b)_i = a_{A_i} b_{B_i} - a_{B_i} b_{A_i}."""
 
 
 def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Row-wise cross products of (n, 3) arrays (np.cross's axis handling costs more here)."""
-    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    """Row-wise cross products of (n, 3) arrays, all components at once by a column
+    permutation (np.cross's axis handling, or one assignment per component, costs more)."""
+    out = a.take(_CROSS_A, axis=1) * b.take(_CROSS_B, axis=1)
+    out -= a.take(_CROSS_B, axis=1) * b.take(_CROSS_A, axis=1)
     return out
 
 
@@ -99,7 +105,7 @@ def _shrink_empty_runs(
     keep = occupied.copy()
     keep[1:] |= occupied[:-1]
     keep[0] = True
-    new = np.cumsum(keep) - 1
+    new = keep.cumsum() - 1
     return new, int(new[-1]) + 1, occupied
 
 
@@ -132,7 +138,7 @@ def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
     layer = 2 * direction + far_mask[direction, row, col]
     n_layers = 8
     px_layer, px_row, px_col = layer, row, col
-    unknown = np.flatnonzero(disc.unknown)
+    unknown = disc.unknown.ravel().nonzero()[0]
     if unknown.size:
         # An unknown ray next to a chain joins it, so a single dropout does not cut it.
         mask = np.zeros((n_layers, h, w), dtype=bool)
@@ -146,7 +152,7 @@ def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
         touch = (mask[:, np.where(inside, rr, 0), np.where(inside, cc, 0)] & inside[None]).any(
             axis=1
         )
-        li, ui = np.nonzero(touch)
+        li, ui = touch.nonzero()
         px_layer = np.concatenate([layer, li])
         px_row = np.concatenate([row, ur[ui]])
         px_col = np.concatenate([col, uc[ui]])
@@ -157,17 +163,17 @@ def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
     np.minimum.at(lo, px_layer, px_row)
     np.maximum.at(hi, px_layer, px_row)
     height = np.maximum(hi - lo + 1, 0)
-    offset = np.cumsum(height + 1) - (height + 1)
+    offset = (height + 1).cumsum() - (height + 1)
     px_stack_row = offset[px_layer] + px_row - lo[px_layer]
     # Most of that image is empty: every run of empty rows or columns is shrunk to one, which
     # keeps 8-connectivity (and the raster order of the labels) exactly and makes the
     # labelling several times cheaper.
-    rmap, n_rows, _ = _shrink_empty_runs(px_stack_row, int(np.sum(height + 1)))
+    rmap, n_rows, _ = _shrink_empty_runs(px_stack_row, int((height + 1).sum()))
     cmap, n_cols, col_used = _shrink_empty_runs(px_col, w)
     stack = np.zeros((n_rows, n_cols), dtype=bool)
     stack[rmap[px_stack_row], cmap[px_col]] = True
     lab, n = ndimage.label(stack, structure=_EIGHT)
-    chain = lab[rmap[offset[layer] + row - lo[layer]], cmap[col]]
+    chain = lab[rmap[px_stack_row[:m]], cmap[col]]
     if disc.wraps and w > 2:
         # Column w-1 borders column 0: merge chains touching across the seam (an empty end
         # column has shrunk into its neighbour, but then holds no label to merge).
@@ -179,16 +185,21 @@ def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
         pair = (a > 0) & (b > 0) & (a != b)
         if pair.any():
             chain = _merge_labels(n, a[pair], b[pair])[chain]
-    present = np.zeros(int(chain.max()) + 1, dtype=bool)
-    present[chain] = True
-    labels = (np.cumsum(present) - 1)[chain].astype(np.intp)
-    return labels, int(present.sum())
+            present = np.zeros(int(chain.max()) + 1, dtype=bool)
+            present[chain] = True
+            labels = (present.cumsum() - 1)[chain].astype(np.intp)
+            return labels, int(present.sum())
+    # Every chain holds a near ray (an unknown ray joins only a chain it touches): the labels
+    # 1..n are all there.
+    return (chain - 1).astype(np.intp), int(n)
 
 
 _COV_PAIRS = (np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2]))
 """The (a, b) entries of the upper triangle of a 3 x 3 covariance, row by row."""
 _COV_FULL = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])
 """Where each of the 9 entries of the 3 x 3 covariance is in the upper triangle."""
+_COV_DIAG = np.array([0, 3, 5])
+"""Where the diagonal of the 3 x 3 covariance is in the upper triangle."""
 
 
 def _segment_sums(
@@ -204,16 +215,30 @@ def _segment_sums(
 
 def _moments(
     X: NDArray[np.float64], seg: NDArray[np.intp], k: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.bool_],
+]:
     """Per-segment count (k,), mean (k, 3) and covariance (k, 3, 3) of the points X (n, 3),
-    and the points relative to their segment's mean (n, 3)."""
+    the points relative to their segment's mean (n, 3), and which covariances are non-zero
+    and finite (k,) (the rows :func:`_principal_axis` decomposes)."""
     cnt = np.bincount(seg, minlength=k).astype(np.float64)
     safe = np.maximum(cnt, 1.0)[:, None]
     mean = _segment_sums(X, seg, k) / safe
     Y = X - mean.take(seg, axis=0)
     products = Y.take(_COV_PAIRS[0], axis=1) * Y.take(_COV_PAIRS[1], axis=1)
     upper = _segment_sums(products, seg, k) / safe
-    return cnt, mean, upper.take(_COV_FULL, axis=1).reshape(k, 3, 3), Y
+    # A diagonal entry is a sum of squares: all three are 0 only if every product is (an
+    # off-diagonal product of two numbers whose squares underflow underflows too), so the
+    # covariance is zero exactly when its diagonal is; NaN counts as non-zero, then as
+    # not finite.
+    good = upper.take(_COV_DIAG, axis=1).any(axis=1)
+    if not np.isfinite(upper).all():
+        good &= np.isfinite(upper).all(axis=1)
+    return cnt, mean, upper.take(_COV_FULL, axis=1).reshape(k, 3, 3), Y, good
 
 
 def principal_axis(C: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -238,19 +263,24 @@ def principal_axis(C: NDArray[np.float64]) -> NDArray[np.float64]:
     return _principal_axis(C)
 
 
-def _principal_axis(C: NDArray[np.float64]) -> NDArray[np.float64]:
-    """:func:`principal_axis` of a (k, 3, 3) float64 array already checked."""
+def _principal_axis(
+    C: NDArray[np.float64], good: NDArray[np.bool_] | None = None
+) -> NDArray[np.float64]:
+    """:func:`principal_axis` of a (k, 3, 3) float64 array already checked; ``good`` (k,)
+    marks the matrices that are non-zero and finite, if already known."""
     k = C.shape[0]
     if k == 0:
         return np.zeros((0, 3))
-    # Per-row checks only when needed: the zero test where the trace does not settle it (a
-    # PSD matrix with a non-zero trace is not zero), the finite test if any entry is not.
-    good = C.trace(axis1=1, axis2=2) != 0
-    n_good = np.count_nonzero(good)
-    if n_good < k:
-        good |= np.any(C != 0, axis=(1, 2))
-    if not np.isfinite(C).all():
-        good &= np.all(np.isfinite(C), axis=(1, 2))
+    if good is None:
+        # Per-row checks only when needed: the zero test where the trace does not settle it
+        # (a PSD matrix with a non-zero trace is not zero), the finite test if any entry is
+        # not.
+        good = C.trace(axis1=1, axis2=2) != 0
+        n_good = np.count_nonzero(good)
+        if n_good < k:
+            good |= np.any(C != 0, axis=(1, 2))
+        if not np.isfinite(C).all():
+            good &= np.all(np.isfinite(C), axis=(1, 2))
     n_good = np.count_nonzero(good)
     if n_good == 0:
         v = np.zeros((k, 3))
@@ -374,19 +404,21 @@ def split_chains(
     tol_along = np.maximum(config.jump_abs_tol, config.line_tol_along_rel * dist)
     min_split = max(3, config.min_support)
     next_id = int(seg.max()) + 1
+    # The undecided points: their positions in P (``active``), their points relative to the
+    # origin and their tolerances.
     active = np.arange(P.shape[0])
+    X, tp, ta = V, tol_perp, tol_along
     done: list[tuple[NDArray, ...]] = []
     for round_ in range(config.max_split_rounds + 1):
         # Local numbers 0..k-1 of the undecided pieces.
         seg_a = seg.take(active)
         present = np.zeros(next_id, dtype=bool)
         present[seg_a] = True
-        ids = np.flatnonzero(present)
-        s = (np.cumsum(present) - 1).take(seg_a)
+        ids = present.nonzero()[0]
         k = ids.size
-        X, tp, ta = V.take(active, axis=0), tol_perp.take(active), tol_along.take(active)
-        cnt, mean, cov, Y = _moments(X, s, k)
-        ax = _principal_axis(cov)
+        s = seg_a if k == next_id else (present.cumsum() - 1).take(seg_a)
+        cnt, mean, cov, Y, nonzero = _moments(X, s, k)
+        ax = _principal_axis(cov, nonzero)
         ax_s = ax.take(s, axis=0)
         t = np.einsum("ij,ij->i", Y, ax_s)
         n_g = _unit(_cross(mean, ax)).take(s, axis=0)
@@ -404,23 +436,13 @@ def split_chains(
         np.minimum.at(t_min, s, t)
         np.maximum.at(t_max, s, t)
         n_bad = np.count_nonzero(bad)
+        # Every piece of the round, and which of them are finished (taken out at the end).
+        done.append((ids, cnt, mean, ax, t_min, t_max, ~bad))
         if n_bad == 0:
-            done.append((ids, cnt, mean, ax, t_min, t_max))
             break
-        fin = ~bad
-        done.append(
-            (
-                ids[fin],
-                cnt[fin],
-                mean.compress(fin, axis=0),
-                ax.compress(fin, axis=0),
-                t_min[fin],
-                t_max[fin],
-            )
-        )
         # Chord between the extreme points of each bent piece; split at the farthest point.
         # Only the points of bent pieces (``b``, positions in ``active``) take part.
-        b = np.flatnonzero(bad.take(s))
+        b = bad.take(s).nonzero()[0]
         s_b, t_b, X_b = s.take(b), t.take(b), X.take(b, axis=0)
         tp_b, ta_b = tp.take(b), ta.take(b)
         n_loc = np.arange(b.size)
@@ -453,19 +475,23 @@ def split_chains(
             ax2 = _principal_axis(cov - lam1[:, None, None] * ax[:, :, None] * ax[:, None, :])
             side = np.einsum("ij,ij->i", Y.take(b, axis=0), ax2.take(s_b, axis=0)) > 0.0
             move = np.where(by_side.take(s_b), side, move)
-        new_id = next_id + np.cumsum(bad) - 1
+        new_id = next_id + bad.cumsum() - 1
         next_id += n_bad
-        seg[active.take(b[move])] = new_id.take(s_b[move])
         active = active.take(b)
-    ids, cnt, mean, ax, t_lo, t_hi = (np.concatenate(c) for c in zip(*done, strict=True))
-    order = np.argsort(ids)
+        seg[active[move]] = new_id.take(s_b[move])
+        X, tp, ta = X_b, tp_b, ta_b
+    fin = np.concatenate([d[-1] for d in done])
+    ids, cnt, mean, ax, t_lo, t_hi = (
+        np.concatenate(c).compress(fin, axis=0) for c in list(zip(*done, strict=True))[:-1]
+    )
+    order = ids.argsort()
     renumber = np.full(next_id, -1, dtype=np.intp)
     renumber[ids[order]] = np.arange(ids.size)
     return EdgeFit(
         renumber[seg],
         cnt[order].astype(np.intp),
-        np.take(mean, order, axis=0),
-        np.take(ax, order, axis=0),
+        mean.take(order, axis=0),
+        ax.take(order, axis=0),
         t_lo[order],
         t_hi[order],
     )
@@ -537,14 +563,14 @@ def occlusion_planes(
         Ordered by decreasing support.
     """
     o = np.asarray(origin, dtype=np.float64)
-    if o.shape != (3,) or not np.all(np.isfinite(o)):
+    if o.shape != (3,) or not np.isfinite(o).all():
         raise ValueError(f"occlusion_planes: origin must be a finite (3,) vector, got {origin!r}")
     if len(disc) == 0:
         return OcclusionPlanes.empty(o)
     chains, _ = label_chains(disc)
     fit = split_chains(disc.point, chains, o, pixel_angle, config)
     # Only pieces with enough support become planes.
-    good = np.flatnonzero(fit.count >= config.min_support)
+    good = (fit.count >= config.min_support).nonzero()[0]
     if good.size == 0:
         return OcclusionPlanes.empty(o)
     k = good.size
@@ -553,7 +579,7 @@ def occlusion_planes(
     seg = renumber[fit.piece]
     on = seg >= 0
     cnt = fit.count[good]
-    mean, axis = np.take(fit.mean, good, axis=0), np.take(fit.axis, good, axis=0)
+    mean, axis = fit.mean.take(good, axis=0), fit.axis.take(good, axis=0)
     e0 = mean + fit.t_lo[good, None] * axis
     e1 = mean + fit.t_hi[good, None] * axis
 
@@ -561,10 +587,10 @@ def occlusion_planes(
     normal = _cross(e0, e1)
     n_len = _norm(normal)
     n_hat = normal / np.maximum(n_len, 1e-300)[:, None]
-    far_offset = np.compress(on, disc.far_direction - disc.near_direction, axis=0)
+    far_offset = (disc.far_direction - disc.near_direction).compress(on, axis=0)
     seg_on = seg[on]
     side = np.bincount(
-        seg_on, np.einsum("ij,ij->i", far_offset, np.take(n_hat, seg_on, axis=0)), minlength=k
+        seg_on, np.einsum("ij,ij->i", far_offset, n_hat.take(seg_on, axis=0)), minlength=k
     )
     n_hat = np.where((side < 0)[:, None], -n_hat, n_hat)
 
@@ -585,9 +611,9 @@ def occlusion_planes(
         & (n_len > 1e-9 * r_len * length)
         & (side != 0)
     )
-    idx = np.flatnonzero(keep)
-    idx = idx[np.argsort(-cnt[idx], kind="stable")]
-    e0, e1, r_hat, n_hat, p_hat = (np.take(x, idx, axis=0) for x in (e0, e1, r_hat, n_hat, p_hat))
+    idx = keep.nonzero()[0]
+    idx = idx[(-cnt[idx]).argsort(kind="stable")]
+    e0, e1, r_hat, n_hat, p_hat = (x.take(idx, axis=0) for x in (e0, e1, r_hat, n_hat, p_hat))
     cnt = cnt[idx]
 
     # One edge seen by both the azimuth and the elevation test gives two planes: a plane
@@ -596,14 +622,14 @@ def occlusion_planes(
     # dropped, and the better plane is extended over it.
     q = len(idx)
     if q > 1:
-        ii, jj = np.nonzero(n_hat @ n_hat.T >= np.cos(np.deg2rad(config.duplicate_angle_deg)))
+        ii, jj = (n_hat @ n_hat.T >= np.cos(np.deg2rad(config.duplicate_angle_deg))).nonzero()
         upper = jj > ii  # each pair once, the better supported plane first
         ii, jj = ii[upper], jj[upper]
         if ii.size:
             a0, a1, b0, b1 = (
-                np.take(x, k_, axis=0) for x, k_ in ((e0, ii), (e1, ii), (e0, jj), (e1, jj))
+                x.take(k_, axis=0) for x, k_ in ((e0, ii), (e1, ii), (e0, jj), (e1, jj))
             )
-            n_i = np.take(n_hat, ii, axis=0)
+            n_i = n_hat.take(ii, axis=0)
             mid = 0.5 * (b0 + b1)
             dist_mid = _norm(mid)
             out = np.maximum(
@@ -623,7 +649,7 @@ def occlusion_planes(
             ext = ~drop[ii]
             if ext.any():
                 ii, a0 = ii[ext], a0[ext]
-                p_i = np.take(p_hat, ii, axis=0)
+                p_i = p_hat.take(ii, axis=0)
                 lo = np.zeros(q)
                 hi = _norm(e1 - e0)
                 for end in (b0[ext], b1[ext]):
@@ -633,7 +659,7 @@ def occlusion_planes(
                 e0, e1 = e0 + lo[:, None] * p_hat, e0 + hi[:, None] * p_hat
             keep_ = ~drop
             e0, e1, r_hat, n_hat, p_hat = (
-                np.compress(keep_, x, axis=0) for x in (e0, e1, r_hat, n_hat, p_hat)
+                x.compress(keep_, axis=0) for x in (e0, e1, r_hat, n_hat, p_hat)
             )
             cnt = cnt[keep_]
 

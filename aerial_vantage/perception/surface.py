@@ -105,12 +105,12 @@ def voxel_downsample(points: NDArray[np.float64], voxel: float) -> NDArray[np.fl
     key = (q0 * (int(q1.max()) + 1) + q1) * (int(q2.max()) + 1) + q2
     # np.unique(key, return_index=True) by one sort: several times faster than np.unique on
     # numpy 2.4 for the scan's few thousand keys.
-    order = np.argsort(key)
+    order = key.argsort()
     ks = key[order]
     first = np.empty(ks.size, dtype=bool)
     first[0] = True
     np.not_equal(ks[1:], ks[:-1], out=first[1:])
-    return np.take(p, order[first], axis=0)
+    return p.take(order[first], axis=0)
 
 
 def obstacle_points(
@@ -144,12 +144,12 @@ def obstacle_points(
     sub = hit[::k, ::k]
     if not sub.any():
         return np.zeros((0, 3))
-    i, j = np.divmod(np.flatnonzero(sub), sub.shape[1])
+    i, j = sub.nonzero()
     flat = i * (k * w) + j * k
     r = np.asarray(scan.ranges, dtype=np.float64).ravel()[flat]
     # np.take: several times faster than fancy indexing for rows of an (n, 3) array.
-    d = np.take(np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3), flat, axis=0)
-    o = np.take(np.asarray(scan.origins, dtype=np.float64), j * k, axis=0)
+    d = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3).take(flat, axis=0)
+    o = np.asarray(scan.origins, dtype=np.float64).take(j * k, axis=0)
     p = voxel_downsample(o + r[:, None] * d, config.voxel_size)
     if p.shape[0] > config.max_obstacle_points:
         p = p[np.linspace(0, p.shape[0] - 1, config.max_obstacle_points).astype(np.intp)]

@@ -37,7 +37,7 @@ from aerial_vantage.sensing.scan import RangeScan
 
 def target_centroid(scan: RangeScan) -> NDArray[np.float64] | None:
     """Centroid (3,) of the scan's target hits (m), or None if the target was not hit."""
-    idx = np.flatnonzero(np.asarray(scan.target_mask, dtype=bool))
+    idx = np.asarray(scan.target_mask, dtype=bool).ravel().nonzero()[0]
     h, w = scan.shape
     r = np.asarray(scan.ranges, dtype=np.float64).ravel().take(idx)
     finite = np.isfinite(r)
