@@ -125,3 +125,39 @@ def test_closed_loop_aligns_with_v_star():
     assert h == pytest.approx(1.0, abs=1e-6)
     speed, _ = diffdrive_command(v_star, h, 1.2, 1.5, 0.1)
     assert speed == pytest.approx(1.0, abs=1e-6)
+
+
+def test_the_turn_starts_from_the_heading_setpoint():
+    # The yaw loop already steers to v*'s direction (0.3 rad) and the body lags at 0: no
+    # further turn is asked for; the forward speed still follows the measured heading.
+    v_star = 0.8 * np.array([math.cos(0.3), math.sin(0.3)])
+    speed, yaw = diffdrive_command(v_star, 0.0, 1.2, 1.5, 0.1, heading_setpoint=0.3)
+    assert yaw == pytest.approx(0.0, abs=1e-12)
+    assert speed == pytest.approx(0.8 * math.cos(0.3))
+    assert diffdrive_command(v_star, 0.0, 1.2, 1.5, 0.1, heading_setpoint=0.0) == (
+        diffdrive_command(v_star, 0.0, 1.2, 1.5, 0.1)
+    )
+
+
+def _overshoot(use_setpoint: bool) -> float:
+    """Largest heading overshoot (rad) past v*'s direction (1 rad) of a base whose heading
+    follows its yaw set-point with a first-order lag of 0.3 s."""
+    v_star = np.array([math.cos(1.0), math.sin(1.0)])
+    heading = setpoint = 0.0
+    worst = 0.0
+    for _ in range(100):
+        _, yaw = diffdrive_command(
+            v_star, heading, 1.2, 1.5, 0.1, heading_setpoint=setpoint if use_setpoint else None
+        )
+        setpoint += yaw * 0.1
+        for _ in range(10):  # the yaw loop, 10 ms sub-steps
+            heading += (setpoint - heading) * 0.01 / 0.3
+        worst = max(worst, heading - 1.0)
+    return worst
+
+
+def test_a_lagging_heading_does_not_wind_the_setpoint_up():
+    # Turning from the measured heading asks again for the turn still under way: the
+    # set-point runs ahead and the heading overshoots; from the set-point it does not.
+    assert _overshoot(use_setpoint=False) > 0.1  # 0.14 rad
+    assert _overshoot(use_setpoint=True) < 1e-9

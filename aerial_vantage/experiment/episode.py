@@ -167,6 +167,8 @@ def run_episode(
     for obs in observers:
         obs.start(world, info)
 
+    # The base's yaw set-point: the integral of the yaw rates it was commanded.
+    heading_setpoint = sim.heading("tracker")
     t0 = perf_counter()
     scan = sim.sweep()
     sense_ms = (perf_counter() - t0) * 1e3
@@ -192,7 +194,9 @@ def run_episode(
                 DIFFDRIVE_TURN_RATE,
                 sim.dt,
                 fov_yaw_rate=yaw_rate,
+                heading_setpoint=heading_setpoint,
             )
+            heading_setpoint = float(heading_setpoint + yaw_rate * sim.dt)
             command = np.array(
                 [speed * math.cos(state.heading), speed * math.sin(state.heading), command[2]]
             )

@@ -56,6 +56,7 @@ def diffdrive_command(
     dt: float,
     fov_yaw_rate: ArrayLike = 0.0,
     allow_reverse: bool = False,
+    heading_setpoint: ArrayLike | None = None,
 ) -> tuple[float | NDArray[np.float64], float | NDArray[np.float64]]:
     """The low-level controller of section 3.8: (forward speed v, yaw rate ω) that follow v*.
 
@@ -84,6 +85,12 @@ def diffdrive_command(
     allow_reverse : bool
         Drive backwards when v* points behind the base (v = |v*| cos α < 0, turning to align
         the tail with v*). Off by default: the 180° laser of section 3.8 looks forward only.
+    heading_setpoint : (...) float64, optional
+        The heading the base's own yaw loop is steering to (the integral of the yaw rates
+        commanded so far). The turn starts from it instead of from the measured heading, so
+        a base whose heading lags its set-point is not asked again for the turn it is still
+        making (which winds the set-point up and overshoots); the forward speed still
+        follows the measured heading. Default: ``heading``.
 
     Returns
     -------
@@ -112,6 +119,10 @@ def diffdrive_command(
     moving = demand > SPEED_EPS
     alpha = np.where(moving, wrap_angle(np.arctan2(v_star[..., 1], v_star[..., 0]) - theta), 0.0)
     speed = demand * np.cos(alpha)
+    if heading_setpoint is not None:
+        ref = np.asarray(heading_setpoint, dtype=np.float64)
+        direction = np.arctan2(v_star[..., 1], v_star[..., 0])
+        alpha = np.where(moving, wrap_angle(direction - ref), 0.0)
     if allow_reverse:
         # Align the tail instead of the nose when v* points behind.
         alpha = np.where(np.cos(alpha) < 0.0, wrap_angle(alpha + np.pi), alpha)
