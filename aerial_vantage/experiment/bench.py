@@ -10,7 +10,8 @@ Measured (medians over repeated runs, wall clock, one process):
    registered 3-D tracker, on synthetic LocalScenes (:func:`synthetic_scene`) whose target
    moves from step to step (:func:`moving_target_scenes`);
 4. the full control step (sense + perceive + plan) of vantage and servo episodes on the
-   benchmark world, and their ratio;
+   benchmark world, and their ratio; sense is all the laser's work for the step's scan (ray
+   directions, casts, sensor model), not the physics;
 5. the episode real-time factor (simulated time / wall time) of the same episodes;
 6. the laser's cost as the city grows (about 100, 1,000 and 3,000 buildings from the city
    generator) for both backends, and the ratio of the largest to the smallest.

@@ -229,9 +229,9 @@ def run_episode(
             plan_ms=(t3 - t2) * 1e3,
         )
         collisions_before = sim.collisions
-        cast_before = sim.laser.cast_seconds
+        sense_before = sim.laser.sense_seconds
         scan_next = sim.step(command, yaw_rate)
-        sense_ms = (sim.laser.cast_seconds - cast_before) * 1e3
+        sense_ms = (sim.laser.sense_seconds - sense_before) * 1e3
         if sim.collisions > collisions_before:
             record = replace(record, collision=True)
         records.append(record)

@@ -77,8 +77,12 @@ class StepRecord:
     """Shortest distance to escape reported by the tracker (NaN if none)."""
     n_planes: int
     sense_ms: float
+    """The laser's time for this step's scan (ms): ray directions, casts and sensor model
+    (:attr:`~aerial_vantage.sensing.laser.Laser.sense_seconds`), not the physics."""
     perceive_ms: float
+    """Perception: RangeScan -> LocalScene (ms)."""
     plan_ms: float
+    """The tracker's ``act`` (ms)."""
 
     @property
     def step_ms(self) -> float:

@@ -184,6 +184,9 @@ class Laser:
         self._times = np.zeros(w)
         self._dirs = sensor_directions(self.azimuths, self.elevations)
         self._heading = 0.0
+        # Geom id + 1 -> is a target geom (ids past the table clip to its last, False, entry).
+        self._is_target = np.zeros(int(self.target_geoms.max(initial=-1)) + 3, dtype=bool)
+        self._is_target[self.target_geoms + 1] = True
         self._split = callable(getattr(caster, "cast_static", None)) and callable(
             getattr(caster, "cast_dynamic", None)
         )
@@ -198,7 +201,9 @@ class Laser:
         self.groups_skipped = 0
         self._moving_columns: list[tuple[int, int]] = []
         self.rays_cast = 0
-        self.cast_seconds = 0.0
+        self.sense_seconds = 0.0
+        """Time (s) spent in the laser: the ray directions of each new heading, the casts
+        and the sensor model (not the physics between sub-steps)."""
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -207,9 +212,11 @@ class Laser:
 
     def begin(self, heading: float) -> None:
         """Start a sweep with the sensor at ``heading`` (rad)."""
+        t0 = perf_counter()
         if heading != self._heading:
             self._dirs = sensor_directions(self.azimuths, self.elevations, heading)
             self._heading = heading
+        self.sense_seconds += perf_counter() - t0
 
     def cast_group(self, k: int, origin: NDArray[np.float64], time: float) -> None:
         """Cast the columns of group ``k`` from ``origin`` at ``time``."""
@@ -232,7 +239,7 @@ class Laser:
             h = self._dist.shape[0]
             self._dist[:, c0:c1] = dist.reshape(h, c1 - c0)
             self._geom[:, c0:c1] = geom.reshape(h, c1 - c0)
-        self.cast_seconds += perf_counter() - t0
+        self.sense_seconds += perf_counter() - t0
         self._origins[c0:c1] = origin
         self._times[c0:c1] = time
 
@@ -251,23 +258,24 @@ class Laser:
 
     def finish(self) -> RangeScan:
         """Apply the sensor model (limits, noise, dropouts) and return the scan."""
+        t0 = perf_counter()
         cfg = self.config
         if self._split:
             self._cast_static()
         r = self._dist.copy()
-        hit = np.isfinite(r)
         if cfg.noise_sigma > 0:
             # One draw per ray, used only on hits: the random stream does not depend on how
             # many far hits a backend happens to report beyond the range.
+            hit = np.isfinite(r)
             r[hit] += self.rng.normal(0.0, cfg.noise_sigma, size=r.shape)[hit]
-        r[hit & (r > cfg.max_range)] = np.inf
-        r[hit & (r < cfg.min_range)] = np.nan
+        # A miss (inf) stays one and NaN compares False: only hits change.
+        r[r > cfg.max_range] = np.inf
+        r[r < cfg.min_range] = np.nan
         if cfg.dropout > 0:
             r[self.rng.random(r.shape) < cfg.dropout] = np.nan
-        geom = np.where(np.isfinite(r), self._geom, -1).astype(np.int32)
-        target = (
-            np.isin(geom, self.target_geoms) if self.target_geoms.size else np.zeros(r.shape, bool)
-        )
+        geom = np.where(np.isfinite(r), self._geom, np.int32(-1))
+        target = self._is_target.take(geom + 1, mode="clip")
+        self.sense_seconds += perf_counter() - t0
         return RangeScan(
             origins=self._origins.copy(),
             directions=self._dirs,
@@ -288,7 +296,6 @@ class Laser:
         moving bodies cast during the sweep (the nearer hit wins)."""
         h, w = self._dist.shape
         origins = np.broadcast_to(self._origins[None], (h, w, 3)).reshape(-1, 3)
-        t0 = perf_counter()
         dist, geom = self.caster.cast_static(origins, self._dirs.reshape(-1, 3))  # type: ignore[attr-defined]
         dist, geom = dist.reshape(h, w), geom.reshape(h, w)
         # Only the groups cast against the moving bodies can hold a nearer moving hit.
@@ -298,7 +305,6 @@ class Laser:
             np.copyto(dist[:, c0:c1], moving, where=nearer)
             np.copyto(geom[:, c0:c1], self._geom[:, c0:c1], where=nearer)
         self._moving_columns.clear()
-        self.cast_seconds += perf_counter() - t0
         self.rays_cast += dist.size
         self._dist, self._geom = dist, geom
 
