@@ -40,7 +40,6 @@ from aerial_vantage.world.builder import (
     static_geom_names,
 )
 from aerial_vantage.world.geometry import footprint_polygons, world_boxes
-from aerial_vantage.world.mesh import boxes_mesh
 
 LASER_BACKENDS = ("mujoco", "embree")
 BACKEND_CHOICES = ("auto", *LASER_BACKENDS)
@@ -168,6 +167,8 @@ class Simulation:
 
     def _static_triangles(self) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int32]]:
         """The city's boxes as triangles and each one's geom id (the ground is analytic)."""
+        from aerial_vantage.world.mesh import boxes_mesh  # trimesh: only the Embree backend
+
         mesh = boxes_mesh(world_boxes(self.world))
         ids = np.array(
             [self.model.geom(n).id for n in static_geom_names(self.world) if n != "ground"],
