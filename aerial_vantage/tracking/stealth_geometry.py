@@ -205,7 +205,8 @@ def ray_boundary_hit(
     ok = np.abs(den) > TOL.turn * np.linalg.norm(u) * np.maximum(
         np.linalg.norm(e, axis=1), TOL.length
     )
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # Near-parallel edges (tiny den: overflow) are masked out by ``ok`` below.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t = _cross(a - o, e) / den
         s = _cross(a - o, u) / den
     scale = TOL.length / max(float(np.linalg.norm(u)), TOL.length)
