@@ -40,6 +40,8 @@ def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
     r = json.loads(path.read_text())
     m = r["machine"]
     assert m["cpu"] and m["usable_cores"] >= 1 and m["mujoco"] and m["numpy"] == np.__version__
+    assert m["reference_ms"]["start"] > 0 and m["reference_ms"]["end"] > 0
+    assert "reference workload ms" in proc.stdout
     assert r["laser"]["mujoco"]["rays"] == 360 * 91 and r["laser"]["mujoco"]["mrays_per_s"] > 0
     assert r["perception"]["ms_per_scan"] > 0
     assert set(r["trackers"]["servo"]) == {str(n) for n in PLANE_COUNTS}

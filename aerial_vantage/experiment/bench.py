@@ -17,8 +17,9 @@ Measured (medians over repeated runs, wall clock, one process):
    generator) for both backends, and the ratio of the largest to the smallest.
 
 Machine details (CPU model, cores, load average, python / numpy / mujoco versions) go into
-the JSON. The machine may be shared: load averages at start and end are recorded so noisy
-runs can be recognised.
+the JSON. The machine may be shared: load averages at start and end are recorded, and a
+fixed reference workload (:func:`reference_workload`) is timed before and after the suite,
+so that a slow machine can be told from slow code when two runs are compared.
 """
 
 from __future__ import annotations
@@ -121,6 +122,28 @@ def machine_info() -> dict[str, Any]:
         "scipy": _version("scipy"),
         "embreex": _version("embreex"),
     }
+
+
+def reference_workload(rng_seed: int = 0) -> float:
+    """A fixed NumPy workload shaped like the control loop's (a sort and a few element-wise
+    passes over a 32,760-ray image, a hundred small-array calls); returns a checksum.
+
+    Its time says how fast the machine is right now: the stages' times divided by it can be
+    compared between runs on a shared machine whose speed drifts.
+    """
+    rng = np.random.default_rng(rng_seed)
+    image = rng.random((91, 360))
+    total = float(np.sort(image, axis=None)[16380])
+    total += float(np.count_nonzero(np.abs(np.diff(image, axis=1)) > 0.5))
+    small = rng.random((19, 3))
+    for _ in range(100):
+        small = small / np.linalg.norm(small, axis=1)[:, None] + 0.01
+    return total + float(small.sum())
+
+
+def reference_ms(repeats: int) -> float:
+    """Median ms of :func:`reference_workload`."""
+    return 1e3 * median_seconds(reference_workload, max(5, repeats))
 
 
 # --------------------------------------------------------------------------------------
@@ -450,6 +473,7 @@ def run_bench(
     log = log or (lambda _line: None)
     world = load_world(settings.world)
     t0 = perf_counter()
+    reference_start = reference_ms(settings.repeats)
     results: dict[str, Any] = {
         "machine": machine_info(),
         "settings": asdict(settings),
@@ -469,6 +493,10 @@ def run_bench(
     results["machine"]["load_average_end"] = (
         list(os.getloadavg()) if hasattr(os, "getloadavg") else None
     )
+    results["machine"]["reference_ms"] = {
+        "start": reference_start,
+        "end": reference_ms(settings.repeats),
+    }
     results["total_s"] = perf_counter() - t0
     return results
 
@@ -552,6 +580,15 @@ def format_results(r: dict[str, Any]) -> str:
             )
     rows.append(("city size", "auto backend", ", ".join(sc["auto"])))
     m = r["machine"]
+    ref = m.get("reference_ms")
+    if ref:
+        rows.append(
+            (
+                "machine",
+                "reference workload ms (start / end)",
+                f"{_fmt(ref['start'], 3)} / {_fmt(ref['end'], 3)}",
+            )
+        )
     head = (
         f"aerial-vantage bench{' --quick' if r['settings']['quick'] else ''}: {m['cpu']}, "
         f"{m['usable_cores']} cores, "
