@@ -141,8 +141,12 @@ def reference_workload(rng_seed: int = 0) -> float:
     return total + float(small.sum())
 
 
-def reference_ms(repeats: int) -> float:
-    """Median ms of :func:`reference_workload`."""
+def reference_ms(repeats: int, warmup_s: float = 0.5) -> float:
+    """Median ms of :func:`reference_workload`, after running it for ``warmup_s`` seconds
+    (an idle virtual CPU runs the first fraction of a second up to 1.4x slower here)."""
+    t0 = perf_counter()
+    while perf_counter() - t0 < warmup_s:
+        reference_workload()
     return 1e3 * median_seconds(reference_workload, max(5, repeats))
 
 
