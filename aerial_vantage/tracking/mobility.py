@@ -117,11 +117,11 @@ def diffdrive_command(
 
     demand = np.minimum(np.linalg.norm(v_star, axis=-1), max_speed)
     moving = demand > SPEED_EPS
-    alpha = np.where(moving, wrap_angle(np.arctan2(v_star[..., 1], v_star[..., 0]) - theta), 0.0)
+    direction = np.arctan2(v_star[..., 1], v_star[..., 0])
+    alpha = np.where(moving, wrap_angle(direction - theta), 0.0)
     speed = demand * np.cos(alpha)
     if heading_setpoint is not None:
         ref = np.asarray(heading_setpoint, dtype=np.float64)
-        direction = np.arctan2(v_star[..., 1], v_star[..., 0])
         alpha = np.where(moving, wrap_angle(direction - ref), 0.0)
     if allow_reverse:
         # Align the tail instead of the nose when v* points behind.
