@@ -182,18 +182,40 @@ def _walk_runs(t: np.ndarray, axis: int, wraps: bool) -> set:
     return runs
 
 
-def test_target_runs_match_a_ray_by_ray_walk():
-    """_target_runs against a direct walk along each row / column (wrapping rows)."""
-    from aerial_vantage.perception.discontinuities import _target_runs
+def _target_runs(target, axis, wraps):
+    """The perception's runs (``_runs``, both axes at once) of one axis, one entry per run
+    as (first, last, before, after, length); a run through the seam once, from its first ray
+    to its last (its part at column 0 ends at the ray before that part's ``after``)."""
+    from aerial_vantage.perception.discontinuities import _runs
 
+    h, w = target.shape
+    idx = np.flatnonzero(target)
+    if idx.size == 0:
+        return set()
+    runs = _runs(idx, h, w, wraps)
+    last = np.where(runs.enter_last, runs.last, runs.after - 1)
+    sel = (runs.own & (runs.along_rows == (axis == 1))).nonzero()[0]
+    return set(
+        zip(
+            runs.first[sel],
+            last[sel],
+            runs.before[sel],
+            runs.after[sel],
+            runs.length[sel],
+            strict=True,
+        )
+    )
+
+
+def test_target_runs_match_a_ray_by_ray_walk():
+    """The target's runs against a direct walk along each row / column (wrapping rows)."""
     rng = np.random.default_rng(3)
     for _ in range(300):
         h, w = int(rng.integers(1, 6)), int(rng.integers(2, 9))
         t = rng.random((h, w)) < rng.uniform(0.1, 0.9)
         for axis in (0, 1):
             for wraps in (False, True):
-                r = _target_runs(t, axis, wraps)
-                got = set(zip(r.first, r.last, r.before, r.after, r.length, strict=True))
+                got = _target_runs(t, axis, wraps)
                 assert got == _walk_runs(t, axis, wraps), (t.astype(int), axis, wraps)
 
 

@@ -416,44 +416,6 @@ def _runs(target_rays: NDArray[np.intp], h: int, w: int, wraps: bool) -> _Runs:
     return _Runs(along_rows, first, last, before, after, length, own, enter_first, enter_last)
 
 
-class _TargetRuns(NamedTuple):
-    """Maximal runs of target rays along one image axis, as flat indices."""
-
-    first: NDArray[np.intp]
-    """(k,) first target ray of each run, sorted."""
-    last: NDArray[np.intp]
-    """(k,) last target ray of each run, in the order of ``first``."""
-    before: NDArray[np.intp]
-    """(k,) the ray before the run along the axis, -1 if outside the image."""
-    after: NDArray[np.intp]
-    """(k,) the ray after the run, -1 if outside the image."""
-    length: NDArray[np.intp]
-    """(k,) number of rays in the run."""
-
-
-def _target_runs(
-    target: NDArray[np.bool_], axis: int, wraps: bool, rays: NDArray[np.intp] | None = None
-) -> _TargetRuns:
-    """Runs of target rays along ``axis`` (0: within columns, 1: within rows, wrapping
-    around a closed row), one row per run (a run through the seam once, from its first ray
-    to its last, a full closed row not at all); ``rays`` = ``np.flatnonzero(target)`` if
-    already known. :func:`_runs` for one axis, as a table."""
-    h, w = target.shape
-    idx = np.flatnonzero(target) if rays is None else np.asarray(rays, dtype=np.intp)
-    if idx.size == 0:
-        empty = np.zeros(0, np.intp)
-        return _TargetRuns(empty, empty, empty, empty, empty)
-    runs = _runs(idx, h, w, wraps)
-    # A run through the seam ends at the last ray of its part at column 0: the ray before
-    # that part's ``after``.
-    last = np.where(runs.enter_last, runs.last, runs.after - 1)
-    sel = (runs.own & (runs.along_rows == (axis == 1))).nonzero()[0]
-    order = sel[runs.first[sel].argsort()]
-    return _TargetRuns(
-        runs.first[order], last[order], runs.before[order], runs.after[order], runs.length[order]
-    )
-
-
 def _target_bridges(
     target_rays: NDArray[np.intp], h: int, w: int, wraps: bool, limit: int
 ) -> _TargetBridges:
