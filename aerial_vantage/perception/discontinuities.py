@@ -160,9 +160,24 @@ def wraps_around(scan: RangeScan) -> bool:
     az = np.asarray(scan.azimuths, dtype=np.float64)
     if az.size < 3 or scan.fov < 2.0 * np.pi - 1e-6:
         return False
-    step = float(az[-1] - az[0]) / (az.size - 1)
-    closing = 2.0 * np.pi - (az[-1] - az[0])
-    return bool(step > 0 and abs(closing - step) < 0.5 * step)
+    span = float(az[-1]) - float(az[0])
+    step = span / (az.size - 1)
+    closing = 2.0 * np.pi - span
+    return step > 0 and abs(closing - step) < 0.5 * step
+
+
+def _dot(u: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Row-wise dot products (m,) float64 of two (m, 3) float64 arrays.
+
+    Summed as ``(x + z) + y``, the order of NumPy's ``einsum("ij,ij->i")`` (its SIMD
+    reduction of three lanes), in a third of its time on these few-thousand-row arrays. An
+    exact zero may come out as -0.0 where einsum gives +0.0; the callers only compare the
+    results with zero or divide them, so neither changes an answer.
+    """
+    x = u[:, 0] * v[:, 0]
+    x += u[:, 2] * v[:, 2]
+    x += u[:, 1] * v[:, 1]
+    return x
 
 
 def range_jump(
@@ -232,7 +247,8 @@ def line_ray_range(
     ):
         if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] != p_near.shape[0]:
             raise ValueError(f"line_ray_range: {name} must have shape (m, 3), got {x.shape}")
-    return _line_ray_range(p_prev, p_near, origin, direction)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _line_ray_range(p_prev, p_near, origin, direction)
 
 
 def _line_ray_range(
@@ -241,21 +257,28 @@ def _line_ray_range(
     origin: NDArray[np.float64],
     direction: NDArray[np.float64],
 ) -> NDArray[np.float64]:
-    """:func:`line_ray_range` on arrays already checked."""
+    """:func:`line_ray_range` on arrays already checked; call it under
+    ``np.errstate(divide="ignore", invalid="ignore")``."""
     u = p_near - p_prev
     w0 = p_near - origin
-    a = np.einsum("ij,ij->i", u, u)
-    b = np.einsum("ij,ij->i", u, direction)
-    d = np.einsum("ij,ij->i", u, w0)
-    e = np.einsum("ij,ij->i", direction, w0)
+    a = _dot(u, u)
+    b = _dot(u, direction)
+    d = _dot(u, w0)
+    e = _dot(direction, w0)
     den = a - b * b
     ok = den > 1e-9 * np.maximum(a, 1e-300)
-    safe = np.where(ok, den, 1.0)
-    t = (b * e - d) / safe
-    s = (a * e - b * d) / safe
+    # Where not ``ok`` (parallel) the quotients are meaningless, or inf or NaN: masked out.
+    t = b * e
+    t -= d
+    t /= den
+    s = a * e
+    s -= b * d
+    s /= den
     ok &= t >= 0.0
     ok &= s > 0.0
-    return np.where(ok, s, np.inf)
+    np.logical_not(ok, out=ok)
+    np.putmask(s, ok, np.inf)
+    return s
 
 
 def surfaces_meet_between(
@@ -290,11 +313,11 @@ def surfaces_meet_between(
     u = p_near - p_prev
     v = p_far - p_next
     w0 = p_near - p_far
-    a = np.einsum("ij,ij->i", u, u)
-    b = np.einsum("ij,ij->i", u, v)
-    c = np.einsum("ij,ij->i", v, v)
-    d = np.einsum("ij,ij->i", u, w0)
-    e = np.einsum("ij,ij->i", v, w0)
+    a = _dot(u, u)
+    b = _dot(u, v)
+    c = _dot(v, v)
+    d = _dot(u, w0)
+    e = _dot(v, w0)
     den = a * c - b * b
     ok = den > 1e-9 * np.maximum(a * c, 1e-300)
     safe = np.where(ok, den, 1.0)
@@ -303,13 +326,13 @@ def surfaces_meet_between(
     p = p_near + t[:, None] * u
     q = p_far + s[:, None] * v
     pq = p - q
-    gap = np.sqrt(np.einsum("ij,ij->i", pq, pq))
+    gap = np.sqrt(_dot(pq, pq))
     x = 0.5 * (p + q) - origin
     # x lies in the wedge between the two rays: x = alpha d_near + beta d_far (plus an
     # out-of-plane part) with alpha, beta >= 0.
-    c = np.einsum("ij,ij->i", d_near, d_far)
-    xn = np.einsum("ij,ij->i", x, d_near)
-    xf = np.einsum("ij,ij->i", x, d_far)
+    c = _dot(d_near, d_far)
+    xn = _dot(x, d_near)
+    xf = _dot(x, d_far)
     between = (xn - c * xf >= 0) & (xf - c * xn >= 0)
     return ok & (t >= 0) & (s >= 0) & (gap <= tol) & between
 
@@ -367,20 +390,22 @@ def _runs(target_rays: NDArray[np.intp], h: int, w: int, wraps: bool) -> _Runs:
     of an (h, w) image whose rows close the circle if ``wraps``.
 
     Built from the target's few rays rather than from the whole image, both axes at once:
-    the rays sorted line by line (columns, then rows), a run breaks where the line changes
-    or a position is skipped.
+    the rays sorted line by line (columns, then rows); within a run consecutive rays are one
+    stride apart (w in a column, 1 in a row, where the row's ray at column w - 1 ends it).
     """
     t = target_rays.size
     row, col = np.divmod(target_rays, w)
-    by_col = np.lexsort((row, col))  # within columns: by column, then row
-    # Lines 0..w-1 are the columns, w..w+h-1 the rows; positions along them.
-    line = np.concatenate([col.take(by_col), row + w])
-    pos = np.concatenate([row.take(by_col), col])
+    by_col = col.argsort(kind="stable")  # within columns: by column, then row (row-major in)
     ray = np.concatenate([target_rays.take(by_col), target_rays])
+    pos = np.concatenate([row.take(by_col), col])  # along the line (column, row)
+    # row * (w + 1) + col: one apart within a row, two from its last column to the next row.
+    key = ray.copy()
+    key[t:] += row
+    gap = key[1:] - key[:-1]
     brk = np.empty(2 * t, dtype=bool)
-    brk[0] = True
-    np.not_equal(line[1:], line[:-1], out=brk[1:])
-    brk[1:] |= pos[1:] != pos[:-1] + 1
+    np.not_equal(gap, w, out=brk[1:])
+    np.not_equal(gap[t:], 1, out=brk[t + 1 :])
+    brk[0] = brk[t] = True
     starts = brk.nonzero()[0]
     ends = np.empty_like(starts)
     ends[:-1] = starts[1:] - 1
@@ -388,7 +413,8 @@ def _runs(target_rays: NDArray[np.intp], h: int, w: int, wraps: bool) -> _Runs:
     along_rows = starts >= t
     first, last = ray.take(starts), ray.take(ends)
     p0, p1 = pos.take(starts), pos.take(ends)
-    length = p1 - p0 + 1
+    length = ends - starts
+    length += 1
     stride = np.where(along_rows, 1, w)
     n_last = np.where(along_rows, w - 1, h - 1)
     before = np.where(p0 > 0, first - stride, -1)
@@ -396,7 +422,7 @@ def _runs(target_rays: NDArray[np.intp], h: int, w: int, wraps: bool) -> _Runs:
     own = np.ones(starts.size, dtype=bool)
     enter_first, enter_last = own.copy(), own.copy()
     if wraps and (np.count_nonzero(col == 0) or np.count_nonzero(col == w - 1)):
-        li = line.take(starts) - w  # the row of a row run
+        li = first // w  # the row of a row run
         full = along_rows & (length == w)  # a full row has no neighbours
         own[full] = enter_first[full] = enter_last[full] = False
         head = (along_rows & (p0 == 0) & ~full).nonzero()[0]
@@ -426,17 +452,21 @@ def _target_bridges(
     t = target_rays.size
     short = runs.length <= limit
     # Stepping forward (FAR_UP, FAR_CCW) enters a run at its first ray, backward at its
-    # last: code 2 * axis + (0 forward, 1 backward).
-    code = 2 * runs.along_rows.astype(np.intp)
+    # last: code 2 * axis + (0 forward, 1 backward), row 2 * axis (+ 1) of ``land``.
+    at = runs.along_rows * (2 * t)
     land = np.full(4 * t, -1, dtype=np.intp)
-    land[code * t + np.searchsorted(target_rays, runs.first)] = np.where(
+    land[at + np.searchsorted(target_rays, runs.first)] = np.where(
         short & runs.enter_first, runs.after, -1
     )
-    land[(code + 1) * t + np.searchsorted(target_rays, runs.last)] = np.where(
-        short & runs.enter_last, runs.before, -1
-    )
-    bridged = (runs.own & short & (runs.before >= 0) & (runs.after >= 0)).nonzero()[0]
-    n_cols = np.count_nonzero(~runs.along_rows.take(bridged))  # column runs come first
+    at += t
+    at += np.searchsorted(target_rays, runs.last)
+    land[at] = np.where(short & runs.enter_last, runs.before, -1)
+    bridged = short & runs.own
+    bridged &= runs.before >= 0
+    bridged &= runs.after >= 0
+    bridged = bridged.nonzero()[0]
+    # Column runs come first.
+    n_cols = int(bridged.searchsorted(runs.along_rows.size - np.count_nonzero(runs.along_rows)))
     in_cols = bridged[:n_cols]
     in_cols = in_cols[runs.first.take(in_cols).argsort()]  # in the order of first rays
     in_rows = bridged[n_cols:]
@@ -466,51 +496,56 @@ def _jump_pairs(
 
     The threshold compares effective ranges: hits as measured, no return as D_max, unknown
     rays (dropouts, target) NaN -- a NaN never passes it. ``bridges`` are the target's
-    (:class:`_TargetBridges`), or None without a target.
+    (:class:`_TargetBridges`), or None without a target. Call under
+    ``np.errstate(invalid="ignore")`` (inf - inf: two no-returns).
     """
     h, w = r.shape
+    n_rays = h * w
+    if n_rays == 0:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, np.int8)
     abs_tol, rel_tol = config.jump_abs_tol, config.jump_rel_tol
     flat = r.ravel()
-    a_l, b_l, n_axis = [], [], [0, 0]
-    # Consecutive rays along an axis are ``step`` apart in the flat image (rows: contiguous,
-    # so cheaper than column slices; the pair from the end of one row to the start of the
-    # next is not a neighbour pair). Over the whole image only the measured
-    # |ra - rb| > abs_tol is tested, which every jump of the effective ranges passes (a no
-    # return is farther than D_max, an unknown ray is never a jump); the full threshold then
-    # on those few candidates.
-    with np.errstate(invalid="ignore"):  # inf - inf: two no-returns, no candidate
-        d = [
-            np.subtract(flat[:-step], flat[step:]) if r.shape[axis] >= 2 else None
-            for axis, step in ((0, w), (1, 1))
-        ]
-    for axis in (0, 1):
-        if d[axis] is None:
-            continue
-        step = w if axis == 0 else 1
-        np.abs(d[axis], out=d[axis])
-        a = (d[axis] > abs_tol).nonzero()[0]
-        if axis == 1:
-            a = a[a % w != w - 1]
-        a_l += [a]
-        b_l += [a + step]
-        n_axis[axis] = a.size
-        if axis == 1 and wraps:
-            # The seam: column w-1 borders column 0.
-            rows = np.arange(0, h * w, w)
-            a_l += [rows + (w - 1)]
-            b_l += [rows]
-            n_axis[axis] += h
-        if bridges is not None:
-            # The target is transparent: compare the rays on either side of a run of its rays.
-            fa, fb = bridges.pairs[axis]
-            a_l += [fa]
-            b_l += [fb]
-            n_axis[axis] += fa.size
-    ab = np.concatenate(a_l + b_l) if a_l else np.zeros(0, np.intp)
+    # Consecutive rays along an axis are ``step`` apart in the flat image (w along columns,
+    # 1 along rows): both axes' differences in one buffer, the rows' from offset ``o``, so
+    # that one pass over it finds the candidates. The pair from the end of one row to the
+    # start of the next is not a neighbour pair: its slot is zeroed. Over the whole image
+    # only the measured |ra - rb| > abs_tol is tested, which every jump of the effective
+    # ranges passes (a no return is farther than D_max, an unknown ray is never a jump);
+    # the full threshold then on those few candidates.
+    o = n_rays - w
+    diff = np.empty(o + n_rays)
+    np.subtract(flat[:-w], flat[w:], out=diff[:o])
+    np.subtract(flat[:-1], flat[1:], out=diff[o : o + n_rays - 1])
+    diff[o + w - 1 :: w] = 0.0
+    np.abs(diff, out=diff)
+    cand = (diff > abs_tol).nonzero()[0]
+    split = int(cand.searchsorted(o))
+    a0 = cand[:split]
+    a1 = cand[split:] - o
+    a_l, b_l = [a0], [a0 + w]
+    n0 = a0.size
+    if bridges is not None:
+        # The target is transparent: compare the rays on either side of a run of its rays.
+        fa, fb = bridges.pairs[0]
+        a_l += [fa]
+        b_l += [fb]
+        n0 += fa.size
+    a_l += [a1]
+    b_l += [a1 + 1]
+    if wraps:
+        # The seam: column w-1 borders column 0.
+        seam_a, seam_b = _seam(h, w)
+        a_l += [seam_a]
+        b_l += [seam_b]
+    if bridges is not None:
+        fa, fb = bridges.pairs[1]
+        a_l += [fa]
+        b_l += [fb]
+    ab = np.concatenate(a_l + b_l)
     n = ab.size // 2
     r_e = flat.take(ab)
-    np.copyto(r_e, max_range, where=no_return.ravel().take(ab))
-    np.copyto(r_e, np.nan, where=unknown.ravel().take(ab))
+    np.putmask(r_e, no_return.ravel().take(ab), max_range)
+    np.putmask(r_e, unknown.ravel().take(ab), np.nan)
     ra, rb = r_e[:n], r_e[n:]
     # |ra - rb| > max(abs_tol, rel_tol min(ra, rb)). Two no-returns are both D_max: no jump.
     # A NaN fails every comparison.
@@ -520,10 +555,14 @@ def _jump_pairs(
     lo *= rel_tol
     np.maximum(lo, abs_tol, out=lo)
     jump = (d > lo).nonzero()[0]
-    code = np.array([FAR_UP, FAR_CCW], dtype=np.int8).repeat(n_axis)
+    code = _AXIS_CODES.repeat((n0, n - n0))
     return ab.take(jump), ab.take(jump + n), code.take(jump)
 
 
+_AXIS_CODES = np.array([FAR_UP, FAR_CCW], dtype=np.int8)
+"""Direction code of a forward step along each image axis (0: rows, 1: columns)."""
+_FILL = np.array([1.0, 2.0, 1.0, 1.0])
+"""Stand-in ranges (m) along the rays of a missing N', F', N and F."""
 _STEP_CODE_ROWS = np.array([1, -1, 0, 0], dtype=np.intp)
 """Row step of each direction code (FAR_UP, FAR_DOWN, FAR_CCW, FAR_CW) taken as a step."""
 _STEP_CODE_COLS = np.array([0, 0, 1, -1], dtype=np.intp)
@@ -531,31 +570,38 @@ _STEP_CODE_COLS = np.array([0, 0, 1, -1], dtype=np.intp)
 
 
 @functools.lru_cache(maxsize=8)
+def _seam(h: int, w: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Flat indices (h,) of the last and of the first column's rays (cached per grid)."""
+    first = np.arange(0, h * w, w)
+    last = first + (w - 1)
+    for x in (first, last):
+        x.flags.writeable = False
+    return last, first
+
+
+@functools.lru_cache(maxsize=8)
 def _neighbour_grid(
     h: int, w: int, wraps: bool
-) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_], NDArray[np.intp]]:
+) -> tuple[NDArray[np.intp], NDArray[np.bool_], NDArray[np.intp], NDArray[np.intp]]:
     """Look-up tables for one step from a ray along the image axes (cached per grid).
 
-    The image is framed by a one-ray border: ``pad`` (h*w,) maps a ray to its position in
-    the framed (h + 2, w + 2) grid, ``step`` (4,) is the framed flat step for each direction
-    code (FAR_UP ... FAR_CW), and for every framed position ``ray`` holds the ray it stands
-    for (across the azimuth seam of a closed row, the ray on the other side; outside the
-    image, the nearest ray, with row and column clipped) and ``inside`` whether it is one.
+    ``ray`` and ``inside`` (4 h w,) hold, at ``offset[code] + i`` for the direction code
+    (FAR_UP ... FAR_CW) and the ray i, the ray one step away (across the azimuth seam of a
+    closed row, the ray on the other side; outside the image, the nearest ray, with row and
+    column clipped) and whether it is one; ``offset`` (4,) is ``code * h * w``. ``column``
+    (h w,) is each ray's column.
     """
-    big_w = w + 2
-    rows, cols = np.divmod(np.arange((h + 2) * big_w), big_w)
-    rows -= 1
-    cols -= 1
+    i, j = np.divmod(np.arange(h * w), w)
+    rows = i + _STEP_CODE_ROWS[:, None]
+    cols = j + _STEP_CODE_COLS[:, None]
     if wraps:
         cols %= w
-    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
-    ray = rows.clip(0, h - 1) * w + cols.clip(0, w - 1)
-    i, j = np.divmod(np.arange(h * w), w)
-    pad = (i + 1) * big_w + j + 1
-    step = _STEP_CODE_ROWS * big_w + _STEP_CODE_COLS
-    for x in (pad, ray, inside, step):
+    inside = ((rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)).ravel()
+    ray = (rows.clip(0, h - 1) * w + cols.clip(0, w - 1)).ravel()
+    offset = np.arange(4, dtype=np.intp) * (h * w)
+    for x in (ray, inside, offset, j):
         x.flags.writeable = False
-    return pad, ray, inside, step
+    return ray, inside, offset, j
 
 
 def _step(
@@ -567,10 +613,10 @@ def _step(
 ) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
     """Flat index of the ray one step from each ``start`` ray (never a target ray) in the
     image direction ``code`` (FAR_UP ... FAR_CW), passing over a run of target rays as
-    ``bridges`` allow; and whether it exists."""
-    pad, ray, inside, step = grid
-    p = pad.take(start)
-    p += step.take(code)
+    ``bridges`` allow; and whether it exists (then it is no target ray)."""
+    ray, inside, offset, _ = grid
+    p = offset.take(code)
+    p += start
     idx, ok = ray.take(p), inside.take(p)
     if bridges is None:  # no target in the scan
         return idx, ok
@@ -600,7 +646,8 @@ def _surface_neighbour(
     ``code``, past target rays and up to a few dropouts; and whether it is a hit."""
     idx, ok = _step(start, code, grid, bridges, target_f)
     for _ in range(_MAX_DROPOUT_STEPS):
-        dropout = (ok & unknown_f.take(idx) & ~target_f.take(idx)).nonzero()[0]
+        # A ray reached (ok) is no target ray: an unknown one is a dropout.
+        dropout = (ok & unknown_f.take(idx)).nonzero()[0]
         if dropout.size == 0:
             break
         idx[dropout], ok[dropout] = _step(idx[dropout], code[dropout], grid, bridges, target_f)
@@ -641,132 +688,146 @@ def find_discontinuities(
     wraps = wraps_around(scan)
     D = float(scan.max_range)
     abs_tol, rel_tol = config.jump_abs_tol, config.jump_rel_tol
-    target_rays = target.ravel().nonzero()[0]
+    target_f = target.ravel()
+    target_rays = target_f.nonzero()[0]
     bridges = (
         _target_bridges(target_rays, h, w, wraps, config.target_bridge_max)
         if target_rays.size
         else None
     )
+    grid = _neighbour_grid(h, w, wraps)
+    column = grid[3]  # the column of each ray: its origin
 
     rf = r.ravel()
-    # Test 1 along rows (axis 0: FAR_UP / FAR_DOWN), then along columns (FAR_CCW / FAR_CW).
-    a, b, direction = _jump_pairs(r, no_return, unknown, D, bridges, wraps, config)
-    a_near = rf.take(a) < rf.take(b)
-    near, far = np.where(a_near, a, b), np.where(a_near, b, a)
-    direction += ~a_near  # the far ray before the near one: FAR_DOWN, FAR_CW
     origins_all = np.asarray(scan.origins, dtype=np.float64)
     dirs_all = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3)
-    if config.ground_height is not None and near.size:
-        # Both rays end on the ground: one continuous surface (a plane has no occluding edge
-        # between two neighbouring rays that both reach it). Decided by N and F alone, so
-        # first: the tests below then run on fewer pairs.
-        g, tol_g = config.ground_height, config.ground_tol
-        nf_z = np.concatenate([near, far])
-        z = rf.take(nf_z)
-        with np.errstate(invalid="ignore"):  # a no-return gives inf or NaN: not ground
-            z *= dirs_all[:, 2].take(nf_z)
-        z += origins_all[:, 2].take(nf_z % w)
-        z -= g
-        np.abs(z, out=z)
-        on_ground = z <= tol_g
-        off = ~(on_ground[: near.size] & on_ground[near.size :])
-        if not off.all():
-            near, far, direction = near[off], far[off], direction[off]
-    m = near.size
+    # inf - inf (two no-returns), inf * 0 and the like: NaN, which fails every test below;
+    # a division by zero only where a test is masked out (:func:`_line_ray_range`).
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # Test 1 along rows (axis 0: FAR_UP / FAR_DOWN), then along columns (FAR_CCW / FAR_CW).
+        a, b, direction = _jump_pairs(r, no_return, unknown, D, bridges, wraps, config)
+        a_near = rf.take(a) < rf.take(b)
+        near, far = np.where(a_near, a, b), np.where(a_near, b, a)
+        direction += ~a_near  # the far ray before the near one: FAR_DOWN, FAR_CW
+        if config.ground_height is not None and near.size:
+            # Both rays end on the ground: one continuous surface (a plane has no occluding
+            # edge between two neighbouring rays that both reach it). Decided by N and F
+            # alone, so first: the tests below then run on fewer pairs.
+            g, tol_g = config.ground_height, config.ground_tol
+            nf_z = np.concatenate([near, far])
+            z = rf.take(nf_z)
+            i_z = nf_z * 3
+            i_z += 2  # the z component in the flat (h w 3) directions
+            z *= dirs_all.ravel().take(i_z)  # a no-return gives inf or NaN: not ground
+            z += origins_all[:, 2].take(column.take(nf_z))
+            z -= g
+            np.abs(z, out=z)
+            on_ground = z <= tol_g
+            off = ~(on_ground[: near.size] & on_ground[near.size :])
+            if not off.all():
+                near, far, direction = near[off], far[off], direction[off]
+        m = near.size
 
-    # N' and F': the next rays of the near and the far surface, away from each other (N'
-    # one step from N against the direction code, F' one step from F along it) -- past
-    # target rays and a few dropouts. Both sides in one call.
-    hit_f, unknown_f = hit.ravel(), unknown.ravel()
-    nf = np.concatenate([near, far])
-    nb, has = _surface_neighbour(
-        nf,
-        np.concatenate([direction ^ 1, direction]),
-        _neighbour_grid(h, w, wraps),
-        bridges,
-        target.ravel(),
-        unknown_f,
-        hit_f,
-    )
-    has_prev, has_next = has[:m], has[m:]
-
-    # The rays of N', F', N, F (four blocks of m, gathered at once) and their points p_p,
-    # p_q, p_n, p_f. A missing N' is put one metre in front of N along its ray, a missing F'
-    # (or F without a return) at 2 and 1 m along its ray: their tests below are masked out.
-    rays = np.concatenate([nb, nf])
-    origins = origins_all.take(rays % w, axis=0)
-    dirs = dirs_all.take(rays, axis=0)
-    ranges = rf.take(rays)
-    r_n, r_f = ranges[2 * m : 3 * m], ranges[3 * m :]
-    has_next &= np.isfinite(r_f)
-    given = np.concatenate([has_prev, has_next, np.ones(m, dtype=bool), has_next])
-    scale = np.where(given, ranges, np.array([1.0, 2.0, 1.0, 1.0]).repeat(m))
-    points = scale[:, None] * dirs
-    points += origins
-    p_p, p_n = points[:m], points[2 * m : 3 * m]  # p_q, p_f: the other two blocks
-    o_n, o_f = origins[2 * m : 3 * m], origins[3 * m : 4 * m]
-    d_n, d_f = dirs[2 * m : 3 * m], dirs[3 * m : 4 * m]
-    np.copyto(p_p, p_n - d_n, where=~has_prev[:, None])
-
-    # Test 2: does the near surface, extended past N, land on the far ray where F was
-    # measured -- or the far surface, extended back past F, land on N -- or do the two meet
-    # between the rays? Then the surface is continuous (seen at a grazing angle, running on
-    # behind a shadow, or folding at a concave corner) and N is no edge. Both landings in
-    # one call: (N' -> N onto the ray of F; F' -> F onto the ray of N).
-    tol = np.maximum(abs_tol, rel_tol * r_n)
-    s_fn = _line_ray_range(
-        points[: 2 * m], points[2 * m :], np.concatenate([o_f, o_n]), np.concatenate([d_f, d_n])
-    )
-    s_f, s_n = s_fn[:m], s_fn[m:]
-    forward = has_prev & (np.abs(np.minimum(s_f, D) - np.minimum(r_f, D)) <= tol)
-    backward = has_next & (np.abs(s_n - r_n) <= tol)
-    keep = ~(forward | backward)
-    both = (keep & has_prev & has_next).nonzero()[0]
-    if both.size:
-        blocks = (both + (np.arange(4) * m)[:, None]).ravel()  # both in each block of m
-        pts = points.take(blocks, axis=0)
-        nb_ = both.size
-        d_nf = dirs.take(blocks[2 * nb_ :], axis=0)
-        keep[both] = ~surfaces_meet_between(
-            pts[:nb_],
-            pts[2 * nb_ : 3 * nb_],
-            pts[3 * nb_ :],
-            pts[nb_ : 2 * nb_],
-            origins.take(blocks[2 * nb_ : 3 * nb_], axis=0),
-            d_nf[:nb_],
-            d_nf[nb_:],
-            tol.take(both),
+        # N' and F': the next rays of the near and the far surface, away from each other
+        # (N' one step from N against the direction code, F' one step from F along it) --
+        # past target rays and a few dropouts. Both sides in one call.
+        hit_f, unknown_f = hit.ravel(), unknown.ravel()
+        nf = np.concatenate([near, far])
+        nb, has = _surface_neighbour(
+            nf,
+            np.concatenate([direction ^ 1, direction]),
+            grid,
+            bridges,
+            target_f,
+            unknown_f,
+            hit_f,
         )
-    kept = keep.nonzero()[0]
-    k = kept.size
-    blocks = (kept + (np.arange(4) * m)[:, None]).ravel()  # kept in each block of m
-    near_far = nf.take(blocks[2 * k :] - 2 * m)
-    direction = direction.take(kept)
-    r_p, r_n, r_f = (
-        ranges.take(blocks[:k]),
-        ranges.take(blocks[2 * k : 3 * k]),
-        ranges.take(blocks[3 * k :]),
-    )
-    pts = points.take(np.concatenate([blocks[:k], blocks[2 * k : 3 * k]]), axis=0)
-    p_p, p_n = pts[:k], pts[k:]
-    o_n = origins.take(blocks[2 * k : 3 * k], axis=0)
-    d_nf = dirs.take(blocks[2 * k :], axis=0)
-    d_n, d_f = d_nf[:k], d_nf[k:]
-    has_prev = has_prev.take(kept)
+        has_prev, has_next = has[:m], has[m:]
 
-    # Edge point: the near surface on the half-pixel ray between N and F.
-    d_m = d_n + d_f
-    d_m /= np.maximum(np.sqrt(np.einsum("ij,ij->i", d_m, d_m)), 1e-12)[:, None]
-    s_m = _line_ray_range(p_p, p_n, o_n, d_m)
-    # Extend the near surface only where it runs on smoothly from N' to N.
-    with np.errstate(invalid="ignore"):
-        smooth = has_prev & ~range_jump(
-            np.minimum(r_p, r_n), np.maximum(r_p, r_n), D, abs_tol, rel_tol
+        # The rays of N', F', N, F (four blocks of m, gathered at once) and their points
+        # p_p, p_q, p_n, p_f. A missing N' is put one metre in front of N along its ray, a
+        # missing F' (or F without a return) at 2 and 1 m along its ray: their tests below
+        # are masked out.
+        rays = np.concatenate([nb, nf])
+        origins = origins_all.take(column.take(rays), axis=0)
+        dirs = dirs_all.take(rays, axis=0)
+        ranges = rf.take(rays)
+        r_n, r_f = ranges[2 * m : 3 * m], ranges[3 * m :]
+        has_next &= np.isfinite(r_f)
+        given = np.concatenate([has_prev, has_next, np.ones(m, dtype=bool), has_next])
+        scale = np.where(given, ranges, _FILL.repeat(m))
+        points = scale[:, None] * dirs
+        points += origins
+        p_p, p_n = points[:m], points[2 * m : 3 * m]  # p_q, p_f: the other two blocks
+        o_n, o_f = origins[2 * m : 3 * m], origins[3 * m : 4 * m]
+        d_n, d_f = dirs[2 * m : 3 * m], dirs[3 * m : 4 * m]
+        np.copyto(p_p, p_n - d_n, where=~has_prev[:, None])
+
+        # Test 2: does the near surface, extended past N, land on the far ray where F was
+        # measured -- or the far surface, extended back past F, land on N -- or do the two
+        # meet between the rays? Then the surface is continuous (seen at a grazing angle,
+        # running on behind a shadow, or folding at a concave corner) and N is no edge. Both
+        # landings in one call: (N' -> N onto the ray of F; F' -> F onto the ray of N).
+        tol = np.maximum(abs_tol, rel_tol * r_n)
+        s_fn = _line_ray_range(
+            points[: 2 * m],
+            points[2 * m :],
+            np.concatenate([o_f, o_n]),
+            np.concatenate([d_f, d_n]),
         )
-    s_m = np.where(smooth & np.isfinite(s_m), s_m, r_n)
+        s_f, s_n = s_fn[:m], s_fn[m:]
+        forward = has_prev & (np.abs(np.minimum(s_f, D) - np.minimum(r_f, D)) <= tol)
+        backward = has_next & (np.abs(s_n - r_n) <= tol)
+        keep = ~(forward | backward)
+        both = (keep & has_prev & has_next).nonzero()[0]
+        if both.size:
+            blocks = (both + (np.arange(4) * m)[:, None]).ravel()  # both in each block of m
+            pts = points.take(blocks, axis=0)
+            nb_ = both.size
+            d_nf = dirs.take(blocks[2 * nb_ :], axis=0)
+            keep[both] = ~surfaces_meet_between(
+                pts[:nb_],
+                pts[2 * nb_ : 3 * nb_],
+                pts[3 * nb_ :],
+                pts[nb_ : 2 * nb_],
+                origins.take(blocks[2 * nb_ : 3 * nb_], axis=0),
+                d_nf[:nb_],
+                d_nf[nb_:],
+                tol.take(both),
+            )
+        kept = keep.nonzero()[0]
+        k = kept.size
+        blocks = (kept + (np.arange(4) * m)[:, None]).ravel()  # kept in each block of m
+        near_far = nf.take(blocks[2 * k :] - 2 * m)
+        direction = direction.take(kept)
+        r_pnf = ranges.take(blocks)
+        r_p, r_n, r_f = r_pnf[:k], r_pnf[2 * k : 3 * k], r_pnf[3 * k :]
+        pts = points.take(blocks[: 3 * k], axis=0)
+        p_p, p_n = pts[:k], pts[2 * k :]
+        o_n = origins.take(blocks[2 * k : 3 * k], axis=0)
+        d_nf = dirs.take(blocks[2 * k :], axis=0)
+        d_n, d_f = d_nf[:k], d_nf[k:]
+        has_prev = has_prev.take(kept)
+
+        # Edge point: the near surface on the half-pixel ray between N and F.
+        d_m = d_n + d_f
+        d_m /= np.maximum(np.sqrt(_dot(d_m, d_m)), 1e-12)[:, None]
+        s_m = _line_ray_range(p_p, p_n, o_n, d_m)
+        # Extend the near surface only where it runs on smoothly from N' to N (no range
+        # jump from N' to N, the threshold of :func:`range_jump`).
+        r_lo, r_hi = np.minimum(r_p, r_n), np.maximum(r_p, r_n)
+        np.minimum(r_hi, D, out=r_hi)
+        r_hi -= r_lo
+        r_lo *= rel_tol
+        np.maximum(r_lo, abs_tol, out=r_lo)
+        smooth = r_hi <= r_lo
+        smooth &= has_prev
+    smooth &= np.isfinite(s_m)
+    s_m = np.where(smooth, s_m, r_n)
     s_m = s_m.clip(r_n * (1.0 - config.refine_limit), r_n * (1.0 + config.refine_limit))
     np.minimum(s_m, r_f, out=s_m)
-    point = o_n + s_m[:, None] * d_m
+    point = s_m[:, None] * d_m
+    point += o_n
 
     # (row, column) of N and F, both at once.
     cells = np.empty((2, k, 2), dtype=np.intp)

@@ -10,6 +10,8 @@ downsampled on a voxel grid.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -99,18 +101,31 @@ def voxel_downsample(points: NDArray[np.float64], voxel: float) -> NDArray[np.fl
         raise ValueError(f"voxel_downsample: voxel must be > 0, got {voxel!r}")
     if p.shape[0] == 0:
         return p.copy()
-    q = np.floor(p / voxel).astype(np.int64)
+    q = p / voxel
+    np.floor(q, out=q)
+    q = q.astype(np.int64)
     # Column by column: an axis-0 reduction of an (n, 3) array is slow.
     q0, q1, q2 = (q[:, c] - q[:, c].min() for c in range(3))
     key = (q0 * (int(q1.max()) + 1) + q1) * (int(q2.max()) + 1) + q2
     # np.unique(key, return_index=True) by one sort: several times faster than np.unique on
     # numpy 2.4 for the scan's few thousand keys.
     order = key.argsort()
-    ks = key[order]
+    ks = key.take(order)
     first = np.empty(ks.size, dtype=bool)
     first[0] = True
     np.not_equal(ks[1:], ks[:-1], out=first[1:])
     return p.take(order[first], axis=0)
+
+
+@functools.lru_cache(maxsize=8)
+def _stride_grid(h: int, w: int, k: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Flat index and column (both (n,) intp, read-only) of each ray of every ``k``-th row
+    and column of an (h, w) image, in row-major order (cached per grid)."""
+    i, j = np.meshgrid(np.arange(0, h, k), np.arange(0, w, k), indexing="ij")
+    ray, column = (i * w + j).ravel(), j.ravel()
+    for x in (ray, column):
+        x.flags.writeable = False
+    return ray, column
 
 
 def obstacle_points(
@@ -140,17 +155,20 @@ def obstacle_points(
     if hit is None:
         hit, _, _ = ray_states(scan)
     k = config.obstacle_stride
-    w = hit.shape[1]
-    sub = hit[::k, ::k]
-    if not sub.any():
+    h, w = hit.shape
+    # The kept cells of the strided grid in row-major order (a flat nonzero on a contiguous
+    # copy: several times faster than a 2-D nonzero of the strided view).
+    cells = hit[::k, ::k].ravel().nonzero()[0]
+    if cells.size == 0:
         return np.zeros((0, 3))
-    i, j = sub.nonzero()
-    flat = i * (k * w) + j * k
-    r = np.asarray(scan.ranges, dtype=np.float64).ravel()[flat]
+    ray, column = _stride_grid(h, w, k)
+    flat = ray.take(cells)
+    r = np.asarray(scan.ranges, dtype=np.float64).ravel().take(flat)
     # np.take: several times faster than fancy indexing for rows of an (n, 3) array.
     d = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3).take(flat, axis=0)
-    o = np.asarray(scan.origins, dtype=np.float64).take(j * k, axis=0)
-    p = voxel_downsample(o + r[:, None] * d, config.voxel_size)
+    p = r[:, None] * d
+    p += np.asarray(scan.origins, dtype=np.float64).take(column.take(cells), axis=0)
+    p = voxel_downsample(p, config.voxel_size)
     if p.shape[0] > config.max_obstacle_points:
         p = p[np.linspace(0, p.shape[0] - 1, config.max_obstacle_points).astype(np.intp)]
     return p

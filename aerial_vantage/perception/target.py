@@ -24,6 +24,7 @@ Symbols: x'(t) the target position, v'(t) its velocity, sigma the velocity uncer
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -46,8 +47,13 @@ def target_centroid(scan: RangeScan) -> NDArray[np.float64] | None:
     if idx.size == 0:
         return None
     d = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3).take(idx, axis=0)
-    p = np.asarray(scan.origins, dtype=np.float64).take(idx % w, axis=0) + r[:, None] * d
-    return p.mean(axis=0)
+    p = r[:, None] * d
+    p += np.asarray(scan.origins, dtype=np.float64).take(idx % w, axis=0)
+    # The mean as np.mean computes it (the sum down the rows, then one division), without
+    # its overhead.
+    x = np.add.reduce(p, axis=0)
+    x /= idx.size
+    return x
 
 
 def velocity_weights(times: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -74,20 +80,27 @@ def velocity_weights(times: NDArray[np.float64]) -> NDArray[np.float64]:
         )
     if np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
         raise ValueError("velocity_weights: times must be finite and strictly increasing")
-    n = t.size
+    if t.size > 3:
+        coef = polynomial.polyfit(t - t[-1], np.eye(t.size), 2)
+        return coef[1]
+    return _lagrange_weights([float(x) for x in t])
+
+
+def _lagrange_weights(times: list[float]) -> NDArray[np.float64]:
+    """:func:`velocity_weights` for n <= 3 times (finite, strictly increasing, not checked).
+
+    The polynomial of degree n - 1 through the positions: its derivative at the latest time
+    is sum_k L_k'(0) x'_k, with L_k the Lagrange basis on the nodes tau = t - t_latest
+    (closed form; a linear solve costs far more for three points).
+    """
+    n = len(times)
     if n == 1:
         return np.zeros(1)
-    tau = t - t[-1]
-    if n > 3:
-        coef = polynomial.polyfit(tau, np.eye(n), 2)
-        return coef[1]
-    # The polynomial of degree n - 1 (n <= 3) through the positions: its derivative at the
-    # latest time is sum_k L_k'(0) x'_k, with L_k the Lagrange basis on the nodes tau
-    # (closed form; a linear solve costs far more for three points).
+    t_latest = times[-1]
     if n == 2:
-        g = 1.0 / float(tau[1] - tau[0])
+        g = 1.0 / (t_latest - times[0])
         return np.array([-g, g])
-    a, b = float(tau[0]), float(tau[1])  # tau[2] = 0
+    a, b = times[0] - t_latest, times[1] - t_latest  # tau[2] = 0
     return np.array([-b / ((a - b) * a), -a / ((b - a) * b), -1.0 / a - 1.0 / b])
 
 
@@ -118,9 +131,18 @@ def quadratic_velocity(
         raise ValueError(
             f"quadratic_velocity: positions must have shape ({w.size}, 3), got {p.shape}"
         )
+    return _weighted_velocity(w, p, position_sigma)
+
+
+def _weighted_velocity(
+    w: NDArray[np.float64], positions: NDArray[np.float64], position_sigma: float
+) -> tuple[NDArray[np.float64], float]:
+    """:func:`quadratic_velocity` from the weights ``w`` (n,) of :func:`velocity_weights`
+    and the positions (n, 3), not checked."""
     if w.size == 1:
         return np.zeros(3), float("inf")
-    return w @ p, float(position_sigma * np.sqrt(np.sum(w * w)))
+    w2 = (w * w).tolist()
+    return w @ positions, position_sigma * math.sqrt(sum(w2[1:], w2[0]))
 
 
 class TargetTracker:
@@ -154,7 +176,7 @@ class TargetTracker:
         """Fold in one scan taken at ``time`` (s, non-decreasing; a scan at the time of the
         previous one replaces its detection)."""
         time = float(time)
-        if not np.isfinite(time):
+        if not math.isfinite(time):
             raise ValueError(f"TargetTracker.update: time must be finite, got {time!r}")
         if self._last_time is not None and time < self._last_time:
             raise ValueError(
@@ -169,10 +191,12 @@ class TargetTracker:
             self._history.append((time, x))
             self._last_seen = x
             self._missed = 0
-            times = np.array([h[0] for h in self._history])
-            positions = np.array([h[1] for h in self._history])
-            self._velocity, self._sigma = quadratic_velocity(
-                times, positions, self.config.target_position_sigma
+            # quadratic_velocity on the history, whose times are finite and strictly
+            # increasing by construction: no checks.
+            self._velocity, self._sigma = _weighted_velocity(
+                _lagrange_weights([h[0] for h in self._history]),
+                np.array([h[1] for h in self._history]),
+                self.config.target_position_sigma,
             )
             return TargetEstimate(
                 True, True, x.copy(), self._velocity.copy(), self._sigma, 0, x.copy()
