@@ -32,6 +32,8 @@ PLANE_OBLIQUE.
 
 from __future__ import annotations
 
+import functools
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -47,7 +49,12 @@ from aerial_vantage.perception.scene import (
     OcclusionPlanes,
 )
 
-_OFFSETS = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc], dtype=np.intp)
+_OFFSETS_PAD = np.array(
+    [(dr + 1, dc + 1) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc], dtype=np.intp
+)
+"""(row, column) steps to the 8 neighbours of a ray, plus 1 (in an image padded by one ray)."""
+_LAYER_BIT = (1 << np.arange(8)).astype(np.uint8)
+"""Bit of each of the 8 chain layers (far direction, and near ray also a far ray)."""
 _EIGHT = np.ones((3, 3), dtype=bool)
 
 
@@ -93,22 +100,6 @@ def _merge_labels(n: int, a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[n
             root = nxt
 
 
-def _shrink_empty_runs(
-    index: NDArray[np.intp], size: int
-) -> tuple[NDArray[np.intp], int, NDArray[np.bool_]]:
-    """Map (size,) from the rows (or columns) 0..size-1 of an image whose occupied ones are
-    ``index`` to a smaller image that keeps every occupied one and the first empty one after
-    each occupied run (and the first); its size; and which ones were occupied. Pixels
-    adjacent before are adjacent after, pixels apart stay apart, the order is kept."""
-    occupied = np.zeros(size, dtype=bool)
-    occupied[index] = True
-    keep = occupied.copy()
-    keep[1:] |= occupied[:-1]
-    keep[0] = True
-    new = keep.cumsum() - 1
-    return new, int(new[-1]) + 1, occupied
-
-
 def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
     """Connected chains of near-side rays, one label per chain (step 1 of the module).
 
@@ -133,53 +124,61 @@ def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
     # next to the far end of its face) must not chain two edges side by side.
     direction = disc.direction.astype(np.intp)
     row, col = disc.near[:, 0], disc.near[:, 1]
-    far_mask = np.zeros((4, h, w), dtype=bool)
-    far_mask[direction, disc.far[:, 0], disc.far[:, 1]] = True
-    layer = 2 * direction + far_mask[direction, row, col]
-    n_layers = 8
+    # (Flat indices into the (4, h, w) far masks: cheaper than three index arrays.)
+    base = direction * (h * w)
+    far_mask = np.zeros(4 * h * w, dtype=bool)
+    far_mask[base + disc.far[:, 0] * w + disc.far[:, 1]] = True
+    layer = 2 * direction + far_mask[base + row * w + col]
+    n_layers = _LAYER_BIT.size
     px_layer, px_row, px_col = layer, row, col
     unknown = disc.unknown.ravel().nonzero()[0]
     if unknown.size:
-        # An unknown ray next to a chain joins it, so a single dropout does not cut it.
-        mask = np.zeros((n_layers, h, w), dtype=bool)
-        mask[layer, row, col] = True
-        ur, uc = np.divmod(unknown, w)
-        rr = ur[None, :] + _OFFSETS[:, 0:1]
-        cc = uc[None, :] + _OFFSETS[:, 1:2]
+        # An unknown ray next to a chain joins it, so a single dropout does not cut it. The
+        # layers of the near rays as bits of one image, padded by an empty ray on every side
+        # (across the seam of a 360 deg scan by the column on the other side).
+        code = np.zeros((h + 2, w + 2), dtype=np.uint8)
+        np.bitwise_or.at(code, (row + 1, col + 1), _LAYER_BIT.take(layer))
         if disc.wraps:
-            cc %= w
-        inside = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
-        touch = (mask[:, np.where(inside, rr, 0), np.where(inside, cc, 0)] & inside[None]).any(
-            axis=1
-        )
-        li, ui = touch.nonzero()
+            code[:, 0] = code[:, w]
+            code[:, w + 1] = code[:, 1]
+        ur, uc = np.divmod(unknown, w)
+        bits = np.bitwise_or.reduce(code[ur + _OFFSETS_PAD[:, 0:1], uc + _OFFSETS_PAD[:, 1:2]])
+        li, ui = np.unpackbits(bits[None], axis=0, bitorder="little").nonzero()
         px_layer = np.concatenate([layer, li])
-        px_row = np.concatenate([row, ur[ui]])
-        px_col = np.concatenate([col, uc[ui]])
-    # The layers, each cropped to its rows, stacked in one image with a blank row between
-    # layers, so that one 8-connected labelling never joins two layers.
-    lo = np.full(n_layers, h, dtype=np.intp)
-    hi = np.full(n_layers, -1, dtype=np.intp)
-    np.minimum.at(lo, px_layer, px_row)
-    np.maximum.at(hi, px_layer, px_row)
-    height = np.maximum(hi - lo + 1, 0)
-    offset = (height + 1).cumsum() - (height + 1)
-    px_stack_row = offset[px_layer] + px_row - lo[px_layer]
-    # Most of that image is empty: every run of empty rows or columns is shrunk to one, which
+        px_row = np.concatenate([row, ur.take(ui)])
+        px_col = np.concatenate([col, uc.take(ui)])
+    # The layers stacked in one image, each cropped to its rows, with a blank row between
+    # layers, so that one 8-connected labelling never joins two layers. Most of that image
+    # is empty: in each layer every run of empty rows or columns is shrunk to one, which
     # keeps 8-connectivity (and the raster order of the labels) exactly and makes the
-    # labelling several times cheaper.
-    rmap, n_rows, _ = _shrink_empty_runs(px_stack_row, int((height + 1).sum()))
-    cmap, n_cols, col_used = _shrink_empty_runs(px_col, w)
-    stack = np.zeros((n_rows, n_cols), dtype=bool)
-    stack[rmap[px_stack_row], cmap[px_col]] = True
+    # labelling several times cheaper. A blank row h closes every layer.
+    rows = np.zeros((n_layers, h + 1), dtype=bool)
+    rows[px_layer, px_row] = True
+    keep = rows.copy()
+    keep[:, 1:] |= rows[:, :-1]
+    rmap = keep.ravel().cumsum()
+    rmap -= 1
+    n_rows = int(rmap[-1]) + 1
+    px_img_row = rmap.take(px_layer * (h + 1) + px_row)
+    # Column 0 stays image column 0 in every layer.
+    cols = np.zeros((n_layers, w), dtype=bool)
+    cols[px_layer, px_col] = True
+    keep_c = cols.copy()
+    keep_c[:, 1:] |= cols[:, :-1]
+    keep_c[:, 0] = True
+    cmap = keep_c.cumsum(axis=1)
+    cmap -= 1
+    px_img_col = cmap.ravel().take(px_layer * w + px_col)
+    stack = np.zeros((n_rows, int(cmap[:, -1].max()) + 1), dtype=bool)
+    stack[px_img_row, px_img_col] = True
     lab, n = ndimage.label(stack, structure=_EIGHT)
-    chain = lab[rmap[px_stack_row[:m]], cmap[col]]
+    chain = lab[px_img_row[:m], px_img_col[:m]]
     if disc.wraps and w > 2:
         # Column w-1 borders column 0: merge chains touching across the seam (an empty end
-        # column has shrunk into its neighbour, but then holds no label to merge).
-        blank = np.zeros(n_rows, dtype=lab.dtype)
-        left = lab[:, cmap[0]] if col_used[0] else blank
-        right = lab[:, cmap[w - 1]] if col_used[w - 1] else blank
+        # column has shrunk into an empty neighbour, which holds no label to merge).
+        left = lab[:, 0]
+        row_layer = np.repeat(np.arange(n_layers), keep.sum(axis=1))
+        right = lab[np.arange(n_rows), cmap[:, w - 1].take(row_layer)]
         a = np.concatenate([right[1:], right, right[:-1]])
         b = np.concatenate([left[:-1], left, left[1:]])
         pair = (a > 0) & (b > 0) & (a != b)
@@ -200,17 +199,8 @@ _COV_FULL = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])
 """Where each of the 9 entries of the 3 x 3 covariance is in the upper triangle."""
 _COV_DIAG = np.array([0, 3, 5])
 """Where the diagonal of the 3 x 3 covariance is in the upper triangle."""
-
-
-def _segment_sums(
-    values: NDArray[np.float64], seg: NDArray[np.intp], k: int
-) -> NDArray[np.float64]:
-    """Per-segment sums (k, c) of the rows of ``values`` (n, c): one ``bincount`` over all
-    columns (bin ``c * seg + column``), each sum in the order of the rows, as a per-column
-    ``bincount`` adds them."""
-    c = values.shape[1]
-    bins = (seg * c)[:, None] + np.arange(c)
-    return np.bincount(bins.ravel(), values.ravel(), minlength=k * c).reshape(k, c)
+_SIX = np.arange(6)[:, None]
+"""Column numbers 0..5 of the upper triangle, as a column for broadcasting."""
 
 
 def _moments(
@@ -224,21 +214,28 @@ def _moments(
 ]:
     """Per-segment count (k,), mean (k, 3) and covariance (k, 3, 3) of the points X (n, 3),
     the points relative to their segment's mean (n, 3), and which covariances are non-zero
-    and finite (k,) (the rows :func:`_principal_axis` decomposes)."""
+    and finite (k,) (the rows :func:`_principal_axis` decomposes).
+
+    The per-segment sums are one ``bincount`` per moment over all columns at once, column
+    by column (bin ``column * k + segment``): each sum is in the order of the rows, as a
+    per-column ``bincount`` adds them. An empty segment has count 0, mean 0 and a zero
+    covariance."""
     cnt = np.bincount(seg, minlength=k).astype(np.float64)
-    safe = np.maximum(cnt, 1.0)[:, None]
-    mean = _segment_sums(X, seg, k) / safe
+    safe = np.maximum(cnt, 1.0)
+    bins = seg + _SIX * k
+    mean = (np.bincount(bins[:3].ravel(), X.T.ravel(), minlength=3 * k).reshape(3, k) / safe).T
     Y = X - mean.take(seg, axis=0)
-    products = Y.take(_COV_PAIRS[0], axis=1) * Y.take(_COV_PAIRS[1], axis=1)
-    upper = _segment_sums(products, seg, k) / safe
+    YT = Y.T
+    products = YT.take(_COV_PAIRS[0], axis=0) * YT.take(_COV_PAIRS[1], axis=0)
+    upper = np.bincount(bins.ravel(), products.ravel(), minlength=6 * k).reshape(6, k) / safe
     # A diagonal entry is a sum of squares: all three are 0 only if every product is (an
     # off-diagonal product of two numbers whose squares underflow underflows too), so the
     # covariance is zero exactly when its diagonal is; NaN counts as non-zero, then as
     # not finite.
-    good = upper.take(_COV_DIAG, axis=1).any(axis=1)
-    if not np.isfinite(upper).all():
-        good &= np.isfinite(upper).all(axis=1)
-    return cnt, mean, upper.take(_COV_FULL, axis=1).reshape(k, 3, 3), Y, good
+    good = upper.take(_COV_DIAG, axis=0).any(axis=0)
+    if not math.isfinite(upper.sum()):
+        good &= np.isfinite(upper).all(axis=0)
+    return cnt, mean, upper.T.take(_COV_FULL, axis=1).reshape(k, 3, 3), Y, good
 
 
 def principal_axis(C: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -287,10 +284,13 @@ def _principal_axis(
         v[:, 0] = 1.0
         return v
     w = np.linalg.eigh(C if n_good == k else C[good])[1][:, :, 2]
+    # The sign of each vector's largest component, picked from the flat copy.
+    w = np.ascontiguousarray(w)
     i = np.abs(w).argmax(axis=1)
-    w *= np.sign(w[np.arange(n_good), i])[:, None]
+    i += np.arange(0, 3 * n_good, 3)
+    w *= np.sign(w.ravel().take(i))[:, None]
     if n_good == k:
-        return np.ascontiguousarray(w)
+        return w
     v = np.zeros((k, 3))
     v[:, 0] = 1.0
     v[good] = w
@@ -325,10 +325,17 @@ def _line_error(
     -------
     (n,) float64
     """
-    out = np.abs(np.einsum("ij,ij->i", X, n))
+    out = np.einsum("ij,ij->i", X, n)
+    np.abs(out, out=out)
+    out /= tol_perp
     r_n = np.einsum("ij,ij->i", R, n)
-    within = np.sqrt(np.maximum(np.einsum("ij,ij->i", R, R) - r_n * r_n, 0.0))
-    return np.maximum(out / tol_perp, within / tol_along)
+    r_n *= r_n
+    within = np.einsum("ij,ij->i", R, R)
+    within -= r_n
+    np.maximum(within, 0.0, out=within)
+    np.sqrt(within, out=within)
+    within /= tol_along
+    return np.maximum(out, within, out=out)
 
 
 class EdgeFit(NamedTuple):
@@ -399,25 +406,86 @@ def split_chains(
         z = np.zeros((0, 3))
         return EdgeFit(seg, np.zeros(0, np.intp), z, z, np.zeros(0), np.zeros(0))
     V = P - o
+    tol_perp, tol_along = _tolerances(V, pixel_angle, config)
+    seg, ids, cnt, mean, ax, t_lo, t_hi, fin = _split_pieces(
+        V, tol_perp, tol_along, seg, int(seg.max()) + 1, config
+    )
+    order, renumber = _by_id(ids, fin & (cnt > 0))
+    return EdgeFit(
+        renumber.take(seg),
+        cnt.take(order).astype(np.intp),
+        mean.take(order, axis=0),
+        ax.take(order, axis=0),
+        t_lo.take(order),
+        t_hi.take(order),
+    )
+
+
+def _tolerances(
+    V: NDArray[np.float64], pixel_angle: float, config: PerceptionConfig
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Line tolerances (n,) out of G and within G of the points V (n, 3) relative to the
+    origin (m), as :func:`split_chains` states them."""
     dist = _norm(V)
     tol_perp = np.maximum(config.line_tol_abs, config.line_tol_px * pixel_angle * dist)
     tol_along = np.maximum(config.jump_abs_tol, config.line_tol_along_rel * dist)
+    return tol_perp, tol_along
+
+
+def _by_id(
+    ids: NDArray[np.intp], chosen: NDArray[np.bool_]
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The positions of the ``chosen`` pieces in the order of their ``ids`` (unique), and
+    the map (max id + 1,) from an id to its rank in that order (-1 for the others)."""
+    sel = chosen.nonzero()[0]
+    order = sel.take(ids.take(sel).argsort())
+    renumber = np.empty(int(ids.max()) + 1, dtype=np.intp)
+    renumber.fill(-1)
+    renumber[ids.take(order)] = np.arange(order.size)
+    return order, renumber
+
+
+def _split_pieces(
+    V: NDArray[np.float64],
+    tol_perp: NDArray[np.float64],
+    tol_along: NDArray[np.float64],
+    seg: NDArray[np.intp],
+    k: int,
+    config: PerceptionConfig,
+    min_count: int = 0,
+) -> tuple[NDArray, ...]:
+    """:func:`split_chains` of the points V (m, 3) relative to the origin, with their
+    tolerances (m,) and chain labels 0..k-1 (m,), already checked; ``seg`` is overwritten.
+
+    Every piece has an id: the chains 0..k-1, then each round's new pieces in the order of
+    the pieces they split from. A round works on the undecided pieces, numbered 0..k-1 in
+    the order of their ids: the pieces split in the round before, then the new pieces split
+    off them. A piece may be empty (a label without points, or a degenerate split): it is
+    never bent. Pieces with fewer than ``min_count`` points (never bent if ``min_count <=
+    max(3, min_support)``) get no line fit: axis e_x, for callers that drop them.
+
+    Returns
+    -------
+    seg : (m,) intp
+        Piece id of each point.
+    ids, cnt, mean, ax, t_lo, t_hi : (p,) intp, (p,) float64, (p, 3), (p, 3), (p,), (p,)
+        Every piece of every round (a piece split in a round comes again in the next): its
+        id, count and line, as in :class:`EdgeFit`.
+    fin : (p,) bool
+        Which of them are final: not split (empty pieces included).
+    """
     min_split = max(3, config.min_support)
-    next_id = int(seg.max()) + 1
-    # The undecided points: their positions in P (``active``), their points relative to the
-    # origin and their tolerances.
-    active = np.arange(P.shape[0])
-    X, tp, ta = V, tol_perp, tol_along
+    ids = np.arange(k)
+    next_id = k
+    # The undecided points: their positions in V (``active``, None for all), their points
+    # relative to the origin, their tolerances and their pieces' local numbers.
+    active = None
+    X, tp, ta, s = V, tol_perp, tol_along, seg
     done: list[tuple[NDArray, ...]] = []
     for round_ in range(config.max_split_rounds + 1):
-        # Local numbers 0..k-1 of the undecided pieces.
-        seg_a = seg.take(active)
-        present = np.zeros(next_id, dtype=bool)
-        present[seg_a] = True
-        ids = present.nonzero()[0]
-        k = ids.size
-        s = seg_a if k == next_id else (present.cumsum() - 1).take(seg_a)
         cnt, mean, cov, Y, nonzero = _moments(X, s, k)
+        if min_count:
+            nonzero &= cnt >= min_count
         ax = _principal_axis(cov, nonzero)
         ax_s = ax.take(s, axis=0)
         t = np.einsum("ij,ij->i", Y, ax_s)
@@ -431,8 +499,10 @@ def split_chains(
         bad &= cnt >= min_split
         if round_ == config.max_split_rounds:
             bad[:] = False
-        t_min = np.full(k, np.inf)
-        t_max = np.full(k, -np.inf)
+        t_min = np.empty(k)
+        t_min.fill(np.inf)
+        t_max = np.empty(k)
+        t_max.fill(-np.inf)
         np.minimum.at(t_min, s, t)
         np.maximum.at(t_max, s, t)
         n_bad = np.count_nonzero(bad)
@@ -441,17 +511,17 @@ def split_chains(
         if n_bad == 0:
             break
         # Chord between the extreme points of each bent piece; split at the farthest point.
-        # Only the points of bent pieces (``b``, positions in ``active``) take part.
+        # Only the points of bent pieces (``b``, positions in the round's points) take part;
+        # of equal extremes (or farthest points) the last one counts.
         b = bad.take(s).nonzero()[0]
         s_b, t_b, X_b = s.take(b), t.take(b), X.take(b, axis=0)
         tp_b, ta_b = tp.take(b), ta.take(b)
-        n_loc = np.arange(b.size)
         i_min = np.zeros(k, dtype=np.intp)
         i_max = np.zeros(k, dtype=np.intp)
-        at_min = t_b == t_min.take(s_b)
-        at_max = t_b == t_max.take(s_b)
-        i_min[s_b[at_min]] = n_loc[at_min]
-        i_max[s_b[at_max]] = n_loc[at_max]
+        at = (t_b == t_min.take(s_b)).nonzero()[0]
+        i_min[s_b.take(at)] = at
+        at = (t_b == t_max.take(s_b)).nonzero()[0]
+        i_max[s_b.take(at)] = at
         x_min, x_max = X_b.take(i_min, axis=0), X_b.take(i_max, axis=0)
         A = x_min.take(s_b, axis=0)
         ab = x_max.take(s_b, axis=0)
@@ -462,11 +532,12 @@ def split_chains(
         ab *= lam[:, None]
         np.subtract(Q, ab, out=ab)
         chord_err = _line_error(X_b, ab, n_c, tp_b, ta_b)
-        cmax = np.full(k, -1.0)
+        cmax = np.empty(k)
+        cmax.fill(-1.0)
         np.maximum.at(cmax, s_b, chord_err)
         i_split = np.zeros(k, dtype=np.intp)
-        at_c = chord_err == cmax.take(s_b)
-        i_split[s_b[at_c]] = n_loc[at_c]
+        at = (chord_err == cmax.take(s_b)).nonzero()[0]
+        i_split[s_b.take(at)] = at
         by_side = bad & ((i_split == i_min) | (i_split == i_max) | (cmax <= 1.0))
         move = t_b > t_b.take(i_split).take(s_b)
         if np.count_nonzero(by_side):
@@ -475,25 +546,19 @@ def split_chains(
             ax2 = _principal_axis(cov - lam1[:, None, None] * ax[:, :, None] * ax[:, None, :])
             side = np.einsum("ij,ij->i", Y.take(b, axis=0), ax2.take(s_b, axis=0)) > 0.0
             move = np.where(by_side.take(s_b), side, move)
-        new_id = next_id + bad.cumsum() - 1
+        # The j-th bent piece keeps local number j and id, its moved points form the piece
+        # n_bad + j with the id next_id + j.
+        rank = bad.cumsum() - 1
+        r_b = rank.take(s_b)
+        active = b if active is None else active.take(b)
+        seg[active[move]] = r_b[move] + next_id
+        ids = np.concatenate([ids.compress(bad), np.arange(next_id, next_id + n_bad)])
         next_id += n_bad
-        active = active.take(b)
-        seg[active[move]] = new_id.take(s_b[move])
-        X, tp, ta = X_b, tp_b, ta_b
-    fin = np.concatenate([d[-1] for d in done])
-    ids, cnt, mean, ax, t_lo, t_hi = (
-        np.concatenate(c).compress(fin, axis=0) for c in list(zip(*done, strict=True))[:-1]
-    )
-    order = ids.argsort()
-    renumber = np.full(next_id, -1, dtype=np.intp)
-    renumber[ids[order]] = np.arange(ids.size)
-    return EdgeFit(
-        renumber[seg],
-        cnt[order].astype(np.intp),
-        mean.take(order, axis=0),
-        ax.take(order, axis=0),
-        t_lo[order],
-        t_hi[order],
+        k = 2 * n_bad
+        X, tp, ta, s = X_b, tp_b, ta_b, r_b + move * n_bad
+    return (
+        seg,
+        *(np.concatenate(c) for c in list(zip(*done, strict=True))),
     )
 
 
@@ -516,11 +581,20 @@ def plane_kinds(n_hat: NDArray[np.float64], tolerance_deg: float) -> NDArray[np.
     if n_hat.ndim != 2 or n_hat.shape[1] != 3:
         raise ValueError(f"plane_kinds: n_hat must have shape (n, 3), got {n_hat.shape}")
     nz = np.abs(n_hat[:, 2])
-    tol = np.deg2rad(tolerance_deg)
-    kind = np.full(n_hat.shape[0], PLANE_OBLIQUE, dtype=np.int8)
-    kind[nz >= np.cos(tol)] = PLANE_HORIZONTAL
-    kind[nz <= np.sin(tol)] = PLANE_VERTICAL
+    cos_tol, sin_tol = _cos_sin_deg(tolerance_deg)
+    kind = np.empty(n_hat.shape[0], dtype=np.int8)
+    kind.fill(PLANE_OBLIQUE)
+    kind[nz >= cos_tol] = PLANE_HORIZONTAL
+    kind[nz <= sin_tol] = PLANE_VERTICAL
     return kind
+
+
+@functools.lru_cache(maxsize=16)
+def _cos_sin_deg(angle_deg: float) -> tuple[np.float64, np.float64]:
+    """cos and sin of an angle in degrees, as NumPy computes them; cached, since the
+    configured angles are few."""
+    angle = np.deg2rad(angle_deg)
+    return np.cos(angle), np.sin(angle)
 
 
 def _point_segment_distance(
@@ -567,21 +641,24 @@ def occlusion_planes(
         raise ValueError(f"occlusion_planes: origin must be a finite (3,) vector, got {origin!r}")
     if len(disc) == 0:
         return OcclusionPlanes.empty(o)
-    chains, _ = label_chains(disc)
-    fit = split_chains(disc.point, chains, o, pixel_angle, config)
+    chains, n_chains = label_chains(disc)
+    V = disc.point - o
+    tol_perp, tol_along = _tolerances(V, pixel_angle, config)
+    # split_chains, without the pieces too small to become planes.
+    piece, ids, cnt, mean, axis, t_lo, t_hi, fin = _split_pieces(
+        V, tol_perp, tol_along, chains, n_chains, config, config.min_support
+    )
     # Only pieces with enough support become planes.
-    good = (fit.count >= config.min_support).nonzero()[0]
+    good, renumber = _by_id(ids, fin & (cnt >= config.min_support))
     if good.size == 0:
         return OcclusionPlanes.empty(o)
     k = good.size
-    renumber = np.full(fit.count.size, -1, dtype=np.intp)
-    renumber[good] = np.arange(k)
-    seg = renumber[fit.piece]
+    seg = renumber.take(piece)
     on = seg >= 0
-    cnt = fit.count[good]
-    mean, axis = fit.mean.take(good, axis=0), fit.axis.take(good, axis=0)
-    e0 = mean + fit.t_lo[good, None] * axis
-    e1 = mean + fit.t_hi[good, None] * axis
+    cnt = cnt.take(good).astype(np.intp)
+    mean, axis = mean.take(good, axis=0), axis.take(good, axis=0)
+    e0 = mean + t_lo.take(good)[:, None] * axis
+    e1 = mean + t_hi.take(good)[:, None] * axis
 
     # G through x and B_e; visible side: the far rays (which pass B_e) lie on +n_hat.
     normal = _cross(e0, e1)
@@ -622,7 +699,7 @@ def occlusion_planes(
     # dropped, and the better plane is extended over it.
     q = len(idx)
     if q > 1:
-        ii, jj = (n_hat @ n_hat.T >= np.cos(np.deg2rad(config.duplicate_angle_deg))).nonzero()
+        ii, jj = (n_hat @ n_hat.T >= _cos_sin_deg(config.duplicate_angle_deg)[0]).nonzero()
         upper = jj > ii  # each pair once, the better supported plane first
         ii, jj = ii[upper], jj[upper]
         if ii.size:
