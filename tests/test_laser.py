@@ -118,6 +118,50 @@ def test_sweep_casts_columns_from_the_moving_pose():
     assert np.unique(scan.times).size == sim.n_substeps
 
 
+class _CastOnly:
+    """MuJoCo rays through the plain ``cast`` only: the laser cannot cast into its buffers."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def cast(self, origin, directions):
+        return self.inner.cast(origin, directions)
+
+
+@pytest.mark.parametrize(
+    "noise, dropout, min_range",
+    [(0.0, 0.0, 0.3), (0.0, 0.0, 8.0), (0.0, 0.05, 0.3), (0.02, 0.05, 8.0)],
+)
+def test_casting_into_the_laser_buffers_gives_the_scans_of_plain_casts(noise, dropout, min_range):
+    """Unequal column groups (514 columns in 20), a turning sensor, with and without noise,
+    dropouts and hits nearer than the minimum range: the laser's group-major buffers give
+    every field of every scan exactly as plain casts do."""
+    from dataclasses import fields, replace
+
+    from aerial_vantage.config import load_world
+
+    sensor = LaserConfig(
+        azimuth_resolution_deg=0.7, noise_sigma=noise, dropout=dropout, min_range=min_range
+    )
+    world = replace(load_world("urban_blocks"), sensor=sensor)
+    sims = [Simulation(world, seed=2) for _ in range(2)]
+    sims[1].caster = _CastOnly(sims[1].caster)
+    sims[1].reset(2)
+    widths = {len(g) for g in sims[0].laser.groups}
+    assert len(widths) == 2
+    for k in range(3):
+        a, b = (s.step(np.array([1.0, 0.4 * k, 0.2]), 0.5) for s in sims)
+        for f in fields(a):
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            if isinstance(x, np.ndarray):
+                assert x.dtype == y.dtype and x.shape == y.shape, f.name
+                assert x.tobytes() == y.tobytes(), f.name
+            else:
+                assert x == y, f.name
+        assert a.target_mask.any() and np.isinf(a.ranges).any()
+        assert np.isnan(a.ranges).any() == (dropout > 0 or min_range > 1.0)
+
+
 class _Unbounded:
     """A split caster without moving-body bounds: the laser casts every group."""
 

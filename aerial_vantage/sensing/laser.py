@@ -10,6 +10,10 @@ Sweeping: the image's columns are split into ``n_groups`` contiguous groups; gro
 cast from the pose the tracker has at the ``k``-th physics sub-step of the sweep period, so
 a fast tracker sees a slightly skewed scan, as a real sweeping laser does. The sensor is
 gimballed: only its heading (yaw) follows the body; rows stay at fixed world elevations.
+
+Layout: the casts work on group-major buffers (group ``k``'s rays, row by row, contiguous),
+so that each sub-step hands its rays to the backend and gets the hits back without a copy;
+the sweep's end gathers them into the (h, w) image once.
 """
 
 from __future__ import annotations
@@ -40,6 +44,23 @@ class RayCaster(Protocol):
         geom : (n,) int32
             Id of the hit geom, -1 for a miss.
         """
+
+
+class IntoCaster(RayCaster, Protocol):
+    """A backend that can also write a cast into buffers it is given (optional): the laser
+    then casts each group straight into its own arrays."""
+
+    def cast_into(
+        self,
+        origin: NDArray[np.float64],
+        directions: NDArray[np.float64],
+        dist: NDArray[np.float64],
+        geom: NDArray[np.int32],
+    ) -> None:
+        """Like :meth:`RayCaster.cast`, into the contiguous ``dist`` (n,) float64 and ``geom``
+        (n,) int32, except that a miss's distance is left unspecified (``geom`` -1 marks it;
+        a hit's distance is never NaN); ``origin`` (3,) and ``directions`` (n, 3) are
+        contiguous float64."""
 
 
 class SplitCaster(RayCaster, Protocol):
@@ -145,6 +166,56 @@ def sensor_directions(
     return out
 
 
+class _GroupLayout:
+    """Where each column group's rays sit in the laser's group-major buffers.
+
+    Group ``k`` (columns ``c0:c1``) holds its ``h * (c1 - c0)`` rays row by row, at ray
+    offset ``h * c0``: the order in which the image's block ``[:, c0:c1]`` flattens. Moving
+    between the image and a buffer copies each (row, group) run of columns as one opaque
+    record, one call per run of equally wide groups (``np.array_split`` makes at most two).
+    """
+
+    def __init__(self, h: int, groups: list[NDArray[np.int64]]) -> None:
+        self.h = h
+        self.w = int(groups[-1][-1]) + 1
+        self.columns = [(int(c[0]), int(c[-1]) + 1) for c in groups]
+        self.rays = [(h * c0, h * c1) for c0, c1 in self.columns]
+        self.widths = np.array([c1 - c0 for c0, c1 in self.columns])
+        self.runs: list[tuple[int, int, int, int]] = []  # (c0, c1, groups, width)
+        for c0, c1 in self.columns:
+            last = self.runs[-1] if self.runs else None
+            if last is not None and last[3] == c1 - c0:
+                self.runs[-1] = (last[0], c1, last[2] + 1, last[3])
+            else:
+                self.runs.append((c0, c1, 1, c1 - c0))
+
+    def records(self, buffer: NDArray) -> list[tuple[int, int, np.dtype, NDArray]]:
+        """Per run of ``buffer`` (h*w, ...) (group-major, kept by the caller): its span of
+        an image row's values, the record dtype and the buffer's part as (h, groups)
+        records, for :meth:`to_image` and :meth:`to_groups`."""
+        h = self.h
+        m = buffer.size // (h * self.w)  # values per ray: 1, or 3 for a direction
+        flat = buffer.reshape(-1)
+        out = []
+        for c0, c1, n, width in self.runs:
+            record = np.dtype((np.void, width * m * buffer.itemsize))
+            grouped = flat[h * c0 * m : h * c1 * m].reshape(n, h, width * m).view(record)
+            out.append((c0 * m, c1 * m, record, grouped.reshape(n, h).T))
+        return out
+
+    def to_image(self, records: list, image: NDArray) -> None:
+        """Copy a buffer (its :meth:`records`) into ``image`` (h, w, ...), C-contiguous."""
+        rows = image.reshape(self.h, -1)
+        for lo, hi, record, grouped in records:
+            np.copyto(rows[:, lo:hi].view(record), grouped)
+
+    def to_groups(self, image: NDArray, records: list) -> None:
+        """Copy ``image`` (h, w, ...), C-contiguous, into a buffer (its :meth:`records`)."""
+        rows = image.reshape(self.h, -1)
+        for lo, hi, record, grouped in records:
+            np.copyto(grouped, rows[:, lo:hi].view(record))
+
+
 class Laser:
     """Sweeping range sensor producing :class:`RangeScan`.
 
@@ -176,20 +247,51 @@ class Laser:
         self.rng = rng
         self.azimuths, self.elevations = ray_grid(config)
         h, w = self.elevations.size, self.azimuths.size
+        self._shape = (h, w)
         self.n_groups = max(1, min(int(n_groups), w)) if config.sweep else 1
         self.groups = np.array_split(np.arange(w), self.n_groups)
-        self._dist = np.full((h, w), np.inf)
-        self._geom = np.full((h, w), -1, dtype=np.int32)
-        self._origins = np.zeros((w, 3))
-        self._times = np.zeros(w)
-        self._dirs = sensor_directions(self.azimuths, self.elevations)
+        self._layout = layout = _GroupLayout(h, self.groups)
+        # The group-major buffers: directions of the current heading, and the latest hits.
+        self._ray_dirs = np.empty((h * w, 3))
+        self._ray_dist = np.full(h * w, np.inf)
+        self._ray_geom = np.full(h * w, -1, dtype=np.int32)
+        self._group_dirs = [self._ray_dirs[r0:r1] for r0, r1 in layout.rays]
+        for d in self._group_dirs:
+            d.flags.writeable = False  # a backend only reads them
+        self._group_dist = [self._ray_dist[r0:r1] for r0, r1 in layout.rays]
+        self._group_geom = [self._ray_geom[r0:r1] for r0, r1 in layout.rays]
+        self._dirs_records = layout.records(self._ray_dirs)
+        self._dist_records = layout.records(self._ray_dist)
+        self._geom_records = layout.records(self._ray_geom)
+        self._group_origins = np.zeros((self.n_groups, 3))
+        self._group_times = np.zeros(self.n_groups)
+        # A direction is a factor of its row times one of its column and the heading,
+        # (cos e, cos e, sin e) * (cos a, sin a, 1): sensor_directions' values, one multiply.
+        ce, se = np.cos(self.elevations), np.sin(self.elevations)
+        rows = np.empty((h, w, 3))
+        rows[..., 0] = rows[..., 1] = ce[:, None]
+        rows[..., 2] = se[:, None]
+        self._row_factors = rows.reshape(h, 3 * w)
+        self._col_factors = np.ones((w, 3))
+        self._finite_grid = bool(np.isfinite(self.azimuths).all()) and bool(
+            np.isfinite(self.elevations).all()
+        )
         self._heading = 0.0
-        # Geom id + 1 -> is a target geom (ids past the table clip to its last, False, entry).
-        self._is_target = np.zeros(int(self.target_geoms.max(initial=-1)) + 3, dtype=bool)
-        self._is_target[self.target_geoms + 1] = True
+        self._dirs = self._directions(0.0)
+        layout.to_groups(self._dirs, self._dirs_records)
+        # The target's geoms as a range lo..lo+span, and which ids inside it belong to it.
+        ids = np.unique(self.target_geoms)
+        ids = ids[ids >= 0]
+        self._target_lo = np.int32(ids[0] if ids.size else 0)
+        self._target_span = np.uint32(ids[-1] - ids[0] if ids.size else 0)
+        self._target_table = np.zeros(int(self._target_span) + 1, dtype=bool)
+        self._target_table[ids - self._target_lo] = True
+        self._target_any = bool(ids.size)
+        self._target_dense = bool(self._target_table.all())
         self._split = callable(getattr(caster, "cast_static", None)) and callable(
             getattr(caster, "cast_dynamic", None)
         )
+        self._into = not self._split and callable(getattr(caster, "cast_into", None))
         self._spheres = getattr(caster, "moving_spheres", None) if self._split else None
         if not callable(self._spheres):
             self._spheres = None
@@ -199,7 +301,7 @@ class Laser:
         ]
         self._elevation_range = (float(self.elevations[0]), float(self.elevations[-1]))
         self.groups_skipped = 0
-        self._moving_columns: list[tuple[int, int]] = []
+        self._moving_groups: list[int] = []
         self.rays_cast = 0
         self.sense_seconds = 0.0
         """Time (s) spent in the laser: the ray directions of each new heading, the casts
@@ -208,40 +310,55 @@ class Laser:
     @property
     def shape(self) -> tuple[int, int]:
         """(h, w) of the range image."""
-        return self._dist.shape  # type: ignore[return-value]
+        return self._shape
+
+    def _directions(self, heading: float) -> NDArray[np.float64]:
+        """(h, w, 3) float64 unit directions for ``heading``, frozen: the same values as
+        :func:`sensor_directions` (each component is the same single product, the vertical
+        one ``sin e * 1``), built by one contiguous multiply."""
+        a = self.azimuths + heading
+        np.cos(a, out=self._col_factors[:, 0])
+        np.sin(a, out=self._col_factors[:, 1])
+        h, w = self._shape
+        out = np.empty((h, w, 3))
+        np.multiply(self._row_factors, self._col_factors.reshape(1, 3 * w), out=out.reshape(h, -1))
+        out.flags.writeable = False  # shared by every scan of this heading
+        if self._finite_grid and math.isfinite(heading):
+            mark_directions_checked(out)  # unit by construction: cos^2 + sin^2
+        return out
 
     def begin(self, heading: float) -> None:
         """Start a sweep with the sensor at ``heading`` (rad)."""
         t0 = perf_counter()
         if heading != self._heading:
-            self._dirs = sensor_directions(self.azimuths, self.elevations, heading)
+            self._dirs = self._directions(heading)
             self._heading = heading
+            self._layout.to_groups(self._dirs, self._dirs_records)
         self.sense_seconds += perf_counter() - t0
 
     def cast_group(self, k: int, origin: NDArray[np.float64], time: float) -> None:
         """Cast the columns of group ``k`` from ``origin`` at ``time``."""
-        cols = self.groups[k]
-        c0, c1 = int(cols[0]), int(cols[-1]) + 1
         t0 = perf_counter()
         origin = np.asarray(origin, dtype=np.float64)
-        if self._split and not self._group_may_see_moving(k, origin):
-            self._dist[:, c0:c1] = np.inf
-            self._geom[:, c0:c1] = -1
-            self.groups_skipped += 1
+        if self._into:
+            self.caster.cast_into(  # type: ignore[attr-defined]
+                origin, self._group_dirs[k], self._group_dist[k], self._group_geom[k]
+            )
+            self.rays_cast += self._group_dist[k].size
+        elif self._split and not self._group_may_see_moving(k, origin):
+            self.groups_skipped += 1  # the static image alone will hold these columns
         else:
-            dirs = np.ascontiguousarray(self._dirs[:, c0:c1].reshape(-1, 3))
             if self._split:  # the static image is cast in finish(), from these origins
-                dist, geom = self.caster.cast_dynamic(origin, dirs)
-                self._moving_columns.append((c0, c1))
+                dist, geom = self.caster.cast_dynamic(origin, self._group_dirs[k])  # type: ignore[attr-defined]
+                self._moving_groups.append(k)
             else:
-                dist, geom = self.caster.cast(origin, dirs)
+                dist, geom = self.caster.cast(origin, self._group_dirs[k])
                 self.rays_cast += dist.size
-            h = self._dist.shape[0]
-            self._dist[:, c0:c1] = dist.reshape(h, c1 - c0)
-            self._geom[:, c0:c1] = geom.reshape(h, c1 - c0)
+            self._group_dist[k][:] = dist
+            self._group_geom[k][:] = geom
+        self._group_origins[k] = origin
+        self._group_times[k] = time
         self.sense_seconds += perf_counter() - t0
-        self._origins[c0:c1] = origin
-        self._times[c0:c1] = time
 
     def _group_may_see_moving(self, k: int, origin: NDArray[np.float64]) -> bool:
         """False only if no ray of group ``k`` can meet a moving body's bounding sphere (a
@@ -260,53 +377,98 @@ class Laser:
         """Apply the sensor model (limits, noise, dropouts) and return the scan."""
         t0 = perf_counter()
         cfg = self.config
+        origins = self._group_origins.repeat(self._layout.widths, axis=0)
         if self._split:
-            self._cast_static()
-        r = self._dist.copy()
-        if cfg.noise_sigma > 0:
-            # One draw per ray, used only on hits: the random stream does not depend on how
-            # many far hits a backend happens to report beyond the range.
-            hit = np.isfinite(r)
-            r[hit] += self.rng.normal(0.0, cfg.noise_sigma, size=r.shape)[hit]
-        # A miss (inf) stays one and NaN compares False: only hits change.
-        r[r > cfg.max_range] = np.inf
-        r[r < cfg.min_range] = np.nan
+            r, geom = self._static_image(origins)
+        else:
+            r = np.empty(self._shape)
+            geom = np.empty(self._shape, dtype=np.int32)
+            self._layout.to_image(self._dist_records, r)
+            self._layout.to_image(self._geom_records, geom)
+        # Raw hits of an IntoCaster, without noise: a range ends non-finite exactly where
+        # ``lost`` is set (no return, too near or dropped), as a hit's distance is a number.
+        raw = self._into and cfg.noise_sigma <= 0
+        if raw:
+            # A miss (geom -1) and a hit beyond the range both end as no return (inf).
+            lost = r > cfg.max_range
+            lost |= geom < 0
+            np.copyto(r, np.inf, where=lost)
+        else:
+            if self._into:
+                np.copyto(r, np.inf, where=geom < 0)
+            if cfg.noise_sigma > 0:
+                # One draw per ray, used only on hits: the random stream does not depend on
+                # how many far hits a backend happens to report beyond the range.
+                noise = self.rng.normal(0.0, cfg.noise_sigma, size=r.shape)
+                np.add(r, noise, out=r, where=np.isfinite(r))
+            # A miss (inf) stays one and NaN compares False: only hits change.
+            np.copyto(r, np.inf, where=r > cfg.max_range)
+        near = r < cfg.min_range
+        if near.any():
+            np.copyto(r, np.nan, where=near)
         if cfg.dropout > 0:
-            r[self.rng.random(r.shape) < cfg.dropout] = np.nan
-        geom = np.where(np.isfinite(r), self._geom, np.int32(-1))
-        target = self._is_target.take(geom + 1, mode="clip")
-        self.sense_seconds += perf_counter() - t0
-        return RangeScan(
-            origins=self._origins.copy(),
+            drop = self.rng.random(r.shape) < cfg.dropout
+            np.copyto(r, np.nan, where=drop)
+            if raw:
+                lost |= drop
+        if raw:
+            lost |= near
+        else:
+            lost = np.isfinite(r)
+            np.logical_not(lost, out=lost)
+        np.copyto(geom, np.int32(-1), where=lost)
+        scan = RangeScan(
+            origins=origins,
             directions=self._dirs,
             ranges=r,
             geom_ids=geom,
-            target_mask=target,
+            target_mask=self._target_mask(geom),
             azimuths=self.azimuths,
             elevations=self.elevations,
-            times=self._times.copy(),
+            times=self._group_times.repeat(self._layout.widths),
             heading=self._heading,
             min_range=cfg.min_range,
             max_range=cfg.max_range,
             fov=min(math.radians(cfg.fov_deg), 2 * math.pi),
         )
+        self.sense_seconds += perf_counter() - t0
+        return scan
 
-    def _cast_static(self) -> None:
-        """The static image in one call, each ray from its column's origin, merged with the
-        moving bodies cast during the sweep (the nearer hit wins)."""
-        h, w = self._dist.shape
-        origins = np.broadcast_to(self._origins[None], (h, w, 3)).reshape(-1, 3)
-        dist, geom = self.caster.cast_static(origins, self._dirs.reshape(-1, 3))  # type: ignore[attr-defined]
-        dist, geom = dist.reshape(h, w), geom.reshape(h, w)
+    def _target_mask(self, geom: NDArray[np.int32]) -> NDArray[np.bool_]:
+        """(h, w) bool: where ``geom`` is one of the target's geoms. Ids below the range's
+        start (-1 included) wrap to huge unsigned offsets, so one comparison bounds both
+        ends; a target whose ids leave gaps looks its few in-range rays up."""
+        if not self._target_any:
+            return np.zeros(geom.shape, dtype=bool)
+        offset = (geom - self._target_lo).view(np.uint32)
+        mask = offset <= self._target_span
+        if not self._target_dense:
+            idx = np.flatnonzero(mask)
+            mask.flat[idx] = self._target_table[offset.flat[idx]]
+        return mask
+
+    def _static_image(
+        self, origins: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+        """The static image (h, w) cast in one call, each ray from its column's origin,
+        merged with the moving bodies cast during the sweep (the nearer hit wins)."""
+        h, w = self._shape
+        rays = np.broadcast_to(origins[None], (h, w, 3)).reshape(-1, 3)
+        s_dist, s_geom = self.caster.cast_static(rays, self._dirs.reshape(-1, 3))  # type: ignore[attr-defined]
+        dist = np.empty((h, w))
+        geom = np.empty((h, w), dtype=np.int32)
+        np.copyto(dist, s_dist.reshape(h, w))
+        np.copyto(geom, s_geom.reshape(h, w))
         # Only the groups cast against the moving bodies can hold a nearer moving hit.
-        for c0, c1 in self._moving_columns:
-            moving = self._dist[:, c0:c1]
+        for k in self._moving_groups:
+            c0, c1 = self._layout.columns[k]
+            moving = self._group_dist[k].reshape(h, c1 - c0)
             nearer = moving < dist[:, c0:c1]
             np.copyto(dist[:, c0:c1], moving, where=nearer)
-            np.copyto(geom[:, c0:c1], self._geom[:, c0:c1], where=nearer)
-        self._moving_columns.clear()
-        self.rays_cast += dist.size
-        self._dist, self._geom = dist, geom
+            np.copyto(geom[:, c0:c1], self._group_geom[k].reshape(h, c1 - c0), where=nearer)
+        self._moving_groups.clear()
+        self.rays_cast += h * w
+        return dist, geom
 
     def sweep(self, origin: NDArray[np.float64], heading: float, time: float) -> RangeScan:
         """A whole sweep from one pose (all groups at once)."""

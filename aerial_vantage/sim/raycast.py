@@ -41,22 +41,39 @@ class MujocoRayCaster:
         """Distances (n,) (inf = miss) and geom ids (n,) (-1 = miss) of unit ``directions``."""
         n = directions.shape[0]
         dist, geom = np.empty(n), np.empty(n, dtype=np.int32)
+        self.cast_into(
+            np.asarray(origin, dtype=np.float64),
+            np.ascontiguousarray(directions, dtype=np.float64),
+            dist,
+            geom,
+        )
+        dist[geom < 0] = np.inf
+        return dist, geom
+
+    def cast_into(
+        self,
+        origin: NDArray[np.float64],
+        directions: NDArray[np.float64],
+        dist: NDArray[np.float64],
+        geom: NDArray[np.int32],
+    ) -> None:
+        """:meth:`cast` into the contiguous ``dist`` (n,) float64 and ``geom`` (n,) int32,
+        leaving a miss's distance as ``mj_multiRay`` reports it (-1); ``origin`` (3,) and
+        ``directions`` (n, 3) must be contiguous float64."""
         mujoco.mj_multiRay(
             self.model,
             self.data,
-            np.asarray(origin, dtype=np.float64),
-            np.ascontiguousarray(directions, dtype=np.float64).ravel(),
+            origin,
+            directions.reshape(-1),
             self.groups,
             1,
             self.exclude_body,
             geom,
             dist,
             None,
-            n,
+            dist.shape[0],
             self.cutoff,
         )
-        dist[geom < 0] = np.inf
-        return dist, geom
 
 
 def segment_clear(
