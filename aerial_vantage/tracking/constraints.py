@@ -239,8 +239,14 @@ def obstacle_feasible(
     # pass, |x - o|² as |o|² - 2 o·x + |x|², costs less than forming x - o for every point;
     # its rounding lies far below the _CULL_MARGIN added to the reach, so it keeps every
     # point that can, and the extra ones it keeps are feasible.
-    vmax = math.sqrt(np.einsum("ij,ij->i", c, c).max())
-    reach = safe_radius + vmax * dt + braking_distance(vmax, max_accel) + TOL.length
+    if c.shape[0] == 1:  # one candidate (the request): its speed on floats
+        vx, vy, vz = c[0].tolist()
+        vmax = math.sqrt(vx * vx + vy * vy + vz * vz)
+    else:
+        vmax = math.sqrt(np.einsum("ij,ij->i", c, c).max())
+    # braking_distance(vmax) on a float; reach bounds the cull only, which its margin makes
+    # insensitive to rounding.
+    reach = safe_radius + vmax * dt + vmax * vmax / (2.0 * max(max_accel, TOL.speed)) + TOL.length
     near = (o * o) @ _ONES3 - 2.0 * (o @ x) < (reach + _CULL_MARGIN) ** 2 - x.dot(x)
     if not np.count_nonzero(near):
         return np.ones(c.shape[0], dtype=bool)

@@ -177,10 +177,7 @@ def heading_density(theta: ArrayLike, phi: ArrayLike, model: HeadingModel) -> ND
         Azimuth and zenith (rad).
     """
     theta = np.asarray(theta, dtype=np.float64)
-    phi = np.asarray(phi, dtype=np.float64)
-    s = max(model.sigma, TOL.angle)
-    z = 0.5 * (erf((np.pi - model.phi_v) / (_SQRT2 * s)) - erf(-model.phi_v / (_SQRT2 * s)))
-    p_phi = np.exp(-0.5 * ((phi - model.phi_v) / s) ** 2) / (_SQRT_TWO_PI * s * max(z, 1e-300))
+    p_phi = _zenith_density(np.asarray(phi, dtype=np.float64), model)
     if model.azimuth == AZIMUTH_UNIFORM:
         # a constant; an array only where theta widens the result's shape
         p_theta = 1.0 / _TWO_PI
@@ -193,6 +190,14 @@ def heading_density(theta: ArrayLike, phi: ArrayLike, model: HeadingModel) -> ND
             _SQRT_TWO_PI * st
         )
     return p_phi * p_theta
+
+
+def _zenith_density(phi: NDArray[np.float64], model: HeadingModel) -> NDArray[np.float64]:
+    """p(φ) of :func:`heading_density` (eq. 5.11): the zenith Gaussian N(φ_v, σ) truncated to
+    [0, π], per radian."""
+    s = max(model.sigma, TOL.angle)
+    z = 0.5 * (erf((np.pi - model.phi_v) / (_SQRT2 * s)) - erf(-model.phi_v / (_SQRT2 * s)))
+    return np.exp(-0.5 * ((phi - model.phi_v) / s) ** 2) / (_SQRT_TWO_PI * s * max(z, 1e-300))
 
 
 def _patch_points(
@@ -378,8 +383,10 @@ def range_probability(surface: RangeSurface, model: HeadingModel) -> float:
     area = float(np.count_nonzero(mask)) * cell
     norm = np.sqrt(np.einsum("ij,ij->i", d, d))
     phi = np.arccos((d[:, 2] / np.maximum(norm, TOL.length)).clip(-1.0, 1.0))
-    theta = np.arctan2(d[:, 1], d[:, 0]) if model.azimuth != AZIMUTH_UNIFORM else np.zeros_like(phi)
-    density = heading_density(theta, phi, model)
+    if model.azimuth == AZIMUTH_UNIFORM:  # heading_density with p(θ) = 1 / 2π
+        density = _zenith_density(phi, model) * (1.0 / _TWO_PI)
+    else:
+        density = heading_density(np.arctan2(d[:, 1], d[:, 0]), phi, model)
     mass = float(np.add.reduce(density) / density.size * area)  # the mean, as ndarray.mean
     return min(max(mass, 0.0), 1.0)  # (NaN stays NaN)
 

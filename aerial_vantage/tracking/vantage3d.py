@@ -85,6 +85,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
@@ -517,6 +518,11 @@ class PlaneGeometry:
     def __len__(self) -> int:
         return int(self.r.shape[0])
 
+    @cached_property
+    def region_counts(self) -> tuple[int, int, int, int]:
+        """Number of planes in D_N, D_L, D_R and D_V (indexed by the region constants)."""
+        return tuple(np.bincount(self.region, minlength=4).tolist())
+
 
 def plane_geometry(planes: OcclusionPlanes, target: ArrayLike, eta: float = 1.0) -> PlaneGeometry:
     """The parameters e, r, r', d, d', β, λ, E and the region of the target for every plane.
@@ -540,72 +546,78 @@ def plane_geometry(planes: OcclusionPlanes, target: ArrayLike, eta: float = 1.0)
     xr = _f(planes.origin)
     r_hat, n_hat, p_hat = planes.r_hat, planes.n_hat, planes.p_hat
     va, vb = planes.edge_start, planes.edge_end
+    n = va.shape[0]
     to_a = va - xr
     r = np.maximum(_dot(to_a, r_hat), TOL.length)
-    pa = _dot(to_a, p_hat)
-    pb = np.maximum(_dot(vb - xr, p_hat), pa)
     rel = q - xr
     rho = r_hat @ rel
     e = n_hat @ rel
     pi = p_hat @ rel
     rp = rho - r  # r'
-    # lateral edges O_e through O_v = edge_start (a) and edge_end (b), in G's (r̂, p̂) plane
-    da, db = np.hypot(r, pa), np.hypot(r, pb)
-    pi_a, pi_b, rp_r = pi - pa, pi - pb, rp * r
-    lam_a = (rp * pa - pi_a * r) / da
-    lam_b = (-rp * pb + pi_b * r) / db
-    dpa = (rp_r + pi_a * pa) / da
-    dpb = (rp_r + pi_b * pb) / db
-    in_n = (rp > 0.0) & (lam_a <= 0.0) & (lam_b <= 0.0)
-    in_la = (lam_a > 0.0) & (dpa > 0.0)
-    in_lb = (lam_b > 0.0) & (dpb > 0.0)
-    in_r = (rp <= 0.0) & (pi >= pa) & (pi <= pb)
+    # The lateral edges O_e through O_v = edge_start (a) and edge_end (b), in G's (r̂, p̂)
+    # plane: rows 0 and 1 of each quantity, in one buffer so that each plane's edge is
+    # picked from all of them at once: p (along p̂), d, λ, d' and the distance to O_v.
+    both = np.empty((5, 2, n))
+    p_ab, d_ab, lam_ab, dp_ab, dist_ab = both[0], both[1], both[2], both[3], both[4]
+    pa, pb = p_ab[0], p_ab[1]
+    pa[:] = _dot(to_a, p_hat)
+    np.maximum(_dot(vb - xr, p_hat), pa, out=pb)
+    np.hypot(r, p_ab, out=d_ab)
+    pi_ab = pi - p_ab
+    along, across = rp * p_ab, pi_ab * r
+    lam_a, lam_b = lam_ab[0], lam_ab[1]
+    np.subtract(along[0], across[0], out=lam_a)  # λ of edge_start's O_e
+    np.subtract(across[1], along[1], out=lam_b)  # edge_end's: outwards is +p̂
+    lam_ab /= d_ab
+    np.multiply(pi_ab, p_ab, out=dp_ab)
+    dp_ab += rp * r
+    dp_ab /= d_ab
     qa, qb = q - va, q - vb
-    dist_va = np.sqrt(_dot(qa, qa))
-    dist_vb = np.sqrt(_dot(qb, qb))
-    region = np.full(r.shape, REGION_V, dtype=np.int8)
+    np.sqrt(_dot(qa, qa), out=dist_ab[0])
+    np.sqrt(_dot(qb, qb), out=dist_ab[1])
+    in_n = (rp > 0.0) & (lam_a <= 0.0) & (lam_b <= 0.0)
+    in_l = (lam_ab > 0.0) & (dp_ab > 0.0)
+    in_la, in_lb = in_l[0], in_l[1]
+    in_r = (rp <= 0.0) & (pi >= pa) & (pi <= pb)
+    region = np.full(n, REGION_V, dtype=np.int8)
     region[in_r] = REGION_R
     region[in_la | in_lb] = REGION_L
     region[in_n] = REGION_N
-    is_n, is_l, is_r = region == REGION_N, region == REGION_L, region == REGION_R
-    is_v = region == REGION_V
-    side_b = np.where(is_v, dist_vb < dist_va, (lam_b >= lam_a) & ~(in_la & ~in_lb))
+    is_r = region == REGION_R
+    side_b = np.where(
+        region == REGION_V, dist_ab[1] < dist_ab[0], (lam_b >= lam_a) & ~(in_la & ~in_lb)
+    )
     side = side_b.astype(np.int8)
+    picked = np.where(side_b, both[:, 1], both[:, 0])
+    p_side, d, lam, d_prime, dist_v = picked[0], picked[1], picked[2], picked[3], picked[4]
     sb = side_b[:, None]
     vertex = np.where(sb, vb, va)
-    p_side = np.where(side_b, pb, pa)
-    d = np.where(side_b, db, da)
     r_col, d_col = r[:, None], d[:, None]
     r_p_hat = r_col * p_hat
+    p_r_hat = p_side[:, None] * r_hat
     j_hat = (r_col * r_hat + p_side[:, None] * p_hat) / d_col
-    i_hat = np.where(sb, -pb[:, None] * r_hat + r_p_hat, pa[:, None] * r_hat - r_p_hat) / d_col
-    lam = np.where(side_b, lam_b, lam_a)
-    d_prime = np.where(side_b, dpb, dpa)
+    i_hat = np.where(sb, r_p_hat - p_r_hat, p_r_hat - r_p_hat) / d_col
     beta = np.arctan2(p_side, r)
-    e_v = np.where(is_n | is_l, np.maximum(e, 0.0), e)
-    # shortest distance E to G and the direction from the nearest point to the target
-    sde = np.where(
-        is_n,
-        e_v,
-        np.where(
-            is_l,
-            np.hypot(lam, e_v),
-            np.where(is_r, np.hypot(rp, e), np.where(side_b, dist_vb, dist_va)),
-        ),
-    )
-    s_raw = np.where(
-        is_n[:, None],
-        n_hat,
-        np.where(
-            is_l[:, None],
-            lam[:, None] * i_hat + e_v[:, None] * n_hat,
-            np.where(is_r[:, None], rp[:, None] * r_hat + e[:, None] * n_hat, q - vertex),
-        ),
-    )
+    # shortest distance E to G and the direction from the nearest point to the target: at
+    # B_e or O_v, and (where some target lies beyond B_e) over O_p or beside O_e
+    sde = np.where(is_r, np.hypot(rp, e), dist_v)
+    s_raw = np.where(is_r[:, None], rp[:, None] * r_hat + e[:, None] * n_hat, q - vertex)
+    beyond = region <= REGION_L
+    if np.count_nonzero(beyond):
+        is_n, is_l = region == REGION_N, region == REGION_L
+        e_v = np.where(beyond, np.maximum(e, 0.0), e)
+        sde = np.where(is_n, e_v, np.where(is_l, np.hypot(lam, e_v), sde))
+        s_raw = np.where(
+            is_n[:, None],
+            n_hat,
+            np.where(is_l[:, None], lam[:, None] * i_hat + e_v[:, None] * n_hat, s_raw),
+        )
+        kappa = np.where(
+            is_n, np.maximum(rp, 0.0) / r, np.where(is_l, np.maximum(d_prime, 0.0) / d, 0.0)
+        )
+    else:  # the common case: the target is nearest to B_e or O_v of every plane
+        e_v, kappa = e, np.zeros(n)
     s_hat = _unit(s_raw, n_hat)
-    kappa = np.where(
-        is_n, np.maximum(rp, 0.0) / r, np.where(is_l, np.maximum(d_prime, 0.0) / d, 0.0)
-    )
     return PlaneGeometry(
         r_hat,
         n_hat,
@@ -724,23 +736,22 @@ def _vantage_time(
     """:func:`vantage_time` (eq. 5.4) for a finite v', inside ``np.errstate(**_QUIET)``; ``c``
     (ŝ · v' of :func:`rates`) and ``section`` (:func:`_dl_section`) if already known."""
     r = _col(geom.r, v)
-    is_l = geom.region == REGION_L
-    n_lateral = np.count_nonzero(is_l)
+    n_over, n_lateral = geom.region_counts[:2]
     if n_lateral and section is None:
         section = _dl_section(geom, vt, v)
     if n_lateral and n_lateral == len(geom):  # every plane in D_L (Newton's planes): eq. 5.7
         t_x, e_l, v_x, v_z, v_rl = section[:5]
         return _t_dl(t_x, e_l, v_x, v_z, r, v_rl, eta, cap)
-    is_n = geom.region == REGION_N
     if section is not None:
         v_r, v_n = section[4], section[6]
-    elif np.count_nonzero(is_n):
+    elif n_over:
         v_r, v_n = _components(v, geom.r_hat, geom.n_hat)
     else:
         (v_r,) = _components(v, geom.r_hat)
     c = geom.s_hat @ vt if c is None else c
     t = _t_dr(r, _col(geom.sde, v), v_r, _col(-c, v), eta, cap)
-    if np.count_nonzero(is_n):
+    if n_over:
+        is_n = geom.region == REGION_N
         t_n = _t_dn(
             r,
             _col(geom.e_v, v),
@@ -754,6 +765,7 @@ def _vantage_time(
         t = np.where(_col(is_n, v), t_n, t)
     if n_lateral:
         t_x, e_l, v_x, v_z, v_rl = section[:5]
+        is_l = geom.region == REGION_L
         t = np.where(_col(is_l, v), _t_dl(t_x, e_l, v_x, v_z, r, v_rl, eta, cap), t)
     return t
 
@@ -866,11 +878,12 @@ def escape_time(
 
 
 def _escape_time(
-    geom: PlaneGeometry, c: NDArray, b: NDArray, v: NDArray[np.float64], cap: float
+    geom: PlaneGeometry, c: NDArray, b: NDArray | None, v: NDArray[np.float64], cap: float
 ) -> NDArray[np.float64]:
     """:func:`escape_time` (eq. 3.5) from the rates ``c``, ``b`` of :func:`rates`, inside
-    ``np.errstate(**_QUIET)``."""
-    den = -c - _dot(v, b)
+    ``np.errstate(**_QUIET)``; ``b`` None where it is all zero (κ = 0: b · v is ±0, which
+    leaves the time unchanged)."""
+    den = -c if b is None else -c - _dot(v, b)
     t = np.where(den > TOL.speed, geom.sde / np.maximum(den, TOL.speed), cap)
     return np.where(np.isfinite(t), t, cap).clip(0.0, cap)
 
@@ -1111,7 +1124,7 @@ def conservative_directions(
     a, c, b = rates(geom, target_velocity, eta) if plane_rates is None else plane_rates
     u = _f(u)
     with np.errstate(**_QUIET):
-        u_c, fix, infeasible, _, _ = _conservative(geom, a, c, b, u, speed, eta)
+        u_c, fix, infeasible, _, _, _ = _conservative(geom, a, c, b, u, speed, eta)
     return (u_c.copy() if u_c is u else u_c), fix, infeasible
 
 
@@ -1119,13 +1132,15 @@ def _conservative(
     geom: PlaneGeometry, a: NDArray, c: NDArray, b: NDArray, u: NDArray, speed: float, eta: float
 ) -> tuple:
     """:func:`conservative_directions` (eq. 3.7) from the rates a, c, b, inside
-    ``np.errstate(**_QUIET)``: (u, changed, infeasible, g, h); u is the input array itself
-    when no direction violates the condition."""
+    ``np.errstate(**_QUIET)``: (u, changed, infeasible, g, h, g · u); u is the input array
+    itself when no direction violates the condition (g · u is then that of the result, else
+    None)."""
     g = geom.sde[:, None] * a + geom.dist[:, None] * b
     h = -c * eta * geom.r  # eq. 3.7 in 3-D: g · v > h
-    violated = (geom.dist > 0.0) & (speed * _dot(g, u) <= h)
+    g_u = _dot(g, u)
+    violated = (geom.dist > 0.0) & (speed * g_u <= h)
     if not np.count_nonzero(violated):
-        return u, violated, violated.copy(), g, h
+        return u, violated, violated.copy(), g, h, g_u
     g_norm = row_norms(g)
     g_hat = _unit(g, geom.r_hat)
     cos = h / np.maximum(speed * g_norm, TOL.speed) + 1e-9
@@ -1135,7 +1150,7 @@ def _conservative(
     cos = cos.clip(-1.0, 1.0)
     boundary = cos[:, None] * g_hat + np.sqrt(1.0 - cos * cos)[:, None] * a_perp_hat
     fix = violated & ~infeasible
-    return np.where(fix[:, None], boundary, u), fix, infeasible, g, h
+    return np.where(fix[:, None], boundary, u), fix, infeasible, g, h, None
 
 
 def plane_actions(
@@ -1189,11 +1204,14 @@ def plane_actions(
     u = _unit(a, geom.r_hat)
     speed = max(float(max_speed), TOL.speed)
     inside = geom.dist > 0.0
-    lateral = (geom.region == REGION_L) & inside
-    if refine is not None:
-        lateral &= np.asarray(refine, dtype=bool)
-    lat = lateral.nonzero()[0]
-    if lat.size and newton_steps > 0:
+    if geom.region_counts[REGION_L] and newton_steps > 0:
+        lateral = (geom.region == REGION_L) & inside
+        if refine is not None:
+            lateral &= np.asarray(refine, dtype=bool)
+        lat = lateral.nonzero()[0]
+    else:
+        lat = np.zeros(0, dtype=np.intp)
+    if lat.size:
         sub = _subset_geometry(geom, lat)
         start = u[lat]
         if warm_start is not None:
@@ -1205,14 +1223,17 @@ def plane_actions(
             sub, vt, start, speed, newton_steps, eta, cap, alternative=u[lat]
         )
     with np.errstate(**_QUIET):
-        u, _, infeasible, g, h = _conservative(geom, a, c, b, u, speed, eta)
+        u, _, infeasible, g, h, g_u = _conservative(geom, a, c, b, u, speed, eta)
+        # G's nearest point moves under the tracker only over O_p and beside O_e (κ != 0)
+        still = not np.count_nonzero(geom.kappa)
         v_full = speed * u
         t_rv = _vantage_time(geom, vt, v_full, eta, cap, c)
-        t_esc = _escape_time(geom, c, b, v_full, cap)
+        t_esc = _escape_time(geom, c, None if still else b, v_full, cap)
         # speed along u: v_eff = s a·u + c >= Dist / τ, and s g·u >= h to keep eq. 3.7
         rate = _dot(a, u)
         need = geom.dist / max(horizon, TOL.speed) - c
-        g_u = _dot(g, u)
+        if g_u is None:
+            g_u = _dot(g, u)
         s = np.where(
             rate > TOL.speed,
             need / np.maximum(rate, TOL.speed),
@@ -1229,7 +1250,9 @@ def plane_actions(
         if np.count_nonzero(escape_mode):
             v_esc = max_speed * _unit(b, geom.n_hat)
             action = np.where(escape_mode[:, None], v_esc, action)
-            risk = np.where(escape_mode, _escape_time(geom, c, b, v_esc, cap), t_rv)
+            risk = np.where(
+                escape_mode, _escape_time(geom, c, None if still else b, v_esc, cap), t_rv
+            )
     return PlaneActions(t_rv, t_esc, escape_mode, risk, u, action)
 
 
@@ -1271,9 +1294,9 @@ def lateral_shift(
         The shift velocity of each plane (zero outside the band, or where the target is not
         in the danger zone).
     """
-    over = geom.region == REGION_N
-    if not np.count_nonzero(over):
+    if not geom.region_counts[REGION_N]:
         return np.zeros((len(geom), 3))
+    over = geom.region == REGION_N
     mu = -geom.lam
     near_end = over & (geom.dist > 0.0) & (mu >= 0.0) & (mu < zone)
     if not np.count_nonzero(near_end):
@@ -1752,14 +1775,18 @@ class VantageTracker:
             distances=geom.sde,
             elevation_limits=(ctx.elevation_min, ctx.elevation_max),
         )
-        lateral = ((geom.region == REGION_L) & (geom.dist > 0.0)).nonzero()[0]
+        lateral = (
+            ((geom.region == REGION_L) & (geom.dist > 0.0)).nonzero()[0]
+            if geom.region_counts[REGION_L]
+            else ()
+        )
         acts = plane_actions(
             geom,
             vt,
             max_speed=ctx.max_speed,
             horizon=p.horizon,
             newton_steps=p.newton_steps,
-            warm_start=self._warm_start(planes, lateral) if lateral.size else None,
+            warm_start=self._warm_start(planes, lateral) if len(lateral) else None,
             eta=p.eta,
             cap=p.time_cap,
             refine=probs.plane >= p.newton_min_prob,
@@ -1816,39 +1843,61 @@ class VantageTracker:
         self.recovery.observe(scene, dominant)
         out = self._constrain(v_star, scene, dt)
 
-        diag = _empty_diagnostics(n)
-        diag["plane_risk"][index] = acts.risk
-        diag["plane_prob"][index] = probs.plane
-        diag["plane_weight"][index] = w_plane
-        diag["plane_action"][index] = acts.action
-        diag["plane_region"][index] = geom.region
-        diag["plane_escape_mode"][index] = acts.escape_mode
         sde = max(scene.max_range - vector_norm(q - scene.tracker.position), 0.0)
         if len(geom):
             sde = min(sde, float(geom.sde.min()))
-        diag |= {
-            "plane_t_rv": _scatter(n, index, acts.t_rv),
-            "plane_t_esc": _scatter(n, index, acts.t_esc),
-            "fov_risk": fov.t_esc,
-            "fov_prob": probs.fov,
-            "fov_action": fov.action,
+        if all_ok:  # the per-plane diagnostics are the arrays at hand
+            plane = {
+                "plane_risk": acts.risk.copy() if acts.risk is acts.t_rv else acts.risk,
+                "plane_prob": probs.plane,
+                "plane_weight": w_plane,
+                "plane_action": acts.action,
+                "plane_region": geom.region,
+                "plane_escape_mode": acts.escape_mode,
+            }
+            t_rv, t_esc = acts.t_rv, acts.t_esc
+        else:  # invalid planes keep the values of _empty_diagnostics
+            plane = _empty_diagnostics(n)
+            plane["plane_risk"][index] = acts.risk
+            plane["plane_prob"][index] = probs.plane
+            plane["plane_weight"][index] = w_plane
+            plane["plane_action"][index] = acts.action
+            plane["plane_region"][index] = geom.region
+            plane["plane_escape_mode"][index] = acts.escape_mode
+            t_rv, t_esc = _scatter(n, index, acts.t_rv), _scatter(n, index, acts.t_esc)
+        if dominant_sub >= 0:
+            act_dom = acts.action[dominant_sub]
+            components = np.array(
+                [
+                    act_dom @ geom.r_hat[dominant_sub],
+                    act_dom @ geom.n_hat[dominant_sub],
+                    act_dom @ geom.p_hat[dominant_sub],
+                ]
+            )
+        else:
+            components = np.zeros(3)
+        # the keys in the order of _empty_diagnostics, then the step's own
+        diag = {
+            "plane_risk": plane["plane_risk"],
+            "plane_prob": plane["plane_prob"],
+            "plane_weight": plane["plane_weight"],
+            "plane_action": plane["plane_action"],
+            "plane_region": plane["plane_region"],
+            "plane_escape_mode": plane["plane_escape_mode"],
             "range_risk": rng.t_esc,
             "range_prob": probs.range,
             "range_weight": float(weight[-2]),
             "range_action": rng.action,
+            "fov_risk": fov.t_esc,
+            "fov_prob": probs.fov,
             "fov_weight": float(weight[-1]),
+            "fov_action": fov.action,
             "risk": risk,
+            "components": components,
             "dominant": dominant,
-            "components": np.array(
-                [
-                    acts.action[dominant_sub] @ geom.r_hat[dominant_sub],
-                    acts.action[dominant_sub] @ geom.n_hat[dominant_sub],
-                    acts.action[dominant_sub] @ geom.p_hat[dominant_sub],
-                ]
-            )
-            if dominant_sub >= 0
-            else np.zeros(3),
             "sde": sde,
+            "plane_t_rv": t_rv,
+            "plane_t_esc": t_esc,
             "sigma": probs.model.sigma,
             "unconstrained": out.unconstrained,
             "constraints": out.active,
