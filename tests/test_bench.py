@@ -18,6 +18,8 @@ from hypothesis import strategies as st
 from aerial_vantage.config import BuildingConfig, LaserConfig, load_world
 from aerial_vantage.experiment.bench import (
     PLANE_COUNTS,
+    BenchSettings,
+    bench_control,
     moving_target_scenes,
     scaling_world,
     synthetic_scene,
@@ -48,7 +50,19 @@ def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
     assert all(ms > 0 for ms in r["trackers"]["servo"].values())
     servo = r["control"]["servo"]
     assert servo["step_ms"] > 0 and servo["steps"] == 10 and servo["real_time_factor"] > 0
+    assert servo["runs"] == 1 and r["control"]["reference_ms"] > 0
     assert [x["buildings"] for x in r["city_scaling"]["mujoco"]] == [100, 1024, 3025]
+
+
+def test_control_step_pools_the_steps_of_alternating_runs() -> None:
+    world = load_world("single_wall")
+    c = bench_control(world, BenchSettings(control_steps=4, control_runs=2, repeats=2))
+    for name in ("vantage", "servo"):
+        x = c[name]
+        assert x["runs"] == 2 and x["steps"] == 4 and len(x["run_step_ms"]) == 2
+        assert x["step_ms"] > 0 and all(ms > 0 for ms in x["run_step_ms"])
+        assert x["step_ms"] >= x["sense_ms"] and x["real_time_factor"] > 0
+    assert c["ratio_vantage_servo"] == c["vantage"]["step_ms"] / c["servo"]["step_ms"]
 
 
 def test_bench_rejects_a_bad_json_path(tmp_path: Path, capsys) -> None:

@@ -10,8 +10,9 @@ Measured (medians over repeated runs, wall clock, one process):
    registered 3-D tracker, on synthetic LocalScenes (:func:`synthetic_scene`) whose target
    moves from step to step (:func:`moving_target_scenes`);
 4. the full control step (sense + perceive + plan) of vantage and servo episodes on the
-   benchmark world, and their ratio; sense is all the laser's work for the step's scan (ray
-   directions, casts, sensor model), not the physics;
+   benchmark world (three of each, alternating; medians over all their steps), and their
+   ratio; sense is all the laser's work for the step's scan (ray directions, casts, sensor
+   model), not the physics;
 5. the episode real-time factor (simulated time / wall time) of the same episodes;
 6. the laser's cost as the city grows (about 100, 1,000 and 3,000 buildings from the city
    generator) for both backends, and the ratio of the largest to the smallest.
@@ -60,12 +61,17 @@ class BenchSettings:
     """Scans of the flight perception is timed on."""
     control_steps: int = 200
     """Control steps of each vantage / servo episode (control step and real-time factor)."""
+    control_runs: int = 3
+    """Episodes per tracker for the control step, vantage and servo alternating; the step
+    times are the medians over the steps of all of them."""
     city_repeats: int = 20
     """Sweeps timed per city size and backend."""
     quick: bool = False
 
 
-QUICK = BenchSettings(repeats=3, perception_scans=4, control_steps=10, city_repeats=2, quick=True)
+QUICK = BenchSettings(
+    repeats=3, perception_scans=4, control_steps=10, control_runs=1, city_repeats=2, quick=True
+)
 """``--quick``: few repeats, so that the test suite can run the whole suite."""
 
 
@@ -388,31 +394,49 @@ def bench_trackers(world, s: BenchSettings) -> dict[str, Any]:
 
 def bench_control(world, s: BenchSettings) -> dict[str, Any]:
     """Full control steps (sense + perceive + plan, medians per step) and the real-time
-    factor of an episode of vantage and of servo."""
+    factor of ``s.control_runs`` episodes each of vantage and of servo, the two trackers
+    alternating (so that both see the same moments of a machine whose speed drifts); the
+    step times are medians over the steps of all runs, the real-time factor that of the
+    median run. The reference workload is timed just before."""
     from aerial_vantage.experiment.episode import run_episode
     from aerial_vantage.tracking.registry import TRACKERS
 
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {"reference_ms": reference_ms(s.repeats)}
+    records: dict[str, list] = {}
+    walls: dict[str, list[float]] = {}
+    run_medians: dict[str, list[float]] = {}
     for name in CONTROL_TRACKERS:
         if name not in TRACKERS:
             out[name] = "not registered"
+    for _ in range(s.control_runs):
+        for name in CONTROL_TRACKERS:
+            if name in out:  # not registered, or failed in an earlier run
+                continue
+            t0 = perf_counter()
+            try:
+                result = run_episode(world, name, steps=s.control_steps, seed=0)
+            except Exception as err:  # noqa: BLE001 - report and go on with the other tracker
+                out[name] = f"unavailable ({type(err).__name__}: {err})"
+                continue
+            walls.setdefault(name, []).append(perf_counter() - t0)
+            records.setdefault(name, []).extend(result.records)
+            run_medians.setdefault(name, []).append(
+                statistics.median(r.step_ms for r in result.records)
+            )
+    for name, rec in records.items():
+        if name in out:
             continue
-        t0 = perf_counter()
-        try:
-            result = run_episode(world, name, steps=s.control_steps, seed=0)
-        except Exception as err:  # noqa: BLE001 - report and go on with the other tracker
-            out[name] = f"unavailable ({type(err).__name__}: {err})"
-            continue
-        wall = perf_counter() - t0
-        rec = result.records
+        wall = statistics.median(walls[name])
         out[name] = {
             "step_ms": statistics.median(r.step_ms for r in rec),
             "sense_ms": statistics.median(r.sense_ms for r in rec),
             "perceive_ms": statistics.median(r.perceive_ms for r in rec),
             "plan_ms": statistics.median(r.plan_ms for r in rec),
-            "steps": len(rec),
+            "steps": len(rec) // len(walls[name]),
+            "runs": len(walls[name]),
+            "run_step_ms": run_medians[name],
             "episode_wall_s": wall,
-            "real_time_factor": len(rec) * world.dt / wall,
+            "real_time_factor": len(rec) // len(walls[name]) * world.dt / wall,
         }
     v, sv = out.get("vantage"), out.get("servo")
     if isinstance(v, dict) and isinstance(sv, dict):
@@ -550,12 +574,14 @@ def format_results(r: dict[str, Any]) -> str:
         if not isinstance(x, dict):
             rows.append(("control step", name, str(x)))
             continue
+        runs = x.get("run_step_ms", [])
+        per_run = f" (runs: {', '.join(_fmt(m) for m in runs)})" if len(runs) > 1 else ""
         rows.append(
             (
                 "control step",
                 f"{name} on {w} (sense+perceive+plan ms)",
                 f"{_fmt(x['step_ms'])} = {_fmt(x['sense_ms'])} + {_fmt(x['perceive_ms'])} + "
-                f"{_fmt(x['plan_ms'], 3)}",
+                f"{_fmt(x['plan_ms'], 3)}{per_run}",
             )
         )
     if "ratio_vantage_servo" in c:
@@ -586,11 +612,16 @@ def format_results(r: dict[str, Any]) -> str:
     m = r["machine"]
     ref = m.get("reference_ms")
     if ref:
+        before_control = c.get("reference_ms")
         rows.append(
             (
                 "machine",
-                "reference workload ms (start / end)",
-                f"{_fmt(ref['start'], 3)} / {_fmt(ref['end'], 3)}",
+                "reference workload ms (start / before control / end)"
+                if before_control is not None
+                else "reference workload ms (start / end)",
+                f"{_fmt(ref['start'], 3)} / "
+                + (f"{_fmt(before_control, 3)} / " if before_control is not None else "")
+                + f"{_fmt(ref['end'], 3)}",
             )
         )
     head = (
