@@ -152,18 +152,40 @@ def ray_grid(config: LaserConfig) -> tuple[NDArray[np.float64], NDArray[np.float
 def sensor_directions(
     azimuths: NDArray[np.float64], elevations: NDArray[np.float64], heading: float = 0.0
 ) -> NDArray[np.float64]:
-    """(h, w, 3) float64 unit directions in the world frame for a sensor with ``heading``."""
-    a = np.asarray(azimuths, dtype=np.float64) + heading
-    e = np.asarray(elevations, dtype=np.float64)
-    ce = np.cos(e)[:, None]
-    out = np.empty((e.size, a.size, 3))
-    np.multiply(ce, np.cos(a)[None, :], out=out[..., 0])
-    np.multiply(ce, np.sin(a)[None, :], out=out[..., 1])
-    out[..., 2] = np.sin(e)[:, None]
-    out.flags.writeable = False  # shared by every scan of this heading
-    if np.isfinite(a).all() and np.isfinite(e).all():
-        mark_directions_checked(out)  # unit by construction: cos^2 + sin^2
-    return out
+    """(h, w, 3) float64 unit directions in the world frame for a sensor with ``heading``
+    (frozen, and marked as checked when every angle is finite)."""
+    return _DirectionGrid(azimuths, elevations)(heading)
+
+
+class _DirectionGrid:
+    """The directions of one ray grid for any heading: (cos e, cos e, sin e) of the row
+    times (cos a, sin a, 1) of the column and heading, one contiguous multiply (each
+    component is a single product)."""
+
+    def __init__(self, azimuths: NDArray[np.float64], elevations: NDArray[np.float64]) -> None:
+        self.azimuths = np.asarray(azimuths, dtype=np.float64)
+        e = np.asarray(elevations, dtype=np.float64)
+        h, w = e.size, self.azimuths.size
+        rows = np.empty((h, w, 3))
+        rows[..., 0] = rows[..., 1] = np.cos(e)[:, None]
+        rows[..., 2] = np.sin(e)[:, None]
+        self._rows = rows.reshape(h, 3 * w)
+        self._cols = np.ones((w, 3))
+        self._finite = bool(np.isfinite(self.azimuths).all()) and bool(np.isfinite(e).all())
+
+    def __call__(self, heading: float) -> NDArray[np.float64]:
+        """(h, w, 3) float64 directions for ``heading`` (rad), frozen: shared by every scan
+        of this heading."""
+        a = self.azimuths + heading
+        np.cos(a, out=self._cols[:, 0])
+        np.sin(a, out=self._cols[:, 1])
+        h = self._rows.shape[0]
+        out = np.empty((h, self.azimuths.size, 3))
+        np.multiply(self._rows, self._cols.reshape(1, -1), out=out.reshape(h, -1))
+        out.flags.writeable = False
+        if self._finite and math.isfinite(heading):
+            mark_directions_checked(out)  # unit by construction: cos^2 + sin^2
+        return out
 
 
 class _GroupLayout:
@@ -265,17 +287,7 @@ class Laser:
         self._geom_records = layout.records(self._ray_geom)
         self._group_origins = np.zeros((self.n_groups, 3))
         self._group_times = np.zeros(self.n_groups)
-        # A direction is a factor of its row times one of its column and the heading,
-        # (cos e, cos e, sin e) * (cos a, sin a, 1): sensor_directions' values, one multiply.
-        ce, se = np.cos(self.elevations), np.sin(self.elevations)
-        rows = np.empty((h, w, 3))
-        rows[..., 0] = rows[..., 1] = ce[:, None]
-        rows[..., 2] = se[:, None]
-        self._row_factors = rows.reshape(h, 3 * w)
-        self._col_factors = np.ones((w, 3))
-        self._finite_grid = bool(np.isfinite(self.azimuths).all()) and bool(
-            np.isfinite(self.elevations).all()
-        )
+        self._directions = _DirectionGrid(self.azimuths, self.elevations)
         self._heading = 0.0
         self._dirs = self._directions(0.0)
         layout.to_groups(self._dirs, self._dirs_records)
@@ -311,21 +323,6 @@ class Laser:
     def shape(self) -> tuple[int, int]:
         """(h, w) of the range image."""
         return self._shape
-
-    def _directions(self, heading: float) -> NDArray[np.float64]:
-        """(h, w, 3) float64 unit directions for ``heading``, frozen: the same values as
-        :func:`sensor_directions` (each component is the same single product, the vertical
-        one ``sin e * 1``), built by one contiguous multiply."""
-        a = self.azimuths + heading
-        np.cos(a, out=self._col_factors[:, 0])
-        np.sin(a, out=self._col_factors[:, 1])
-        h, w = self._shape
-        out = np.empty((h, w, 3))
-        np.multiply(self._row_factors, self._col_factors.reshape(1, 3 * w), out=out.reshape(h, -1))
-        out.flags.writeable = False  # shared by every scan of this heading
-        if self._finite_grid and math.isfinite(heading):
-            mark_directions_checked(out)  # unit by construction: cos^2 + sin^2
-        return out
 
     def begin(self, heading: float) -> None:
         """Start a sweep with the sensor at ``heading`` (rad)."""
