@@ -478,14 +478,16 @@ param_key = st.text(min_size=1, max_size=12).filter(
 
 @st.composite
 def worlds(draw) -> WorldConfig:
-    # Obstacles stay in x >= 10, the robots fly at x <= -1: placement is valid by construction.
+    # Obstacles stay in x >= 10, the robots fly at x <= -1: placement is valid by construction
+    # (a footprint of at most 120 m a side reaches 60 * sqrt(2) < 90 m from its centre at any
+    # yaw).
     buildings = draw(
         st.lists(
             st.builds(
                 BuildingConfig,
                 center=st.tuples(st.floats(100, 200), st.floats(-100, 100)),
                 size=st.tuples(positive, positive, positive).map(
-                    lambda s: (min(s[0], 150), min(s[1], 150), s[2])
+                    lambda s: (min(s[0], 120), min(s[1], 120), s[2])
                 ),
                 yaw_deg=finite,
             ),
