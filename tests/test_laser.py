@@ -162,6 +162,46 @@ def test_casting_into_the_laser_buffers_gives_the_scans_of_plain_casts(noise, dr
         assert np.isnan(a.ranges).any() == (dropout > 0 or min_range > 1.0)
 
 
+@pytest.mark.parametrize("noise", [0.0, 0.02])
+@pytest.mark.parametrize(
+    "tracker, target_offset",
+    [((9.8, -3.0, 7.0), (0.0, 8.0, 0.0)), ((100.0, 20.0, 7.0), (-5.0, 1.0, 1.0))],
+)
+def test_leaving_the_ground_and_unseen_targets_to_the_laser_changes_no_ray(
+    tracker, target_offset, noise
+):
+    """The MuJoCo caster leaves the ground plane to the laser's analytic intersection and the
+    helicopters out of the groups that cannot see them; the scans are those of plain casts
+    of everything, bit for bit: at the start pose, and 8 m from the ground's edge, where
+    rays leave its extent within the range (checked ray by ray)."""
+    from dataclasses import fields, replace
+
+    from aerial_vantage.config import load_world
+
+    world = load_world("urban_blocks")
+    world = replace(world, sensor=replace(world.sensor, noise_sigma=noise))
+    sims = [Simulation(world, seed=3, dynamics="point") for _ in range(2)]
+    sims[1].caster = _CastOnly(sims[1].caster)
+    sims[1].reset(3)
+    assert sims[0].caster.ground is not None and sims[0].laser._ground is not None
+    for sim in sims:
+        sim.place(tracker=np.array(tracker), target=np.array(tracker) + target_offset)
+    for k in range(3):
+        a, b = (s.step(np.array([1.0, 0.5 * k, -0.3]), 0.4) for s in sims)
+        for f in fields(a):
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            if isinstance(x, np.ndarray):
+                assert x.tobytes() == y.tobytes(), f.name
+        ground = a.geom_ids == sims[0].caster.ground.geom
+        assert ground.any() and a.target_mask.any()
+    assert 0 < sims[0].laser.groups_skipped < 3 * sims[0].laser.n_groups
+    if tracker[0] > 50:  # past the edge the rays that head down and east meet no ground
+        below = a.elevations < -0.2
+        east = np.abs(np.angle(np.exp(1j * (a.azimuths + a.heading)))) < 0.3
+        assert np.isinf(a.ranges[np.ix_(below, east)]).any()
+        assert ground[np.ix_(below, ~east)].any()
+
+
 class _Unbounded:
     """A split caster without moving-body bounds: the laser casts every group."""
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from time import perf_counter
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,9 +46,35 @@ class RayCaster(Protocol):
         """
 
 
+_MIN_DOWN = 1e-15
+"""A ray meets a :class:`GroundPlane` only if its z is at most minus this (MuJoCo's
+mjMINVAL, as in its ray-plane test)."""
+
+
+class GroundPlane(NamedTuple):
+    """A horizontal plane facing up, z = ``z``, within ``half_x`` and ``half_y`` of
+    (``x``, ``y``) (a half extent <= 0: unbounded): the ground, as a caster that leaves it
+    to the laser describes it; ``geom`` is its geom id, below every other one cast."""
+
+    x: float
+    y: float
+    z: float
+    half_x: float
+    half_y: float
+    geom: int
+
+
 class IntoCaster(RayCaster, Protocol):
     """A backend that can also write a cast into buffers it is given (optional): the laser
-    then casts each group straight into its own arrays."""
+    then casts each group straight into its own arrays.
+
+    It may also leave two things out of a cast when the laser asks, so that the laser
+    handles them more cheaply: the moving bodies, for rays that cannot meet them (if it
+    bounds them, with ``moving_spheres`` as a :class:`BoundedCaster`), and the ground,
+    intersected analytically once per sweep (if it has a ``ground``
+    :class:`GroundPlane`; None otherwise)."""
+
+    ground: GroundPlane | None
 
     def cast_into(
         self,
@@ -56,11 +82,15 @@ class IntoCaster(RayCaster, Protocol):
         directions: NDArray[np.float64],
         dist: NDArray[np.float64],
         geom: NDArray[np.int32],
+        *,
+        moving: bool = True,
+        ground: bool = True,
     ) -> None:
         """Like :meth:`RayCaster.cast`, into the contiguous ``dist`` (n,) float64 and ``geom``
-        (n,) int32, except that a miss's distance is left unspecified (``geom`` -1 marks it;
-        a hit's distance is never NaN); ``origin`` (3,) and ``directions`` (n, 3) are
-        contiguous float64."""
+        (n,) int32, except that a miss's distance is negative (``geom`` -1 marks it too; a
+        hit's distance is never NaN); ``origin`` (3,) and ``directions`` (n, 3) are
+        contiguous float64. ``moving=False`` leaves the moving bodies out, ``ground=False``
+        the ground plane."""
 
 
 class SplitCaster(RayCaster, Protocol):
@@ -80,16 +110,18 @@ class SplitCaster(RayCaster, Protocol):
 
 
 class BoundedCaster(Protocol):
-    """A split backend that can also bound its moving bodies, so that the laser skips the
-    sub-step casts of column groups none of them can be seen in (optional)."""
+    """A split or into backend that can also bound its moving bodies, so that the laser
+    leaves them out of the sub-step casts of column groups none of them can be seen in
+    (optional)."""
 
     def moving_spheres(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Centres (k, 3) (m, world frame) and radii (k,) of spheres that contain everything
-        :meth:`SplitCaster.cast_dynamic` can hit, now."""
+        :meth:`SplitCaster.cast_dynamic` can hit (or, for an :class:`IntoCaster`, every
+        moving body), now."""
 
 
 def sector_may_meet(
-    centre: NDArray[np.float64],
+    centre: NDArray[np.float64] | tuple[float, float, float],
     radius: float,
     azimuth_range: tuple[float, float],
     elevation_range: tuple[float, float],
@@ -166,9 +198,11 @@ class _DirectionGrid:
         self.azimuths = np.asarray(azimuths, dtype=np.float64)
         e = np.asarray(elevations, dtype=np.float64)
         h, w = e.size, self.azimuths.size
+        self.row_cos, self.row_sin = np.cos(e), np.sin(e)
+        """Per row, the factor of the horizontal components and the z component (exact)."""
         rows = np.empty((h, w, 3))
-        rows[..., 0] = rows[..., 1] = np.cos(e)[:, None]
-        rows[..., 2] = np.sin(e)[:, None]
+        rows[..., 0] = rows[..., 1] = self.row_cos[:, None]
+        rows[..., 2] = self.row_sin[:, None]
         self._rows = rows.reshape(h, 3 * w)
         self._cols = np.ones((w, 3))
         self._finite = bool(np.isfinite(self.azimuths).all()) and bool(np.isfinite(e).all())
@@ -304,15 +338,24 @@ class Laser:
             getattr(caster, "cast_dynamic", None)
         )
         self._into = not self._split and callable(getattr(caster, "cast_into", None))
-        self._spheres = getattr(caster, "moving_spheres", None) if self._split else None
+        self._spheres = getattr(caster, "moving_spheres", None)
         if not callable(self._spheres):
             self._spheres = None
+        self._ground: GroundPlane | None = getattr(caster, "ground", None) if self._into else None
+        if self._ground is not None:
+            # Every ray of a row has the same z, sin(elevation), and a horizontal part no
+            # longer than cos(elevation), whatever the heading; the rows that can meet the
+            # ground from above come first.
+            self._row_dz = self._directions.row_sin
+            self._row_cos = np.abs(self._directions.row_cos)
+            self._ground_rows = int(np.count_nonzero(self._row_dz <= -_MIN_DOWN))
         # Per group, its columns' azimuth span (sensor frame), for the moving-body bound.
         self._group_azimuths = [
             (float(self.azimuths[c[0]]), float(self.azimuths[c[-1]])) for c in self.groups
         ]
         self._elevation_range = (float(self.elevations[0]), float(self.elevations[-1]))
         self.groups_skipped = 0
+        """Column groups cast without the moving bodies, as none can be seen in them."""
         self._moving_groups: list[int] = []
         self.rays_cast = 0
         self.sense_seconds = 0.0
@@ -338,8 +381,15 @@ class Laser:
         t0 = perf_counter()
         origin = np.asarray(origin, dtype=np.float64)
         if self._into:
+            moving = self._group_may_see_moving(k, origin)
+            self.groups_skipped += not moving
             self.caster.cast_into(  # type: ignore[attr-defined]
-                origin, self._group_dirs[k], self._group_dist[k], self._group_geom[k]
+                origin,
+                self._group_dirs[k],
+                self._group_dist[k],
+                self._group_geom[k],
+                moving=moving,
+                ground=self._ground is None,
             )
             self.rays_cast += self._group_dist[k].size
         elif self._split and not self._group_may_see_moving(k, origin):
@@ -365,10 +415,12 @@ class Laser:
         centres, radii = self._spheres()
         lo, hi = self._group_azimuths[k]
         sector = (lo + self._heading, hi + self._heading)
-        return any(
-            sector_may_meet(c - origin, float(r), sector, self._elevation_range)
-            for c, r in zip(centres, radii, strict=True)
-        )
+        ox, oy, oz = np.asarray(origin, dtype=np.float64).tolist()
+        spheres = zip(np.asarray(centres).tolist(), np.asarray(radii).tolist(), strict=True)
+        for (cx, cy, cz), r in spheres:
+            if sector_may_meet((cx - ox, cy - oy, cz - oz), r, sector, self._elevation_range):
+                return True
+        return False
 
     def finish(self) -> RangeScan:
         """Apply the sensor model (limits, noise, dropouts) and return the scan."""
@@ -382,6 +434,8 @@ class Laser:
             geom = np.empty(self._shape, dtype=np.int32)
             self._layout.to_image(self._dist_records, r)
             self._layout.to_image(self._geom_records, geom)
+            if self._ground is not None:
+                self._add_ground(r, geom)
         # Raw hits of an IntoCaster, without noise: a range ends non-finite exactly where
         # ``lost`` is set (no return, too near or dropped), as a hit's distance is a number.
         raw = self._into and cfg.noise_sigma <= 0
@@ -430,6 +484,78 @@ class Laser:
         )
         self.sense_seconds += perf_counter() - t0
         return scan
+
+    def _add_ground(self, r: NDArray[np.float64], geom: NDArray[np.int32]) -> None:
+        """Merge the caster's ground plane into the raw image ``r``, ``geom`` (h, w) of a
+        sweep cast without it (a miss's distance negative): the nearer hit wins, the ground
+        on a tie (its id is the lowest, as in ``mj_multiRay``); distances exactly as
+        MuJoCo's ray-plane test gives them, -(o_z - z) / d_z for d_z <= -1e-15 and a result
+        >= 0, within the extent.
+
+        A row's rays share d_z and a group's rays their origin, so the distances are a
+        (rows, groups) table; only rows whose hits may leave the plane's extent within the
+        range that matters are checked ray by ray. Without noise, a hit beyond the range
+        ends as no return whatever it is, so rows whose ground lies beyond it are skipped.
+        """
+        g, n = self._ground, self._ground_rows
+        if g is None or n == 0:
+            return
+        cfg = self.config
+        exact = cfg.noise_sigma > 0  # noise can bring a hit beyond the range back in
+        o = self._group_origins
+        # d_z <= -1e-15 on these rows. No -0.0 either (o_z - z is never -0.0), which
+        # matters to the comparison of bit patterns below.
+        t = np.negative(o[:, 2] - g.z) / self._row_dz[:n, None]  # (n, groups)
+        np.copyto(t, np.inf, where=t < 0)  # the plane is behind the sensor
+        if not exact:
+            # t grows row by row towards the horizon: keep the rows that reach the ground
+            n = int(np.count_nonzero(t.min(axis=1) <= cfg.max_range))
+            if n == 0:
+                return
+            t = t[:n]
+        tg = t.repeat(self._layout.widths, axis=1)  # (n, w)
+        if (g.half_x > 0 or g.half_y > 0) and (exact or not self._within(g, cfg.max_range)):
+            # |hit - plane centre| per axis is at most |o - c| + t cos(e): inside for sure?
+            reach = t * self._row_cos[:n, None]
+            reach *= 1.0 + 1e-12
+            sure = np.ones(t.shape, dtype=bool)
+            for c, half, axis in ((g.x, g.half_x, 0), (g.y, g.half_y, 1)):
+                if half > 0:
+                    sure &= np.abs(o[:, axis] - c) + reach <= half
+            unsure = ~sure & (np.isfinite(t) if exact else t <= cfg.max_range)
+            if unsure.any():
+                self._ground_extent(tg, np.flatnonzero(unsure.any(axis=1)))
+        # Non-negative doubles order as their bits do, and a miss (negative) sorts above
+        # them all: the smaller bit pattern is the nearer hit, or the only one.
+        bits, ground = r[:n].view(np.uint64), tg.view(np.uint64)
+        use = ground <= bits
+        np.minimum(ground, bits, out=bits)
+        np.copyto(geom[:n], np.int32(g.geom), where=use)
+
+    def _within(self, g: GroundPlane, reach: float) -> bool:
+        """Whether every ray of this sweep meets the plane ``g`` inside its extent when it
+        meets it within ``reach`` (m): every group's origin lies ``reach`` inside it."""
+        lo, hi = self._group_origins.min(axis=0).tolist(), self._group_origins.max(axis=0).tolist()
+        reach *= 1.0 + 1e-12
+        for c, half, axis in ((g.x, g.half_x, 0), (g.y, g.half_y, 1)):
+            if half > 0 and not (c - half <= lo[axis] - reach and hi[axis] + reach <= c + half):
+                return False
+        return True
+
+    def _ground_extent(self, tg: NDArray[np.float64], rows: NDArray[np.intp]) -> None:
+        """Set ``tg`` (ground distances of the first rows, (n, w)) to inf on ``rows`` where
+        the hit falls outside the plane's extent (MuJoCo's test, ray by ray)."""
+        g = self._ground
+        origins = self._group_origins.repeat(self._layout.widths, axis=0)  # (w, 3)
+        t = tg[rows]
+        d = self._dirs[rows]
+        out = np.zeros(t.shape, dtype=bool)
+        with np.errstate(invalid="ignore"):
+            for c, half, axis in ((g.x, g.half_x, 0), (g.y, g.half_y, 1)):
+                if half > 0:
+                    out |= np.abs((origins[:, axis] - c) + t * d[..., axis]) > half
+        t[out] = np.inf
+        tg[rows] = t
 
     def _target_mask(self, geom: NDArray[np.int32]) -> NDArray[np.bool_]:
         """(h, w) bool: where ``geom`` is one of the target's geoms. Ids below the range's

@@ -6,6 +6,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from aerial_vantage.sensing.laser import GroundPlane
+
 
 def geomgroup(*groups: int) -> NDArray[np.uint8]:
     """A MuJoCo geomgroup mask that includes exactly ``groups``."""
@@ -19,6 +21,15 @@ class MujocoRayCaster:
 
     ``cutoff`` only culls geoms whose bounding sphere is beyond it (it is not a maximum
     range; see NOTES on mj_multiRay): farther hits are the laser's to clip.
+
+    Two parts of the scene can be left out of :meth:`cast_into` when the caller handles
+    them (the laser does; plain :meth:`cast` always casts everything):
+
+    - the moving bodies: the bodies (other than ``exclude_body``) with geoms in
+      ``moving_groups``, bounded by :meth:`moving_spheres`, for rays that cannot meet them;
+    - the ground: when one of ``groups`` holds nothing but one horizontal plane of the
+      world body, the first geom cast, :attr:`ground` describes it, for the caller to
+      intersect analytically (:class:`~aerial_vantage.sensing.laser.GroundPlane`).
     """
 
     def __init__(
@@ -28,12 +39,43 @@ class MujocoRayCaster:
         groups: NDArray[np.uint8],
         exclude_body: int = -1,
         cutoff: float = mujoco.mjMAXVAL,
+        moving_groups: tuple[int, ...] = (),
     ) -> None:
         self.model = model
         self.data = data
         self.groups = np.asarray(groups, dtype=np.uint8)
         self.exclude_body = int(exclude_body)
         self.cutoff = float(cutoff)
+        cast = _cast_geoms(model, self.groups, self.exclude_body)
+        self.ground = _ground_plane(model, cast)
+        """The plane :meth:`cast_into` leaves out when asked (``ground=False``), or None."""
+        moving = [g for g in moving_groups if self.groups[g]]
+        geoms = cast[np.isin(model.geom_group[cast], moving)]
+        self._bodies = np.unique(model.geom_bodyid[geoms])
+        self._xpos = data.xpos  # a view of MjData's body positions, updated in place
+        b = self._bodies  # ids that run on are read as a view, cheaper than a gather
+        if b.size and b[-1] - b[0] + 1 == b.size:
+            self._rows: slice | NDArray[np.int64] = slice(int(b[0]), int(b[-1]) + 1)
+        else:
+            self._rows = b
+        self._radii = np.array(
+            [_reach(model, geoms[model.geom_bodyid[geoms] == b]) for b in self._bodies]
+        )
+        # geomgroup masks by (moving bodies cast, ground cast)
+        self._masks = {}
+        for with_moving in (True, False):
+            for with_ground in (True, False):
+                mask = self.groups.copy()
+                if not with_moving:
+                    mask[moving] = 0
+                if not with_ground and self.ground is not None:
+                    mask[int(model.geom_group[self.ground.geom])] = 0
+                self._masks[with_moving, with_ground] = mask
+
+    def moving_spheres(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Centres (k, 3) (m, world frame) and radii (k,) of spheres holding every geom of
+        the moving bodies, now (none without ``moving_groups``)."""
+        return self._xpos[self._rows], self._radii
 
     def cast(
         self, origin: NDArray[np.float64], directions: NDArray[np.float64]
@@ -56,16 +98,20 @@ class MujocoRayCaster:
         directions: NDArray[np.float64],
         dist: NDArray[np.float64],
         geom: NDArray[np.int32],
+        *,
+        moving: bool = True,
+        ground: bool = True,
     ) -> None:
         """:meth:`cast` into the contiguous ``dist`` (n,) float64 and ``geom`` (n,) int32,
         leaving a miss's distance as ``mj_multiRay`` reports it (-1); ``origin`` (3,) and
-        ``directions`` (n, 3) must be contiguous float64."""
+        ``directions`` (n, 3) must be contiguous float64. ``moving=False`` leaves the moving
+        bodies out, ``ground=False`` the :attr:`ground` plane."""
         mujoco.mj_multiRay(
             self.model,
             self.data,
             origin,
             directions.reshape(-1),
-            self.groups,
+            self._masks[moving, ground],
             1,
             self.exclude_body,
             geom,
@@ -74,6 +120,44 @@ class MujocoRayCaster:
             dist.shape[0],
             self.cutoff,
         )
+
+
+def _cast_geoms(
+    model: mujoco.MjModel, groups: NDArray[np.uint8], exclude_body: int
+) -> NDArray[np.int64]:
+    """Ids of the geoms ``mj_multiRay`` considers with the geomgroup mask ``groups`` and
+    ``exclude_body``: in an included group (clamped to 0..5), visible (a geom or material
+    alpha above 0), not of the excluded body."""
+    alpha = model.geom_rgba[:, 3].copy()
+    mat = model.geom_matid
+    alpha[mat >= 0] = model.mat_rgba[mat[mat >= 0], 3]
+    keep = groups[np.clip(model.geom_group, 0, 5)] > 0
+    keep &= alpha != 0
+    keep &= model.geom_bodyid != exclude_body
+    return np.flatnonzero(keep)
+
+
+def _reach(model: mujoco.MjModel, geoms: NDArray[np.int64]) -> float:
+    """Radius about its body's origin of a sphere holding ``geoms`` (one body's)."""
+    if not geoms.size:
+        return 0.0
+    return float((np.linalg.norm(model.geom_pos[geoms], axis=1) + model.geom_rbound[geoms]).max())
+
+
+def _ground_plane(model: mujoco.MjModel, cast: NDArray[np.int64]) -> GroundPlane | None:
+    """The ground among the ``cast`` geoms: a plane of the world body, facing up with its
+    axes along the world's, alone in its group and first in MuJoCo's geom order (so that
+    it wins ties, as in ``mj_multiRay``); else None."""
+    planes = cast[model.geom_type[cast] == mujoco.mjtGeom.mjGEOM_PLANE]
+    if planes.size != 1 or int(planes[0]) != int(cast.min()):
+        return None
+    g = int(planes[0])
+    alone = np.count_nonzero(model.geom_group[cast] == model.geom_group[g]) == 1
+    level = np.array_equal(model.geom_quat[g], [1.0, 0.0, 0.0, 0.0])
+    if model.geom_bodyid[g] != 0 or not alone or not level:
+        return None
+    x, y, z = (float(v) for v in model.geom_pos[g])
+    return GroundPlane(x, y, z, float(model.geom_size[g][0]), float(model.geom_size[g][1]), g)
 
 
 def segment_clear(
@@ -109,9 +193,7 @@ class BodyCaster:
         self.body_ids = list(body_ids)
         self.radius = []
         for bid in self.body_ids:
-            geoms = np.flatnonzero(m.geom_bodyid == bid)
-            reach = np.linalg.norm(m.geom_pos[geoms], axis=1) + m.geom_rbound[geoms]
-            self.radius.append(float(reach.max()) if geoms.size else 0.0)
+            self.radius.append(_reach(m, np.flatnonzero(m.geom_bodyid == bid)))
 
     def spheres(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Centres (k, 3) and radii (k,) of the bodies' bounding spheres, now."""

@@ -138,7 +138,12 @@ class Simulation:
         cutoff = self.laser_config.max_range
         if backend == "mujoco":
             return MujocoRayCaster(
-                self.model, self.data, LASER_GROUPS, exclude_body=exclude, cutoff=cutoff
+                self.model,
+                self.data,
+                LASER_GROUPS,
+                exclude_body=exclude,
+                cutoff=cutoff,
+                moving_groups=(GROUP_HELI_VISUAL,),
             )
         if backend == "embree":
             if not embree_available():
