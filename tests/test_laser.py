@@ -162,18 +162,21 @@ def test_casting_into_the_laser_buffers_gives_the_scans_of_plain_casts(noise, dr
         assert np.isnan(a.ranges).any() == (dropout > 0 or min_range > 1.0)
 
 
+@pytest.mark.parametrize("deferred", [True, False])
 @pytest.mark.parametrize("noise", [0.0, 0.02])
 @pytest.mark.parametrize(
     "tracker, target_offset",
     [((9.8, -3.0, 7.0), (0.0, 8.0, 0.0)), ((100.0, 20.0, 7.0), (-5.0, 1.0, 1.0))],
 )
 def test_leaving_the_ground_and_unseen_targets_to_the_laser_changes_no_ray(
-    tracker, target_offset, noise
+    tracker, target_offset, noise, deferred
 ):
     """The MuJoCo caster leaves the ground plane to the laser's analytic intersection and the
-    helicopters out of the groups that cannot see them; the scans are those of plain casts
-    of everything, bit for bit: at the start pose, and 8 m from the ground's edge, where
-    rays leave its extent within the range (checked ray by ray)."""
+    helicopters out of the groups that cannot see them; the static city is cast at the end
+    of the sweep (``deferred``, as the city does not move) or with the helicopters at each
+    sub-step. The scans are those of plain casts of everything, bit for bit: at the start
+    pose, and 8 m from the ground's edge, where rays leave its extent within the range
+    (checked ray by ray)."""
     from dataclasses import fields, replace
 
     from aerial_vantage.config import load_world
@@ -181,6 +184,10 @@ def test_leaving_the_ground_and_unseen_targets_to_the_laser_changes_no_ray(
     world = load_world("urban_blocks")
     world = replace(world, sensor=replace(world.sensor, noise_sigma=noise))
     sims = [Simulation(world, seed=3, dynamics="point") for _ in range(2)]
+    assert sims[0].caster.static_fixed
+    if not deferred:
+        sims[0].caster.static_fixed = False
+        sims[0].reset(3)
     sims[1].caster = _CastOnly(sims[1].caster)
     sims[1].reset(3)
     assert sims[0].caster.ground is not None and sims[0].laser._ground is not None

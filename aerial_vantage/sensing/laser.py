@@ -68,11 +68,13 @@ class IntoCaster(RayCaster, Protocol):
     """A backend that can also write a cast into buffers it is given (optional): the laser
     then casts each group straight into its own arrays.
 
-    It may also leave two things out of a cast when the laser asks, so that the laser
-    handles them more cheaply: the moving bodies, for rays that cannot meet them (if it
-    bounds them, with ``moving_spheres`` as a :class:`BoundedCaster`), and the ground,
-    intersected analytically once per sweep (if it has a ``ground``
-    :class:`GroundPlane`; None otherwise)."""
+    The laser casts the moving bodies only for the column groups that can see them (if the
+    caster bounds them, with ``moving_spheres`` as a :class:`BoundedCaster`). If the
+    caster's ``static_fixed`` is true (the rest does not move), it casts them at each
+    sub-step and the static city for every group at the end of the sweep, from each
+    group's own origin: one burst of casts on warm caches. The ground it intersects
+    analytically once per sweep, if the caster has a ``ground`` :class:`GroundPlane` (None
+    otherwise)."""
 
     ground: GroundPlane | None
 
@@ -83,14 +85,15 @@ class IntoCaster(RayCaster, Protocol):
         dist: NDArray[np.float64],
         geom: NDArray[np.int32],
         *,
+        static: bool = True,
         moving: bool = True,
         ground: bool = True,
     ) -> None:
         """Like :meth:`RayCaster.cast`, into the contiguous ``dist`` (n,) float64 and ``geom``
         (n,) int32, except that a miss's distance is negative (``geom`` -1 marks it too; a
         hit's distance is never NaN); ``origin`` (3,) and ``directions`` (n, 3) are
-        contiguous float64. ``moving=False`` leaves the moving bodies out, ``ground=False``
-        the ground plane."""
+        contiguous float64. ``static=False`` leaves the static city out (the ground too),
+        ``moving=False`` the moving bodies, ``ground=False`` the ground plane."""
 
 
 class SplitCaster(RayCaster, Protocol):
@@ -316,6 +319,10 @@ class Laser:
             d.flags.writeable = False  # a backend only reads them
         self._group_dist = [self._ray_dist[r0:r1] for r0, r1 in layout.rays]
         self._group_geom = [self._ray_geom[r0:r1] for r0, r1 in layout.rays]
+        # The moving bodies' hits of the groups that can see them (into casters).
+        moving_dist, moving_geom = np.empty(h * w), np.empty(h * w, dtype=np.int32)
+        self._moving_dist = [moving_dist[r0:r1] for r0, r1 in layout.rays]
+        self._moving_geom = [moving_geom[r0:r1] for r0, r1 in layout.rays]
         self._dirs_records = layout.records(self._ray_dirs)
         self._dist_records = layout.records(self._ray_dist)
         self._geom_records = layout.records(self._ray_geom)
@@ -338,6 +345,7 @@ class Laser:
             getattr(caster, "cast_dynamic", None)
         )
         self._into = not self._split and callable(getattr(caster, "cast_into", None))
+        self._defer = self._into and bool(getattr(caster, "static_fixed", False))
         self._spheres = getattr(caster, "moving_spheres", None)
         if not callable(self._spheres):
             self._spheres = None
@@ -380,7 +388,7 @@ class Laser:
         """Cast the columns of group ``k`` from ``origin`` at ``time``."""
         t0 = perf_counter()
         origin = np.asarray(origin, dtype=np.float64)
-        if self._into:
+        if self._into and not self._defer:
             moving = self._group_may_see_moving(k, origin)
             self.groups_skipped += not moving
             self.caster.cast_into(  # type: ignore[attr-defined]
@@ -392,6 +400,19 @@ class Laser:
                 ground=self._ground is None,
             )
             self.rays_cast += self._group_dist[k].size
+        elif self._into:  # the static city is cast in finish(), from this origin
+            if self._group_may_see_moving(k, origin):
+                self.caster.cast_into(  # type: ignore[attr-defined]
+                    origin,
+                    self._group_dirs[k],
+                    self._moving_dist[k],
+                    self._moving_geom[k],
+                    static=False,
+                    ground=False,
+                )
+                self._moving_groups.append(k)
+            else:
+                self.groups_skipped += 1
         elif self._split and not self._group_may_see_moving(k, origin):
             self.groups_skipped += 1  # the static image alone will hold these columns
         else:
@@ -430,6 +451,8 @@ class Laser:
         if self._split:
             r, geom = self._static_image(origins)
         else:
+            if self._defer:
+                self._cast_static()
             r = np.empty(self._shape)
             geom = np.empty(self._shape, dtype=np.int32)
             self._layout.to_image(self._dist_records, r)
@@ -485,6 +508,35 @@ class Laser:
         self.sense_seconds += perf_counter() - t0
         return scan
 
+    def _cast_static(self) -> None:
+        """Cast the static city for every group from its origin (without the ground, when
+        the caster leaves it to :meth:`_add_ground`) and merge in the moving bodies' hits of
+        the groups cast against them: per ray, as ``mj_multiRay`` decides, a hit replaces a
+        nearer one or a miss, and of two hits at the same distance the lower geom id
+        stays."""
+        cast = self.caster.cast_into  # type: ignore[attr-defined]
+        ground = self._ground is None
+        for k in range(self.n_groups):
+            cast(
+                self._group_origins[k],
+                self._group_dirs[k],
+                self._group_dist[k],
+                self._group_geom[k],
+                moving=False,
+                ground=ground,
+            )
+        self.rays_cast += self._ray_dist.size
+        for k in self._moving_groups:
+            d, g = self._group_dist[k], self._group_geom[k]
+            d_m, g_m = self._moving_dist[k], self._moving_geom[k]
+            use = d_m < d
+            use |= d < 0  # a miss
+            use |= (d_m == d) & (g_m < g)
+            use &= d_m >= 0  # the moving bodies' hits only
+            np.copyto(d, d_m, where=use)
+            np.copyto(g, g_m, where=use)
+        self._moving_groups.clear()
+
     def _add_ground(self, r: NDArray[np.float64], geom: NDArray[np.int32]) -> None:
         """Merge the caster's ground plane into the raw image ``r``, ``geom`` (h, w) of a
         sweep cast without it (a miss's distance negative): the nearer hit wins, the ground
@@ -503,8 +555,7 @@ class Laser:
         cfg = self.config
         exact = cfg.noise_sigma > 0  # noise can bring a hit beyond the range back in
         o = self._group_origins
-        # d_z <= -1e-15 on these rows. No -0.0 either (o_z - z is never -0.0), which
-        # matters to the comparison of bit patterns below.
+        # d_z <= -1e-15 on these rows
         t = np.negative(o[:, 2] - g.z) / self._row_dz[:n, None]  # (n, groups)
         np.copyto(t, np.inf, where=t < 0)  # the plane is behind the sensor
         if not exact:
@@ -525,11 +576,11 @@ class Laser:
             unsure = ~sure & (np.isfinite(t) if exact else t <= cfg.max_range)
             if unsure.any():
                 self._ground_extent(tg, np.flatnonzero(unsure.any(axis=1)))
-        # Non-negative doubles order as their bits do, and a miss (negative) sorts above
-        # them all: the smaller bit pattern is the nearer hit, or the only one.
-        bits, ground = r[:n].view(np.uint64), tg.view(np.uint64)
-        use = ground <= bits
-        np.minimum(ground, bits, out=bits)
+        # The ground wins a tie (it has the lowest id) and where the cast found nothing.
+        head = r[:n]
+        use = tg <= head
+        use |= head < 0
+        np.copyto(head, tg, where=use)
         np.copyto(geom[:n], np.int32(g.geom), where=use)
 
     def _within(self, g: GroundPlane, reach: float) -> bool:

@@ -22,11 +22,13 @@ class MujocoRayCaster:
     ``cutoff`` only culls geoms whose bounding sphere is beyond it (it is not a maximum
     range; see NOTES on mj_multiRay): farther hits are the laser's to clip.
 
-    Two parts of the scene can be left out of :meth:`cast_into` when the caller handles
-    them (the laser does; plain :meth:`cast` always casts everything):
+    Parts of the scene can be left out of :meth:`cast_into` when the caller handles them
+    (the laser does; plain :meth:`cast` always casts everything):
 
     - the moving bodies: the bodies (other than ``exclude_body``) with geoms in
-      ``moving_groups``, bounded by :meth:`moving_spheres`, for rays that cannot meet them;
+      ``moving_groups``, bounded by :meth:`moving_spheres`, for rays that cannot meet them
+      (only if those groups hold no geom fixed to the world);
+    - the static city (every other geom), to be cast at another moment, as it does not move;
     - the ground: when one of ``groups`` holds nothing but one horizontal plane of the
       world body, the first geom cast, :attr:`ground` describes it, for the caller to
       intersect analytically (:class:`~aerial_vantage.sensing.laser.GroundPlane`).
@@ -51,6 +53,14 @@ class MujocoRayCaster:
         """The plane :meth:`cast_into` leaves out when asked (``ground=False``), or None."""
         moving = [g for g in moving_groups if self.groups[g]]
         geoms = cast[np.isin(model.geom_group[cast], moving)]
+        fixed = model.body_weldid[model.geom_bodyid[cast]] == 0
+        moving_geom = np.isin(model.geom_group[cast], moving)
+        if np.any(fixed & moving_geom):
+            moving, geoms = [], geoms[:0]  # a group that also holds static geoms: no split
+            moving_geom[:] = False
+        self.static_fixed = bool(np.all(fixed | moving_geom))
+        """Whether every geom cast but the moving bodies' is fixed to the world, so that
+        ``cast_into(..., moving=False)`` may be called at any moment of a sweep."""
         self._bodies = np.unique(model.geom_bodyid[geoms])
         self._xpos = data.xpos  # a view of MjData's body positions, updated in place
         b = self._bodies  # ids that run on are read as a view, cheaper than a gather
@@ -61,16 +71,21 @@ class MujocoRayCaster:
         self._radii = np.array(
             [_reach(model, geoms[model.geom_bodyid[geoms] == b]) for b in self._bodies]
         )
-        # geomgroup masks by (moving bodies cast, ground cast)
+        # geomgroup masks by (static city cast, moving bodies cast, ground cast)
+        ground_group = None if self.ground is None else int(model.geom_group[self.ground.geom])
         self._masks = {}
-        for with_moving in (True, False):
-            for with_ground in (True, False):
-                mask = self.groups.copy()
-                if not with_moving:
-                    mask[moving] = 0
-                if not with_ground and self.ground is not None:
-                    mask[int(model.geom_group[self.ground.geom])] = 0
-                self._masks[with_moving, with_ground] = mask
+        for with_static in (True, False):
+            for with_moving in (True, False):
+                for with_ground in (True, False):
+                    mask = self.groups.copy()
+                    if not with_static:
+                        mask[:] = 0
+                        mask[moving] = self.groups[moving]
+                    if not with_moving:
+                        mask[moving] = 0
+                    if ground_group is not None:
+                        mask[ground_group] = with_ground and with_static
+                    self._masks[with_static, with_moving, with_ground] = mask
 
     def moving_spheres(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Centres (k, 3) (m, world frame) and radii (k,) of spheres holding every geom of
@@ -99,19 +114,21 @@ class MujocoRayCaster:
         dist: NDArray[np.float64],
         geom: NDArray[np.int32],
         *,
+        static: bool = True,
         moving: bool = True,
         ground: bool = True,
     ) -> None:
         """:meth:`cast` into the contiguous ``dist`` (n,) float64 and ``geom`` (n,) int32,
         leaving a miss's distance as ``mj_multiRay`` reports it (-1); ``origin`` (3,) and
-        ``directions`` (n, 3) must be contiguous float64. ``moving=False`` leaves the moving
-        bodies out, ``ground=False`` the :attr:`ground` plane."""
+        ``directions`` (n, 3) must be contiguous float64. ``static=False`` leaves the static
+        city out, ``moving=False`` the moving bodies, ``ground=False`` the :attr:`ground`
+        plane."""
         mujoco.mj_multiRay(
             self.model,
             self.data,
             origin,
             directions.reshape(-1),
-            self._masks[moving, ground],
+            self._masks[static, moving, ground],
             1,
             self.exclude_body,
             geom,
