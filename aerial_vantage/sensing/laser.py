@@ -319,10 +319,6 @@ class Laser:
             d.flags.writeable = False  # a backend only reads them
         self._group_dist = [self._ray_dist[r0:r1] for r0, r1 in layout.rays]
         self._group_geom = [self._ray_geom[r0:r1] for r0, r1 in layout.rays]
-        # The moving bodies' hits of the groups that can see them (into casters).
-        moving_dist, moving_geom = np.empty(h * w), np.empty(h * w, dtype=np.int32)
-        self._moving_dist = [moving_dist[r0:r1] for r0, r1 in layout.rays]
-        self._moving_geom = [moving_geom[r0:r1] for r0, r1 in layout.rays]
         self._dirs_records = layout.records(self._ray_dirs)
         self._dist_records = layout.records(self._ray_dist)
         self._geom_records = layout.records(self._ray_geom)
@@ -346,6 +342,10 @@ class Laser:
         )
         self._into = not self._split and callable(getattr(caster, "cast_into", None))
         self._defer = self._into and bool(getattr(caster, "static_fixed", False))
+        if self._defer:  # the moving bodies' hits of the groups that can see them
+            moving_dist, moving_geom = np.empty(h * w), np.empty(h * w, dtype=np.int32)
+            self._moving_dist = [moving_dist[r0:r1] for r0, r1 in layout.rays]
+            self._moving_geom = [moving_geom[r0:r1] for r0, r1 in layout.rays]
         self._spheres = getattr(caster, "moving_spheres", None)
         if not callable(self._spheres):
             self._spheres = None
@@ -512,7 +512,7 @@ class Laser:
         """Cast the static city for every group from its origin (without the ground, when
         the caster leaves it to :meth:`_add_ground`) and merge in the moving bodies' hits of
         the groups cast against them: per ray, as ``mj_multiRay`` decides, a hit replaces a
-        nearer one or a miss, and of two hits at the same distance the lower geom id
+        farther one or a miss, and of two hits at the same distance the lower geom id
         stays."""
         cast = self.caster.cast_into  # type: ignore[attr-defined]
         ground = self._ground is None
