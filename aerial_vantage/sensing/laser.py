@@ -388,31 +388,25 @@ class Laser:
         """Cast the columns of group ``k`` from ``origin`` at ``time``."""
         t0 = perf_counter()
         origin = np.asarray(origin, dtype=np.float64)
-        if self._into and not self._defer:
+        if self._into:
             moving = self._group_may_see_moving(k, origin)
             self.groups_skipped += not moving
-            self.caster.cast_into(  # type: ignore[attr-defined]
-                origin,
-                self._group_dirs[k],
-                self._group_dist[k],
-                self._group_geom[k],
-                moving=moving,
-                ground=self._ground is None,
-            )
-            self.rays_cast += self._group_dist[k].size
-        elif self._into:  # the static city is cast in finish(), from this origin
-            if self._group_may_see_moving(k, origin):
-                self.caster.cast_into(  # type: ignore[attr-defined]
+            cast = self.caster.cast_into  # type: ignore[attr-defined]
+            if not self._defer:
+                dist, geom = self._group_dist[k], self._group_geom[k]
+                cast(
                     origin,
                     self._group_dirs[k],
-                    self._moving_dist[k],
-                    self._moving_geom[k],
-                    static=False,
-                    ground=False,
+                    dist,
+                    geom,
+                    moving=moving,
+                    ground=self._ground is None,
                 )
+                self.rays_cast += dist.size
+            elif moving:  # the static city is cast in finish(), from this origin
+                dist, geom = self._moving_dist[k], self._moving_geom[k]
+                cast(origin, self._group_dirs[k], dist, geom, static=False, ground=False)
                 self._moving_groups.append(k)
-            else:
-                self.groups_skipped += 1
         elif self._split and not self._group_may_see_moving(k, origin):
             self.groups_skipped += 1  # the static image alone will hold these columns
         else:
