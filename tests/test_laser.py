@@ -209,6 +209,36 @@ def test_leaving_the_ground_and_unseen_targets_to_the_laser_changes_no_ray(
         assert ground[np.ix_(below, ~east)].any()
 
 
+def test_the_laser_matches_plain_casts_from_random_poses():
+    """Random poses in and around urban_blocks (low and high, beyond the ground's edge, the
+    target near the tracker) and random commands, with noise and dropouts: the laser's
+    split casts and analytic ground give the scans of plain casts, bit for bit."""
+    from dataclasses import replace
+
+    from aerial_vantage.config import load_world
+    from aerial_vantage.world.geometry import points_in_boxes, world_boxes
+
+    world = load_world("urban_blocks")
+    world = replace(world, sensor=replace(world.sensor, noise_sigma=0.02, dropout=0.03))
+    sims = [Simulation(world, seed=4, dynamics="point") for _ in range(2)]
+    sims[1].caster = _CastOnly(sims[1].caster)
+    sims[1].reset(4)
+    boxes, rng = world_boxes(world), np.random.default_rng(11)
+    for _ in range(12):
+        while True:
+            tracker = rng.uniform([-120.0, -120.0, 0.4], [120.0, 120.0, 45.0])
+            target = tracker + rng.normal(0.0, 6.0, 3)
+            target[2] = max(target[2], 0.5)
+            if not points_in_boxes(boxes, np.array([tracker, target])).any():
+                break
+        yaw, command = float(rng.uniform(-3.0, 3.0)), rng.normal(0.0, 2.0, 3)
+        for sim in sims:
+            sim.place(tracker=tracker, target=target, tracker_yaw=yaw)
+        a, b = (sim.step(command, 0.7) for sim in sims)
+        for name in ("ranges", "geom_ids", "target_mask", "origins", "directions"):
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+
+
 class _Unbounded:
     """A split caster without moving-body bounds: the laser casts every group."""
 
