@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -52,15 +54,15 @@ class MujocoRayCaster:
         self.ground = _ground_plane(model, cast)
         """The plane :meth:`cast_into` leaves out when asked (``ground=False``), or None."""
         moving = [g for g in moving_groups if self.groups[g]]
-        geoms = cast[np.isin(model.geom_group[cast], moving)]
         fixed = model.body_weldid[model.geom_bodyid[cast]] == 0
         moving_geom = np.isin(model.geom_group[cast], moving)
         if np.any(fixed & moving_geom):
-            moving, geoms = [], geoms[:0]  # a group that also holds static geoms: no split
+            moving = []  # a group that also holds static geoms: no split
             moving_geom[:] = False
         self.static_fixed = bool(np.all(fixed | moving_geom))
         """Whether every geom cast but the moving bodies' is fixed to the world, so that
         ``cast_into(..., moving=False)`` may be called at any moment of a sweep."""
+        geoms = cast[moving_geom]
         self._bodies = np.unique(model.geom_bodyid[geoms])
         self._xpos = data.xpos  # a view of MjData's body positions, updated in place
         b = self._bodies  # ids that run on are read as a view, cheaper than a gather
@@ -74,18 +76,13 @@ class MujocoRayCaster:
         # geomgroup masks by (static city cast, moving bodies cast, ground cast)
         ground_group = None if self.ground is None else int(model.geom_group[self.ground.geom])
         self._masks = {}
-        for with_static in (True, False):
-            for with_moving in (True, False):
-                for with_ground in (True, False):
-                    mask = self.groups.copy()
-                    if not with_static:
-                        mask[:] = 0
-                        mask[moving] = self.groups[moving]
-                    if not with_moving:
-                        mask[moving] = 0
-                    if ground_group is not None:
-                        mask[ground_group] = with_ground and with_static
-                    self._masks[with_static, with_moving, with_ground] = mask
+        for key in itertools.product((True, False), repeat=3):
+            with_static, with_moving, with_ground = key
+            mask = self.groups.copy() if with_static else np.zeros_like(self.groups)
+            mask[moving] = self.groups[moving] if with_moving else 0
+            if ground_group is not None:
+                mask[ground_group] = with_ground and with_static
+            self._masks[key] = mask
 
     def moving_spheres(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Centres (k, 3) (m, world frame) and radii (k,) of spheres holding every geom of
