@@ -212,7 +212,8 @@ def test_leaving_the_ground_and_unseen_targets_to_the_laser_changes_no_ray(
 def test_the_laser_matches_plain_casts_from_random_poses():
     """Random poses in and around urban_blocks (low and high, beyond the ground's edge, the
     target near the tracker) and random commands, with noise and dropouts: the laser's
-    split casts and analytic ground give the scans of plain casts, bit for bit."""
+    split and sector casts and analytic ground give the scans of plain casts, bit for
+    bit."""
     from dataclasses import replace
 
     from aerial_vantage.config import load_world
@@ -237,6 +238,7 @@ def test_the_laser_matches_plain_casts_from_random_poses():
         a, b = (sim.step(command, 0.7) for sim in sims)
         for name in ("ranges", "geom_ids", "target_mask", "origins", "directions"):
             assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+    assert sims[0].caster.sector_geoms_left_out > 0  # the city was cast sector by sector
 
 
 class _Unbounded:
@@ -304,3 +306,91 @@ def test_sector_bound_never_misses_a_ray_that_meets_the_sphere(x, y, z, radius, 
     meets = (along > 0) & (centre @ centre - along**2 <= radius**2)
     if np.linalg.norm(centre) <= radius or meets.any():
         assert sector_may_meet(centre, radius, (lo, lo + width), elevations)
+
+
+def _mixed_city(rng: np.random.Generator):
+    """A ground plane and 60 static geoms of every primitive kind about the origin: upright
+    boxes at any yaw, tilted boxes, cylinders, capsules, spheres and ellipsoids, some of
+    them straddling the -x axis from the origins the test casts from."""
+    import mujoco
+
+    spec = mujoco.MjSpec()
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[60.0, 60.0, 0.1], group=0)
+    kinds = [
+        mujoco.mjtGeom.mjGEOM_BOX,
+        mujoco.mjtGeom.mjGEOM_CYLINDER,
+        mujoco.mjtGeom.mjGEOM_CAPSULE,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+    ]
+    for i in range(60):
+        kind = kinds[0] if i < 36 else kinds[i % len(kinds)]
+        size = rng.uniform([0.3, 0.3, 1.0], [6.0, 6.0, 12.0])
+        x, y = rng.uniform(-40.0, 40.0, 2)
+        yaw = rng.uniform(-math.pi, math.pi)
+        quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        if i % 9 == 8:  # tilted: its footprint is bounded by its bounding sphere
+            quat = list(np.r_[np.cos(0.3), np.sin(0.3) * rng.normal(size=3) / np.sqrt(3)])
+        spec.worldbody.add_geom(
+            type=kind, size=size, pos=[x, y, size[2]], quat=quat, group=1, rgba=[1, 1, 1, 1]
+        )
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+@pytest.mark.parametrize("cutoff", [70.0, None])
+def test_sector_casts_hit_what_plain_casts_hit(cutoff):
+    """Casting the static city sector by sector, each without the geoms its sector cannot
+    meet, gives the hits of plain casts bit for bit: from origins between the geoms, above
+    their roofs (inside a footprint) and outside the city, with rays on the sectors' edges,
+    in sectors of every width, with a cutoff that leaves far geoms out and without one;
+    and it does leave geoms out."""
+    import mujoco
+
+    from aerial_vantage.sim.raycast import MujocoRayCaster, geomgroup
+
+    rng = np.random.default_rng(3)
+    model, data = _mixed_city(rng)
+    cutoff = mujoco.mjMAXVAL if cutoff is None else cutoff
+    caster = MujocoRayCaster(model, data, geomgroup(0, 1), cutoff=cutoff)
+    assert caster.static_fixed
+    groups_before = model.geom_group.copy()
+    elevations = np.radians(np.linspace(-85.0, 85.0, 35))
+    for trial in range(40):
+        if trial % 4 == 0:  # above a geom's roof, inside its footprint
+            g = int(rng.integers(1, model.ngeom))
+            origin = data.geom_xpos[g] + [*rng.uniform(-0.2, 0.2, 2), 14.0]
+        else:
+            origin = np.r_[rng.uniform(-50.0, 50.0, 2), rng.uniform(0.3, 25.0)]
+        n_groups = int(rng.choice([4, 12, 36]))
+        half = math.pi / n_groups
+        mids = rng.uniform(-math.pi, math.pi) + 2.0 * half * np.arange(n_groups)
+        origins = origin + rng.normal(0.0, 0.3, (n_groups, 3))  # a moving sensor
+        directions = []
+        for mid in mids:
+            az = mid + np.linspace(-half, half, 9)  # the sector's edges included
+            a, e = np.meshgrid(az, elevations)
+            d = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], -1)
+            directions.append(np.ascontiguousarray(d.reshape(-1, 3)))
+        n = directions[0].shape[0]
+        got = ([np.empty(n) for _ in mids], [np.empty(n, np.int32) for _ in mids])
+        want = ([np.empty(n) for _ in mids], [np.empty(n, np.int32) for _ in mids])
+        caster.cast_static_sectors(origins, directions, *got, mids, half)
+        for k in range(n_groups):
+            caster.cast_into(origins[k], directions[k], want[0][k], want[1][k], moving=False)
+            assert got[0][k].tobytes() == want[0][k].tobytes(), (trial, k)
+            assert got[1][k].tobytes() == want[1][k].tobytes(), (trial, k)
+        assert np.array_equal(model.geom_group, groups_before)
+    # most geoms lie outside most sectors
+    assert caster.sector_geoms_left_out > 0.5 * 40 * 12 * (model.ngeom - 1)
+    # footprints wholly west of the origin, some across the -x axis (where mj_multiRay's
+    # azimuth bounds wrap), are all left out of a sector facing east
+    fp = caster._footprints
+    west = fp.cx.max(axis=1) < -1.0
+    assert np.any(west & (fp.cy.min(axis=1) < 0.0) & (fp.cy.max(axis=1) > 0.0))
+    before = caster.sector_geoms_left_out
+    origin, d = np.array([[0.0, 0.0, 2.0]]), np.array([[1.0, 0.0, 0.0]])
+    caster.cast_static_sectors(origin, [d], [np.empty(1)], [np.empty(1, np.int32)], [0.0], 0.1)
+    assert caster.sector_geoms_left_out - before >= np.count_nonzero(west)

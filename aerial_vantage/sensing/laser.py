@@ -96,6 +96,28 @@ class IntoCaster(RayCaster, Protocol):
         ``moving=False`` the moving bodies, ``ground=False`` the ground plane."""
 
 
+class SectorCaster(IntoCaster, Protocol):
+    """An :class:`IntoCaster` whose ``static_fixed`` city can also be cast for all the
+    column groups of a sweep at once, given each group's azimuth sector (optional): the
+    laser then calls it at the end of the sweep instead of ``cast_into`` per group, so
+    that the backend can leave out of each group what lies outside its sector."""
+
+    def cast_static_sectors(
+        self,
+        origins: NDArray[np.float64],
+        directions: list[NDArray[np.float64]],
+        dist: list[NDArray[np.float64]],
+        geom: list[NDArray[np.int32]],
+        azimuths: NDArray[np.float64],
+        half_width: float,
+        *,
+        ground: bool = True,
+    ) -> None:
+        """``cast_into(origins[k], directions[k], dist[k], geom[k], moving=False,
+        ground=ground)`` for each group k, whose rays all have a world azimuth within
+        ``half_width`` (rad) of ``azimuths[k]``."""
+
+
 class SplitCaster(RayCaster, Protocol):
     """A backend whose static part does not move: the laser casts the moving bodies at each
     sub-step and the whole static image once, at the end of the sweep, from each column's
@@ -362,6 +384,13 @@ class Laser:
             (float(self.azimuths[c[0]]), float(self.azimuths[c[-1]])) for c in self.groups
         ]
         self._elevation_range = (float(self.elevations[0]), float(self.elevations[-1]))
+        # A deferring caster that can cast the groups as azimuth sectors: each group's
+        # middle azimuth (sensor frame) and the widest group's half span.
+        self._sectors_cast = getattr(caster, "cast_static_sectors", None)
+        self._sectors: tuple[NDArray[np.float64], float] | None = None
+        if self._defer and callable(self._sectors_cast):
+            spans = np.array(self._group_azimuths)
+            self._sectors = (spans.mean(axis=1), float(0.5 * (spans[:, 1] - spans[:, 0]).max()))
         self.groups_skipped = 0
         """Column groups cast without the moving bodies, as none can be seen in them."""
         self._moving_groups: list[int] = []
@@ -508,17 +537,29 @@ class Laser:
         the groups cast against them: per ray, as ``mj_multiRay`` decides, a hit replaces a
         farther one or a miss, and of two hits at the same distance the lower geom id
         stays."""
-        cast = self.caster.cast_into  # type: ignore[attr-defined]
         ground = self._ground is None
-        for k in range(self.n_groups):
-            cast(
-                self._group_origins[k],
-                self._group_dirs[k],
-                self._group_dist[k],
-                self._group_geom[k],
-                moving=False,
+        if self._sectors is not None:
+            mid, half = self._sectors
+            self._sectors_cast(
+                self._group_origins,
+                self._group_dirs,
+                self._group_dist,
+                self._group_geom,
+                mid + self._heading,
+                half,
                 ground=ground,
             )
+        else:
+            cast = self.caster.cast_into  # type: ignore[attr-defined]
+            for k in range(self.n_groups):
+                cast(
+                    self._group_origins[k],
+                    self._group_dirs[k],
+                    self._group_dist[k],
+                    self._group_geom[k],
+                    moving=False,
+                    ground=ground,
+                )
         self.rays_cast += self._ray_dist.size
         for k in self._moving_groups:
             d, g = self._group_dist[k], self._group_geom[k]

@@ -34,6 +34,9 @@ class MujocoRayCaster:
     - the ground: when one of ``groups`` holds nothing but one horizontal plane of the
       world body, the first geom cast, :attr:`ground` describes it, for the caller to
       intersect analytically (:class:`~aerial_vantage.sensing.laser.GroundPlane`).
+
+    :meth:`cast_static_sectors` casts the static city for many narrow azimuth sectors at
+    once, each without the geoms it cannot meet (see there).
     """
 
     def __init__(
@@ -73,6 +76,21 @@ class MujocoRayCaster:
         self._radii = np.array(
             [_reach(model, geoms[model.geom_bodyid[geoms] == b]) for b in self._bodies]
         )
+        # The static geoms a sector cast may leave out: fixed to the world, neither a plane
+        # nor a height field (mj_multiRay casts those whatever their group), moved for the
+        # cast into a group no mask includes.
+        spare = np.flatnonzero(self.groups[: mujoco.mjNGROUP] == 0)
+        self._spare_group = int(spare[-1]) if spare.size else None
+        kind = model.geom_type[cast]
+        self._sector_geoms = cast[
+            fixed
+            & ~moving_geom
+            & (kind != mujoco.mjtGeom.mjGEOM_PLANE)
+            & (kind != mujoco.mjtGeom.mjGEOM_HFIELD)
+        ]
+        self._footprints: _Footprints | None = None  # from the first sector cast's MjData
+        self.sector_geoms_left_out = 0
+        """Geoms left out of :meth:`cast_static_sectors` casts so far, summed over sectors."""
         # geomgroup masks by (static city cast, moving bodies cast, ground cast)
         ground_group = None if self.ground is None else int(model.geom_group[self.ground.geom])
         self._masks = {}
@@ -134,6 +152,137 @@ class MujocoRayCaster:
             dist.shape[0],
             self.cutoff,
         )
+
+    def cast_static_sectors(
+        self,
+        origins: NDArray[np.float64],
+        directions: list[NDArray[np.float64]],
+        dist: list[NDArray[np.float64]],
+        geom: list[NDArray[np.int32]],
+        azimuths: NDArray[np.float64],
+        half_width: float,
+        *,
+        ground: bool = True,
+    ) -> None:
+        """``cast_into(origins[k], directions[k], dist[k], geom[k], moving=False,
+        ground=ground)`` for every k, where every ray of ``directions[k]`` has a world
+        azimuth (of its horizontal part) within ``half_width`` (rad) of ``azimuths[k]``;
+        only for a caster whose static city does not move (:attr:`static_fixed`).
+
+        The hits are the same, but each cast leaves out the static geoms whose footprint
+        lies outside its sector as seen from its origin: a ray can only meet a geom whose
+        footprint its horizontal part crosses. ``mj_multiRay`` bounds each geom by a box of
+        azimuths and elevations from the origin, and one that straddles the -x direction
+        (where the azimuth wraps) it tests against every ray; in a city, those are the
+        buildings west of the tracker."""
+        if not self.static_fixed:
+            raise ValueError("cast_static_sectors: the caster's static city may move")
+        mask = self._masks[True, False, ground]
+        if self._spare_group is None or not self._sector_geoms.size or half_width >= 0.5 * np.pi:
+            for k, o in enumerate(origins):
+                self.cast_into(o, directions[k], dist[k], geom[k], moving=False, ground=ground)
+            return
+        if self._footprints is None:
+            self._footprints = _Footprints(self.model, self.data, self._sector_geoms)
+        fp = self._footprints
+        near, left_out = fp.outside(origins, azimuths, half_width, self.cutoff)
+        self.sector_geoms_left_out += int(np.count_nonzero(left_out))
+        ids, kept = fp.ids[near], fp.groups[near]
+        rows = np.where(left_out, np.int32(self._spare_group), kept)
+        groups = self.model.geom_group
+        try:
+            for k, o in enumerate(origins):
+                groups[ids] = rows[k]
+                mujoco.mj_multiRay(
+                    self.model,
+                    self.data,
+                    o,
+                    directions[k].reshape(-1),
+                    mask,
+                    1,
+                    self.exclude_body,
+                    geom[k],
+                    dist[k],
+                    None,
+                    dist[k].shape[0],
+                    self.cutoff,
+                )
+        finally:
+            groups[ids] = kept
+
+
+class _Footprints:
+    """Footprints on the (x, y) plane of static geoms, for :meth:`outside`: an upright
+    box's rectangle; for any other geom, the square of half side its bounding radius about
+    its centre, which holds it. Corners run counter-clockwise."""
+
+    _TOL = 1e-6
+    """How near (m) an origin may come to a footprint before it counts as inside (every
+    azimuth can then meet it)."""
+
+    _MARGIN = 1e-9
+    """Angular margin (rad) on the sectors, far above the rounding of the directions."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, ids: NDArray[np.int64]):
+        self.ids = np.asarray(ids, dtype=np.int64)
+        self.groups = model.geom_group[self.ids].copy()
+        rot = data.geom_xmat[self.ids].reshape(-1, 3, 3)
+        size = model.geom_size[self.ids]
+        box = (model.geom_type[self.ids] == mujoco.mjtGeom.mjGEOM_BOX) & (rot[:, 2, 2] == 1.0)
+        # half sides along the in-plane axes (the box's, or the world's)
+        rbound = model.geom_rbound[self.ids]
+        hx = np.where(box, size[:, 0], rbound)
+        hy = np.where(box, size[:, 1], rbound)
+        ax = np.where(box[:, None], rot[:, :2, 0], [1.0, 0.0])
+        ay = np.where(box[:, None], rot[:, :2, 1], [0.0, 1.0])
+        ex, ey = ax * hx[:, None], ay * hy[:, None]
+        c = data.geom_xpos[self.ids, :2]
+        corners = np.stack([c + ex + ey, c - ex + ey, c - ex - ey, c + ex - ey], axis=1)
+        self.cx, self.cy = corners[..., 0].copy(), corners[..., 1].copy()  # (n, 4)
+        self.nx, self.ny = np.roll(self.cx, -1, axis=1), np.roll(self.cy, -1, axis=1)
+        edge = np.hypot(self.nx - self.cx, self.ny - self.cy)
+        self.slack = -self._TOL * edge  # (n, 4): cross products of an origin within _TOL
+        self.centre = c.copy()
+        self.rbound = rbound  # mj_multiRay leaves a geom out beyond cutoff + this
+
+    def outside(
+        self,
+        origins: NDArray[np.float64],
+        azimuths: NDArray[np.float64],
+        half_width: float,
+        cutoff: float,
+    ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """The footprints ``mj_multiRay`` may consider from ``origins`` (k, 3) (a geom with
+        its bounding sphere beyond ``cutoff`` it leaves out itself), as positions (m,) in
+        :attr:`ids`, and (k, m) whether each lies outside the sector of world azimuths
+        within ``half_width`` (< pi/2) of ``azimuths`` (k,) from each origin, so that no
+        ray of the sector can meet its geom.
+
+        Seen from an origin outside it, a convex footprint covers the smallest arc of
+        azimuths that holds its corners, less than pi wide. With the corners' azimuths
+        relative to the sector's middle in [-pi, pi], that arc misses the sector exactly
+        when every corner lies beyond ``half_width`` and the arc does not pass through
+        the middle: its corners all on one side, or spanning more than pi, so that the
+        arc is the one round the back."""
+        o = origins[:, :2]
+        if cutoff < mujoco.mjMAXVAL:
+            mid = o.mean(axis=0)
+            spread = float(np.sqrt(((o - mid) ** 2).sum(axis=1).max()))
+            d = np.hypot(self.centre[:, 0] - mid[0], self.centre[:, 1] - mid[1])
+            near = np.flatnonzero(d <= cutoff + spread + self.rbound)
+        else:
+            near = np.arange(self.ids.size)
+        ox, oy = o[:, 0, None, None], o[:, 1, None, None]  # (k, 1, 1)
+        vx, vy = self.cx[near] - ox, self.cy[near] - oy  # (k, m, 4)
+        wx, wy = self.nx[near] - ox, self.ny[near] - oy
+        inside = np.all(vx * wy - vy * wx >= self.slack[near], axis=-1)
+        c, s = np.cos(azimuths)[:, None, None], np.sin(azimuths)[:, None, None]
+        ang = np.arctan2(vy * c - vx * s, vx * c + vy * s)  # relative to the sector's middle
+        lo, hi = ang.min(axis=-1), ang.max(axis=-1)
+        out = np.abs(ang).min(axis=-1) > half_width + self._MARGIN
+        out &= (hi - lo > np.pi) | (lo * hi > 0.0)
+        out &= ~inside
+        return near, out
 
 
 def _cast_geoms(
