@@ -388,8 +388,8 @@ def test_sector_casts_hit_what_plain_casts_hit(cutoff):
     # footprints wholly west of the origin, some across the -x axis (where mj_multiRay's
     # azimuth bounds wrap), are all left out of a sector facing east
     fp = caster._footprints
-    west = fp.cx.max(axis=1) < -1.0
-    assert np.any(west & (fp.cy.min(axis=1) < 0.0) & (fp.cy.max(axis=1) > 0.0))
+    west = fp.cx.max(axis=0) < -1.0
+    assert np.any(west & (fp.cy.min(axis=0) < 0.0) & (fp.cy.max(axis=0) > 0.0))
     before = caster.sector_geoms_left_out
     origin, d = np.array([[0.0, 0.0, 2.0]]), np.array([[1.0, 0.0, 0.0]])
     caster.cast_static_sectors(origin, [d], [np.empty(1)], [np.empty(1, np.int32)], [0.0], 0.1)

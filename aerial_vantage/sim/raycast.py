@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 
 import mujoco
 import numpy as np
@@ -237,11 +238,11 @@ class _Footprints:
         ay = np.where(box[:, None], rot[:, :2, 1], [0.0, 1.0])
         ex, ey = ax * hx[:, None], ay * hy[:, None]
         c = data.geom_xpos[self.ids, :2]
-        corners = np.stack([c + ex + ey, c - ex + ey, c - ex - ey, c + ex - ey], axis=1)
-        self.cx, self.cy = corners[..., 0].copy(), corners[..., 1].copy()  # (n, 4)
-        self.nx, self.ny = np.roll(self.cx, -1, axis=1), np.roll(self.cy, -1, axis=1)
+        corners = np.stack([c + ex + ey, c - ex + ey, c - ex - ey, c + ex - ey])  # (4, n, 2)
+        self.cx, self.cy = corners[..., 0].copy(), corners[..., 1].copy()  # (4, n)
+        self.nx, self.ny = np.roll(self.cx, -1, axis=0), np.roll(self.cy, -1, axis=0)
         edge = np.hypot(self.nx - self.cx, self.ny - self.cy)
-        self.slack = -self._TOL * edge  # (n, 4): cross products of an origin within _TOL
+        self.slack = -self._TOL * edge  # (4, n): cross products of an origin within _TOL
         self.centre = c.copy()
         self.rbound = rbound  # mj_multiRay leaves a geom out beyond cutoff + this
 
@@ -265,21 +266,21 @@ class _Footprints:
         the middle: its corners all on one side, or spanning more than pi, so that the
         arc is the one round the back."""
         o = origins[:, :2]
-        if cutoff < mujoco.mjMAXVAL:
-            mid = o.mean(axis=0)
-            spread = float(np.sqrt(((o - mid) ** 2).sum(axis=1).max()))
-            d = np.hypot(self.centre[:, 0] - mid[0], self.centre[:, 1] - mid[1])
-            near = np.flatnonzero(d <= cutoff + spread + self.rbound)
+        if cutoff < mujoco.mjMAXVAL:  # about the middle of the origins' bounding box
+            o_lo, o_hi = o.min(axis=0), o.max(axis=0)
+            (mx, my), (sx, sy) = 0.5 * (o_lo + o_hi), 0.5 * (o_hi - o_lo)
+            d = np.hypot(self.centre[:, 0] - mx, self.centre[:, 1] - my)
+            near = np.flatnonzero(d <= cutoff + math.hypot(sx, sy) + self.rbound)
         else:
             near = np.arange(self.ids.size)
-        ox, oy = o[:, 0, None, None], o[:, 1, None, None]  # (k, 1, 1)
-        vx, vy = self.cx[near] - ox, self.cy[near] - oy  # (k, m, 4)
-        wx, wy = self.nx[near] - ox, self.ny[near] - oy
-        inside = np.all(vx * wy - vy * wx >= self.slack[near], axis=-1)
-        c, s = np.cos(azimuths)[:, None, None], np.sin(azimuths)[:, None, None]
+        ox, oy = o[:, 0, None], o[:, 1, None]  # (k, 1)
+        vx, vy = self.cx[:, None, near] - ox, self.cy[:, None, near] - oy  # (4, k, m)
+        wx, wy = self.nx[:, None, near] - ox, self.ny[:, None, near] - oy
+        inside = np.logical_and.reduce(vx * wy - vy * wx >= self.slack[:, None, near])
+        c, s = np.cos(azimuths)[:, None], np.sin(azimuths)[:, None]
         ang = np.arctan2(vy * c - vx * s, vx * c + vy * s)  # relative to the sector's middle
-        lo, hi = ang.min(axis=-1), ang.max(axis=-1)
-        out = np.abs(ang).min(axis=-1) > half_width + self._MARGIN
+        lo, hi = np.minimum.reduce(ang), np.maximum.reduce(ang)
+        out = np.minimum.reduce(np.abs(ang)) > half_width + self._MARGIN
         out &= (hi - lo > np.pi) | (lo * hi > 0.0)
         out &= ~inside
         return near, out
