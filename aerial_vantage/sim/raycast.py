@@ -80,7 +80,7 @@ class MujocoRayCaster:
         # The static geoms a sector cast may leave out: fixed to the world, neither a plane
         # nor a height field (mj_multiRay casts those whatever their group), moved for the
         # cast into a group no mask includes.
-        spare = np.flatnonzero(self.groups[: mujoco.mjNGROUP] == 0)
+        spare = np.flatnonzero(self.groups == 0)
         self._spare_group = int(spare[-1]) if spare.size else None
         kind = model.geom_type[cast]
         self._sector_geoms = cast[
@@ -178,7 +178,6 @@ class MujocoRayCaster:
         buildings west of the tracker."""
         if not self.static_fixed:
             raise ValueError("cast_static_sectors: the caster's static city may move")
-        mask = self._masks[True, False, ground]
         if self._spare_group is None or not self._sector_geoms.size or half_width >= 0.5 * np.pi:
             for k, o in enumerate(origins):
                 self.cast_into(o, directions[k], dist[k], geom[k], moving=False, ground=ground)
@@ -194,20 +193,7 @@ class MujocoRayCaster:
         try:
             for k, o in enumerate(origins):
                 groups[ids] = rows[k]
-                mujoco.mj_multiRay(
-                    self.model,
-                    self.data,
-                    o,
-                    directions[k].reshape(-1),
-                    mask,
-                    1,
-                    self.exclude_body,
-                    geom[k],
-                    dist[k],
-                    None,
-                    dist[k].shape[0],
-                    self.cutoff,
-                )
+                self.cast_into(o, directions[k], dist[k], geom[k], moving=False, ground=ground)
         finally:
             groups[ids] = kept
 
