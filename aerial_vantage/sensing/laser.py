@@ -534,10 +534,9 @@ class Laser:
     def _cast_static(self) -> None:
         """Cast the static city for every group from its origin (without the ground, when
         the caster leaves it to :meth:`_add_ground`; as azimuth sectors, when it is a
-        :class:`SectorCaster`) and merge in the moving bodies' hits of
-        the groups cast against them: per ray, as ``mj_multiRay`` decides, a hit replaces a
-        farther one or a miss, and of two hits at the same distance the lower geom id
-        stays."""
+        :class:`SectorCaster`) and merge in the moving bodies' hits of the groups cast
+        against them: per ray, as ``mj_multiRay`` decides, a hit replaces a farther one or
+        a miss, and of two hits at the same distance the lower geom id stays."""
         ground = self._ground is None
         if self._sectors is not None:
             mid, half = self._sectors
