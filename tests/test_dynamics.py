@@ -36,6 +36,30 @@ def test_controller_acceleration_is_bounded():
     assert np.linalg.norm(a) == pytest.approx(4.0)
 
 
+def test_controller_wrench_is_the_force_law_and_the_attitude_torque():
+    # wrench_into (the simulation's path) against the law written out in NumPy, and
+    # bit for bit against acceleration() and torque().
+    c = VelocityController(max_speed=3.0, max_accel=4.0)
+    rng = np.random.default_rng(0)
+    mass = 2.5
+    for _ in range(50):
+        qvel = rng.normal(size=6) * rng.choice([0.1, 1.0, 5.0])
+        v_cmd = rng.normal(size=3) * rng.choice([0.1, 1.0, 10.0])
+        err = rng.normal(size=3) * 0.2
+        rot, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        out = np.full(6, np.nan)
+        c.wrench_into(out, mass, qvel, v_cmd, err, rot)
+        cmd = v_cmd * min(1.0, 3.0 / np.linalg.norm(v_cmd))
+        a = c.kp * (cmd - qvel[:3])
+        a *= min(1.0, 4.0 / np.linalg.norm(a))
+        np.testing.assert_allclose(out[:3], mass * a, rtol=1e-12, atol=1e-12)
+        torque = rot @ (-c.k_att * err - c.k_rate * qvel[3:])
+        np.testing.assert_allclose(out[3:], torque, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(out[:3], mass * c.acceleration(qvel[:3], v_cmd))
+        np.testing.assert_array_equal(out[3:], c.torque(err, qvel[3:], rot))
+        assert np.linalg.norm(out[:3]) <= mass * 4.0 * (1 + 1e-12)
+
+
 def test_dynamic_mode_respects_speed_and_acceleration_bounds():
     sim = Simulation(open_world(), seed=0)
     cmd = np.array([10.0, 5.0, 2.0])  # beyond the speed bound on purpose

@@ -122,6 +122,8 @@ class Simulation:
         self._dof = {a: int(m.jnt_dofadr[m.body_jntadr[self._bid[a]]]) for a in (TRACKER, TARGET)}
         self._qpos = {a: int(m.jnt_qposadr[m.body_jntadr[self._bid[a]]]) for a in (TRACKER, TARGET)}
         self._mass = {a: float(m.body_subtreemass[self._bid[a]]) for a in (TRACKER, TARGET)}
+        self._q_des = np.zeros(4)  # the attitude set-point of _apply_forces, a yaw quaternion
+        self._attitude_error = np.zeros(3)
         self._tracker_geoms = set(self.built.geom_ids(TRACKER).tolist())
         self._target_radius = float(m.geom_size[m.geom(f"{TARGET}/hull").id][0])
         self.controllers = {
@@ -342,16 +344,18 @@ class Simulation:
     def _apply_forces(self, agent: str, v_cmd: NDArray[np.float64]) -> None:
         bid = self._bid[agent]
         d = self._dof[agent]
-        ctrl = self.controllers[agent]
-        v = self.data.qvel[d : d + 3]
-        omega = self.data.qvel[d + 3 : d + 6]
         yaw = self._yaw_des[agent]
-        q_des = np.array([math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)])
-        err = np.zeros(3)
+        q_des, err = self._q_des, self._attitude_error
+        q_des[0], q_des[3] = math.cos(yaw / 2), math.sin(yaw / 2)
         mujoco.mju_subQuat(err, self.data.xquat[bid], q_des)
-        rot = self.data.xmat[bid].reshape(3, 3)
-        self.data.xfrc_applied[bid, :3] = self._mass[agent] * ctrl.acceleration(v, v_cmd)
-        self.data.xfrc_applied[bid, 3:] = ctrl.torque(err, omega, rot)
+        self.controllers[agent].wrench_into(
+            self.data.xfrc_applied[bid],
+            self._mass[agent],
+            self.data.qvel[d : d + 6],
+            v_cmd,
+            err,
+            self.data.xmat[bid].reshape(3, 3),
+        )
 
     def step(self, tracker_velocity: NDArray[np.float64], yaw_rate: float = 0.0) -> RangeScan:
         """Advance one control period with the tracker's command; return the laser sweep
