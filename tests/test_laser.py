@@ -102,6 +102,16 @@ def test_noise_and_dropout_are_seeded():
     assert 0.03 < np.isnan(a.ranges).mean() < 0.07
 
 
+def test_points_at_a_mask_are_those_hit_points():
+    scan = Simulation(box_world(noise_sigma=0.02, dropout=0.05), seed=3).sweep()
+    rng = np.random.default_rng(0)
+    for mask in (rng.random(scan.shape) < 0.3, np.isfinite(scan.ranges), scan.target_mask):
+        got = scan.points_at(mask)
+        assert got.shape == (np.count_nonzero(mask), 3)
+        np.testing.assert_array_equal(got, scan.hit_points()[mask])  # NaN where no range
+    assert scan.points_at(np.zeros(scan.shape, dtype=bool)).shape == (0, 3)
+
+
 def test_fov_limit_narrows_the_image():
     scan = Simulation(box_world(fov_deg=180.0, azimuth_resolution_deg=0.5), seed=0).sweep()
     assert scan.shape[1] == 361

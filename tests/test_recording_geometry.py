@@ -175,6 +175,19 @@ def test_voxel_downsample_keeps_the_first_point_per_voxel():
         voxel_downsample(pts[:, :2], 1.0)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.2, 3.0), st.booleans())
+def test_voxel_downsample_is_the_first_index_of_each_unique_voxel(seed, voxel, on_grid):
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(-10, 10, (int(rng.integers(1, 800)), 3))
+    if on_grid:  # long runs of one voxel and voxels met again later, as in a scan's rows
+        pts = np.repeat(np.round(pts[: len(pts) // 4 + 1]), rng.integers(1, 6), axis=0)
+        pts = np.concatenate([pts, pts[::-3]])
+    cells = np.floor(pts / voxel).astype(np.int64)
+    _, first = np.unique(cells, axis=0, return_index=True)
+    np.testing.assert_array_equal(voxel_downsample(pts, voxel), pts[np.sort(first)])
+
+
 # ------------------------------------------------------------------------------ events
 
 

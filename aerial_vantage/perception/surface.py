@@ -79,8 +79,42 @@ def range_surface(
     )
 
 
+def voxel_keys(points: NDArray[np.float64], voxel: float) -> NDArray[np.int64]:
+    """The voxel of each point as one integer key (equal keys: the same voxel).
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        Finite points (m), n > 0.
+    voxel : float
+        Voxel edge (m), > 0.
+
+    Returns
+    -------
+    (n,) int64
+        Row-major index of the point's voxel in the points' bounding grid of voxels.
+    """
+    q = points / voxel
+    np.floor(q, out=q)
+    q = q.astype(np.int64)
+    # Column by column: an axis-0 reduction of an (n, 3) array is slow.
+    q0, q1, q2 = (q[:, c] - q[:, c].min() for c in range(3))
+    return (q0 * (int(q1.max()) + 1) + q1) * (int(q2.max()) + 1) + q2
+
+
+def check_voxel_input(points: NDArray[np.float64], voxel: float) -> NDArray[np.float64]:
+    """``points`` as an (n, 3) float64 array; ``ValueError`` for another shape or a voxel
+    edge that is not > 0."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"voxel_downsample: points must have shape (n, 3), got {p.shape}")
+    if not voxel > 0:
+        raise ValueError(f"voxel_downsample: voxel must be > 0, got {voxel!r}")
+    return p
+
+
 def voxel_downsample(points: NDArray[np.float64], voxel: float) -> NDArray[np.float64]:
-    """One point per occupied voxel, with a 1-D voxel key.
+    """One point per occupied voxel, with a 1-D voxel key (:func:`voxel_keys`).
 
     Parameters
     ----------
@@ -94,19 +128,10 @@ def voxel_downsample(points: NDArray[np.float64], voxel: float) -> NDArray[np.fl
     (k, 3) float64
         The kept points, ordered by voxel key.
     """
-    p = np.asarray(points, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != 3:
-        raise ValueError(f"voxel_downsample: points must have shape (n, 3), got {p.shape}")
-    if not voxel > 0:
-        raise ValueError(f"voxel_downsample: voxel must be > 0, got {voxel!r}")
+    p = check_voxel_input(points, voxel)
     if p.shape[0] == 0:
         return p.copy()
-    q = p / voxel
-    np.floor(q, out=q)
-    q = q.astype(np.int64)
-    # Column by column: an axis-0 reduction of an (n, 3) array is slow.
-    q0, q1, q2 = (q[:, c] - q[:, c].min() for c in range(3))
-    key = (q0 * (int(q1.max()) + 1) + q1) * (int(q2.max()) + 1) + q2
+    key = voxel_keys(p, voxel)
     # np.unique(key, return_index=True) by one sort: several times faster than np.unique on
     # numpy 2.4 for the scan's few thousand keys.
     order = key.argsort()

@@ -43,6 +43,7 @@ from aerial_vantage.perception.scene import (
     OcclusionPlanes,
     PlanarScene,
 )
+from aerial_vantage.perception.surface import check_voxel_input, voxel_keys
 from aerial_vantage.recording import paths as P
 from aerial_vantage.recording import shapes
 from aerial_vantage.recording.blueprint import SceneBounds, default_blueprint
@@ -126,7 +127,12 @@ LEVEL_COLORS = {"INFO": (200, 200, 200), "WARN": (250, 170, 40), "ERROR": (240, 
 
 
 def voxel_downsample(points: NDArray[np.float64], voxel: float) -> NDArray[np.float64]:
-    """One point per occupied voxel (the first), via a 1-D key and ``np.unique``.
+    """One point per occupied voxel (the first), in input order.
+
+    The first of each run of equal voxel keys (:func:`~aerial_vantage.perception.surface.
+    voxel_keys`) is a candidate -- a voxel's first point starts a run --, and one stable
+    sort of the candidates' keys finds the first per voxel: a scan's neighbouring rays
+    mostly share a voxel, so the sort sees a few times fewer keys than there are points.
 
     Parameters
     ----------
@@ -140,19 +146,23 @@ def voxel_downsample(points: NDArray[np.float64], voxel: float) -> NDArray[np.fl
     (k, 3) float64
         The first point of each occupied voxel, in input order.
     """
-    points = np.asarray(points, dtype=np.float64)
-    if points.ndim != 2 or points.shape[1] != 3:
-        raise ValueError(f"points must have shape (m, 3), got {points.shape}")
-    if not voxel > 0:
-        raise ValueError(f"voxel must be > 0, got {voxel}")
+    points = check_voxel_input(points, voxel)
     if points.shape[0] == 0:
         return points
-    k = np.floor(points / voxel).astype(np.int64)
-    k -= k.min(axis=0)
-    dims = k.max(axis=0) + 1
-    key = (k[:, 0] * dims[1] + k[:, 1]) * dims[2] + k[:, 2]
-    _, idx = np.unique(key, return_index=True)
-    return points[np.sort(idx)]
+    key = voxel_keys(points, voxel)
+    start = np.empty(key.size, dtype=bool)
+    start[0] = True
+    np.not_equal(key[1:], key[:-1], out=start[1:])
+    runs = start.nonzero()[0]
+    run_keys = key.take(runs)
+    order = run_keys.argsort(kind="stable")
+    sorted_keys = run_keys.take(order)
+    first = np.empty(sorted_keys.size, dtype=bool)
+    first[0] = True
+    np.not_equal(sorted_keys[1:], sorted_keys[:-1], out=first[1:])
+    keep = runs.take(order[first])
+    keep.sort()
+    return points.take(keep, axis=0)
 
 
 def plane_quads(planes: OcclusionPlanes) -> tuple[NDArray[np.float32], NDArray[np.int32]]:
@@ -421,19 +431,19 @@ class RerunRecorder:
         )
 
     def _log_laser(self, scan: RangeScan) -> None:
-        pts = scan.hit_points()
-        target = pts[np.asarray(scan.target_mask, dtype=bool)]
-        flat = pts.reshape(-1, 3)
-        flat = flat[
-            np.all(np.isfinite(flat), axis=1)
-            & ~np.asarray(scan.target_mask, dtype=bool).reshape(-1)
-        ]
-        cloud = voxel_downsample(flat, self.detail.laser_voxel).astype(np.float32)
-        self.rec.log(P.LASER, rr.Points3D(cloud, colors=[P.COLOR_LASER], radii=0.06))
-        target = target[np.all(np.isfinite(target), axis=1)]
+        target = np.asarray(scan.target_mask, dtype=bool)
+        finite = np.isfinite(scan.ranges)
+        cloud = voxel_downsample(scan.points_at(finite & ~target), self.detail.laser_voxel)
+        self.rec.log(
+            P.LASER, rr.Points3D(cloud.astype(np.float32), colors=[P.COLOR_LASER], radii=0.06)
+        )
         self.rec.log(
             f"{P.LASER}/target_hits",
-            rr.Points3D(target.astype(np.float32), colors=[P.COLOR_ESTIMATE], radii=0.1),
+            rr.Points3D(
+                scan.points_at(finite & target).astype(np.float32),
+                colors=[P.COLOR_ESTIMATE],
+                radii=0.1,
+            ),
         )
 
     def _log_planes(self, planes: OcclusionPlanes) -> None:

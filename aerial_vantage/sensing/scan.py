@@ -111,6 +111,19 @@ class RangeScan:
         r = np.where(np.isfinite(self.ranges), self.ranges, np.nan)
         return self.origins[None, :, :] + r[..., None] * self.directions
 
+    def points_at(self, mask: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """(k, 3) float64: the hit points of the rays where ``mask`` (h, w) is True, in
+        row-major order -- ``hit_points()[mask]`` without the points of the other rays (NaN
+        for a ray without a finite range)."""
+        flat = np.asarray(mask, dtype=bool).ravel().nonzero()[0]
+        w = self.ranges.shape[1]
+        p = np.asarray(self.ranges, dtype=np.float64).ravel().take(flat)
+        np.putmask(p, ~np.isfinite(p), np.nan)
+        p = p[:, None] * np.asarray(self.directions, dtype=np.float64).reshape(-1, 3).take(
+            flat, axis=0
+        )
+        return np.asarray(self.origins, dtype=np.float64).take(flat % w, axis=0) + p
+
     def validate(self) -> RangeScan:
         """Check shapes, dtypes and values; raise ``ValueError`` naming the bad field."""
         h, w = np.shape(self.ranges) if np.ndim(self.ranges) == 2 else (-1, -1)
