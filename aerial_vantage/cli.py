@@ -105,6 +105,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             bar.close()
         for video in frame_observers:
             video.close()
+        for recorder in observers:  # after an error too: the steps run stay in the file
+            recorder.close()
     print(result.summary_line())
     if metrics_path is not None:
         payload = {

@@ -17,6 +17,9 @@ sequence timeline and a ``sim_time`` duration timeline:
 * the time series (visible, detected, risk Φ, SDE, altitude, speed, planes, step time);
 * events (:mod:`.events`) in the text log, as markers under ``events/`` and as state lanes.
 
+The per-step rows are gathered by a :class:`~.columns.ColumnBuffer` and sent as columns
+every :data:`SEND_EVERY` steps and at the end (the same rows at the same times as one
+``log`` each, at a fraction of the cost); text-log lines and state changes are logged at once.
 Velocity arrows are drawn as the displacement over :data:`ARROW_SECONDS`. The recording's
 size is set by its :class:`RecordDetail` (``--record-detail low|full``): ``low`` (the
 default) keeps a 500-step ``urban_blocks`` recording well under 50 MB.
@@ -47,6 +50,7 @@ from aerial_vantage.perception.surface import check_voxel_input, voxel_keys
 from aerial_vantage.recording import paths as P
 from aerial_vantage.recording import shapes
 from aerial_vantage.recording.blueprint import SceneBounds, default_blueprint
+from aerial_vantage.recording.columns import ColumnBuffer
 from aerial_vantage.recording.danger_zone import danger_zone_2d, danger_zone_3d
 from aerial_vantage.recording.events import (
     COLLISION,
@@ -64,6 +68,9 @@ from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.tracking.base import TrackerOutput
 from aerial_vantage.world.geometry import box_corners, world_boxes
 
+SEND_EVERY = 100
+"""Steps whose rows are gathered before they are sent as columns (:mod:`.columns`); an
+episode stopped by an error keeps them if :meth:`RerunRecorder.close` is called."""
 ARROW_SECONDS = 2.0
 """Velocity arrows show v · ARROW_SECONDS (m), so 1 m/s draws 2 m."""
 PROB_MIN = 0.01
@@ -220,6 +227,8 @@ class RerunRecorder:
         self.detail = DETAILS[detail]
         self.application_id = application_id
         self.rec: rr.RecordingStream | None = None
+        self._out: ColumnBuffer | None = None
+        self._unsent = 0
         self.events: list[Event] = []
         """Every event logged so far (for callers and tests)."""
         self._detector = EventDetector()
@@ -248,6 +257,8 @@ class RerunRecorder:
         self._trail = {P.TRACKER: [], P.TARGET: []}
         self._live = set()
         self._state = {}
+        self._out = ColumnBuffer(self.rec)
+        self._unsent = 0
         rec = self.rec
         rec.log(P.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log(P.TOP, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -274,6 +285,7 @@ class RerunRecorder:
             raise RuntimeError("RerunRecorder.step() before start()")
         rec.set_time("step", sequence=record.step)
         rec.set_time("sim_time", duration=record.time)
+        self._out.set_time(record.step, record.time)
         diagnostics = output.diagnostics if isinstance(output.diagnostics, dict) else {}
         self._log_agents(record)
         if record.step % self.detail.laser_every == 0:
@@ -290,11 +302,16 @@ class RerunRecorder:
             self._log_thought(record, scene.planes, diagnostics)
         self._log_series(record)
         self._log_events(record, scene, diagnostics)
+        self._unsent += 1
+        if self._unsent >= SEND_EVERY:
+            self._out.flush()
+            self._unsent = 0
 
     def finish(self, result: Any) -> None:
         """Log the summary and close the file."""
         if self.rec is None:
             return
+        self._out.flush()
         m = getattr(result, "metrics", {}) or {}
         if m:
             self.rec.log(
@@ -307,21 +324,30 @@ class RerunRecorder:
                     level=rr.TextLogLevel.INFO,
                 ),
             )
+        self.close()
+
+    def close(self) -> None:
+        """Send what is gathered and close the file (after :meth:`finish`, or when the episode
+        stopped with an error: the steps it ran stay in the recording). Idempotent."""
+        if self.rec is None:
+            return
+        self._out.flush()
         self.rec.flush()
         self.rec.disconnect()
         self.rec = None
 
     # -------------------------------------------------------------- helpers
 
-    def _log(self, path: str, data: Any) -> None:
-        self.rec.log(path, data)
+    def _log(self, path: str, archetype: type, **fields: Any) -> None:
+        """A row of ``archetype`` at ``path`` that a later step may clear."""
+        self._out.log(path, archetype, **fields)
         self._live.add(path)
 
     def _clear(self, path: str) -> None:
         """Clear ``path`` and everything below it, once, if anything there is on screen."""
         live = {p for p in self._live if p == path or p.startswith(path + "/")}
         if live:
-            self.rec.log(path, rr.Clear(recursive=True))
+            self._out.clear(path)
             self._live -= live
 
     # -------------------------------------------------------------- static
@@ -404,46 +430,51 @@ class RerunRecorder:
     # -------------------------------------------------------------- per step
 
     def _log_agents(self, record: StepRecord) -> None:
-        rec = self.rec
+        out = self._out
         every = self.detail.trail_every
         for path, top, pos, color, label in (
             (P.TRACKER, P.TOP_TRACKER, record.tracker_pos, P.COLOR_TRACKER, "tracker"),
             (P.TARGET, P.TOP_TARGET, record.target_pos, P.COLOR_TARGET, "target"),
         ):
-            rec.log(path, rr.Points3D([pos], colors=[color], radii=0.6, labels=[label]))
-            rec.log(top, rr.Points3D([(pos[0], pos[1], 0.0)], colors=[color], radii=0.9))
+            out.log(path, rr.Points3D, positions=[pos], colors=[color], radii=0.6, labels=[label])
+            out.log(top, rr.Points3D, positions=[(pos[0], pos[1], 0.0)], colors=[color], radii=0.9)
             self._trail[path].append(pos)
             if record.step % every == 0:
                 trail = np.asarray(self._trail[path], dtype=np.float32)
-                rec.log(f"{path}/trail", rr.LineStrips3D([trail], colors=[color], radii=0.08))
-                rec.log(
+                out.log(
+                    f"{path}/trail", rr.LineStrips3D, strips=[trail], colors=[color], radii=0.08
+                )
+                out.log(
                     f"{top}/trail",
-                    rr.LineStrips3D([shapes.lift(trail[:, :2], 0.0)], colors=[color], radii=0.15),
+                    rr.LineStrips3D,
+                    strips=[shapes.lift(trail[:, :2], 0.0)],
+                    colors=[color],
+                    radii=0.15,
                 )
         color = P.COLOR_VISIBLE if record.visible else P.COLOR_LOST
         a, b = np.asarray(record.tracker_pos), np.asarray(record.target_pos)
-        rec.log(P.LINE_OF_SIGHT, rr.LineStrips3D([np.stack([a, b])], colors=[color], radii=0.05))
-        rec.log(
+        out.log(
+            P.LINE_OF_SIGHT, rr.LineStrips3D, strips=[np.stack([a, b])], colors=[color], radii=0.05
+        )
+        out.log(
             P.TOP_LINE_OF_SIGHT,
-            rr.LineStrips3D(
-                [shapes.lift(np.stack([a[:2], b[:2]]), 0.0)], colors=[color], radii=0.1
-            ),
+            rr.LineStrips3D,
+            strips=[shapes.lift(np.stack([a[:2], b[:2]]), 0.0)],
+            colors=[color],
+            radii=0.1,
         )
 
     def _log_laser(self, scan: RangeScan) -> None:
         target = np.asarray(scan.target_mask, dtype=bool)
         finite = np.isfinite(scan.ranges)
         cloud = voxel_downsample(scan.points_at(finite & ~target), self.detail.laser_voxel)
-        self.rec.log(
-            P.LASER, rr.Points3D(cloud.astype(np.float32), colors=[P.COLOR_LASER], radii=0.06)
-        )
-        self.rec.log(
+        self._out.log(P.LASER, rr.Points3D, positions=cloud, colors=[P.COLOR_LASER], radii=0.06)
+        self._out.log(
             f"{P.LASER}/target_hits",
-            rr.Points3D(
-                scan.points_at(finite & target).astype(np.float32),
-                colors=[P.COLOR_ESTIMATE],
-                radii=0.1,
-            ),
+            rr.Points3D,
+            positions=scan.points_at(finite & target),
+            colors=[P.COLOR_ESTIMATE],
+            radii=0.1,
         )
 
     def _log_planes(self, planes: OcclusionPlanes) -> None:
@@ -460,19 +491,24 @@ class RerunRecorder:
         )
         self._log(
             P.PLANES,
-            rr.Mesh3D(vertex_positions=verts, triangle_indices=tris, vertex_colors=vcolors),
+            rr.Mesh3D,
+            vertex_positions=verts,
+            triangle_indices=tris,
+            vertex_colors=vcolors,
         )
         edges = np.stack([planes.edge_start, planes.edge_end], axis=1).astype(np.float32)
-        self._log(P.PLANE_EDGES, rr.LineStrips3D(edges, colors=colors, radii=0.12))
+        self._log(P.PLANE_EDGES, rr.LineStrips3D, strips=edges, colors=colors, radii=0.12)
 
     def _log_estimate(self, scene: LocalScene) -> None:
         est = scene.target
         if est.tracked and np.all(np.isfinite(est.position)):
             self._log(
                 P.TARGET_ESTIMATE,
-                rr.Points3D(
-                    [est.position], colors=[P.COLOR_ESTIMATE], radii=0.35, labels=["estimate"]
-                ),
+                rr.Points3D,
+                positions=[est.position],
+                colors=[P.COLOR_ESTIMATE],
+                radii=0.35,
+                labels=["estimate"],
             )
         else:
             self._clear(P.TARGET_ESTIMATE)
@@ -480,17 +516,17 @@ class RerunRecorder:
     def _log_command(self, record: StepRecord) -> None:
         p = np.asarray(record.tracker_pos)
         v = np.asarray(record.command) * ARROW_SECONDS
-        self.rec.log(
-            P.COMMAND, rr.Arrows3D(origins=[p], vectors=[v], colors=[P.COLOR_COMMAND], radii=0.08)
+        out = self._out
+        out.log(
+            P.COMMAND, rr.Arrows3D, origins=[p], vectors=[v], colors=[P.COLOR_COMMAND], radii=0.08
         )
-        self.rec.log(
+        out.log(
             P.TOP_COMMAND,
-            rr.Arrows3D(
-                origins=[(p[0], p[1], 0.0)],
-                vectors=[(v[0], v[1], 0.0)],
-                colors=[P.COLOR_COMMAND],
-                radii=0.15,
-            ),
+            rr.Arrows3D,
+            origins=[(p[0], p[1], 0.0)],
+            vectors=[(v[0], v[1], 0.0)],
+            colors=[P.COLOR_COMMAND],
+            radii=0.15,
         )
 
     # -------------------------------------------------------------- tracker's thoughts (3-D)
@@ -505,13 +541,12 @@ class RerunRecorder:
         if v_star is not None and np.all(np.isfinite(v_star)):
             self._log(
                 P.V_STAR,
-                rr.Arrows3D(
-                    origins=[x],
-                    vectors=[v_star * ARROW_SECONDS],
-                    colors=[P.COLOR_V_STAR],
-                    radii=0.06,
-                    labels=["v*"],
-                ),
+                rr.Arrows3D,
+                origins=[x],
+                vectors=[v_star * ARROW_SECONDS],
+                colors=[P.COLOR_V_STAR],
+                radii=0.06,
+                labels=["v*"],
             )
         else:
             self._clear(P.V_STAR)
@@ -542,27 +577,22 @@ class RerunRecorder:
             rgba = P.DANGER_COLORS[name]
             self._log(
                 path,
-                rr.Mesh3D(
-                    vertex_positions=mesh.vertices.astype(np.float32),
-                    triangle_indices=mesh.triangles,
-                    albedo_factor=rgba,
-                ),
+                rr.Mesh3D,
+                vertex_positions=mesh.vertices,
+                triangle_indices=mesh.triangles,
+                albedo_factor=rgba,
             )
             self._log(
-                f"{path}/wire",
-                rr.LineStrips3D(
-                    [w.astype(np.float32) for w in mesh.wire], colors=[rgba[:3]], radii=0.03
-                ),
+                f"{path}/wire", rr.LineStrips3D, strips=mesh.wire, colors=[rgba[:3]], radii=0.03
             )
         kind_color = P.PLANE_COLORS.get(int(planes.kind[dom]), (200, 200, 200))
         self._log(
             P.DOMINANT_EDGE,
-            rr.LineStrips3D(
-                [np.stack([planes.edge_start[dom], planes.edge_end[dom]])],
-                colors=[kind_color],
-                radii=0.3,
-                labels=["dominant B_e"],
-            ),
+            rr.LineStrips3D,
+            strips=[np.stack([planes.edge_start[dom], planes.edge_end[dom]])],
+            colors=[kind_color],
+            radii=0.3,
+            labels=["dominant B_e"],
         )
         comp = _vec(diag.get("components"), 3)
         if comp is not None and np.all(np.isfinite(comp)):
@@ -571,13 +601,12 @@ class RerunRecorder:
             names = ("v_r", "v_n", "v_p")
             self._log(
                 P.COMPONENTS,
-                rr.Arrows3D(
-                    origins=np.repeat(x[None], 3, axis=0),
-                    vectors=vectors,
-                    colors=[P.COMPONENT_COLORS[k] for k in names],
-                    radii=0.05,
-                    labels=[f"{k} = {c:+.2f} m/s" for k, c in zip(names, comp, strict=True)],
-                ),
+                rr.Arrows3D,
+                origins=np.repeat(x[None], 3, axis=0),
+                vectors=vectors,
+                colors=[P.COMPONENT_COLORS[k] for k in names],
+                radii=0.05,
+                labels=[f"{k} = {c:+.2f} m/s" for k, c in zip(names, comp, strict=True)],
             )
         else:
             self._clear(P.COMPONENTS)
@@ -587,12 +616,11 @@ class RerunRecorder:
             colors = [P.PLANE_COLORS.get(int(k), (200, 200, 200)) for k in planes.kind]
             self._log(
                 P.PLANE_ACTIONS,
-                rr.Arrows3D(
-                    origins=mid,
-                    vectors=prob[:, None] * actions * ARROW_SECONDS,
-                    colors=colors,
-                    radii=0.05,
-                ),
+                rr.Arrows3D,
+                origins=mid,
+                vectors=prob[:, None] * actions * ARROW_SECONDS,
+                colors=colors,
+                radii=0.05,
             )
 
     # -------------------------------------------------------------- tracker's thoughts (planar)
@@ -746,19 +774,19 @@ class RerunRecorder:
                 continue
             self._log(
                 path,
-                rr.LineStrips3D(
-                    [shapes.lift(ln, height) for ln in lines], colors=colors, radii=radius
-                ),
+                rr.LineStrips3D,
+                strips=[shapes.lift(ln, height) for ln in lines],
+                colors=colors,
+                radii=radius,
             )
             if t is not None:
                 if t.shape[0]:
                     self._log(
                         f"{path}/fill",
-                        rr.Mesh3D(
-                            vertex_positions=shapes.lift(v, height),
-                            triangle_indices=t,
-                            albedo_factor=rgba,
-                        ),
+                        rr.Mesh3D,
+                        vertex_positions=shapes.lift(v, height),
+                        triangle_indices=t,
+                        albedo_factor=rgba,
                     )
                 else:
                     self._clear(f"{path}/fill")
@@ -770,22 +798,26 @@ class RerunRecorder:
     # -------------------------------------------------------------- series and events
 
     def _log_series(self, record: StepRecord) -> None:
-        rec = self.rec
-        rec.log(P.VISIBLE, rr.Scalars(float(record.visible)))
-        rec.log(P.DETECTED, rr.Scalars(float(record.detected)))
-        rec.log(P.TRACKER_SPEED, rr.Scalars(float(np.linalg.norm(record.tracker_vel))))
-        rec.log(P.TARGET_SPEED, rr.Scalars(float(np.linalg.norm(record.target_vel))))
-        rec.log(P.ALTITUDE, rr.Scalars(float(record.tracker_pos[2])))
-        rec.log(P.TARGET_ALTITUDE, rr.Scalars(float(record.target_pos[2])))
-        rec.log(P.N_PLANES, rr.Scalars(float(record.n_planes)))
-        rec.log(P.STEP_MS, rr.Scalars(float(record.sense_ms + record.perceive_ms + record.plan_ms)))
-        rec.log(P.EXPOSED, rr.Scalars(float(record.exposed)))
-        if np.isfinite(record.exposure_depth):
-            rec.log(P.EXPOSURE_DEPTH, rr.Scalars(float(record.exposure_depth)))
-        if np.isfinite(record.risk):
-            rec.log(P.RISK, rr.Scalars(record.risk))
-        if np.isfinite(record.sde):
-            rec.log(P.SDE, rr.Scalars(record.sde))
+        series = [
+            (P.VISIBLE, record.visible),
+            (P.DETECTED, record.detected),
+            (P.TRACKER_SPEED, np.linalg.norm(record.tracker_vel)),
+            (P.TARGET_SPEED, np.linalg.norm(record.target_vel)),
+            (P.ALTITUDE, record.tracker_pos[2]),
+            (P.TARGET_ALTITUDE, record.target_pos[2]),
+            (P.N_PLANES, record.n_planes),
+            (P.STEP_MS, record.sense_ms + record.perceive_ms + record.plan_ms),
+            (P.EXPOSED, record.exposed),
+        ]
+        for path, value in (
+            (P.EXPOSURE_DEPTH, record.exposure_depth),
+            (P.RISK, record.risk),
+            (P.SDE, record.sde),
+        ):
+            if np.isfinite(value):
+                series.append((path, value))
+        for path, value in series:
+            self._out.log(path, rr.Scalars, scalars=float(value))
 
     def _log_events(self, record: StepRecord, scene: LocalScene, diag: dict[str, Any]) -> None:
         rec = self.rec
@@ -795,7 +827,9 @@ class RerunRecorder:
                 P.LOG,
                 rr.TextLog(event.text, level=event.level, color=LEVEL_COLORS.get(event.level)),
             )
-            rec.log(f"{P.EVENTS}/{event.kind}", rr.Scalars(EVENT_STYLE[event.kind][0]))
+            self._out.log(
+                f"{P.EVENTS}/{event.kind}", rr.Scalars, scalars=EVENT_STYLE[event.kind][0]
+            )
         lanes = [
             (P.STATE_VISIBILITY, "visible" if record.visible else "lost"),
             (P.STATE_MODE, record.mode),
