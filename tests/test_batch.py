@@ -32,6 +32,7 @@ from aerial_vantage.experiment.batch import (
 )
 from aerial_vantage.experiment.executors import LocalExecutor, make_executor
 from aerial_vantage.experiment.summary import format_table, markdown, spread, summarise
+from aerial_vantage.recording.readback import read_recording
 
 NOISY_WORLD = """\
 name = "noisy_street"
@@ -317,6 +318,75 @@ def test_failing_episodes_are_recorded_and_the_others_go_on(tmp_path: Path) -> N
     assert "servo" in proc.stdout and "0/2" in proc.stdout  # the summary still printed
     assert "2 episode(s) failed" in proc.stderr
     assert "boom / seed 1: RuntimeError: boom at step 3" in (out / "summary.md").read_text()
+
+
+def test_batch_keeps_the_recordings_of_lost_and_failed_episodes(tmp_path: Path) -> None:
+    (tmp_path / "boom_tracker.py").write_text(BOOM_TRACKER)
+    out = tmp_path / "out"
+    proc = cli(
+        "batch",
+        "single_wall",
+        "two_buildings",
+        "--trackers",
+        "servo,vantage,boom",
+        "--tracker-class",
+        "boom=boom_tracker:BoomTracker",
+        "--seeds",
+        "0",
+        "--steps",
+        "60",  # servo loses the target behind single_wall at step 58
+        "--jobs",
+        "2",
+        "--record",
+        "lost",
+        "--no-plots",
+        "--out",
+        str(out),
+        env_extra={"PYTHONPATH": str(tmp_path)},
+    )
+    assert proc.returncode == 1, proc.stderr  # the boom episodes failed
+    rows = read_rows(out / "results.csv")
+    wanted = {
+        f"{r['world']}__{r['tracker']}__{r['seed']}.rrd"
+        for r in rows
+        if r["status"] == STATUS_ERROR or int(r["visible_steps"]) < int(r["steps"])
+    }
+    kept = {p.name for p in (out / "recordings").iterdir()}
+    assert kept == wanted  # and no partial file is left behind
+    lost_ok = [
+        r
+        for r in rows
+        if r["status"] == STATUS_OK and f"{r['world']}__{r['tracker']}__0.rrd" in kept
+    ]
+    assert lost_ok and len(wanted) < len(rows)  # some kept, some dropped
+    for r in lost_ok:
+        steps = read_recording(out / "recordings" / f"{r['world']}__{r['tracker']}__0.rrd").steps
+        assert steps["/world/tracker"] == list(range(60))
+    # A failed episode's recording holds the steps before the error (boom raises in step 2).
+    failed = read_recording(out / "recordings" / "single_wall__boom__0.rrd")
+    assert failed.steps["/world/tracker"] == [0, 1]
+    assert f"{len(wanted)} recording(s) kept in {out / 'recordings'}" in proc.stdout
+
+
+def test_record_all_keeps_every_episode_and_changes_no_result(noisy_world, tmp_path) -> None:
+    plan = plan_batch([str(noisy_world)], ["servo"], [0, 1], steps=10)
+    recorded = plan_batch([str(noisy_world)], ["servo"], [0, 1], steps=10, record="all")
+    executor = LocalExecutor(1)
+    try:
+        plain = run_batch(plan, tmp_path / "plain", executor, progress=False)
+        report = run_batch(recorded, tmp_path / "rec", executor, progress=False)
+    finally:
+        executor.close()
+    assert report.recorded == 2
+    for a, b in zip(plain.rows, report.rows, strict=True):
+        assert comparable(a) == comparable(b)
+    for seed in (0, 1):
+        contents = read_recording(
+            tmp_path / "rec" / "recordings" / f"noisy_street__servo__{seed}.rrd"
+        )
+        assert contents.steps["/metrics/visible"] == list(range(10))
+    with pytest.raises(UserError, match="--record: expected one of lost, failed, all"):
+        plan_batch([str(noisy_world)], ["servo"], [0], record="some")
 
 
 def test_an_episode_that_kills_its_worker_is_isolated(tmp_path: Path, monkeypatch) -> None:

@@ -7,6 +7,10 @@ are skipped. An episode that raises is recorded with status ``error`` and its me
 others go on. At the end the batch is summarised per world x tracker
 (:mod:`~aerial_vantage.experiment.summary`) into ``DIR/summary.md`` and PNG plots.
 
+With ``--record lost|failed|all`` each episode is recorded to rerun as it runs and the
+recording is kept as ``DIR/recordings/WORLD__TRACKER__SEED.rrd`` if the target was out of view
+at some step or the episode failed (a failed one up to the error), if it failed, or always.
+
 Worlds come from files / bundled names, or are generated (``--generate N --generator-seed S``:
 world k is :func:`~aerial_vantage.world.generator.generate_world` of :func:`derived_seed`
 (S, k), named ``gen<S>_<kkkk>``, and written to ``DIR/worlds/`` so that a run can be
@@ -46,6 +50,11 @@ RESULTS_NAME = "results.csv"
 SUMMARY_NAME = "summary.md"
 WORLDS_DIR_NAME = "worlds"
 ERRORS_DIR_NAME = "errors"
+RECORDINGS_DIR_NAME = "recordings"
+
+RECORD_MODES = ("lost", "failed", "all")
+"""``--record``: keep the recordings of the episodes in which the target was out of view at
+some step or that failed; of those that failed; of every episode."""
 
 STATUS_OK = "ok"
 STATUS_ERROR = "error"
@@ -113,6 +122,13 @@ class Episode:
     """:func:`world_hash` of ``world``."""
     extra_trackers: tuple[tuple[str, str], ...] = ()
     """(name, ``"module:Class"``) trackers to register in the worker before running."""
+    record: str = ""
+    """One of :data:`RECORD_MODES`, or ``""``: no recording. Recording changes no result,
+    so it is not one of the :meth:`settings` a resumed row must match."""
+    record_detail: str = "low"
+    """``--record-detail`` of the recording."""
+    record_dir: str = ""
+    """Directory of the kept recordings (``DIR/recordings``, set by :func:`run_batch`)."""
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -129,6 +145,15 @@ class Episode:
 
     def label(self) -> str:
         return f"{self.world.name}/{self.tracker}/seed {self.seed}"
+
+    @property
+    def file_stem(self) -> str:
+        """``world__tracker__seed``: the name of its error log and recording."""
+        return f"{self.world.name}__{self.tracker}__{self.seed}"
+
+    def recording_path(self) -> Path:
+        """Where its recording is kept."""
+        return Path(self.record_dir) / f"{self.file_stem}.rrd"
 
 
 ERROR_CHARS = 300
@@ -155,11 +180,20 @@ def run_job(episode: Episode) -> dict[str, Any]:
         "host": f"{socket.gethostname()}:{os.getpid()}",
     }
     t0, c0 = perf_counter(), process_time()
+    recorder = None
     try:
         from aerial_vantage.experiment.episode import run_episode
         from aerial_vantage.tracking.registry import TRACKERS
 
         TRACKERS.update(dict(episode.extra_trackers))
+        observers = []
+        if episode.record:
+            from aerial_vantage.recording import RerunRecorder
+
+            part = _partial_recording(episode)
+            part.parent.mkdir(parents=True, exist_ok=True)
+            recorder = RerunRecorder(part, detail=episode.record_detail)
+            observers.append(recorder)
         t0, c0 = perf_counter(), process_time()
         result = run_episode(
             episode.world,
@@ -167,6 +201,7 @@ def run_job(episode: Episode) -> dict[str, Any]:
             steps=episode.steps,
             seed=int(episode.seed),
             dynamics=episode.dynamics,
+            observers=observers,
         )
     except Exception as err:  # noqa: BLE001 - one failing episode must not stop the batch
         row.update(
@@ -176,6 +211,7 @@ def run_job(episode: Episode) -> dict[str, Any]:
             cpu_s=process_time() - c0,
             traceback=traceback.format_exc(),
         )
+        _keep_or_drop(episode, recorder, row)
         return row
     row.update(
         status=STATUS_OK,
@@ -185,7 +221,36 @@ def run_job(episode: Episode) -> dict[str, Any]:
         mujoco_warnings="; ".join(result.warnings),
         **result.metrics,
     )
+    _keep_or_drop(episode, recorder, row)
     return row
+
+
+def _partial_recording(episode: Episode) -> Path:
+    """Where the recording is written while the episode runs."""
+    return episode.recording_path().with_suffix(".rrd.part")
+
+
+def wants_recording(mode: str, row: dict[str, Any]) -> bool:
+    """Whether ``--record mode`` keeps the recording of the episode of ``row``."""
+    failed = row["status"] != STATUS_OK
+    if mode == "all" or failed:
+        return mode in RECORD_MODES
+    return mode == "lost" and row["visible_steps"] < row["steps"]
+
+
+def _keep_or_drop(episode: Episode, recorder: Any, row: dict[str, Any]) -> None:
+    """Close the episode's recording (a failed one holds the steps up to the error) and
+    keep it under its final name if :func:`wants_recording`, else delete it; the kept
+    path goes to the row's extra key ``recording``."""
+    if recorder is None:
+        return
+    recorder.close()
+    part = _partial_recording(episode)
+    if wants_recording(episode.record, row):
+        os.replace(part, episode.recording_path())
+        row["recording"] = str(episode.recording_path())
+    else:
+        part.unlink(missing_ok=True)
 
 
 # --------------------------------------------------------------------------------------
@@ -436,6 +501,8 @@ def plan_batch(
     generator_seed: int = 0,
     extra_trackers: dict[str, str] | None = None,
     check_trackers: bool = True,
+    record: str = "",
+    record_detail: str = "low",
 ) -> BatchPlan:
     """Load / generate the worlds and list the episodes, seed-major (every world and tracker
     of seed 0, then of seed 1, ...), so that a batch stopped early covers all of them.
@@ -444,8 +511,17 @@ def plan_batch(
     ------
     UserError
         No world, a world that cannot be loaded, two worlds of the same name, a tracker that
-        rejects a world's planner parameters, bad counts.
+        rejects a world's planner parameters, bad counts, an unknown record mode or detail.
     """
+    if record not in ("", *RECORD_MODES):
+        raise UserError(f"--record: expected one of {', '.join(RECORD_MODES)}, got {record!r}")
+    if record:
+        from aerial_vantage.recording.rerun_sink import DETAILS
+
+        if record_detail not in DETAILS:
+            raise UserError(
+                f"--record-detail: expected one of {', '.join(DETAILS)}, got {record_detail!r}"
+            )
     if dynamics not in DYNAMICS:
         raise UserError(f"--dynamics: expected one of {', '.join(DYNAMICS)}, got {dynamics!r}")
     if generate < 0:
@@ -473,6 +549,8 @@ def plan_batch(
             dynamics,
             hashes[w.name],
             extra_items,
+            record,
+            record_detail,
         )
         for s in seeds
         for w in worlds
@@ -500,6 +578,8 @@ class BatchReport:
     ok: int = 0
     failed: int = 0
     """Episodes of this run that raised."""
+    recorded: int = 0
+    """Recordings this run kept (``--record``)."""
     elapsed_s: float = 0.0
     rows: list[dict[str, Any]] = field(default_factory=list)
     """The latest row of every episode of the batch that has one (this run's and earlier)."""
@@ -609,7 +689,12 @@ def run_batch(
         row = done.get(ep.key)
         return row is None or (retry_errors and row["status"] != STATUS_OK)
 
-    todo = [ep for ep in plan.episodes if pending(ep)]
+    record_dir = str((out / RECORDINGS_DIR_NAME).resolve())
+    todo = [
+        dataclasses.replace(ep, record_dir=record_dir) if ep.record else ep
+        for ep in plan.episodes
+        if pending(ep)
+    ]
     report = BatchReport(total=len(plan.episodes), skipped=len(plan.episodes) - len(todo))
     t0 = perf_counter()
     show = sys.stderr.isatty() if progress is None else progress
@@ -618,6 +703,7 @@ def run_batch(
     def record(ep: Episode, row: dict[str, Any]) -> None:
         results.append(row)
         report.ran += 1
+        report.recorded += bool(row.get("recording"))
         if row["status"] == STATUS_OK:
             report.ok += 1
         else:
@@ -722,6 +808,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
         generator_seed=args.generator_seed,
         extra_trackers=extra,
         check_trackers=False,
+        record=args.record or "",
+        record_detail=args.record_detail,
     )
     jobs = args.jobs or max(1, min(available_cores(), len(plan.episodes)))
     # Started before the slow checks below, so that the workers' imports overlap with them.
@@ -754,6 +842,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
         f"{report.skipped} already in {out / RESULTS_NAME}, {report.elapsed_s:.1f} s; "
         f"summary in {out / SUMMARY_NAME}"
     )
+    if args.record:
+        print(f"{report.recorded} recording(s) kept in {out / RECORDINGS_DIR_NAME}")
     if report.errors:
         print(
             f"aerial-vantage: {report.errors} episode(s) failed; "
@@ -833,6 +923,19 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         action="append",
         metavar="NAME=MODULE:CLASS",
         help="register a tracker of your own for this batch (repeatable)",
+    )
+    p.add_argument(
+        "--record",
+        choices=RECORD_MODES,
+        help="write rerun recordings to DIR/recordings/WORLD__TRACKER__SEED.rrd and keep those "
+        "of the episodes in which the target was out of view at some step (or that failed: "
+        "up to the error), of the failed ones, or of all",
+    )
+    p.add_argument(
+        "--record-detail",
+        choices=("low", "full"),
+        default="low",
+        help="detail of the recordings (see `run --record-detail`; default low)",
     )
     p.add_argument("--retry-errors", action="store_true", help="rerun episodes recorded as errors")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
