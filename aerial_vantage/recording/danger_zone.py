@@ -34,6 +34,7 @@ side), w (in-plane outward normal of an edge of G), r (D_safe), φ (angle about 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -188,14 +189,27 @@ def plane_normal(quad: ArrayLike, n_hat: ArrayLike) -> NDArray[np.float64]:
     return np.where((np.einsum("ij,ij->i", n, n_hat) < 0)[:, None], -n, n)
 
 
+@functools.lru_cache(maxsize=16)
 def _grid_triangles(rows: int, cols: int) -> NDArray[np.int32]:
-    """Triangles of a (rows x cols) vertex grid, row-major, two per cell."""
+    """Triangles of a (rows x cols) vertex grid, row-major, two per cell (cached,
+    read-only)."""
     i, j = np.meshgrid(np.arange(rows - 1), np.arange(cols - 1), indexing="ij")
     v00 = (i * cols + j).ravel()
     v01, v10, v11 = v00 + 1, v00 + cols, v00 + cols + 1
-    return np.concatenate([np.stack([v00, v10, v11], 1), np.stack([v00, v11, v01], 1)]).astype(
-        np.int32
-    )
+    tris = np.concatenate([np.stack([v00, v10, v11], 1), np.stack([v00, v11, v01], 1)])
+    tris = tris.astype(np.int32)
+    tris.flags.writeable = False
+    return tris
+
+
+@functools.lru_cache(maxsize=16)
+def _half_circle(segments: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """cos φ and sin φ of φ = linspace(0, π, segments + 1) (cached, read-only)."""
+    phi = np.linspace(0.0, np.pi, segments + 1)
+    out = np.cos(phi), np.sin(phi)
+    for x in out:
+        x.flags.writeable = False
+    return out
 
 
 def _stack(
@@ -216,22 +230,6 @@ def _stack(
         np.repeat(plane, m).astype(np.int32),
         np.tile(boundary, k),
         lines,
-    )
-
-
-def _concat(meshes: list[TriangleMesh]) -> TriangleMesh:
-    meshes = [m for m in meshes if len(m)]
-    if not meshes:
-        return TriangleMesh.empty()
-    offsets = np.cumsum([0] + [len(m) for m in meshes[:-1]])
-    return TriangleMesh(
-        np.concatenate([m.vertices for m in meshes]),
-        np.concatenate([m.triangles + o for m, o in zip(meshes, offsets, strict=True)]).astype(
-            np.int32
-        ),
-        np.concatenate([m.plane for m in meshes]),
-        np.concatenate([m.boundary for m in meshes]),
-        [w for m in meshes for w in m.wire],
     )
 
 
@@ -325,8 +323,8 @@ def half_cylinder(
     r = np.asarray(r, dtype=np.float64).reshape(-1)
     if segments < 1:
         raise ValueError(f"segments must be >= 1, got {segments}")
-    phi = np.linspace(0.0, np.pi, segments + 1)
-    ring = np.cos(phi)[None, :, None] * n[:, None, :] + np.sin(phi)[None, :, None] * w[:, None, :]
+    cos, sin = _half_circle(segments)
+    ring = cos[None, :, None] * n[:, None, :] + sin[None, :, None] * w[:, None, :]
     ring = r[:, None, None] * ring
     vertices = np.stack([p[:, None, :] + ring, q[:, None, :] + ring], axis=1).reshape(
         p.shape[0], -1, 3
@@ -394,10 +392,9 @@ def spherical_wedge(
     )
     d = a0[:, :, None] * w0[:, None, :] + a1[:, :, None] * w1[:, None, :]
     d, _ = _unit(d)
-    phi = np.linspace(0.0, np.pi, segments + 1)
+    cos, sin = _half_circle(segments)
     ray = (
-        np.cos(phi)[None, None, :, None] * n[:, None, None, :]
-        + np.sin(phi)[None, None, :, None] * d[:, :, None, :]
+        cos[None, None, :, None] * n[:, None, None, :] + sin[None, None, :, None] * d[:, :, None, :]
     )
     vertices = (c[:, None, None, :] + r[:, None, None, None] * ray).reshape(c.shape[0], -1, 3)
     template = _grid_triangles(m + 1, segments + 1)
@@ -471,22 +468,22 @@ def danger_zone_3d(
     quad = np.stack([a, b, b2, a2], axis=1)
     n = plane_normal(quad, n_hat[idx])
     centre = quad.mean(axis=1)
-    w_be = outward_normal(a, b, n, centre)  # towards the tracker's side of B_e
-    w_a = outward_normal(a, a2, n, centre)  # outside of the lateral edge at A
-    w_b = outward_normal(b, b2, n, centre)  # outside of the lateral edge at B
+    k = idx.shape[0]
+    # The three edges' outward normals in one call: towards the tracker's side of B_e, and
+    # outside of the lateral edges at A and at B.
+    n3, centre3 = np.tile(n, (3, 1)), np.tile(centre, (3, 1))
+    w = outward_normal(np.concatenate([a, a, b]), np.concatenate([b, a2, b2]), n3, centre3)
+    w_be, w_lat = w[:k], w[k:]
     d_n = slab(quad, n, r, idx)
-    d_l = _concat(
-        [
-            half_cylinder(a, a2, n, w_a, r, segments, idx),
-            half_cylinder(b, b2, n, w_b, r, segments, idx),
-        ]
+    # D_L: the half-cylinders about the lateral edges at A and at B, both in one call (the
+    # pieces at A first); D_V: the wedges at A and at B alike.
+    n2, r2, idx2 = n3[k:], np.concatenate([r, r]), np.concatenate([idx, idx])
+    d_l = half_cylinder(
+        np.concatenate([a, b]), np.concatenate([a2, b2]), n2, w_lat, r2, segments, idx2
     )
     d_r = half_cylinder(a, b, n, w_be, r, segments, idx)
-    d_v = _concat(
-        [
-            spherical_wedge(a, n, w_be, w_a, r, segments, idx),
-            spherical_wedge(b, n, w_be, w_b, r, segments, idx),
-        ]
+    d_v = spherical_wedge(
+        np.concatenate([a, b]), n2, np.tile(w_be, (2, 1)), w_lat, r2, segments, idx2
     )
     return DangerZone3D(d_n, d_l, d_r, d_v, radius_out)
 
