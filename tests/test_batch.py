@@ -366,6 +366,10 @@ def test_batch_keeps_the_recordings_of_lost_and_failed_episodes(tmp_path: Path) 
     failed = read_recording(out / "recordings" / "single_wall__boom__0.rrd")
     assert failed.steps["/world/tracker"] == [0, 1]
     assert f"{len(wanted)} recording(s) kept in {out / 'recordings'}" in proc.stdout
+    summary = (out / "summary.md").read_text()
+    assert "## Recordings" in summary
+    assert "(recordings/single_wall__boom__0.rrd): single_wall / boom / seed 0, failed:" in summary
+    assert all(f"[recordings/{name}]" in summary for name in wanted)
 
 
 def test_record_all_keeps_every_episode_and_changes_no_result(noisy_world, tmp_path) -> None:

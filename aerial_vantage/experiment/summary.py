@@ -132,8 +132,10 @@ def markdown(
     *,
     command: str | None = None,
     plots: Sequence[str] = (),
+    recordings: Sequence[tuple[dict[str, Any], str]] = (),
 ) -> str:
-    """``summary.md``: the command, the table, the failed episodes and the plots."""
+    """``summary.md``: the command, the table, the failed episodes, the recordings kept
+    (``(row, path relative to the batch directory)``) and the plots."""
     lines = ["# Batch summary", ""]
     if command:
         lines += ["```", command, "```", ""]
@@ -155,6 +157,25 @@ def markdown(
         ]
         if len(failed) > 50:
             lines.append(f"- ... and {len(failed) - 50} more (see results.csv)")
+    if recordings:
+        lines += [
+            "",
+            "## Recordings",
+            "",
+            "Open one with `rerun PATH` or `aerial-vantage view PATH`.",
+            "",
+        ]
+        for r, path in recordings[:50]:
+            how = (
+                f"failed: {r['error']}"
+                if r["status"] != "ok"
+                else f"visible {100 * float(r['visible_fraction']):.1f} %, lost {r['times_lost']}x"
+            )
+            lines.append(
+                f"- [{path}]({path}): {r['world']} / {r['tracker']} / seed {r['seed']}, {how}"
+            )
+        if len(recordings) > 50:
+            lines.append(f"- ... and {len(recordings) - 50} more in recordings/")
     if plots:
         lines += ["", "## Plots", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots]
     return "\n".join(lines) + "\n"
@@ -169,7 +190,13 @@ def write_outputs(
     plots: bool = True,
 ) -> str:
     """Write ``out/summary.md`` (and the PNG plots); return the terminal table."""
-    from aerial_vantage.experiment.batch import SUMMARY_NAME
+    from aerial_vantage.experiment.batch import RECORDINGS_DIR_NAME, SUMMARY_NAME
+
+    recordings = []
+    for r in rows:
+        path = f"{RECORDINGS_DIR_NAME}/{r['world']}__{r['tracker']}__{r['seed']}.rrd"
+        if (Path(out) / path).is_file():
+            recordings.append((r, path))
 
     paths: list[str] = []
     if plots and any(g.visible_values for g in groups):
@@ -180,6 +207,7 @@ def write_outputs(
             str(plot_distribution(groups, Path(out) / "visible_distribution.png")),
         ]
     (Path(out) / SUMMARY_NAME).write_text(
-        markdown(groups, rows, command=command, plots=paths), encoding="utf-8"
+        markdown(groups, rows, command=command, plots=paths, recordings=recordings),
+        encoding="utf-8",
     )
     return format_table(groups)
