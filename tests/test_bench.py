@@ -37,7 +37,14 @@ def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
         env={**os.environ, "PYTHONHASHSEED": "0"},
     )
     assert proc.returncode == 0, proc.stderr
-    for fragment in ("Mrays/s", "perception", "servo ms per step", "real-time factor", "city size"):
+    for fragment in (
+        "Mrays/s",
+        "perception",
+        "servo ms per step",
+        "real-time factor",
+        "city size",
+        "--record",
+    ):
         assert fragment in proc.stdout
     r = json.loads(path.read_text())
     m = r["machine"]
@@ -52,6 +59,9 @@ def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
     assert servo["step_ms"] > 0 and servo["steps"] == 10 and servo["real_time_factor"] > 0
     assert servo["runs"] == 1 and r["control"]["reference_ms"] > 0
     assert [x["buildings"] for x in r["city_scaling"]["mujoco"]] == [100, 1024, 3025]
+    rec = r["recording"]
+    assert rec["runs"] == 1 and rec["steps"] == 10 and rec["bytes_per_step"] > 0
+    assert rec["recorded_ms_per_step"] > 0 and rec["plain_ms_per_step"] > 0
 
 
 def test_control_step_pools_the_steps_of_alternating_runs() -> None:

@@ -15,7 +15,9 @@ Measured (medians over repeated runs, wall clock, one process):
    model), not the physics;
 5. the episode real-time factor (simulated time / wall time) of the same episodes;
 6. the laser's cost as the city grows (about 100, 1,000 and 3,000 buildings from the city
-   generator) for both backends, and the ratio of the largest to the smallest.
+   generator) for both backends, and the ratio of the largest to the smallest;
+7. what a rerun recording (``--record``, low detail) adds to a vantage episode: ms per step
+   and the recorded / plain wall-time ratio, plain and recorded episodes alternating.
 
 Machine details (CPU model, cores, load average, python / numpy / mujoco versions) go into
 the JSON. The machine may be shared: load averages at start and end are recorded, and a
@@ -66,11 +68,19 @@ class BenchSettings:
     times are the medians over the steps of all of them."""
     city_repeats: int = 20
     """Sweeps timed per city size and backend."""
+    recording_runs: int = 2
+    """Pairs of plain and recorded vantage episodes of ``control_steps`` steps."""
     quick: bool = False
 
 
 QUICK = BenchSettings(
-    repeats=3, perception_scans=4, control_steps=10, control_runs=1, city_repeats=2, quick=True
+    repeats=3,
+    perception_scans=4,
+    control_steps=10,
+    control_runs=1,
+    city_repeats=2,
+    recording_runs=1,
+    quick=True,
 )
 """``--quick``: few repeats, so that the test suite can run the whole suite."""
 
@@ -444,6 +454,41 @@ def bench_control(world, s: BenchSettings) -> dict[str, Any]:
     return out
 
 
+def bench_recording(world, s: BenchSettings) -> dict[str, Any]:
+    """Wall time per step of ``s.recording_runs`` plain and as many recorded (low detail)
+    vantage episodes, alternating; the recording's extra ms per step and the ratio of the
+    medians, and the file's bytes per step."""
+    import tempfile
+
+    from aerial_vantage.experiment.episode import run_episode
+    from aerial_vantage.recording import RerunRecorder
+
+    steps = s.control_steps
+    plain: list[float] = []
+    recorded: list[float] = []
+    sizes: list[int] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(s.recording_runs):
+            t0 = perf_counter()
+            run_episode(world, "vantage", steps=steps, seed=0)
+            plain.append((perf_counter() - t0) / steps)
+            path = Path(tmp) / f"bench{k}.rrd"
+            t0 = perf_counter()
+            run_episode(world, "vantage", steps=steps, seed=0, observers=[RerunRecorder(path)])
+            recorded.append((perf_counter() - t0) / steps)
+            sizes.append(path.stat().st_size)
+    p, r = statistics.median(plain), statistics.median(recorded)
+    return {
+        "steps": steps,
+        "runs": s.recording_runs,
+        "plain_ms_per_step": 1e3 * p,
+        "recorded_ms_per_step": 1e3 * r,
+        "extra_ms_per_step": 1e3 * (r - p),
+        "ratio_recorded_plain": r / p,
+        "bytes_per_step": statistics.median(sizes) / steps,
+    }
+
+
 def scaling_world(blocks: int, seed: int = 0):
     """A city of ``blocks`` x ``blocks`` generated blocks (every block built, jittered
     footprints), with the tracker over a street crossing near the middle."""
@@ -514,6 +559,7 @@ def run_bench(
         ("trackers", lambda: bench_trackers(world, settings)),
         ("control", lambda: bench_control(world, settings)),
         ("city_scaling", lambda: bench_city_scaling(settings)),
+        ("recording", lambda: bench_recording(world, settings)),
     )
     for key, fn in steps:
         log(f"bench: {key} ...")
@@ -609,6 +655,17 @@ def format_results(r: dict[str, Any]) -> str:
                 )
             )
     rows.append(("city size", "auto backend", ", ".join(sc["auto"])))
+    rec = r.get("recording")
+    if rec:
+        rows.append(
+            (
+                "recording",
+                f"vantage --record, low detail ({rec['steps']} steps)",
+                f"+{_fmt(rec['extra_ms_per_step'])} ms per step "
+                f"({_fmt(rec['ratio_recorded_plain'])}x the plain episode, "
+                f"{rec['bytes_per_step'] / 1e3:.0f} kB per step)",
+            )
+        )
     m = r["machine"]
     ref = m.get("reference_ms")
     if ref:
