@@ -240,6 +240,7 @@ def test_dask_executor_without_the_extra_is_a_clear_error(monkeypatch, tmp_path,
         (["no_such_world"], "no_such_world"),
         ([], "at least one WORLD"),
         (["two_buildings", "--scheduler", "tcp://127.0.0.1:8786"], "--scheduler"),
+        (["two_buildings", "--record-detail", "full"], "--record-detail: only used with --record"),
         (
             ["two_buildings", "--tracker-class", "x=no_such_module:X", "--trackers", "x"],
             "cannot import",

@@ -794,6 +794,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
     trackers = parse_trackers(args.trackers, extra)
     if args.scheduler is not None and args.executor != "dask":
         raise UserError("--scheduler: only used with --executor dask")
+    if args.record_detail is not None and args.record is None:
+        raise UserError("--record-detail: only used with --record lost|failed|all")
     if args.executor == "dask" and not dask_available():
         raise UserError(
             f"--executor dask needs the cluster extra (dask[distributed]): {CLUSTER_INSTALL}"
@@ -809,7 +811,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         extra_trackers=extra,
         check_trackers=False,
         record=args.record or "",
-        record_detail=args.record_detail,
+        record_detail=args.record_detail or "low",
     )
     jobs = args.jobs or max(1, min(available_cores(), len(plan.episodes)))
     # Started before the slow checks below, so that the workers' imports overlap with them.
@@ -934,7 +936,6 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument(
         "--record-detail",
         choices=("low", "full"),
-        default="low",
         help="detail of the recordings (see `run --record-detail`; default low)",
     )
     p.add_argument("--retry-errors", action="store_true", help="rerun episodes recorded as errors")
