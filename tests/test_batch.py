@@ -102,6 +102,18 @@ def cli(*args: str, env_extra: dict | None = None, **kwargs) -> subprocess.Compl
     )
 
 
+def cli_with_boom(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
+    """``aerial-vantage batch ARGS`` with :data:`BOOM_TRACKER` registered as ``boom``."""
+    (tmp_path / "boom_tracker.py").write_text(BOOM_TRACKER)
+    return cli(
+        "batch",
+        "--tracker-class",
+        "boom=boom_tracker:BoomTracker",
+        *args,
+        env_extra={"PYTHONPATH": str(tmp_path)},
+    )
+
+
 def read_rows(path: Path) -> list[dict]:
     with path.open(newline="") as fh:
         return list(csv.DictReader(fh))
@@ -285,15 +297,12 @@ def test_same_results_for_one_and_two_workers_and_in_process(
 
 
 def test_failing_episodes_are_recorded_and_the_others_go_on(tmp_path: Path) -> None:
-    (tmp_path / "boom_tracker.py").write_text(BOOM_TRACKER)
     out = tmp_path / "out"
-    proc = cli(
-        "batch",
+    proc = cli_with_boom(
+        tmp_path,
         "two_buildings",
         "--trackers",
         "servo,boom",
-        "--tracker-class",
-        "boom=boom_tracker:BoomTracker",
         "--seeds",
         "0:2",
         "--steps",
@@ -302,7 +311,6 @@ def test_failing_episodes_are_recorded_and_the_others_go_on(tmp_path: Path) -> N
         "2",
         "--out",
         str(out),
-        env_extra={"PYTHONPATH": str(tmp_path)},
     )
     assert proc.returncode == 1, proc.stderr
     rows = read_rows(out / "results.csv")
@@ -322,16 +330,13 @@ def test_failing_episodes_are_recorded_and_the_others_go_on(tmp_path: Path) -> N
 
 
 def test_batch_keeps_the_recordings_of_lost_and_failed_episodes(tmp_path: Path) -> None:
-    (tmp_path / "boom_tracker.py").write_text(BOOM_TRACKER)
     out = tmp_path / "out"
-    proc = cli(
-        "batch",
+    proc = cli_with_boom(
+        tmp_path,
         "single_wall",
         "two_buildings",
         "--trackers",
         "servo,vantage,boom",
-        "--tracker-class",
-        "boom=boom_tracker:BoomTracker",
         "--seeds",
         "0",
         "--steps",
@@ -343,7 +348,6 @@ def test_batch_keeps_the_recordings_of_lost_and_failed_episodes(tmp_path: Path) 
         "--no-plots",
         "--out",
         str(out),
-        env_extra={"PYTHONPATH": str(tmp_path)},
     )
     assert proc.returncode == 1, proc.stderr  # the boom episodes failed
     rows = read_rows(out / "results.csv")

@@ -146,14 +146,15 @@ class Episode:
     def label(self) -> str:
         return f"{self.world.name}/{self.tracker}/seed {self.seed}"
 
-    @property
-    def file_stem(self) -> str:
-        """``world__tracker__seed``: the name of its error log and recording."""
-        return f"{self.world.name}__{self.tracker}__{self.seed}"
-
     def recording_path(self) -> Path:
         """Where its recording is kept."""
-        return Path(self.record_dir) / f"{self.file_stem}.rrd"
+        return Path(self.record_dir) / f"{episode_stem(*self.key)}.rrd"
+
+
+def episode_stem(world: str, tracker: str, seed: int) -> str:
+    """``world__tracker__seed``: the file name (without suffix) of an episode's error log
+    and recording."""
+    return f"{world}__{tracker}__{seed}"
 
 
 ERROR_CHARS = 300
@@ -232,9 +233,10 @@ def _partial_recording(episode: Episode) -> Path:
 
 def wants_recording(mode: str, row: dict[str, Any]) -> bool:
     """Whether ``--record mode`` keeps the recording of the episode of ``row``."""
-    failed = row["status"] != STATUS_OK
-    if mode == "all" or failed:
-        return mode in RECORD_MODES
+    if mode not in RECORD_MODES:
+        return False
+    if mode == "all" or row["status"] != STATUS_OK:
+        return True
     return mode == "lost" and row["visible_steps"] < row["steps"]
 
 
@@ -640,7 +642,7 @@ def _error_log(out: Path, row: dict[str, Any]) -> None:
         return
     folder = out / ERRORS_DIR_NAME
     folder.mkdir(exist_ok=True)
-    (folder / f"{row['world']}__{row['tracker']}__{row['seed']}.txt").write_text(
+    (folder / f"{episode_stem(row['world'], row['tracker'], row['seed'])}.txt").write_text(
         text, encoding="utf-8"
     )
 

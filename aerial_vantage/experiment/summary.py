@@ -190,11 +190,11 @@ def write_outputs(
     plots: bool = True,
 ) -> str:
     """Write ``out/summary.md`` (and the PNG plots); return the terminal table."""
-    from aerial_vantage.experiment.batch import RECORDINGS_DIR_NAME, SUMMARY_NAME
+    from aerial_vantage.experiment.batch import RECORDINGS_DIR_NAME, SUMMARY_NAME, episode_stem
 
     recordings = []
     for r in rows:
-        path = f"{RECORDINGS_DIR_NAME}/{r['world']}__{r['tracker']}__{r['seed']}.rrd"
+        path = f"{RECORDINGS_DIR_NAME}/{episode_stem(r['world'], r['tracker'], r['seed'])}.rrd"
         if (Path(out) / path).is_file():
             recordings.append((r, path))
 
