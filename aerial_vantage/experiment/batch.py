@@ -933,7 +933,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         choices=RECORD_MODES,
         help="write rerun recordings to DIR/recordings/WORLD__TRACKER__SEED.rrd and keep those "
         "of the episodes in which the target was out of view at some step (or that failed: "
-        "up to the error), of the failed ones, or of all",
+        "up to the error), of the failed ones, or of all (the workers write them: with a "
+        "remote --scheduler, DIR must be on a filesystem they share)",
     )
     p.add_argument(
         "--record-detail",
