@@ -156,6 +156,18 @@ def test_planar_danger_zone_areas():
     assert zone.d_r[0].bounds[2] == pytest.approx(3.0)
 
 
+def test_triangulated_fill_shares_the_distinct_corners_in_lexicographic_order():
+    geom = shapely.union_all([shapely.box(0, 0, 4, 3), shapely.box(3, 1, 6, 5)]).difference(
+        shapely.Point(1.5, 1.5).buffer(0.5, quad_segs=3)
+    )
+    verts, tris = triangulate(geom)
+    corners = verts[tris].reshape(-1, 2)
+    expected = np.unique(corners, axis=0)
+    np.testing.assert_array_equal(verts, expected)  # each corner once, sorted by (x, y)
+    assert tris.dtype == np.int32 and tris.max() == len(verts) - 1
+    assert triangulate(shapely.LineString([(0, 0), (1, 1)]))[1].shape == (0, 3)
+
+
 def test_triangulated_fill_has_the_polygon_area():
     geom = shapely.box(0, 0, 4, 3).difference(shapely.box(1, 1, 2, 2))
     verts, tris = triangulate(geom)

@@ -11,6 +11,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from aerial_vantage.perception.scene import (
+    GAP_RANGE,
     LocalScene,
     OcclusionPlanes,
     RangeSurface,
@@ -37,6 +38,7 @@ from aerial_vantage.tracking.vantage2d import (
     occlusion_escape_time,
     occlusion_geometry,
     occlusion_risk,
+    range_arc,
     range_risk,
     recovery_velocity,
     subtended_interval,
@@ -410,6 +412,17 @@ def test_planar_recovery_phases(planar_scene_from_segments):
     rec.observe(bare.planar, [21.5, 17.5])
     np.testing.assert_array_equal(rec.vertex, vertex)
     np.testing.assert_array_equal(rec.last_seen, [21.5, 17.5])
+
+
+def test_range_arc_is_the_range_gaps_geometry(planar_scene_from_segments):
+    segs = np.array([[[5.0, -3.0], [5.0, 3.0]], [[-4.0, 6.0], [2.0, 6.0]]])
+    scene = planar_scene_from_segments(segs, (0.0, 0.0), max_range=15.0).planar
+    ranged = np.flatnonzero(np.asarray(scene.gaps.kind) == GAP_RANGE)
+    assert ranged.size >= 2
+    everything = gap_geometries(scene)
+    for i in ranged:
+        arc = range_arc(scene, int(i))
+        assert isinstance(arc, shapely.LineString) and arc.equals_exact(everything[i], 0.0)
 
 
 def test_gap_zone_keeps_the_visible_side(planar_scene_from_segments, box_sides):

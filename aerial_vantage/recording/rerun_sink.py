@@ -745,11 +745,13 @@ class RerunRecorder:
         lines = [
             np.stack([gaps.start[i], gaps.end[i]]).astype(np.float64) for i in range(len(gaps))
         ]
-        if np.any(np.asarray(gaps.kind) == GAP_RANGE):
-            from aerial_vantage.tracking.vantage2d import gap_geometries
+        range_gaps = np.flatnonzero(np.asarray(gaps.kind) == GAP_RANGE)
+        if range_gaps.size:
+            from aerial_vantage.tracking.vantage2d import range_arc
 
-            for i, geom in enumerate(gap_geometries(planar)[: len(gaps)]):
-                if int(gaps.kind[i]) == GAP_RANGE and isinstance(geom, shapely.LineString):
+            for i in range_gaps:
+                geom = range_arc(planar, int(i))
+                if isinstance(geom, shapely.LineString):
                     lines[i] = np.asarray(geom.coords, dtype=np.float64)[:, :2]
         return lines
 

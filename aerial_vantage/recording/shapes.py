@@ -49,15 +49,18 @@ def triangulate(geom: BaseGeometry | None) -> tuple[NDArray[np.float64], NDArray
     if geom is None or geom.is_empty:
         return empty
     parts = shapely.get_parts(geom)
-    polys = [p for p in parts if isinstance(p, shapely.Polygon) and not p.is_empty]
-    tris = [t for p in polys for t in shapely.get_parts(shapely.constrained_delaunay_triangles(p))]
-    if not tris:
+    polys = parts[[isinstance(p, shapely.Polygon) and not p.is_empty for p in parts]]
+    tris = shapely.get_parts(shapely.constrained_delaunay_triangles(polys))
+    if tris.size == 0:
         return empty
     # Each triangle's exterior ring has 4 points (closed); keep the first 3 and share the
-    # corners between triangles.
-    coords = np.stack([np.asarray(t.exterior.coords, dtype=np.float64)[:3, :2] for t in tris])
-    vertices, inverse = np.unique(coords.reshape(-1, 2), axis=0, return_inverse=True)
-    return vertices, inverse.reshape(-1, 3).astype(np.int32)
+    # corners between triangles: the distinct (x, y) rows in lexicographic order, as
+    # np.unique(axis=0) gives them, found as complex numbers (which sort the same way, in a
+    # fraction of the time).
+    coords = shapely.get_coordinates(shapely.get_exterior_ring(tris)).reshape(-1, 4, 2)
+    corners = np.ascontiguousarray(coords[:, :3].reshape(-1, 2))
+    distinct, inverse = np.unique(corners.view(np.complex128).ravel(), return_inverse=True)
+    return distinct.view(np.float64).reshape(-1, 2), inverse.reshape(-1, 3).astype(np.int32)
 
 
 def lift(xy: ArrayLike, z: float) -> NDArray[np.float32]:

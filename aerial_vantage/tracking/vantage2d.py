@@ -1003,6 +1003,18 @@ def gap_geometries(scene: PlanarScene, min_range: float = 0.0) -> list[shapely.G
     return out
 
 
+def range_arc(scene: PlanarScene, i: int) -> shapely.Geometry:
+    """The arc at D_max of the range gap ``i`` of the slice, as :func:`gap_geometries` gives
+    it (for a caller that needs only the range gaps' geometry)."""
+    gaps = scene.gaps
+    return _range_arc(
+        scene,
+        np.asarray(scene.origin, dtype=np.float64)[:2],
+        np.asarray(gaps.start[i], dtype=np.float64),
+        np.asarray(gaps.end[i], dtype=np.float64),
+    )
+
+
 def _far_end(scene: PlanarScene, o: NDArray, a: NDArray, b: NDArray) -> NDArray:
     """Where the occlusion gap through O_v = ``a`` meets the far surface (m): at the range of
     the farther neighbour of O_v's ray; ``b`` when the scene's rays do not tell."""
