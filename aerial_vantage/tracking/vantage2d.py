@@ -1070,23 +1070,34 @@ def gap_zones(
     delta : float
         δ (m).
     """
+    if not edges:
+        return []
     width = max(delta, 1e-6)
     o = np.asarray(scene.origin, dtype=np.float64)[:2]
-    kinds = np.asarray(scene.gaps.kind)
-    sides = np.asarray(scene.gaps.side)
-    zones = []
-    for i, edge in enumerate(edges):
-        zone = edge.buffer(width, quad_segs=4)
-        if i < kinds.shape[0] and kinds[i] in (GAP_OCCLUSION, GAP_FOV) and sides[i] != 0:
-            if isinstance(edge, shapely.LineString):
-                # Single-sided buffers grow to the left of the line for a positive distance;
-                # a line from the tracker outwards has the counter-clockwise side on its left.
-                hidden = edge.buffer(float(sides[i]) * 1.01 * width, single_sided=True)
-                zone = zone.difference(hidden)
-        elif i < kinds.shape[0] and kinds[i] == GAP_RANGE:
-            zone = zone.intersection(shapely.Point(o).buffer(scene.max_range, quad_segs=32))
-        zones.append(zone)
-    return zones
+    n = len(edges)
+    kinds = np.full(n, -1, dtype=np.int64)  # the D_min circle after the gaps: no kind
+    sides = np.zeros(n, dtype=np.float64)
+    g = min(n, len(scene.gaps))
+    kinds[:g] = np.asarray(scene.gaps.kind)[:g]
+    sides[:g] = np.asarray(scene.gaps.side)[:g]
+    # Every edge's buffer in one vectorised call (GEOS per geometry, as edge.buffer does).
+    geoms = np.empty(n, dtype=object)
+    geoms[:] = edges
+    zones = shapely.buffer(geoms, width, quad_segs=4)
+    lines = np.array([isinstance(e, shapely.LineString) for e in edges], dtype=bool)
+    sided = np.isin(kinds, (GAP_OCCLUSION, GAP_FOV)) & (sides != 0) & lines
+    if sided.any():
+        # Single-sided buffers grow to the left of the line for a positive distance; a line
+        # from the tracker outwards has the counter-clockwise side on its left.
+        hidden = shapely.buffer(
+            geoms[sided], sides[sided] * 1.01 * width, quad_segs=16, single_sided=True
+        )
+        zones[sided] = shapely.difference(zones[sided], hidden)
+    ranged = kinds == GAP_RANGE
+    if ranged.any():
+        disk = shapely.Point(o).buffer(scene.max_range, quad_segs=32)
+        zones[ranged] = shapely.intersection(zones[ranged], disk)
+    return list(zones)
 
 
 def shortest_escape_distance(
