@@ -98,3 +98,35 @@ def test_tracker_parameters_are_checked_by_type(params, message):
         ).params.newton_steps
         == 2
     )
+
+
+def test_planar_tracker_episode_skips_the_3d_planes(monkeypatch):
+    from aerial_vantage.perception import pipeline
+    from aerial_vantage.perception.scene import GAP_OCCLUSION
+
+    calls = []
+    real = pipeline.occlusion_planes
+    monkeypatch.setattr(pipeline, "occlusion_planes", lambda *a: calls.append(1) or real(*a))
+
+    class GapCounter:
+        def __init__(self):
+            self.gaps, self.ready = [], []
+
+        def start(self, world, info):
+            pass
+
+        def step(self, record, scan, scene, output):
+            self.ready.append(scene.volumetric_ready)
+            self.gaps.append(int(np.count_nonzero(scene.planar.gaps.kind == GAP_OCCLUSION)))
+
+        def finish(self, result):
+            pass
+
+    counter = GapCounter()
+    result = run_episode("maze", "vantage2d", steps=6, seed=0, observers=[counter])
+    assert calls == [] and counter.ready == [False] * 6
+    assert [r.n_planes for r in result.records] == counter.gaps
+    assert max(counter.gaps) > 0
+    # A 3-D tracker's scene is computed before it plans.
+    run_episode("maze", "servo", steps=2, seed=0)
+    assert len(calls) == 2

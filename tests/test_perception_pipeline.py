@@ -195,3 +195,50 @@ def test_laser_directions_are_trusted_from_construction_only_when_finite():
     assert scan_module._checked_directions() is good
     with pytest.raises(ValueError, match="directions"):
         scan_module._check_directions(bad)
+
+
+def _same_volumetric(a, b):
+    for name in ("edge_start", "edge_end", "n_hat", "r_hat", "p_hat", "support", "kind"):
+        assert np.array_equal(getattr(a.planes, name), getattr(b.planes, name))
+    assert np.array_equal(a.obstacle_points, b.obstacle_points)
+    for name in ("directions", "fov"):
+        assert np.array_equal(getattr(a.range_surface, name), getattr(b.range_surface, name))
+
+
+def test_planar_scene_computes_the_3d_parts_when_first_read(raycast, city_boxes, monkeypatch):
+    scan = raycast((2.0, 1.0, 8.0), city_boxes)
+    eager = Perception()(scan, state(scan))
+    assert eager.volumetric_ready and len(eager.planes) > 0
+
+    from aerial_vantage.perception import pipeline
+
+    calls = []
+    real = pipeline.occlusion_planes
+    monkeypatch.setattr(pipeline, "occlusion_planes", lambda *a: calls.append(1) or real(*a))
+    lazy = Perception()(scan, state(scan), planar=True)
+    assert not lazy.volumetric_ready and calls == []
+    assert lazy.planar is not None and lazy.target.detected == eager.target.detected
+    assert len(lazy.range_surface.directions) == len(eager.range_surface.directions)
+    assert lazy.volumetric_ready and calls == [1]
+    _same_volumetric(lazy, eager)
+    lazy.planes, lazy.obstacle_points  # noqa: B018 - read again: computed once
+    assert calls == [1]
+
+
+def test_deferred_scene_copies_and_pickles_with_its_3d_parts(raycast, city_boxes):
+    import copy
+    import pickle
+
+    scan = raycast((2.0, 1.0, 8.0), city_boxes)
+    eager = Perception()(scan, state(scan))
+    for make in (
+        lambda s: pickle.loads(pickle.dumps(s)),
+        copy.copy,
+        lambda s: dataclasses.replace(s, max_range=50.0),
+    ):
+        lazy = Perception()(scan, state(scan), planar=True)
+        other = make(lazy)
+        assert other.volumetric_ready
+        _same_volumetric(other, eager)
+    with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
+        Perception()(scan, state(scan), planar=True).nonsense  # noqa: B018

@@ -20,6 +20,7 @@ from aerial_vantage.config import LaserConfig, WorldConfig, load_world
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
 from aerial_vantage.perception import LocalScene, TrackerState
 from aerial_vantage.perception.pipeline import Perception
+from aerial_vantage.perception.scene import GAP_OCCLUSION
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim import Simulation
 from aerial_vantage.tracking import Tracker, TrackerOutput, make_tracker
@@ -98,6 +99,15 @@ def exposure_slack(tracker: Tracker, max_speed: float, dt: float) -> float:
 
     lookout = getattr(tracker, "lookout_distance", None)
     return float(lookout(dt)) if callable(lookout) else float(max_speed) * DEFAULT_LOOKOUT_TIME
+
+
+def occluders(scene: LocalScene, planar: bool) -> int:
+    """The occluders the tracker planned against (``StepRecord.n_planes``): the scene's
+    occlusion planes, or for a planar tracker the occlusion gaps of its planar slice (the
+    3-D planes are then not computed unless something else reads them)."""
+    if planar and scene.planar is not None:
+        return int(np.count_nonzero(scene.planar.gaps.kind == GAP_OCCLUSION))
+    return len(scene.planes)
 
 
 def run_episode(
@@ -223,7 +233,7 @@ def run_episode(
             mode=output.mode,
             risk=float(output.diagnostics.get("risk", float("nan"))),
             sde=float(output.diagnostics.get("sde", float("nan"))),
-            n_planes=len(scene.planes),
+            n_planes=occluders(scene, planar),
             sense_ms=sense_ms,
             perceive_ms=(t2 - t1) * 1e3,
             plan_ms=(t3 - t2) * 1e3,

@@ -76,6 +76,8 @@ class StepRecord:
     sde: float
     """Shortest distance to escape reported by the tracker (NaN if none)."""
     n_planes: int
+    """Occluders the tracker planned against: the scene's occlusion planes, or for a planar
+    tracker the occlusion gaps of its planar slice."""
     sense_ms: float
     """The laser's time for this step's scan (ms): ray directions, casts and sensor model
     (:attr:`~aerial_vantage.sensing.laser.Laser.sense_seconds`), not the physics."""

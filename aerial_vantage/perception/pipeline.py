@@ -10,12 +10,18 @@ target estimate (:mod:`target`, the only state); on request the planar slice
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from aerial_vantage.perception.config import DEFAULT_CONFIG, PerceptionConfig
 from aerial_vantage.perception.discontinuities import find_discontinuities, ray_states
 from aerial_vantage.perception.planar import planar_scene_from_scan
 from aerial_vantage.perception.planes import occlusion_planes
-from aerial_vantage.perception.scene import LocalScene, OcclusionPlanes, TrackerState
+from aerial_vantage.perception.scene import (
+    LocalScene,
+    OcclusionPlanes,
+    RangeSurface,
+    TrackerState,
+)
 from aerial_vantage.perception.surface import obstacle_points, range_surface
 from aerial_vantage.perception.target import TargetTracker
 from aerial_vantage.sensing.scan import RangeScan
@@ -94,7 +100,9 @@ class Perception:
         tracker : TrackerState
             The tracker's odometry; ``tracker.time`` stamps the target estimate.
         planar : bool
-            Also build the planar slice (for the 2-D trackers).
+            Also build the planar slice (for the 2-D trackers). The occlusion planes, range
+            surface and obstacle points are then computed when first read
+            (:meth:`LocalScene.deferred`): a planar tracker reads none of them.
 
         Returns
         -------
@@ -115,20 +123,38 @@ class Perception:
             )
         h, w = scan.shape
         origin = np.asarray(scan.origin, dtype=np.float64) if w else position
-        states = ray_states(scan)
-        if h * w:
-            disc = find_discontinuities(scan, self.config, states)
-            planes = occlusion_planes(
-                disc, origin, float(scan.max_range), pixel_angle(scan), self.config
+        config = self.config
+
+        def volumetric() -> tuple[OcclusionPlanes, RangeSurface, NDArray[np.float64]]:
+            states = ray_states(scan)
+            if h * w:
+                disc = find_discontinuities(scan, config, states)
+                planes = occlusion_planes(
+                    disc, origin, float(scan.max_range), pixel_angle(scan), config
+                )
+            else:
+                planes = OcclusionPlanes.empty(origin)
+            return (
+                planes,
+                range_surface(scan, config, states[1]),
+                obstacle_points(scan, config, states[0]),
             )
-        else:
-            planes = OcclusionPlanes.empty(origin)
+
+        target = self.target.update(scan, tracker.time)
+        if planar:
+            return LocalScene.deferred(
+                tracker,
+                target,
+                volumetric,
+                planar=planar_scene_from_scan(scan, config),
+                max_range=float(scan.max_range),
+            )
+        planes, surface, points = volumetric()
         return LocalScene(
             tracker=tracker,
             planes=planes,
-            range_surface=range_surface(scan, self.config, states[1]),
-            obstacle_points=obstacle_points(scan, self.config, states[0]),
-            target=self.target.update(scan, tracker.time),
-            planar=planar_scene_from_scan(scan, self.config) if planar else None,
+            range_surface=surface,
+            obstacle_points=points,
+            target=target,
             max_range=float(scan.max_range),
         )

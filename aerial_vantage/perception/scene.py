@@ -19,7 +19,9 @@ the horizontal ring, its gap edges and obstacle vertices.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -302,6 +304,11 @@ class LocalScene:
         The horizontal slice, when perception was asked for it.
     max_range : float
         D_max (m).
+
+    A scene made by :meth:`deferred` computes ``planes``, ``range_surface`` and
+    ``obstacle_points`` when one of them is first read, and keeps them: a planar tracker,
+    which reads none of them, does not pay for them, and whoever reads them (a recording)
+    gets the same values as from an eager scene.
     """
 
     tracker: TrackerState
@@ -311,3 +318,51 @@ class LocalScene:
     target: TargetEstimate
     planar: PlanarScene | None = None
     max_range: float = 60.0
+
+    @classmethod
+    def deferred(
+        cls,
+        tracker: TrackerState,
+        target: TargetEstimate,
+        volumetric: Callable[[], tuple[OcclusionPlanes, RangeSurface, NDArray[np.float64]]],
+        planar: PlanarScene | None = None,
+        max_range: float = 60.0,
+    ) -> LocalScene:
+        """A scene whose ``planes``, ``range_surface`` and ``obstacle_points`` are
+        ``volumetric()``, called once, when one of them is first read."""
+        scene = object.__new__(cls)
+        for name, value in (
+            ("tracker", tracker),
+            ("target", target),
+            ("planar", planar),
+            ("max_range", max_range),
+            ("_volumetric", volumetric),
+        ):
+            object.__setattr__(scene, name, value)
+        return scene
+
+    @property
+    def volumetric_ready(self) -> bool:
+        """Whether ``planes``, ``range_surface`` and ``obstacle_points`` are computed."""
+        return "planes" in self.__dict__
+
+    def __getattr__(self, name: str) -> Any:
+        # Only reached for an attribute not set: the volumetric parts of a deferred scene
+        # not read yet.
+        state = self.__dict__
+        if name in _VOLUMETRIC and "_volumetric" in state:
+            values = state["_volumetric"]()
+            for key, value in zip(_VOLUMETRIC, values, strict=True):
+                object.__setattr__(self, key, value)
+            del state["_volumetric"]
+            return state[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def __getstate__(self) -> dict[str, Any]:
+        # A copy or a pickle holds the computed parts, not the function computing them.
+        self.planes  # noqa: B018 - computes a deferred scene's volumetric parts
+        return dict(self.__dict__)
+
+
+_VOLUMETRIC = ("planes", "range_surface", "obstacle_points")
+"""The parts of a :class:`LocalScene` that :meth:`LocalScene.deferred` computes on demand."""
