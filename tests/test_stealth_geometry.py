@@ -489,3 +489,26 @@ def test_exposure_depth_is_rigid_invariant_and_a_lower_bound(seed, angle, tx, ty
     for p in q + ring * (depth * rng.uniform(0, 1 - 1e-9, (100, 1))):
         if not shapely.intersects(LineString([q, p]), u):
             assert exposed(p, x_t, u, d_max)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_dedupe_matches_the_point_by_point_rule(seed):
+    from aerial_vantage.tracking.stealth_geometry import TOL, _dedupe, _dedupe_loop
+
+    rng = np.random.default_rng(seed)
+    n = 60
+    # Vertices with runs of repeats, some of them drifting by steps near the tolerance (a
+    # run whose points stay near their predecessor but leave its first point).
+    base = rng.uniform(-5.0, 5.0, (n, 2))
+    repeat = rng.random(n) < 0.5
+    step = TOL.length * rng.choice([0.0, 0.3, 0.6, 0.9, 1.1], (n, 1)) * rng.choice([-1, 1], (n, 2))
+    points = base.copy()
+    for i in range(1, n):
+        if repeat[i]:
+            points[i] = points[i - 1] + step[i]
+    flags = rng.random(n) < 0.5
+    got_p, got_f = _dedupe(points, flags)
+    want_p, want_f = _dedupe_loop(points, flags)
+    np.testing.assert_array_equal(got_p, want_p)
+    np.testing.assert_array_equal(got_f, want_f)
+    assert got_f.dtype == bool and len(got_p) < n

@@ -219,16 +219,38 @@ def ray_boundary_hit(
 
 
 def _dedupe(
-    points: list[NDArray[np.float64]], flags: list[bool]
+    points: NDArray[np.float64], flags: NDArray[np.bool_]
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Drop consecutive repeats (a repeated vertex would read as a collinear, hidden turn)."""
-    keep_p, keep_f = [points[0]], [flags[0]]
-    for q, f in zip(points[1:], flags[1:], strict=True):
+    """Drop consecutive repeats (a repeated vertex would read as a collinear, hidden turn).
+
+    A point within ``TOL.length`` of the last point kept is dropped, its flag or-ed into
+    that point's. Vectorised by comparing each point with its predecessor, which decides
+    the same as long as each point's distance to the last point kept is on the same side
+    of the tolerance (checked; otherwise a loop decides, as for a slowly drifting run)."""
+    p = np.asarray(points, dtype=np.float64)
+    f = np.asarray(flags, dtype=bool)
+    new = np.ones(len(p), dtype=bool)
+    new[1:] = np.hypot(*(p[1:] - p[:-1]).T) > TOL.length
+    start = new.nonzero()[0]
+    if start.size < len(p):
+        # The last point kept before each point: the first of its predecessor's run.
+        anchor = start.take(new.cumsum()[:-1] - 1)
+        if not np.array_equal(np.hypot(*(p[1:] - p.take(anchor, axis=0)).T) > TOL.length, new[1:]):
+            return _dedupe_loop(p, f)
+    return p.take(start, axis=0), np.logical_or.reduceat(f, start)
+
+
+def _dedupe_loop(
+    p: NDArray[np.float64], f: NDArray[np.bool_]
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`_dedupe`, one point after the other."""
+    keep_p, keep_f = [p[0]], [bool(f[0])]
+    for q, flag in zip(p[1:], f[1:].tolist(), strict=True):
         if np.hypot(*(q - keep_p[-1])) > TOL.length:
             keep_p.append(q)
-            keep_f.append(f)
+            keep_f.append(flag)
         else:
-            keep_f[-1] = keep_f[-1] or f
+            keep_f[-1] = keep_f[-1] or flag
     return np.array(keep_p), np.array(keep_f, dtype=bool)
 
 
@@ -259,16 +281,14 @@ def _split_chains(
     p0_flag = bool(flags[e] and flags[(e + 1) % k])
     q0_flag = bool(flags[f_lo] and flags[f_hi])
 
-    left_idx = [(e + 1 + i) % k for i in range(k)]
-    left_idx = left_idx[: left_idx.index(f_lo) + 1]
-    right_idx = [(e - i) % k for i in range(k)]
-    right_idx = right_idx[: right_idx.index(f_hi) + 1]
-    if at_x:
-        left_idx, right_idx = left_idx[:-1], right_idx[:-1]  # q0 is appended below
+    # Counter-clockwise from vertex e + 1 to f_lo, clockwise from e to f_hi (both included;
+    # without the last one when q_0 is x, as q_0 is appended below).
+    left_idx = (e + 1 + np.arange((f_lo - e - 1) % k + 1 - at_x)) % k
+    right_idx = (e - np.arange((e - f_hi) % k + 1 - at_x)) % k
 
-    def chain(idx: list[int]) -> tuple[NDArray, NDArray]:
-        pts = [p0, *(p[i] for i in idx), q0]
-        fl = [p0_flag, *(bool(flags[i]) for i in idx), q0_flag]
+    def chain(idx: NDArray[np.intp]) -> tuple[NDArray, NDArray]:
+        pts = np.concatenate([p0[None], p.take(idx, axis=0), q0[None]])
+        fl = np.concatenate([[p0_flag], flags.take(idx), [q0_flag]])
         return _dedupe(pts, fl)
 
     return chain(left_idx), chain(right_idx)
@@ -276,43 +296,48 @@ def _split_chains(
 
 def _walk(
     chain: NDArray[np.float64], flags: NDArray[np.bool_], x_t: NDArray[np.float64], sense: int
-) -> tuple[list[NDArray[np.float64]], list[tuple[NDArray, NDArray, bool]]]:
+) -> tuple[list[tuple[float, float]], list[tuple[NDArray, NDArray, bool]]]:
     """The boundary walk of Theorem 2 over one half of V (sec. 4.2.2).
 
     ``sense`` = +1 walks P counter-clockwise, -1 walks P′ clockwise (mirrored tests). Let
     p_i be the latest vertex visible to T. A new vertex p_j whose ray from x′ turns the
     walk's way of the ray x′p_i is visible: the ray x′p_i re-enters ∂V on edge p_{j-1}p_j
     (if p_{j-1} was hidden) and that crossing plus p_j join V′. Any other p_j is hidden
-    behind the edges at p_i. Each vertex is visited once: O(n).
+    behind the edges at p_i. Each vertex is visited once: O(n), on Python floats (the rays
+    from x′ and their lengths computed for all vertices at once beforehand).
 
     Returns the V′ vertices of this half (from p_0 to q_0) and the stealth edges
     (O_v, far end, O_v is an obstacle vertex).
     """
-    out = [chain[0]]
+    w = chain - x_t  # the rays x′ -> p_j
+    wx, wy = w.T.tolist()
+    norm = np.hypot(*w.T).tolist()
+    px, py = chain.T.tolist()
+    fl = np.asarray(flags, dtype=bool).tolist()
+    out = [(px[0], py[0])]
     stealth: list[tuple[NDArray, NDArray, bool]] = []
-    p_i, flag_i = chain[0], bool(flags[0])
-    d = p_i - x_t  # ray x′ -> p_i, the shadow ray while vertices are hidden
+    # p_i and the ray x′ -> p_i, the shadow ray while vertices are hidden.
+    i, dx, dy = 0, wx[0], wy[0]
     hidden = False
-    last = len(chain) - 1
-    for j in range(1, len(chain)):
-        p_j = chain[j]
-        w = p_j - x_t
-        turn = sense * _cross(d, w)
-        visible = turn > TOL.turn * np.hypot(*d) * np.hypot(*w)
-        if not visible and j == last:
-            visible = True  # q_0 is always seen: x′ sees x, and x sees q_0 along one line
-        if visible:
+    last = len(px) - 1
+    tol = TOL.turn
+    for j in range(1, last + 1):
+        turn = sense * (dx * wy[j] - dy * wx[j])
+        # q_0 is always seen: x′ sees x, and x sees q_0 along one line
+        if turn > tol * norm[i] * norm[j] or j == last:
             if hidden:
-                a = chain[j - 1]
-                e = p_j - a
-                den = _cross(d, e)
+                ax, ay = px[j - 1], py[j - 1]
+                ex, ey = px[j] - ax, py[j] - ay
+                den = dx * ey - dy * ex
                 # the ray x′p_i meets edge p_{j-1}p_j where it re-enters ∂V
-                s = np.clip(_cross(a - x_t, d) / den, 0.0, 1.0) if abs(den) > 0.0 else 1.0
-                c = a + s * e
-                stealth.append((p_i, c, flag_i))
+                t = 1.0
+                if abs(den) > 0.0:
+                    t = float(np.clip((wx[j - 1] * dy - wy[j - 1] * dx) / den, 0.0, 1.0))
+                c = (ax + t * ex, ay + t * ey)
+                stealth.append((chain[i], np.array(c), fl[i]))
                 out.append(c)
-            out.append(p_j)
-            p_i, flag_i, d, hidden = p_j, bool(flags[j]), w, False
+            out.append((px[j], py[j]))
+            i, dx, dy, hidden = j, wx[j], wy[j], False
         else:
             hidden = True
     return out, stealth
@@ -404,7 +429,7 @@ def target_visibility(
     empty = TargetVisibility(np.zeros((0, 2)), StealthEdges.empty(), x_t)
     if len(p) < 3:
         return empty
-    p, flags = _dedupe(list(p), list(flags))
+    p, flags = _dedupe(p, flags)
     if len(p) >= 2 and np.hypot(*(p[0] - p[-1])) <= TOL.length:
         p, flags = p[:-1], flags[:-1]
     if len(p) < 3 or abs(0.5 * np.sum(_cross(p, np.roll(p, -1, axis=0)))) <= TOL.area:
