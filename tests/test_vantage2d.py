@@ -48,6 +48,7 @@ from aerial_vantage.tracking.vantage2d import (
     vantage_time,
     wrapped_normal_mass,
     zone_intervals,
+    zones_intervals,
 )
 
 # The fig. 3.7 frame used by the hand computations: tracker at the origin, O_v = (4, 0), the
@@ -374,6 +375,33 @@ def test_zone_intervals_of_a_split_zone():
     iv = zone_intervals(zone, [0.0, 0.0])
     assert iv.shape == (2, 2)
     np.testing.assert_allclose(sorted(iv[:, 1] - iv[:, 0]), [2 * math.atan(0.25)] * 2)
+
+
+def test_zones_intervals_match_each_zone_and_ring_alone():
+    point = [0.4, -0.2]
+    zones = [
+        shapely.MultiPolygon([shapely.box(2, -0.5, 3, 0.5), shapely.box(-0.5, 2, 0.5, 3)]),
+        shapely.Polygon(),
+        shapely.box(-1, -1, 1, 1),  # around the point: every direction
+        shapely.box(0.4, -0.2, 1.0, 1.0),  # touching it
+        shapely.GeometryCollection(
+            [shapely.LineString([(0, 0), (1, 1)]), shapely.box(-3, 0, -2, 5)]
+        ),
+        shapely.Polygon([(-3, -0.1), (-2, -0.1), (-2, 0.1), (-3, 0.1)]),  # across the -pi/pi cut
+    ]
+    got = zones_intervals(zones, point)
+    assert [len(g) for g in got] == [2, 0, 1, 1, 1, 1]
+    for zone, g in zip(zones, got, strict=True):
+        rings = [
+            shapely.get_coordinates(p.exterior)
+            for p in shapely.get_parts(zone)
+            if isinstance(p, shapely.Polygon) and not p.is_empty and p.area > 0
+        ]
+        want = np.array([subtended_interval(r, point) for r in rings]).reshape(-1, 2)
+        np.testing.assert_array_equal(g, want)
+    assert got[2][0, 1] - got[2][0, 0] == pytest.approx(2 * math.pi)
+    assert tuple(got[3][0]) == (-math.pi, math.pi)
+    assert zones_intervals([], point) == []
 
 
 def test_eq_3_20_combination_is_the_weighted_sum():

@@ -846,17 +846,45 @@ def subtended_interval(ring: ArrayLike, point: ArrayLike) -> tuple[float, float]
     point : (2,) float64
         Viewpoint (m).
     """
-    d = np.asarray(ring, dtype=np.float64).reshape(-1, 2) - _vec2(point, "point")
-    if d.shape[0] == 0:
+    coords = np.asarray(ring, dtype=np.float64).reshape(-1, 2)
+    if coords.shape[0] == 0:
         return 0.0, 0.0
-    if np.min(np.linalg.norm(d, axis=1)) <= EPS:
-        return -math.pi, math.pi
+    lo, hi = _subtended(coords, np.zeros(coords.shape[0], dtype=np.intp), 1, point)[0]
+    return float(lo), float(hi)
+
+
+def _subtended(
+    coords: NDArray[np.float64], ring: NDArray[np.intp], n: int, point: ArrayLike
+) -> NDArray[np.float64]:
+    """:func:`subtended_interval` of ``n`` rings at once: ``coords`` (m, 2) holds their
+    vertices one ring after the other, ``ring`` (m,) the ring of each (each ring non-empty).
+    Returns (n, 2) [lo, hi] rows. Each ring's angles are summed in its own row of a padded
+    table, in the order of its vertices, as one ring alone would be."""
+    d = coords - _vec2(point, "point")
+    first = np.searchsorted(ring, np.arange(n))
+    count = np.diff(np.append(first, ring.shape[0]))
     a = np.arctan2(d[:, 1], d[:, 0])
-    steps = wrap_angle(np.diff(np.append(a, a[0])))
-    turned = np.concatenate([[0.0], np.cumsum(steps)])
-    if abs(turned[-1]) > math.pi:  # winding number ±1: the point is inside
-        return a[0] - math.pi, a[0] + math.pi
-    return float(a[0] + turned.min()), float(a[0] + turned.max())
+    # Each vertex's step to the next one, the last one's back to its ring's first.
+    nxt = np.arange(1, ring.shape[0] + 1)
+    nxt[first + count - 1] = first
+    steps = wrap_angle(a.take(nxt) - a)
+    col = np.arange(ring.shape[0]) - first.take(ring)
+    table = np.zeros((n, int(count.max())))
+    table[ring, col] = steps
+    turned = np.cumsum(table, axis=1)
+    valid = np.arange(table.shape[1]) < count[:, None]
+    t_min = np.minimum(np.where(valid, turned, np.inf).min(axis=1), 0.0)
+    t_max = np.maximum(np.where(valid, turned, -np.inf).max(axis=1), 0.0)
+    total = turned[np.arange(n), count - 1]
+    a0 = a.take(first)
+    out = np.stack([a0 + t_min, a0 + t_max], axis=1)
+    # Winding number ±1, or the ring touches the point: every direction.
+    near = np.zeros(n, dtype=bool)
+    np.logical_or.at(near, ring, np.linalg.norm(d, axis=1) <= EPS)
+    around = np.abs(total) > math.pi
+    out[around] = np.stack([a0 - math.pi, a0 + math.pi], axis=1)[around]
+    out[near] = (-math.pi, math.pi)
+    return out
 
 
 def zone_intervals(zone: shapely.Geometry, point: ArrayLike) -> NDArray[np.float64]:
@@ -867,11 +895,22 @@ def zone_intervals(zone: shapely.Geometry, point: ArrayLike) -> NDArray[np.float
     (n, 2) float64
         Intervals (rad); (0, 2) for an empty zone.
     """
-    rows = []
-    for part in shapely.get_parts(zone):
-        if isinstance(part, shapely.Polygon) and not part.is_empty and part.area > 0:
-            rows.append(subtended_interval(shapely.get_coordinates(part.exterior), point))
-    return np.array(rows, dtype=np.float64).reshape(-1, 2)
+    return zones_intervals([zone], point)[0]
+
+
+def zones_intervals(zones: list[shapely.Geometry], point: ArrayLike) -> list[NDArray[np.float64]]:
+    """:func:`zone_intervals` of every zone, all their pieces at once."""
+    parts, zone = shapely.get_parts(np.asarray(zones, dtype=object), return_index=True)
+    ok = shapely.get_type_id(parts) == shapely.GeometryType.POLYGON
+    ok &= ~shapely.is_empty(parts)
+    ok[ok] = shapely.area(parts[ok]) > 0
+    parts, zone = parts[ok], zone[ok]
+    out = np.zeros((0, 2))
+    if parts.size:
+        coords, ring = shapely.get_coordinates(shapely.get_exterior_ring(parts), return_index=True)
+        out = _subtended(coords, ring, parts.size, point)
+    first = np.searchsorted(zone, np.arange(len(zones) + 1))
+    return [out[first[i] : first[i + 1]] for i in range(len(zones))]
 
 
 @dataclass(frozen=True, eq=False)
@@ -1419,7 +1458,7 @@ class Vantage2DTracker:
             else self.params.eta * self.context.max_speed * dt
         )
         zones = gap_zones(planar, edges, delta)
-        intervals = [zone_intervals(z, target) for z in zones]
+        intervals = zones_intervals(zones, target)
         mu, spread = heading_distribution(target_velocity, velocity_sigma, self.params.sigma)
         return heading_probabilities(intervals, mu, spread)
 
