@@ -411,6 +411,7 @@ def test_an_episode_that_kills_its_worker_is_isolated(tmp_path: Path, monkeypatc
         [0],
         steps=5,
         extra_trackers={"crash": "crash_tracker:BoomTracker"},
+        record="failed",
     )
     executor = LocalExecutor(1)
     try:
@@ -423,6 +424,8 @@ def test_an_episode_that_kills_its_worker_is_isolated(tmp_path: Path, monkeypatc
         ("crash", 0): (STATUS_ERROR, WORKER_DIED),
     }
     assert len(read_rows(tmp_path / "out" / "results.csv")) == 2
+    # Nothing readable is left of the dead worker's recording, and no part file.
+    assert list((tmp_path / "out" / "recordings").iterdir()) == []
 
 
 def test_killed_batch_resumes_without_running_any_episode_twice(tmp_path: Path) -> None:

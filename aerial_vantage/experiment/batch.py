@@ -749,6 +749,9 @@ def run_batch(
                 for ep in broken:
                     lost[ep.key] = lost.get(ep.key, 0) + 1
                     if len(group) == 1:
+                        if ep.record:
+                            # What a dead worker wrote is cut off mid-frame: unreadable.
+                            _partial_recording(ep).unlink(missing_ok=True)
                         record(ep, _failed_row(ep, WORKER_DIED))
                     else:
                         queue.append(ep)
