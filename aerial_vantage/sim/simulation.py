@@ -54,12 +54,12 @@ def choose_backend(
     ``world.sensor``) are taken so that the choice can depend on them.
 
     Since MuJoCo 4.2 (the least this package installs) accelerated ``mj_multiRay``, casting
-    everything through it beats the Embree hybrid on every world measured (sense
-    ms per episode step, Embree -> MuJoCo): ``urban_blocks`` 3.2 -> 2.2, ``city_grid``
-    2.9 -> 1.7, ``two_buildings`` 2.1 -> 1.4, 100 generated buildings 3.0 -> 1.8, 1,024
-    buildings 3.1 -> 1.5; only the long thin walls of ``maze`` are a little slower
-    (5.6 -> 6.0). ``aerial-vantage bench`` keeps measuring both. ``"embree"`` stays
-    available and gives the same scans within 1 mm.
+    everything through it beats the Embree hybrid on every world measured: sense ms per
+    episode step, Embree -> MuJoCo, medians of three alternating runs of 40 steps in one
+    process: ``urban_blocks`` 3.5 -> 1.9, ``city_grid`` 4.2 -> 2.1, ``two_buildings`` 3.3
+    -> 1.3, ``maze`` 8.5 -> 5.6, and the bench's generated cities of 100, 1,024 and 3,025
+    buildings 4.5 -> 2.5, 4.5 -> 2.6 and 5.6 -> 3.0. ``aerial-vantage bench`` keeps
+    measuring both. ``"embree"`` stays available and gives the same scans within 1 mm.
     """
     del world, laser
     return "mujoco" if backend == "auto" else backend
