@@ -24,7 +24,8 @@ from aerial_vantage.experiment.bench import (
     scaling_world,
     synthetic_scene,
 )
-from aerial_vantage.sim.simulation import Simulation, choose_backend
+from aerial_vantage.sim import simulation
+from aerial_vantage.sim.simulation import Simulation, choose_backend, sweep_size
 
 
 def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
@@ -120,13 +121,30 @@ def _city(n: int):
     return dataclasses.replace(world, buildings=boxes, walls=())
 
 
-def test_auto_backend_is_mujoco_at_every_city_size() -> None:
+def test_auto_backend_switches_to_embree_when_the_city_outgrows_the_sweep(monkeypatch) -> None:
+    """static geoms x groups > 20 x rays: Embree; the default laser (32,760 rays, 20 groups)
+    switches above 32,760 buildings, a 360-ray ring above 360."""
     ring = LaserConfig(elevation_min_deg=0.0, elevation_max_deg=0.0)  # 360 rays
-    assert choose_backend(_city(500), laser=ring) == "mujoco"
+    assert sweep_size(_city(1), ring) == (360, 20)
+    assert choose_backend(_city(360), laser=ring) == "mujoco"
+    assert choose_backend(_city(361), laser=ring) == "embree"
+    # A laser that does not sweep casts once per step: 20 times the geoms before it switches.
+    still = dataclasses.replace(ring, sweep=False)
+    assert sweep_size(_city(1), still) == (360, 1)
+    assert choose_backend(_city(7200), laser=still) == "mujoco"
+    assert choose_backend(_city(7201), laser=still) == "embree"
     assert choose_backend(_city(1)) == "mujoco"  # the default 32,760-ray laser
+    assert choose_backend(_city(32_760)) == "mujoco"
+    assert choose_backend(_city(32_761)) == "embree"
     assert choose_backend(_city(1), "embree") == "embree"
+    assert choose_backend(_city(32_761), "mujoco") == "mujoco"
     assert choose_backend(load_world("urban_blocks")) == "mujoco"
+    assert choose_backend(load_world("maze")) == "mujoco"
     assert len(scaling_world(10).buildings) == 100 and choose_backend(scaling_world(10)) == "mujoco"
+    # Without embreex, auto stays with MuJoCo.
+    monkeypatch.setattr(simulation, "embree_available", lambda: False)
+    assert choose_backend(_city(32_761)) == "mujoco"
+    monkeypatch.undo()
     # The Simulation's default is that choice, and gives the explicit backend's scan exactly.
     world = scaling_world(10)
     auto, explicit = Simulation(world), Simulation(world, backend="mujoco")

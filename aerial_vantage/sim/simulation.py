@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from aerial_vantage.config import LaserConfig, WorldConfig
 from aerial_vantage.errors import UserError
 from aerial_vantage.sensing.embree_caster import HybridCaster, embree_available
-from aerial_vantage.sensing.laser import Laser, RayCaster
+from aerial_vantage.sensing.laser import Laser, RayCaster, ray_grid
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim.dynamics import DYNAMICS_MODES, VelocityController, clip_norm
 from aerial_vantage.sim.exposure import Occluders, exposure_depth
@@ -34,6 +34,7 @@ from aerial_vantage.world.builder import (
     GROUP_GROUND,
     GROUP_HELI_VISUAL,
     GROUP_STATIC,
+    PHYSICS_TIMESTEP,
     TARGET,
     TRACKER,
     build_world,
@@ -46,23 +47,52 @@ BACKEND_CHOICES = ("auto", *LASER_BACKENDS)
 """Values of ``Simulation(backend=...)``."""
 
 
+AUTO_EMBREE_GEOM_TESTS_PER_RAY = 20
+"""``backend="auto"`` picks Embree when a sweep's MuJoCo casts would test more static geoms
+per ray than this (see :func:`choose_backend`)."""
+
+
+def sweep_size(world: WorldConfig, laser: LaserConfig | None = None) -> tuple[int, int]:
+    """(rays, column groups) of one sweep of the laser ``laser`` (``world.sensor`` if None):
+    the groups are the physics sub-steps of a control period (one for a laser that does not
+    sweep), at most one per column."""
+    cfg = laser or world.sensor
+    azimuths, elevations = ray_grid(cfg)
+    w = azimuths.size
+    groups = max(1, min(int(round(world.dt / PHYSICS_TIMESTEP)), w)) if cfg.sweep else 1
+    return w * elevations.size, groups
+
+
 def choose_backend(
     world: WorldConfig, backend: str = "auto", laser: LaserConfig | None = None
 ) -> str:
-    """The laser backend ``backend`` resolves to: ``"auto"`` -> ``"mujoco"``; the other
-    names are returned as they are. ``world`` and ``laser`` (which overrides
-    ``world.sensor``) are taken so that the choice can depend on them.
+    """The laser backend ``backend`` resolves to; names other than ``"auto"`` are returned
+    as they are. ``laser`` overrides ``world.sensor``.
 
-    Since MuJoCo 4.2 (the least this package installs) accelerated ``mj_multiRay``, casting
-    everything through it beats the Embree hybrid on every world measured: sense ms per
-    episode step, Embree -> MuJoCo, medians of three alternating runs of 40 steps in one
-    process: ``urban_blocks`` 3.5 -> 1.9, ``city_grid`` 4.2 -> 2.1, ``two_buildings`` 3.3
-    -> 1.3, ``maze`` 8.5 -> 5.6, and the bench's generated cities of 100, 1,024 and 3,025
-    buildings 4.5 -> 2.5, 4.5 -> 2.6 and 5.6 -> 3.0. ``aerial-vantage bench`` keeps
-    measuring both. ``"embree"`` stays available and gives the same scans within 1 mm.
+    ``"auto"`` is ``"embree"`` (when ``embreex`` is installed) for a city so large that
+    the sweep's MuJoCo casts would test more than :data:`AUTO_EMBREE_GEOM_TESTS_PER_RAY`
+    static geoms per ray -- static geoms x column groups > 20 x rays --, else ``"mujoco"``.
+
+    ``mj_multiRay`` (accelerated in MuJoCo 4.2, the least this package installs) costs a
+    little per ray and a little per geom of every call, one call per column group; the
+    Embree hybrid costs more per ray and grows only slowly with the city. Measured here,
+    sense ms per episode step, MuJoCo vs Embree, on the bench's generated cities
+    (``bench.scaling_world``) with the default 32,760-ray laser in 20 groups: 100
+    buildings 2.3 vs 4.1, 3,025 2.6 vs 5.2, 10,000 3.4 vs 5.3, 31,684 6.0 vs 5.7, 56,169
+    8.6 vs 5.9, 99,856 13.4 vs 6.6 (the rule switches at 32,760); with half the rays (2
+    deg columns) 10,000 2.6 vs 3.0, 31,684 5.1 vs 3.3 (switch at 16,380); in 10 groups
+    (``dt`` 0.05 s) 19,600 3.1 vs 5.1, 31,684 4.0 vs 5.1 (switch at 65,520, where the
+    two are within about 15 %). The bundled worlds get MuJoCo (``urban_blocks`` 1.9 vs
+    3.5, ``maze`` 5.6 vs 8.5). Both give the same scans within 1 mm; ``aerial-vantage
+    bench`` measures both.
     """
-    del world, laser
-    return "mujoco" if backend == "auto" else backend
+    if backend != "auto":
+        return backend
+    rays, groups = sweep_size(world, laser)
+    static_geoms = len(world.buildings) + len(world.walls)
+    if static_geoms * groups > AUTO_EMBREE_GEOM_TESTS_PER_RAY * rays and embree_available():
+        return "embree"
+    return "mujoco"
 
 
 STATIC_GROUPS = geomgroup(GROUP_GROUND, GROUP_STATIC)
