@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -19,6 +20,7 @@ from aerial_vantage.config import BuildingConfig, LaserConfig, load_world
 from aerial_vantage.experiment.bench import (
     PLANE_COUNTS,
     BenchSettings,
+    bench_city_scaling,
     bench_control,
     moving_target_scenes,
     scaling_world,
@@ -59,7 +61,10 @@ def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
     servo = r["control"]["servo"]
     assert servo["step_ms"] > 0 and servo["steps"] == 10 and servo["real_time_factor"] > 0
     assert servo["runs"] == 1 and r["control"]["reference_ms"] > 0
-    assert [x["buildings"] for x in r["city_scaling"]["mujoco"]] == [100, 1024, 3025]
+    sc = r["city_scaling"]
+    assert [x["buildings"] for x in sc["mujoco"]] == [100, 1024, 3025]
+    assert sc["auto"] == ["mujoco"] * 3 and "auto sweep" in proc.stdout
+    assert sc["auto_sweep_ms"] == [x["sweep_ms"] for x in sc["mujoco"]]
     rec = r["recording"]
     assert rec["runs"] == 1 and rec["steps"] == 10 and rec["bytes_per_step"] > 0
     assert rec["recorded_ms_per_step"] > 0 and rec["plain_ms_per_step"] > 0
@@ -74,6 +79,26 @@ def test_control_step_pools_the_steps_of_alternating_runs() -> None:
         assert x["step_ms"] > 0 and all(ms > 0 for ms in x["run_step_ms"])
         assert x["step_ms"] >= x["sense_ms"] and x["real_time_factor"] > 0
     assert c["ratio_vantage_servo"] == c["vantage"]["step_ms"] / c["servo"]["step_ms"]
+
+
+def test_city_scaling_takes_the_sizes_asked_for() -> None:
+    sc = bench_city_scaling(BenchSettings(city_blocks=(2, 3), city_repeats=1))
+    for backend in ("mujoco", "embree"):
+        assert [x["buildings"] for x in sc[backend]] == [4, 9]
+    assert sc["auto"] == ["mujoco", "mujoco"]
+    assert sc["auto_sweep_ms"] == [x["sweep_ms"] for x in sc["mujoco"]]
+    assert sc["auto_ratio_largest_smallest"] == sc["mujoco_ratio_largest_smallest"]
+
+
+@pytest.mark.parametrize("text", ["", "10,x", "0", "10,-3", "1.5"])
+def test_bench_rejects_bad_city_blocks(text: str, capsys) -> None:
+    from aerial_vantage.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["bench", "--quick", "--city-blocks", text])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "--city-blocks" in err and "positive integers" in err and "Traceback" not in err
 
 
 def test_bench_rejects_a_bad_json_path(tmp_path: Path, capsys) -> None:

@@ -15,7 +15,8 @@ Measured (medians over repeated runs, wall clock, one process):
    model), not the physics;
 5. the episode real-time factor (simulated time / wall time) of the same episodes;
 6. the laser's cost as the city grows (about 100, 1,000 and 3,000 buildings from the city
-   generator) for both backends, and the ratio of the largest to the smallest;
+   generator, or the sizes of ``--city-blocks``) for both backends and for the one
+   ``backend="auto"`` picks at each size, and the ratio of the largest to the smallest;
 7. what a rerun recording (``--record``, low detail) adds to a vantage episode: ms per step
    and the recorded / plain wall-time ratio, plain and recorded episodes alternating.
 
@@ -70,6 +71,8 @@ class BenchSettings:
     """Sweeps timed per city size and backend."""
     recording_runs: int = 2
     """Pairs of plain and recorded vantage episodes of ``control_steps`` steps."""
+    city_blocks: tuple[int, ...] = CITY_BLOCKS
+    """Blocks per side of the scaling cities (``--city-blocks``), smallest first."""
     quick: bool = False
 
 
@@ -509,12 +512,14 @@ def scaling_world(blocks: int, seed: int = 0):
 
 
 def bench_city_scaling(s: BenchSettings) -> dict[str, Any]:
-    """Sweep time per backend for cities of about 100, 1,000 and 3,000 buildings."""
+    """Sweep time per backend for cities of ``s.city_blocks`` blocks per side (about 100,
+    1,000 and 3,000 buildings by default), and of the backend ``"auto"`` picks for each
+    (``auto_sweep_ms``, the one a user gets)."""
     from aerial_vantage.sim.simulation import Simulation, choose_backend
 
     out: dict[str, Any] = {b: [] for b in _backends()}
     out["auto"] = []
-    for blocks in CITY_BLOCKS:
+    for blocks in s.city_blocks:
         world = scaling_world(blocks)
         out["auto"].append(choose_backend(world))
         for backend in _backends():
@@ -534,6 +539,8 @@ def bench_city_scaling(s: BenchSettings) -> dict[str, Any]:
     for backend in _backends():
         rows = out[backend]
         out[f"{backend}_ratio_largest_smallest"] = rows[-1]["sweep_ms"] / rows[0]["sweep_ms"]
+    out["auto_sweep_ms"] = [out[b][i]["sweep_ms"] for i, b in enumerate(out["auto"])]
+    out["auto_ratio_largest_smallest"] = out["auto_sweep_ms"][-1] / out["auto_sweep_ms"][0]
     return out
 
 
@@ -655,6 +662,19 @@ def format_results(r: dict[str, Any]) -> str:
                 )
             )
     rows.append(("city size", "auto backend", ", ".join(sc["auto"])))
+    if "auto_sweep_ms" in sc:
+        text = ", ".join(
+            f"{x['buildings']}: {_fmt(ms)} ms"
+            for x, ms in zip(sc["mujoco"], sc["auto_sweep_ms"], strict=True)
+        )
+        rows.append(("city size", "auto sweep", text))
+        rows.append(
+            (
+                "city size",
+                "auto cost largest / smallest",
+                f"{_fmt(sc['auto_ratio_largest_smallest'])}x",
+            )
+        )
     rec = r.get("recording")
     if rec:
         rows.append(
@@ -705,6 +725,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.repeats is not None:
         settings = replace(settings, repeats=args.repeats, city_repeats=args.repeats)
     settings = replace(settings, world=args.world)
+    if args.city_blocks is not None:
+        settings = replace(settings, city_blocks=args.city_blocks)
     from aerial_vantage.config import load_world
 
     load_world(settings.world)
@@ -725,6 +747,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _block_counts(text: str) -> tuple[int, ...]:
+    """argparse type of ``--city-blocks``: comma-separated positive integers, sorted."""
+    parts = [p.strip() for p in text.split(",")]
+    if not all(p.isdigit() and int(p) > 0 for p in parts):
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated positive integers (blocks per side), got {text!r}"
+        )
+    return tuple(sorted({int(p) for p in parts}))
+
+
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add the ``bench`` sub-command."""
     p = subparsers.add_parser(
@@ -742,5 +774,12 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.add_argument("--repeats", type=_positive_int, help="timed repetitions per measurement")
     p.add_argument("--world", default="urban_blocks", help="benchmark world (default urban_blocks)")
+    p.add_argument(
+        "--city-blocks",
+        type=_block_counts,
+        metavar="N,N,...",
+        help="blocks per side of the generated cities the laser is timed on (N x N "
+        f"buildings; default {','.join(map(str, CITY_BLOCKS))}: 100, 1,024 and 3,025)",
+    )
     p.set_defaults(func=cmd_bench)
     return p
