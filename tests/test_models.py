@@ -65,3 +65,28 @@ def test_spec_round_trips_through_xml():
     xml = spec.to_xml()
     again = mujoco.MjModel.from_xml_string(xml)
     assert again.ngeom == spec.compile().ngeom
+
+
+def test_sleep_skips_the_static_city_and_never_the_helicopters():
+    """Sleep is enabled so that mj_kinematics leaves the static geoms alone (its cost grew
+    with the city); the helicopters never sleep, and nothing else changes: the same poses
+    and scans, bit for bit, as with sleep disabled."""
+    world = load_world("urban_blocks")
+    m = build_world(world).model
+    assert m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
+    assert np.all(m.tree_sleep_policy == mujoco.mjtSleepPolicy.mjSLEEP_NEVER)
+    sleeping, awake = Simulation(world, seed=0), Simulation(world, seed=0)
+    awake.model.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    for k in range(40):
+        # hover still (a sleeping body would freeze), then fly off
+        command = np.zeros(3) if k < 30 else np.array([1.5, 0.0, 0.5])
+        scans = [sim.step(command, 0.2 if k >= 30 else 0.0) for sim in (sleeping, awake)]
+        np.testing.assert_array_equal(scans[0].ranges, scans[1].ranges)
+        np.testing.assert_array_equal(sleeping.data.qpos, awake.data.qpos)
+        assert sleeping.data.ntree_awake == 2
+    assert sleeping.body_position("tracker")[0] - world.tracker.start[0] > 0.5
+    # The static geoms sit where the world puts them.
+    b = world.buildings[0]
+    np.testing.assert_allclose(
+        sleeping.data.geom_xpos[m.geom("building0").id], [*b.center, b.size[2] / 2]
+    )

@@ -81,6 +81,11 @@ def build_spec(world: WorldConfig) -> mujoco.MjSpec:
     spec = mujoco.MjSpec()
     spec.modelname = world.name
     spec.option.timestep = PHYSICS_TIMESTEP
+    # With sleep enabled, mj_kinematics leaves the static geoms (fixed to the world) alone:
+    # without it, it recomputes every building's pose at every physics sub-step (1 ms per
+    # sub-step at 100,000 buildings). The helicopters never sleep (below), so nothing else
+    # changes.
+    spec.option.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 720
     spec.visual.map.zfar = 400.0
@@ -146,6 +151,7 @@ def build_spec(world: WorldConfig) -> mujoco.MjSpec:
         frame = wb.add_frame(pos=list(start))
         body = frame.attach_body(heli.body("helicopter"), f"{agent}/", "")
         body.gravcomp = 1.0
+        body.sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER  # a hovering helicopter stays live
         for geom in body.geoms:
             if geom.name.endswith(("fuselage", "tail_boom", "tail_fin")):
                 geom.material = ""
