@@ -38,7 +38,6 @@ from aerial_vantage.world.builder import (
     TARGET,
     TRACKER,
     build_world,
-    static_geom_names,
 )
 from aerial_vantage.world.geometry import footprint_polygons, world_boxes
 
@@ -207,10 +206,10 @@ class Simulation:
         from aerial_vantage.world.mesh import boxes_mesh  # trimesh: only the Embree backend
 
         mesh = boxes_mesh(world_boxes(self.world))
-        ids = np.array(
-            [self.model.geom(n).id for n in static_geom_names(self.world) if n != "ground"],
-            dtype=np.int32,
-        )
+        # The world body's geoms in id order, the order they were added in: the ground, then
+        # the boxes as world_boxes lists them (static_geom_names).
+        ids = self.built.static_geom_ids()
+        ids = ids[ids != self.model.geom("ground").id]
         face_geom = np.repeat(ids, 12) if ids.size else np.zeros(0, np.int32)
         vertices = np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3)
         faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from aerial_vantage.config import WorldConfig
-from aerial_vantage.world.geometry import world_boxes
+from aerial_vantage.world.geometry import ObstacleBoxes, world_boxes
 
 PHYSICS_TIMESTEP = 0.005
 """Physics step (s): small enough for stable contacts of the 0.5 m hull spheres."""
@@ -52,15 +52,16 @@ def helicopter_path() -> Path:
     return models_dir() / "helicopter" / "model.xml"
 
 
-def world_extent(world: WorldConfig) -> float:
-    """Half side (m) of a square around the origin holding the city and both start points."""
+def world_extent(world: WorldConfig, boxes: ObstacleBoxes | None = None) -> float:
+    """Half side (m) of a square around the origin holding the city and both start points
+    (``boxes``: :func:`world_boxes` of ``world``, if already known)."""
     pts = [abs(c) for c in (*world.tracker.start[:2], *world.target.start[:2])]
     for wp in world.target.waypoints:
         pts += [abs(wp[0]), abs(wp[1])]
-    boxes = world_boxes(world)
+    boxes = world_boxes(world) if boxes is None else boxes
     if len(boxes):
         r = np.hypot(boxes.half[:, 0], boxes.half[:, 1])
-        pts += (np.abs(boxes.center) + r[:, None]).ravel().tolist()
+        pts.append(float((np.abs(boxes.center) + r[:, None]).max()))
     return max(pts, default=0.0) + 40.0
 
 
@@ -89,7 +90,8 @@ def build_spec(world: WorldConfig) -> mujoco.MjSpec:
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 720
     spec.visual.map.zfar = 400.0
-    extent = world_extent(world)
+    boxes = world_boxes(world)
+    extent = world_extent(world, boxes)
     wb = spec.worldbody
 
     spec.add_texture(
@@ -111,16 +113,18 @@ def build_spec(world: WorldConfig) -> mujoco.MjSpec:
         material="ground",
         group=GROUP_GROUND,
     )
-    boxes = world_boxes(world)
+    # (Python floats per box: indexing the arrays box by box costs more than the geoms.)
+    half, center = boxes.half.tolist(), boxes.center.tolist()
+    height, yaw = boxes.height.tolist(), boxes.yaw.tolist()
     for j, name in enumerate(static_geom_names(world)):
         rgba = BUILDING_RGBA if name.startswith("building") else WALL_RGBA
-        h = float(boxes.height[j])
+        h = height[j]
         wb.add_geom(
             name=name,
             type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[*boxes.half[j], h / 2],
-            pos=[*boxes.center[j], h / 2],
-            quat=_yaw_quat(float(boxes.yaw[j])),
+            size=[*half[j], h / 2],
+            pos=[*center[j], h / 2],
+            quat=_yaw_quat(yaw[j]),
             rgba=list(rgba),
             group=GROUP_STATIC,
         )

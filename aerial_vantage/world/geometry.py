@@ -80,29 +80,29 @@ def obstacle_boxes(
     ObstacleBoxes
         m = len(buildings) + len(walls) boxes, buildings first.
     """
-    c, a, h, psi, names = [], [], [], [], []
-    for i, b in enumerate(buildings):
-        c.append(b.center)
-        a.append((0.5 * b.size[0], 0.5 * b.size[1]))
-        h.append(b.size[2])
-        psi.append(np.deg2rad(b.yaw_deg))
-        names.append(f"buildings[{i}]")
-    for i, w in enumerate(walls):
-        p0, p1 = np.asarray(w.start, float), np.asarray(w.end, float)
-        d = p1 - p0
-        c.append(0.5 * (p0 + p1))
-        a.append((0.5 * float(np.hypot(*d)), 0.5 * w.thickness))
-        h.append(w.height)
-        psi.append(float(np.arctan2(d[1], d[0])))
-        names.append(f"walls[{i}]")
-    m = len(h)
-    return ObstacleBoxes(
-        center=np.asarray(c, np.float64).reshape(m, 2),
-        half=np.asarray(a, np.float64).reshape(m, 2),
-        height=np.asarray(h, np.float64).reshape(m),
-        yaw=np.asarray(psi, np.float64).reshape(m),
-        names=tuple(names),
-    )
+    # The buildings as arrays in one go (a city may hold 100,000 of them), the walls one by one.
+    nb = len(buildings)
+    c = np.array([b.center for b in buildings], np.float64).reshape(nb, 2)
+    size = np.array([b.size for b in buildings], np.float64).reshape(nb, 3)
+    a = 0.5 * size[:, :2]
+    h = size[:, 2].copy()
+    psi = np.deg2rad(np.array([b.yaw_deg for b in buildings], np.float64))
+    names = [f"buildings[{i}]" for i in range(nb)]
+    if walls:
+        wc, wa, wh, wpsi = [], [], [], []
+        for i, w in enumerate(walls):
+            p0, p1 = np.asarray(w.start, float), np.asarray(w.end, float)
+            d = p1 - p0
+            wc.append(0.5 * (p0 + p1))
+            wa.append((0.5 * float(np.hypot(*d)), 0.5 * w.thickness))
+            wh.append(w.height)
+            wpsi.append(float(np.arctan2(d[1], d[0])))
+            names.append(f"walls[{i}]")
+        c = np.concatenate([c, np.asarray(wc, np.float64).reshape(-1, 2)])
+        a = np.concatenate([a, np.asarray(wa, np.float64).reshape(-1, 2)])
+        h = np.concatenate([h, np.asarray(wh, np.float64)])
+        psi = np.concatenate([psi, np.asarray(wpsi, np.float64)])
+    return ObstacleBoxes(center=c, half=a, height=h, yaw=psi, names=tuple(names))
 
 
 def world_boxes(world: WorldConfig) -> ObstacleBoxes:
