@@ -13,7 +13,8 @@ from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.experiment.episode import exposure_slack, tracker_context
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
-from aerial_vantage.sim import Simulation
+from aerial_vantage.sim import Simulation, simulation
+from aerial_vantage.sim.exposure import LocalOccluders, Occluders, exposure_depth
 from aerial_vantage.tracking import make_tracker
 from aerial_vantage.tracking.stealth import DEFAULT_LOOKOUT_TIME
 
@@ -100,3 +101,61 @@ def test_episode_on_a_3d_world_counts_every_line_of_sight():
     r = run_episode(replace(world, steps=10), "servo", seed=0, dynamics="point")
     assert np.all(np.isnan(r.array("exposure_depth")))
     np.testing.assert_array_equal(r.array("exposed"), r.array("los"))
+
+
+def _scattered_footprints(n: int, side: float, seed: int) -> np.ndarray:
+    """Boxes scattered over a square: overlapping, rotated, some sharing an edge."""
+    import shapely.affinity
+    from shapely.geometry import box
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        (x, y), (a, b) = rng.uniform(0, side, 2), rng.uniform(2, 12, 2)
+        p = box(x - a / 2, y - b / 2, x + a / 2, y + b / 2)
+        if i % 3 == 0:
+            p = shapely.affinity.rotate(p, rng.uniform(0, 90), origin="centroid")
+        if i % 7 == 0:
+            out.append(box(x + a / 2, y - b / 2, x + a, y + b / 2))
+        out.append(p)
+    return np.array(out, dtype=object)
+
+
+def test_local_occluders_give_the_whole_citys_depths():
+    footprints = _scattered_footprints(300, 300.0, seed=2)
+    whole = Occluders.from_geometry(footprints)
+    local = LocalOccluders(footprints, reach=25.0, margin=5.0)
+    rng = np.random.default_rng(3)
+    x_t, exposed_steps = rng.uniform(0, 300, 2), 0
+    for k in range(150):
+        x_t = x_t + rng.normal(0.0, 1.5, 2)  # a walk: the local set is kept, then renewed
+        if k % 30 == 0:
+            x_t = rng.uniform(0, 300, 2)
+        q = x_t + rng.normal(0.0, 10.0, 2)
+        depth = exposure_depth(q, x_t, whole, 25.0)
+        assert exposure_depth(q, x_t, local.around(x_t, 25.0), 25.0) == depth
+        exposed_steps += depth > 0.0
+    assert exposed_steps > 30 and 10 < local.gathered < 150
+    assert len(local.around(x_t, 20.0)) < len(whole) / 5  # only the neighbourhood
+    with pytest.raises(ValueError, match="reach"):
+        local.around(x_t, 30.0)
+    with pytest.raises(ValueError, match="reach"):
+        LocalOccluders(footprints, reach=0.0)
+
+
+def test_a_large_planar_city_serves_the_metric_near_the_target(monkeypatch):
+    world = load_world("city_blocks_2d")
+    whole = Simulation(world, seed=0, dynamics="point")
+    assert isinstance(whole._occluders, Occluders)  # a few footprints: all of them at once
+    monkeypatch.setattr(simulation, "LOCAL_OCCLUDERS_MIN", 1)
+    local = Simulation(world, seed=0, dynamics="point")
+    assert isinstance(local._occluders, LocalOccluders)
+    target, seen = np.array(world.target.start), 0
+    for k in range(24):
+        offset = (k % 3 + 1) * 6.0 * np.array([np.cos(k), np.sin(k), 0.0])
+        for sim in (whole, local):
+            sim.place(tracker=target + offset, target=target)
+        depth = whole.tracker_exposure_depth()
+        assert local.tracker_exposure_depth() == depth
+        seen += depth > 0.0
+    assert 0 < seen < 24

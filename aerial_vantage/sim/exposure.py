@@ -23,7 +23,14 @@ from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import LineString, Polygon
 from shapely.geometry.base import BaseGeometry
 
-__all__ = ["Occluders", "exposed", "exposure_depth", "true_stealth_edge", "visibility_region"]
+__all__ = [
+    "LocalOccluders",
+    "Occluders",
+    "exposed",
+    "exposure_depth",
+    "true_stealth_edge",
+    "visibility_region",
+]
 
 
 @dataclass(frozen=True)
@@ -163,6 +170,69 @@ class Occluders:
         union = shapely.union_all(kept)
         shapely.prepare(union)
         return Occluders(pieces, union)
+
+
+class LocalOccluders:
+    """The :class:`Occluders` of a large world near a moving target, for :func:`exposure_depth`.
+
+    The exposure depth at a target x′ with range D_max depends only on the obstacles within
+    D_max of x′: every line of sight, stealth edge and range arc it measures lies in that
+    disc. A city of many obstacles is therefore indexed once (a ``shapely.STRtree`` of its
+    footprints, no union) and :meth:`around` serves the :class:`Occluders` of the footprints
+    within ``reach + margin + 1 m`` of a centre, kept while x′ stays within ``margin`` of it:
+    they hold every obstacle within D_max + 1 m of x′, so their union agrees with the whole
+    city's in that disc, interiors included. Footprints keep their order (the depth breaks
+    ties by it).
+
+    Parameters
+    ----------
+    obstacles : sequence of shapely geometries
+        As for :meth:`Occluders.from_geometry`.
+    reach : float
+        The largest D_max (m) the depth is asked for.
+    margin : float
+        How far (m) the target may move before the local set is gathered again.
+    """
+
+    CLEARANCE = 1.0
+    """Extra distance (m) beyond D_max within which every obstacle is kept."""
+
+    def __init__(self, obstacles: ArrayLike, reach: float, margin: float = 10.0) -> None:
+        if not (np.isfinite(reach) and reach > 0):
+            raise ValueError(f"LocalOccluders: reach must be a positive distance, got {reach}")
+        if not (np.isfinite(margin) and margin >= 0):
+            raise ValueError(f"LocalOccluders: margin must be >= 0, got {margin}")
+        self.geometries = np.asarray(obstacles, dtype=object).ravel()
+        self.tree = shapely.STRtree(self.geometries)
+        self.reach = float(reach)
+        self.margin = float(margin)
+        self.gathered = 0
+        """How many times a local set was gathered (a new centre)."""
+        self._centre: NDArray[np.float64] | None = None
+        self._local: Occluders | None = None
+
+    def __len__(self) -> int:
+        return int(self.geometries.size)
+
+    def around(self, target_xy: ArrayLike, max_range: float) -> Occluders:
+        """The occluders :func:`exposure_depth` needs for a target at ``target_xy`` with range
+        ``max_range`` (at most :attr:`reach`)."""
+        if max_range > self.reach:
+            raise ValueError(
+                f"LocalOccluders: max_range {max_range} exceeds the reach {self.reach}"
+            )
+        x_t = _as_point(target_xy, "target_xy")
+        c = self._centre
+        if c is None or self._local is None or float(np.hypot(*(x_t - c))) > self.margin:
+            near = self.tree.query(
+                shapely.Point(x_t),
+                predicate="dwithin",
+                distance=self.reach + self.margin + self.CLEARANCE,
+            )
+            self._local = Occluders.from_geometry(self.geometries[np.sort(near)])
+            self._centre = x_t
+            self.gathered += 1
+        return self._local
 
 
 def _boundary_segments(obstacles: BaseGeometry) -> NDArray[np.float64]:

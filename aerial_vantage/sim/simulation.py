@@ -27,7 +27,7 @@ from aerial_vantage.sensing.embree_caster import HybridCaster, embree_available
 from aerial_vantage.sensing.laser import Laser, RayCaster, ray_grid
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim.dynamics import DYNAMICS_MODES, VelocityController, clip_norm
-from aerial_vantage.sim.exposure import Occluders, exposure_depth
+from aerial_vantage.sim.exposure import LocalOccluders, Occluders, exposure_depth
 from aerial_vantage.sim.raycast import BodyCaster, MujocoRayCaster, geomgroup, segment_clear
 from aerial_vantage.sim.target import make_motion
 from aerial_vantage.world.builder import (
@@ -93,6 +93,11 @@ def choose_backend(
         return "embree"
     return "mujoco"
 
+
+LOCAL_OCCLUDERS_MIN = 1000
+"""Planar footprints from which the exposure metric indexes the city and works only near the
+target (below it, one :class:`~aerial_vantage.sim.exposure.Occluders` of them all is
+cheap)."""
 
 STATIC_GROUPS = geomgroup(GROUP_GROUND, GROUP_STATIC)
 """Geom groups of the static city (ground, buildings, walls)."""
@@ -328,14 +333,19 @@ class Simulation:
         return self.segment_clear(a, b)
 
     @functools.cached_property
-    def _occluders(self) -> Occluders | None:
+    def _occluders(self) -> Occluders | LocalOccluders | None:
         """The true obstacle footprints cut by the planar slice (boxes with 0 <= z < height),
-        one convex piece per box; None for a world without ``[planar]``."""
+        one convex piece per box; None for a world without ``[planar]``. A city of at least
+        :data:`LOCAL_OCCLUDERS_MIN` of them is indexed instead, and served near the target
+        (:class:`~aerial_vantage.sim.exposure.LocalOccluders`)."""
         if self.world.planar is None:
             return None
         z = float(self.world.planar.altitude)
         boxes = world_boxes(self.world)
-        return Occluders.from_geometry(footprint_polygons(boxes)[boxes.height > z])
+        footprints = footprint_polygons(boxes)[boxes.height > z]
+        if len(footprints) >= LOCAL_OCCLUDERS_MIN:
+            return LocalOccluders(footprints, self.laser_config.max_range)
+        return Occluders.from_geometry(footprints)
 
     def tracker_exposure_depth(self) -> float:
         """Ground truth: how deep (m) the tracker lies inside the target's true visibility
@@ -343,14 +353,14 @@ class Simulation:
         footprints at the planar altitude); 0.0 when hidden, NaN for a world without
         ``[planar]`` (chapter 4 is planar); see
         :func:`~aerial_vantage.sim.exposure.exposure_depth`."""
-        if self._occluders is None:
+        occ = self._occluders
+        if occ is None:
             return float("nan")
-        return exposure_depth(
-            self.sensor_position(),
-            self.body_position(TARGET),
-            self._occluders,
-            self.laser_config.max_range,
-        )
+        target = self.body_position(TARGET)
+        max_range = self.laser_config.max_range
+        if isinstance(occ, LocalOccluders):
+            occ = occ.around(target, max_range)
+        return exposure_depth(self.sensor_position(), target, occ, max_range)
 
     def tracker_in_contact(self) -> bool:
         """True if any contact involves one of the tracker's geoms."""
