@@ -90,3 +90,52 @@ def test_sleep_skips_the_static_city_and_never_the_helicopters():
     np.testing.assert_allclose(
         sleeping.data.geom_xpos[m.geom("building0").id], [*b.center, b.size[2] / 2]
     )
+
+
+def test_simulations_of_one_world_share_its_compilation_not_its_model(monkeypatch):
+    from dataclasses import replace
+
+    from aerial_vantage.sim import simulation
+
+    builds = []
+    real_build = simulation.build_world
+    monkeypatch.setattr(simulation, "build_world", lambda w: builds.append(w.name) or real_build(w))
+    simulation.clear_world_cache()
+    first = Simulation(load_world("two_buildings"), seed=0)
+    again = Simulation(load_world("two_buildings"), seed=0)  # loaded anew: the same content
+    assert builds == ["two_buildings"]
+    assert again.model is not first.model
+    np.testing.assert_array_equal(again.sweep().ranges, first.sweep().ranges)
+    # Each has its own model: a change to one reaches no other simulation.
+    first.model.geom_size[first.model.geom("building0").id] *= 0.5
+    third = Simulation(load_world("two_buildings"), seed=0)
+    assert builds == ["two_buildings"]
+    np.testing.assert_array_equal(third.model.geom_size, again.model.geom_size)
+    np.testing.assert_array_equal(third.sweep().ranges, again.sweep().ranges)
+    # Another content compiles; the least recently used world is dropped.
+    monkeypatch.setattr(simulation, "WORLD_CACHE_SIZE", 1)
+    moved = load_world("two_buildings")
+    moved = replace(moved, tracker=replace(moved.tracker, start=(0.0, -20.0, 6.0)))
+    Simulation(moved)
+    Simulation(load_world("two_buildings"))
+    assert builds == ["two_buildings"] * 3
+    monkeypatch.setattr(simulation, "WORLD_CACHE_SIZE", 0)
+    Simulation(load_world("two_buildings"))
+    Simulation(load_world("two_buildings"))
+    assert len(builds) == 5
+    simulation.clear_world_cache()
+
+
+def test_the_embree_scene_is_shared_and_gives_the_same_scans():
+    from aerial_vantage.sim import simulation
+
+    simulation.clear_world_cache()
+    world = load_world("urban_blocks")
+    first = Simulation(world, backend="embree")
+    again = Simulation(world, backend="embree")
+    assert again.caster.scene is first.caster.scene
+    np.testing.assert_array_equal(again.sweep().ranges, first.sweep().ranges)
+    simulation.clear_world_cache()
+    fresh = Simulation(world, backend="embree")
+    assert fresh.caster.scene is not first.caster.scene
+    np.testing.assert_array_equal(fresh.sweep().ranges, first.sweep().ranges)

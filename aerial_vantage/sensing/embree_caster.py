@@ -29,6 +29,20 @@ def embree_available() -> bool:
     return True
 
 
+def embree_scene(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> tuple | None:
+    """An Embree scene (BVH) of the triangles, as ``(scene, mesh)`` (the mesh holds the
+    buffers the scene reads), for :class:`HybridCaster` to share; None without triangles."""
+    from embreex import rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+
+    faces = np.asarray(faces)
+    if not faces.shape[0]:
+        return None
+    scene = rtcore_scene.EmbreeScene()
+    mesh = TriangleMesh(scene, np.asarray(vertices).astype(np.float32), faces.astype(np.int32))
+    return scene, mesh
+
+
 class HybridCaster:
     """Static triangles through Embree, the ground plane analytically, dynamic geoms through
     ``dynamic``.
@@ -55,6 +69,9 @@ class HybridCaster:
         The laser's range (m). Static hits beyond ``max_range + RANGE_SLACK`` are reported as
         misses (inf); nearer ones are kept even past the range, as ``mj_multiRay`` reports
         them, so that the laser's noise and clipping see the same hits with either backend.
+    scene : tuple, optional
+        :func:`embree_scene` of these vertices and faces, built once and shared by casters
+        of the same city (Embree only reads it); built here if not given.
     """
 
     def __init__(
@@ -65,10 +82,8 @@ class HybridCaster:
         dynamic: RayCaster,
         ground: tuple[float, float, int] | None = None,
         max_range: float = np.inf,
+        scene: tuple | None = None,
     ) -> None:
-        from embreex import rtcore_scene
-        from embreex.mesh_construction import TriangleMesh
-
         self.vertices = np.asarray(vertices, dtype=np.float64)
         self.faces = np.asarray(faces, dtype=np.int64)
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
@@ -91,12 +106,9 @@ class HybridCaster:
         # float32 copy of the last read-only direction array (the laser's, one per heading).
         self._dirs_key: NDArray[np.float64] | None = None
         self._dirs32 = np.zeros((0, 3), dtype=np.float32)
-        self.scene = None
-        if self.faces.shape[0]:
-            self.scene = rtcore_scene.EmbreeScene()
-            self._mesh = TriangleMesh(
-                self.scene, self.vertices.astype(np.float32), self.faces.astype(np.int32)
-            )
+        if scene is None:
+            scene = embree_scene(self.vertices, self.faces)
+        self.scene, self._mesh = (None, None) if scene is None else scene
 
     def _ground_hit(
         self, origins: NDArray[np.float64], directions: NDArray[np.float64]

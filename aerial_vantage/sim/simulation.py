@@ -14,8 +14,13 @@ Accessors are named (``body_position("tracker")``); nothing outside ``sim/`` ind
 
 from __future__ import annotations
 
+import copy
 import functools
+import hashlib
 import math
+import pickle
+from collections import OrderedDict
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -23,7 +28,7 @@ from numpy.typing import NDArray
 
 from aerial_vantage.config import LaserConfig, WorldConfig
 from aerial_vantage.errors import UserError
-from aerial_vantage.sensing.embree_caster import HybridCaster, embree_available
+from aerial_vantage.sensing.embree_caster import HybridCaster, embree_available, embree_scene
 from aerial_vantage.sensing.laser import Laser, RayCaster, ray_grid
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim.dynamics import DYNAMICS_MODES, VelocityController, clip_norm
@@ -37,6 +42,7 @@ from aerial_vantage.world.builder import (
     PHYSICS_TIMESTEP,
     TARGET,
     TRACKER,
+    BuiltWorld,
     build_world,
 )
 from aerial_vantage.world.geometry import footprint_polygons, world_boxes
@@ -94,6 +100,48 @@ def choose_backend(
     return "mujoco"
 
 
+WORLD_CACHE_SIZE = 2
+"""How many worlds a process keeps compiled (the MuJoCo model, and the Embree scene of the
+static city once built) for the next :class:`Simulation` of the same world: a batch worker
+runs many episodes of one world, and at 100,000 buildings compiling costs seconds. 0 keeps
+none."""
+
+
+@dataclass
+class _Compiled:
+    """One world of the cache: its compiled model, and what the Embree backend built."""
+
+    built: BuiltWorld
+    embree: tuple | None = None
+    """(vertices, faces, face_geom, scene) of the static city, once built."""
+
+
+_compiled: OrderedDict[bytes, _Compiled] = OrderedDict()
+
+
+def _compiled_world(world: WorldConfig) -> _Compiled:
+    """The compiled ``world`` from the cache (keyed by a digest of the pickled world, so
+    only a world of the same content hits), compiled and kept if it is not there."""
+    if WORLD_CACHE_SIZE <= 0:
+        return _Compiled(build_world(world))
+    try:
+        key = hashlib.blake2b(pickle.dumps(world, protocol=5), digest_size=16).digest()
+    except (pickle.PicklingError, TypeError, AttributeError):
+        return _Compiled(build_world(world))
+    entry = _compiled.pop(key, None)
+    if entry is None:
+        entry = _Compiled(build_world(world))
+    _compiled[key] = entry
+    while len(_compiled) > WORLD_CACHE_SIZE:
+        _compiled.popitem(last=False)
+    return entry
+
+
+def clear_world_cache() -> None:
+    """Forget every compiled world of this process (see :data:`WORLD_CACHE_SIZE`)."""
+    _compiled.clear()
+
+
 LOCAL_OCCLUDERS_MIN = 1000
 """Planar footprints from which the exposure metric indexes the city and works only near the
 target (below it, one :class:`~aerial_vantage.sim.exposure.Occluders` of them all is
@@ -143,7 +191,12 @@ class Simulation:
             raise ValueError(f"dynamics must be one of {DYNAMICS_MODES}, got {dynamics!r}")
         self.world = world
         self.dynamics = dynamics
-        self.built = build_world(world)
+        # A compiled world may come from the cache: this simulation gets its own copy of
+        # the model (changing it changes no other simulation); the spec is shared.
+        self._compiled = _compiled_world(world)
+        self.built = BuiltWorld(
+            world, self._compiled.built.spec, copy.copy(self._compiled.built.model)
+        )
         self.model = self.built.model
         self.data = mujoco.MjData(self.model)
         self.dt = float(world.dt)
@@ -194,7 +247,13 @@ class Simulation:
                 ),
                 [self._bid[TARGET]],
             )
-            vertices, faces, face_geom = self._static_triangles()
+            if self._compiled.embree is None:  # built once per compiled world
+                vertices, faces, face_geom = self._static_triangles()
+                for a in (vertices, faces, face_geom):
+                    a.flags.writeable = False  # shared by every caster of this world
+                scene = embree_scene(vertices, faces)
+                self._compiled.embree = (vertices, faces, face_geom, scene)
+            vertices, faces, face_geom, scene = self._compiled.embree
             ground = self.model.geom("ground")
             return HybridCaster(
                 vertices,
@@ -203,6 +262,7 @@ class Simulation:
                 dynamic,
                 ground=(float(ground.pos[2]), float(ground.size[0]), int(ground.id)),
                 max_range=cutoff,
+                scene=scene,
             )
         raise UserError(f"laser backend must be one of {BACKEND_CHOICES}, got {backend!r}")
 
