@@ -515,7 +515,7 @@ def bench_city_scaling(s: BenchSettings) -> dict[str, Any]:
     """Sweep time per backend for cities of ``s.city_blocks`` blocks per side (about 100,
     1,000 and 3,000 buildings by default), and of the backend ``"auto"`` picks for each
     (``auto_sweep_ms``, the one a user gets)."""
-    from aerial_vantage.sim.simulation import Simulation, choose_backend
+    from aerial_vantage.sim.simulation import Simulation, choose_backend, clear_world_cache
 
     out: dict[str, Any] = {b: [] for b in _backends()}
     out["auto"] = []
@@ -523,6 +523,7 @@ def bench_city_scaling(s: BenchSettings) -> dict[str, Any]:
         world = scaling_world(blocks)
         out["auto"].append(choose_backend(world))
         for backend in _backends():
+            clear_world_cache()  # build_ms: compiled from scratch, not from the cache
             t0 = perf_counter()
             sim = Simulation(world, seed=0, backend=backend)
             build = perf_counter() - t0
