@@ -125,6 +125,12 @@ class Occluders:
     def __len__(self) -> int:
         return int(self.pieces.shape[0])
 
+    def around(self, target_xy: ArrayLike, max_range: float) -> Occluders:
+        """The occluders :func:`exposure_depth` needs for a target at ``target_xy``: all of
+        them (the interface of :meth:`LocalOccluders.around`)."""
+        del target_xy, max_range
+        return self
+
     @staticmethod
     def from_geometry(obstacles: BaseGeometry | ArrayLike | None) -> Occluders:
         """Decompose obstacles into convex pieces and prepare their union.

@@ -418,8 +418,7 @@ class Simulation:
             return float("nan")
         target = self.body_position(TARGET)
         max_range = self.laser_config.max_range
-        if isinstance(occ, LocalOccluders):
-            occ = occ.around(target, max_range)
+        occ = occ.around(target, max_range)  # a large city's: those near the target
         return exposure_depth(self.sensor_position(), target, occ, max_range)
 
     def tracker_in_contact(self) -> bool:
