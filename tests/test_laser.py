@@ -128,6 +128,21 @@ def test_sweep_casts_columns_from_the_moving_pose():
     assert np.unique(scan.times).size == sim.n_substeps
 
 
+@pytest.mark.parametrize("sensor", [{"sweep": False}, {"azimuth_resolution_deg": 30.0}])
+def test_a_laser_with_fewer_groups_than_sub_steps_casts_each_at_the_end_of_its_share(sensor):
+    """A laser that does not sweep casts its one group from the pose at the end of the
+    control period; one with 12 columns (12 groups for 20 sub-steps) casts group j after
+    sub-step (j + 1) * 20 // 12."""
+    sim = Simulation(box_world(**sensor), seed=0, dynamics="point")
+    groups, n = sim.laser.n_groups, sim.n_substeps
+    assert groups < n
+    scan = sim.step(np.array([2.0, 0.0, 0.0]))
+    x = np.unique(scan.origins[:, 0])
+    assert x.size == groups and x[-1] == pytest.approx(2.0 * sim.dt)
+    after = (np.arange(1, groups + 1) * n) // groups  # sub-steps done when each is cast
+    np.testing.assert_allclose(x, 2.0 * sim.dt * after / n)
+
+
 class _CastOnly:
     """MuJoCo rays through the plain ``cast`` only: the laser cannot cast into its buffers."""
 

@@ -296,6 +296,13 @@ class Simulation:
             laser_rng,
             n_groups=self.n_substeps,
         )
+        # The sub-step after which each column group is cast: one group per sub-step, or,
+        # for a laser with fewer groups (one if it does not sweep, at most one per column),
+        # each at the end of its share of the period.
+        g, n = self.laser.n_groups, self.n_substeps
+        self._group_at = [-1] * n
+        for j in range(g):
+            self._group_at[((j + 1) * n) // g - 1] = j
         self.motion.reset(target_rng)
         self._yaw_des = {TRACKER: 0.0, TARGET: 0.0}
         self.place(tracker=self.world.tracker.start, target=self.world.target.start)
@@ -498,7 +505,8 @@ class Simulation:
                 self.data.time += dt / n
                 mujoco.mj_forward(self.model, self.data)
             contact = contact or self.tracker_in_contact()
-            self.laser.cast_group(k, self.sensor_position(), self.time)
+            if self._group_at[k] >= 0:
+                self.laser.cast_group(self._group_at[k], self.sensor_position(), self.time)
         if contact and not self._in_contact:
             self.collisions += 1
         self._in_contact = contact
