@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aerial_vantage.config import BuildingConfig, LaserConfig, load_world
+from aerial_vantage.config import BuildingConfig, load_world
 from aerial_vantage.experiment.bench import (
     PLANE_COUNTS,
     BenchSettings,
@@ -26,8 +26,7 @@ from aerial_vantage.experiment.bench import (
     scaling_world,
     synthetic_scene,
 )
-from aerial_vantage.sim import simulation
-from aerial_vantage.sim.simulation import Simulation, choose_backend, sweep_size
+from aerial_vantage.sim.simulation import Simulation, choose_backend
 
 
 def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
@@ -54,7 +53,8 @@ def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
     assert m["cpu"] and m["usable_cores"] >= 1 and m["mujoco"] and m["numpy"] == np.__version__
     assert m["reference_ms"]["start"] > 0 and m["reference_ms"]["end"] > 0
     assert "reference workload ms" in proc.stdout
-    assert r["laser"]["mujoco"]["rays"] == 360 * 91 and r["laser"]["mujoco"]["mrays_per_s"] > 0
+    for backend in ("prism", "mujoco"):
+        assert r["laser"][backend]["rays"] == 360 * 91 and r["laser"][backend]["mrays_per_s"] > 0
     assert r["perception"]["ms_per_scan"] > 0
     assert set(r["trackers"]["servo"]) == {str(n) for n in PLANE_COUNTS}
     assert all(ms > 0 for ms in r["trackers"]["servo"].values())
@@ -63,8 +63,8 @@ def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
     assert servo["runs"] == 1 and r["control"]["reference_ms"] > 0
     sc = r["city_scaling"]
     assert [x["buildings"] for x in sc["mujoco"]] == [100, 1024, 3025]
-    assert sc["auto"] == ["mujoco"] * 3 and "auto sweep" in proc.stdout
-    assert sc["auto_sweep_ms"] == [x["sweep_ms"] for x in sc["mujoco"]]
+    assert sc["auto"] == ["prism"] * 3 and "auto sweep" in proc.stdout
+    assert sc["auto_sweep_ms"] == [x["sweep_ms"] for x in sc["prism"]]
     rec = r["recording"]
     assert rec["runs"] == 1 and rec["steps"] == 10 and rec["bytes_per_step"] > 0
     assert rec["recorded_ms_per_step"] > 0 and rec["plain_ms_per_step"] > 0
@@ -83,11 +83,11 @@ def test_control_step_pools_the_steps_of_alternating_runs() -> None:
 
 def test_city_scaling_takes_the_sizes_asked_for() -> None:
     sc = bench_city_scaling(BenchSettings(city_blocks=(2, 3), city_repeats=1))
-    for backend in ("mujoco", "embree"):
+    for backend in ("prism", "mujoco", "embree"):
         assert [x["buildings"] for x in sc[backend]] == [4, 9]
-    assert sc["auto"] == ["mujoco", "mujoco"]
-    assert sc["auto_sweep_ms"] == [x["sweep_ms"] for x in sc["mujoco"]]
-    assert sc["auto_ratio_largest_smallest"] == sc["mujoco_ratio_largest_smallest"]
+    assert sc["auto"] == ["prism", "prism"]
+    assert sc["auto_sweep_ms"] == [x["sweep_ms"] for x in sc["prism"]]
+    assert sc["auto_ratio_largest_smallest"] == sc["prism_ratio_largest_smallest"]
 
 
 @pytest.mark.parametrize("text", ["", "10,x", "0", "10,-3", "1.5"])
@@ -146,32 +146,17 @@ def _city(n: int):
     return dataclasses.replace(world, buildings=boxes, walls=())
 
 
-def test_auto_backend_switches_to_embree_when_the_city_outgrows_the_sweep(monkeypatch) -> None:
-    """static geoms x groups > 20 x rays: Embree; the default laser (32,760 rays, 20 groups)
-    switches above 32,760 buildings, a 360-ray ring above 360."""
-    ring = LaserConfig(elevation_min_deg=0.0, elevation_max_deg=0.0)  # 360 rays
-    assert sweep_size(_city(1), ring) == (360, 20)
-    assert choose_backend(_city(360), laser=ring) == "mujoco"
-    assert choose_backend(_city(361), laser=ring) == "embree"
-    # A laser that does not sweep casts once per step: 20 times the geoms before it switches.
-    still = dataclasses.replace(ring, sweep=False)
-    assert sweep_size(_city(1), still) == (360, 1)
-    assert choose_backend(_city(7200), laser=still) == "mujoco"
-    assert choose_backend(_city(7201), laser=still) == "embree"
-    assert choose_backend(_city(1)) == "mujoco"  # the default 32,760-ray laser
-    assert choose_backend(_city(32_760)) == "mujoco"
-    assert choose_backend(_city(32_761)) == "embree"
+def test_auto_backend_is_the_prism_caster_at_every_city_size() -> None:
+    """Every world's static city is upright boxes: auto casts it analytically, from one
+    building to a city past Embree's old crossover; an explicit name is kept."""
+    for n in (1, 32_761):
+        assert choose_backend(_city(n)) == "prism"
+    assert choose_backend(load_world("urban_blocks")) == "prism"
+    assert choose_backend(load_world("maze")) == "prism"
     assert choose_backend(_city(1), "embree") == "embree"
     assert choose_backend(_city(32_761), "mujoco") == "mujoco"
-    assert choose_backend(load_world("urban_blocks")) == "mujoco"
-    assert choose_backend(load_world("maze")) == "mujoco"
-    assert len(scaling_world(10).buildings) == 100 and choose_backend(scaling_world(10)) == "mujoco"
-    # Without embreex, auto stays with MuJoCo.
-    monkeypatch.setattr(simulation, "embree_available", lambda: False)
-    assert choose_backend(_city(32_761)) == "mujoco"
-    monkeypatch.undo()
     # The Simulation's default is that choice, and gives the explicit backend's scan exactly.
     world = scaling_world(10)
-    auto, explicit = Simulation(world), Simulation(world, backend="mujoco")
-    assert auto.backend == "mujoco"
+    auto, explicit = Simulation(world), Simulation(world, backend="prism")
+    assert auto.backend == "prism"
     np.testing.assert_array_equal(auto.sweep().ranges, explicit.sweep().ranges)

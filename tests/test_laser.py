@@ -169,7 +169,7 @@ def test_casting_into_the_laser_buffers_gives_the_scans_of_plain_casts(noise, dr
         azimuth_resolution_deg=0.7, noise_sigma=noise, dropout=dropout, min_range=min_range
     )
     world = replace(load_world("urban_blocks"), sensor=sensor)
-    sims = [Simulation(world, seed=2) for _ in range(2)]
+    sims = [Simulation(world, backend="mujoco", seed=2) for _ in range(2)]
     sims[1].caster = _CastOnly(sims[1].caster)
     sims[1].reset(2)
     widths = {len(g) for g in sims[0].laser.groups}
@@ -208,7 +208,7 @@ def test_leaving_the_ground_and_unseen_targets_to_the_laser_changes_no_ray(
 
     world = load_world("urban_blocks")
     world = replace(world, sensor=replace(world.sensor, noise_sigma=noise))
-    sims = [Simulation(world, seed=3, dynamics="point") for _ in range(2)]
+    sims = [Simulation(world, backend="mujoco", seed=3, dynamics="point") for _ in range(2)]
     assert sims[0].caster.static_fixed
     if not deferred:
         sims[0].caster.static_fixed = False
@@ -246,7 +246,7 @@ def test_the_laser_matches_plain_casts_from_random_poses():
 
     world = load_world("urban_blocks")
     world = replace(world, sensor=replace(world.sensor, noise_sigma=0.02, dropout=0.03))
-    sims = [Simulation(world, seed=4, dynamics="point") for _ in range(2)]
+    sims = [Simulation(world, backend="mujoco", seed=4, dynamics="point") for _ in range(2)]
     sims[1].caster = _CastOnly(sims[1].caster)
     sims[1].reset(4)
     boxes, rng = world_boxes(world), np.random.default_rng(11)

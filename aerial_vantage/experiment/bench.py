@@ -3,8 +3,8 @@ on this machine, in one run.
 
 Measured (medians over repeated runs, wall clock, one process):
 
-1. laser rays/s on the benchmark world for each backend (``mujoco``, ``embree``), and which
-   one ``backend="auto"`` picks;
+1. laser rays/s on the benchmark world for each backend (``prism``, ``mujoco``, ``embree``),
+   and which one ``backend="auto"`` picks;
 2. perception ms per scan (RangeScan -> LocalScene) over scans of a short flight;
 3. tracker ms per step against the number of occlusion planes (10, 50, 200) for each
    registered 3-D tracker, on synthetic LocalScenes (:func:`synthetic_scene`) whose target
@@ -15,7 +15,7 @@ Measured (medians over repeated runs, wall clock, one process):
    model), not the physics;
 5. the episode real-time factor (simulated time / wall time) of the same episodes;
 6. the laser's cost as the city grows (about 100, 1,000 and 3,000 buildings from the city
-   generator, or the sizes of ``--city-blocks``) for both backends and for the one
+   generator, or the sizes of ``--city-blocks``) for each backend and for the one
    ``backend="auto"`` picks at each size, and the ratio of the largest to the smallest;
 7. what a rerun recording (``--record``, low detail) adds to a vantage episode: ms per step
    and the recorded / plain wall-time ratio, plain and recorded episodes alternating.
@@ -279,10 +279,14 @@ def synthetic_scene(n_planes: int, rng: np.random.Generator, *, max_range: float
 # --------------------------------------------------------------------------------------
 
 
+_BACKEND_ORDER = ("prism", "mujoco", "embree")
+"""The laser backends the bench times, in the order it reports them."""
+
+
 def _backends() -> list[str]:
     from aerial_vantage.sensing.embree_caster import embree_available
 
-    return ["mujoco", "embree"] if embree_available() else ["mujoco"]
+    return ["prism", "mujoco", "embree"] if embree_available() else ["prism", "mujoco"]
 
 
 def bench_laser(world, s: BenchSettings) -> dict[str, Any]:
@@ -597,7 +601,7 @@ def format_results(r: dict[str, Any]) -> str:
     rows: list[tuple[str, str, str]] = []
     w = r["world"]
     laser = r["laser"]
-    for b in ("mujoco", "embree"):
+    for b in _BACKEND_ORDER:
         if b in laser:
             x = laser[b]
             rows.append(
@@ -651,7 +655,7 @@ def format_results(r: dict[str, Any]) -> str:
                 )
             )
     sc = r["city_scaling"]
-    for b in ("mujoco", "embree"):
+    for b in _BACKEND_ORDER:
         if b in sc:
             text = ", ".join(f"{x['buildings']}: {_fmt(x['sweep_ms'])} ms" for x in sc[b])
             rows.append(("city size", f"{b} sweep", text))
@@ -666,7 +670,7 @@ def format_results(r: dict[str, Any]) -> str:
     if "auto_sweep_ms" in sc:
         text = ", ".join(
             f"{x['buildings']}: {_fmt(ms)} ms"
-            for x, ms in zip(sc["mujoco"], sc["auto_sweep_ms"], strict=True)
+            for x, ms in zip(sc["prism"], sc["auto_sweep_ms"], strict=True)
         )
         rows.append(("city size", "auto sweep", text))
         rows.append(

@@ -118,6 +118,62 @@ class SectorCaster(IntoCaster, Protocol):
         ``half_width`` (rad) of ``azimuths[k]``."""
 
 
+class SweepGrid(NamedTuple):
+    """The ray grid of one sweep, for a :class:`GridCaster`: the ray of row i and column j
+    has the direction (row_cos[i] col_cos[j], row_cos[i] col_sin[j], row_sin[i]) and, if the
+    column is in group k, sits in the laser's group-major buffers at ray
+    h * starts[k] + i * widths[k] + (j - starts[k])."""
+
+    row_cos: NDArray[np.float64]
+    """(h,) cos of each row's elevation, rows by increasing elevation."""
+    row_sin: NDArray[np.float64]
+    """(h,) sin of each row's elevation."""
+    row_slope: NDArray[np.float64]
+    """(h,) row_sin / row_cos (increasing)."""
+    row_tables: NDArray[np.float64]
+    """(2 h,) 1 / row_sin (inf at elevation 0), then 1 / row_cos."""
+    col_cos: NDArray[np.float64]
+    """(w,) cos of each column's world azimuth, this sweep."""
+    col_sin: NDArray[np.float64]
+    """(w,) sin of each column's world azimuth."""
+    col_group: NDArray[np.intp]
+    """(w,) the group of each column."""
+    col_key: NDArray[np.float64]
+    """(w,) 8 k + the column's azimuth relative to its group's middle, for group k (rad):
+    increasing."""
+    group_mid: NDArray[np.float64]
+    """(groups,) world azimuth of each group's middle, this sweep (rad)."""
+    half_width: float
+    """Largest angle (rad) between a column's azimuth and its group's middle."""
+    starts: NDArray[np.intp]
+    """(groups,) first column of each group."""
+    widths: NDArray[np.intp]
+    """(groups,) columns of each group."""
+    uniform: bool
+    """Whether every group has as many columns."""
+
+
+class GridCaster(IntoCaster, Protocol):
+    """An :class:`IntoCaster` whose ``static_fixed`` city can also be cast for a whole
+    sweep's ray grid at once (optional): the laser then calls it at the end of the sweep,
+    in place of :class:`SectorCaster` or per-group casts."""
+
+    def cast_static_grid(
+        self,
+        origins: NDArray[np.float64],
+        grid: SweepGrid,
+        directions: NDArray[np.float64],
+        dist: NDArray[np.float64],
+        geom: NDArray[np.int32],
+        *,
+        ground: bool = True,
+    ) -> None:
+        """``cast_into(origins[k], directions of group k, ..., moving=False, ground=ground)``
+        for every group k of ``grid``, into the whole group-major buffers ``directions``
+        (h*w, 3), ``dist`` (h*w,) and ``geom`` (h*w,); a miss has geom -1 and a negative
+        or infinite distance."""
+
+
 class SplitCaster(RayCaster, Protocol):
     """A backend whose static part does not move: the laser casts the moving bodies at each
     sub-step and the whole static image once, at the end of the sweep, from each column's
@@ -230,6 +286,8 @@ class _DirectionGrid:
         rows[..., 2] = self.row_sin[:, None]
         self._rows = rows.reshape(h, 3 * w)
         self._cols = np.ones((w, 3))
+        self.column_cos, self.column_sin = self._cols[:, 0], self._cols[:, 1]
+        """cos and sin of each column's world azimuth at the last heading asked for."""
         self._finite = bool(np.isfinite(self.azimuths).all()) and bool(np.isfinite(e).all())
 
     def __call__(self, heading: float) -> NDArray[np.float64]:
@@ -238,6 +296,7 @@ class _DirectionGrid:
         a = self.azimuths + heading
         np.cos(a, out=self._cols[:, 0])
         np.sin(a, out=self._cols[:, 1])
+        self.column_cos, self.column_sin = self._cols[:, 0], self._cols[:, 1]
         h = self._rows.shape[0]
         out = np.empty((h, self.azimuths.size, 3))
         np.multiply(self._rows, self._cols.reshape(1, -1), out=out.reshape(h, -1))
@@ -391,6 +450,13 @@ class Laser:
         if self._defer and callable(self._sectors_cast):
             spans = np.array(self._group_azimuths)
             self._sectors = (spans.mean(axis=1), float(0.5 * (spans[:, 1] - spans[:, 0]).max()))
+        # A deferring caster that can cast the whole grid at once: the grid's fixed parts.
+        self._grid_cast = getattr(caster, "cast_static_grid", None)
+        self._grid: SweepGrid | None = None
+        if not (self._defer and callable(self._grid_cast)):
+            self._grid_cast = None
+        else:
+            self._grid_fixed, self._grid_mid = self._grid_parts()
         self.groups_skipped = 0
         """Column groups cast without the moving bodies, as none can be seen in them."""
         self._moving_groups: list[int] = []
@@ -411,6 +477,7 @@ class Laser:
             self._dirs = self._directions(heading)
             self._heading = heading
             self._layout.to_groups(self._dirs, self._dirs_records)
+            self._grid = None
         self.sense_seconds += perf_counter() - t0
 
     def cast_group(self, k: int, origin: NDArray[np.float64], time: float) -> None:
@@ -538,7 +605,16 @@ class Laser:
         against them: per ray, as ``mj_multiRay`` decides, a hit replaces a farther one or
         a miss, and of two hits at the same distance the lower geom id stays."""
         ground = self._ground is None
-        if self._sectors is not None:
+        if self._grid_cast is not None:
+            self._grid_cast(
+                self._group_origins,
+                self._sweep_grid(),
+                self._ray_dirs,
+                self._ray_dist,
+                self._ray_geom,
+                ground=ground,
+            )
+        elif self._sectors is not None:
             mid, half = self._sectors
             self._sectors_cast(
                 self._group_origins,
@@ -571,6 +647,44 @@ class Laser:
             np.copyto(d, d_m, where=use)
             np.copyto(g, g_m, where=use)
         self._moving_groups.clear()
+
+    def _grid_parts(self) -> tuple[dict, NDArray[np.float64]]:
+        """The :class:`SweepGrid` fields that no heading changes, and each group's middle
+        azimuth (sensor frame)."""
+        d = self._directions
+        row_cos, row_sin = d.row_cos.copy(), d.row_sin.copy()
+        with np.errstate(divide="ignore"):
+            tables = np.concatenate([1.0 / row_sin, 1.0 / row_cos])
+        widths = self._layout.widths.astype(np.intp)
+        starts = np.array([c0 for c0, _ in self._layout.columns], dtype=np.intp)
+        col_group = np.repeat(np.arange(widths.size), widths)
+        mid = np.array(self._group_azimuths).mean(axis=1)
+        rel = self.azimuths - mid[col_group]
+        fixed = dict(
+            row_cos=row_cos,
+            row_sin=row_sin,
+            row_slope=row_sin / row_cos,
+            row_tables=tables,
+            col_group=col_group,
+            col_key=8.0 * col_group + rel,
+            half_width=float(np.abs(rel).max()),
+            starts=starts,
+            widths=widths,
+            uniform=bool(np.all(widths == widths[0])),
+        )
+        return fixed, mid
+
+    def _sweep_grid(self) -> SweepGrid:
+        """The :class:`SweepGrid` of the current heading (kept until the heading changes)."""
+        if self._grid is None:
+            d = self._directions
+            self._grid = SweepGrid(
+                col_cos=d.column_cos.copy(),
+                col_sin=d.column_sin.copy(),
+                group_mid=self._grid_mid + self._heading,
+                **self._grid_fixed,
+            )
+        return self._grid
 
     def _add_ground(self, r: NDArray[np.float64], geom: NDArray[np.int32]) -> None:
         """Merge the caster's ground plane into the raw image ``r``, ``geom`` (h, w) of a

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aerial_vantage.sensing.laser import GroundPlane
+from aerial_vantage.sensing.prism_caster import PrismBoxes
 
 
 def geomgroup(*groups: int) -> NDArray[np.uint8]:
@@ -89,6 +90,8 @@ class MujocoRayCaster:
             & (kind != mujoco.mjtGeom.mjGEOM_PLANE)
             & (kind != mujoco.mjtGeom.mjGEOM_HFIELD)
         ]
+        self.static_geoms = self._sector_geoms
+        """Ids of the static geoms but planes and height fields (those of the city)."""
         self._footprints: _Footprints | None = None  # from the first sector cast's MjData
         self.sector_geoms_left_out = 0
         """Geoms left out of :meth:`cast_static_sectors` casts so far, summed over sectors."""
@@ -270,6 +273,39 @@ class _Footprints:
         out &= (hi - lo > np.pi) | (lo * hi > 0.0)
         out &= ~inside
         return near, out
+
+
+def prism_boxes(model: mujoco.MjModel, data: mujoco.MjData, ids: NDArray[np.int64]) -> PrismBoxes:
+    """The geoms ``ids`` as :class:`~aerial_vantage.sensing.prism_caster.PrismBoxes`, from
+    their poses in ``data`` (after kinematics); ValueError unless each one is a box whose z
+    axis is the world's."""
+    ids = np.asarray(ids, dtype=np.int64)
+    rot = data.geom_xmat[ids].reshape(-1, 3, 3)
+    # A rotation about z only: the z axis is the world's (its cos^2 + sin^2 may round off 1).
+    level = np.all(rot[:, 2, :2] == 0.0, axis=1) & np.all(rot[:, :2, 2] == 0.0, axis=1)
+    upright = (model.geom_type[ids] == mujoco.mjtGeom.mjGEOM_BOX) & level
+    upright &= np.abs(rot[:, 2, 2] - 1.0) <= 1e-12
+    if not upright.all():
+        raise ValueError(f"prism_boxes: geom {int(ids[~upright][0])} is not a box standing upright")
+    return PrismBoxes(
+        centre=data.geom_xpos[ids].copy(),
+        axes=np.stack([rot[:, 0, 0], rot[:, 1, 0], rot[:, 0, 1], rot[:, 1, 1]], axis=1),
+        half=model.geom_size[ids].copy(),
+        rbound=model.geom_rbound[ids].copy(),
+        geom=ids.astype(np.int32),
+    )
+
+
+def upright_boxes(model: mujoco.MjModel, ids: NDArray[np.int64]) -> bool:
+    """Whether the world-fixed geoms ``ids`` are all boxes rotated about z only (from the
+    model: the quaternions' x and y parts are zero)."""
+    ids = np.asarray(ids, dtype=np.int64)
+    quat = model.geom_quat[ids]
+    return bool(
+        np.all(model.geom_type[ids] == mujoco.mjtGeom.mjGEOM_BOX)
+        and np.all(quat[:, 1:3] == 0.0)
+        and np.all(model.body_weldid[model.geom_bodyid[ids]] == 0)
+    )
 
 
 def _cast_geoms(

@@ -29,17 +29,24 @@ from numpy.typing import NDArray
 from aerial_vantage.config import LaserConfig, WorldConfig
 from aerial_vantage.errors import UserError
 from aerial_vantage.sensing.embree_caster import HybridCaster, embree_available, embree_scene
-from aerial_vantage.sensing.laser import Laser, RayCaster, ray_grid
+from aerial_vantage.sensing.laser import Laser, RayCaster
+from aerial_vantage.sensing.prism_caster import PrismCaster
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim.dynamics import DYNAMICS_MODES, VelocityController, clip_norm
 from aerial_vantage.sim.exposure import LocalOccluders, Occluders, exposure_depth
-from aerial_vantage.sim.raycast import BodyCaster, MujocoRayCaster, geomgroup, segment_clear
+from aerial_vantage.sim.raycast import (
+    BodyCaster,
+    MujocoRayCaster,
+    geomgroup,
+    prism_boxes,
+    segment_clear,
+    upright_boxes,
+)
 from aerial_vantage.sim.target import make_motion
 from aerial_vantage.world.builder import (
     GROUP_GROUND,
     GROUP_HELI_VISUAL,
     GROUP_STATIC,
-    PHYSICS_TIMESTEP,
     TARGET,
     TRACKER,
     BuiltWorld,
@@ -47,57 +54,30 @@ from aerial_vantage.world.builder import (
 )
 from aerial_vantage.world.geometry import footprint_polygons, world_boxes
 
-LASER_BACKENDS = ("mujoco", "embree")
+LASER_BACKENDS = ("mujoco", "prism", "embree")
 BACKEND_CHOICES = ("auto", *LASER_BACKENDS)
 """Values of ``Simulation(backend=...)``."""
-
-
-AUTO_EMBREE_GEOM_TESTS_PER_RAY = 20
-"""``backend="auto"`` picks Embree when a sweep's MuJoCo casts would test more static geoms
-per ray than this (see :func:`choose_backend`)."""
-
-
-def sweep_size(world: WorldConfig, laser: LaserConfig | None = None) -> tuple[int, int]:
-    """(rays, column groups) of one sweep of the laser ``laser`` (``world.sensor`` if None):
-    the groups are the physics sub-steps of a control period (one for a laser that does not
-    sweep), at most one per column."""
-    cfg = laser or world.sensor
-    azimuths, elevations = ray_grid(cfg)
-    w = azimuths.size
-    groups = max(1, min(int(round(world.dt / PHYSICS_TIMESTEP)), w)) if cfg.sweep else 1
-    return w * elevations.size, groups
 
 
 def choose_backend(
     world: WorldConfig, backend: str = "auto", laser: LaserConfig | None = None
 ) -> str:
     """The laser backend ``backend`` resolves to; names other than ``"auto"`` are returned
-    as they are. ``laser`` overrides ``world.sensor``.
+    as they are. ``world`` and ``laser`` (which overrides ``world.sensor``) do not change
+    the choice today: every world's static city is boxes standing on the ground.
 
-    ``"auto"`` is ``"embree"`` (when ``embreex`` is installed) for a city so large that
-    the sweep's MuJoCo casts would test more than :data:`AUTO_EMBREE_GEOM_TESTS_PER_RAY`
-    static geoms per ray -- static geoms x column groups > 20 x rays --, else ``"mujoco"``.
-
-    ``mj_multiRay`` (accelerated in MuJoCo 4.2, the least this package installs) costs a
-    little per ray and a little per geom of every call, one call per column group; the
-    Embree hybrid costs more per ray and grows only slowly with the city. Measured here,
-    sense ms per episode step, MuJoCo vs Embree, on the bench's generated cities
-    (``bench.scaling_world``) with the default 32,760-ray laser in 20 groups: 100
-    buildings 2.3 vs 4.1, 3,025 2.6 vs 5.2, 10,000 3.4 vs 5.3, 31,684 6.0 vs 5.7, 56,169
-    8.6 vs 5.9, 99,856 13.4 vs 6.6 (the rule switches at 32,760); with half the rays (2
-    deg columns) 10,000 2.6 vs 3.0, 31,684 5.1 vs 3.3 (switch at 16,380); in 10 groups
-    (``dt`` 0.05 s) 19,600 3.1 vs 5.1, 31,684 4.0 vs 5.1 (switch at 65,520, where the
-    two are within about 15 %). The bundled worlds get MuJoCo (``urban_blocks`` 1.9 vs
-    3.5, ``maze`` 5.6 vs 8.5). Both give the same scans within 1 mm; ``aerial-vantage
-    bench`` measures both.
+    ``"auto"`` is ``"prism"``: the static city cast analytically, a column of the sweep at
+    a time (:mod:`aerial_vantage.sensing.prism_caster`), the helicopters by ``mj_multiRay``.
+    Measured here, sense ms per episode step with the default 32,760-ray laser in 20
+    groups, on the bench's generated cities (``bench.scaling_world``), prism / MuJoCo /
+    Embree: 100 buildings 1.54 / 2.50 / 4.07, 3,025 1.32 / 2.61 / 5.20, 10,000 1.30 / 3.38
+    / 5.27, 31,684 1.62 / 6.0 / 5.89, 99,856 1.80 / 13.4 / 6.16; on ``urban_blocks`` 1.5 /
+    2.55 / 3.5. The three give the same scans (prism and MuJoCo to 1e-13 m, Embree within
+    0.02 mm); ``aerial-vantage bench`` measures them all.
     """
     if backend != "auto":
         return backend
-    rays, groups = sweep_size(world, laser)
-    static_geoms = len(world.buildings) + len(world.walls)
-    if static_geoms * groups > AUTO_EMBREE_GEOM_TESTS_PER_RAY * rays and embree_available():
-        return "embree"
-    return "mujoco"
+    return "prism"
 
 
 WORLD_CACHE_SIZE = 2
@@ -233,6 +213,21 @@ class Simulation:
                 exclude_body=exclude,
                 cutoff=cutoff,
                 moving_groups=(GROUP_HELI_VISUAL,),
+            )
+        if backend == "prism":
+            inner = MujocoRayCaster(
+                self.model,
+                self.data,
+                LASER_GROUPS,
+                exclude_body=exclude,
+                cutoff=cutoff,
+                moving_groups=(GROUP_HELI_VISUAL,),
+            )
+            ids = inner.static_geoms
+            if not (inner.static_fixed and upright_boxes(self.model, ids)):
+                raise UserError("laser backend 'prism' needs a static city of upright boxes")
+            return PrismCaster(
+                inner, functools.partial(prism_boxes, self.model, self.data, ids), cutoff
             )
         if backend == "embree":
             if not embree_available():

@@ -1,0 +1,332 @@
+"""An analytic laser backend for a city of upright boxes, cast a column of the sweep at a time.
+
+The laser's rays form a grid (:class:`~aerial_vantage.sensing.laser.SweepGrid`): the rays of
+one column share an origin (their group's) and a world azimuth, so they all lie in one
+vertical half-plane. An upright box -- a building, any yaw -- meets that half-plane, if at
+all, in a rectangle: horizontal distances ``[s_a, s_b]`` along the column (the 2-D slab test
+of the footprint) times the box's heights ``[z_a, z_b]`` relative to the origin. A ray of
+elevation e meets the rectangle exactly when tan e lies between the slopes z / s of its
+corners, and enters it at ``t = max(s_a / cos e, z-slab entry)``. So the sweep costs one 2-D
+test per (column, box) pair whose footprint the column's azimuth can cross, and one distance
+per (ray, box) the box covers, instead of one 3-D test per (ray, geom) as in
+``mj_multiRay``. Measured in ``urban_blocks`` episodes, the static city of a sweep costs
+0.84 ms against 1.90 for MuJoCo's sector casts; at 99,856 buildings a sweep costs 1.56 ms
+(MuJoCo about 14, Embree 6.2), as only the boxes near the sweep are gathered, from an
+STRtree.
+
+Symbols (per column j, box b, row i)
+------------------------------------
+o          : the column's origin (its group's), (3,) m
+u_j        : (cos a_j, sin a_j), the column's horizontal direction (world azimuth a_j)
+s_a, s_b   : where the line o + s u_j enters and leaves b's footprint (s_a clamped at 0), m
+z_a, z_b   : b's bottom and top, relative to o's height, m
+c_i, z_i   : cos e_i, sin e_i of row i; the ray is (c_i u_j, z_i), unit
+
+The distances agree with MuJoCo's ray-box test to rounding (1e-13 m on the bundled worlds);
+of two hits at exactly the same distance (the coplanar roofs of overlapping boxes) the lower
+geom id is reported, as MuJoCo does.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aerial_vantage.sensing.laser import GroundPlane, IntoCaster, SweepGrid
+
+_ANGLE_MARGIN = 1e-9
+"""Angular margin (rad) of the footprint's azimuth bound, far above the rounding of the
+directions: a column within it is tested exactly."""
+_KEY_STRIDE = 8.0
+"""Spacing of the groups' search keys: group k's columns sort at 8 k + their azimuth relative
+to its middle (within +-pi), so one sorted array holds every group's columns."""
+TREE_MIN_BOXES = 256
+"""From this many boxes a sweep first gathers the boxes near its origins from an STRtree of
+their bounding squares (shapely), instead of testing every box's distance."""
+
+
+class PrismBoxes(NamedTuple):
+    """Upright boxes (structure of arrays, m boxes): each one's centre, horizontal axes,
+    half sizes, bounding radius and geom id."""
+
+    centre: NDArray[np.float64]
+    """(m, 3) float64: centres (m, world frame)."""
+    axes: NDArray[np.float64]
+    """(m, 4) float64: (ux, uy, vx, vy), the world (x, y) of the box's own x and y axes."""
+    half: NDArray[np.float64]
+    """(m, 3) float64: half sizes along the box's axes (m)."""
+    rbound: NDArray[np.float64]
+    """(m,) float64: radius of a sphere about the centre that holds the box (m), as
+    ``mj_multiRay`` culls by it."""
+    geom: NDArray[np.int32]
+    """(m,) int32: the geom id each box reports as its hit."""
+
+    def __len__(self) -> int:
+        return self.geom.shape[0]
+
+
+def _ranges(first: NDArray[np.intp], count: NDArray[np.intp]) -> tuple[NDArray, NDArray]:
+    """For runs ``first[p] .. first[p] + count[p] - 1`` laid end to end: each element's run
+    (E,) and its value (E,)."""
+    run = np.repeat(np.arange(count.size), count)
+    value = np.arange(run.size) + np.repeat(first - (np.cumsum(count) - count), count)
+    return run, value
+
+
+def cast_prisms(
+    boxes: PrismBoxes,
+    origins: NDArray[np.float64],
+    grid: SweepGrid,
+    cutoff: float,
+    dist: NDArray[np.float64],
+    geom: NDArray[np.int32],
+    near: NDArray[np.intp] | None = None,
+) -> bool:
+    """Cast the sweep ``grid`` against ``boxes``, group k from ``origins[k]``, into the
+    group-major buffers ``dist`` (h*w,) float64 and ``geom`` (h*w,) int32: the nearest hit's
+    distance and geom id, or inf and -1 for a miss.
+
+    Like ``mj_multiRay`` with ``cutoff``, a box whose bounding sphere lies wholly beyond
+    ``cutoff`` of an origin is left out of that group; nearer ones report every hit, also
+    beyond the cutoff. ``near`` (positions in ``boxes``) restricts the search to those boxes
+    (a superset of the ones within the cutoff). Every row's elevation must be within
+    (-90, 90) deg.
+
+    Returns False, the buffers undefined, if an origin lies inside (or on) a box, where
+    ``mj_multiRay`` reports the box's far side.
+    """
+    h = grid.row_cos.size
+    dist.fill(np.inf)
+    geom.fill(-1)
+    if not len(boxes):
+        return True
+    centre, axes, half = boxes.centre, boxes.axes, boxes.half
+    if near is not None:
+        centre, axes, half = centre[near], axes[near], half[near]
+        rbound, ids = boxes.rbound[near], boxes.geom[near]
+    else:
+        rbound, ids = boxes.rbound, boxes.geom
+    col_group = grid.col_group
+    # Per (group, box): within the cutoff, and which of the group's columns may cross the
+    # footprint's bounding circle.
+    vx = centre[:, 0] - origins[:, 0, None]  # (groups, m)
+    vy = centre[:, 1] - origins[:, 1, None]
+    d_h = np.hypot(vx, vy)
+    within = np.hypot(d_h, centre[:, 2] - origins[:, 2, None])
+    within -= rbound
+    within = within <= cutoff
+    gk, bk = within.nonzero()
+    if not gk.size:
+        return True
+    if grid.half_width < 0.5 * math.pi:
+        d_h, vx, vy = d_h[gk, bk], vx[gk, bk], vy[gk, bk]
+        radius = np.hypot(half[bk, 0], half[bk, 1])
+        off = np.arctan2(vy, vx) - grid.group_mid[gk]
+        off += math.pi
+        off %= 2.0 * math.pi
+        off -= math.pi
+        with np.errstate(invalid="ignore"):
+            spread = np.arcsin(np.minimum(radius / d_h, 1.0))
+        spread += _ANGLE_MARGIN
+        spread[d_h <= radius] = 4.0  # the origin above the footprint's circle: every column
+        key = _KEY_STRIDE * gk
+        lo = np.maximum(off - spread, -4.0)
+        lo += key
+        hi = np.minimum(off + spread, 4.0)
+        hi += key
+        j0 = np.searchsorted(grid.col_key, lo, "left")
+        n = np.searchsorted(grid.col_key, hi, "right") - j0
+    else:  # groups too wide to bound: every column of the group
+        j0, n = grid.starts[gk], grid.widths[gk]
+    pair, col = _ranges(j0, n)
+    box = bk[pair]
+    g = col_group[col]
+    # The 2-D slab test of each (column, box) pair in the box's frame.
+    dx = origins[g, 0] - centre[box, 0]
+    dy = origins[g, 1] - centre[box, 1]
+    ax = axes[box]
+    ux, uy, wx, wy = ax[:, 0], ax[:, 1], ax[:, 2], ax[:, 3]
+    cx, cy = grid.col_cos[col], grid.col_sin[col]
+    p_u = dx * ux + dy * uy
+    p_v = dx * wx + dy * wy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        i_u = 1.0 / (cx * ux + cy * uy)
+        i_v = 1.0 / (cx * wx + cy * wy)
+        hu, hv = half[box, 0], half[box, 1]
+        a1 = (-hu - p_u) * i_u
+        a2 = (hu - p_u) * i_u
+        b1 = (-hv - p_v) * i_v
+        b2 = (hv - p_v) * i_v
+        # A column parallel to an axis gives +-inf (or NaN on the boundary: a miss).
+        s_in = np.maximum(np.minimum(a1, a2), np.minimum(b1, b2))
+        s_out = np.minimum(np.maximum(a1, a2), np.maximum(b1, b2))
+        hit = s_in <= s_out
+        hit &= s_out > 0.0
+        p = hit.nonzero()[0]
+        if not p.size:
+            return True
+        col, box, g = col[p], box[p], g[p]
+        s_in, s_b = s_in[p], s_out[p]
+        z_o = origins[g, 2]
+        z_a = centre[box, 2] - half[box, 2] - z_o
+        z_b = centre[box, 2] + half[box, 2] - z_o
+        over = s_in <= 0.0  # the origin is over, in or under the footprint
+        if over.any() and np.any(over & (z_a <= 0.0) & (z_b >= 0.0)):
+            return False
+        s_a = np.maximum(s_in, 0.0)
+        # The corners' slopes z / s (s_a = 0, the origin over or under the footprint: +-inf)
+        # split the rows that meet the rectangle into three runs, by the face they enter:
+        # the bottom (slopes from z_a / s_b to z_a / s_a; only if z_a > 0), the near side
+        # (z_a / s_a to z_b / s_a) and the top (z_b / s_a to z_b / s_b; only if z_b < 0).
+        near_lo, near_hi = z_a / s_a, z_b / s_a
+        far_lo, far_hi = z_a / s_b, z_b / s_b
+    slope = grid.row_slope
+    k1 = np.searchsorted(slope, near_lo, "left")
+    k2 = np.searchsorted(slope, near_hi, "right")
+    k0 = np.where(z_a > 0.0, np.searchsorted(slope, far_lo, "left"), k1)
+    k3 = np.where(z_b < 0.0, np.searchsorted(slope, far_hi, "right"), k2)
+    first = np.concatenate([k0, k1, k2])
+    count = np.concatenate([k1 - k0, k2 - k1, k3 - k2])
+    np.maximum(count, 0, out=count)
+    n_rays = int(count.sum())
+    if not n_rays:
+        return True
+    # Per run, its distance t = coef * table[i] for row i: z_a / sin e, s_a / cos e or
+    # z_b / sin e, with the two tables one after the other (the near side's at h).
+    coef = np.concatenate([z_a, s_a, z_b])
+    shift = np.zeros(3 * p.size, dtype=np.intp)
+    shift[p.size : 2 * p.size] = h
+    three = np.concatenate([np.arange(p.size)] * 3)
+    # Where each ray sits in the group-major buffers: group k's row i, column j at
+    # h * starts[k] + i * widths[k] + (j - starts[k]).
+    start = grid.starts[g]
+    base = (h * start + (col - start)).take(three)
+    at = np.arange(n_rays)  # the table index of each (run, row) element
+    at += np.repeat(first + shift - (np.cumsum(count) - count), count)
+    t = np.repeat(coef, count)
+    t *= grid.row_tables.take(at)
+    if grid.uniform:
+        w = int(grid.widths[0])
+        flat = at * w
+        flat += np.repeat(base - shift * w, count)
+    else:
+        w_run = grid.widths[g].take(three)
+        flat = at * np.repeat(w_run, count)
+        flat += np.repeat(base - shift * w_run, count)
+    np.minimum.at(dist, flat, t)
+    win = (t == dist.take(flat)).nonzero()[0]
+    at, won = flat.take(win), np.repeat(ids.take(box).take(three), count).take(win)
+    if win.size == np.count_nonzero(dist < np.inf):
+        geom[at] = won  # one winner per ray
+    else:  # exact ties (coplanar faces of overlapping boxes): the lowest id, as in MuJoCo
+        geom[at] = np.iinfo(np.int32).max
+        np.minimum.at(geom, at, won)
+    return True
+
+
+class PrismCaster:
+    """The laser backend of a static city of upright boxes: :func:`cast_prisms` for the
+    static city of a whole sweep, ``inner`` (MuJoCo's rays) for the moving bodies and for
+    any cast that is not a sweep's grid.
+
+    Parameters
+    ----------
+    inner : IntoCaster
+        A caster whose static city does not move (``static_fixed``) and whose ``ground`` the
+        laser intersects itself; it casts everything else.
+    boxes : callable
+        Returns the :class:`PrismBoxes` of every static geom ``inner`` casts but the ground,
+        called at the first sweep (when the geoms' poses are known).
+    cutoff : float
+        ``inner``'s cutoff (m): boxes whose bounding sphere lies beyond it are left out.
+    """
+
+    def __init__(
+        self, inner: IntoCaster, boxes: Callable[[], PrismBoxes], cutoff: float = np.inf
+    ) -> None:
+        if not getattr(inner, "static_fixed", False):
+            raise ValueError("PrismCaster: the inner caster's static city may move")
+        self.inner = inner
+        self.static_fixed = True
+        self.ground: GroundPlane | None = inner.ground
+        self.cutoff = float(cutoff)
+        self._boxes_fn = boxes
+        self._boxes: PrismBoxes | None = None
+        self._tree = None
+        spheres = getattr(inner, "moving_spheres", None)
+        if callable(spheres):
+            self.moving_spheres = spheres
+        self.fallbacks = 0
+        """Sweeps cast by ``inner`` instead (an origin inside a box, or the ground asked
+        for)."""
+
+    @property
+    def boxes(self) -> PrismBoxes:
+        """The static boxes (built at the first use)."""
+        if self._boxes is None:
+            self._boxes = self._boxes_fn()
+            if len(self._boxes) >= TREE_MIN_BOXES:
+                import shapely
+
+                c, r = self._boxes.centre, self._boxes.rbound
+                self._tree = shapely.STRtree(
+                    shapely.box(c[:, 0] - r, c[:, 1] - r, c[:, 0] + r, c[:, 1] + r)
+                )
+        return self._boxes
+
+    def cast(
+        self, origin: NDArray[np.float64], directions: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+        """``inner.cast``: every geom, ray by ray."""
+        return self.inner.cast(origin, directions)
+
+    def cast_into(self, origin, directions, dist, geom, *, static=True, moving=True, ground=True):
+        """``inner.cast_into`` (see :class:`~aerial_vantage.sensing.laser.IntoCaster`)."""
+        self.inner.cast_into(
+            origin, directions, dist, geom, static=static, moving=moving, ground=ground
+        )
+
+    def _near(self, origins: NDArray[np.float64]) -> NDArray[np.intp] | None:
+        """Positions of the boxes whose bounding square comes within the cutoff of the
+        origins' bounding box (None: test them all)."""
+        if self._tree is None or not math.isfinite(self.cutoff):
+            return None
+        lo, hi = origins[:, :2].min(axis=0) - self.cutoff, origins[:, :2].max(axis=0) + self.cutoff
+        import shapely
+
+        return self._tree.query(shapely.box(lo[0], lo[1], hi[0], hi[1]))
+
+    def cast_static_grid(
+        self,
+        origins: NDArray[np.float64],
+        grid: SweepGrid,
+        directions: NDArray[np.float64],
+        dist: NDArray[np.float64],
+        geom: NDArray[np.int32],
+        *,
+        ground: bool = True,
+    ) -> None:
+        """The static city of a whole sweep (see
+        :class:`~aerial_vantage.sensing.laser.GridCaster`): :func:`cast_prisms`, or
+        ``inner`` group by group when the ground is asked for, an origin lies inside a box
+        or a row looks straight up or down."""
+        if not ground and grid.row_cos.min() > 0.0:
+            near = self._near(origins)
+            if cast_prisms(self.boxes, origins, grid, self.cutoff, dist, geom, near):
+                return
+        self.fallbacks += 1
+        h = grid.row_cos.size
+        spans = zip(grid.starts.tolist(), grid.widths.tolist(), strict=True)
+        blocks = [slice(h * c0, h * (c0 + n)) for c0, n in spans]
+        dirs = [directions[b] for b in blocks]
+        dists, geoms = [dist[b] for b in blocks], [geom[b] for b in blocks]
+        sectors = getattr(self.inner, "cast_static_sectors", None)
+        if callable(sectors):
+            sectors(origins, dirs, dists, geoms, grid.group_mid, grid.half_width, ground=ground)
+            return
+        for k, o in enumerate(origins):
+            self.inner.cast_into(o, dirs[k], dists[k], geoms[k], moving=False, ground=ground)
