@@ -333,6 +333,37 @@ def test_sector_bound_never_misses_a_ray_that_meets_the_sphere(x, y, z, radius, 
         assert sector_may_meet(centre, radius, (lo, lo + width), elevations)
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    st.floats(-30.0, 30.0),
+    st.floats(-30.0, 30.0),
+    st.floats(-10.0, 10.0),
+    st.floats(0.05, 3.0),
+    st.floats(-4.0, 4.0),
+    st.floats(0.01, 1.0),
+)
+def test_sector_band_holds_every_ray_that_meets_the_sphere(x, y, z, radius, lo, width):
+    """Sampled rays of the sector that pass through the sphere lie within the elevations
+    the band gives (and there is a band)."""
+    from aerial_vantage.sensing.laser import sector_band
+
+    centre = np.array([x, y, z])
+    elevations = (-0.5, 0.3)
+    az = np.linspace(lo, lo + width, 25)
+    el = np.linspace(*elevations, 25)
+    a, e = np.meshgrid(az, el)
+    d = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1).reshape(-1, 3)
+    along = d @ centre
+    meets = (along > 0) & (centre @ centre - along**2 <= radius**2)
+    band = sector_band(centre, radius, (lo, lo + width), elevations)
+    if np.linalg.norm(centre) <= radius:
+        assert band == elevations
+    if meets.any():
+        assert band is not None
+        hit = e.ravel()[meets]
+        assert band[0] <= hit.min() and hit.max() <= band[1]
+
+
 def _mixed_city(rng: np.random.Generator):
     """A ground plane and 60 static geoms of every primitive kind about the origin: upright
     boxes at any yaw, tilted boxes, cylinders, capsules, spheres and ellipsoids, some of

@@ -18,6 +18,7 @@ the sweep's end gathers them into the (h, w) image once.
 
 from __future__ import annotations
 
+import bisect
 import math
 from time import perf_counter
 from typing import NamedTuple, Protocol
@@ -120,9 +121,8 @@ class SectorCaster(IntoCaster, Protocol):
 
 class SweepGrid(NamedTuple):
     """The ray grid of one sweep, for a :class:`GridCaster`: the ray of row i and column j
-    has the direction (row_cos[i] col_cos[j], row_cos[i] col_sin[j], row_sin[i]) and, if the
-    column is in group k, sits in the laser's group-major buffers at ray
-    h * starts[k] + i * widths[k] + (j - starts[k])."""
+    has the direction (row_cos[i] col_cos[j], row_cos[i] col_sin[j], row_sin[i]) and is cast
+    from the origin of the column's group."""
 
     row_cos: NDArray[np.float64]
     """(h,) cos of each row's elevation, rows by increasing elevation."""
@@ -149,8 +149,6 @@ class SweepGrid(NamedTuple):
     """(groups,) first column of each group."""
     widths: NDArray[np.intp]
     """(groups,) columns of each group."""
-    uniform: bool
-    """Whether every group has as many columns."""
 
 
 class GridCaster(IntoCaster, Protocol):
@@ -162,16 +160,16 @@ class GridCaster(IntoCaster, Protocol):
         self,
         origins: NDArray[np.float64],
         grid: SweepGrid,
-        directions: NDArray[np.float64],
         dist: NDArray[np.float64],
         geom: NDArray[np.int32],
         *,
         ground: bool = True,
-    ) -> None:
+    ) -> bool:
         """``cast_into(origins[k], directions of group k, ..., moving=False, ground=ground)``
-        for every group k of ``grid``, into the whole group-major buffers ``directions``
-        (h*w, 3), ``dist`` (h*w,) and ``geom`` (h*w,); a miss has geom -1 and a negative
-        or infinite distance."""
+        for every group k of ``grid``, into the flat (h*w,) images ``dist`` and ``geom``
+        (row by row: ray (i, j) at i * w + j); a miss has geom -1 and a negative or
+        infinite distance. Returns False, having cast nothing, to decline a sweep (the
+        laser then casts it group by group)."""
 
 
 class SplitCaster(RayCaster, Protocol):
@@ -227,6 +225,29 @@ def sector_may_meet(
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     off = (math.atan2(cy, cx) - mid + math.pi) % (2.0 * math.pi) - math.pi
     return abs(off) <= half + spread
+
+
+def sector_band(
+    centre: NDArray[np.float64] | tuple[float, float, float],
+    radius: float,
+    azimuth_range: tuple[float, float],
+    elevation_range: tuple[float, float],
+) -> tuple[float, float] | None:
+    """The elevations (lo, hi) (rad) within which a ray of the sector of
+    :func:`sector_may_meet` can meet the sphere, or None if none can: a ray meets it only
+    within the cone's half-angle of the centre's direction, and two directions are at least
+    their difference in elevation apart. Conservative, as :func:`sector_may_meet`; the
+    whole ``elevation_range`` when the origin is inside the sphere."""
+    if not sector_may_meet(centre, radius, azimuth_range, elevation_range):
+        return None
+    cx, cy, cz = float(centre[0]), float(centre[1]), float(centre[2])
+    horizontal = math.hypot(cx, cy)
+    dist = math.hypot(horizontal, cz)
+    if dist <= radius * (1.0 + 1e-9) + 1e-12:
+        return elevation_range
+    rho = math.asin(radius / dist) + 1e-9
+    elev = math.atan2(cz, horizontal)
+    return max(elev - rho, elevation_range[0]), min(elev + rho, elevation_range[1])
 
 
 def merge_nearer(
@@ -356,6 +377,24 @@ class _GroupLayout:
             np.copyto(grouped, rows[:, lo:hi].view(record))
 
 
+def _merge_moving(
+    d: NDArray[np.float64],
+    g: NDArray[np.int32],
+    d_m: NDArray[np.float64],
+    g_m: NDArray[np.int32],
+) -> None:
+    """Merge the moving bodies' hits ``d_m``, ``g_m`` (a miss's distance negative) into the
+    static city's ``d``, ``g`` (a miss's distance negative or inf), in place, per ray as
+    ``mj_multiRay`` decides: a hit replaces a farther one or a miss, and of two hits at the
+    same distance the lower geom id stays."""
+    use = d_m < d
+    use |= d < 0  # a miss
+    use |= (d_m == d) & (g_m < g)
+    use &= d_m >= 0  # the moving bodies' hits only
+    np.copyto(d, d_m, where=use)
+    np.copyto(g, g_m, where=use)
+
+
 class Laser:
     """Sweeping range sensor producing :class:`RangeScan`.
 
@@ -409,6 +448,8 @@ class Laser:
         self._heading = 0.0
         self._dirs = self._directions(0.0)
         layout.to_groups(self._dirs, self._dirs_records)
+        self._dirs_fresh = np.ones(self.n_groups, dtype=bool)
+        """Per group, whether its buffer holds the directions of the current heading."""
         # The target's geoms as a range lo..lo+span, and which ids inside it belong to it.
         ids = np.unique(self.target_geoms)
         ids = ids[ids >= 0]
@@ -443,6 +484,8 @@ class Laser:
             (float(self.azimuths[c[0]]), float(self.azimuths[c[-1]])) for c in self.groups
         ]
         self._elevation_range = (float(self.elevations[0]), float(self.elevations[-1]))
+        self._row_elevations = self.elevations.tolist()
+        self._widths = self._layout.widths.tolist()
         # A deferring caster that can cast the groups as azimuth sectors: each group's
         # middle azimuth (sensor frame) and the widest group's half span.
         self._sectors_cast = getattr(caster, "cast_static_sectors", None)
@@ -459,7 +502,8 @@ class Laser:
             self._grid_fixed, self._grid_mid = self._grid_parts()
         self.groups_skipped = 0
         """Column groups cast without the moving bodies, as none can be seen in them."""
-        self._moving_groups: list[int] = []
+        self._moving_groups: list[tuple[int, int, int]] = []
+        """(group, first row, end row) of each group cast against the moving bodies."""
         self.rays_cast = 0
         self.sense_seconds = 0.0
         """Time (s) spent in the laser: the ray directions of each new heading, the casts
@@ -476,7 +520,7 @@ class Laser:
         if heading != self._heading:
             self._dirs = self._directions(heading)
             self._heading = heading
-            self._layout.to_groups(self._dirs, self._dirs_records)
+            self._dirs_fresh[:] = False  # copied into the group buffers when a cast needs them
             self._grid = None
         self.sense_seconds += perf_counter() - t0
 
@@ -484,39 +528,88 @@ class Laser:
         """Cast the columns of group ``k`` from ``origin`` at ``time``."""
         t0 = perf_counter()
         origin = np.asarray(origin, dtype=np.float64)
-        if self._into:
+        if self._defer:
+            rows = self._group_moving_rows(k, origin)
+            if rows is None:
+                self.groups_skipped += 1
+            else:  # the static city is cast in finish(), from this origin
+                i0, i1 = rows
+                wk = self._widths[k]
+                r0, r1 = i0 * wk, i1 * wk
+                self.caster.cast_into(  # type: ignore[attr-defined]
+                    origin,
+                    self._group_directions(k)[r0:r1],
+                    self._moving_dist[k][r0:r1],
+                    self._moving_geom[k][r0:r1],
+                    static=False,
+                    ground=False,
+                )
+                self._moving_groups.append((k, i0, i1))
+        elif self._into:
             moving = self._group_may_see_moving(k, origin)
             self.groups_skipped += not moving
-            cast = self.caster.cast_into  # type: ignore[attr-defined]
-            if not self._defer:
-                dist, geom = self._group_dist[k], self._group_geom[k]
-                cast(
-                    origin,
-                    self._group_dirs[k],
-                    dist,
-                    geom,
-                    moving=moving,
-                    ground=self._ground is None,
-                )
-                self.rays_cast += dist.size
-            elif moving:  # the static city is cast in finish(), from this origin
-                dist, geom = self._moving_dist[k], self._moving_geom[k]
-                cast(origin, self._group_dirs[k], dist, geom, static=False, ground=False)
-                self._moving_groups.append(k)
+            dist, geom = self._group_dist[k], self._group_geom[k]
+            self.caster.cast_into(  # type: ignore[attr-defined]
+                origin,
+                self._group_directions(k),
+                dist,
+                geom,
+                moving=moving,
+                ground=self._ground is None,
+            )
+            self.rays_cast += dist.size
         elif self._split and not self._group_may_see_moving(k, origin):
             self.groups_skipped += 1  # the static image alone will hold these columns
         else:
             if self._split:  # the static image is cast in finish(), from these origins
-                dist, geom = self.caster.cast_dynamic(origin, self._group_dirs[k])  # type: ignore[attr-defined]
-                self._moving_groups.append(k)
+                dist, geom = self.caster.cast_dynamic(origin, self._group_directions(k))  # type: ignore[attr-defined]
+                self._moving_groups.append((k, 0, self._shape[0]))
             else:
-                dist, geom = self.caster.cast(origin, self._group_dirs[k])
+                dist, geom = self.caster.cast(origin, self._group_directions(k))
                 self.rays_cast += dist.size
             self._group_dist[k][:] = dist
             self._group_geom[k][:] = geom
         self._group_origins[k] = origin
         self._group_times[k] = time
         self.sense_seconds += perf_counter() - t0
+
+    def _group_directions(self, k: int) -> NDArray[np.float64]:
+        """Group ``k``'s directions of the current heading, in its group-major buffer."""
+        if not self._dirs_fresh[k]:
+            (r0, r1), (c0, c1) = self._layout.rays[k], self._layout.columns[k]
+            block = self._ray_dirs[r0:r1].reshape(self._shape[0], c1 - c0, 3)
+            np.copyto(block, self._dirs[:, c0:c1])
+            self._dirs_fresh[k] = True
+        return self._group_dirs[k]
+
+    def _all_group_directions(self) -> list[NDArray[np.float64]]:
+        """Every group's directions of the current heading, in the group-major buffers."""
+        if not self._dirs_fresh.all():
+            self._layout.to_groups(self._dirs, self._dirs_records)
+            self._dirs_fresh[:] = True
+        return self._group_dirs
+
+    def _group_moving_rows(self, k: int, origin: NDArray[np.float64]) -> tuple[int, int] | None:
+        """The rows i0:i1 of group ``k`` whose rays may meet a moving body's bounding
+        sphere (:func:`sector_band`), or None if none can (a caster without bounds: every
+        row)."""
+        if self._spheres is None:
+            return 0, self._shape[0]
+        centres, radii = self._spheres()
+        lo, hi = self._group_azimuths[k]
+        sector = (lo + self._heading, hi + self._heading)
+        ox, oy, oz = origin.tolist()
+        band = None
+        spheres = zip(np.asarray(centres).tolist(), np.asarray(radii).tolist(), strict=True)
+        for (cx, cy, cz), r in spheres:
+            b = sector_band((cx - ox, cy - oy, cz - oz), r, sector, self._elevation_range)
+            if b is not None:
+                band = b if band is None else (min(band[0], b[0]), max(band[1], b[1]))
+        if band is None:
+            return None
+        return bisect.bisect_left(self._row_elevations, band[0]), bisect.bisect_right(
+            self._row_elevations, band[1]
+        )
 
     def _group_may_see_moving(self, k: int, origin: NDArray[np.float64]) -> bool:
         """False only if no ray of group ``k`` can meet a moving body's bounding sphere (a
@@ -541,12 +634,13 @@ class Laser:
         if self._split:
             r, geom = self._static_image(origins)
         else:
-            if self._defer:
-                self._cast_static()
             r = np.empty(self._shape)
             geom = np.empty(self._shape, dtype=np.int32)
-            self._layout.to_image(self._dist_records, r)
-            self._layout.to_image(self._geom_records, geom)
+            if not (self._grid_cast is not None and self._cast_grid(r, geom)):
+                if self._defer:
+                    self._cast_static()
+                self._layout.to_image(self._dist_records, r)
+                self._layout.to_image(self._geom_records, geom)
             if self._ground is not None:
                 self._add_ground(r, geom)
         # Raw hits of an IntoCaster, without noise: a range ends non-finite exactly where
@@ -605,20 +699,12 @@ class Laser:
         against them: per ray, as ``mj_multiRay`` decides, a hit replaces a farther one or
         a miss, and of two hits at the same distance the lower geom id stays."""
         ground = self._ground is None
-        if self._grid_cast is not None:
-            self._grid_cast(
-                self._group_origins,
-                self._sweep_grid(),
-                self._ray_dirs,
-                self._ray_dist,
-                self._ray_geom,
-                ground=ground,
-            )
-        elif self._sectors is not None:
+        directions = self._all_group_directions()
+        if self._sectors is not None:
             mid, half = self._sectors
             self._sectors_cast(
                 self._group_origins,
-                self._group_dirs,
+                directions,
                 self._group_dist,
                 self._group_geom,
                 mid + self._heading,
@@ -630,23 +716,45 @@ class Laser:
             for k in range(self.n_groups):
                 cast(
                     self._group_origins[k],
-                    self._group_dirs[k],
+                    directions[k],
                     self._group_dist[k],
                     self._group_geom[k],
                     moving=False,
                     ground=ground,
                 )
         self.rays_cast += self._ray_dist.size
-        for k in self._moving_groups:
-            d, g = self._group_dist[k], self._group_geom[k]
-            d_m, g_m = self._moving_dist[k], self._moving_geom[k]
-            use = d_m < d
-            use |= d < 0  # a miss
-            use |= (d_m == d) & (g_m < g)
-            use &= d_m >= 0  # the moving bodies' hits only
-            np.copyto(d, d_m, where=use)
-            np.copyto(g, g_m, where=use)
+        for k, i0, i1 in self._moving_groups:
+            wk = self._widths[k]
+            band = slice(i0 * wk, i1 * wk)
+            _merge_moving(
+                self._group_dist[k][band],
+                self._group_geom[k][band],
+                self._moving_dist[k][band],
+                self._moving_geom[k][band],
+            )
         self._moving_groups.clear()
+
+    def _cast_grid(self, r: NDArray[np.float64], geom: NDArray[np.int32]) -> bool:
+        """Cast the static city of the sweep into the images ``r``, ``geom`` (h, w) through
+        the :class:`GridCaster` and merge in the moving bodies' hits, as
+        :meth:`_cast_static` does; False (nothing cast) if the caster declines the sweep."""
+        grid = self._sweep_grid()
+        if not self._grid_cast(
+            self._group_origins, grid, r.reshape(-1), geom.reshape(-1), ground=self._ground is None
+        ):
+            return False
+        self.rays_cast += r.size
+        for k, i0, i1 in self._moving_groups:
+            c0, c1 = self._layout.columns[k]
+            band = slice(i0 * (c1 - c0), i1 * (c1 - c0))
+            _merge_moving(
+                r[i0:i1, c0:c1],
+                geom[i0:i1, c0:c1],
+                self._moving_dist[k][band].reshape(i1 - i0, c1 - c0),
+                self._moving_geom[k][band].reshape(i1 - i0, c1 - c0),
+            )
+        self._moving_groups.clear()
+        return True
 
     def _grid_parts(self) -> tuple[dict, NDArray[np.float64]]:
         """The :class:`SweepGrid` fields that no heading changes, and each group's middle
@@ -670,7 +778,6 @@ class Laser:
             half_width=float(np.abs(rel).max()),
             starts=starts,
             widths=widths,
-            uniform=bool(np.all(widths == widths[0])),
         )
         return fixed, mid
 
@@ -783,7 +890,7 @@ class Laser:
         np.copyto(dist, s_dist.reshape(h, w))
         np.copyto(geom, s_geom.reshape(h, w))
         # Only the groups cast against the moving bodies can hold a nearer moving hit.
-        for k in self._moving_groups:
+        for k, _, _ in self._moving_groups:
             c0, c1 = self._layout.columns[k]
             moving = self._group_dist[k].reshape(h, c1 - c0)
             nearer = moving < dist[:, c0:c1]

@@ -86,9 +86,9 @@ def cast_prisms(
     geom: NDArray[np.int32],
     near: NDArray[np.intp] | None = None,
 ) -> bool:
-    """Cast the sweep ``grid`` against ``boxes``, group k from ``origins[k]``, into the
-    group-major buffers ``dist`` (h*w,) float64 and ``geom`` (h*w,) int32: the nearest hit's
-    distance and geom id, or inf and -1 for a miss.
+    """Cast the sweep ``grid`` against ``boxes``, group k from ``origins[k]``, into the flat
+    images ``dist`` (h*w,) float64 and ``geom`` (h*w,) int32 (ray (i, j) at i * w + j): the
+    nearest hit's distance and geom id, or inf and -1 for a miss.
 
     Like ``mj_multiRay`` with ``cutoff``, a box whose bounding sphere lies wholly beyond
     ``cutoff`` of an origin is left out of that group; nearer ones report every hit, also
@@ -201,22 +201,14 @@ def cast_prisms(
     shift = np.zeros(3 * p.size, dtype=np.intp)
     shift[p.size : 2 * p.size] = h
     three = np.concatenate([np.arange(p.size)] * 3)
-    # Where each ray sits in the group-major buffers: group k's row i, column j at
-    # h * starts[k] + i * widths[k] + (j - starts[k]).
-    start = grid.starts[g]
-    base = (h * start + (col - start)).take(three)
     at = np.arange(n_rays)  # the table index of each (run, row) element
     at += np.repeat(first + shift - (np.cumsum(count) - count), count)
     t = np.repeat(coef, count)
     t *= grid.row_tables.take(at)
-    if grid.uniform:
-        w = int(grid.widths[0])
-        flat = at * w
-        flat += np.repeat(base - shift * w, count)
-    else:
-        w_run = grid.widths[g].take(three)
-        flat = at * np.repeat(w_run, count)
-        flat += np.repeat(base - shift * w_run, count)
+    # Ray (i, j) of the image is i * w + j.
+    w = grid.col_cos.size
+    flat = at * w
+    flat += np.repeat(col.take(three) - shift * w, count)
     np.minimum.at(dist, flat, t)
     win = (t == dist.take(flat)).nonzero()[0]
     at, won = flat.take(win), np.repeat(ids.take(box).take(three), count).take(win)
@@ -257,12 +249,13 @@ class PrismCaster:
         self._boxes_fn = boxes
         self._boxes: PrismBoxes | None = None
         self._tree = None
-        spheres = getattr(inner, "moving_spheres", None)
-        if callable(spheres):
-            self.moving_spheres = spheres
+        for name in ("moving_spheres", "cast_static_sectors"):  # optional, as inner has them
+            method = getattr(inner, name, None)
+            if callable(method):
+                setattr(self, name, method)
         self.fallbacks = 0
-        """Sweeps cast by ``inner`` instead (an origin inside a box, or the ground asked
-        for)."""
+        """Sweeps declined, for the laser to cast through ``inner`` (an origin inside a
+        box, the ground asked for, a row looking straight up or down)."""
 
     @property
     def boxes(self) -> PrismBoxes:
@@ -304,29 +297,18 @@ class PrismCaster:
         self,
         origins: NDArray[np.float64],
         grid: SweepGrid,
-        directions: NDArray[np.float64],
         dist: NDArray[np.float64],
         geom: NDArray[np.int32],
         *,
         ground: bool = True,
-    ) -> None:
-        """The static city of a whole sweep (see
-        :class:`~aerial_vantage.sensing.laser.GridCaster`): :func:`cast_prisms`, or
-        ``inner`` group by group when the ground is asked for, an origin lies inside a box
-        or a row looks straight up or down."""
+    ) -> bool:
+        """The static city of a whole sweep by :func:`cast_prisms` (see
+        :class:`~aerial_vantage.sensing.laser.GridCaster`); declined (False) when the ground
+        is asked for, an origin lies inside a box or a row looks straight up or down: the
+        laser then casts the sweep through ``inner``."""
         if not ground and grid.row_cos.min() > 0.0:
             near = self._near(origins)
             if cast_prisms(self.boxes, origins, grid, self.cutoff, dist, geom, near):
-                return
+                return True
         self.fallbacks += 1
-        h = grid.row_cos.size
-        spans = zip(grid.starts.tolist(), grid.widths.tolist(), strict=True)
-        blocks = [slice(h * c0, h * (c0 + n)) for c0, n in spans]
-        dirs = [directions[b] for b in blocks]
-        dists, geoms = [dist[b] for b in blocks], [geom[b] for b in blocks]
-        sectors = getattr(self.inner, "cast_static_sectors", None)
-        if callable(sectors):
-            sectors(origins, dirs, dists, geoms, grid.group_mid, grid.half_width, ground=ground)
-            return
-        for k, o in enumerate(origins):
-            self.inner.cast_into(o, dirs[k], dists[k], geoms[k], moving=False, ground=ground)
+        return False
