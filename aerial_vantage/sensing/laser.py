@@ -209,22 +209,7 @@ def sector_may_meet(
     any turn) and an elevation in ``elevation_range`` (rad) can meet the sphere of
     ``radius`` about ``centre`` (relative to the origin). Conservative: True whenever the
     sphere's cone of directions overlaps the sector (and when the origin is inside)."""
-    cx, cy, cz = float(centre[0]), float(centre[1]), float(centre[2])
-    horizontal = math.hypot(cx, cy)
-    dist = math.hypot(horizontal, cz)
-    if dist <= radius * (1.0 + 1e-9) + 1e-12:
-        return True
-    rho = math.asin(radius / dist) + 1e-9  # the cone's half-angle
-    elev = math.atan2(cz, horizontal)
-    if elev - rho > elevation_range[1] or elev + rho < elevation_range[0]:
-        return False
-    if abs(elev) + rho >= 0.5 * math.pi:
-        return True  # the cone holds a pole: every azimuth
-    spread = math.asin(min(1.0, math.sin(rho) / math.cos(elev)))
-    lo, hi = azimuth_range
-    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    off = (math.atan2(cy, cx) - mid + math.pi) % (2.0 * math.pi) - math.pi
-    return abs(off) <= half + spread
+    return sector_band(centre, radius, azimuth_range, elevation_range) is not None
 
 
 def sector_band(
@@ -238,16 +223,24 @@ def sector_band(
     within the cone's half-angle of the centre's direction, and two directions are at least
     their difference in elevation apart. Conservative, as :func:`sector_may_meet`; the
     whole ``elevation_range`` when the origin is inside the sphere."""
-    if not sector_may_meet(centre, radius, azimuth_range, elevation_range):
-        return None
     cx, cy, cz = float(centre[0]), float(centre[1]), float(centre[2])
     horizontal = math.hypot(cx, cy)
     dist = math.hypot(horizontal, cz)
     if dist <= radius * (1.0 + 1e-9) + 1e-12:
         return elevation_range
-    rho = math.asin(radius / dist) + 1e-9
+    rho = math.asin(radius / dist) + 1e-9  # the cone's half-angle
     elev = math.atan2(cz, horizontal)
-    return max(elev - rho, elevation_range[0]), min(elev + rho, elevation_range[1])
+    e_lo, e_hi = elevation_range
+    if elev - rho > e_hi or elev + rho < e_lo:
+        return None
+    band = (max(elev - rho, e_lo), min(elev + rho, e_hi))
+    if abs(elev) + rho >= 0.5 * math.pi:
+        return band  # the cone holds a pole: every azimuth
+    spread = math.asin(min(1.0, math.sin(rho) / math.cos(elev)))
+    lo, hi = azimuth_range
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    off = (math.atan2(cy, cx) - mid + math.pi) % (2.0 * math.pi) - math.pi
+    return band if abs(off) <= half + spread else None
 
 
 def merge_nearer(
@@ -600,16 +593,14 @@ class Laser:
         sector = (lo + self._heading, hi + self._heading)
         ox, oy, oz = origin.tolist()
         band = None
-        spheres = zip(np.asarray(centres).tolist(), np.asarray(radii).tolist(), strict=True)
-        for (cx, cy, cz), r in spheres:
+        for (cx, cy, cz), r in zip(centres.tolist(), radii.tolist(), strict=True):
             b = sector_band((cx - ox, cy - oy, cz - oz), r, sector, self._elevation_range)
             if b is not None:
                 band = b if band is None else (min(band[0], b[0]), max(band[1], b[1]))
         if band is None:
             return None
-        return bisect.bisect_left(self._row_elevations, band[0]), bisect.bisect_right(
-            self._row_elevations, band[1]
-        )
+        rows = self._row_elevations
+        return bisect.bisect_left(rows, band[0]), bisect.bisect_right(rows, band[1])
 
     def _group_may_see_moving(self, k: int, origin: NDArray[np.float64]) -> bool:
         """False only if no ray of group ``k`` can meet a moving body's bounding sphere (a

@@ -23,8 +23,8 @@ z_a, z_b   : b's bottom and top, relative to o's height, m
 c_i, z_i   : cos e_i, sin e_i of row i; the ray is (c_i u_j, z_i), unit
 
 The distances agree with MuJoCo's ray-box test to rounding (1e-13 m on the bundled worlds);
-of two hits at exactly the same distance (the coplanar roofs of overlapping boxes) the lower
-geom id is reported, as MuJoCo does.
+of two hits at the same distance (the coplanar roofs of overlapping boxes) the lower geom id
+is reported, as MuJoCo does.
 """
 
 from __future__ import annotations
@@ -69,6 +69,17 @@ class PrismBoxes(NamedTuple):
         return self.geom.shape[0]
 
 
+_INF_BITS = int(np.array(np.inf).view(np.int64))
+"""The bits of +inf as an int64 (zero mantissa)."""
+
+
+def _no_hits(dist: NDArray[np.float64], geom: NDArray[np.int32]) -> bool:
+    """Fill the buffers with misses (inf, -1); True."""
+    dist.fill(np.inf)
+    geom.fill(-1)
+    return True
+
+
 def _ranges(first: NDArray[np.intp], count: NDArray[np.intp]) -> tuple[NDArray, NDArray]:
     """For runs ``first[p] .. first[p] + count[p] - 1`` laid end to end: each element's run
     (E,) and its value (E,)."""
@@ -100,10 +111,8 @@ def cast_prisms(
     ``mj_multiRay`` reports the box's far side.
     """
     h = grid.row_cos.size
-    dist.fill(np.inf)
-    geom.fill(-1)
     if not len(boxes):
-        return True
+        return _no_hits(dist, geom)
     centre, axes, half = boxes.centre, boxes.axes, boxes.half
     if near is not None:
         centre, axes, half = centre[near], axes[near], half[near]
@@ -121,7 +130,7 @@ def cast_prisms(
     within = within <= cutoff
     gk, bk = within.nonzero()
     if not gk.size:
-        return True
+        return _no_hits(dist, geom)
     if grid.half_width < 0.5 * math.pi:
         d_h, vx, vy = d_h[gk, bk], vx[gk, bk], vy[gk, bk]
         radius = np.hypot(half[bk, 0], half[bk, 1])
@@ -168,7 +177,7 @@ def cast_prisms(
         hit &= s_out > 0.0
         p = hit.nonzero()[0]
         if not p.size:
-            return True
+            return _no_hits(dist, geom)
         col, box, g = col[p], box[p], g[p]
         s_in, s_b = s_in[p], s_out[p]
         z_o = origins[g, 2]
@@ -194,7 +203,7 @@ def cast_prisms(
     np.maximum(count, 0, out=count)
     n_rays = int(count.sum())
     if not n_rays:
-        return True
+        return _no_hits(dist, geom)
     # Per run, its distance t = coef * table[i] for row i: z_a / sin e, s_a / cos e or
     # z_b / sin e, with the two tables one after the other (the near side's at h).
     coef = np.concatenate([z_a, s_a, z_b])
@@ -209,14 +218,23 @@ def cast_prisms(
     w = grid.col_cos.size
     flat = at * w
     flat += np.repeat(col.take(three) - shift * w, count)
-    np.minimum.at(dist, flat, t)
-    win = (t == dist.take(flat)).nonzero()[0]
-    at, won = flat.take(win), np.repeat(ids.take(box).take(three), count).take(win)
-    if win.size == np.count_nonzero(dist < np.inf):
-        geom[at] = won  # one winner per ray
-    else:  # exact ties (coplanar faces of overlapping boxes): the lowest id, as in MuJoCo
-        geom[at] = np.iinfo(np.int32).max
-        np.minimum.at(geom, at, won)
+    # The nearest hit per ray and its box in one scatter-min: t >= 0, whose bits order as
+    # integers as the numbers do, with its lowest bits replaced by the box's position
+    # (sorted by geom id; all ones for a miss). This shortens t by less than 2**bits
+    # units in its last place (1e-13 m at 60 m for 1,000 boxes), and of hits that close
+    # (the coplanar roofs of overlapping boxes) the lowest geom id wins, as in MuJoCo.
+    bits = (len(ids) + 1).bit_length()
+    mask = (1 << bits) - 1
+    key = t.view(np.int64)
+    key &= ~mask
+    key |= np.repeat(box.take(three), count)
+    keys = dist.view(np.int64)  # the keys are built in place in ``dist``
+    keys.fill(_INF_BITS | mask)
+    np.minimum.at(keys, flat, key)
+    table = np.full(mask + 1, -1, dtype=np.int32)
+    table[: len(ids)] = ids
+    np.take(table, keys & mask, out=geom)
+    keys &= ~mask  # t, or inf for a miss
     return True
 
 
@@ -291,7 +309,7 @@ class PrismCaster:
         lo, hi = origins[:, :2].min(axis=0) - self.cutoff, origins[:, :2].max(axis=0) + self.cutoff
         import shapely
 
-        return self._tree.query(shapely.box(lo[0], lo[1], hi[0], hi[1]))
+        return np.sort(self._tree.query(shapely.box(lo[0], lo[1], hi[0], hi[1])))
 
     def cast_static_grid(
         self,
