@@ -197,6 +197,26 @@ def test_laser_directions_are_trusted_from_construction_only_when_finite():
         scan_module._check_directions(bad)
 
 
+def test_the_lasers_scans_are_read_only_and_skip_the_checks_only_as_made():
+    """A scan from the laser (finite poses) is frozen and recorded as valid, so perception
+    does not check it again; any other scan, one derived from it included, is checked."""
+    from aerial_vantage.config import load_world
+    from aerial_vantage.perception.pipeline import check_scan
+    from aerial_vantage.sensing.scan import scan_checked
+    from aerial_vantage.sim import Simulation
+
+    scan = Simulation(load_world("single_wall"), seed=0).sweep()
+    assert scan_checked(scan) and check_scan(scan) is scan
+    for name in ("origins", "directions", "ranges", "geom_ids", "target_mask", "times"):
+        assert not getattr(scan, name).flags.writeable, name
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(scan, name).flat[0] = 0
+    bad = dataclasses.replace(scan, ranges=np.full(scan.shape, -1.0))
+    assert not scan_checked(bad)
+    with pytest.raises(ValueError, match="non-negative"):
+        check_scan(bad)
+
+
 def _same_volumetric(a, b):
     for name in ("edge_start", "edge_end", "n_hat", "r_hat", "p_hat", "support", "kind"):
         assert np.array_equal(getattr(a.planes, name), getattr(b.planes, name))

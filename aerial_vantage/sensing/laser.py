@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aerial_vantage.config import LaserConfig
-from aerial_vantage.sensing.scan import RangeScan, mark_directions_checked
+from aerial_vantage.sensing.scan import RangeScan, mark_directions_checked, mark_scan_checked
 
 
 class RayCaster(Protocol):
@@ -418,6 +418,7 @@ class Laser:
         self.target_geoms = np.asarray(target_geoms, dtype=np.int32)
         self.rng = rng
         self.azimuths, self.elevations = ray_grid(config)
+        self.azimuths.flags.writeable = self.elevations.flags.writeable = False  # every scan's
         h, w = self.elevations.size, self.azimuths.size
         self._shape = (h, w)
         self.n_groups = max(1, min(int(n_groups), w)) if config.sweep else 1
@@ -680,6 +681,12 @@ class Laser:
             max_range=cfg.max_range,
             fov=min(math.radians(cfg.fov_deg), 2 * math.pi),
         )
+        for a in (scan.origins, scan.ranges, scan.geom_ids, scan.target_mask, scan.times):
+            a.flags.writeable = False
+        # Valid by construction (shapes, unit directions, ranges >= 0 or inf or NaN, the
+        # grid's angles) once the poses it was cast from are finite.
+        if math.isfinite(self._heading) and np.isfinite(self._group_origins).all():
+            mark_scan_checked(scan)
         self.sense_seconds += perf_counter() - t0
         return scan
 

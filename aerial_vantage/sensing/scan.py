@@ -34,6 +34,26 @@ def mark_directions_checked(d: NDArray[np.float64]) -> None:
         _checked_directions = weakref.ref(d)
 
 
+_checked_scan: weakref.ref | None = None
+"""The last scan recorded by :func:`mark_scan_checked`."""
+
+
+def mark_scan_checked(scan: RangeScan) -> None:
+    """Record ``scan`` as valid by construction (the laser's), so that perception's checks
+    of it are skipped: only a scan whose arrays are all read-only, so that it stays as it
+    was made. Anything else is ignored and checked as usual."""
+    global _checked_scan
+    arrays = (scan.origins, scan.directions, scan.ranges, scan.geom_ids, scan.target_mask)
+    arrays += (scan.azimuths, scan.elevations, scan.times)
+    if all(isinstance(a, np.ndarray) and not a.flags.writeable for a in arrays):
+        _checked_scan = weakref.ref(scan)
+
+
+def scan_checked(scan: RangeScan) -> bool:
+    """Whether ``scan`` is the one :func:`mark_scan_checked` last recorded."""
+    return _checked_scan is not None and _checked_scan() is scan
+
+
 def _check_directions(d: NDArray[np.float64]) -> None:
     """``ValueError`` unless every row of ``d`` (..., 3) is a finite unit vector."""
     global _checked_directions
