@@ -12,6 +12,12 @@ from numpy.typing import NDArray
 from aerial_vantage.sensing.laser import GroundPlane
 from aerial_vantage.sensing.prism_caster import PrismBoxes
 
+# Geom types as plain ints: an array compared with MuJoCo's enum objects is compared
+# element by element in Python (0.1 s for 100,000 geoms).
+_PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
+_HFIELD = int(mujoco.mjtGeom.mjGEOM_HFIELD)
+_BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
+
 
 def geomgroup(*groups: int) -> NDArray[np.uint8]:
     """A MuJoCo geomgroup mask that includes exactly ``groups``."""
@@ -84,12 +90,7 @@ class MujocoRayCaster:
         spare = np.flatnonzero(self.groups == 0)
         self._spare_group = int(spare[-1]) if spare.size else None
         kind = model.geom_type[cast]
-        self._sector_geoms = cast[
-            fixed
-            & ~moving_geom
-            & (kind != mujoco.mjtGeom.mjGEOM_PLANE)
-            & (kind != mujoco.mjtGeom.mjGEOM_HFIELD)
-        ]
+        self._sector_geoms = cast[fixed & ~moving_geom & (kind != _PLANE) & (kind != _HFIELD)]
         self.static_geoms = self._sector_geoms
         """Ids of the static geoms but planes and height fields (those of the city)."""
         self._footprints: _Footprints | None = None  # from the first sector cast's MjData
@@ -218,7 +219,7 @@ class _Footprints:
         self.groups = model.geom_group[self.ids].copy()
         rot = data.geom_xmat[self.ids].reshape(-1, 3, 3)
         size = model.geom_size[self.ids]
-        box = (model.geom_type[self.ids] == mujoco.mjtGeom.mjGEOM_BOX) & (rot[:, 2, 2] == 1.0)
+        box = (model.geom_type[self.ids] == _BOX) & (rot[:, 2, 2] == 1.0)
         # half sides along the in-plane axes (the box's, or the world's)
         rbound = model.geom_rbound[self.ids]
         hx = np.where(box, size[:, 0], rbound)
@@ -283,7 +284,7 @@ def prism_boxes(model: mujoco.MjModel, data: mujoco.MjData, ids: NDArray[np.int6
     rot = data.geom_xmat[ids].reshape(-1, 3, 3)
     # A rotation about z only: the z axis is the world's (its cos^2 + sin^2 may round off 1).
     level = np.all(rot[:, 2, :2] == 0.0, axis=1) & np.all(rot[:, :2, 2] == 0.0, axis=1)
-    upright = (model.geom_type[ids] == mujoco.mjtGeom.mjGEOM_BOX) & level
+    upright = (model.geom_type[ids] == _BOX) & level
     upright &= np.abs(rot[:, 2, 2] - 1.0) <= 1e-12
     if not upright.all():
         raise ValueError(f"prism_boxes: geom {int(ids[~upright][0])} is not a box standing upright")
@@ -302,7 +303,7 @@ def upright_boxes(model: mujoco.MjModel, ids: NDArray[np.int64]) -> bool:
     ids = np.asarray(ids, dtype=np.int64)
     quat = model.geom_quat[ids]
     return bool(
-        np.all(model.geom_type[ids] == mujoco.mjtGeom.mjGEOM_BOX)
+        np.all(model.geom_type[ids] == _BOX)
         and np.all(quat[:, 1:3] == 0.0)
         and np.all(model.body_weldid[model.geom_bodyid[ids]] == 0)
     )
@@ -334,7 +335,7 @@ def _ground_plane(model: mujoco.MjModel, cast: NDArray[np.int64]) -> GroundPlane
     """The ground among the ``cast`` geoms: a plane of the world body, facing up with its
     axes along the world's, alone in its group and first in MuJoCo's geom order (so that
     it wins ties, as in ``mj_multiRay``); else None."""
-    planes = cast[model.geom_type[cast] == mujoco.mjtGeom.mjGEOM_PLANE]
+    planes = cast[model.geom_type[cast] == _PLANE]
     if planes.size != 1 or int(planes[0]) != int(cast.min()):
         return None
     g = int(planes[0])
