@@ -14,7 +14,12 @@ from hypothesis import strategies as st
 from aerial_vantage.config import LaserConfig, bundled_worlds, load_world
 from aerial_vantage.experiment.bench import scaling_world
 from aerial_vantage.sensing.laser import GroundPlane, Laser
-from aerial_vantage.sensing.prism_caster import TREE_MIN_BOXES, PrismBoxes, PrismCaster
+from aerial_vantage.sensing.prism_caster import (
+    TREE_MIN_BOXES,
+    PrismBoxes,
+    PrismCaster,
+    prism_city,
+)
 from aerial_vantage.sim import Simulation
 
 # Off the worlds' round-number coordinates: a ray exactly through a box edge is a
@@ -175,7 +180,7 @@ def test_cast_prisms_matches_a_brute_force_slab_test(seed, groups):
     rng = np.random.default_rng(seed)
     boxes = _random_boxes(rng, int(rng.integers(1, 25)))
     cutoff = float(rng.choice([25.0, 1e3]))
-    caster = PrismCaster(_GroundOnly(), lambda: boxes, cutoff=cutoff)
+    caster = PrismCaster(_GroundOnly(), lambda: prism_city(boxes), cutoff=cutoff)
     config = LaserConfig(
         azimuth_resolution_deg=float(rng.choice([2.0, 3.7])),
         elevation_resolution_deg=float(rng.choice([2.0, 3.0])),
@@ -208,3 +213,57 @@ def test_cast_prisms_matches_a_brute_force_slab_test(seed, groups):
     np.testing.assert_allclose(each[hit, gid[hit]], t[hit], atol=1e-9, rtol=0)
     unique = np.count_nonzero(each[hit] <= t[hit, None] + 1e-9, axis=1) == 1
     np.testing.assert_array_equal(gid[hit][unique], each[hit][unique].argmin(axis=1))
+
+
+# ------------------------------------------------------------------ the ground-truth segment
+
+
+def test_segment_blocked_agrees_with_mj_ray_on_bundled_worlds():
+    """Random segments above the ground (some starting inside a building): blocked exactly
+    where MuJoCo's ray from a towards b hits a static geom before b."""
+    from aerial_vantage.sensing.prism_caster import segment_blocked
+    from aerial_vantage.sim.raycast import segment_clear
+    from aerial_vantage.sim.simulation import STATIC_GROUPS
+
+    rng = np.random.default_rng(5)
+    for name in ("urban_blocks", "maze", "city_grid", "office"):
+        sim = Simulation(load_world(name), backend="prism")
+        city = sim.caster.city
+        blocked = 0
+        for _ in range(150):
+            a = np.asarray(sim.sensor_position()) + rng.normal(0.0, [15.0, 15.0, 4.0])
+            b = a + rng.normal(0.0, [20.0, 20.0, 6.0])
+            a[2], b[2] = max(a[2], 0.2), max(b[2], 0.2)
+            truth = not segment_clear(sim.model, sim.data, a, b, STATIC_GROUPS)
+            assert segment_blocked(city, a, b) == truth, (name, a, b)
+            blocked += truth
+        assert 0 < blocked < 150, name
+
+
+def test_a_large_citys_line_of_sight_goes_to_the_prism_boxes(monkeypatch):
+    """From SEGMENT_PRISM_MIN boxes on, Simulation.segment_clear asks the prism city for a
+    segment above the ground (mj_ray is not called) and agrees with mj_ray; a segment
+    reaching the ground still goes to mj_ray."""
+    from aerial_vantage.sim import raycast, simulation
+
+    world = scaling_world(71)
+    assert len(world.buildings) >= simulation.SEGMENT_PRISM_MIN
+    sim = Simulation(world)
+    calls = []
+    real = raycast.segment_clear
+
+    def counting(*args):
+        calls.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(simulation, "segment_clear", counting)
+    rng = np.random.default_rng(2)
+    a0 = np.asarray(sim.sensor_position())
+    for _ in range(100):
+        a = a0 + rng.normal(0.0, [10.0, 10.0, 3.0])
+        b = a + rng.normal(0.0, [30.0, 30.0, 5.0])
+        a[2], b[2] = max(a[2], 0.3), max(b[2], 0.3)
+        assert sim.segment_clear(a, b) == real(sim.model, sim.data, a, b, simulation.STATIC_GROUPS)
+    assert not calls
+    sim.segment_clear(a0, np.array([a0[0], a0[1], -1.0]))
+    assert calls == [1]

@@ -238,6 +238,27 @@ def cast_prisms(
     return True
 
 
+class PrismCity(NamedTuple):
+    """Boxes and, from :data:`TREE_MIN_BOXES` of them on, an STRtree of their bounding
+    squares (``shapely``) that gathers the boxes near a sweep; read-only, so that casters
+    of the same city may share it."""
+
+    boxes: PrismBoxes
+    tree: object | None
+
+
+def prism_city(boxes: PrismBoxes) -> PrismCity:
+    """The :class:`PrismCity` of ``boxes``."""
+    if len(boxes) < TREE_MIN_BOXES:
+        return PrismCity(boxes, None)
+    import shapely
+
+    c, r = boxes.centre, boxes.rbound
+    return PrismCity(
+        boxes, shapely.STRtree(shapely.box(c[:, 0] - r, c[:, 1] - r, c[:, 0] + r, c[:, 1] + r))
+    )
+
+
 class PrismCaster:
     """The laser backend of a static city of upright boxes: :func:`cast_prisms` for the
     static city of a whole sweep, ``inner`` (MuJoCo's rays) for the moving bodies and for
@@ -248,15 +269,19 @@ class PrismCaster:
     inner : IntoCaster
         A caster whose static city does not move (``static_fixed``) and whose ``ground`` the
         laser intersects itself; it casts everything else.
-    boxes : callable
-        Returns the :class:`PrismBoxes` of every static geom ``inner`` casts but the ground,
-        called at the first sweep (when the geoms' poses are known).
+    city : callable
+        Returns the :func:`prism_city` of every static geom ``inner`` casts but the ground;
+        called at the first sweep (when the geoms' poses are known). Casters of the same
+        city may share one.
     cutoff : float
         ``inner``'s cutoff (m): boxes whose bounding sphere lies beyond it are left out.
     """
 
     def __init__(
-        self, inner: IntoCaster, boxes: Callable[[], PrismBoxes], cutoff: float = np.inf
+        self,
+        inner: IntoCaster,
+        city: Callable[[], PrismCity],
+        cutoff: float = np.inf,
     ) -> None:
         if not getattr(inner, "static_fixed", False):
             raise ValueError("PrismCaster: the inner caster's static city may move")
@@ -264,7 +289,7 @@ class PrismCaster:
         self.static_fixed = True
         self.ground: GroundPlane | None = inner.ground
         self.cutoff = float(cutoff)
-        self._boxes_fn = boxes
+        self._city = city
         self._boxes: PrismBoxes | None = None
         self._tree = None
         for name in ("moving_spheres", "cast_static_sectors"):  # optional, as inner has them
@@ -279,15 +304,13 @@ class PrismCaster:
     def boxes(self) -> PrismBoxes:
         """The static boxes (built at the first use)."""
         if self._boxes is None:
-            self._boxes = self._boxes_fn()
-            if len(self._boxes) >= TREE_MIN_BOXES:
-                import shapely
-
-                c, r = self._boxes.centre, self._boxes.rbound
-                self._tree = shapely.STRtree(
-                    shapely.box(c[:, 0] - r, c[:, 1] - r, c[:, 0] + r, c[:, 1] + r)
-                )
+            self._boxes, self._tree = self._city()
         return self._boxes
+
+    @property
+    def city(self) -> PrismCity:
+        """The static boxes and their index (built at the first use)."""
+        return PrismCity(self.boxes, self._tree)
 
     def cast(
         self, origin: NDArray[np.float64], directions: NDArray[np.float64]
@@ -330,3 +353,45 @@ class PrismCaster:
                 return True
         self.fallbacks += 1
         return False
+
+
+def segment_blocked(city: PrismCity, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
+    """Whether the segment ``a`` -> ``b`` (3,) meets a box of ``city`` before ``b``, as
+    ``mj_ray`` from ``a`` towards ``b`` would report it: the first hit nearer than ``b``
+    (from inside a box, its far side). The boxes whose bounding squares the segment's
+    footprint crosses are gathered from the city's STRtree (every box without one); a slab
+    test in each box's frame decides, box by box (they are a handful)."""
+    ax, ay, az = (float(v) for v in a)
+    dx, dy, dz = float(b[0]) - ax, float(b[1]) - ay, float(b[2]) - az
+    length = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if length < 1e-12:
+        return False
+    boxes = city.boxes
+    if city.tree is not None:
+        import shapely
+
+        line = shapely.linestrings([(ax, ay), (float(b[0]), float(b[1]))])
+        idx = city.tree.query(line, predicate="intersects").tolist()
+    else:
+        idx = range(len(boxes))
+    ux, uy, uz = dx / length, dy / length, dz / length
+    centre, axes, half = boxes.centre, boxes.axes, boxes.half
+    for i in idx:
+        cx, cy, cz = centre[i].tolist()
+        e_ux, e_uy, e_vx, e_vy = axes[i].tolist()
+        px, py, pz = ax - cx, ay - cy, az - cz
+        t_in, t_out = -math.inf, math.inf
+        for p, u, h in (
+            (px * e_ux + py * e_uy, ux * e_ux + uy * e_uy, float(half[i, 0])),
+            (px * e_vx + py * e_vy, ux * e_vx + uy * e_vy, float(half[i, 1])),
+            (pz, uz, float(half[i, 2])),
+        ):
+            if u == 0.0:
+                if abs(p) > h:
+                    t_in = math.inf  # parallel to the slab and outside it
+                continue
+            t1, t2 = (-h - p) / u, (h - p) / u
+            t_in, t_out = max(t_in, min(t1, t2)), min(t_out, max(t1, t2))
+        if t_in <= t_out and t_out >= 0.0 and (t_in if t_in >= 0.0 else t_out) < length:
+            return True
+    return False

@@ -30,7 +30,12 @@ from aerial_vantage.config import LaserConfig, WorldConfig
 from aerial_vantage.errors import UserError
 from aerial_vantage.sensing.embree_caster import HybridCaster, embree_available, embree_scene
 from aerial_vantage.sensing.laser import Laser, RayCaster
-from aerial_vantage.sensing.prism_caster import PrismCaster
+from aerial_vantage.sensing.prism_caster import (
+    PrismCaster,
+    PrismCity,
+    prism_city,
+    segment_blocked,
+)
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim.dynamics import DYNAMICS_MODES, VelocityController, clip_norm
 from aerial_vantage.sim.exposure import LocalOccluders, Occluders, exposure_depth
@@ -80,6 +85,13 @@ def choose_backend(
     return "prism"
 
 
+SEGMENT_PRISM_MIN = 5_000
+"""From this many static boxes, :meth:`Simulation.segment_clear` (the ground-truth line of
+sight) tests a segment against the prism backend's boxes near it: about 30 us whatever the
+city, where ``mj_ray``, which tests every geom, takes 24 us at 3,025 buildings, 151 at
+31,684 and 450 at 99,856."""
+
+
 WORLD_CACHE_SIZE = 2
 """How many worlds a process keeps compiled (the MuJoCo model, and the Embree scene of the
 static city once built) for the next :class:`Simulation` of the same world: a batch worker
@@ -89,11 +101,14 @@ none."""
 
 @dataclass
 class _Compiled:
-    """One world of the cache: its compiled model, and what the Embree backend built."""
+    """One world of the cache: its compiled model, and what the Embree and prism backends
+    built from it."""
 
     built: BuiltWorld
     embree: tuple | None = None
     """(vertices, faces, face_geom, scene) of the static city, once built."""
+    prism: PrismCity | None = None
+    """The prism backend's boxes and their index, once built."""
 
 
 _compiled: OrderedDict[bytes, _Compiled] = OrderedDict()
@@ -226,9 +241,13 @@ class Simulation:
             ids = inner.static_geoms
             if not (inner.static_fixed and upright_boxes(self.model, ids)):
                 raise UserError("laser backend 'prism' needs a static city of upright boxes")
-            return PrismCaster(
-                inner, functools.partial(prism_boxes, self.model, self.data, ids), cutoff
-            )
+
+            def city() -> PrismCity:  # built once per compiled world, at the first sweep
+                if self._compiled.prism is None:
+                    self._compiled.prism = prism_city(prism_boxes(self.model, self.data, ids))
+                return self._compiled.prism
+
+            return PrismCaster(inner, city, cutoff)
         if backend == "embree":
             if not embree_available():
                 raise UserError("laser backend 'embree' needs embreex: pip install embreex")
@@ -352,8 +371,25 @@ class Simulation:
     # ------------------------------------------------------------------ ground truth
 
     def segment_clear(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
-        """Ground truth: the segment a -> b meets no building, wall or the ground."""
+        """Ground truth: the segment a -> b meets no building, wall or the ground. In a city
+        of at least :data:`SEGMENT_PRISM_MIN` boxes cast by the prism backend, a segment
+        above the ground is tested against the boxes near it
+        (:func:`~aerial_vantage.sensing.prism_caster.segment_blocked`), not by ``mj_ray``."""
+        prism = self._segment_city
+        if prism is not None and min(float(a[2]), float(b[2])) > prism[1]:
+            return not segment_blocked(prism[0], a, b)
         return segment_clear(self.model, self.data, a, b, STATIC_GROUPS)
+
+    @functools.cached_property
+    def _segment_city(self) -> tuple[PrismCity, float] | None:
+        """The prism backend's city and the ground's height for :meth:`segment_clear`, or
+        None (``mj_ray`` for every segment)."""
+        caster = self.caster
+        ground = getattr(caster, "ground", None)
+        boxes = len(self.world.buildings) + len(self.world.walls)
+        if not isinstance(caster, PrismCaster) or ground is None or boxes < SEGMENT_PRISM_MIN:
+            return None
+        return caster.city, float(ground.z)
 
     def target_visible(self) -> bool:
         """Ground truth: the line of sight from the laser to the target's centre is clear of
