@@ -73,12 +73,13 @@ def choose_backend(
 
     ``"auto"`` is ``"prism"``: the static city cast analytically, a column of the sweep at
     a time (:mod:`aerial_vantage.sensing.prism_caster`), the helicopters by ``mj_multiRay``.
-    Measured here, sense ms per episode step with the default 32,760-ray laser in 20
-    groups, on the bench's generated cities (``bench.scaling_world``), prism / MuJoCo /
-    Embree: 100 buildings 1.54 / 2.50 / 4.07, 3,025 1.32 / 2.61 / 5.20, 10,000 1.30 / 3.38
-    / 5.27, 31,684 1.62 / 6.0 / 5.89, 99,856 1.80 / 13.4 / 6.16; on ``urban_blocks`` 1.5 /
-    2.55 / 3.5. The three give the same scans (prism and MuJoCo to 1e-13 m, Embree within
-    0.02 mm); ``aerial-vantage bench`` measures them all.
+    Measured here, sense ms per control step (the laser's whole work for a scan, the tracker
+    moving) with the default 32,760-ray laser in 20 groups, prism / MuJoCo / Embree:
+    ``urban_blocks`` 1.05 / 1.73 / 2.97, ``maze`` 1.66 / 4.76 / 7.35, and on the bench's
+    generated cities (``bench.scaling_world``) 100 buildings 1.13 / 2.13 / 3.75, 3,025 1.16
+    / 2.47 / 4.85, 31,684 1.29 / 5.56 / 5.34, 99,856 1.51 / 12.5 / 6.00. The three give the
+    same scans (prism and MuJoCo to 1e-13 m, Embree within 0.02 mm); ``aerial-vantage
+    bench`` measures them all.
     """
     if backend != "auto":
         return backend
