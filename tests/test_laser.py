@@ -308,6 +308,17 @@ def test_skipping_groups_that_cannot_see_the_target_changes_no_ray(target_offset
     assert sims[1].laser.groups_skipped == 0
 
 
+def _sector_rays_meeting(centre, radius, lo, width, elevations):
+    """Elevations (25 x 25,) of sampled rays of the sector, and which of them pass through
+    the sphere."""
+    az = np.linspace(lo, lo + width, 25)
+    el = np.linspace(*elevations, 25)
+    a, e = np.meshgrid(az, el)
+    d = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1).reshape(-1, 3)
+    along = d @ centre
+    return e.ravel(), (along > 0) & (centre @ centre - along**2 <= radius**2)
+
+
 @settings(max_examples=200, deadline=None)
 @given(
     st.floats(-30.0, 30.0),
@@ -323,12 +334,7 @@ def test_sector_bound_never_misses_a_ray_that_meets_the_sphere(x, y, z, radius, 
 
     centre = np.array([x, y, z])
     elevations = (-0.5, 0.3)
-    az = np.linspace(lo, lo + width, 25)
-    el = np.linspace(*elevations, 25)
-    a, e = np.meshgrid(az, el)
-    d = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1).reshape(-1, 3)
-    along = d @ centre
-    meets = (along > 0) & (centre @ centre - along**2 <= radius**2)
+    _, meets = _sector_rays_meeting(centre, radius, lo, width, elevations)
     if np.linalg.norm(centre) <= radius or meets.any():
         assert sector_may_meet(centre, radius, (lo, lo + width), elevations)
 
@@ -349,18 +355,13 @@ def test_sector_band_holds_every_ray_that_meets_the_sphere(x, y, z, radius, lo, 
 
     centre = np.array([x, y, z])
     elevations = (-0.5, 0.3)
-    az = np.linspace(lo, lo + width, 25)
-    el = np.linspace(*elevations, 25)
-    a, e = np.meshgrid(az, el)
-    d = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1).reshape(-1, 3)
-    along = d @ centre
-    meets = (along > 0) & (centre @ centre - along**2 <= radius**2)
+    e, meets = _sector_rays_meeting(centre, radius, lo, width, elevations)
     band = sector_band(centre, radius, (lo, lo + width), elevations)
     if np.linalg.norm(centre) <= radius:
         assert band == elevations
     if meets.any():
         assert band is not None
-        hit = e.ravel()[meets]
+        hit = e[meets]
         assert band[0] <= hit.min() and hit.max() <= band[1]
 
 

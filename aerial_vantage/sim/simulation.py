@@ -221,16 +221,8 @@ class Simulation:
     def _make_caster(self, backend: str) -> RayCaster:
         exclude = self._bid[TRACKER]
         cutoff = self.laser_config.max_range
-        if backend == "mujoco":
-            return MujocoRayCaster(
-                self.model,
-                self.data,
-                LASER_GROUPS,
-                exclude_body=exclude,
-                cutoff=cutoff,
-                moving_groups=(GROUP_HELI_VISUAL,),
-            )
-        if backend == "prism":
+        if backend in ("mujoco", "prism"):
+            # Everything the laser sees; the prism backend casts only the helicopters by it.
             inner = MujocoRayCaster(
                 self.model,
                 self.data,
@@ -239,6 +231,9 @@ class Simulation:
                 cutoff=cutoff,
                 moving_groups=(GROUP_HELI_VISUAL,),
             )
+        if backend == "mujoco":
+            return inner
+        if backend == "prism":
             ids = inner.static_geoms
             if not (inner.static_fixed and upright_boxes(self.model, ids)):
                 raise UserError("laser backend 'prism' needs a static city of upright boxes")
