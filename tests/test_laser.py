@@ -319,8 +319,7 @@ def _sector_rays_meeting(centre, radius, lo, width, elevations):
     return e.ravel(), (along > 0) & (centre @ centre - along**2 <= radius**2)
 
 
-@settings(max_examples=200, deadline=None)
-@given(
+_SPHERE_AND_SECTOR = given(
     st.floats(-30.0, 30.0),
     st.floats(-30.0, 30.0),
     st.floats(-10.0, 10.0),
@@ -328,6 +327,11 @@ def _sector_rays_meeting(centre, radius, lo, width, elevations):
     st.floats(-4.0, 4.0),
     st.floats(0.01, 1.0),
 )
+"""A sphere's centre (x, y, z) and radius, and a sector's first azimuth and width."""
+
+
+@settings(max_examples=200, deadline=None)
+@_SPHERE_AND_SECTOR
 def test_sector_bound_never_misses_a_ray_that_meets_the_sphere(x, y, z, radius, lo, width):
     """Sampled rays of the sector that pass through the sphere imply the bound says True."""
     from aerial_vantage.sensing.laser import sector_may_meet
@@ -340,14 +344,7 @@ def test_sector_bound_never_misses_a_ray_that_meets_the_sphere(x, y, z, radius, 
 
 
 @settings(max_examples=200, deadline=None)
-@given(
-    st.floats(-30.0, 30.0),
-    st.floats(-30.0, 30.0),
-    st.floats(-10.0, 10.0),
-    st.floats(0.05, 3.0),
-    st.floats(-4.0, 4.0),
-    st.floats(0.01, 1.0),
-)
+@_SPHERE_AND_SECTOR
 def test_sector_band_holds_every_ray_that_meets_the_sphere(x, y, z, radius, lo, width):
     """Sampled rays of the sector that pass through the sphere lie within the elevations
     the band gives (and there is a band)."""

@@ -594,7 +594,8 @@ class Laser:
         sector = (lo + self._heading, hi + self._heading)
         ox, oy, oz = origin.tolist()
         band = None
-        for (cx, cy, cz), r in zip(centres.tolist(), radii.tolist(), strict=True):
+        spheres = zip(np.asarray(centres).tolist(), np.asarray(radii).tolist(), strict=True)
+        for (cx, cy, cz), r in spheres:
             b = sector_band((cx - ox, cy - oy, cz - oz), r, sector, self._elevation_range)
             if b is not None:
                 band = b if band is None else (min(band[0], b[0]), max(band[1], b[1]))
@@ -606,17 +607,7 @@ class Laser:
     def _group_may_see_moving(self, k: int, origin: NDArray[np.float64]) -> bool:
         """False only if no ray of group ``k`` can meet a moving body's bounding sphere (a
         caster without bounds: always True)."""
-        if self._spheres is None:
-            return True
-        centres, radii = self._spheres()
-        lo, hi = self._group_azimuths[k]
-        sector = (lo + self._heading, hi + self._heading)
-        ox, oy, oz = np.asarray(origin, dtype=np.float64).tolist()
-        spheres = zip(np.asarray(centres).tolist(), np.asarray(radii).tolist(), strict=True)
-        for (cx, cy, cz), r in spheres:
-            if sector_may_meet((cx - ox, cy - oy, cz - oz), r, sector, self._elevation_range):
-                return True
-        return False
+        return self._group_moving_rows(k, origin) is not None
 
     def finish(self) -> RangeScan:
         """Apply the sensor model (limits, noise, dropouts) and return the scan."""
