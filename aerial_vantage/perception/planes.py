@@ -74,10 +74,13 @@ _CROSS_B = np.array([2, 0, 1])
 """Cyclic component orders of a cross product: (a x b)_i = a_{A_i} b_{B_i} - a_{B_i} b_{A_i}."""
 
 
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+def _cross(
+    a: NDArray[np.float64], b: NDArray[np.float64], out: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
     """Row-wise cross products of (n, 3) arrays, all components at once by a column
-    permutation (np.cross's axis handling, or one assignment per component, costs more)."""
-    out = a.take(_CROSS_A, axis=1) * b.take(_CROSS_B, axis=1)
+    permutation (np.cross's axis handling, or one assignment per component, costs more);
+    into ``out`` if given."""
+    out = np.multiply(a.take(_CROSS_A, axis=1), b.take(_CROSS_B, axis=1), out=out)
     out -= a.take(_CROSS_B, axis=1) * b.take(_CROSS_A, axis=1)
     return out
 
@@ -98,6 +101,15 @@ def _merge_labels(n: int, a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[n
             if np.array_equal(nxt, root):
                 break
             root = nxt
+
+
+def _label_image(img: NDArray[np.bool_], out: NDArray[np.int32], w: int) -> int:
+    """8-connected labels 1..n of the image ``img`` (flat, rows of ``w``) into ``out``
+    (flat, as long); returns n."""
+    if img.size == 0:
+        return 0
+    shape = (img.size // w, w)
+    return int(ndimage.label(img.reshape(shape), structure=_EIGHT, output=out.reshape(shape)))
 
 
 def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
@@ -169,16 +181,36 @@ def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
     cmap = keep_c.cumsum(axis=1)
     cmap -= 1
     px_img_col = cmap.ravel().take(px_layer * w + px_col)
-    stack = np.zeros((n_rows, int(cmap[:, -1].max()) + 1), dtype=bool)
-    stack[px_img_row, px_img_col] = True
-    lab, n = ndimage.label(stack, structure=_EIGHT)
-    chain = lab[px_img_row[:m], px_img_col[:m]]
+    # The stack in two images, labelled one after the other: layers 0-3 (far ray up or down:
+    # edges along the rows, wide and short) and layers 4-7 (CCW or CW: edges along the
+    # columns, tall and narrow). One image would be as wide as the first and as tall as
+    # both, and the labelling's cost is its area; the second image's labels follow the
+    # first's, as in one image.
+    n_rows_a = int(rmap[4 * (h + 1) - 1]) + 1
+    width = cmap[:, -1].reshape(2, 4).max(axis=1) + 1
+    w_a, w_b = int(width[0]), int(width[1])
+    size_a = n_rows_a * w_a
+    in_b = px_img_row >= n_rows_a
+    px_flat = px_img_row * np.where(in_b, w_b, w_a)
+    px_flat += px_img_col
+    px_flat += in_b * (size_a - n_rows_a * w_b)
+    img = np.zeros(size_a + (n_rows - n_rows_a) * w_b, dtype=bool)
+    img[px_flat] = True
+    lab = np.empty(img.size, dtype=np.int32)
+    n_a = _label_image(img[:size_a], lab[:size_a], w_a)
+    n = n_a + _label_image(img[size_a:], lab[size_a:], w_b)
+    px_lab = lab.take(px_flat)
+    px_lab += in_b * n_a
+    chain = px_lab[:m]
     if disc.wraps and w > 2:
-        # Column w-1 borders column 0: merge chains touching across the seam (an empty end
-        # column has shrunk into an empty neighbour, which holds no label to merge).
-        left = lab[:, 0]
-        row_layer = np.repeat(np.arange(n_layers), keep.sum(axis=1))
-        right = lab[np.arange(n_rows), cmap[:, w - 1].take(row_layer)]
+        # Column w-1 borders column 0: merge chains touching across the seam. The labels
+        # at column 0 and at column w-1 of each image row (0 where the ray is empty).
+        left = np.zeros(n_rows, dtype=px_lab.dtype)
+        right = np.zeros(n_rows, dtype=px_lab.dtype)
+        at = px_col == 0
+        left[px_img_row[at]] = px_lab[at]
+        at = px_col == w - 1
+        right[px_img_row[at]] = px_lab[at]
         a = np.concatenate([right[1:], right, right[:-1]])
         b = np.concatenate([left[:-1], left, left[1:]])
         pair = (a > 0) & (b > 0) & (a != b)
@@ -193,46 +225,46 @@ def label_chains(disc: Discontinuities) -> tuple[NDArray[np.intp], int]:
     return (chain - 1).astype(np.intp), int(n)
 
 
-_COV_PAIRS = (np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2]))
-"""The (a, b) entries of the upper triangle of a 3 x 3 covariance, row by row."""
+_COV_PAIRS = np.array([[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]])
+"""The (a, b) entries (2, 6) of the upper triangle of a 3 x 3 covariance, row by row."""
 _COV_FULL = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])
 """Where each of the 9 entries of the 3 x 3 covariance is in the upper triangle."""
-_COV_DIAG = np.array([0, 3, 5])
-"""Where the diagonal of the 3 x 3 covariance is in the upper triangle."""
 _SIX = np.arange(6)[:, None]
 """Column numbers 0..5 of the upper triangle, as a column for broadcasting."""
+_T_EXTREMES_START = np.array([[np.inf], [-np.inf]])
+"""Start values of a piece's smallest and largest t."""
 
 
 def _moments(
     X: NDArray[np.float64], seg: NDArray[np.intp], k: int
 ) -> tuple[
-    NDArray[np.float64],
+    NDArray[np.intp],
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.bool_],
 ]:
-    """Per-segment count (k,), mean (k, 3) and covariance (k, 3, 3) of the points X (n, 3),
-    the points relative to their segment's mean (n, 3), and which covariances are non-zero
-    and finite (k,) (the rows :func:`_principal_axis` decomposes).
+    """Per-segment count (k,) intp, mean (k, 3) and covariance (k, 3, 3) of the points
+    X (n, 3), the points relative to their segment's mean (n, 3), and which covariances are
+    non-zero and finite (k,) (the rows :func:`_principal_axis` decomposes).
 
     The per-segment sums are one ``bincount`` per moment over all columns at once, column
     by column (bin ``column * k + segment``): each sum is in the order of the rows, as a
     per-column ``bincount`` adds them. An empty segment has count 0, mean 0 and a zero
     covariance."""
-    cnt = np.bincount(seg, minlength=k).astype(np.float64)
-    safe = np.maximum(cnt, 1.0)
+    cnt = np.bincount(seg, minlength=k)
+    safe = np.maximum(cnt, 1)
     bins = seg + _SIX * k
     mean = (np.bincount(bins[:3].ravel(), X.T.ravel(), minlength=3 * k).reshape(3, k) / safe).T
     Y = X - mean.take(seg, axis=0)
-    YT = Y.T
-    products = YT.take(_COV_PAIRS[0], axis=0) * YT.take(_COV_PAIRS[1], axis=0)
+    ab = Y.T.take(_COV_PAIRS, axis=0)
+    products = ab[0] * ab[1]
     upper = np.bincount(bins.ravel(), products.ravel(), minlength=6 * k).reshape(6, k) / safe
     # A diagonal entry is a sum of squares: all three are 0 only if every product is (an
     # off-diagonal product of two numbers whose squares underflow underflows too), so the
-    # covariance is zero exactly when its diagonal is; NaN counts as non-zero, then as
-    # not finite.
-    good = upper.take(_COV_DIAG, axis=0).any(axis=0)
+    # covariance is zero exactly when its diagonal is -- when the diagonal's sum is, as the
+    # entries are not negative; NaN counts as non-zero, then as not finite.
+    good = (upper[0] + upper[3] + upper[5]) != 0
     if not math.isfinite(upper.sum()):
         good &= np.isfinite(upper).all(axis=0)
     return cnt, mean, upper.T.take(_COV_FULL, axis=1).reshape(k, 3, 3), Y, good
@@ -406,30 +438,32 @@ def split_chains(
         z = np.zeros((0, 3))
         return EdgeFit(seg, np.zeros(0, np.intp), z, z, np.zeros(0), np.zeros(0))
     V = P - o
-    tol_perp, tol_along = _tolerances(V, pixel_angle, config)
-    seg, ids, cnt, mean, ax, t_lo, t_hi, fin = _split_pieces(
-        V, tol_perp, tol_along, seg, int(seg.max()) + 1, config
+    seg, ids, cnt, mean, ax, t, fin = _split_pieces(
+        V, _tolerances(V, pixel_angle, config), seg, int(seg.max()) + 1, config
     )
     order, renumber = _by_id(ids, fin & (cnt > 0))
+    t = t.take(order, axis=1)
     return EdgeFit(
         renumber.take(seg),
-        cnt.take(order).astype(np.intp),
+        cnt.take(order),
         mean.take(order, axis=0),
         ax.take(order, axis=0),
-        t_lo.take(order),
-        t_hi.take(order),
+        t[0],
+        t[1],
     )
 
 
 def _tolerances(
     V: NDArray[np.float64], pixel_angle: float, config: PerceptionConfig
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Line tolerances (n,) out of G and within G of the points V (n, 3) relative to the
-    origin (m), as :func:`split_chains` states them."""
+) -> NDArray[np.float64]:
+    """Line tolerances (2, n) of the points V (n, 3) relative to the origin (m), out of G and
+    within G, as :func:`split_chains` states them (one array: the points' rows are taken
+    together)."""
     dist = _norm(V)
-    tol_perp = np.maximum(config.line_tol_abs, config.line_tol_px * pixel_angle * dist)
-    tol_along = np.maximum(config.jump_abs_tol, config.line_tol_along_rel * dist)
-    return tol_perp, tol_along
+    tol = np.empty((2, dist.size))
+    np.maximum(config.line_tol_abs, config.line_tol_px * pixel_angle * dist, out=tol[0])
+    np.maximum(config.jump_abs_tol, config.line_tol_along_rel * dist, out=tol[1])
+    return tol
 
 
 def _by_id(
@@ -447,15 +481,14 @@ def _by_id(
 
 def _split_pieces(
     V: NDArray[np.float64],
-    tol_perp: NDArray[np.float64],
-    tol_along: NDArray[np.float64],
+    tol: NDArray[np.float64],
     seg: NDArray[np.intp],
     k: int,
     config: PerceptionConfig,
     min_count: int = 0,
 ) -> tuple[NDArray, ...]:
     """:func:`split_chains` of the points V (m, 3) relative to the origin, with their
-    tolerances (m,) and chain labels 0..k-1 (m,), already checked; ``seg`` is overwritten.
+    tolerances (2, m) and chain labels 0..k-1 (m,), already checked; ``seg`` is overwritten.
 
     Every piece has an id: the chains 0..k-1, then each round's new pieces in the order of
     the pieces they split from. A round works on the undecided pieces, numbered 0..k-1 in
@@ -468,9 +501,11 @@ def _split_pieces(
     -------
     seg : (m,) intp
         Piece id of each point.
-    ids, cnt, mean, ax, t_lo, t_hi : (p,) intp, (p,) float64, (p, 3), (p, 3), (p,), (p,)
+    ids, cnt, mean, ax : (p,) intp, (p,) intp, (p, 3), (p, 3)
         Every piece of every round (a piece split in a round comes again in the next): its
         id, count and line, as in :class:`EdgeFit`.
+    t : (2, p) float64
+        Their ``t_lo`` and ``t_hi``.
     fin : (p,) bool
         Which of them are final: not split (empty pieces included).
     """
@@ -480,7 +515,7 @@ def _split_pieces(
     # The undecided points: their positions in V (``active``, None for all), their points
     # relative to the origin, their tolerances and their pieces' local numbers.
     active = None
-    X, tp, ta, s = V, tol_perp, tol_along, seg
+    X, tp, ta, s = V, tol[0], tol[1], seg
     done: list[tuple[NDArray, ...]] = []
     for round_ in range(config.max_split_rounds + 1):
         cnt, mean, cov, Y, nonzero = _moments(X, s, k)
@@ -499,15 +534,15 @@ def _split_pieces(
         bad &= cnt >= min_split
         if round_ == config.max_split_rounds:
             bad[:] = False
-        t_min = np.empty(k)
-        t_min.fill(np.inf)
-        t_max = np.empty(k)
-        t_max.fill(-np.inf)
+        # The smallest and the largest t of each piece (rows t_min, t_max).
+        t_ext = np.empty((2, k))
+        t_ext[:] = _T_EXTREMES_START
+        t_min, t_max = t_ext[0], t_ext[1]
         np.minimum.at(t_min, s, t)
         np.maximum.at(t_max, s, t)
         n_bad = np.count_nonzero(bad)
         # Every piece of the round, and which of them are finished (taken out at the end).
-        done.append((ids, cnt, mean, ax, t_min, t_max, ~bad))
+        done.append((ids, cnt, mean, ax, t_ext, ~bad))
         if n_bad == 0:
             break
         # Chord between the extreme points of each bent piece; split at the farthest point.
@@ -556,9 +591,15 @@ def _split_pieces(
         next_id += n_bad
         k = 2 * n_bad
         X, tp, ta, s = X_b, tp_b, ta_b, r_b + move * n_bad
+    ids, cnt, mean, ax, t, fin = zip(*done, strict=True)
     return (
         seg,
-        *(np.concatenate(c) for c in list(zip(*done, strict=True))),
+        np.concatenate(ids),
+        np.concatenate(cnt),
+        np.concatenate(mean),
+        np.concatenate(ax),
+        np.concatenate(t, axis=1),
+        np.concatenate(fin),
     )
 
 
@@ -643,10 +684,9 @@ def occlusion_planes(
         return OcclusionPlanes.empty(o)
     chains, n_chains = label_chains(disc)
     V = disc.point - o
-    tol_perp, tol_along = _tolerances(V, pixel_angle, config)
     # split_chains, without the pieces too small to become planes.
-    piece, ids, cnt, mean, axis, t_lo, t_hi, fin = _split_pieces(
-        V, tol_perp, tol_along, chains, n_chains, config, config.min_support
+    piece, ids, cnt, mean, axis, t, fin = _split_pieces(
+        V, _tolerances(V, pixel_angle, config), chains, n_chains, config, config.min_support
     )
     # Only pieces with enough support become planes.
     good, renumber = _by_id(ids, fin & (cnt >= config.min_support))
@@ -655,32 +695,39 @@ def occlusion_planes(
     k = good.size
     seg = renumber.take(piece)
     on = seg >= 0
-    cnt = cnt.take(good).astype(np.intp)
-    mean, axis = mean.take(good, axis=0), axis.take(good, axis=0)
-    e0 = mean + t_lo.take(good)[:, None] * axis
-    e1 = mean + t_hi.take(good)[:, None] * axis
+    cnt = cnt.take(good)
+    axis = axis.take(good, axis=0)
+    # The two ends e0, e1 of each B_e, stacked (2, k, 3) -- as are the other pairs of
+    # vectors below: one operation for both.
+    E = mean.take(good, axis=0) + t.take(good, axis=1)[:, :, None] * axis
 
-    # G through x and B_e; visible side: the far rays (which pass B_e) lie on +n_hat.
-    normal = _cross(e0, e1)
-    n_len = _norm(normal)
-    n_hat = normal / np.maximum(n_len, 1e-300)[:, None]
+    # G through x and B_e; visible side: the far rays (which pass B_e) lie on +n_hat. With
+    # the normal, the edge vector and their lengths.
+    G = np.empty_like(E)
+    _cross(E[0], E[1], out=G[0])
+    np.subtract(E[1], E[0], out=G[1])
+    norms = _norm(G)
+    n_len, length = norms[0], norms[1]
+    G_hat = G / np.maximum(norms, 1e-300)[:, :, None]
+    n_hat, p_dir = G_hat[0], G_hat[1]
     far_offset = (disc.far_direction - disc.near_direction).compress(on, axis=0)
-    seg_on = seg[on]
+    seg_on = seg.compress(on)
     side = np.bincount(
         seg_on, np.einsum("ij,ij->i", far_offset, n_hat.take(seg_on, axis=0)), minlength=k
     )
-    n_hat = np.where((side < 0)[:, None], -n_hat, n_hat)
+    # e0, e1, r_hat, n_hat, p_hat of every plane, in one array (5, k, 3).
+    F = np.empty((5, k, 3))
+    np.copyto(F[3], np.where((side < 0)[:, None], -n_hat, n_hat))
+    n_hat = F[3]
 
     # The frame (coordinates relative to x from here on).
-    edge = e1 - e0
-    length = _norm(edge)
-    p_dir = edge / np.maximum(length, 1e-300)[:, None]
+    e0, edge = E[0], G[1]
     foot = e0 - np.einsum("ij,ij->i", e0, p_dir)[:, None] * p_dir
     r_len = _norm(foot)
-    r_hat = foot / np.maximum(r_len, 1e-300)[:, None]
-    p_hat = _cross(n_hat, r_hat)
+    r_hat = np.divide(foot, np.maximum(r_len, 1e-300)[:, None], out=F[2])
+    p_hat = _cross(n_hat, r_hat, out=F[4])
     flip = np.einsum("ij,ij->i", edge, p_hat) < 0
-    e0, e1 = np.where(flip[:, None], e1, e0), np.where(flip[:, None], e0, e1)
+    np.copyto(F[:2], np.where(flip[:, None], E[::-1], E))
 
     keep = (
         (length >= config.min_edge_length)
@@ -689,9 +736,9 @@ def occlusion_planes(
         & (side != 0)
     )
     idx = keep.nonzero()[0]
-    idx = idx[(-cnt[idx]).argsort(kind="stable")]
-    e0, e1, r_hat, n_hat, p_hat = (x.take(idx, axis=0) for x in (e0, e1, r_hat, n_hat, p_hat))
-    cnt = cnt[idx]
+    idx = idx.take((-cnt.take(idx)).argsort(kind="stable"))
+    F = F.take(idx, axis=1)
+    cnt = cnt.take(idx)
 
     # One edge seen by both the azimuth and the elevation test gives two planes: a plane
     # whose edge lies in a better supported plane's G (ends within twice the angular
@@ -699,56 +746,52 @@ def occlusion_planes(
     # dropped, and the better plane is extended over it.
     q = len(idx)
     if q > 1:
+        n_hat = F[3]
         ii, jj = (n_hat @ n_hat.T >= _cos_sin_deg(config.duplicate_angle_deg)[0]).nonzero()
         upper = jj > ii  # each pair once, the better supported plane first
-        ii, jj = ii[upper], jj[upper]
+        ii, jj = ii.compress(upper), jj.compress(upper)
         if ii.size:
-            a0, a1, b0, b1 = (
-                x.take(k_, axis=0) for x, k_ in ((e0, ii), (e1, ii), (e0, jj), (e1, jj))
+            # The ends a0, a1 of the better plane's edge, b0, b1 of the other's.
+            a, b = F[:2].take(ii, axis=1), F[:2].take(jj, axis=1)
+            mid = 0.5 * (b[0] + b[1])
+            out = np.einsum("kij,ij->ki", b, n_hat.take(ii, axis=0))
+            np.abs(out, out=out)
+            tol = _tolerances(mid, pixel_angle, config)
+            same = (np.maximum(out[0], out[1]) <= 2.0 * tol[0]) & (
+                _point_segment_distance(mid, a[0], a[1]) <= tol[1]
             )
-            n_i = n_hat.take(ii, axis=0)
-            mid = 0.5 * (b0 + b1)
-            dist_mid = _norm(mid)
-            out = np.maximum(
-                np.abs(np.einsum("ij,ij->i", n_i, b0)), np.abs(np.einsum("ij,ij->i", n_i, b1))
-            )
-            same = (
-                out
-                <= 2.0
-                * np.maximum(config.line_tol_abs, config.line_tol_px * pixel_angle * dist_mid)
-            ) & (
-                _point_segment_distance(mid, a0, a1)
-                <= np.maximum(config.jump_abs_tol, config.line_tol_along_rel * dist_mid)
-            )
-            ii, jj, a0, b0, b1 = ii[same], jj[same], a0[same], b0[same], b1[same]
+            pair = same.nonzero()[0]
+            ii, jj = ii.take(pair), jj.take(pair)
             drop = np.zeros(q, dtype=bool)
             drop[jj] = True
-            ext = ~drop[ii]
+            ext = ~drop.take(ii)
             if ext.any():
-                ii, a0 = ii[ext], a0[ext]
-                p_i = p_hat.take(ii, axis=0)
-                lo = np.zeros(q)
-                hi = _norm(e1 - e0)
-                for end in (b0[ext], b1[ext]):
-                    s_ = np.einsum("ij,ij->i", end - a0, p_i)
-                    np.minimum.at(lo, ii, s_)
-                    np.maximum.at(hi, ii, s_)
-                e0, e1 = e0 + lo[:, None] * p_hat, e0 + hi[:, None] * p_hat
-            keep_ = ~drop
-            e0, e1, r_hat, n_hat, p_hat = (
-                x.compress(keep_, axis=0) for x in (e0, e1, r_hat, n_hat, p_hat)
-            )
-            cnt = cnt[keep_]
+                # The better plane's edge from e0 along p_hat, from lo to hi: over both
+                # ends of each plane it absorbs (b0's then b1's, in the order of the pairs).
+                pair, ii = pair.compress(ext), ii.compress(ext)
+                b = b.take(pair, axis=1)
+                b -= a[0].take(pair, axis=0)
+                s_ = np.einsum("kij,ij->ki", b, F[4].take(ii, axis=0)).ravel()
+                ii = np.concatenate((ii, ii))
+                lo_hi = np.zeros((2, q))
+                lo_hi[1] = _norm(F[1] - F[0])
+                np.minimum.at(lo_hi[0], ii, s_)
+                np.maximum.at(lo_hi[1], ii, s_)
+                F[:2] = F[0] + lo_hi[:, :, None] * F[4]
+            F = F.compress(~drop, axis=1)
+            cnt = cnt.compress(~drop)
 
+    edge_ends = o + F[:2]
+    far_ends = o + max_range * _unit(F[:2])
     return OcclusionPlanes(
         origin=o,
-        edge_start=o + e0,
-        edge_end=o + e1,
-        r_hat=r_hat,
-        n_hat=n_hat,
-        p_hat=p_hat,
-        far_start=o + max_range * _unit(e0),
-        far_end=o + max_range * _unit(e1),
-        kind=plane_kinds(n_hat, config.kind_tolerance_deg),
+        edge_start=edge_ends[0],
+        edge_end=edge_ends[1],
+        r_hat=F[2],
+        n_hat=F[3],
+        p_hat=F[4],
+        far_start=far_ends[0],
+        far_end=far_ends[1],
+        kind=plane_kinds(F[3], config.kind_tolerance_deg),
         support=cnt.astype(np.int32),
     )
