@@ -204,20 +204,21 @@ def _patch_points(
     planes: OcclusionPlanes, q: NDArray[np.float64], delta: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The patch's corners (edge_start, edge_end, far_end, far_start) and the point of B_e
-    nearest q, (n, 5, 3), and those points offset by ±δ along n_hat, (n, 10, 3).
+    nearest q, (5, n, 3), and those points offset by +δ and then -δ along n_hat, (10, n, 3).
 
     The nearest point of B_e stands in for the side where the patch comes closest to the
-    target, where its angular extent peaks between the corners.
+    target, where its angular extent peaks between the corners. Points come first so that
+    the reductions over them run over whole rows.
     """
     a, b = planes.edge_start, planes.edge_end
     ab = b - a
     s = np.einsum("ij,ij->i", q - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), TOL.length**2)
     nearest = a + s.clip(0.0, 1.0)[:, None] * ab
-    pts = np.concatenate([a, b, planes.far_end, planes.far_start, nearest], 1).reshape(-1, 5, 3)
-    off = delta * planes.n_hat[:, None, :]
-    out = np.empty((pts.shape[0], 10, 3))
-    np.add(pts, off, out=out[:, :5])
-    np.subtract(pts, off, out=out[:, 5:])
+    pts = np.concatenate([a, b, planes.far_end, planes.far_start, nearest]).reshape(5, *a.shape)
+    off = delta * planes.n_hat
+    out = np.empty((10, *a.shape))
+    np.add(pts, off, out=out[:5])
+    np.subtract(pts, off, out=out[5:])
     return pts, out
 
 
@@ -304,28 +305,43 @@ def patch_angles(planes: OcclusionPlanes, target: ArrayLike, delta: float) -> tu
     q = np.asarray(target, dtype=np.float64)
     if q.shape != (3,):
         raise ValueError(f"target must have shape (3,), got {q.shape}")
+    theta, phi = _patch_boxes(planes, q, delta)
+    return theta[0], theta[1], phi[0], phi[1]
+
+
+def _patch_boxes(
+    planes: OcclusionPlanes, q: NDArray[np.float64], delta: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`patch_angles` of a (3,) float64 q, its bounds stacked: θ = (θ1, θ2) and
+    φ = (φ1, φ2), each (2, n) float64."""
     corners, points = _patch_points(planes, q, delta)
-    rel = points - q
-    theta = np.arctan2(rel[..., 1], rel[..., 0])
-    phi = np.arctan2(np.hypot(rel[..., 0], rel[..., 1]), rel[..., 2])
-    centre = rel.sum(axis=1)
+    rel = points - q  # (10, n, 3)
+    x, y = rel[..., 0], rel[..., 1]
+    # the points' azimuths relative to the centre's and their zeniths side by side, so that
+    # one reduction each gives the lower and the upper bounds of both
+    angles = np.empty((2, *x.shape))
+    theta = np.arctan2(y, x)
+    np.arctan2(np.hypot(x, y), rel[..., 2], out=angles[1])  # φ
+    centre = rel.sum(axis=0)
     theta_c = np.arctan2(centre[:, 1], centre[:, 0])
-    dtheta = np.mod(theta - theta_c[:, None] + np.pi, _TWO_PI) - np.pi
-    theta1 = theta_c + dtheta.min(axis=1)
-    theta2 = theta_c + dtheta.max(axis=1)
-    phi1, phi2 = phi.min(axis=1), phi.max(axis=1)
+    theta -= theta_c
+    theta += np.pi
+    np.subtract(np.mod(theta, _TWO_PI, out=theta), np.pi, out=angles[0])
+    bounds = np.empty((2, 2, theta_c.shape[0]))  # [lower, upper][θ - θ_c, φ]
+    np.minimum.reduce(angles, axis=1, out=bounds[0])
+    np.maximum.reduce(angles, axis=1, out=bounds[1])
+    theta = theta_c + bounds[:, 0]
+    phi = bounds[:, 1]
     # a patch around a pole of the target's sphere spans wide azimuths; test only those
-    wide = (theta2 - theta1 > 0.5 * np.pi).nonzero()[0]
+    wide = (theta[1] - theta[0] > 0.5 * np.pi).nonzero()[0]
     if wide.size:
-        pole = np.zeros(theta1.shape, dtype=np.int8)
-        pole[wide] = _pole_crossing(planes, q, wide, corners[wide, :4])
+        pole = np.zeros(theta_c.shape, dtype=np.int8)
+        pole[wide] = _pole_crossing(planes, q, wide, corners[:4, wide].swapaxes(0, 1))
         if np.count_nonzero(pole):
             full = pole != 0
-            theta1 = np.where(full, -np.pi, theta1)
-            theta2 = np.where(full, np.pi, theta2)
-            phi1 = np.where(pole > 0, 0.0, phi1)
-            phi2 = np.where(pole < 0, np.pi, phi2)
-    return theta1, theta2, phi1, phi2
+            theta = np.where(full, [[-np.pi], [np.pi]], theta)
+            phi = np.stack([np.where(pole > 0, 0.0, phi[0]), np.where(pole < 0, np.pi, phi[1])])
+    return theta, phi
 
 
 def patch_distance(planes: OcclusionPlanes, target: ArrayLike) -> NDArray[np.float64]:
@@ -356,6 +372,21 @@ def box_probability(
     (n,) float64 in [0, 1].
     """
     return zenith_mass(phi1, phi2, model.phi_v, model.sigma) * azimuth_mass(theta1, theta2, model)
+
+
+def _box_mass(
+    theta: NDArray[np.float64], phi: NDArray[np.float64], model: HeadingModel
+) -> NDArray[np.float64]:
+    """:func:`box_probability` (eq. 5.12) of boxes with stacked bounds θ = (θ1, θ2) and
+    φ = (φ1, φ2), (2, n) float64: the same arithmetic, each step over both bounds at once."""
+    p = phi.clip(0.0, np.pi)  # zenith_mass
+    s = _SQRT2 * max(model.sigma, TOL.angle)
+    z = erf((np.pi - model.phi_v) / s) - erf(-model.phi_v / s)
+    e = erf((p - model.phi_v) / s)
+    zenith = ((e[1] - e[0]) / max(z, 1e-300)).clip(0.0, 1.0)
+    if model.azimuth == AZIMUTH_UNIFORM:  # azimuth_mass
+        return zenith * ((theta[1] - theta[0]).clip(0.0, _TWO_PI) / _TWO_PI)
+    return zenith * azimuth_mass(theta[0], theta[1], model)
 
 
 def range_probability(surface: RangeSurface, model: HeadingModel) -> float:
@@ -499,8 +530,7 @@ def escape_probabilities(
     raw = np.zeros(n)
     if n:
         with np.errstate(invalid="ignore"):
-            theta1, theta2, phi1, phi2 = patch_angles(planes, q, delta)
-            raw = box_probability(theta1, theta2, phi1, phi2, model)
+            raw = _box_mass(*_patch_boxes(planes, q, delta), model)
             dist = (
                 patch_distance(planes, q)
                 if distances is None
