@@ -19,6 +19,7 @@ the horizontal ring, its gap edges and obstacle vertices.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -126,6 +127,31 @@ class OcclusionPlanes:
             self.kind[index],
             self.support[index],
         )
+
+
+_PLANE_VECTORS = ("edge_start", "edge_end", "r_hat", "n_hat", "p_hat", "far_start", "far_end")
+"""The (n, 3) fields of :class:`OcclusionPlanes` that a tracker's plane check reads."""
+
+_checked_planes: weakref.ref | None = None
+"""The last planes recorded by :func:`mark_planes_checked`."""
+
+
+def mark_planes_checked(planes: OcclusionPlanes) -> None:
+    """Record ``planes`` as valid by construction (perception's: finite, with edges of at
+    least the minimum edge length and unit frames), so that the trackers' check of them
+    (:func:`~aerial_vantage.tracking.vantage3d.valid_planes`) is skipped: only planes whose
+    vector fields are all read-only, so that they stay as they were made. Anything else is
+    ignored and checked as usual; so are planes derived from them (``subset``,
+    ``dataclasses.replace``), which are new objects. The origin is always checked."""
+    global _checked_planes
+    arrays = [getattr(planes, name) for name in _PLANE_VECTORS]
+    if all(isinstance(a, np.ndarray) and not a.flags.writeable for a in arrays):
+        _checked_planes = weakref.ref(planes)
+
+
+def planes_checked(planes: OcclusionPlanes) -> bool:
+    """Whether ``planes`` is the set :func:`mark_planes_checked` last recorded."""
+    return _checked_planes is not None and _checked_planes() is planes
 
 
 @dataclass(frozen=True, eq=False)

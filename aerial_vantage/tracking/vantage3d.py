@@ -99,6 +99,7 @@ from aerial_vantage.perception.scene import (
     PLANE_VERTICAL,
     LocalScene,
     OcclusionPlanes,
+    planes_checked,
 )
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, TrackerOutput
 from aerial_vantage.tracking.constraints import (
@@ -547,8 +548,11 @@ def plane_geometry(planes: OcclusionPlanes, target: ArrayLike, eta: float = 1.0)
     r_hat, n_hat, p_hat = planes.r_hat, planes.n_hat, planes.p_hat
     va, vb = planes.edge_start, planes.edge_end
     n = va.shape[0]
-    to_a = va - xr
-    r = np.maximum(_dot(to_a, r_hat), TOL.length)
+    # both ends of B_e, the O_v of edge_start's and of edge_end's O_e, stacked (2, n, 3) so
+    # that each row-wise product over them is one call
+    ends = np.concatenate([va, vb]).reshape(2, n, 3)
+    to_ab = ends - xr
+    r = np.maximum(_dot(to_ab[0], r_hat), TOL.length)
     rel = q - xr
     rho = r_hat @ rel
     e = n_hat @ rel
@@ -560,8 +564,8 @@ def plane_geometry(planes: OcclusionPlanes, target: ArrayLike, eta: float = 1.0)
     both = np.empty((5, 2, n))
     p_ab, d_ab, lam_ab, dp_ab, dist_ab = both[0], both[1], both[2], both[3], both[4]
     pa, pb = p_ab[0], p_ab[1]
-    pa[:] = _dot(to_a, p_hat)
-    np.maximum(_dot(vb - xr, p_hat), pa, out=pb)
+    np.einsum("kij,ij->ki", to_ab, p_hat, out=p_ab)
+    np.maximum(pb, pa, out=pb)
     np.hypot(r, p_ab, out=d_ab)
     pi_ab = pi - p_ab
     along, across = rp * p_ab, pi_ab * r
@@ -572,9 +576,8 @@ def plane_geometry(planes: OcclusionPlanes, target: ArrayLike, eta: float = 1.0)
     np.multiply(pi_ab, p_ab, out=dp_ab)
     dp_ab += rp * r
     dp_ab /= d_ab
-    qa, qb = q - va, q - vb
-    np.sqrt(_dot(qa, qa), out=dist_ab[0])
-    np.sqrt(_dot(qb, qb), out=dist_ab[1])
+    q_ab = q - ends
+    np.sqrt(np.einsum("kij,kij->ki", q_ab, q_ab), out=dist_ab)
     in_n = (rp > 0.0) & (lam_a <= 0.0) & (lam_b <= 0.0)
     in_l = (lam_ab > 0.0) & (dp_ab > 0.0)
     in_la, in_lb = in_l[0], in_l[1]
@@ -1515,9 +1518,15 @@ def fov_yaw_rate(scene: LocalScene, fov: float, gain: float) -> float:
 
 
 def valid_planes(planes: OcclusionPlanes) -> NDArray[np.bool_]:
-    """(n,) bool: planes with finite data and a non-degenerate edge and frame."""
+    """(n,) bool: planes with finite data and a non-degenerate edge and frame.
+
+    Planes that perception marked as valid by construction
+    (:func:`~aerial_vantage.perception.scene.mark_planes_checked`) are not checked again,
+    but for their origin."""
     if len(planes) == 0:
         return np.zeros(0, dtype=bool)
+    if planes_checked(planes):
+        return np.full(len(planes), all_finite(planes.origin))
     fields = (
         planes.edge_start,
         planes.edge_end,
