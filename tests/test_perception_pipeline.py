@@ -262,3 +262,29 @@ def test_deferred_scene_copies_and_pickles_with_its_3d_parts(raycast, city_boxes
         _same_volumetric(other, eager)
     with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
         Perception()(scan, state(scan), planar=True).nonsense  # noqa: B018
+
+
+@pytest.mark.parametrize("world", ["urban_blocks", "maze", "city_grid", "two_buildings"])
+def test_perceptions_planes_pass_the_trackers_check_they_skip(world):
+    """Perception's planes are frozen and marked valid by construction, so the trackers skip
+    their check: the check itself, run on an unmarked copy, accepts every one of them
+    (noisy scans with dropouts, the tracker climbing and turning)."""
+    from aerial_vantage.config import load_world
+    from aerial_vantage.perception.scene import planes_checked
+    from aerial_vantage.sim import Simulation
+    from aerial_vantage.tracking.vantage3d import valid_planes
+
+    base = Simulation(load_world(world), seed=1).laser_config
+    laser = dataclasses.replace(base, noise_sigma=0.02, dropout=0.01)
+    sim = Simulation(load_world(world), seed=1, laser=laser)
+    perception = Perception()
+    n_planes = 0
+    for k in range(6):
+        scan = sim.step(np.array([1.0, -0.5, 0.4]), 0.3)
+        scene = perception(scan, TrackerState(sim.body_position("tracker"), np.zeros(3), time=k))
+        planes = scene.planes
+        assert planes_checked(planes)
+        assert not planes.n_hat.flags.writeable
+        assert valid_planes(dataclasses.replace(planes)).all()
+        n_planes += len(planes)
+    assert n_planes > 0

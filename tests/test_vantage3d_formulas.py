@@ -317,7 +317,7 @@ def test_times_and_actions_are_finite_and_bounded(q, vt, half, speed):
     assert np.linalg.norm(acts.action[0]) <= speed + 1e-9
 
 
-def test_valid_planes_skips_only_marked_read_only_planes():
+def test_valid_planes_skips_only_the_marked_planes():
     from dataclasses import replace
 
     from aerial_vantage.perception.scene import mark_planes_checked, planes_checked
@@ -326,14 +326,14 @@ def test_valid_planes_skips_only_marked_read_only_planes():
     starts = np.array([[10.0, -2.0, 0.0], [10.0, 3.0, 0.0]])
     planes = planes_from_edges(np.zeros(3), starts, starts + [0.0, 0.0, 4.0], [20.0, 0.0, 0.0])
     bad = replace(planes, n_hat=planes.n_hat * [[1.0], [np.nan]])
-    mark_planes_checked(bad)  # writable arrays: not recorded, still checked
     assert not planes_checked(bad)
     assert valid_planes(bad).tolist() == [True, False]
-    for name in ("edge_start", "edge_end", "r_hat", "n_hat", "p_hat", "far_start", "far_end"):
-        getattr(bad, name).flags.writeable = False
     mark_planes_checked(bad)
     assert planes_checked(bad)
+    assert not bad.n_hat.flags.writeable  # frozen, so that they stay as marked
     assert valid_planes(bad).tolist() == [True, True]  # taken on trust, as perception's
     # planes derived from marked ones are new objects, checked again
     assert valid_planes(bad.subset([1])).tolist() == [False]
     assert valid_planes(replace(bad, support=bad.support)).tolist() == [True, False]
+    # the origin is always checked
+    assert valid_planes(replace(bad, origin=np.full(3, np.nan))).tolist() == [False, False]

@@ -137,15 +137,17 @@ _checked_planes: weakref.ref | None = None
 
 
 def mark_planes_checked(planes: OcclusionPlanes) -> None:
-    """Record ``planes`` as valid by construction (perception's: finite, with edges of at
-    least the minimum edge length and unit frames), so that the trackers' check of them
-    (:func:`~aerial_vantage.tracking.vantage3d.valid_planes`) is skipped: only planes whose
-    vector fields are all read-only, so that they stay as they were made. Anything else is
-    ignored and checked as usual; so are planes derived from them (``subset``,
-    ``dataclasses.replace``), which are new objects. The origin is always checked."""
+    """Freeze the vector fields of ``planes`` that its maker guarantees valid (perception's:
+    finite, with edges of at least the minimum edge length and unit frames) and record them,
+    so that the trackers' check (:func:`~aerial_vantage.tracking.vantage3d.valid_planes`) is
+    skipped: read-only, they stay as they were made. Planes derived from them (``subset``,
+    ``dataclasses.replace``) are new objects and checked as usual; the origin is always
+    checked. Planes whose fields are not NumPy arrays are not recorded."""
     global _checked_planes
     arrays = [getattr(planes, name) for name in _PLANE_VECTORS]
-    if all(isinstance(a, np.ndarray) and not a.flags.writeable for a in arrays):
+    if all(isinstance(a, np.ndarray) for a in arrays):
+        for a in arrays:
+            a.flags.writeable = False
         _checked_planes = weakref.ref(planes)
 
 
