@@ -167,17 +167,29 @@ def wraps_around(scan: RangeScan) -> bool:
 
 
 def _dot(u: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Row-wise dot products (m,) float64 of two (m, 3) float64 arrays.
+    """Row-wise dot products (..., m) float64 of two broadcastable (..., m, 3) float64 stacks.
 
     Summed as ``(x + z) + y``, the order of NumPy's ``einsum("ij,ij->i")`` (its SIMD
-    reduction of three lanes), in a third of its time on these few-thousand-row arrays. An
-    exact zero may come out as -0.0 where einsum gives +0.0; the callers only compare the
-    results with zero or divide them, so neither changes an answer.
+    reduction of three lanes), in a fraction of its time on these few-thousand-row arrays:
+    one product over the whole stack, then two sums of its strided columns. Stacking
+    several dot products that share an operand into one call saves calls. An exact zero
+    may come out as -0.0 where einsum gives +0.0; the callers only compare the results
+    with zero or divide them, so neither changes an answer.
     """
-    x = u[:, 0] * v[:, 0]
-    x += u[:, 2] * v[:, 2]
-    x += u[:, 1] * v[:, 1]
-    return x
+    x = u * v
+    s = x[..., 0] + x[..., 2]
+    s += x[..., 1]
+    return s
+
+
+def _rows(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``x`` (...) float64 repeated along a new last axis of 3: (..., 3) float64.
+
+    A product of a (..., 3) array with ``x[..., None]`` runs NumPy's inner loop once per
+    row of three; with this copy it runs once over the whole array, several times faster
+    at these sizes (same values).
+    """
+    return x.repeat(3).reshape(*x.shape, 3)
 
 
 def range_jump(
@@ -257,14 +269,15 @@ def _line_ray_range(
     origin: NDArray[np.float64],
     direction: NDArray[np.float64],
 ) -> NDArray[np.float64]:
-    """:func:`line_ray_range` on arrays already checked; call it under
-    ``np.errstate(divide="ignore", invalid="ignore")``."""
-    u = p_near - p_prev
-    w0 = p_near - origin
-    a = _dot(u, u)
-    b = _dot(u, direction)
-    d = _dot(u, w0)
-    e = _dot(direction, w0)
+    """:func:`line_ray_range` on arrays already checked, or on stacks (..., m, 3) of them
+    (giving (..., m)); call it under ``np.errstate(divide="ignore", invalid="ignore")``."""
+    # u = N - N' and w0 = N - origin in one stack: their four dot products in two calls.
+    uw = np.empty((2, *p_near.shape))
+    u, w0 = uw
+    np.subtract(p_near, p_prev, out=u)
+    np.subtract(p_near, origin, out=w0)
+    a, d = _dot(uw, u)
+    b, e = _dot(uw, direction)
     den = a - b * b
     ok = den > 1e-9 * np.maximum(a, 1e-300)
     # Where not ``ok`` (parallel) the quotients are meaningless, or inf or NaN: masked out.
@@ -282,26 +295,27 @@ def _line_ray_range(
 
 
 def surfaces_meet_between(
-    p_prev: NDArray[np.float64],
-    p_near: NDArray[np.float64],
-    p_far: NDArray[np.float64],
-    p_next: NDArray[np.float64],
+    p_outer: NDArray[np.float64],
+    p_inner: NDArray[np.float64],
     origin: NDArray[np.float64],
-    d_near: NDArray[np.float64],
-    d_far: NDArray[np.float64],
+    d_inner: NDArray[np.float64],
     tol: NDArray[np.float64],
 ) -> NDArray[np.bool_]:
     """Whether the near surface N' -> N, extended past N, and the far surface F' -> F,
     extended back past F, meet between the rays of N and F: a concave corner (a building's
     foot on the ground seen obliquely), not an occlusion.
 
+    The two sides come as stacks: each surface's two points in one call.
+
     Parameters
     ----------
-    p_prev, p_near, p_far, p_next : (m, 3) float64
-        N', N, F, F' (m).
+    p_outer : (2, m, 3) float64
+        N' and F' (m).
+    p_inner : (2, m, 3) float64
+        N and F (m).
     origin : (m, 3) float64
         Ray origin of N (m).
-    d_near, d_far : (m, 3) float64
+    d_inner : (2, m, 3) float64
         Unit directions of the rays of N and F.
     tol : (m,) float64
         Largest gap (m) between the two lines that still counts as meeting.
@@ -310,31 +324,41 @@ def surfaces_meet_between(
     -------
     (m,) bool
     """
-    u = p_near - p_prev
-    v = p_far - p_next
-    w0 = p_near - p_far
-    a = _dot(u, u)
-    b = _dot(u, v)
-    c = _dot(v, v)
-    d = _dot(u, w0)
-    e = _dot(v, w0)
-    den = a * c - b * b
-    ok = den > 1e-9 * np.maximum(a * c, 1e-300)
+    # The lines p = N + t u and q = F + s v, u = N - N' and v = F - F', and w0 = N - F in one
+    # stack: u and v against all three in one call (v.u is u.v).
+    uvw = np.empty((3, *origin.shape))
+    np.subtract(p_inner, p_outer, out=uvw[:2])
+    np.subtract(p_inner[0], p_inner[1], out=uvw[2])
+    dots = _dot(uvw[:2, None], uvw)  # (u.u, u.v, u.w0), (v.u, v.v, v.w0)
+    (a, b, d), (_, c, e) = dots
+    ac = a * c
+    den = ac - b * b
+    ok = den > 1e-9 * np.maximum(ac, 1e-300)
     safe = np.where(ok, den, 1.0)
-    t = (b * e - c * d) / safe
-    s = (a * e - b * d) / safe
-    p = p_near + t[:, None] * u
-    q = p_far + s[:, None] * v
-    pq = p - q
-    gap = np.sqrt(_dot(pq, pq))
+    # (t, s) = ((b, a) e - (c, b) d) / den, the closest points: (b, a) and (c, b) are rows
+    # of the dot products in the order (a, b, d, b, c, e).
+    rows = dots.reshape(6, -1)
+    ts = rows[1::-1] * e
+    ts -= rows[4:0:-3] * d
+    ts /= safe
+    pq = _rows(ts) * uvw[:2]
+    pq += p_inner  # p, q
+    p, q = pq
+    p_q = p - q
+    gap = np.sqrt(_dot(p_q, p_q))
     x = 0.5 * (p + q) - origin
     # x lies in the wedge between the two rays: x = alpha d_near + beta d_far (plus an
-    # out-of-plane part) with alpha, beta >= 0.
-    c = _dot(d_near, d_far)
-    xn = _dot(x, d_near)
-    xf = _dot(x, d_far)
-    between = (xn - c * xf >= 0) & (xf - c * xn >= 0)
-    return ok & (t >= 0) & (s >= 0) & (gap <= tol) & between
+    # out-of-plane part) with alpha, beta >= 0, i.e. x.d_near - c x.d_far and x.d_far -
+    # c x.d_near are both >= 0.
+    c = _dot(d_inner[0], d_inner[1])
+    x_d = _dot(x, d_inner)
+    x_d -= c * x_d[::-1]
+    meet = x_d >= 0
+    meet &= ts >= 0
+    meet = meet[0] & meet[1]
+    meet &= ok
+    meet &= gap <= tol
+    return meet
 
 
 class _TargetBridges(NamedTuple):
@@ -488,11 +512,11 @@ def _jump_pairs(
     bridges: _TargetBridges | None,
     wraps: bool,
     config: PerceptionConfig,
-) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.int8]]:
-    """Flat indices (a, b) of the neighbouring rays that pass the range threshold (test 1 of
-    the module), b following a along the image axis -- across a run of target rays if need
-    be --, and the direction code of b as seen from a (FAR_UP, FAR_CCW): first the pairs
-    along columns, then those along rows.
+) -> tuple[NDArray[np.intp], NDArray[np.int8]]:
+    """Flat indices (2, n) (a, b) of the neighbouring rays that pass the range threshold
+    (test 1 of the module), b following a along the image axis -- across a run of target
+    rays if need be --, and the direction code (n,) of b as seen from a (FAR_UP, FAR_CCW):
+    first the pairs along columns, then those along rows.
 
     The threshold compares effective ranges: hits as measured, no return as D_max, unknown
     rays (dropouts, target) NaN -- a NaN never passes it. ``bridges`` are the target's
@@ -502,7 +526,7 @@ def _jump_pairs(
     h, w = r.shape
     n_rays = h * w
     if n_rays == 0:
-        return np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, np.int8)
+        return np.zeros((2, 0), np.intp), np.zeros(0, np.int8)
     abs_tol, rel_tol = config.jump_abs_tol, config.jump_rel_tol
     flat = r.ravel()
     # Consecutive rays along an axis are ``step`` apart in the flat image (w along columns,
@@ -556,7 +580,7 @@ def _jump_pairs(
     np.maximum(lo, abs_tol, out=lo)
     jump = (d > lo).nonzero()[0]
     code = _AXIS_CODES.repeat((n0, n - n0))
-    return ab.take(jump), ab.take(jump + n), code.take(jump)
+    return ab.reshape(2, n).take(jump, axis=1), code.take(jump)
 
 
 _AXIS_CODES = np.array([FAR_UP, FAR_CCW], dtype=np.int8)
@@ -705,36 +729,36 @@ def find_discontinuities(
     # a division by zero only where a test is masked out (:func:`_line_ray_range`).
     with np.errstate(divide="ignore", invalid="ignore"):
         # Test 1 along rows (axis 0: FAR_UP / FAR_DOWN), then along columns (FAR_CCW / FAR_CW).
-        a, b, direction = _jump_pairs(r, no_return, unknown, D, bridges, wraps, config)
-        a_near = rf.take(a) < rf.take(b)
-        near, far = np.where(a_near, a, b), np.where(a_near, b, a)
-        direction += ~a_near  # the far ray before the near one: FAR_DOWN, FAR_CW
-        if config.ground_height is not None and near.size:
+        ab, direction = _jump_pairs(r, no_return, unknown, D, bridges, wraps, config)
+        r_ab = rf.take(ab)
+        a_near = r_ab[0] < r_ab[1]
+        if config.ground_height is not None and a_near.size:
             # Both rays end on the ground: one continuous surface (a plane has no occluding
             # edge between two neighbouring rays that both reach it). Decided by N and F
             # alone, so first: the tests below then run on fewer pairs.
             g, tol_g = config.ground_height, config.ground_tol
-            nf_z = np.concatenate([near, far])
-            z = rf.take(nf_z)
-            i_z = nf_z * 3
+            i_z = ab * 3
             i_z += 2  # the z component in the flat (h w 3) directions
-            z *= dirs_all.ravel().take(i_z)  # a no-return gives inf or NaN: not ground
-            z += origins_all[:, 2].take(column.take(nf_z))
+            z = dirs_all.ravel().take(i_z)
+            z *= r_ab  # a no-return gives inf or NaN: not ground
+            z += origins_all[:, 2].take(column.take(ab))
             z -= g
             np.abs(z, out=z)
             on_ground = z <= tol_g
-            off = ~(on_ground[: near.size] & on_ground[near.size :])
+            off = ~(on_ground[0] & on_ground[1])
             if not off.all():
-                near, far, direction = near[off], far[off], direction[off]
-        m = near.size
+                off = off.nonzero()[0]
+                ab, a_near, direction = ab.take(off, axis=1), a_near.take(off), direction.take(off)
+        nf = np.where(a_near, ab, ab[::-1])  # (near, far)
+        direction += ~a_near  # the far ray before the near one: FAR_DOWN, FAR_CW
+        m = a_near.size
 
         # N' and F': the next rays of the near and the far surface, away from each other
         # (N' one step from N against the direction code, F' one step from F along it) --
         # past target rays and a few dropouts. Both sides in one call.
         hit_f, unknown_f = hit.ravel(), unknown.ravel()
-        nf = np.concatenate([near, far])
         nb, has = _surface_neighbour(
-            nf,
+            nf.ravel(),
             np.concatenate([direction ^ 1, direction]),
             grid,
             bridges,
@@ -742,76 +766,64 @@ def find_discontinuities(
             unknown_f,
             hit_f,
         )
-        has_prev, has_next = has[:m], has[m:]
+        has = has.reshape(2, m)
+        has_prev, has_next = has
 
         # The rays of N', F', N, F (four blocks of m, gathered at once) and their points
         # p_p, p_q, p_n, p_f. A missing N' is put one metre in front of N along its ray, a
         # missing F' (or F without a return) at 2 and 1 m along its ray: their tests below
         # are masked out.
-        rays = np.concatenate([nb, nf])
-        origins = origins_all.take(column.take(rays), axis=0)
-        dirs = dirs_all.take(rays, axis=0)
-        ranges = rf.take(rays)
-        r_n, r_f = ranges[2 * m : 3 * m], ranges[3 * m :]
+        rays = np.concatenate([nb, nf.ravel()])
+        origins = origins_all.take(column.take(rays), axis=0).reshape(4, m, 3)
+        dirs = dirs_all.take(rays, axis=0).reshape(4, m, 3)
+        ranges = rf.take(rays).reshape(4, m)
+        r_n, r_f = ranges[2], ranges[3]
         has_next &= np.isfinite(r_f)
-        given = np.concatenate([has_prev, has_next, np.ones(m, dtype=bool), has_next])
-        scale = np.where(given, ranges, _FILL.repeat(m))
-        points = scale[:, None] * dirs
+        given = np.concatenate([has.ravel(), np.ones(m, dtype=bool), has_next])
+        scale = np.where(given, ranges.ravel(), _FILL.repeat(m))
+        points = _rows(scale.reshape(4, m)) * dirs
         points += origins
-        p_p, p_n = points[:m], points[2 * m : 3 * m]  # p_q, p_f: the other two blocks
-        o_n, o_f = origins[2 * m : 3 * m], origins[3 * m : 4 * m]
-        d_n, d_f = dirs[2 * m : 3 * m], dirs[3 * m : 4 * m]
-        np.copyto(p_p, p_n - d_n, where=~has_prev[:, None])
+        if not has_prev.all():
+            np.copyto(points[0], points[2] - dirs[2], where=~has_prev[:, None])
 
         # Test 2: does the near surface, extended past N, land on the far ray where F was
         # measured -- or the far surface, extended back past F, land on N -- or do the two
         # meet between the rays? Then the surface is continuous (seen at a grazing angle,
         # running on behind a shadow, or folding at a concave corner) and N is no edge. Both
-        # landings in one call: (N' -> N onto the ray of F; F' -> F onto the ray of N).
+        # landings in one call: (N' -> N onto the ray of F; F' -> F onto the ray of N), the
+        # rays (F, N) the blocks 3 and 2 backwards.
         tol = np.maximum(abs_tol, rel_tol * r_n)
-        s_fn = _line_ray_range(
-            points[: 2 * m],
-            points[2 * m :],
-            np.concatenate([o_f, o_n]),
-            np.concatenate([d_f, d_n]),
-        )
-        s_f, s_n = s_fn[:m], s_fn[m:]
-        forward = has_prev & (np.abs(np.minimum(s_f, D) - np.minimum(r_f, D)) <= tol)
-        backward = has_next & (np.abs(s_n - r_n) <= tol)
-        keep = ~(forward | backward)
+        s_fn = _line_ray_range(points[:2], points[2:], origins[3:1:-1], dirs[3:1:-1])
+        # |min(s_f, D) - min(r_f, D)| and |s_n - r_n| (inf leaves s_n and r_n as they are).
+        lim = np.array([[D], [np.inf]])
+        miss = np.minimum(s_fn, lim)
+        miss -= np.minimum(ranges[3:1:-1], lim)
+        np.abs(miss, out=miss)
+        lands = miss <= tol
+        lands &= has  # forward (from N'), backward (from F')
+        keep = ~(lands[0] | lands[1])
         both = (keep & has_prev & has_next).nonzero()[0]
         if both.size:
-            blocks = (both + (np.arange(4) * m)[:, None]).ravel()  # both in each block of m
-            pts = points.take(blocks, axis=0)
-            nb_ = both.size
-            d_nf = dirs.take(blocks[2 * nb_ :], axis=0)
             keep[both] = ~surfaces_meet_between(
-                pts[:nb_],
-                pts[2 * nb_ : 3 * nb_],
-                pts[3 * nb_ :],
-                pts[nb_ : 2 * nb_],
-                origins.take(blocks[2 * nb_ : 3 * nb_], axis=0),
-                d_nf[:nb_],
-                d_nf[nb_:],
+                points[:2].take(both, axis=1),
+                points[2:].take(both, axis=1),
+                origins[2].take(both, axis=0),
+                dirs[2:].take(both, axis=1),
                 tol.take(both),
             )
         kept = keep.nonzero()[0]
         k = kept.size
-        blocks = (kept + (np.arange(4) * m)[:, None]).ravel()  # kept in each block of m
-        near_far = nf.take(blocks[2 * k :] - 2 * m)
+        near_far = nf.take(kept, axis=1)
         direction = direction.take(kept)
-        r_pnf = ranges.take(blocks)
-        r_p, r_n, r_f = r_pnf[:k], r_pnf[2 * k : 3 * k], r_pnf[3 * k :]
-        pts = points.take(blocks[: 3 * k], axis=0)
-        p_p, p_n = pts[:k], pts[2 * k :]
-        o_n = origins.take(blocks[2 * k : 3 * k], axis=0)
-        d_nf = dirs.take(blocks[2 * k :], axis=0)
-        d_n, d_f = d_nf[:k], d_nf[k:]
+        r_p, _, r_n, r_f = ranges.take(kept, axis=1)
+        p_p, _, p_n = points[:3].take(kept, axis=1)
+        o_n = origins[2].take(kept, axis=0)
+        d_n, d_f = dirs[2:].take(kept, axis=1)
         has_prev = has_prev.take(kept)
 
         # Edge point: the near surface on the half-pixel ray between N and F.
         d_m = d_n + d_f
-        d_m /= np.maximum(np.sqrt(_dot(d_m, d_m)), 1e-12)[:, None]
+        d_m /= _rows(np.maximum(np.sqrt(_dot(d_m, d_m)), 1e-12))
         s_m = _line_ray_range(p_p, p_n, o_n, d_m)
         # Extend the near surface only where it runs on smoothly from N' to N (no range
         # jump from N' to N, the threshold of :func:`range_jump`).
@@ -826,13 +838,13 @@ def find_discontinuities(
     s_m = np.where(smooth, s_m, r_n)
     s_m = s_m.clip(r_n * (1.0 - config.refine_limit), r_n * (1.0 + config.refine_limit))
     np.minimum(s_m, r_f, out=s_m)
-    point = s_m[:, None] * d_m
+    point = _rows(s_m) * d_m
     point += o_n
 
     # (row, column) of N and F, both at once.
     cells = np.empty((2, k, 2), dtype=np.intp)
     if w:
-        np.divmod(near_far.reshape(2, k), w, out=(cells[:, :, 0], cells[:, :, 1]))
+        np.divmod(near_far, w, out=(cells[:, :, 0], cells[:, :, 1]))
     return Discontinuities(
         shape=(h, w),
         wraps=wraps,
