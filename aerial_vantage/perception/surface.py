@@ -66,8 +66,12 @@ def range_surface(
     if no_return is None:
         _, no_return, _ = ray_states(scan)
     k = config.direction_stride
-    sub = no_return[::k, ::k]
-    dirs = np.asarray(scan.directions, dtype=np.float64)[::k, ::k][sub]
+    h, w = no_return.shape
+    # The kept cells of the strided grid in row-major order, their rows taken from the flat
+    # directions: several times faster than a boolean index of the strided view.
+    ray, _ = _stride_grid(h, w, k)
+    flat = ray.take(no_return[::k, ::k].ravel().nonzero()[0])
+    dirs = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3).take(flat, axis=0)
     coverage = float(np.count_nonzero(no_return)) / no_return.size if no_return.size else 0.0
     return RangeSurface(
         mask=no_return,
@@ -96,10 +100,17 @@ def voxel_keys(points: NDArray[np.float64], voxel: float) -> NDArray[np.int64]:
     """
     q = points / voxel
     np.floor(q, out=q)
-    q = q.astype(np.int64)
-    # Column by column: an axis-0 reduction of an (n, 3) array is slow.
-    q0, q1, q2 = (q[:, c] - q[:, c].min() for c in range(3))
-    return (q0 * (int(q1.max()) + 1) + q1) * (int(q2.max()) + 1) + q2
+    # As (3, n), one row per axis: the reductions and the key then run over contiguous rows
+    # (an axis-0 reduction of an (n, 3) array is slow).
+    q = q.T.astype(np.int64, order="C")
+    q -= q.min(axis=1, keepdims=True)
+    q0, q1, q2 = q
+    n1, n2 = (int(x) + 1 for x in q[1:].max(axis=1))
+    key = q0 * n1
+    key += q1
+    key *= n2
+    key += q2
+    return key
 
 
 def check_voxel_input(points: NDArray[np.float64], voxel: float) -> NDArray[np.float64]:
@@ -139,7 +150,7 @@ def voxel_downsample(points: NDArray[np.float64], voxel: float) -> NDArray[np.fl
     first = np.empty(ks.size, dtype=bool)
     first[0] = True
     np.not_equal(ks[1:], ks[:-1], out=first[1:])
-    return p.take(order[first], axis=0)
+    return p.take(order.compress(first), axis=0)
 
 
 @functools.lru_cache(maxsize=8)
@@ -191,7 +202,9 @@ def obstacle_points(
     r = np.asarray(scan.ranges, dtype=np.float64).ravel().take(flat)
     # np.take: several times faster than fancy indexing for rows of an (n, 3) array.
     d = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3).take(flat, axis=0)
-    p = r[:, None] * d
+    # r repeated per component: a product with r[:, None] runs NumPy's inner loop once per
+    # row of three.
+    p = r.repeat(3).reshape(-1, 3) * d
     p += np.asarray(scan.origins, dtype=np.float64).take(column.take(cells), axis=0)
     p = voxel_downsample(p, config.voxel_size)
     if p.shape[0] > config.max_obstacle_points:
