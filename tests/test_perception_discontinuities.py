@@ -193,7 +193,7 @@ def _target_runs(target, axis, wraps):
     if idx.size == 0:
         return set()
     runs = _runs(idx, h, w, wraps)
-    last = np.where(runs.enter_last, runs.last, runs.after - 1)
+    last = np.where(runs.enter[1], runs.last, runs.after - 1)
     sel = (runs.own & (runs.along_rows == (axis == 1))).nonzero()[0]
     return set(
         zip(

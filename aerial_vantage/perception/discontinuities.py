@@ -385,28 +385,45 @@ class _Runs(NamedTuple):
     A run through the azimuth seam of a closed row is two entries: the part that ends at
     the last column stands for the whole run (entered forward at its first ray), the part
     at column 0 is no run of its own (entered backward at its last ray); both get the whole
-    run's ``length``, ``before`` and ``after``. A full closed row has no neighbours: it is
-    neither a run of its own nor entered.
+    run's ``length`` and ``around``. A full closed row has no neighbours: it is neither a
+    run of its own nor entered.
     """
 
     along_rows: NDArray[np.bool_]
     """(k,) whether the run lies within a row (axis 1) rather than a column (axis 0)."""
-    first: NDArray[np.intp]
-    """(k,) first target ray (lowest row of a column run, first column of a row run)."""
-    last: NDArray[np.intp]
-    """(k,) last target ray."""
-    before: NDArray[np.intp]
-    """(k,) the ray before the run along its axis, -1 if outside the image."""
-    after: NDArray[np.intp]
-    """(k,) the ray after the run, -1 if outside the image."""
+    n_columns: int
+    """Number of entries within columns (they come first)."""
+    ends: NDArray[np.intp]
+    """(2, k) first and last target ray (the first: lowest row of a column run, first
+    column of a row run)."""
+    index: NDArray[np.intp]
+    """(2, k) positions of the first and the last ray in the sorted target rays."""
+    around: NDArray[np.intp]
+    """(2, k) the ray before and the ray after the run along its axis, -1 if outside the
+    image."""
     length: NDArray[np.intp]
     """(k,) number of rays in the run."""
     own: NDArray[np.bool_]
     """(k,) whether the entry is a run of its own."""
-    enter_first: NDArray[np.bool_]
-    """(k,) whether a step forward (FAR_UP, FAR_CCW) enters the run at its first ray."""
-    enter_last: NDArray[np.bool_]
-    """(k,) whether a step backward (FAR_DOWN, FAR_CW) enters the run at its last ray."""
+    enter: NDArray[np.bool_]
+    """(2, k) whether a step forward (FAR_UP, FAR_CCW) enters the run at its first ray, and
+    whether a step backward (FAR_DOWN, FAR_CW) enters it at its last ray."""
+
+    @property
+    def first(self) -> NDArray[np.intp]:
+        return self.ends[0]
+
+    @property
+    def last(self) -> NDArray[np.intp]:
+        return self.ends[1]
+
+    @property
+    def before(self) -> NDArray[np.intp]:
+        return self.around[0]
+
+    @property
+    def after(self) -> NDArray[np.intp]:
+        return self.around[1]
 
 
 def _runs(target_rays: NDArray[np.intp], h: int, w: int, wraps: bool) -> _Runs:
@@ -416,12 +433,14 @@ def _runs(target_rays: NDArray[np.intp], h: int, w: int, wraps: bool) -> _Runs:
     Built from the target's few rays rather than from the whole image, both axes at once:
     the rays sorted line by line (columns, then rows); within a run consecutive rays are one
     stride apart (w in a column, 1 in a row, where the row's ray at column w - 1 ends it).
+    The rays around a run are one step from its ends (:func:`_neighbour_grid`), across the
+    seam of a closed row.
     """
     t = target_rays.size
     row, col = np.divmod(target_rays, w)
     by_col = col.argsort(kind="stable")  # within columns: by column, then row (row-major in)
-    ray = np.concatenate([target_rays.take(by_col), target_rays])
-    pos = np.concatenate([row.take(by_col), col])  # along the line (column, row)
+    slot = np.concatenate([by_col, np.arange(t)])  # each line slot's place in target_rays
+    ray = target_rays.take(slot)
     # row * (w + 1) + col: one apart within a row, two from its last column to the next row.
     key = ray.copy()
     key[t:] += row
@@ -431,39 +450,46 @@ def _runs(target_rays: NDArray[np.intp], h: int, w: int, wraps: bool) -> _Runs:
     np.not_equal(gap[t:], 1, out=brk[t + 1 :])
     brk[0] = brk[t] = True
     starts = brk.nonzero()[0]
-    ends = np.empty_like(starts)
-    ends[:-1] = starts[1:] - 1
-    ends[-1] = 2 * t - 1
+    k = starts.size
+    bounds = np.empty((2, k), dtype=np.intp)  # the slots of the first and the last ray
+    bounds[0] = starts
+    np.subtract(starts[1:], 1, out=bounds[1, :-1])
+    bounds[1, -1] = 2 * t - 1
     along_rows = starts >= t
-    first, last = ray.take(starts), ray.take(ends)
-    p0, p1 = pos.take(starts), pos.take(ends)
-    length = ends - starts
+    ends = ray.take(bounds)
+    length = bounds[1] - bounds[0]
     length += 1
-    stride = np.where(along_rows, 1, w)
-    n_last = np.where(along_rows, w - 1, h - 1)
-    before = np.where(p0 > 0, first - stride, -1)
-    after = np.where(p1 < n_last, last + stride, -1)
-    own = np.ones(starts.size, dtype=bool)
-    enter_first, enter_last = own.copy(), own.copy()
-    if wraps and (np.count_nonzero(col == 0) or np.count_nonzero(col == w - 1)):
-        li = first // w  # the row of a row run
+    # One step back from the first ray (FAR_DOWN, FAR_CW) and forward from the last (FAR_UP,
+    # FAR_CCW) along the run's axis.
+    step_ray, inside, _, column = _neighbour_grid(h, w, wraps)
+    at = along_rows * (2 * h * w)
+    at = ends + at
+    at[0] += h * w
+    around = step_ray.take(at)
+    np.putmask(around, ~inside.take(at), -1)
+    flags = np.ones((3, k), dtype=bool)
+    own, enter = flags[0], flags[1:]
+    if wraps and (col[by_col[0]] == 0 or col[by_col[-1]] == w - 1):  # a ray at the seam
         full = along_rows & (length == w)  # a full row has no neighbours
-        own[full] = enter_first[full] = enter_last[full] = False
-        head = (along_rows & (p0 == 0) & ~full).nonzero()[0]
-        tail = (along_rows & (p1 == w - 1) & ~full).nonzero()[0]
-        before[head] = li[head] * w + w - 1
-        after[tail] = li[tail] * w
+        flags[:, full] = False
+        around[:, full] = -1
+        li = ends[0] // w  # the row of a row run
+        first_col, last_col = column.take(ends)
+        head = (along_rows & (first_col == 0) & ~full).nonzero()[0]
+        tail = (along_rows & (last_col == w - 1) & ~full).nonzero()[0]
         # Per row the run at column 0 comes first and the run at w - 1 last: pair them.
-        k = np.searchsorted(li[tail], li[head])
-        k_ok = k < tail.size
+        i = np.searchsorted(li[tail], li[head])
+        i_ok = i < tail.size
         pair = np.zeros(head.size, dtype=bool)
-        pair[k_ok] = li[tail[k[k_ok]]] == li[head[k_ok]]
-        head, tail = head[pair], tail[k[pair]]
+        pair[i_ok] = li[tail[i[i_ok]]] == li[head[i_ok]]
+        head, tail = head[pair], tail[i[pair]]
         length[tail] += length[head]
         length[head] = length[tail]
-        after[tail], before[head] = after[head], before[tail]
-        own[head] = enter_first[head] = enter_last[tail] = False
-    return _Runs(along_rows, first, last, before, after, length, own, enter_first, enter_last)
+        around[1, tail], around[0, head] = around[1, head], around[0, tail]
+        own[head] = enter[0, head] = enter[1, tail] = False
+    return _Runs(
+        along_rows, int(along_rows.argmax()), ends, slot.take(bounds), around, length, own, enter
+    )
 
 
 def _target_bridges(
@@ -475,32 +501,27 @@ def _target_bridges(
     runs = _runs(target_rays, h, w, wraps)
     t = target_rays.size
     short = runs.length <= limit
-    # Stepping forward (FAR_UP, FAR_CCW) enters a run at its first ray, backward at its
-    # last: code 2 * axis + (0 forward, 1 backward), row 2 * axis (+ 1) of ``land``.
+    # Stepping forward (FAR_UP, FAR_CCW) enters a run at its first ray and lands after it,
+    # backward at its last and lands before it: code 2 * axis + (0 forward, 1 backward),
+    # row 2 * axis (+ 1) of ``land``.
     at = runs.along_rows * (2 * t)
-    land = np.full(4 * t, -1, dtype=np.intp)
-    land[at + np.searchsorted(target_rays, runs.first)] = np.where(
-        short & runs.enter_first, runs.after, -1
-    )
-    at += t
-    at += np.searchsorted(target_rays, runs.last)
-    land[at] = np.where(short & runs.enter_last, runs.before, -1)
-    bridged = short & runs.own
-    bridged &= runs.before >= 0
-    bridged &= runs.after >= 0
+    at = runs.index + at
+    at[1] += t
+    land = np.empty(4 * t, dtype=np.intp)
+    land.fill(-1)
+    land[at] = np.where(runs.enter & short, runs.around[::-1], -1)
+    bridged = runs.around >= 0
+    bridged = bridged[0] & bridged[1]
+    bridged &= short
+    bridged &= runs.own
     bridged = bridged.nonzero()[0]
-    # Column runs come first.
-    n_cols = int(bridged.searchsorted(runs.along_rows.size - np.count_nonzero(runs.along_rows)))
+    n_cols = int(bridged.searchsorted(runs.n_columns))  # column runs come first
     in_cols = bridged[:n_cols]
-    in_cols = in_cols[runs.first.take(in_cols).argsort()]  # in the order of first rays
-    in_rows = bridged[n_cols:]
+    in_cols = in_cols.take(runs.first.take(in_cols).argsort())  # in the order of first rays
+    before_c, after_c = runs.around.take(in_cols, axis=1)
+    before_r, after_r = runs.around.take(bridged[n_cols:], axis=1)
     return _TargetBridges(
-        target_rays,
-        land.reshape(4, t),
-        (
-            (runs.before.take(in_cols), runs.after.take(in_cols)),
-            (runs.before.take(in_rows), runs.after.take(in_rows)),
-        ),
+        target_rays, land.reshape(4, t), ((before_c, after_c), (before_r, after_r))
     )
 
 
