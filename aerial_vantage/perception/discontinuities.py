@@ -550,23 +550,19 @@ def _jump_pairs(
         return np.zeros((2, 0), np.intp), np.zeros(0, np.int8)
     abs_tol, rel_tol = config.jump_abs_tol, config.jump_rel_tol
     flat = r.ravel()
-    # Consecutive rays along an axis are ``step`` apart in the flat image (w along columns,
-    # 1 along rows): both axes' differences in one buffer, the rows' from offset ``o``, so
-    # that one pass over it finds the candidates. The pair from the end of one row to the
-    # start of the next is not a neighbour pair: its slot is zeroed. Over the whole image
-    # only the measured |ra - rb| > abs_tol is tested, which every jump of the effective
-    # ranges passes (a no return is farther than D_max, an unknown ray is never a jump);
-    # the full threshold then on those few candidates.
-    o = n_rays - w
-    diff = np.empty(o + n_rays)
-    np.subtract(flat[:-w], flat[w:], out=diff[:o])
-    np.subtract(flat[:-1], flat[1:], out=diff[o : o + n_rays - 1])
-    diff[o + w - 1 :: w] = 0.0
-    np.abs(diff, out=diff)
-    cand = (diff > abs_tol).nonzero()[0]
-    split = int(cand.searchsorted(o))
-    a0 = cand[:split]
-    a1 = cand[split:] - o
+    # Consecutive rays along an axis are w apart in the flat image along columns and 1 apart
+    # along rows, where the pair from the end of one row to the start of the next is no
+    # neighbour pair (its difference is zeroed). Over the whole image only the measured
+    # |ra - rb| > abs_tol is tested, which every jump of the effective ranges passes (a no
+    # return is farther than D_max, an unknown ray is never a jump); the full threshold then
+    # on those few candidates. One axis at a time: each pass then stays in cache.
+    d0 = np.subtract(flat[:-w], flat[w:])
+    np.abs(d0, out=d0)
+    a0 = (d0 > abs_tol).nonzero()[0]
+    d1 = np.subtract(flat[:-1], flat[1:])
+    d1[w - 1 :: w] = 0.0
+    np.abs(d1, out=d1)
+    a1 = (d1 > abs_tol).nonzero()[0]
     a_l, b_l = [a0], [a0 + w]
     n0 = a0.size
     if bridges is not None:
@@ -622,6 +618,14 @@ def _seam(h: int, w: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     for x in (first, last):
         x.flags.writeable = False
     return last, first
+
+
+@functools.lru_cache(maxsize=8)
+def _cells(h: int, w: int) -> NDArray[np.intp]:
+    """(h w, 2) (row, column) of each ray, by flat index (cached per grid)."""
+    cells = np.stack(np.divmod(np.arange(h * w), max(w, 1)), axis=-1)
+    cells.flags.writeable = False
+    return cells
 
 
 @functools.lru_cache(maxsize=8)
@@ -753,6 +757,8 @@ def find_discontinuities(
         ab, direction = _jump_pairs(r, no_return, unknown, D, bridges, wraps, config)
         r_ab = rf.take(ab)
         a_near = r_ab[0] < r_ab[1]
+        nf = np.where(a_near, ab, ab[::-1])  # (near, far)
+        direction += ~a_near  # the far ray before the near one: FAR_DOWN, FAR_CW
         if config.ground_height is not None and a_near.size:
             # Both rays end on the ground: one continuous surface (a plane has no occluding
             # edge between two neighbouring rays that both reach it). Decided by N and F
@@ -769,10 +775,8 @@ def find_discontinuities(
             off = ~(on_ground[0] & on_ground[1])
             if not off.all():
                 off = off.nonzero()[0]
-                ab, a_near, direction = ab.take(off, axis=1), a_near.take(off), direction.take(off)
-        nf = np.where(a_near, ab, ab[::-1])  # (near, far)
-        direction += ~a_near  # the far ray before the near one: FAR_DOWN, FAR_CW
-        m = a_near.size
+                nf, direction = nf.take(off, axis=1), direction.take(off)
+        m = direction.size
 
         # N' and F': the next rays of the near and the far surface, away from each other
         # (N' one step from N against the direction code, F' one step from F along it) --
@@ -833,7 +837,6 @@ def find_discontinuities(
                 tol.take(both),
             )
         kept = keep.nonzero()[0]
-        k = kept.size
         near_far = nf.take(kept, axis=1)
         direction = direction.take(kept)
         r_p, _, r_n, r_f = ranges.take(kept, axis=1)
@@ -862,10 +865,7 @@ def find_discontinuities(
     point = _rows(s_m) * d_m
     point += o_n
 
-    # (row, column) of N and F, both at once.
-    cells = np.empty((2, k, 2), dtype=np.intp)
-    if w:
-        np.divmod(near_far, w, out=(cells[:, :, 0], cells[:, :, 1]))
+    cells = _cells(h, w).take(near_far, axis=0)  # (row, column) of N and F, both at once
     return Discontinuities(
         shape=(h, w),
         wraps=wraps,
