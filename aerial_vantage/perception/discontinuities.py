@@ -172,9 +172,10 @@ def _dot(u: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
     Summed as ``(x + z) + y``, the order of NumPy's ``einsum("ij,ij->i")`` (its SIMD
     reduction of three lanes), in a fraction of its time on these few-thousand-row arrays:
     one product over the whole stack, then two sums of its strided columns. Stacking
-    several dot products that share an operand into one call saves calls. An exact zero
-    may come out as -0.0 where einsum gives +0.0; the callers only compare the results
-    with zero or divide them, so neither changes an answer.
+    several dot products that share an operand into one call saves calls on small stacks
+    (on large ones the stacked product's temporary costs more in cache than the calls
+    save). An exact zero may come out as -0.0 where einsum gives +0.0; the callers only
+    compare the results with zero or divide them, so neither changes an answer.
     """
     x = u * v
     s = x[..., 0] + x[..., 2]
@@ -271,13 +272,12 @@ def _line_ray_range(
 ) -> NDArray[np.float64]:
     """:func:`line_ray_range` on arrays already checked, or on stacks (..., m, 3) of them
     (giving (..., m)); call it under ``np.errstate(divide="ignore", invalid="ignore")``."""
-    # u = N - N' and w0 = N - origin in one stack: their four dot products in two calls.
-    uw = np.empty((2, *p_near.shape))
-    u, w0 = uw
-    np.subtract(p_near, p_prev, out=u)
-    np.subtract(p_near, origin, out=w0)
-    a, d = _dot(uw, u)
-    b, e = _dot(uw, direction)
+    u = p_near - p_prev
+    w0 = p_near - origin
+    a = _dot(u, u)
+    b = _dot(u, direction)
+    d = _dot(u, w0)
+    e = _dot(direction, w0)
     den = a - b * b
     ok = den > 1e-9 * np.maximum(a, 1e-300)
     # Where not ``ok`` (parallel) the quotients are meaningless, or inf or NaN: masked out.
@@ -411,18 +411,22 @@ class _Runs(NamedTuple):
 
     @property
     def first(self) -> NDArray[np.intp]:
+        """(k,) first target ray."""
         return self.ends[0]
 
     @property
     def last(self) -> NDArray[np.intp]:
+        """(k,) last target ray."""
         return self.ends[1]
 
     @property
     def before(self) -> NDArray[np.intp]:
+        """(k,) the ray before the run, -1 if outside the image."""
         return self.around[0]
 
     @property
     def after(self) -> NDArray[np.intp]:
+        """(k,) the ray after the run, -1 if outside the image."""
         return self.around[1]
 
 
