@@ -833,9 +833,10 @@ def find_discontinuities(
         keep = ~(lands[0] | lands[1])
         both = (keep & has_prev & has_next).nonzero()[0]
         if both.size:
+            pts = points.take(both, axis=1)
             keep[both] = ~surfaces_meet_between(
-                points[:2].take(both, axis=1),
-                points[2:].take(both, axis=1),
+                pts[:2],
+                pts[2:],
                 origins[2].take(both, axis=0),
                 dirs[2:].take(both, axis=1),
                 tol.take(both),
