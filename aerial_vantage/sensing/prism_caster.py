@@ -9,9 +9,10 @@ elevation e meets the rectangle exactly when tan e lies between the slopes z / s
 corners, and enters it at ``t = max(s_a / cos e, z-slab entry)``. So the sweep costs one 2-D
 test per (column, box) pair whose footprint the column's azimuth can cross, and one distance
 per (ray, box) the box covers, instead of one 3-D test per (ray, geom) as in
-``mj_multiRay``. Measured in ``urban_blocks`` episodes, the static city of a sweep costs
-0.84 ms against 1.90 for MuJoCo's sector casts; at 99,856 buildings a sweep costs 1.56 ms
-(MuJoCo about 14, Embree 6.2), as only the boxes near the sweep are gathered, from an
+``mj_multiRay``. That pass is compiled (:mod:`~aerial_vantage.sensing.prism_kernel`).
+Measured in ``urban_blocks`` episodes, the static city of a sweep costs 0.18 ms (0.66 as
+NumPy array operations; MuJoCo's sector casts 1.90); a whole sweep at 99,856 buildings 0.99
+ms (MuJoCo 12.6, Embree 5.6), as only the boxes near the sweep are gathered, from an
 STRtree.
 
 Symbols (per column j, box b, row i)
@@ -73,21 +74,6 @@ _INF_BITS = int(np.array(np.inf).view(np.int64))
 """The bits of +inf as an int64 (zero mantissa)."""
 
 
-def _no_hits(dist: NDArray[np.float64], geom: NDArray[np.int32]) -> bool:
-    """Fill the buffers with misses (inf, -1); True."""
-    dist.fill(np.inf)
-    geom.fill(-1)
-    return True
-
-
-def _ranges(first: NDArray[np.intp], count: NDArray[np.intp]) -> tuple[NDArray, NDArray]:
-    """For runs ``first[p] .. first[p] + count[p] - 1`` laid end to end: each element's run
-    (E,) and its value (E,)."""
-    run = np.repeat(np.arange(count.size), count)
-    value = np.arange(run.size) + np.repeat(first - (np.cumsum(count) - count), count)
-    return run, value
-
-
 def cast_prisms(
     boxes: PrismBoxes,
     origins: NDArray[np.float64],
@@ -109,133 +95,53 @@ def cast_prisms(
 
     Returns False, the buffers undefined, if an origin lies inside (or on) a box, where
     ``mj_multiRay`` reports the box's far side.
+
+    The pass itself is compiled (:func:`~aerial_vantage.sensing.prism_kernel.sweep`,
+    numba): as NumPy array operations it cost several times more, mostly in laying out the
+    few (ray, box) elements of each (column, box) pair.
     """
-    h = grid.row_cos.size
     if not len(boxes):
-        return _no_hits(dist, geom)
+        dist.fill(np.inf)
+        geom.fill(-1)
+        return True
     centre, axes, half = boxes.centre, boxes.axes, boxes.half
+    n_boxes = len(boxes) if near is None else near.size
     if near is not None:
         centre, axes, half = centre[near], axes[near], half[near]
         rbound, ids = boxes.rbound[near], boxes.geom[near]
     else:
         rbound, ids = boxes.rbound, boxes.geom
-    col_group = grid.col_group
-    # Per (group, box): within the cutoff, and which of the group's columns may cross the
-    # footprint's bounding circle.
-    vx = centre[:, 0] - origins[:, 0, None]  # (groups, m)
-    vy = centre[:, 1] - origins[:, 1, None]
-    d_h = np.hypot(vx, vy)
-    within = np.hypot(d_h, centre[:, 2] - origins[:, 2, None])
-    within -= rbound
-    within = within <= cutoff
-    gk, bk = within.nonzero()
-    if not gk.size:
-        return _no_hits(dist, geom)
-    if grid.half_width < 0.5 * math.pi:
-        d_h, vx, vy = d_h[gk, bk], vx[gk, bk], vy[gk, bk]
-        radius = np.hypot(half[bk, 0], half[bk, 1])
-        off = np.arctan2(vy, vx) - grid.group_mid[gk]
-        off += math.pi
-        off %= 2.0 * math.pi
-        off -= math.pi
-        with np.errstate(invalid="ignore"):
-            spread = np.arcsin(np.minimum(radius / d_h, 1.0))
-        spread += _ANGLE_MARGIN
-        spread[d_h <= radius] = 4.0  # the origin above the footprint's circle: every column
-        key = _KEY_STRIDE * gk
-        lo = np.maximum(off - spread, -4.0)
-        lo += key
-        hi = np.minimum(off + spread, 4.0)
-        hi += key
-        j0 = np.searchsorted(grid.col_key, lo, "left")
-        n = np.searchsorted(grid.col_key, hi, "right") - j0
-    else:  # groups too wide to bound: every column of the group
-        j0, n = grid.starts[gk], grid.widths[gk]
-    pair, col = _ranges(j0, n)
-    box = bk[pair]
-    g = col_group[col]
-    # The 2-D slab test of each (column, box) pair in the box's frame.
-    dx = origins[g, 0] - centre[box, 0]
-    dy = origins[g, 1] - centre[box, 1]
-    ax = axes[box]
-    ux, uy, wx, wy = ax[:, 0], ax[:, 1], ax[:, 2], ax[:, 3]
-    cx, cy = grid.col_cos[col], grid.col_sin[col]
-    p_u = dx * ux + dy * uy
-    p_v = dx * wx + dy * wy
-    with np.errstate(divide="ignore", invalid="ignore"):
-        i_u = 1.0 / (cx * ux + cy * uy)
-        i_v = 1.0 / (cx * wx + cy * wy)
-        hu, hv = half[box, 0], half[box, 1]
-        a1 = (-hu - p_u) * i_u
-        a2 = (hu - p_u) * i_u
-        b1 = (-hv - p_v) * i_v
-        b2 = (hv - p_v) * i_v
-        # A column parallel to an axis gives +-inf (or NaN on the boundary: a miss).
-        s_in = np.maximum(np.minimum(a1, a2), np.minimum(b1, b2))
-        s_out = np.minimum(np.maximum(a1, a2), np.maximum(b1, b2))
-        hit = s_in <= s_out
-        hit &= s_out > 0.0
-        p = hit.nonzero()[0]
-        if not p.size:
-            return _no_hits(dist, geom)
-        col, box, g = col[p], box[p], g[p]
-        s_in, s_b = s_in[p], s_out[p]
-        z_o = origins[g, 2]
-        z_a = centre[box, 2] - half[box, 2] - z_o
-        z_b = centre[box, 2] + half[box, 2] - z_o
-        over = s_in <= 0.0  # the origin is over, in or under the footprint
-        if over.any() and np.any(over & (z_a <= 0.0) & (z_b >= 0.0)):
-            return False
-        s_a = np.maximum(s_in, 0.0)
-        # The corners' slopes z / s (s_a = 0, the origin over or under the footprint: +-inf)
-        # split the rows that meet the rectangle into three runs, by the face they enter:
-        # the bottom (slopes from z_a / s_b to z_a / s_a; only if z_a > 0), the near side
-        # (z_a / s_a to z_b / s_a) and the top (z_b / s_a to z_b / s_b; only if z_b < 0).
-        near_lo, near_hi = z_a / s_a, z_b / s_a
-        far_lo, far_hi = z_a / s_b, z_b / s_b
-    slope = grid.row_slope
-    k1 = np.searchsorted(slope, near_lo, "left")
-    k2 = np.searchsorted(slope, near_hi, "right")
-    k0 = np.where(z_a > 0.0, np.searchsorted(slope, far_lo, "left"), k1)
-    k3 = np.where(z_b < 0.0, np.searchsorted(slope, far_hi, "right"), k2)
-    first = np.concatenate([k0, k1, k2])
-    count = np.concatenate([k1 - k0, k2 - k1, k3 - k2])
-    np.maximum(count, 0, out=count)
-    n_rays = int(count.sum())
-    if not n_rays:
-        return _no_hits(dist, geom)
-    # Per run, its distance t = coef * table[i] for row i: z_a / sin e, s_a / cos e or
-    # z_b / sin e, with the two tables one after the other (the near side's at h).
-    coef = np.concatenate([z_a, s_a, z_b])
-    shift = np.zeros(3 * p.size, dtype=np.intp)
-    shift[p.size : 2 * p.size] = h
-    three = np.concatenate([np.arange(p.size)] * 3)
-    at = np.arange(n_rays)  # the table index of each (run, row) element
-    at += np.repeat(first + shift - (np.cumsum(count) - count), count)
-    t = np.repeat(coef, count)
-    t *= grid.row_tables.take(at)
-    # Ray (i, j) of the image is i * w + j.
-    w = grid.col_cos.size
-    flat = at * w
-    flat += np.repeat(col.take(three) - shift * w, count)
-    # The nearest hit per ray and its box in one scatter-min: t >= 0, whose bits order as
+    # The nearest hit per ray and its box as one int64 key: t >= 0, whose bits order as
     # integers as the numbers do, with its lowest bits replaced by the box's position
-    # (sorted by geom id; all ones for a miss). This shortens t by less than 2**bits
-    # units in its last place (1e-13 m at 60 m for 1,000 boxes), and of hits that close
-    # (the coplanar roofs of overlapping boxes) the lowest geom id wins, as in MuJoCo.
-    bits = (len(ids) + 1).bit_length()
-    mask = (1 << bits) - 1
-    key = t.view(np.int64)
-    key &= ~mask
-    key |= np.repeat(box.take(three), count)
-    keys = dist.view(np.int64)  # the keys are built in place in ``dist``
-    keys.fill(_INF_BITS | mask)
-    np.minimum.at(keys, flat, key)
-    table = np.full(mask + 1, -1, dtype=np.int32)
-    table[: len(ids)] = ids
-    np.take(table, keys & mask, out=geom)
-    keys &= ~mask  # t, or inf for a miss
-    return True
+    # (sorted by geom id; all ones for a miss). This shortens t by less than 2**bits units
+    # in its last place (1e-13 m at 60 m for 1,000 boxes), and of hits that close (the
+    # coplanar roofs of overlapping boxes) the lowest geom id wins, as in MuJoCo.
+    bits = (n_boxes + 1).bit_length()
+    table = np.full((1 << bits), -1, dtype=np.int32)
+    table[:n_boxes] = ids
+    from aerial_vantage.sensing.prism_kernel import sweep
+
+    return sweep(
+        np.ascontiguousarray(centre),
+        np.ascontiguousarray(axes),
+        np.ascontiguousarray(half),
+        np.ascontiguousarray(rbound),
+        np.ascontiguousarray(origins, dtype=np.float64),
+        grid.row_slope,
+        grid.row_tables,
+        grid.col_cos,
+        grid.col_sin,
+        grid.col_key,
+        grid.group_mid,
+        grid.half_width < 0.5 * math.pi,
+        grid.starts,
+        grid.widths,
+        float(cutoff),
+        bits,
+        table,
+        dist.view(np.int64),  # the keys are built in place in ``dist``
+        geom,
+    )
 
 
 class PrismCity(NamedTuple):

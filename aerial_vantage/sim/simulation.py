@@ -75,9 +75,9 @@ def choose_backend(
     a time (:mod:`aerial_vantage.sensing.prism_caster`), the helicopters by ``mj_multiRay``.
     Measured here, sense ms per control step (the laser's whole work for a scan, the tracker
     moving) with the default 32,760-ray laser in 20 groups, prism / MuJoCo / Embree:
-    ``urban_blocks`` 1.05 / 1.73 / 2.97, ``maze`` 1.66 / 4.76 / 7.35, and on the bench's
-    generated cities (``bench.scaling_world``) 100 buildings 1.13 / 2.13 / 3.75, 3,025 1.16
-    / 2.47 / 4.85, 31,684 1.29 / 5.56 / 5.34, 99,856 1.51 / 12.5 / 6.00. The three give the
+    ``urban_blocks`` 0.63 / 1.70 / 3.08, ``maze`` 0.98 / 5.14 / 7.32, and on the bench's
+    generated cities (``bench.scaling_world``) 100 buildings 0.72 / 2.20 / 3.78, 3,025 0.76
+    / 2.56 / 4.88, 31,684 0.87 / 5.59 / 5.26, 99,856 1.18 / 13.1 / 5.81. The three give the
     same scans (prism and MuJoCo to 1e-13 m, Embree within 0.02 mm); ``aerial-vantage
     bench`` measures them all.
     """
