@@ -140,6 +140,7 @@ def machine_info() -> dict[str, Any]:
         "mujoco": _version("mujoco"),
         "scipy": _version("scipy"),
         "embreex": _version("embreex"),
+        "numba": _version("numba"),
     }
 
 
@@ -710,7 +711,8 @@ def format_results(r: dict[str, Any]) -> str:
         f"aerial-vantage bench{' --quick' if r['settings']['quick'] else ''}: {m['cpu']}, "
         f"{m['usable_cores']} cores, "
         f"load {_fmt(m['load_average'][0]) if m['load_average'] else '-'}; "
-        f"python {m['python']}, numpy {m['numpy']}, mujoco {m['mujoco']}, embreex {m['embreex']}"
+        f"python {m['python']}, numpy {m['numpy']}, mujoco {m['mujoco']}, "
+        f"numba {m.get('numba')}, embreex {m['embreex']}"
     )
     widths = [max(len(row[k]) for row in rows) for k in range(2)]
     body = [f"{a:<{widths[0]}}  {b:<{widths[1]}}  {c_}" for a, b, c_ in rows]
