@@ -135,11 +135,21 @@ def zenith_mass(
     -------
     (...) float64 in [0, 1].
     """
-    p1 = np.asarray(phi1, dtype=np.float64).clip(0.0, np.pi)
-    p2 = np.asarray(phi2, dtype=np.float64).clip(0.0, np.pi)
+    bounds = np.broadcast_arrays(
+        np.asarray(phi1, dtype=np.float64), np.asarray(phi2, dtype=np.float64)
+    )
+    return _zenith_bounds_mass(np.stack(bounds), phi_v, sigma)
+
+
+def _zenith_bounds_mass(
+    phi: NDArray[np.float64], phi_v: float, sigma: float
+) -> NDArray[np.float64]:
+    """:func:`zenith_mass` of the stacked limits φ = (φ1, φ2), (2, ...) float64: one erf
+    over both."""
     s = _SQRT2 * max(sigma, TOL.angle)
     z = erf((np.pi - phi_v) / s) - erf(-phi_v / s)
-    mass = (erf((p2 - phi_v) / s) - erf((p1 - phi_v) / s)) / max(z, 1e-300)
+    e = erf((phi.clip(0.0, np.pi) - phi_v) / s)
+    mass = (e[1] - e[0]) / max(z, 1e-300)
     return mass.clip(0.0, 1.0)
 
 
@@ -378,14 +388,8 @@ def _box_mass(
     theta: NDArray[np.float64], phi: NDArray[np.float64], model: HeadingModel
 ) -> NDArray[np.float64]:
     """:func:`box_probability` (eq. 5.12) of boxes with stacked bounds θ = (θ1, θ2) and
-    φ = (φ1, φ2), (2, n) float64: the same arithmetic, each step over both bounds at once."""
-    p = phi.clip(0.0, np.pi)  # zenith_mass
-    s = _SQRT2 * max(model.sigma, TOL.angle)
-    z = erf((np.pi - model.phi_v) / s) - erf(-model.phi_v / s)
-    e = erf((p - model.phi_v) / s)
-    zenith = ((e[1] - e[0]) / max(z, 1e-300)).clip(0.0, 1.0)
-    if model.azimuth == AZIMUTH_UNIFORM:  # azimuth_mass
-        return zenith * ((theta[1] - theta[0]).clip(0.0, _TWO_PI) / _TWO_PI)
+    φ = (φ1, φ2), (2, n) float64 (the zenith's erf over both bounds at once)."""
+    zenith = _zenith_bounds_mass(phi, model.phi_v, model.sigma)
     return zenith * azimuth_mass(theta[0], theta[1], model)
 
 
