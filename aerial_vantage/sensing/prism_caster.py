@@ -39,12 +39,6 @@ from numpy.typing import NDArray
 
 from aerial_vantage.sensing.laser import GroundPlane, IntoCaster, SweepGrid
 
-_ANGLE_MARGIN = 1e-9
-"""Angular margin (rad) of the footprint's azimuth bound, far above the rounding of the
-directions: a column within it is tested exactly."""
-_KEY_STRIDE = 8.0
-"""Spacing of the groups' search keys: group k's columns sort at 8 k + their azimuth relative
-to its middle (within +-pi), so one sorted array holds every group's columns."""
 TREE_MIN_BOXES = 256
 """From this many boxes a sweep first gathers the boxes near its origins from an STRtree of
 their bounding squares (shapely), instead of testing every box's distance."""
@@ -68,10 +62,6 @@ class PrismBoxes(NamedTuple):
 
     def __len__(self) -> int:
         return self.geom.shape[0]
-
-
-_INF_BITS = int(np.array(np.inf).view(np.int64))
-"""The bits of +inf as an int64 (zero mantissa)."""
 
 
 def cast_prisms(

@@ -5,11 +5,12 @@ cutoff and the group's columns that may cross the footprint's circle, per (colum
 2-D slab test and the three runs of rows the rectangle covers, per (ray, box) the distance
 and a scatter-min of its key. As NumPy array operations the same pass cost 0.66 ms per
 sweep in ``urban_blocks`` episodes, mostly in laying out the few (ray, box) elements of each
-pair; compiled, 0.18 ms (0.10 ms timed alone, its data in cache). The arithmetic is the vectorised version's, operation for operation, so the
-scans (and the trajectories of the bundled episodes) are the same bit for bit.
+pair; compiled, 0.18 ms (0.10 ms timed alone, its data in cache). The arithmetic is the
+vectorised version's, operation for operation, so the scans (and the trajectories of the
+bundled episodes) are the same bit for bit.
 
 Imported at the first sweep: numba and the cached machine code take about 0.3 s; the first
-compilation on a machine about 2 s, cached then beside this file (or in numba's user cache
+compilation on a machine about 1.6 s, cached then beside this file (or in numba's user cache
 where the package is read-only).
 """
 
@@ -20,7 +21,14 @@ import math
 import numba
 import numpy as np
 
-from aerial_vantage.sensing.prism_caster import _ANGLE_MARGIN, _INF_BITS, _KEY_STRIDE
+_ANGLE_MARGIN = 1e-9
+"""Angular margin (rad) of the footprint's azimuth bound, far above the rounding of the
+directions: a column within it is tested exactly."""
+_KEY_STRIDE = 8.0
+"""Spacing of the groups' search keys: group k's columns sort at 8 k + their azimuth relative
+to its middle (within +-pi), so one sorted array holds every group's columns."""
+_INF_BITS = int(np.array(np.inf).view(np.int64))
+"""The bits of +inf as an int64 (zero mantissa)."""
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

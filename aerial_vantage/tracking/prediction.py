@@ -144,8 +144,8 @@ def zenith_mass(
 def _zenith_bounds_mass(
     phi: NDArray[np.float64], phi_v: float, sigma: float
 ) -> NDArray[np.float64]:
-    """:func:`zenith_mass` of the stacked limits φ = (φ1, φ2), (2, ...) float64: one erf
-    over both."""
+    """:func:`zenith_mass` (eq. 5.12) of the stacked limits φ = (φ1, φ2), (2, ...) float64:
+    one erf over both."""
     s = _SQRT2 * max(sigma, TOL.angle)
     z = erf((np.pi - phi_v) / s) - erf(-phi_v / s)
     e = erf((phi.clip(0.0, np.pi) - phi_v) / s)
