@@ -5,18 +5,29 @@
 * :func:`plot_distribution` — the distribution of visible % over seeds per tracker: one box
   plot with every episode drawn as a point, per world (pooled over worlds when there are
   more than :data:`MAX_PANELS`, e.g. a batch of generated worlds).
+
+Suite plots (from :mod:`aerial_vantage.experiment.suite_stats`):
+
+* :func:`plot_paired` — per family, each episode's visible % of a tracker against the
+  reference's, one panel per compared tracker, with the diagonal (above it = tracker better);
+* :func:`plot_forest` — the paired mean differences with their CIs, one row per family x
+  tracker, the pooled rows at the bottom, a vertical line at 0.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from aerial_vantage.experiment.summary import GroupSummary
+
+if TYPE_CHECKING:
+    from aerial_vantage.experiment.suite_stats import FamilyTrackerStats
 
 MAX_PANELS = 6
 """Most worlds drawn as separate panels of the distribution plot."""
@@ -101,4 +112,47 @@ def plot_distribution(groups: Sequence[GroupSummary], path: Path) -> Path:
         ax.set_ylim(-2, 102)
     axes[0].set_ylabel("target visible (% of steps)")
     fig.suptitle("Distribution of visible % over seeds (one point per episode)")
+    return _save(fig, path)
+
+
+def plot_paired(groups: Sequence[FamilyTrackerStats], path: Path, *, title: str) -> Path:
+    """Per compared tracker of one family: each episode's (reference, tracker) visible %."""
+    compared = [g for g in groups if g.paired is not None]
+    fig = Figure(figsize=(3.4 * len(compared) + 0.6, 3.8), layout="constrained")
+    axes = fig.subplots(1, len(compared), squeeze=False, sharey=True)[0]
+    for ax, g in zip(axes, compared, strict=True):
+        pr = g.paired
+        ax.plot([0, 100], [0, 100], color="0.6", lw=1, zorder=0)
+        # Translucent points: identical episodes (often both at 100 %) show as darker dots.
+        ax.plot(pr.reference_pct, pr.tracker_pct, "o", ms=5, alpha=0.5)
+        ax.set_title(f"{g.tracker}  W/T/L {pr.wins}/{pr.ties}/{pr.losses}", fontsize="medium")
+        ax.set_xlabel(f"{pr.reference} visible %")
+        ax.set_xlim(-3, 103)
+        ax.set_ylim(-3, 103)
+        ax.set_aspect("equal")
+    axes[0].set_ylabel("tracker visible %")
+    fig.suptitle(f"{title}: episode by episode against the reference")
+    return _save(fig, path)
+
+
+def plot_forest(groups: Sequence[FamilyTrackerStats], path: Path) -> Path:
+    """Forest plot of the paired differences (tracker - reference, pp) with their CIs."""
+    from aerial_vantage.experiment.suite_stats import POOLED
+
+    rows = [g for g in groups if g.paired is not None]
+    rows = [g for g in rows if g.family != POOLED] + [g for g in rows if g.family == POOLED]
+    fig = Figure(figsize=(7.0, 1.0 + 0.32 * len(rows)), layout="constrained")
+    ax = fig.add_subplot()
+    y = np.arange(len(rows))[::-1]
+    d = [g.paired.diff_pp for g in rows]
+    mean = np.array([e.mean for e in d])
+    err = np.array([[e.mean - e.lo for e in d], [e.hi - e.mean for e in d]])
+    pooled = np.array([g.family == POOLED for g in rows])
+    for mask, color in ((~pooled, "C0"), (pooled, "C3")):
+        if mask.any():
+            ax.errorbar(mean[mask], y[mask], xerr=err[:, mask], fmt="o", color=color, capsize=3)
+    ax.axvline(0.0, color="0.3", lw=1)
+    ax.set_yticks(y, [f"{g.family} / {g.tracker} (n={g.paired.diff_pp.n})" for g in rows])
+    ax.set_xlabel("visible %: tracker - reference (percentage points), mean and CI")
+    ax.set_title("Paired differences against each family's reference")
     return _save(fig, path)

@@ -1,0 +1,503 @@
+"""Suite statistics: per family x tracker, estimates with confidence intervals and paired tests.
+
+Works from the rows of ``results.csv`` alone (one dict per episode run). Only successful rows
+(``status == "ok"``) enter the statistics; the others are counted. When a (family, world,
+tracker, seed) appears more than once the last row wins, as on resume.
+
+Per group (and pooled per tracker over all families, :class:`FamilyTrackerStats`): the
+mean visible % with a bootstrap CI (:func:`scipy.stats.bootstrap`, BCa; percentile where BCa
+is undefined); paired against the family's reference tracker, episodes matched by (world,
+seed) *within the family* — the pooled row never pairs across families — the mean
+difference d = tracker - reference (percentage points) with its CI, wins / ties / losses
+by ``visible_steps`` (tie = equal) and the two-sided Wilcoxon signed-rank p
+(:func:`scipy.stats.wilcoxon`); why the target was lost (blocked / range / FoV as % of the
+not-visible steps); reacquisition, collisions, near misses, exposure and step time.
+
+``zero_method="zsplit"``: ties (both trackers equally visible — common when both keep the
+target all the time) enter the ranking and their ranks are split between the two signs, as
+Demšar (2006, JMLR 7) recommends for comparing methods over many problems. Dropping them
+(``"wilcox"``) would judge a family where 15 of 19 episodes tie as if only the 4 that differ
+had been run; ties here are evidence of no difference, so they stay. All differences zero
+gives p = 1.
+
+Every resampling draws from its own generator, derived from ``seed`` and the group's names,
+so a group's CI does not change when other groups are added or reordered.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+import warnings
+import zlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+POOLED = "pooled"
+"""Family name of the per-tracker rows pooled over all families."""
+SUMMARY_MD = "summary.md"
+SUMMARY_CSV = "summary.csv"
+FOREST_PNG = "paired_differences.png"
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A mean with its bootstrap confidence interval ``[lo, hi]`` (NaN for no values)."""
+
+    mean: float
+    lo: float
+    hi: float
+    n: int
+
+
+@dataclass(frozen=True)
+class Paired:
+    """A tracker against its family's reference, episode by episode."""
+
+    reference: str
+    diff_pp: Estimate
+    """Mean of tracker - reference visible % (percentage points); ``n`` = pairs."""
+    wins: int
+    ties: int
+    losses: int
+    p: float
+    """Two-sided Wilcoxon signed-rank p (zero_method ``"zsplit"``; 1.0 if all d = 0)."""
+    tracker_pct: tuple[float, ...]
+    reference_pct: tuple[float, ...]
+    """Visible % of each pair, in (world, seed) order (for the scatter plots)."""
+
+
+@dataclass(frozen=True)
+class FamilyTrackerStats:
+    """One family x tracker (or a tracker pooled over families, ``family == POOLED``)."""
+
+    family: str
+    tracker: str
+    n_ok: int
+    n_failed: int
+    visible_pct: Estimate
+    paired: Paired | None
+    """None for the reference itself and in families without a reference."""
+    lost_blocked_pct: float
+    lost_range_pct: float
+    lost_fov_pct: float
+    """Loss reasons, % of the not-visible steps of the episodes that report them."""
+    reacquire_median_s: float
+    """Median time to reacquire (s) over every recovered loss of the group; NaN if none."""
+    recovered_losses: int
+    unrecovered_losses: int | None
+    """Losses never recovered (censored), summed; None when no episode reports them."""
+    collisions: int
+    collision_episodes: int
+    """Episodes with at least one collision."""
+    near_misses: int | None
+    exposed_steps_mean: float
+    """Mean exposed steps per episode (stealth families); NaN when not reported."""
+    min_separation: float
+    """Smallest tracker-target separation over the episodes (m)."""
+    step_ms_median: float
+    """Median of the episodes' median control-step time (ms)."""
+
+
+@dataclass(frozen=True)
+class SuiteSummary:
+    """Every family x tracker of a suite, then one pooled row per tracker."""
+
+    groups: tuple[FamilyTrackerStats, ...]
+    families: tuple[str, ...]
+    trackers: tuple[str, ...]
+    reference: Mapping[str, str]
+    confidence: float
+    n_failed: int
+
+    def family(self, name: str) -> tuple[FamilyTrackerStats, ...]:
+        """The rows of family ``name`` (``POOLED`` for the pooled rows)."""
+        return tuple(g for g in self.groups if g.family == name)
+
+    def get(self, family: str, tracker: str) -> FamilyTrackerStats:
+        """The row of ``family`` x ``tracker`` (KeyError if absent)."""
+        for g in self.groups:
+            if (g.family, g.tracker) == (family, tracker):
+                return g
+        raise KeyError((family, tracker))
+
+
+def _rng(seed: int, *labels: str) -> np.random.Generator:
+    return np.random.default_rng([seed, zlib.crc32("\0".join(labels).encode())])
+
+
+def mean_ci(
+    values: Sequence[float], rng: np.random.Generator, confidence: float, n_resamples: int
+) -> Estimate:
+    """Mean of ``values`` with its bootstrap CI; ``[mean, mean]`` for one value or all equal."""
+    x = np.asarray(values, dtype=np.float64)
+    if x.size == 0:
+        return Estimate(math.nan, math.nan, math.nan, 0)
+    mean = float(x.mean())
+    if x.size == 1 or np.all(x == x[0]):
+        return Estimate(mean, mean, mean, int(x.size))
+    opts = {"n_resamples": n_resamples, "confidence_level": confidence, "rng": rng}
+    with warnings.catch_warnings():
+        # BCa is undefined when the jackknife is degenerate; then the percentile CI stands.
+        warnings.simplefilter("ignore", stats.DegenerateDataWarning)
+        for method in ("BCa", "percentile"):
+            ci = stats.bootstrap((x,), np.mean, method=method, **opts).confidence_interval
+            if np.isfinite(ci.low) and np.isfinite(ci.high):
+                break
+    return Estimate(mean, float(ci.low), float(ci.high), int(x.size))
+
+
+def wilcoxon_p(diffs: Sequence[float]) -> float:
+    """Two-sided Wilcoxon signed-rank p of paired differences (zsplit; see module notes)."""
+    d = np.asarray(diffs, dtype=np.float64)
+    if d.size == 0:
+        return math.nan
+    if np.all(d == 0.0):
+        return 1.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(stats.wilcoxon(d, zero_method="zsplit").pvalue)
+
+
+def _values(rows: Sequence[dict[str, Any]], key: str) -> list[float]:
+    return [float(r[key]) for r in rows if r.get(key) is not None]
+
+
+def _total(rows: Sequence[dict[str, Any]], key: str) -> int | None:
+    vals = _values(rows, key)
+    return int(sum(vals)) if vals else None
+
+
+def _agg(fn: Any, values: list[float]) -> float:
+    return float(fn(values)) if values else math.nan
+
+
+def _pct(r: dict[str, Any]) -> float:
+    return 100.0 * float(r["visible_fraction"])
+
+
+def _group(
+    family: str,
+    tracker: str,
+    ok: list[dict[str, Any]],
+    n_failed: int,
+    pairs: list[tuple[dict[str, Any], dict[str, Any]]],
+    reference: str | None,
+    seed: int,
+    confidence: float,
+    n_resamples: int,
+) -> FamilyTrackerStats:
+    paired = None
+    if reference is not None and pairs:
+        d = [_pct(t) - _pct(r) for t, r in pairs]
+        sign = [int(np.sign(int(t["visible_steps"]) - int(r["visible_steps"]))) for t, r in pairs]
+        paired = Paired(
+            reference=reference,
+            diff_pp=mean_ci(d, _rng(seed, family, tracker, "diff"), confidence, n_resamples),
+            wins=sign.count(1),
+            ties=sign.count(0),
+            losses=sign.count(-1),
+            p=wilcoxon_p(d),
+            tracker_pct=tuple(_pct(t) for t, _ in pairs),
+            reference_pct=tuple(_pct(r) for _, r in pairs),
+        )
+    reasons = ("lost_blocked_steps", "lost_range_steps", "lost_fov_steps")
+    told = [r for r in ok if all(r.get(k) is not None for k in reasons)]
+    not_visible = sum(int(r["steps"]) - int(r["visible_steps"]) for r in told)
+    shares = [
+        100.0 * sum(float(r[k]) for r in told) / not_visible if not_visible else math.nan
+        for k in reasons
+    ]
+    reacquire = [float(s) for r in ok for s in (r.get("reacquire_s") or [])]
+    collisions = [int(r["collisions"]) for r in ok]
+    return FamilyTrackerStats(
+        family=family,
+        tracker=tracker,
+        n_ok=len(ok),
+        n_failed=n_failed,
+        visible_pct=mean_ci(
+            [_pct(r) for r in ok], _rng(seed, family, tracker, "visible"), confidence, n_resamples
+        ),
+        paired=paired,
+        lost_blocked_pct=shares[0],
+        lost_range_pct=shares[1],
+        lost_fov_pct=shares[2],
+        reacquire_median_s=_agg(np.median, reacquire),
+        recovered_losses=len(reacquire),
+        unrecovered_losses=_total(ok, "unrecovered_losses"),
+        collisions=sum(collisions),
+        collision_episodes=sum(1 for c in collisions if c > 0),
+        near_misses=_total(ok, "near_misses"),
+        exposed_steps_mean=_agg(np.mean, _values(ok, "exposed_steps")),
+        min_separation=_agg(np.min, _values(ok, "min_separation")),
+        step_ms_median=_agg(np.median, _values(ok, "step_ms_median")),
+    )
+
+
+def summarise_suite(
+    rows: Sequence[dict[str, Any]],
+    reference: Mapping[str, str],
+    *,
+    seed: int = 0,
+    confidence: float = 0.95,
+    n_resamples: int = 9999,
+) -> SuiteSummary:
+    """Statistics of a suite's result rows, per family x tracker and pooled per tracker.
+
+    Parameters
+    ----------
+    rows : list of dict
+        One per episode run, as read back from ``results.csv``.
+    reference : mapping of str to str
+        Family -> its reference tracker; families not in it get no paired statistics.
+    seed : int
+        Base seed of the bootstrap resampling (deterministic for a fixed seed).
+    confidence : float
+        Confidence level of every interval.
+    n_resamples : int
+        Bootstrap resamples per interval.
+
+    Returns
+    -------
+    SuiteSummary
+        Families and trackers in order of first appearance; the pooled rows last.
+    """
+    runs: dict[tuple[str, str], dict[tuple[str, int], dict[str, Any]]] = {}
+    for r in rows:  # (family, tracker) -> (world, seed) -> row; a later row replaces one
+        runs.setdefault((str(r["family"]), str(r["tracker"])), {})[
+            (str(r["world"]), int(r["seed"]))
+        ] = r
+    families = list(dict.fromkeys(f for f, _ in runs))
+    trackers = list(dict.fromkeys(t for _, t in runs))
+    kw = {"seed": seed, "confidence": confidence, "n_resamples": n_resamples}
+    groups = []
+    pool: dict[str, tuple[list, ...]] = {t: ([], [], [], []) for t in trackers}
+    for family in families:
+        ref = reference.get(family)
+        ref_ok = {k: r for k, r in runs.get((family, ref), {}).items() if r["status"] == "ok"}
+        for tracker in trackers:
+            if (family, tracker) not in runs:
+                continue
+            found = sorted(runs[(family, tracker)].items())
+            good = [r for _, r in found if r["status"] == "ok"]
+            failed = [r for _, r in found if r["status"] != "ok"]
+            pairs = [] if tracker == ref else [
+                (r, ref_ok[k]) for k, r in found if r["status"] == "ok" and k in ref_ok
+            ]  # fmt: skip
+            by = ref if pairs else None
+            groups.append(_group(family, tracker, good, len(failed), pairs, by, **kw))
+            for acc, new in zip(pool[tracker], (good, failed, pairs, [by]), strict=True):
+                acc += new  # pairs are formed within the family, then pooled
+    for t, (good, failed, pairs, refs) in pool.items():
+        by = " / ".join(sorted(set(refs) - {None})) or None
+        groups.append(_group(POOLED, t, good, len(failed), pairs, by, **kw))
+    return SuiteSummary(
+        groups=tuple(groups),
+        families=tuple(families),
+        trackers=tuple(trackers),
+        reference=dict(reference),
+        confidence=confidence,
+        n_failed=sum(len(failed) for _, failed, _, _ in pool.values()),
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Formatting and files
+# --------------------------------------------------------------------------------------
+
+
+def _num(x: float | None, fmt: str = "{:.1f}") -> str:
+    return "-" if x is None or not math.isfinite(x) else fmt.format(x)
+
+
+def _ci(e: Estimate, sign: str = "") -> str:
+    if e.n == 0:
+        return "-"
+    f = "{:" + sign + ".1f}"
+    return f"{f.format(e.mean)} [{f.format(e.lo)}, {f.format(e.hi)}]"
+
+
+def _p(p: float) -> str:
+    return _num(p, "{:.2g}")
+
+
+def _compact(g: FamilyTrackerStats) -> list[str]:
+    pr = g.paired
+    return [
+        g.family,
+        g.tracker,
+        str(g.n_ok),
+        _ci(g.visible_pct),
+        _ci(pr.diff_pp, "+") if pr else "-",
+        f"{pr.wins}/{pr.ties}/{pr.losses}" if pr else "-",
+        _p(pr.p) if pr else "-",
+    ]
+
+
+def format_table(summary: SuiteSummary) -> str:
+    """A compact fixed-width table for the terminal: n, visible % [CI], Δ vs ref, W/T/L, p."""
+    pct = f"{100 * summary.confidence:g} %"
+    head = ["family", "tracker", "n", f"visible % [{pct} CI]", "Δ vs ref pp", "W/T/L", "p"]
+    table = [head] + [_compact(g) for g in summary.groups]
+    widths = [max(len(r[k]) for r in table) for k in range(len(head))]
+    lines = [
+        "  ".join(
+            c.ljust(w) if k < 2 else c.rjust(w)
+            for k, (c, w) in enumerate(zip(r, widths, strict=True))
+        )
+        for r in table
+    ]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+MD_HEADERS = (
+    "tracker", "n ok (failed)", "visible % [CI]", "Δ vs ref pp [CI]", "W/T/L", "p",
+    "lost: blocked / range / FoV %", "reacquire s (median)", "unrecovered",
+    "collisions (episodes)", "near misses", "exposed steps", "step ms",
+)  # fmt: skip
+
+
+def _md_cells(g: FamilyTrackerStats) -> list[str]:
+    shares = (g.lost_blocked_pct, g.lost_range_pct, g.lost_fov_pct)
+    pooled_ref = g.family == POOLED and g.paired is not None
+    return [
+        f"{g.tracker} (vs {g.paired.reference})" if pooled_ref else g.tracker,
+        f"{g.n_ok} ({g.n_failed})",
+        *_compact(g)[3:],
+        "-" if not math.isfinite(shares[0]) else " / ".join(_num(s, "{:.0f}") for s in shares),
+        _num(g.reacquire_median_s, "{:.2f}"),
+        _num(g.unrecovered_losses, "{:d}"),
+        f"{g.collisions} ({g.collision_episodes})",
+        _num(g.near_misses, "{:d}"),
+        _num(g.exposed_steps_mean),
+        _num(g.step_ms_median, "{:.2f}"),
+    ]
+
+
+def markdown(
+    summary: SuiteSummary,
+    rows: Sequence[dict[str, Any]],
+    *,
+    title: str,
+    command: str | None = None,
+    plots: Sequence[str] = (),
+) -> str:
+    """``summary.md``: header (command, date), one table per family, the pooled table,
+    the failed episodes and the plots (paths relative to the summary)."""
+    pct = f"{100 * summary.confidence:g} %"
+    lines = [f"# {title}", ""]
+    if command:
+        lines += ["```", command, "```", ""]
+    lines += [
+        f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC. {len(rows)} episode rows, "
+        f"{summary.n_failed} failed (left out of the statistics).",
+        "",
+        f"Intervals are {pct} bootstrap CIs of the mean (BCa). Δ is tracker - reference visible "
+        "% in percentage points, paired by (world, seed) within the family; W/T/L counts the "
+        "episodes with more / equal / fewer visible steps than the reference; p is the "
+        "two-sided Wilcoxon signed-rank test (ties split between the signs). Loss reasons are "
+        "shares of the not-visible steps.",
+    ]
+    sep = "|" + "|".join(["---"] + ["---:"] * (len(MD_HEADERS) - 1)) + "|"
+    for family in (*summary.families, POOLED):
+        ref = summary.reference.get(family)
+        name = "Pooled over all families" if family == POOLED else family
+        lines += ["", f"## {name}" + (f" (reference: {ref})" if ref else ""), ""]
+        lines += ["| " + " | ".join(MD_HEADERS) + " |", sep]
+        lines += ["| " + " | ".join(_md_cells(g)) + " |" for g in summary.family(family)]
+    failed = [r for r in rows if r["status"] != "ok"]
+    if failed:
+        lines += ["", "## Failed episodes", ""]
+        lines += [
+            f"- {r['family']} / {r['world']} / {r['tracker']} / seed {r['seed']}: "
+            f"{r.get('error') or r['status']}"
+            for r in failed[:50]
+        ]
+        if len(failed) > 50:
+            lines.append(f"- ... and {len(failed) - 50} more (see results.csv)")
+    if plots:
+        lines += ["", "## Plots", ""] + [f"![{Path(p).stem}]({p})" for p in plots]
+    return "\n".join(lines) + "\n"
+
+
+CSV_COLUMNS = (
+    "family", "tracker", "reference", "n_ok", "n_failed",
+    "visible_pct_mean", "visible_pct_lo", "visible_pct_hi",
+    "n_pairs", "diff_pp_mean", "diff_pp_lo", "diff_pp_hi", "wins", "ties", "losses", "wilcoxon_p",
+    "lost_blocked_pct", "lost_range_pct", "lost_fov_pct",
+    "reacquire_median_s", "recovered_losses", "unrecovered_losses",
+    "collisions", "collision_episodes", "near_misses",
+    "exposed_steps_mean", "min_separation", "step_ms_median",
+)  # fmt: skip
+"""Columns of ``summary.csv``: one row per family x tracker, pooled rows last."""
+
+
+def csv_text(summary: SuiteSummary) -> str:
+    """``summary.csv``: every number (floats exact; empty cell = not available)."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    for g in summary.groups:
+        pr, e = g.paired, g.visible_pct
+        d = pr.diff_pp if pr else None
+        values = {
+            **{k: getattr(g, k, None) for k in CSV_COLUMNS},
+            **{k: getattr(pr, k, None) for k in ("wins", "ties", "losses")},
+            "reference": pr.reference if pr else summary.reference.get(g.family),
+            "visible_pct_mean": e.mean, "visible_pct_lo": e.lo, "visible_pct_hi": e.hi,
+            **{f"diff_pp_{k}": getattr(d, k, None) for k in ("mean", "lo", "hi")},
+            "n_pairs": getattr(d, "n", None),
+            "wilcoxon_p": getattr(pr, "p", None),
+        }  # fmt: skip
+        writer.writerow(_cell(values[k]) for k in CSV_COLUMNS)
+    return out.getvalue()
+
+
+def _cell(v: Any) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return ""
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def _file_stem(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+
+
+def write_suite_outputs(
+    summary: SuiteSummary,
+    rows: Sequence[dict[str, Any]],
+    out_dir: Path,
+    *,
+    title: str,
+    command: str | None = None,
+    plots: bool = True,
+) -> str:
+    """Write ``summary.md``, ``summary.csv`` and (``plots``) the PNGs into ``out_dir``.
+
+    The PNGs: ``paired_<family>.png`` per family with paired episodes (each episode's
+    tracker vs reference visible %, a panel per tracker) and ``paired_differences.png``
+    (a forest plot of the paired differences). Returns the markdown text.
+    """
+    out = Path(out_dir)
+    names: list[str] = []
+    if plots and any(g.paired for g in summary.groups):
+        from aerial_vantage.experiment.plots import plot_forest, plot_paired
+
+        for family in summary.families:
+            if any(g.paired for g in summary.family(family)):
+                path = out / f"paired_{_file_stem(family)}.png"
+                names.append(plot_paired(summary.family(family), path, title=family).name)
+        names.append(plot_forest(summary.groups, out / FOREST_PNG).name)
+    text = markdown(summary, rows, title=title, command=command, plots=names)
+    (out / SUMMARY_MD).write_text(text, encoding="utf-8")
+    (out / SUMMARY_CSV).write_text(csv_text(summary), encoding="utf-8")
+    return text
