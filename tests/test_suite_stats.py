@@ -10,11 +10,13 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from aerial_vantage.experiment.suite_stats import (
     POOLED,
     format_table,
+    mean_ci,
     summarise_suite,
     wilcoxon_p,
     write_suite_outputs,
@@ -109,6 +111,12 @@ def test_one_episode_and_all_equal_give_point_intervals(no_warnings):
     assert (g.visible_pct.mean, g.visible_pct.lo, g.visible_pct.hi) == (100.0, 100.0, 100.0)
     assert (g.paired.diff_pp.lo, g.paired.diff_pp.hi, g.paired.p) == (0.0, 0.0, 1.0)
     assert (g.paired.wins, g.paired.ties, g.paired.losses) == (0, 6, 0)
+    # Equal up to float rounding (100 * 0.07 = 7.000000000000001) is equal too.
+    near = mean_ci([7.0, 100 * 0.07, 7.0], np.random.default_rng(0), 0.95, 999)
+    assert near.lo == near.hi == near.mean
+    # +1.0000000000000009 and -1 are a tie of |d| (ranks 1.5 each), not ranks 2 and 1.
+    noisy = [100 * 0.07 - 6.0, -1.0, 2.0, 3.0, 4.0]
+    assert wilcoxon_p(noisy) == wilcoxon_p([1.0, -1.0, 2.0, 3.0, 4.0])
     # Nothing ever lost: no loss reasons, no reacquisition time, but no crash either.
     assert math.isnan(g.reacquire_median_s) and g.recovered_losses == 0
 

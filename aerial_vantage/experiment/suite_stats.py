@@ -142,12 +142,14 @@ def mean_ci(
     if x.size == 0:
         return Estimate(math.nan, math.nan, math.nan, 0)
     mean = float(x.mean())
-    if x.size == 1 or np.all(x == x[0]):
+    # Equal up to rounding (7.0 vs 100 * 0.07): the jackknife of BCa would divide 0 by 0.
+    if x.size == 1 or np.ptp(x) <= 1e-9 * max(1.0, abs(mean)):
         return Estimate(mean, mean, mean, int(x.size))
     opts = {"n_resamples": n_resamples, "confidence_level": confidence, "rng": rng}
     with warnings.catch_warnings():
         # BCa is undefined when the jackknife is degenerate; then the percentile CI stands.
         warnings.simplefilter("ignore", stats.DegenerateDataWarning)
+        warnings.simplefilter("ignore", RuntimeWarning)
         for method in ("BCa", "percentile"):
             ci = stats.bootstrap((x,), np.mean, method=method, **opts).confidence_interval
             if np.isfinite(ci.low) and np.isfinite(ci.high):
@@ -157,7 +159,8 @@ def mean_ci(
 
 def wilcoxon_p(diffs: Sequence[float]) -> float:
     """Two-sided Wilcoxon signed-rank p of paired differences (zsplit; see module notes)."""
-    d = np.asarray(diffs, dtype=np.float64)
+    # Visible % come from whole steps: rounding off float noise keeps equal |d| tied.
+    d = np.round(np.asarray(diffs, dtype=np.float64), 9)
     if d.size == 0:
         return math.nan
     if np.all(d == 0.0):
