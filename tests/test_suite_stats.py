@@ -16,6 +16,7 @@ import pytest
 from aerial_vantage.experiment.suite_stats import (
     POOLED,
     format_table,
+    markdown,
     mean_ci,
     summarise_suite,
     wilcoxon_p,
@@ -138,6 +139,7 @@ def test_a_later_row_replaces_an_earlier_one_of_the_same_episode():
     rerun = {**rows[0], "status": "error"}
     s = summarise_suite([rerun] + rows, {"f": "servo"}, n_resamples=999)
     assert s.n_failed == 0 and s.get("f", "servo").n_ok == 2
+    assert "Failed episodes" not in markdown(s, [rerun] + rows, title="t")
 
 
 def test_loss_reasons_reacquisition_collisions_and_near_misses():

@@ -397,11 +397,12 @@ def markdown(
     """``summary.md``: header (command, date), one table per family, the pooled table,
     the failed episodes and the plots (paths relative to the summary)."""
     pct = f"{100 * summary.confidence:g} %"
+    latest = {(r["family"], r["world"], r["tracker"], r["seed"]): r for r in rows}
     lines = [f"# {title}", ""]
     if command:
         lines += ["```", command, "```", ""]
     lines += [
-        f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC. {len(rows)} episode rows, "
+        f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC. {len(latest)} episodes, "
         f"{summary.n_failed} failed (left out of the statistics).",
         "",
         f"Intervals are {pct} bootstrap CIs of the mean (BCa). Δ is tracker - reference visible "
@@ -417,7 +418,7 @@ def markdown(
         lines += ["", f"## {name}" + (f" (reference: {ref})" if ref else ""), ""]
         lines += ["| " + " | ".join(MD_HEADERS) + " |", sep]
         lines += ["| " + " | ".join(_md_cells(g)) + " |" for g in summary.family(family)]
-    failed = [r for r in rows if r["status"] != "ok"]
+    failed = [r for r in latest.values() if r["status"] != "ok"]  # not those rerun since
     if failed:
         lines += ["", "## Failed episodes", ""]
         lines += [
