@@ -114,6 +114,31 @@ def test_collision_with_a_building_is_physical_and_counted():
     assert sim.body_position("tracker")[1] < 25.0  # did not pass through
 
 
+def test_target_flies_through_a_hovering_tracker_unstalled():
+    # The fair rule: the helicopters never push each other. The target's line runs straight
+    # through the hovering tracker's centre; with contacts between them it would be stopped
+    # (or deflected) by the tracker's hull.
+    world = WorldConfig(
+        name="head_on",
+        tracker=TrackerConfig(start=(0.0, 0.0, 5.0), max_speed=3.0),
+        target=TargetConfig(start=(-6.0, 0.0, 5.0), max_speed=2.0, waypoints=((6.0, 0.0, 5.0),)),
+    )
+    sim = Simulation(world, seed=0)
+    gaps, xs = [], []
+    for _ in range(80):
+        sim.step(np.zeros(3))
+        gaps.append(np.linalg.norm(sim.body_position("target") - sim.body_position("tracker")))
+        xs.append(sim.body_position("target")[0])
+    assert min(gaps) < 0.2  # the hulls (0.5 m spheres) overlapped: it went through
+    assert xs[-1] > 5.5  # ... and on to the far waypoint
+    xs = np.array(xs)
+    near = np.abs(xs[:-1]) < 2.0  # the steps around the tracker
+    assert near.sum() >= 15
+    assert np.all(np.diff(xs)[near] > 0.19)  # at full speed there (2 m/s x 0.1 s)
+    assert sim.collisions == 0
+    np.testing.assert_allclose(sim.body_position("tracker"), [0.0, 0.0, 5.0], atol=0.05)
+
+
 @pytest.mark.parametrize("motion", ["waypoints", "random", "evasive"])
 @pytest.mark.parametrize("dynamics", ["dynamic", "point"])
 def test_same_seed_same_trajectory(motion, dynamics):

@@ -8,6 +8,11 @@ and ``target/``, at the start poses. Geom groups:
 * group 1 — buildings and walls (static);
 * group 2 — the helicopters' visual geoms (what the laser sees of them);
 * group 3 — the helicopters' collision spheres (invisible to the laser).
+
+The two helicopters never touch each other: an ``exclude`` pair of their bodies drops every
+contact between them (the fair rule of the benchmark: a tracker must not stall the target
+with its body). Each still collides with the static city, and the tracker's contacts with it
+are the ``collisions`` of the metrics.
 """
 
 from __future__ import annotations
@@ -160,6 +165,9 @@ def build_spec(world: WorldConfig) -> mujoco.MjSpec:
             if geom.name.endswith(("fuselage", "tail_boom", "tail_fin")):
                 geom.material = ""
                 geom.rgba = list(_AGENT_RGBA[agent])
+    # An exclude pair rather than contype/conaffinity bits: it names exactly the one pair
+    # that must not touch and leaves the bits (and so every contact with the city) alone.
+    spec.add_exclude(bodyname1=f"{TRACKER}/helicopter", bodyname2=f"{TARGET}/helicopter")
     tracker_body = spec.body(f"{TRACKER}/helicopter")
     tracker_body.add_camera(
         name="chase",
