@@ -6,7 +6,7 @@ and ``[[walls]]`` on the ground z = 0, or a ``[generator]`` city), a tracker wit
 V and a target with speed bound V' <= V, and the tracker's range sensor (``[sensor]``, with
 D_max = ``max_range``). Keys::
 
-    name, description, dt, steps
+    name, description, dt, steps, safety_margin
     [[buildings]] center = [x, y], size = [sx, sy, height], yaw_deg
     [[walls]]     start = [x, y], end = [x, y], thickness, height
     [generator]   kind, blocks = [nx, ny], block_size, street_width, height_range, fill, seed
@@ -191,6 +191,9 @@ class WorldConfig:
     generator: GeneratorConfig | None = None
     sensor: LaserConfig = field(default_factory=LaserConfig)
     planar: PlanarConfig | None = None
+    safety_margin: float = 0.5
+    """Margin (m) added to the tracker's radius and the target's collision radius to give the
+    safety separation; coming closer counts as a near miss (the metrics' ``near_misses``)."""
     source: str = "<memory>"
     """The file this world came from (for error messages)."""
 
@@ -214,6 +217,7 @@ _TOP_KEYS = (
     "description",
     "dt",
     "steps",
+    "safety_margin",
     "buildings",
     "walls",
     "generator",
@@ -583,7 +587,8 @@ def parse_world(data: dict[str, Any], source: str = "<memory>") -> WorldConfig:
     WorldFileError
         The first problem found, naming ``source``, the dotted key (``buildings[2].size``)
         and what was expected: unknown keys, wrong types or list lengths, missing required
-        keys, non-positive sizes / speeds / dt / steps / ranges, ``min_range >= max_range``,
+        keys, non-positive sizes / speeds / dt / steps / ranges, a negative
+        ``safety_margin``, ``min_range >= max_range``,
         dropout outside [0, 1), a start point or waypoint inside an obstacle or at z <= 0, a
         target faster than the tracker, motion "waypoints" without waypoints.
     """
@@ -612,6 +617,9 @@ def parse_world(data: dict[str, Any], source: str = "<memory>") -> WorldConfig:
         target=_parse_target(data["target"], source),
         sensor=_parse_sensor(data["sensor"], source) if "sensor" in data else LaserConfig(),
         planar=_parse_planar(data["planar"], source) if "planar" in data else None,
+        safety_margin=top.number(
+            "safety_margin", 0.5, what="a number >= 0 (m)", check=lambda v: v >= 0
+        ),
         source=source,
     )
     _check_placement(world)
@@ -698,6 +706,7 @@ def world_to_toml(world: WorldConfig) -> str:
                 ("description", world.description),
                 ("dt", world.dt),
                 ("steps", world.steps),
+                ("safety_margin", world.safety_margin),
             ],
         )
     ]

@@ -56,6 +56,8 @@ def test_base_world_parses_with_floats_and_params() -> None:
         start=(-20.0, 20.0), end=(20.0, 20.0), thickness=0.3, height=3.0
     )
     assert (w.dt, w.steps, w.sensor, w.planar, w.source) == (0.1, 200, LaserConfig(), None, SOURCE)
+    assert w.safety_margin == 0.5
+    assert parse_world({**base(), "safety_margin": 0}, SOURCE).safety_margin == 0.0
 
 
 def _set(path: str, value):
@@ -106,6 +108,9 @@ INVALID = [
     ("dt-huge-int", _set("dt", 10**400), "dt", "positive number"),
     ("steps-zero", _set("steps", 0), "steps", "positive integer"),
     ("steps-float", _set("steps", 2.5), "steps", "positive integer"),
+    ("margin-negative", _set("safety_margin", -0.1), "safety_margin", "a number >= 0"),
+    ("margin-string", _set("safety_margin", "1"), "safety_margin", "a number >= 0"),
+    ("margin-bool", _set("safety_margin", False), "safety_margin", "a number >= 0"),
     ("buildings-table", _set("buildings", {"center": [0, 0]}), "buildings", "array of tables"),
     ("building-not-table", _set("buildings[0]", 5), "buildings[0]", "a table"),
     ("size-length", _set("buildings[1].size", [4, 4]), "buildings[1].size", "3 numbers"),
@@ -545,6 +550,7 @@ def worlds(draw) -> WorldConfig:
         ),
         sensor=sensor,
         planar=draw(st.none() | st.builds(PlanarConfig, positive)),
+        safety_margin=draw(st.floats(0, 10)),
         source="gen.toml",
     )
 

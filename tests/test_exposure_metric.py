@@ -11,7 +11,7 @@ import pytest
 
 from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
-from aerial_vantage.experiment.episode import exposure_slack, tracker_context
+from aerial_vantage.experiment.episode import tracker_context, tracker_exposure_slack
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
 from aerial_vantage.sim import Simulation, simulation
 from aerial_vantage.sim.exposure import LocalOccluders, Occluders, exposure_depth
@@ -49,9 +49,13 @@ def test_the_slack_is_the_lookout_distance_or_v_dt():
     ctx = tracker_context(world, world.sensor)
     v, dt = world.tracker.max_speed, world.dt
     lookout_dt = DEFAULT_LOOKOUT_TIME  # Δt of L = V Δt, not the control period dt
-    assert exposure_slack(make_tracker("stealth2d", ctx, {"lookout": 1.5}), v, dt) == 1.5
-    assert exposure_slack(make_tracker("stealth2d", ctx), v, dt) == pytest.approx(v * lookout_dt)
-    assert exposure_slack(make_tracker("vantage2d", ctx), v, dt) == pytest.approx(v * lookout_dt)
+    assert tracker_exposure_slack(make_tracker("stealth2d", ctx, {"lookout": 1.5}), v, dt) == 1.5
+    assert tracker_exposure_slack(make_tracker("stealth2d", ctx), v, dt) == pytest.approx(
+        v * lookout_dt
+    )
+    assert tracker_exposure_slack(make_tracker("vantage2d", ctx), v, dt) == pytest.approx(
+        v * lookout_dt
+    )
 
 
 @pytest.fixture(scope="module")

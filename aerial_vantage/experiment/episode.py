@@ -91,7 +91,7 @@ def tracker_context(world: WorldConfig, laser: LaserConfig) -> TrackerContext:
     )
 
 
-def exposure_slack(tracker: Tracker, max_speed: float, dt: float) -> float:
+def tracker_exposure_slack(tracker: Tracker, max_speed: float, dt: float) -> float:
     """The slack L (m) of the ``exposed_steps`` metric: the tracker's own lookout distance if
     it has one (the stealth tracker, sec. 4.1.2), else the default L = V Δt of the stealth
     tracker (Δt = :data:`~aerial_vantage.tracking.stealth.DEFAULT_LOOKOUT_TIME`)."""
@@ -123,6 +123,7 @@ def run_episode(
     scene_filter: Callable[[LocalScene], LocalScene] | None = None,
     progress: Callable[[int], None] | None = None,
     frame_observers: Sequence[Callable[[Simulation], None]] = (),
+    exposure_slack: float | None = None,
 ) -> EpisodeResult:
     """Run one episode and return its records and metrics.
 
@@ -150,6 +151,9 @@ def run_episode(
     frame_observers : sequence of callables, optional
         Called with the Simulation after each step (and after the observers), to read the
         new state, e.g. render a video frame; they must not change it.
+    exposure_slack : float, optional
+        The slack L (m) of the ``exposed`` metric, the same for every tracker (a benchmark
+        compares them at one common slack); default: :func:`tracker_exposure_slack`.
     """
     if mobility not in MOBILITIES:
         raise ValueError(f"mobility must be one of {MOBILITIES}, got {mobility!r}")
@@ -173,7 +177,12 @@ def run_episode(
         "mobility": mobility,
         "laser": sim.laser_config,
     }
-    slack = exposure_slack(tracker, world.tracker.max_speed, sim.dt)
+    slack = (
+        tracker_exposure_slack(tracker, world.tracker.max_speed, sim.dt)
+        if exposure_slack is None
+        else float(exposure_slack)
+    )
+    safety = sim.safety_separation
     for obs in observers:
         obs.start(world, info)
 
@@ -215,6 +224,8 @@ def run_episode(
                 [command[0], command[1], PLANAR_ALTITUDE_GAIN * (altitude - tracker_pos[2])]
             )
         los, depth = sim.tracker_los(), sim.tracker_exposure_depth()
+        loss_reason = sim.target_loss_reason()
+        separation = sim.separation()
         record = StepRecord(
             step=k,
             time=sim.time,
@@ -223,7 +234,7 @@ def run_episode(
             target_pos=tuple(sim.body_position("target")),
             target_vel=tuple(sim.body_velocity("target")),
             command=tuple(command),
-            visible=sim.target_visible(),
+            visible=loss_reason == "",
             detected=bool(scene.target.detected),
             tracked=bool(scene.target.tracked),
             collision=False,
@@ -237,6 +248,9 @@ def run_episode(
             sense_ms=sense_ms,
             perceive_ms=(t2 - t1) * 1e3,
             plan_ms=(t3 - t2) * 1e3,
+            separation=separation,
+            near_miss=separation < safety,
+            loss_reason=loss_reason,
         )
         collisions_before = sim.collisions
         sense_before = sim.laser.sense_seconds
@@ -254,7 +268,12 @@ def run_episode(
             progress(k)
 
     result = EpisodeResult(
-        world.name, tracker.name, seed, records, episode_metrics(records, slack), sim.warnings()
+        world.name,
+        tracker.name,
+        seed,
+        records,
+        episode_metrics(records, slack, sim.dt),
+        sim.warnings(),
     )
     for obs in observers:
         obs.finish(result)

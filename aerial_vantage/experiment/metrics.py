@@ -7,7 +7,23 @@ Episode metrics (all from ground truth, never shown to a tracker):
 * ``times_lost`` — visible -> not-visible transitions;
 * ``loss_lengths`` — length (steps) of each not-visible run that followed a visible step;
 * ``first_loss_step`` — step of the first such transition (None if never lost);
-* ``collisions`` — contact onsets between the tracker and anything else;
+* ``collisions`` — contact onsets between the tracker and the static world (buildings,
+  walls, ground; the helicopters never touch each other);
+* ``near_misses`` — onsets of ``near_miss``: steps at which the tracker came closer to the
+  target than the safety separation (tracker radius + the target's collision radius + the
+  world's ``safety_margin``) after a step that was not one (step 0 counts if it is one);
+* ``min_separation`` / ``mean_separation`` — smallest / mean centre distance (m) between
+  tracker and target over the steps (NaN for an empty episode);
+* ``lost_range_steps`` / ``lost_fov_steps`` / ``lost_blocked_steps`` — not-visible steps by
+  their ``loss_reason``: beyond the laser's range, outside its horizontal field of view or
+  elevation band, line of sight blocked by static geometry. They sum to ``steps -
+  visible_steps``;
+* ``reacquire_s`` — for each loss (visible -> not-visible) that was recovered, the time (s)
+  until the target was visible again;
+* ``unrecovered_losses`` — losses still not recovered when the episode ended (censored: they
+  have no ``reacquire_s``);
+* ``longest_loss_s`` — the longest not-visible run (s) after a visible step, censored runs
+  included (up to the end of the last step); 0.0 if never lost;
 * ``max_tracker_altitude`` — highest tracker z (m);
 * ``step_ms_median`` — median wall time (ms) of sensing + perception + planning per step;
 * ``los_steps`` — steps in which the target had a clear line of sight to the tracker
@@ -28,7 +44,12 @@ Episode metrics (all from ground truth, never shown to a tracker):
   ``DEFAULT_LOOKOUT_TIME`` = 0.5 s), so the metric compares across trackers.
 
 Per step (:class:`StepRecord`, the trajectory CSV): ``los``, ``exposure_depth`` (m, NaN
-without ``[planar]``) and ``exposed``.
+without ``[planar]``), ``exposed``, ``separation`` (m), ``near_miss`` and ``loss_reason``
+(``""`` when visible, else ``"range"``, ``"fov"`` or ``"blocked"``).
+
+Times (``reacquire_s``, ``longest_loss_s``) are differences of the records' ``time``; a
+censored run ends one control period ``dt`` after its last record's time (``dt`` given, or
+the records' median time step).
 """
 
 from __future__ import annotations
@@ -85,6 +106,14 @@ class StepRecord:
     """Perception: RangeScan -> LocalScene (ms)."""
     plan_ms: float
     """The tracker's ``act`` (ms)."""
+    separation: float = math.nan
+    """Ground truth: distance (m) between the tracker's and the target's centres."""
+    near_miss: bool = False
+    """Ground truth: ``separation`` below the safety separation (tracker radius + the
+    target's collision radius + the world's ``safety_margin``)."""
+    loss_reason: str = ""
+    """Ground truth: ``""`` when ``visible``, else why not: ``"range"``, ``"fov"`` (field of
+    view or elevation band) or ``"blocked"`` (line of sight), the first that fails."""
 
     @property
     def step_ms(self) -> float:
@@ -111,19 +140,53 @@ def loss_runs(visible: np.ndarray) -> tuple[int, list[int], int | None]:
     return int(lost_at.size), lengths, first
 
 
+def onsets(flags: np.ndarray) -> int:
+    """Steps at which a boolean series becomes true (a true first step counts)."""
+    f = np.asarray(flags, dtype=bool)
+    return int(np.count_nonzero(f[1:] & ~f[:-1]) + (1 if f.size and f[0] else 0))
+
+
+def loss_times(visible: np.ndarray, time: np.ndarray, dt: float) -> tuple[list[float], int, float]:
+    """(reacquire_s, unrecovered_losses, longest_loss_s) of a boolean visibility series
+    ``visible`` (n,) with the step start times ``time`` (n,) float (s) and the control period
+    ``dt`` (s), which ends a run still open at the last step."""
+    v = np.asarray(visible, dtype=bool)
+    t = np.asarray(time, dtype=np.float64)
+    _, lengths, _ = loss_runs(v) if v.size else (0, [], None)
+    lost_at = np.flatnonzero(v[:-1] & ~v[1:]) + 1
+    reacquire, censored, longest = [], 0, 0.0
+    for s, length in zip(lost_at.tolist(), lengths, strict=True):
+        end = s + length
+        if end < v.size:
+            duration = float(t[end] - t[s])
+            reacquire.append(duration)
+        else:
+            duration = float(t[-1] + dt - t[s])
+            censored += 1
+        longest = max(longest, duration)
+    return reacquire, censored, longest
+
+
 def episode_metrics(
-    records: list[StepRecord], exposure_slack: float | None = None
+    records: list[StepRecord], exposure_slack: float | None = None, dt: float | None = None
 ) -> dict[str, Any]:
     """The episode metrics of the module docstring from the step records.
 
     ``exposure_slack`` (m) is the slack the records' ``exposed`` were judged with; it is
-    reported beside ``exposed_steps`` (None if unknown).
+    reported beside ``exposed_steps`` (None if unknown). ``dt`` (s) is the control period
+    (default: the median difference of the records' times, 0.0 for a single record).
     """
     n = len(records)
     visible = np.array([r.visible for r in records], dtype=bool)
     times_lost, lengths, first = loss_runs(visible) if n else (0, [], None)
     z = [r.tracker_pos[2] for r in records]
     ms = [r.step_ms for r in records]
+    time = np.array([r.time for r in records], dtype=np.float64)
+    if dt is None:
+        dt = float(np.median(np.diff(time))) if n > 1 else 0.0
+    reacquire, censored, longest = loss_times(visible, time, dt)
+    sep = np.array([r.separation for r in records], dtype=np.float64)
+    reasons = [r.loss_reason for r in records]
     return {
         "steps": n,
         "visible_steps": int(visible.sum()),
@@ -132,6 +195,15 @@ def episode_metrics(
         "loss_lengths": lengths,
         "first_loss_step": first,
         "collisions": int(sum(r.collision for r in records)),
+        "near_misses": onsets(np.array([r.near_miss for r in records], dtype=bool)),
+        "min_separation": float(sep.min()) if n else float("nan"),
+        "mean_separation": float(sep.mean()) if n else float("nan"),
+        "lost_blocked_steps": reasons.count("blocked"),
+        "lost_range_steps": reasons.count("range"),
+        "lost_fov_steps": reasons.count("fov"),
+        "reacquire_s": reacquire,
+        "unrecovered_losses": censored,
+        "longest_loss_s": longest,
         "max_tracker_altitude": float(max(z)) if n else float("nan"),
         "step_ms_median": float(np.median(ms)) if n else float("nan"),
         "los_steps": int(sum(r.los for r in records)),

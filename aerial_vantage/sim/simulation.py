@@ -387,16 +387,24 @@ class Simulation:
             return None
         return caster.city, float(ground.z)
 
-    def target_visible(self) -> bool:
-        """Ground truth: the line of sight from the laser to the target's centre is clear of
-        static geoms, within range, and within the sensor's field of view."""
+    LOSS_REASONS = ("range", "fov", "blocked")
+    """Why the target is not visible (:meth:`target_loss_reason`), in the order tested."""
+
+    def target_loss_reason(self) -> str:
+        """Ground truth: why the target is not visible from the laser, or ``""`` if it is.
+
+        Tested in this order, the first that fails is the reason: ``"range"`` (the target's
+        centre beyond ``max_range``), ``"fov"`` (outside the scanned elevation band, widened
+        by the target's angular radius, or outside the horizontal field of view),
+        ``"blocked"`` (the line of sight to the target's centre meets static geometry).
+        """
         cfg = self.laser_config
         a = self.sensor_position()
         b = self.body_position(TARGET)
         v = b - a
         dist = float(np.linalg.norm(v))
         if dist > cfg.max_range:
-            return False
+            return "range"
         if dist > 1e-9:
             # The scanned elevation band, widened by the target's angular radius: a planar
             # (single-row) laser still sees a target whose centre is a little off its plane.
@@ -404,13 +412,34 @@ class Simulation:
             spread = math.degrees(math.asin(min(1.0, self._target_radius / dist)))
             slack = 0.5 * cfg.elevation_resolution_deg + spread
             if elev < cfg.elevation_min_deg - slack or elev > cfg.elevation_max_deg + slack:
-                return False
+                return "fov"
             if cfg.fov_deg < 360.0:
                 rel = math.atan2(v[1], v[0]) - self.heading(TRACKER)
                 rel = (rel + math.pi) % (2 * math.pi) - math.pi
                 if abs(math.degrees(rel)) > cfg.fov_deg / 2:
-                    return False
-        return self.segment_clear(a, b)
+                    return "fov"
+        return "" if self.segment_clear(a, b) else "blocked"
+
+    def target_visible(self) -> bool:
+        """Ground truth: the line of sight from the laser to the target's centre is clear of
+        static geoms, within range, and within the sensor's field of view (no
+        :meth:`target_loss_reason`)."""
+        return self.target_loss_reason() == ""
+
+    @property
+    def target_radius(self) -> float:
+        """The target's collision radius (m): its hull sphere in the model."""
+        return self._target_radius
+
+    def separation(self) -> float:
+        """Ground truth: distance (m) between the tracker's and the target's centres."""
+        return float(np.linalg.norm(self.body_position(TARGET) - self.body_position(TRACKER)))
+
+    @property
+    def safety_separation(self) -> float:
+        """The near-miss threshold (m): the tracker's radius (``world.tracker.radius``), the
+        target's collision radius and the world's ``safety_margin``."""
+        return self.world.tracker.radius + self._target_radius + self.world.safety_margin
 
     # Ground truth of the stealth metric (chapter 4). The true obstacles below are held by the
     # simulation alone; no tracker sees them.
