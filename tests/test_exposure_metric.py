@@ -100,6 +100,19 @@ def test_episode_records_carry_the_metric(tracker):
     assert r.metrics["exposed_steps"] == int(exposed.sum()) <= r.metrics["los_steps"]
 
 
+@pytest.mark.parametrize("tracker", ["vantage2d", "stealth2d"])
+def test_a_common_exposure_slack_judges_every_tracker(tracker):
+    own = run_episode("corridor", tracker, steps=30, seed=0, dynamics="point")
+    r = run_episode("corridor", tracker, steps=30, seed=0, dynamics="point", exposure_slack=0.05)
+    assert r.metrics["exposure_slack"] == 0.05
+    los, depth = r.array("los"), r.array("exposure_depth")
+    np.testing.assert_array_equal(r.array("exposed"), los & (depth > 0.05))
+    # only the metric changes: the tracker (the stealth tracker's own L included) flies the
+    # same trajectory
+    np.testing.assert_array_equal(r.array("tracker_pos"), own.array("tracker_pos"))
+    assert r.metrics["exposed_steps"] >= own.metrics["exposed_steps"]
+
+
 def test_episode_on_a_3d_world_counts_every_line_of_sight():
     world = load_world("two_buildings")
     r = run_episode(replace(world, steps=10), "servo", seed=0, dynamics="point")
