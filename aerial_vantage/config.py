@@ -159,7 +159,8 @@ class TargetConfig:
     """Speed bound V' (m/s); must not exceed the tracker's."""
     motion: str = "waypoints"
     """``"waypoints"`` (flown in order at max_speed), ``"random"`` (seeded random walk) or
-    ``"evasive"`` (heads for the nearest place hidden from the tracker)."""
+    ``"evasive"`` (hides from the tracker, and keeps moving while hidden); on a world
+    with ``[planar]`` every motion stays at the planar altitude."""
     waypoints: tuple[tuple[float, float, float], ...] = ()
     """Waypoints (m) for ``motion = "waypoints"``."""
     max_accel: float = 8.0

@@ -213,7 +213,9 @@ class Simulation:
             TRACKER: VelocityController(world.tracker.max_speed, world.tracker.max_accel),
             TARGET: VelocityController(world.target.max_speed, world.target.max_accel),
         }
-        self.motion = make_motion(world.target)
+        self.motion = make_motion(
+            world.target, world.planar.altitude if world.planar is not None else None
+        )
         self.backend = choose_backend(world, backend, self.laser_config)
         self.caster = self._make_caster(self.backend)
         self.reset(seed)
