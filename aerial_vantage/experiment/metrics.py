@@ -41,7 +41,8 @@ Episode metrics (all from ground truth, never shown to a tracker):
   ``[planar]`` there is no depth, and every line-of-sight step counts;
 * ``exposure_slack`` — that slack (m): the stealth tracker's lookout distance L, and for
   every other tracker the stealth tracker's default L = V Δt (sec. 4.1.2, Δt =
-  ``DEFAULT_LOOKOUT_TIME`` = 0.5 s), so the metric compares across trackers.
+  ``DEFAULT_LOOKOUT_TIME`` = 0.5 s), so the metric compares across trackers; or one common
+  slack for every tracker, given to ``run_episode(exposure_slack=...)``.
 
 Per step (:class:`StepRecord`, the trajectory CSV): ``los``, ``exposure_depth`` (m, NaN
 without ``[planar]``), ``exposed``, ``separation`` (m), ``near_miss`` and ``loss_reason``
