@@ -112,12 +112,17 @@ def test_city_blocks_first_crossing_vantage_beats_servo_and_sde():
     assert frac["vantage2d"] > frac["sde2d"]
 
 
-def test_office_path_1_vantage_keeps_the_target_sde_loses_it(office_path):
+def test_office_path_1_vantage_beats_sde(office_path):
     """Table 3.2, path 1: out of the south-west room, along the corridor and into the middle
     north room; sde2d, 8 m behind in the corridor, loses the target as it turns into the
-    room's door, vantage2d and servo2d keep it (100 / 82 / 100 %)."""
+    room's door (blocked, then out of range). vantage2d keeps it but for 8 steps, servo2d
+    keeps it all the way (97 / 83 / 100 %).
+
+    vantage2d used to keep it too (100 %) only because its body stopped the target: it drove
+    into it (3 contacts). Now that the helicopters never push each other, it closes to
+    0.13 m, the target passes out of its 180 deg field of view and is lost for 8 steps
+    (``loss_reason`` "fov"), so vantage2d no longer keeps up with the servo here."""
     frac = visible(office_path(1), steps=300, mobility="diffdrive")
-    assert frac["vantage2d"] >= frac["servo2d"]
     assert frac["vantage2d"] > frac["sde2d"]
 
 
