@@ -11,7 +11,7 @@ import pytest
 
 from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
-from aerial_vantage.experiment.episode import exposure_slack, tracker_context
+from aerial_vantage.experiment.episode import tracker_context, tracker_exposure_slack
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
 from aerial_vantage.sim import Simulation, simulation
 from aerial_vantage.sim.exposure import LocalOccluders, Occluders, exposure_depth
@@ -49,9 +49,13 @@ def test_the_slack_is_the_lookout_distance_or_v_dt():
     ctx = tracker_context(world, world.sensor)
     v, dt = world.tracker.max_speed, world.dt
     lookout_dt = DEFAULT_LOOKOUT_TIME  # Δt of L = V Δt, not the control period dt
-    assert exposure_slack(make_tracker("stealth2d", ctx, {"lookout": 1.5}), v, dt) == 1.5
-    assert exposure_slack(make_tracker("stealth2d", ctx), v, dt) == pytest.approx(v * lookout_dt)
-    assert exposure_slack(make_tracker("vantage2d", ctx), v, dt) == pytest.approx(v * lookout_dt)
+    assert tracker_exposure_slack(make_tracker("stealth2d", ctx, {"lookout": 1.5}), v, dt) == 1.5
+    assert tracker_exposure_slack(make_tracker("stealth2d", ctx), v, dt) == pytest.approx(
+        v * lookout_dt
+    )
+    assert tracker_exposure_slack(make_tracker("vantage2d", ctx), v, dt) == pytest.approx(
+        v * lookout_dt
+    )
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +98,19 @@ def test_episode_records_carry_the_metric(tracker):
     assert np.all((depth > 0) <= los)  # deep only where the target sees the tracker
     assert r.metrics["los_steps"] == int(los.sum())
     assert r.metrics["exposed_steps"] == int(exposed.sum()) <= r.metrics["los_steps"]
+
+
+@pytest.mark.parametrize("tracker", ["vantage2d", "stealth2d"])
+def test_a_common_exposure_slack_judges_every_tracker(tracker):
+    own = run_episode("corridor", tracker, steps=30, seed=0, dynamics="point")
+    r = run_episode("corridor", tracker, steps=30, seed=0, dynamics="point", exposure_slack=0.05)
+    assert r.metrics["exposure_slack"] == 0.05
+    los, depth = r.array("los"), r.array("exposure_depth")
+    np.testing.assert_array_equal(r.array("exposed"), los & (depth > 0.05))
+    # only the metric changes: the tracker (the stealth tracker's own L included) flies the
+    # same trajectory
+    np.testing.assert_array_equal(r.array("tracker_pos"), own.array("tracker_pos"))
+    assert r.metrics["exposed_steps"] >= own.metrics["exposed_steps"]
 
 
 def test_episode_on_a_3d_world_counts_every_line_of_sight():
