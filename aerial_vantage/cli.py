@@ -316,9 +316,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="List the bundled worlds with their descriptions.",
     )
     worlds.set_defaults(func=cmd_worlds)
-    from aerial_vantage.experiment import batch, bench
+    from aerial_vantage.experiment import batch, bench, suite
 
     batch.register(sub)
+    suite.register(sub)
     batch.register_generate(sub)
     bench.register(sub)
     return parser

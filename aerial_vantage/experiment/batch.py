@@ -61,12 +61,31 @@ STATUS_ERROR = "error"
 
 KEY_COLUMNS = ("world", "tracker", "seed")
 """An episode's identity in the results (resume skips keys that have a row)."""
-SETTING_COLUMNS = ("requested_steps", "dynamics", "world_hash")
-"""What must match for a resumed row to count as the same episode."""
-RUN_COLUMNS = ("status", "error", "wall_s", "cpu_s", "host", "mujoco_warnings")
+SETTING_COLUMNS = (
+    "requested_steps",
+    "dynamics",
+    "world_hash",
+    "family",
+    "mobility",
+    "tracker_params",
+    "exposure_slack_setting",
+)
+"""What must match for a resumed row to count as the same episode: the run settings, and for
+a suite's episodes their family, the base's mobility, the tracker's parameters beyond the
+world's and the common slack of the stealth metric (empty in a plain batch)."""
+RUN_COLUMNS = (
+    "status",
+    "error",
+    "wall_s",
+    "cpu_s",
+    "host",
+    "mujoco_warnings",
+    "trajectory_digest",
+)
 """How the run went: status ``ok`` / ``error``, the error message, wall and CPU time (s) of
 the episode in its worker (CPU well below wall means the machine was busy with other work),
-the worker (``host:pid``), MuJoCo warnings."""
+the worker (``host:pid``), MuJoCo warnings, and a digest of both helicopters' trajectories
+(two episodes with the same digest flew the same, to the bit)."""
 
 DYNAMICS = ("dynamic", "point")
 
@@ -129,6 +148,15 @@ class Episode:
     """``--record-detail`` of the recording."""
     record_dir: str = ""
     """Directory of the kept recordings (``DIR/recordings``, set by :func:`run_batch`)."""
+    family: str = ""
+    """The suite family the episode was drawn from (``""`` in a plain batch)."""
+    mobility: str = "point"
+    """``--mobility`` of the tracker's base (``"point"`` or ``"diffdrive"``)."""
+    tracker_params: tuple[tuple[str, Any], ...] = ()
+    """Planner parameters on top of the world's ``[tracker]`` ones, as sorted pairs."""
+    exposure_slack: float | None = None
+    """The common slack (m) of the ``exposed`` metric for every tracker (None: each
+    tracker's own, see :func:`~aerial_vantage.experiment.episode.exposure_slack`)."""
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -141,6 +169,12 @@ class Episode:
             "requested_steps": self.steps,
             "dynamics": self.dynamics,
             "world_hash": self.world_hash,
+            "family": self.family,
+            "mobility": self.mobility,
+            "tracker_params": json.dumps(dict(self.tracker_params), sort_keys=True)
+            if self.tracker_params
+            else "",
+            "exposure_slack_setting": self.exposure_slack,
         }
 
     def label(self) -> str:
@@ -202,7 +236,10 @@ def run_job(episode: Episode) -> dict[str, Any]:
             steps=episode.steps,
             seed=int(episode.seed),
             dynamics=episode.dynamics,
+            mobility=episode.mobility,
+            tracker_params=dict(episode.tracker_params),
             observers=observers,
+            exposure_slack=episode.exposure_slack,
         )
     except Exception as err:  # noqa: BLE001 - one failing episode must not stop the batch
         row.update(
@@ -220,10 +257,20 @@ def run_job(episode: Episode) -> dict[str, Any]:
         wall_s=perf_counter() - t0,
         cpu_s=process_time() - c0,
         mujoco_warnings="; ".join(result.warnings),
+        trajectory_digest=trajectory_digest(result),
         **result.metrics,
     )
     _keep_or_drop(episode, recorder, row)
     return row
+
+
+def trajectory_digest(result: Any) -> str:
+    """A short SHA-256 of both helicopters' positions at every step of an episode."""
+    positions = np.ascontiguousarray(
+        np.concatenate([result.array("tracker_pos"), result.array("target_pos")], axis=-1),
+        dtype=np.float64,
+    )
+    return hashlib.sha256(positions.tobytes()).hexdigest()[:16]
 
 
 def _partial_recording(episode: Episode) -> Path:
@@ -614,7 +661,7 @@ def _check_resume(plan: BatchPlan, done: dict[tuple[str, str, int], dict[str, An
         if row is None:
             continue
         for key, value in ep.settings().items():
-            if str(row[key]) != str(value):
+            if _cell(row.get(key)) != _cell(value):
                 raise UserError(
                     f"results already hold {ep.label()} with {key} = {row[key]} (now {value}); "
                     "rerun with the same settings to resume, or use another --out"

@@ -1,0 +1,369 @@
+"""Benchmark suites: every episode of every family drawn, run as a batch, compared in pairs.
+
+``aerial-vantage suite SUITE --trackers vantage,sde,servo --out DIR`` draws each family's
+episodes (:mod:`~aerial_vantage.experiment.suite_file`), writes them to ``DIR/worlds/`` (any
+one reruns alone: ``aerial-vantage run DIR/worlds/X.toml --tracker T --seed S``, the seed
+from ``results.csv``), and runs them with the batch machinery (rows written as episodes
+finish, resume, failure isolation, ``--record``, Dask). The summary compares every tracker
+with the suite's reference tracker episode by episode
+(:mod:`~aerial_vantage.experiment.suite_stats`).
+
+The same trackers run in every family under the same rules. A planar family runs the planar
+counterpart of each tracker (``vantage`` -> ``vantage2d``, ``sde`` -> ``sde2d``, ``servo`` ->
+``servo2d``; its reference likewise), and a stealth family (one with ``exposure_slack``) adds
+the stealth tracker, whose lookout distance L is then the family's slack; the ``exposed``
+metric of every tracker of that family is judged at that one slack.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from aerial_vantage.argtypes import positive_int
+from aerial_vantage.config import WorldConfig
+from aerial_vantage.errors import UserError
+from aerial_vantage.experiment.batch import (
+    RECORD_MODES,
+    RECORDINGS_DIR_NAME,
+    RESULTS_NAME,
+    STATUS_OK,
+    BatchPlan,
+    Episode,
+    _out_dir,
+    available_cores,
+    check_trackers_build,
+    open_results,
+    parse_tracker_classes,
+    parse_trackers,
+    run_batch,
+    world_hash,
+)
+from aerial_vantage.experiment.suite_file import FamilyConfig, SuiteConfig, draw_world, load_suite
+
+PLANAR_COUNTERPART = {"vantage": "vantage2d", "sde": "sde2d", "servo": "servo2d"}
+"""The planar tracker that stands for a 3-D one in a planar family."""
+PLANAR_TRACKERS = ("vantage2d", "sde2d", "servo2d", "stealth2d")
+STEALTH_TRACKER = "stealth2d"
+
+
+def family_trackers(family: FamilyConfig, trackers: Sequence[str]) -> list[str]:
+    """The trackers that run in ``family``: the given 3-D ones in a 3-D family; their planar
+    counterparts (and planar ones as given) in a planar family, plus the stealth tracker in
+    a stealth family. A tracker of your own (``--tracker-class``) runs everywhere as it is."""
+    out: list[str] = []
+    for name in trackers:
+        if family.planar:
+            name = PLANAR_COUNTERPART.get(name, name)
+        elif name in PLANAR_TRACKERS:
+            continue
+        if name not in out:
+            out.append(name)
+    if family.exposure_slack is not None and STEALTH_TRACKER not in out:
+        out.append(STEALTH_TRACKER)
+    return out
+
+
+def family_reference(family: FamilyConfig, reference: str) -> str:
+    """The reference tracker of ``family`` (the planar counterpart in a planar family)."""
+    return PLANAR_COUNTERPART.get(reference, reference) if family.planar else reference
+
+
+@dataclass(frozen=True)
+class SuitePlan:
+    """A suite's episodes, checked, with what the summary needs."""
+
+    suite: SuiteConfig
+    batch: BatchPlan
+    families: tuple[FamilyConfig, ...]
+    reference: dict[str, str]
+    """Family -> its reference tracker."""
+    warnings: tuple[str, ...] = ()
+    """Families whose episodes are bound to come out identical."""
+
+
+def plan_suite(
+    suite: SuiteConfig,
+    trackers: Sequence[str],
+    *,
+    families: Sequence[str] | None = None,
+    episodes: int | None = None,
+    steps: int | None = None,
+    extra_trackers: dict[str, str] | None = None,
+    record: str = "",
+    record_detail: str = "low",
+) -> SuitePlan:
+    """Draw the episodes and list the jobs, episode-major (episode 0 of every family and
+    tracker, then episode 1, ...), so that a suite stopped early covers every family.
+
+    ``episodes`` caps each family's episode count; ``steps`` overrides every family's."""
+    chosen = [suite.family(n) for n in families] if families else list(suite.families)
+    if not chosen:
+        raise UserError("--families: expected at least one family name")
+    extra = dict(extra_trackers or {})
+    jobs: list[tuple[int, int, Episode]] = []
+    worlds: list[WorldConfig] = []
+    warnings: list[str] = []
+    reference: dict[str, str] = {}
+    for fi, family in enumerate(chosen):
+        n = family.episodes if episodes is None else min(episodes, family.episodes)
+        names = family_trackers(family, trackers)
+        if not names:
+            raise UserError(
+                f"--trackers: none of {', '.join(trackers)} runs in family {family.name!r} "
+                f"({'planar' if family.planar else '3-D'})"
+            )
+        reference[family.name] = family_reference(family, suite.reference)
+        params = {}
+        if family.exposure_slack is not None:
+            params[STEALTH_TRACKER] = (("lookout", float(family.exposure_slack)),)
+        family_worlds = []
+        for k in range(n):
+            for wi in range(max(1, len(family.worlds))):
+                world, seed = draw_world(suite, family, k, wi)
+                family_worlds.append(world)
+                for tracker in names:
+                    ep = Episode(
+                        world,
+                        tracker,
+                        seed,
+                        int(family.steps if steps is None else steps),
+                        "dynamic",
+                        world_hash(world),
+                        tuple(sorted(extra.items())),
+                        record,
+                        record_detail,
+                        family=family.name,
+                        mobility=family.mobility,
+                        tracker_params=params.get(tracker, ()),
+                        exposure_slack=family.exposure_slack,
+                    )
+                    jobs.append((k, fi, ep))
+        check_trackers_build(family_worlds[:1], names, extra)
+        worlds += family_worlds
+        warnings += identical_worlds(family, family_worlds)
+    jobs.sort(key=lambda j: (j[0], j[1]))
+    episodes_ = tuple(ep for _, _, ep in jobs)
+    names_ = [w.name for w in worlds]
+    if len(set(names_)) != len(names_):
+        raise UserError(f"suite {suite.name!r}: two drawn episodes share a world name")
+    all_trackers = tuple(dict.fromkeys(ep.tracker for ep in episodes_))
+    batch = BatchPlan(
+        episodes_,
+        tuple(worlds),
+        all_trackers,
+        tuple(sorted({ep.seed for ep in episodes_})),
+        tuple(worlds),
+    )
+    return SuitePlan(suite, batch, tuple(chosen), reference, tuple(warnings))
+
+
+def _seed_free(world: WorldConfig) -> bool:
+    """No random source of the simulation depends on its seed in this world."""
+    s = world.sensor
+    return s.noise_sigma == 0 and s.dropout == 0 and world.target.motion == "waypoints"
+
+
+def identical_worlds(family: FamilyConfig, worlds: Sequence[WorldConfig]) -> list[str]:
+    """Warnings for the episodes of a family that are bound to be identical: the same drawn
+    world (up to its name and description) and no random source left to the seed."""
+    import dataclasses
+
+    seen: dict[str, str] = {}
+    out = []
+    for w in worlds:
+        if not _seed_free(w):
+            continue
+        key = world_hash(dataclasses.replace(w, name="x", description=""))
+        if key in seen:
+            out.append(
+                f"family {family.name!r}: episodes {seen[key]} and {w.name} are the same world "
+                "with no noise and a waypoint target: they will fly the same"
+            )
+        else:
+            seen[key] = w.name
+    return out
+
+
+def identical_rows(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Warnings for two episodes of one family and tracker that flew exactly the same (the
+    same trajectory digest)."""
+    groups: dict[tuple[str, str, str], list[str]] = defaultdict(list)
+    for r in rows:
+        if r.get("status") == STATUS_OK and r.get("trajectory_digest"):
+            groups[(str(r["family"]), str(r["tracker"]), str(r["trajectory_digest"]))].append(
+                str(r["world"])
+            )
+    return [
+        f"family {family!r}, tracker {tracker!r}: episodes {', '.join(worlds)} flew identical "
+        "trajectories: their seeds changed nothing"
+        for (family, tracker, _), worlds in groups.items()
+        if len(worlds) > 1
+    ]
+
+
+# --------------------------------------------------------------------------------------
+# The `suite` sub-command
+# --------------------------------------------------------------------------------------
+
+
+def _warn(line: str) -> None:
+    print(f"aerial-vantage: WARNING: {line}", file=sys.stderr, flush=True)
+
+
+def cmd_suite(args: argparse.Namespace) -> int:
+    """``aerial-vantage suite``: draw, check, run, compare; 1 if any episode failed."""
+    from aerial_vantage.experiment.executors import CLUSTER_INSTALL, dask_available, make_executor
+    from aerial_vantage.experiment.suite_stats import (
+        format_table,
+        summarise_suite,
+        write_suite_outputs,
+    )
+
+    out = _out_dir(args.out)
+    suite = load_suite(args.suite)
+    extra = parse_tracker_classes(args.tracker_class)
+    trackers = parse_trackers(args.trackers, extra)
+    if args.scheduler is not None and args.executor != "dask":
+        raise UserError("--scheduler: only used with --executor dask")
+    if args.record_detail is not None and args.record is None:
+        raise UserError("--record-detail: only used with --record lost|failed|all")
+    if args.executor == "dask" and not dask_available():
+        raise UserError(
+            f"--executor dask needs the cluster extra (dask[distributed]): {CLUSTER_INSTALL}"
+        )
+    families = [f.strip() for f in args.families.split(",")] if args.families else None
+    plan = plan_suite(
+        suite,
+        trackers,
+        families=families,
+        episodes=args.episodes,
+        steps=args.steps,
+        extra_trackers=extra,
+        record=args.record or "",
+        record_detail=args.record_detail or "low",
+    )
+    for line in plan.warnings:
+        _warn(line)
+    batch = plan.batch
+    jobs = args.jobs or max(1, min(available_cores(), len(batch.episodes)))
+    executor = make_executor(args.executor, jobs, args.scheduler)
+    try:
+        open_results(batch, out)
+        print(
+            f"suite {suite.name}: {len(plan.families)} famil{'y' if len(plan.families) == 1 else 'ies'}, "
+            f"{len(batch.worlds)} episode(s) x their trackers = {len(batch.episodes)} run(s) on "
+            f"{executor.description}",
+            file=sys.stderr,
+            flush=True,
+        )
+        report = run_batch(
+            batch,
+            out,
+            executor,
+            retry_errors=args.retry_errors,
+            progress=None if not args.quiet else False,
+        )
+    finally:
+        executor.close()
+    for line in identical_rows(report.rows):
+        _warn(line)
+    summary = summarise_suite(report.rows, plan.reference, seed=suite.seed)
+    command = "aerial-vantage " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["suite"] else None
+    write_suite_outputs(
+        summary,
+        report.rows,
+        out,
+        title=f"suite {suite.name}",
+        command=command,
+        plots=not args.no_plots,
+    )
+    print(format_table(summary))
+    print(
+        f"{report.ran} run(s) ({report.ok} ok, {report.failed} failed), {report.skipped} "
+        f"already in {out / RESULTS_NAME}, {report.elapsed_s:.1f} s; summary in "
+        f"{out / 'summary.md'}; episodes as world files in {out / 'worlds'}"
+    )
+    if args.record:
+        print(f"{report.recorded} recording(s) kept in {out / RECORDINGS_DIR_NAME}")
+    if report.errors:
+        print(
+            f"aerial-vantage: {report.errors} run(s) failed; see the error column of "
+            f"{out / RESULTS_NAME}",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def cmd_suites(args: argparse.Namespace) -> int:
+    """``aerial-vantage suites``: the bundled suites and their families."""
+    from aerial_vantage.experiment.suite_file import bundled_suites
+
+    for name in bundled_suites():
+        suite = load_suite(name)
+        print(f"{name}: {suite.description}")
+        for f in suite.families:
+            kind = "planar" if f.planar else "3-D"
+            print(f"  {f.name} ({kind}, {f.episodes} episodes x {f.steps} steps): {f.description}")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``suite`` and ``suites`` sub-commands."""
+    from aerial_vantage.experiment.executors import CLUSTER_INSTALL, EXECUTORS
+
+    p = subparsers.add_parser(
+        "suite",
+        help="run a benchmark suite: drawn episodes x trackers, compared in pairs",
+        description="Draw every episode of the suite's families (each from its own seed), "
+        "write them to DIR/worlds/, run them with every tracker (rows appended to "
+        "DIR/results.csv as episodes finish; rerun to resume) and compare each tracker with "
+        "the suite's reference tracker episode by episode: DIR/summary.md, DIR/summary.csv "
+        "and plots. Exits 1 if any episode failed.",
+    )
+    p.add_argument("suite", help="a bundled suite name (see `aerial-vantage suites`) or a path")
+    p.add_argument(
+        "--trackers",
+        default="vantage,sde,servo",
+        help="comma-separated trackers (default vantage,sde,servo; planar families run their "
+        "planar counterparts)",
+    )
+    p.add_argument("--families", help="comma-separated families to run (default: all)")
+    p.add_argument("--episodes", type=positive_int, help="at most this many episodes per family")
+    p.add_argument(
+        "--steps", type=positive_int, help="control steps per episode (default: the suite's)"
+    )
+    p.add_argument("--jobs", type=positive_int, help="worker processes (default: the cores)")
+    p.add_argument("--out", required=True, metavar="DIR", help="suite output directory")
+    p.add_argument(
+        "--executor",
+        default="local",
+        choices=EXECUTORS,
+        help=f"local process pool, or a Dask cluster ({CLUSTER_INSTALL})",
+    )
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler to join")
+    p.add_argument(
+        "--tracker-class",
+        action="append",
+        metavar="NAME=MODULE:CLASS",
+        help="register a tracker of your own (repeatable)",
+    )
+    p.add_argument(
+        "--record",
+        choices=RECORD_MODES,
+        help="keep rerun recordings of the episodes that lost the target (lost), failed, or all",
+    )
+    p.add_argument("--record-detail", choices=("low", "full"), help="detail of the recordings")
+    p.add_argument("--retry-errors", action="store_true", help="rerun episodes recorded as errors")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_suite)
+    s = subparsers.add_parser("suites", help="list the bundled benchmark suites")
+    s.set_defaults(func=cmd_suites)
+    return p

@@ -1,0 +1,109 @@
+"""`aerial-vantage suite` end to end on short episodes: the outputs, resume, a drawn episode
+rerun alone from its world file, and bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from aerial_vantage.cli import main
+from aerial_vantage.experiment.batch import parse_cell
+
+
+def read_rows(path):
+    with path.open(newline="", encoding="utf-8") as fh:
+        return [{k: parse_cell(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+@pytest.fixture(scope="module")
+def suite_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("suite") / "run"
+    argv = [
+        "suite", "quick", "--trackers", "vantage,servo", "--families", "corner_hug,stealth",
+        "--episodes", "2", "--steps", "12", "--jobs", "2", "--quiet", "--out", str(out),
+    ]  # fmt: skip
+    assert main(argv) == 0
+    return out, argv
+
+
+def test_suite_writes_results_worlds_summary_and_plots(suite_run):
+    out, _ = suite_run
+    rows = read_rows(out / "results.csv")
+    # corner_hug: 2 episodes x (vantage, servo); stealth: 2 x (vantage2d, servo2d, stealth2d).
+    assert len(rows) == 2 * 2 + 2 * 3
+    assert all(r["status"] == "ok" for r in rows)
+    assert {r["family"] for r in rows} == {"corner_hug", "stealth"}
+    stealth = [r for r in rows if r["family"] == "stealth"]
+    assert {r["tracker"] for r in stealth} == {"vantage2d", "servo2d", "stealth2d"}
+    assert all(r["exposure_slack"] == 1.5 for r in stealth), "one common slack"
+    for r in rows:
+        lost = r["lost_blocked_steps"] + r["lost_range_steps"] + r["lost_fov_steps"]
+        assert lost == r["steps"] - r["visible_steps"]
+    worlds = sorted(p.name for p in (out / "worlds").glob("*.toml"))
+    assert worlds == ["corner_hug-000.toml", "corner_hug-001.toml", "stealth-000.toml", "stealth-001.toml"]  # fmt: skip
+    summary = (out / "summary.md").read_text(encoding="utf-8")
+    assert "corner_hug" in summary and "stealth" in summary and "pooled" in summary.lower()
+    with (out / "summary.csv").open(newline="", encoding="utf-8") as fh:
+        table = list(csv.DictReader(fh))
+    assert {(r["family"], r["tracker"]) for r in table} >= {
+        ("corner_hug", "vantage"),
+        ("stealth", "stealth2d"),
+        ("pooled", "vantage"),
+    }
+    assert (out / "paired_differences.png").stat().st_size > 0
+
+
+def test_suite_resumes_without_rerunning(suite_run, capsys):
+    out, argv = suite_run
+    before = (out / "results.csv").read_bytes()
+    assert main(argv) == 0
+    assert "0 run(s)" in capsys.readouterr().out
+    assert (out / "results.csv").read_bytes() == before
+
+
+def test_a_drawn_episode_reruns_alone_from_its_world_file(suite_run, tmp_path):
+    out, _ = suite_run
+    row = next(
+        r
+        for r in read_rows(out / "results.csv")
+        if r["world"] == "corner_hug-001" and r["tracker"] == "vantage"
+    )
+    metrics = tmp_path / "m.json"
+    world = out / "worlds" / "corner_hug-001.toml"
+    argv = ["run", str(world), "--tracker", "vantage", "--seed", str(row["seed"])]
+    assert main([*argv, "--steps", "12", "--quiet", "--metrics", str(metrics)]) == 0
+    m = json.loads(metrics.read_text(encoding="utf-8"))
+    assert m["visible_steps"] == row["visible_steps"]
+    assert m["min_separation"] == row["min_separation"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["suite", "no_such_suite"], "no_such_suite"),
+        (["suite", "quick", "--families", "nope"], "nope"),
+        (["suite", "quick", "--trackers", "warp"], "warp"),
+        (["suite", "quick", "--trackers", "vantage2d", "--families", "corner_hug"], "corner_hug"),
+    ],
+)
+def test_suite_bad_arguments_exit_2_in_one_line(argv, needle, tmp_path, capsys):
+    code = main([*argv, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert needle in err and "\n" not in err and "Traceback" not in err
+
+
+def test_a_bad_suite_file_names_file_and_key(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "b"\n[[family]]\nname = "f"\ncity = { fill = [0.9, 0.1] }\n')
+    assert main(["suite", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "bad.toml" in err and "family[0].city.fill" in err and "\n" not in err
+
+
+def test_suites_lists_the_bundled_suites(capsys):
+    assert main(["suites"]) == 0
+    text = capsys.readouterr().out
+    assert "standard" in text and "corner_hug" in text and "planar_diffdrive" in text

@@ -1,0 +1,258 @@
+"""Suite files: parsing and its errors, the drawing of episodes (every episode its own, from
+its own seed), and the worlds it draws (corner-hugging routes that keep their clearance, floors
+of rooms whose every room is reachable)."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from aerial_vantage.config import parse_world, world_to_toml
+from aerial_vantage.errors import UserError, WorldFileError
+from aerial_vantage.experiment.suite import (
+    family_reference,
+    family_trackers,
+    identical_rows,
+    plan_suite,
+)
+from aerial_vantage.experiment.suite_file import (
+    bundled_suites,
+    draw_world,
+    load_suite,
+    parse_suite,
+)
+from aerial_vantage.world.geometry import footprint_polygons, world_boxes
+from aerial_vantage.world.scenarios import hugging_route, street_walk
+
+CITY = (
+    'city = { kind = "grid", blocks = [4, 5], block_size = [14.0, 24.0], '
+    "street_width = [6.0, 10.0], height_range = [6.0, 30.0], fill = [0.7, 1.0] }"
+)
+
+
+def suite_text(family_lines: str = "", top: str = "") -> str:
+    return f'name = "t"\nsteps = 30\nepisodes = 3\n{top}\n[[family]]\nname = "f"\n{family_lines}\n'
+
+
+def parse(text: str):
+    return parse_suite(tomllib.loads(text), "s.toml")
+
+
+def test_bundled_suites_load_and_standard_has_the_families_the_benchmark_promises():
+    assert {"standard", "quick"} <= set(bundled_suites())
+    standard = load_suite("standard")
+    three_d = [f for f in standard.families if not f.planar]
+    planar = [f for f in standard.families if f.planar]
+    assert len(three_d) >= 6 and len(planar) >= 3
+    assert all(f.episodes >= 20 for f in standard.families)
+    assert {f.motion for f in three_d} >= {"route", "random", "evasive"}
+    assert any(f.mobility == "diffdrive" for f in planar)
+    assert sum(f.exposure_slack is not None for f in planar) == 1
+    assert standard.reference == "servo"
+
+
+@pytest.mark.parametrize(
+    ("lines", "key"),
+    [
+        ("", "family[0]"),  # neither worlds nor city
+        (f'worlds = ["single_wall"]\n{CITY}', "family[0]"),  # both
+        ('city = { kind = "grid", fill = [0.9, 0.2] }', "family[0].city.fill"),  # lo > hi
+        ('city = { kind = "grid", fill = [0.2, 1.5] }', "family[0].city.fill"),
+        ('city = { kind = "hex" }', "family[0].city.kind"),
+        ('city = { kind = "grid", colour = 3 }', "family[0].city.colour"),  # unknown key
+        ('city = { kind = "grid", blocks = [2, 5] }', "family[0].city.blocks"),
+        ('city = { kind = "grid", blocks = [4.5, 5] }', "family[0].city.blocks"),
+        ('city = { kind = "grid", height_range = [9.0, 3.0] }', "family[0].city.height_range"),
+        (f'{CITY}\ntarget = {{ motion = "orbit" }}', "family[0].target.motion"),
+        (f'{CITY}\ntarget = {{ motion = "waypoints" }}', "family[0].target.motion"),
+        (f"{CITY}\ntarget = {{ speed_ratio = [0.8, 1.2] }}", "family[0].target.speed_ratio"),
+        (f"{CITY}\ntarget = {{ corner_clearance = 4.0 }}", "family[0].target.corner_clearance"),
+        (f'{CITY}\ntarget = {{ legs = "many" }}', "family[0].target.legs"),
+        (f"{CITY}\ntracker = {{ max_speed = -3 }}", "family[0].tracker.max_speed"),
+        (f"{CITY}\ntracker = {{ radius = 1 }}", "family[0].tracker.radius"),
+        (f"{CITY}\nsensor = {{ noise = 0.1 }}", "family[0].sensor.noise"),
+        (f"{CITY}\nsensor = {{ noise_sigma = [0.1, 0.0] }}", "family[0].sensor.noise_sigma"),
+        (f'{CITY}\nplanar = {{ mobility = "legs" }}', "family[0].planar.mobility"),
+        (f"{CITY}\nexposure_slack = 1.5", "family[0].exposure_slack"),  # not planar
+        (f"{CITY}\nepisodes = [2, 4]", "family[0].episodes"),  # a range where a number is
+        (f"{CITY}\nepisodes = 0", "family[0].episodes"),
+        (f"{CITY}\nweather = 1", "family[0].weather"),
+        ('worlds = ["no_such_world"]', "no_such_world"),
+        ("worlds = []", "family[0].worlds"),
+        ('worlds = ["single_wall"]\ntarget = { motion = "route" }', "family[0].target.motion"),
+    ],
+)
+def test_bad_family_is_one_error_naming_the_key(lines, key):
+    with pytest.raises(UserError) as err:
+        parse(suite_text(lines))
+    assert key in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ('name = "t"\n', "family"),  # no family
+        ('name = "t"\nsteps = 0\n[[family]]\nname = "f"\n' + CITY, "steps"),
+        ('name = "t"\nwhatever = 1\n[[family]]\nname = "f"\n' + CITY, "whatever"),
+        ('name = "t"\nseed = -1\n[[family]]\nname = "f"\n' + CITY, "seed"),
+        (
+            'name = "t"\n[[family]]\nname = "f"\n' + CITY + '\n[[family]]\nname = "f"\n' + CITY,
+            "family[1].name",
+        ),
+    ],
+)
+def test_bad_suite_top_level_is_one_error_naming_the_key(text, key):
+    with pytest.raises(WorldFileError) as err:
+        parse(text)
+    assert key in str(err.value)
+
+
+def test_episodes_differ_within_a_family_and_are_reproducible():
+    suite = parse(suite_text(CITY + '\ntarget = { motion = "route", speed_ratio = [0.7, 1.0] }'))
+    family = suite.families[0]
+    drawn = [draw_world(suite, family, k) for k in range(3)]
+    texts = [world_to_toml(w) for w, _ in drawn]
+    assert len(set(texts)) == 3, "every episode is a different world"
+    assert len({seed for _, seed in drawn}) == 3, "every episode has its own simulation seed"
+    again = draw_world(suite, family, 1)
+    assert world_to_toml(again[0]) == texts[1] and again[1] == drawn[1][1]
+    # An episode does not depend on how many there are, nor on the other families.
+    bigger = parse(
+        suite_text(CITY + '\ntarget = { motion = "route", speed_ratio = [0.7, 1.0] }')
+        + '\n[[family]]\nname = "g"\n'
+        + CITY
+    )
+    assert world_to_toml(draw_world(bigger, bigger.families[0], 2)[0]) == texts[2]
+    # ... but on the base seed.
+    other = dataclasses.replace(suite, seed=1)
+    assert world_to_toml(draw_world(other, family, 1)[0]) != texts[1]
+
+
+def test_drawn_world_reads_back_exactly_and_keeps_the_drawn_ranges():
+    suite = parse(
+        suite_text(
+            CITY + "\ntarget = { speed_ratio = [0.8, 0.9], altitude = [4.0, 9.0] }\n"
+            "tracker = { max_speed = 3.0, start_distance = [5.0, 10.0] }\n"
+            "sensor = { noise_sigma = [0.01, 0.03], dropout = 0.02 }"
+        )
+    )
+    for k in range(3):
+        world, _ = draw_world(suite, suite.families[0], k)
+        back = parse_world(tomllib.loads(world_to_toml(world)), world.source)
+        assert back == world
+        assert 0.8 * 3.0 - 1e-3 <= world.target.max_speed <= 0.9 * 3.0 + 1e-3
+        assert 0.01 <= world.sensor.noise_sigma <= 0.03 and world.sensor.dropout == 0.02
+        z = [p[2] for p in (world.target.start, *world.target.waypoints)]
+        assert min(z) >= 4.0 - 0.01 and max(z) <= 9.0 + 0.01
+        gap = np.linalg.norm(np.subtract(world.tracker.start, world.target.start))
+        assert 5.0 - 0.02 <= gap <= 10.0 + 0.02
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    block=st.floats(14.0, 30.0),
+    width=st.floats(6.0, 12.0),
+    c=st.floats(0.5, 3.0),
+)
+def test_hugging_route_keeps_its_clearance_and_turns_at_the_inside_corners(seed, block, width, c):
+    from aerial_vantage.world.generator import generate_city, street_lines
+
+    rng = np.random.default_rng(seed)
+    blocks = (5, 5)
+    X, Y = street_lines(blocks, block, width)
+    nodes = street_walk(rng, blocks, 6)
+    C = np.array([(X[i], Y[j]) for i, j in nodes])
+    P = hugging_route(C, width, c)
+    buildings = generate_city(seed, blocks=blocks, block_size=block, street_width=width, fill=1.0)
+    from aerial_vantage.world.geometry import obstacle_boxes
+
+    polys = footprint_polygons(obstacle_boxes(buildings))
+    line = shapely.LineString(P)
+    clearance = float(shapely.distance(line, polys).min())
+    assert clearance >= c - 0.02
+    # The corners come as close as c to the buildings (full blocks: both faces of the inside
+    # corner at c, the corner point itself at c * sqrt(2)).
+    for k in range(1, len(P) - 1):
+        d = float(shapely.distance(shapely.Point(P[k]), polys).min())
+        assert d == pytest.approx(c * np.sqrt(2), abs=0.02)
+
+
+def test_rooms_floor_connects_every_room_and_puts_both_helicopters_in_one():
+    suite = parse(
+        suite_text(
+            'city = { kind = "rooms", rooms = [3, 4], room_size = [6.0, 9.0] }\n'
+            'target = { motion = "route", legs = 6, speed_ratio = 1.0 }\n'
+            "tracker = { max_speed = 2.0, start_distance = 2.0 }"
+        )
+    )
+    family = suite.families[0]
+    assert family.planar
+    for k in range(3):
+        world, _ = draw_world(suite, family, k)
+        assert world.planar is not None and world.walls and not world.buildings
+        assert world.target.max_speed == world.tracker.max_speed  # speed_ratio = 1
+        # The route goes through doors: no leg meets a wall.
+        boxes = world_boxes(world)
+        polys = footprint_polygons(boxes)
+        pts = [world.target.start, *world.target.waypoints]
+        for a, b in zip(pts[:-1], pts[1:], strict=True):
+            seg = shapely.LineString([a[:2], b[:2]])
+            assert float(shapely.distance(seg, polys).min()) > 0.0
+        assert {p[2] for p in pts} == {world.planar.altitude}
+
+
+def test_planar_families_run_the_planar_counterparts_and_stealth_adds_the_stealth_tracker():
+    suite = load_suite("standard")
+    by_name = {f.name: f for f in suite.families}
+    assert family_trackers(by_name["corner_hug"], ["vantage", "sde", "servo", "vantage2d"]) == [
+        "vantage",
+        "sde",
+        "servo",
+    ]
+    assert family_trackers(by_name["planar_rooms"], ["vantage", "servo"]) == [
+        "vantage2d",
+        "servo2d",
+    ]
+    assert family_trackers(by_name["stealth"], ["vantage", "servo"]) == [
+        "vantage2d",
+        "servo2d",
+        "stealth2d",
+    ]
+    assert family_reference(by_name["planar_rooms"], "servo") == "servo2d"
+    plan = plan_suite(suite, ["vantage", "servo"], families=["stealth"], episodes=2)
+    stealth = [ep for ep in plan.batch.episodes if ep.tracker == "stealth2d"]
+    assert stealth and all(dict(ep.tracker_params) == {"lookout": 1.5} for ep in stealth)
+    assert all(ep.exposure_slack == 1.5 for ep in plan.batch.episodes)
+    # Episode-major order: both families' episode 0 before any episode 1.
+    plan = plan_suite(suite, ["servo"], families=["corner_hug", "canyon"], episodes=2)
+    assert [ep.world.name for ep in plan.batch.episodes] == [
+        "corner_hug-000",
+        "canyon-000",
+        "corner_hug-001",
+        "canyon-001",
+    ]
+
+
+def test_a_family_of_fixed_worlds_without_randomness_is_flagged_before_it_runs():
+    suite = parse(suite_text('worlds = ["single_wall"]'))
+    plan = plan_suite(suite, ["servo"])
+    assert plan.warnings and "same world" in plan.warnings[0]
+    noisy = parse(suite_text('worlds = ["single_wall"]\nsensor = { noise_sigma = [0.01, 0.03] }'))
+    assert plan_suite(noisy, ["servo"]).warnings == ()
+
+
+def test_identical_trajectories_are_reported():
+    rows = [
+        {"family": "f", "tracker": "servo", "world": w, "status": "ok", "trajectory_digest": d}
+        for w, d in (("f-000", "aa"), ("f-001", "aa"), ("f-002", "bb"))
+    ]
+    (line,) = identical_rows(rows)
+    assert "f-000" in line and "f-001" in line and "f-002" not in line
