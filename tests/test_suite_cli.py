@@ -42,9 +42,9 @@ def test_suite_writes_results_worlds_summary_and_plots(suite_run):
         lost = r["lost_blocked_steps"] + r["lost_range_steps"] + r["lost_fov_steps"]
         assert lost == r["steps"] - r["visible_steps"]
     worlds = sorted(p.name for p in (out / "worlds").glob("*.toml"))
-    assert worlds == ["corner_hug-000.toml", "corner_hug-001.toml", "stealth-000.toml", "stealth-001.toml"]  # fmt: skip
+    assert worlds == [f"{f}-00{k}.toml" for f in ("corner_hug", "stealth") for k in (0, 1)]
     summary = (out / "summary.md").read_text(encoding="utf-8")
-    assert "corner_hug" in summary and "stealth" in summary and "pooled" in summary.lower()
+    assert all(name in summary.lower() for name in ("corner_hug", "stealth", "pooled"))
     with (out / "summary.csv").open(newline="", encoding="utf-8") as fh:
         table = list(csv.DictReader(fh))
     assert {(r["family"], r["tracker"]) for r in table} >= {

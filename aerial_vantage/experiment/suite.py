@@ -22,7 +22,6 @@ import sys
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from aerial_vantage.argtypes import positive_int
@@ -256,7 +255,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
     try:
         open_results(batch, out)
         print(
-            f"suite {suite.name}: {len(plan.families)} famil{'y' if len(plan.families) == 1 else 'ies'}, "
+            f"suite {suite.name}: {len(plan.families)} family(ies), "
             f"{len(batch.worlds)} episode(s) x their trackers = {len(batch.episodes)} run(s) on "
             f"{executor.description}",
             file=sys.stderr,
