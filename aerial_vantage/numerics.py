@@ -1,0 +1,78 @@
+"""One geometry toolbox for the whole package: vector helpers over the last axis, and every
+numerical tolerance in one object (after trimesh's ``tol``).
+
+The helpers are vectorised over leading axes; their arithmetic is NumPy's own (``dot`` sums
+as ``einsum("...j,...j->...")`` does), so code that moves onto them computes the same bits.
+
+Tolerances are grouped by what they measure; a module that needs another one adds a field
+here with its unit and why, rather than a literal epsilon of its own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Numerical tolerances, in one place."""
+
+    length: float = 1e-9
+    """Lengths (m) below this count as zero: coincident points, zero distances."""
+    speed: float = 1e-9
+    """Speeds (m/s) below this count as zero: no motion, undefined directions."""
+    angle: float = 1e-12
+    """Angles (rad) below this count as zero."""
+    turn: float = 1e-12
+    """|a x b| / (|a| |b|) below this counts as collinear (dimensionless)."""
+    area: float = 1e-9
+    """Polygons with a smaller area are empty (m^2)."""
+
+
+TOL = Tolerances()
+"""The package's tolerances."""
+
+
+def as_float(x: ArrayLike) -> NDArray[np.float64]:
+    """``x`` as a float64 array (no copy when it already is one)."""
+    return np.asarray(x, dtype=np.float64)
+
+
+def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Dot products over the last axis, broadcast over the leading ones: (..., k) x (..., k)
+    -> (...)."""
+    return np.einsum("...j,...j->...", a, b)
+
+
+def norm(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Euclidean norms over the last axis: (..., k) -> (...)."""
+    return np.sqrt(dot(v, v))
+
+
+def unit(v: NDArray[np.float64], fallback: Any = None) -> NDArray[np.float64]:
+    """Rows of ``v`` (..., k) scaled to unit length. Rows shorter than ``TOL.length`` become
+    ``fallback`` (a row, an array of v's shape, or a function returning one, called only when
+    some row needs it); without a fallback they stay as they are divided by ``TOL.length``."""
+    n = norm(v)[..., None]
+    u = v / np.maximum(n, TOL.length)
+    if fallback is None:
+        return u
+    long = n > TOL.length
+    if np.count_nonzero(long) == long.size:
+        return u
+    return np.where(long, u, fallback() if callable(fallback) else fallback)
+
+
+def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cross products of 3-vectors over the last axis: (..., 3) x (..., 3) -> (..., 3)."""
+    return np.cross(a, b)
+
+
+def cross2(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """z-component of the 2-D cross product a_x b_y - a_y b_x over the last axis:
+    (..., 2) x (..., 2) -> (...)."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
