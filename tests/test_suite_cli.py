@@ -107,3 +107,15 @@ def test_suites_lists_the_bundled_suites(capsys):
     assert main(["suites"]) == 0
     text = capsys.readouterr().out
     assert "standard" in text and "corner_hug" in text and "planar_diffdrive" in text
+
+
+def test_batch_warns_when_seeds_change_nothing_and_writes_paired_statistics(tmp_path, capsys):
+    out = tmp_path / "b"
+    argv = ["batch", "single_wall", "--trackers", "vantage,servo", "--seeds", "0:2"]
+    assert main([*argv, "--steps", "8", "--jobs", "1", "--quiet", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "its 2 seeds will fly the same episode" in err
+    assert "seed 0, seed 1 flew identical trajectories" in err
+    paired = (out / "paired.md").read_text(encoding="utf-8")
+    assert "reference: servo" in paired and "vantage" in paired
+    assert (out / "paired.csv").exists()

@@ -34,6 +34,7 @@ import os
 import socket
 import sys
 import traceback
+from collections import defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -818,6 +819,97 @@ def run_batch(
 # --------------------------------------------------------------------------------------
 
 
+def _seed_free(world: WorldConfig) -> bool:
+    """No random source of the simulation depends on its seed in this world."""
+    s = world.sensor
+    return s.noise_sigma == 0 and s.dropout == 0 and world.target.motion == "waypoints"
+
+
+def identical_worlds(family: str, worlds: Sequence[WorldConfig]) -> list[str]:
+    """Warnings for the episodes of a suite family that are bound to be identical: the same
+    drawn world (up to its name and description) and no random source left to the seed."""
+    seen: dict[str, str] = {}
+    out = []
+    for w in worlds:
+        if not _seed_free(w):
+            continue
+        key = world_hash(dataclasses.replace(w, name="x", description=""))
+        if key in seen:
+            out.append(
+                f"family {family!r}: episodes {seen[key]} and {w.name} are the same world "
+                "with no noise and a waypoint target: they will fly the same"
+            )
+        else:
+            seen[key] = w.name
+    return out
+
+
+def seed_free_worlds(worlds: Sequence[WorldConfig], seeds: Sequence[int]) -> list[str]:
+    """Warnings for a batch that runs several seeds of a world in which no random source
+    depends on the seed (a waypoint target, a clean laser): its episodes will be identical."""
+    if len(seeds) < 2:
+        return []
+    return [
+        f"world {w.name!r}: a waypoint target and a clean laser (no noise_sigma, no dropout): "
+        f"its {len(seeds)} seeds will fly the same episode"
+        for w in worlds
+        if _seed_free(w)
+    ]
+
+
+def identical_rows(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Warnings for two episodes that flew exactly the same (the same trajectory digest) with
+    one tracker: in a suite, two episodes of one family; in a batch, two seeds of one world."""
+    groups: dict[tuple[str, str, str], list[str]] = defaultdict(list)
+    for r in rows:
+        if r.get("status") == STATUS_OK and r.get("trajectory_digest"):
+            family = r.get("family") or ""
+            label = str(r["world"]) if family else f"seed {r['seed']}"
+            group = family or f"world {r['world']}"
+            groups[(str(group), str(r["tracker"]), str(r["trajectory_digest"]))].append(label)
+    return [
+        f"{group}, tracker {tracker!r}: {', '.join(labels)} flew identical trajectories: "
+        "the seed changed nothing"
+        for (group, tracker, _), labels in groups.items()
+        if len(labels) > 1
+    ]
+
+
+PAIRED_MD = "paired.md"
+PAIRED_CSV = "paired.csv"
+
+
+def write_paired(
+    rows: Sequence[dict[str, Any]],
+    reference: str,
+    out: Path,
+    *,
+    command: str | None = None,
+    plots: bool = True,
+) -> str:
+    """The suite's paired statistics for a batch (each world a family, every tracker against
+    ``reference``), in ``DIR/paired.md`` and ``DIR/paired.csv``; returns the terminal table."""
+    from aerial_vantage.experiment.suite_stats import (
+        format_table,
+        summarise_suite,
+        write_suite_outputs,
+    )
+
+    by_world = [{**r, "family": r["world"]} for r in rows]
+    summary = summarise_suite(by_world, {str(r["world"]): reference for r in rows})
+    write_suite_outputs(
+        summary,
+        by_world,
+        out,
+        title=f"batch: paired against {reference}",
+        command=command,
+        plots=plots,
+        md_name=PAIRED_MD,
+        csv_name=PAIRED_CSV,
+    )
+    return format_table(summary)
+
+
 def available_cores() -> int:
     """Cores this process may use."""
     try:
@@ -844,6 +936,11 @@ def cmd_batch(args: argparse.Namespace) -> int:
     seeds = parse_seeds(args.seeds)
     extra = parse_tracker_classes(args.tracker_class)
     trackers = parse_trackers(args.trackers, extra)
+    reference = args.reference
+    if reference is not None and reference not in trackers:
+        raise UserError(f"--reference: {reference!r} is not one of --trackers {args.trackers!r}")
+    if reference is None and "servo" in trackers and len(trackers) > 1:
+        reference = "servo"
     if args.scheduler is not None and args.executor != "dask":
         raise UserError("--scheduler: only used with --executor dask")
     if args.record_detail is not None and args.record is None:
@@ -865,6 +962,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
         record=args.record or "",
         record_detail=args.record_detail or "low",
     )
+    for line in seed_free_worlds(plan.worlds, plan.seeds):
+        print(f"aerial-vantage: WARNING: {line}", file=sys.stderr, flush=True)
     jobs = args.jobs or max(1, min(available_cores(), len(plan.episodes)))
     # Started before the slow checks below, so that the workers' imports overlap with them.
     executor = make_executor(args.executor, jobs, args.scheduler)
@@ -887,10 +986,14 @@ def cmd_batch(args: argparse.Namespace) -> int:
         )
     finally:
         executor.close()
+    for line in identical_rows(report.rows):
+        print(f"aerial-vantage: WARNING: {line}", file=sys.stderr, flush=True)
     groups = summarise(report.rows)
     command = "aerial-vantage " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["batch"] else None
     table = write_outputs(groups, report.rows, out, command=command, plots=not args.no_plots)
     print(table)
+    if reference is not None:
+        print(write_paired(report.rows, reference, out, command=command, plots=not args.no_plots))
     print(
         f"{report.ran} episode(s) run ({report.ok} ok, {report.failed} failed), "
         f"{report.skipped} already in {out / RESULTS_NAME}, {report.elapsed_s:.1f} s; "
@@ -990,6 +1093,13 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--record-detail",
         choices=("low", "full"),
         help="detail of the recordings (see `run --record-detail`; default low)",
+    )
+    p.add_argument(
+        "--reference",
+        metavar="TRACKER",
+        help="compare every other tracker with this one, episode by episode (paired by world "
+        "and seed), in DIR/paired.md and DIR/paired.csv (default: servo, when it runs with "
+        "another tracker)",
     )
     p.add_argument("--retry-errors", action="store_true", help="rerun episodes recorded as errors")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")

@@ -19,10 +19,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 from aerial_vantage.argtypes import positive_int
 from aerial_vantage.config import WorldConfig
@@ -31,12 +29,13 @@ from aerial_vantage.experiment.batch import (
     RECORD_MODES,
     RECORDINGS_DIR_NAME,
     RESULTS_NAME,
-    STATUS_OK,
     BatchPlan,
     Episode,
     _out_dir,
     available_cores,
     check_trackers_build,
+    identical_rows,
+    identical_worlds,
     open_results,
     parse_tracker_classes,
     parse_trackers,
@@ -145,7 +144,7 @@ def plan_suite(
                     jobs.append((k, fi, ep))
         check_trackers_build(family_worlds[:1], names, extra)
         worlds += family_worlds
-        warnings += identical_worlds(family, family_worlds)
+        warnings += identical_worlds(family.name, family_worlds)
     jobs.sort(key=lambda j: (j[0], j[1]))
     episodes_ = tuple(ep for _, _, ep in jobs)
     names_ = [w.name for w in worlds]
@@ -160,50 +159,6 @@ def plan_suite(
         tuple(worlds),
     )
     return SuitePlan(suite, batch, tuple(chosen), reference, tuple(warnings))
-
-
-def _seed_free(world: WorldConfig) -> bool:
-    """No random source of the simulation depends on its seed in this world."""
-    s = world.sensor
-    return s.noise_sigma == 0 and s.dropout == 0 and world.target.motion == "waypoints"
-
-
-def identical_worlds(family: FamilyConfig, worlds: Sequence[WorldConfig]) -> list[str]:
-    """Warnings for the episodes of a family that are bound to be identical: the same drawn
-    world (up to its name and description) and no random source left to the seed."""
-    import dataclasses
-
-    seen: dict[str, str] = {}
-    out = []
-    for w in worlds:
-        if not _seed_free(w):
-            continue
-        key = world_hash(dataclasses.replace(w, name="x", description=""))
-        if key in seen:
-            out.append(
-                f"family {family.name!r}: episodes {seen[key]} and {w.name} are the same world "
-                "with no noise and a waypoint target: they will fly the same"
-            )
-        else:
-            seen[key] = w.name
-    return out
-
-
-def identical_rows(rows: Sequence[dict[str, Any]]) -> list[str]:
-    """Warnings for two episodes of one family and tracker that flew exactly the same (the
-    same trajectory digest)."""
-    groups: dict[tuple[str, str, str], list[str]] = defaultdict(list)
-    for r in rows:
-        if r.get("status") == STATUS_OK and r.get("trajectory_digest"):
-            groups[(str(r["family"]), str(r["tracker"]), str(r["trajectory_digest"]))].append(
-                str(r["world"])
-            )
-    return [
-        f"family {family!r}, tracker {tracker!r}: episodes {', '.join(worlds)} flew identical "
-        "trajectories: their seeds changed nothing"
-        for (family, tracker, _), worlds in groups.items()
-        if len(worlds) > 1
-    ]
 
 
 # --------------------------------------------------------------------------------------

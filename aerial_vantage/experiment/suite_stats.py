@@ -484,8 +484,11 @@ def write_suite_outputs(
     title: str,
     command: str | None = None,
     plots: bool = True,
+    md_name: str = SUMMARY_MD,
+    csv_name: str = SUMMARY_CSV,
 ) -> str:
-    """Write ``summary.md``, ``summary.csv`` and (``plots``) the PNGs into ``out_dir``.
+    """Write ``summary.md``, ``summary.csv`` (or ``md_name``, ``csv_name``) and (``plots``) the
+    PNGs into ``out_dir``.
 
     The PNGs: ``paired_<family>.png`` per family with paired episodes (each episode's
     tracker vs reference visible %, a panel per tracker) and ``paired_differences.png``
@@ -502,6 +505,6 @@ def write_suite_outputs(
                 names.append(plot_paired(summary.family(family), path, title=family).name)
         names.append(plot_forest(summary.groups, out / FOREST_PNG).name)
     text = markdown(summary, rows, title=title, command=command, plots=names)
-    (out / SUMMARY_MD).write_text(text, encoding="utf-8")
-    (out / SUMMARY_CSV).write_text(csv_text(summary), encoding="utf-8")
+    (out / md_name).write_text(text, encoding="utf-8")
+    (out / csv_name).write_text(csv_text(summary), encoding="utf-8")
     return text
