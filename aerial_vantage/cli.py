@@ -13,8 +13,8 @@ import sys
 from typing import Any
 
 from aerial_vantage import __version__
-from aerial_vantage.argtypes import nonneg_int, output_path, positive_int
-from aerial_vantage.errors import UserError
+from aerial_vantage.argtypes import coordinate, finite_float, output_path, seed_arg, steps_arg
+from aerial_vantage.errors import ParameterError, UserError
 
 
 def _parse_value(text: str) -> Any:
@@ -40,6 +40,35 @@ def parse_params(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
+def check_tracker_params(world: Any, tracker: str, params: dict[str, Any], cli: dict) -> None:
+    """Build ``tracker`` for ``world`` once, so that a parameter it rejects is reported
+    before the episode, naming where it came from: ``--param KEY`` (a key of ``cli``) or
+    the world file's ``tracker.KEY``."""
+    from aerial_vantage.experiment.episode import tracker_context
+    from aerial_vantage.tracking.registry import make_tracker
+
+    try:
+        make_tracker(tracker, tracker_context(world, world.sensor), params)
+    except ParameterError as err:
+        where = f"--param {err.key}" if err.key in cli else f"{world.source}: tracker.{err.key}"
+        raise UserError(f"{where}: {err}") from None
+
+
+def close_all(closers: list[Any], failed: bool) -> None:
+    """Call ``close()`` on each of ``closers``; after a failure (``failed``) an error in a
+    close is reported on one line and swallowed, so that it never hides the first error."""
+    for thing in closers:
+        try:
+            thing.close()
+        except Exception as err:  # noqa: BLE001 - the episode's own error comes first
+            if not failed:
+                raise
+            print(
+                f"aerial-vantage: also, closing {type(thing).__name__} failed: {err}",
+                file=sys.stderr,
+            )
+
+
 # ---------------------------------------------------------------------------------- run
 
 
@@ -57,13 +86,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     trajectory = output_path(args.trajectory, "--trajectory", (".csv",))
     world = load_world(args.world)
     steps = args.steps if args.steps is not None else world.steps
-    params = parse_params(args.param)
+    cli_params = parse_params(args.param)
+    params = dict(cli_params)
     if args.lookout is not None:
         if args.tracker != "stealth2d":
             raise UserError("--lookout: only the stealth2d tracker has a lookout distance")
         if not args.lookout > 0:
             raise UserError(f"--lookout: expected a distance > 0 m, got {args.lookout}")
         params["lookout"] = args.lookout
+    check_tracker_params(world, args.tracker, {**world.tracker.params, **params}, cli_params)
 
     observers = []
     if record is not None:
@@ -87,6 +118,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             file=sys.stderr,
             leave=False,
         )
+    failed = True
     try:
         result = run_episode(
             world,
@@ -100,13 +132,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             progress=(lambda _k: bar.update(1)) if bar is not None else None,
             frame_observers=frame_observers,
         )
+        failed = False
     finally:
-        if bar is not None:
-            bar.close()
-        for video in frame_observers:
-            video.close()
-        for recorder in observers:  # after an error too: the steps run stay in the file
-            recorder.close()
+        # After an error too: the steps run stay in the recording.
+        close_all(([bar] if bar is not None else []) + frame_observers + observers, failed)
     print(result.summary_line())
     if metrics_path is not None:
         payload = {
@@ -206,10 +235,20 @@ def cmd_worlds(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------------- parser
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (the project's rule for bad input):
+    ``aerial-vantage run: error: argument --steps: ...; see aerial-vantage run --help``.
+    Sub-command parsers are of the same class (``add_subparsers`` uses ``type(self)``)."""
+
+    def error(self, message: str):  # noqa: D102 - argparse's hook
+        message = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {message}; see {self.prog} --help\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from aerial_vantage.tracking.registry import TRACKERS
 
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="aerial-vantage",
         description="Map-free, visibility-based aerial target tracking in MuJoCo cities.",
     )
@@ -228,11 +267,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--tracker", default="servo", choices=sorted(TRACKERS), help="tracker (default: servo)"
     )
+    run.add_argument("--steps", type=steps_arg, help="control steps (default: the world's `steps`)")
     run.add_argument(
-        "--steps", type=positive_int, help="control steps (default: the world's `steps`)"
-    )
-    run.add_argument(
-        "--seed", type=nonneg_int, default=0, help="seed of every random source (default 0)"
+        "--seed", type=seed_arg, default=0, help="seed of every random source (default 0)"
     )
     run.add_argument(
         "--dynamics",
@@ -242,7 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--lookout",
-        type=float,
+        type=finite_float,
         metavar="L",
         help="stealth2d: lookout distance L (m) from the stealth edges (default V * 0.5 s)",
     )
@@ -288,16 +325,16 @@ def build_parser() -> argparse.ArgumentParser:
     insp.add_argument(
         "--pose",
         nargs=3,
-        type=float,
+        type=coordinate,
         required=True,
         metavar=("X", "Y", "Z"),
         help="tracker position (m)",
     )
     insp.add_argument(
-        "--target", nargs=3, type=float, metavar=("X", "Y", "Z"), help="target position (m)"
+        "--target", nargs=3, type=coordinate, metavar=("X", "Y", "Z"), help="target position (m)"
     )
     insp.add_argument("--planar", action="store_true", help="also build the planar slice")
-    insp.add_argument("--seed", type=nonneg_int, default=0, help="seed of the laser noise")
+    insp.add_argument("--seed", type=seed_arg, default=0, help="seed of the laser noise")
     insp.add_argument("--json", metavar="PATH.json", help="write the scene description as JSON")
     insp.add_argument("--record", metavar="PATH.rrd", help="write a one-frame rerun recording")
     insp.set_defaults(func=cmd_inspect)
@@ -327,7 +364,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``aerial-vantage`` console script."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as stop:  # --help, --version (0) or a bad argument (2, one line)
+        return stop.code if isinstance(stop.code, int) else 2
     try:
         return int(args.func(args) or 0)
     except UserError as err:

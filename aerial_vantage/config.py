@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from aerial_vantage import bounds
 from aerial_vantage.errors import UserError, WorldFileError
 
 # --------------------------------------------------------------------------------------
@@ -322,6 +323,18 @@ class _Table:
             raise self.error(name, f"expected {what}, got {_show(value)}")
         return float(value)
 
+    def bounded(self, name: str, default: Any = _REQUIRED, bound_key: str | None = None) -> Any:
+        """A number within its :data:`~aerial_vantage.bounds.WORLD_BOUNDS` entry (by the
+        dotted key, or ``bound_key``): an int for an integer bound, else a float."""
+        bound = bounds.WORLD_BOUNDS[bound_key or self.key(name)]
+        value = self.get(name, default, bound.describe())
+        problem = bound.problem(value)
+        if problem is None and bound.integer and not isinstance(value, int):
+            problem = f"expected {bound.describe()}, got {_show(value)}"
+        if problem is not None:
+            raise self.error(name, problem)
+        return int(value) if bound.integer else float(value)
+
     def positive(self, name: str, default: Any = _REQUIRED, unit: str = "") -> float:
         return self.number(name, default, what=f"a positive number{unit}", check=lambda v: v > 0)
 
@@ -370,6 +383,12 @@ def _vector(value: Any, n: int, source: str, key: str, what: str) -> tuple[float
         raise WorldFileError(source, key, f"expected {what}, got {_show(value)}")
     if not all(_is_number(v) for v in value):
         raise WorldFileError(source, key, f"expected {what}, got {_show(value)}")
+    if any(abs(v) > bounds.MAX_EXTENT for v in value):
+        raise WorldFileError(
+            source,
+            key,
+            f"expected {what}, each within +-{bounds.MAX_EXTENT:g} m (a city), got {_show(value)}",
+        )
     return tuple(float(v) for v in value)
 
 
@@ -417,12 +436,13 @@ def _parse_generator(raw: Any, source: str) -> GeneratorConfig:
     known = tuple(f.name for f in dataclasses.fields(GeneratorConfig))
     t = _Table(raw, source, "generator", known)
     d = GeneratorConfig()
-    blocks_what = "a list of 2 integers [nx, ny], each >= 1"
+    blocks_bound = bounds.WORLD_BOUNDS["generator.blocks"]
+    blocks_what = f"a list of 2 integers [nx, ny], each {blocks_bound.describe()}"
     blocks = t.get("blocks", list(d.blocks), blocks_what)
     if (
         not isinstance(blocks, list | tuple)
         or len(blocks) != 2
-        or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in blocks)
+        or not all(isinstance(v, int) and blocks_bound.contains(v) for v in blocks)
     ):
         raise t.error("blocks", f"expected {blocks_what}, got {_show(blocks)}")
     height_range = t.vector(
@@ -436,11 +456,16 @@ def _parse_generator(raw: Any, source: str) -> GeneratorConfig:
     return GeneratorConfig(
         kind=t.string("kind", d.kind, choices=("grid", "jittered")),
         blocks=(blocks[0], blocks[1]),
-        block_size=t.positive("block_size", d.block_size, " (m)"),
-        street_width=t.positive("street_width", d.street_width, " (m)"),
+        block_size=t.bounded("block_size", d.block_size),
+        street_width=t.bounded("street_width", d.street_width),
         height_range=height_range,
         fill=t.number("fill", d.fill, what="a probability in [0, 1]", check=lambda v: 0 <= v <= 1),
-        seed=t.integer("seed", d.seed, what="an integer >= 0", check=lambda v: v >= 0),
+        seed=t.integer(
+            "seed",
+            d.seed,
+            what=f"an integer in [0, {bounds.MAX_SEED}]",
+            check=lambda v: 0 <= v <= bounds.MAX_SEED,
+        ),
     )
 
 
@@ -459,9 +484,9 @@ def _parse_tracker(raw: Any, source: str) -> TrackerConfig:
         params[key] = value
     return TrackerConfig(
         start=t.vector("start", 3, what="a list of 3 numbers [x, y, z] (m)"),
-        max_speed=t.positive("max_speed", unit=" (m/s)"),
-        max_accel=t.positive("max_accel", TrackerConfig.max_accel, " (m/s^2)"),
-        radius=t.positive("radius", TrackerConfig.radius, " (m)"),
+        max_speed=t.bounded("max_speed"),
+        max_accel=t.bounded("max_accel", TrackerConfig.max_accel),
+        radius=t.bounded("radius", TrackerConfig.radius),
         params=params,
     )
 
@@ -484,10 +509,10 @@ def _parse_target(raw: Any, source: str) -> TargetConfig:
         )
     return TargetConfig(
         start=t.vector("start", 3, what="a list of 3 numbers [x, y, z] (m)"),
-        max_speed=t.positive("max_speed", unit=" (m/s)"),
+        max_speed=t.bounded("max_speed"),
         motion=motion,
         waypoints=waypoints,
-        max_accel=t.positive("max_accel", TargetConfig.max_accel, " (m/s^2)"),
+        max_accel=t.bounded("max_accel", TargetConfig.max_accel),
     )
 
 
@@ -497,26 +522,18 @@ def _parse_sensor(raw: Any, source: str) -> LaserConfig:
     d = LaserConfig()
     elevation = "a number (deg) in [-90, 90]"
     sensor = LaserConfig(
-        azimuth_resolution_deg=t.positive(
-            "azimuth_resolution_deg", d.azimuth_resolution_deg, " (deg)"
-        ),
-        fov_deg=t.number(
-            "fov_deg", d.fov_deg, what="a number (deg) in (0, 360]", check=lambda v: 0 < v <= 360
-        ),
+        azimuth_resolution_deg=t.bounded("azimuth_resolution_deg", d.azimuth_resolution_deg),
+        fov_deg=t.bounded("fov_deg", d.fov_deg),
         elevation_min_deg=t.number(
             "elevation_min_deg", d.elevation_min_deg, what=elevation, check=lambda v: abs(v) <= 90
         ),
         elevation_max_deg=t.number(
             "elevation_max_deg", d.elevation_max_deg, what=elevation, check=lambda v: abs(v) <= 90
         ),
-        elevation_resolution_deg=t.positive(
-            "elevation_resolution_deg", d.elevation_resolution_deg, " (deg)"
-        ),
-        max_range=t.positive("max_range", d.max_range, " (m)"),
+        elevation_resolution_deg=t.bounded("elevation_resolution_deg", d.elevation_resolution_deg),
+        max_range=t.bounded("max_range", d.max_range),
         min_range=t.positive("min_range", d.min_range, " (m)"),
-        noise_sigma=t.number(
-            "noise_sigma", d.noise_sigma, what="a number >= 0 (m)", check=lambda v: v >= 0
-        ),
+        noise_sigma=t.bounded("noise_sigma", d.noise_sigma),
         dropout=t.number(
             "dropout", d.dropout, what="a probability in [0, 1)", check=lambda v: 0 <= v < 1
         ),
@@ -533,12 +550,25 @@ def _parse_sensor(raw: Any, source: str) -> LaserConfig:
             "min_range",
             f"expected less than max_range = {sensor.max_range} (m), got {sensor.min_range}",
         )
+    rays = bounds.sensor_rays(
+        sensor.azimuth_resolution_deg,
+        sensor.fov_deg,
+        sensor.elevation_min_deg,
+        sensor.elevation_max_deg,
+        sensor.elevation_resolution_deg,
+    )
+    if rays > bounds.MAX_SENSOR_RAYS:
+        raise t.error(
+            "azimuth_resolution_deg",
+            f"with elevation_resolution_deg = {sensor.elevation_resolution_deg}: expected at "
+            f"most {bounds.MAX_SENSOR_RAYS:,} rays per sweep (memory), got {rays:,.0f}",
+        )
     return sensor
 
 
 def _parse_planar(raw: Any, source: str) -> PlanarConfig:
     t = _Table(raw, source, "planar", ("altitude",))
-    return PlanarConfig(altitude=t.positive("altitude", unit=" (m)"))
+    return PlanarConfig(altitude=t.bounded("altitude"))
 
 
 def _check_placement(world: WorldConfig) -> None:
@@ -590,21 +620,37 @@ def parse_world(data: dict[str, Any], source: str = "<memory>") -> WorldConfig:
     from aerial_vantage.world.generator import city_from_config
 
     top = _Table(data, source, "", _TOP_KEYS)
-    name = top.string("name")
-    if not name.strip():
-        raise top.error("name", "expected a non-empty string")
+    name = top.get("name", _REQUIRED, bounds.NAME_RULE)
+    problem = bounds.name_problem(name)
+    if problem is not None:
+        raise top.error("name", problem)
+    dt = top.get("dt", 0.1, "a control period (s)")
+    problem = bounds.dt_problem(dt)
+    if problem is not None:
+        raise top.error("dt", problem)
+    for key in ("buildings", "walls"):
+        if len(top.tables(key)) > bounds.MAX_BUILDINGS:
+            raise top.error(
+                key, f"expected at most {bounds.MAX_BUILDINGS:,}, got {len(top.tables(key)):,}"
+            )
     buildings = [_parse_building(raw, source, i) for i, raw in enumerate(top.tables("buildings"))]
     walls = tuple(_parse_wall(raw, source, i) for i, raw in enumerate(top.tables("walls")))
     generator = _parse_generator(data["generator"], source) if "generator" in data else None
     if generator is not None:
         buildings += city_from_config(generator)
+    if len(buildings) + len(walls) > bounds.MAX_BUILDINGS:
+        raise top.error(
+            "generator" if generator is not None else "buildings",
+            f"expected at most {bounds.MAX_BUILDINGS:,} buildings and walls in all, "
+            f"got {len(buildings) + len(walls):,}",
+        )
     for key in ("tracker", "target"):
         top.get(key, _REQUIRED, f"a [{key}] table")
     world = WorldConfig(
         name=name,
         description=top.string("description", ""),
-        dt=top.positive("dt", 0.1, " (s)"),
-        steps=top.integer("steps", 200, what="a positive integer", check=lambda v: v > 0),
+        dt=float(dt),
+        steps=top.bounded("steps", 200),
         buildings=tuple(buildings),
         walls=walls,
         generator=generator,

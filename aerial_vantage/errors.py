@@ -21,3 +21,12 @@ class WorldFileError(UserError):
         self.expected = expected
         where = f"{self.path}: {key}" if key else self.path
         super().__init__(f"{where}: {expected}")
+
+
+class ParameterError(UserError):
+    """A tracker parameter that a tracker rejects: :attr:`key` names it, so that a caller
+    can say where it came from (a world file's ``tracker.KEY``, a ``--param``)."""
+
+    def __init__(self, key: str, message: str) -> None:
+        self.key = key
+        super().__init__(message)

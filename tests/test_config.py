@@ -97,13 +97,13 @@ INVALID = [
     ("missing-wall-end", _set("walls[0].end", DELETE), "walls[0].end", "missing"),
     ("missing-altitude", _set("planar", {}), "planar.altitude", "missing"),
     ("name-not-string", _set("name", 3), "name", "a string"),
-    ("name-empty", _set("name", " "), "name", "non-empty"),
+    ("name-empty", _set("name", " "), "name", "a string of 1 to 64 characters"),
     ("description-number", _set("description", 5), "description", "a string"),
-    ("dt-string", _set("dt", "0.1"), "dt", "positive number"),
-    ("dt-zero", _set("dt", 0), "dt", "positive number"),
-    ("dt-bool", _set("dt", True), "dt", "positive number"),
-    ("dt-inf", _set("dt", float("inf")), "dt", "positive number"),
-    ("dt-huge-int", _set("dt", 10**400), "dt", "positive number"),
+    ("dt-string", _set("dt", "0.1"), "dt", "control period in [0.005, 1] s"),
+    ("dt-zero", _set("dt", 0), "dt", "control period in [0.005, 1] s"),
+    ("dt-bool", _set("dt", True), "dt", "control period in [0.005, 1] s"),
+    ("dt-inf", _set("dt", float("inf")), "dt", "control period in [0.005, 1] s"),
+    ("dt-huge-int", _set("dt", 10**400), "dt", "control period in [0.005, 1] s"),
     ("steps-zero", _set("steps", 0), "steps", "positive integer"),
     ("steps-float", _set("steps", 2.5), "steps", "positive integer"),
     ("buildings-table", _set("buildings", {"center": [0, 0]}), "buildings", "array of tables"),
@@ -168,7 +168,7 @@ INVALID = [
     ("sensor-dropout-one", _set("sensor", {"dropout": 1.0}), "sensor.dropout", "[0, 1)"),
     ("sensor-dropout-negative", _set("sensor", {"dropout": -0.1}), "sensor.dropout", "[0, 1)"),
     ("sensor-noise", _set("sensor", {"noise_sigma": -1}), "sensor.noise_sigma", ">= 0"),
-    ("sensor-fov", _set("sensor", {"fov_deg": 400}), "sensor.fov_deg", "(0, 360]"),
+    ("sensor-fov", _set("sensor", {"fov_deg": 400}), "sensor.fov_deg", "[1, 360]"),
     (
         "sensor-elevation",
         _set("sensor", {"elevation_min_deg": -100}),
@@ -204,7 +204,7 @@ INVALID = [
         "2 integers",
     ),
     ("generator-fill", _set("generator", {"fill": 1.5}), "generator.fill", "[0, 1]"),
-    ("generator-seed", _set("generator", {"seed": -1}), "generator.seed", ">= 0"),
+    ("generator-seed", _set("generator", {"seed": -1}), "generator.seed", "[0, "),
     (
         "generator-heights",
         _set("generator", {"height_range": [5, 2]}),
@@ -509,31 +509,32 @@ def worlds(draw) -> WorldConfig:
     point = st.tuples(st.floats(-1e3, -1), st.floats(-1e3, 1e3), st.floats(0.01, 1e3))
     V = draw(st.floats(1, 50))
     lo = draw(st.floats(0.01, 10))
+    # Within the bounds of aerial_vantage.bounds (at most 720 x 361 rays, ranges <= 1 km).
     el = sorted(draw(st.tuples(st.floats(-90, 90), st.floats(-90, 90))))
     sensor = LaserConfig(
-        azimuth_resolution_deg=draw(positive),
-        fov_deg=draw(st.floats(0.1, 360)),
+        azimuth_resolution_deg=draw(st.floats(0.5, 360)),
+        fov_deg=draw(st.floats(1, 360)),
         elevation_min_deg=el[0],
         elevation_max_deg=el[1],
-        elevation_resolution_deg=draw(positive),
-        max_range=lo + draw(positive),
+        elevation_resolution_deg=draw(st.floats(0.5, 180)),
+        max_range=lo + draw(st.floats(1e-3, 900)),
         min_range=lo,
         noise_sigma=draw(st.floats(0, 1)),
         dropout=draw(st.floats(0, 0.99)),
         sweep=draw(st.booleans()),
     )
     return WorldConfig(
-        name=draw(st.text(min_size=1).filter(str.strip)),
+        name=draw(st.from_regex(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}", fullmatch=True)),
         description=draw(st.text()),
-        dt=draw(positive),
+        dt=0.005 * draw(st.integers(1, 200)),
         steps=draw(st.integers(1, 10**6)),
         buildings=tuple(buildings),
         walls=tuple(walls),
         tracker=TrackerConfig(
             start=draw(point),
             max_speed=V,
-            max_accel=draw(positive),
-            radius=draw(positive),
+            max_accel=draw(st.floats(1e-3, 100)),
+            radius=draw(st.floats(1e-3, 10)),
             params=draw(st.dictionaries(param_key, scalar, max_size=4)),
         ),
         target=TargetConfig(
@@ -541,10 +542,10 @@ def worlds(draw) -> WorldConfig:
             max_speed=draw(st.floats(0.01, 1)) * V,
             motion=draw(st.sampled_from(["waypoints", "random", "evasive"])),
             waypoints=tuple(draw(st.lists(point, min_size=1, max_size=5))),
-            max_accel=draw(positive),
+            max_accel=draw(st.floats(1e-3, 100)),
         ),
         sensor=sensor,
-        planar=draw(st.none() | st.builds(PlanarConfig, positive)),
+        planar=draw(st.none() | st.builds(PlanarConfig, st.floats(1e-3, 1000))),
         source="gen.toml",
     )
 

@@ -331,10 +331,12 @@ class RerunRecorder:
         stopped with an error: the steps it ran stay in the recording). Idempotent."""
         if self.rec is None:
             return
-        self._out.flush()
-        self.rec.flush()
-        self.rec.disconnect()
-        self.rec = None
+        rec, out = self.rec, self._out
+        self.rec, self._out = None, None  # closed even if a flush below fails
+        if out is not None:  # None: start() failed before the stream was set up
+            out.flush()
+        rec.flush()
+        rec.disconnect()
 
     # -------------------------------------------------------------- helpers
 

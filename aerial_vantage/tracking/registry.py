@@ -7,7 +7,8 @@ import importlib
 from dataclasses import dataclass
 from typing import Any
 
-from aerial_vantage.errors import UserError
+from aerial_vantage.bounds import check_tracker_param
+from aerial_vantage.errors import ParameterError, UserError
 from aerial_vantage.tracking.base import Tracker
 
 
@@ -65,28 +66,32 @@ def build_params(cls: type, name: str, params: dict[str, Any]) -> Any:
     unknown = sorted(set(params) - set(known))
     if unknown:
         expected = ", ".join(sorted(known))
-        raise UserError(
-            f"tracker {name!r}: unknown parameter {unknown[0]!r}; expected one of {expected}"
+        raise ParameterError(
+            unknown[0],
+            f"tracker {name!r}: unknown parameter {unknown[0]!r}; expected one of {expected}",
         )
     values = {}
     for key, value in params.items():
         default = known[key].default  # the type a value must have; MISSING: any
         if isinstance(default, bool):
             if not isinstance(value, bool):
-                raise UserError(
-                    f"tracker {name!r}: parameter {key!r} must be true or false, got {value!r}"
+                raise ParameterError(
+                    key, f"tracker {name!r}: parameter {key!r} must be true or false, got {value!r}"
                 )
         elif isinstance(default, int | float):
             if isinstance(value, bool) or not isinstance(value, int | float):
-                raise UserError(
-                    f"tracker {name!r}: parameter {key!r} must be a number, got {value!r}"
+                raise ParameterError(
+                    key, f"tracker {name!r}: parameter {key!r} must be a number, got {value!r}"
                 )
+            check_tracker_param(name, key, value)  # finite, in its bound: float() is safe
             if isinstance(default, int) and not float(value).is_integer():
-                raise UserError(
-                    f"tracker {name!r}: parameter {key!r} must be an integer, got {value!r}"
+                raise ParameterError(
+                    key, f"tracker {name!r}: parameter {key!r} must be an integer, got {value!r}"
                 )
             value = type(default)(value)
         elif isinstance(default, str) and not isinstance(value, str):
-            raise UserError(f"tracker {name!r}: parameter {key!r} must be a string, got {value!r}")
+            raise ParameterError(
+                key, f"tracker {name!r}: parameter {key!r} must be a string, got {value!r}"
+            )
         values[key] = value
     return cls(**values)

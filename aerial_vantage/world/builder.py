@@ -19,10 +19,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from aerial_vantage import bounds
 from aerial_vantage.config import WorldConfig
 from aerial_vantage.world.geometry import ObstacleBoxes, world_boxes
 
-PHYSICS_TIMESTEP = 0.005
+PHYSICS_TIMESTEP = bounds.PHYSICS_TIMESTEP
 """Physics step (s): small enough for stable contacts of the 0.5 m hull spheres."""
 
 GROUP_GROUND = 0

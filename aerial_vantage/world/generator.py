@@ -21,6 +21,8 @@ rounded to the centimetre so that generated files read well.
 from __future__ import annotations
 
 import math
+import sys
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -72,6 +74,29 @@ def block_centers(blocks: tuple[int, int], block_size: float, street_width: floa
     P = block_size + street_width
     i, j = np.meshgrid(np.arange(n_x), np.arange(n_y))
     return np.column_stack([(i.ravel() - (n_x - 1) / 2) * P, (j.ravel() - (n_y - 1) / 2) * P])
+
+
+PROGRESS_DELAY_S = 2.0
+"""A city that takes longer than this to build shows a progress bar (on a terminal)."""
+
+
+def _progress(items: Iterable, total: int, desc: str) -> Iterator:
+    """``items``, with a tqdm bar on stderr once building takes :data:`PROGRESS_DELAY_S`
+    (only when stderr is a terminal: ``disable=None``)."""
+    from tqdm import tqdm
+
+    return iter(
+        tqdm(
+            items,
+            total=total,
+            desc=desc,
+            unit="block",
+            delay=PROGRESS_DELAY_S,
+            disable=None,
+            leave=False,
+            file=sys.stderr,
+        )
+    )
 
 
 def _round(x: np.ndarray | list[float]) -> list[float]:
@@ -170,7 +195,8 @@ def generate_city(
     occupied = rng.random(len(centres)) < fill
     heights = _round(rng.uniform(lo, hi, len(centres)))
     buildings = []
-    for (cx, cy), full, h in zip(centres, occupied, heights, strict=True):
+    blocks_iter = zip(centres, occupied, heights, strict=True)
+    for (cx, cy), full, h in _progress(blocks_iter, len(centres), "city"):
         if not full:
             continue
         if kind == "grid":
@@ -366,7 +392,8 @@ def generate_world(seed: int, **opts: object) -> WorldConfig:
         split[rng.choice(np.flatnonzero(~square))] = True
     lo, hi = o.height_range
     buildings = []
-    for (cx, cy), is_square, is_split in zip(centres, square, split, strict=True):
+    blocks_iter = zip(centres, square, split, strict=True)
+    for (cx, cy), is_square, is_split in _progress(blocks_iter, n, "generate"):
         if is_square:
             continue
         for lot in _lots(rng, o, float(cx), float(cy), bool(is_split)):
