@@ -247,12 +247,16 @@ def sensor_rays(
 ) -> float:
     """Rays of one sweep, computed in floats before anything is allocated (the same grid
     as :func:`~aerial_vantage.sensing.laser.ray_grid`; may be inf)."""
-    if fov_deg >= 360.0:
-        columns = max(1.0, round(360.0 / azimuth_resolution_deg))
-    else:
-        columns = math.floor(fov_deg / azimuth_resolution_deg + 1e-9) + 1
     span = elevation_max_deg - elevation_min_deg
-    rows = math.floor(span / elevation_resolution_deg + 1e-9) + 1
+    per_column = (360.0 if fov_deg >= 360.0 else fov_deg) / azimuth_resolution_deg
+    per_row = span / elevation_resolution_deg
+    if not (math.isfinite(per_column) and math.isfinite(per_row)):
+        return math.inf  # a step so fine that the count overflows a float
+    if fov_deg >= 360.0:
+        columns = max(1.0, round(per_column))
+    else:
+        columns = math.floor(per_column + 1e-9) + 1
+    rows = math.floor(per_row + 1e-9) + 1
     return float(columns) * float(rows)
 
 

@@ -558,10 +558,18 @@ def _parse_sensor(raw: Any, source: str) -> LaserConfig:
         sensor.elevation_resolution_deg,
     )
     if rays > bounds.MAX_SENSOR_RAYS:
+        # Name the finer of the two steps (relative to its span): the one to change.
+        finer_el = (
+            sensor.elevation_resolution_deg
+            / max(sensor.elevation_max_deg - sensor.elevation_min_deg, 1e-300)
+            < sensor.azimuth_resolution_deg / sensor.fov_deg
+        )
+        key, other = ("elevation", "azimuth") if finer_el else ("azimuth", "elevation")
         raise t.error(
-            "azimuth_resolution_deg",
-            f"with elevation_resolution_deg = {sensor.elevation_resolution_deg}: expected at "
-            f"most {bounds.MAX_SENSOR_RAYS:,} rays per sweep (memory), got {rays:,.0f}",
+            f"{key}_resolution_deg",
+            f"with {other}_resolution_deg = {getattr(sensor, f'{other}_resolution_deg')}: "
+            f"expected at most {bounds.MAX_SENSOR_RAYS:,} rays per sweep (memory), "
+            f"got {rays:,.0f}",
         )
     return sensor
 

@@ -24,17 +24,19 @@ Main names: :class:`Episode` (one job), :func:`run_job` (what a worker runs),
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import dataclasses
 import hashlib
 import importlib
-import io
 import json
+import math
 import os
 import socket
 import sys
 import traceback
-from collections.abc import Callable, Sequence
+import zlib
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from time import perf_counter, process_time
@@ -42,9 +44,15 @@ from typing import Any
 
 import numpy as np
 
-from aerial_vantage.argtypes import nonneg_int, positive_int
+try:
+    import fcntl
+except ImportError:  # not POSIX: batches on one --out are not locked against each other
+    fcntl = None
+
+from aerial_vantage import bounds
+from aerial_vantage.argtypes import int_in, probe_directory, seed_arg, steps_arg
 from aerial_vantage.config import WorldConfig, load_world, world_to_toml
-from aerial_vantage.errors import UserError
+from aerial_vantage.errors import ParameterError, UserError
 
 RESULTS_NAME = "results.csv"
 SUMMARY_NAME = "summary.md"
@@ -58,15 +66,17 @@ some step or that failed; of those that failed; of every episode."""
 
 STATUS_OK = "ok"
 STATUS_ERROR = "error"
+STATUS_TIMEOUT = "timeout"
+"""An episode stopped by ``--episode-timeout`` (its worker was killed and replaced)."""
 
 KEY_COLUMNS = ("world", "tracker", "seed")
 """An episode's identity in the results (resume skips keys that have a row)."""
 SETTING_COLUMNS = ("requested_steps", "dynamics", "world_hash")
 """What must match for a resumed row to count as the same episode."""
 RUN_COLUMNS = ("status", "error", "wall_s", "cpu_s", "host", "mujoco_warnings")
-"""How the run went: status ``ok`` / ``error``, the error message, wall and CPU time (s) of
-the episode in its worker (CPU well below wall means the machine was busy with other work),
-the worker (``host:pid``), MuJoCo warnings."""
+"""How the run went: status ``ok`` / ``error`` / ``timeout``, the error message, wall and CPU
+time (s) of the episode in its worker (CPU well below wall means the machine was busy with
+other work), the worker (``host:pid``), MuJoCo warnings."""
 
 DYNAMICS = ("dynamic", "point")
 
@@ -85,9 +95,10 @@ def result_columns() -> tuple[str, ...]:
 
 
 def is_timing_column(name: str) -> bool:
-    """Columns that measure this machine (wall times, worker names), not the episode: they
-    differ between runs of the same seed and are left out when results are compared."""
-    return name in ("wall_s", "cpu_s", "host") or "_ms" in name
+    """Columns that measure this machine (wall times, worker names, and the row check that
+    covers them), not the episode: they differ between runs of the same seed and are left
+    out when results are compared."""
+    return name in ("wall_s", "cpu_s", "host", CHECK_COLUMN) or "_ms" in name
 
 
 # --------------------------------------------------------------------------------------
@@ -153,8 +164,8 @@ class Episode:
 
 def episode_stem(world: str, tracker: str, seed: int) -> str:
     """``world__tracker__seed``: the file name (without suffix) of an episode's error log
-    and recording."""
-    return f"{world}__{tracker}__{seed}"
+    and recording, made of safe characters only (:func:`~aerial_vantage.bounds.safe_stem`)."""
+    return bounds.safe_stem(world, tracker, seed)
 
 
 ERROR_CHARS = 300
@@ -180,6 +191,13 @@ def run_job(episode: Episode) -> dict[str, Any]:
         **episode.settings(),
         "host": f"{socket.gethostname()}:{os.getpid()}",
     }
+    from aerial_vantage.experiment.executors import announce
+
+    with announce(episode.key):
+        return _run_job(episode, row)
+
+
+def _run_job(episode: Episode, row: dict[str, Any]) -> dict[str, Any]:
     t0, c0 = perf_counter(), process_time()
     recorder = None
     try:
@@ -270,7 +288,8 @@ def _cell(value: Any) -> str:
         return json.dumps(value)
     if isinstance(value, float | np.floating):
         return repr(float(value))
-    return str(value)
+    # One row is one line of the file (ResultsFile reads it line by line).
+    return " ".join(str(value).splitlines())
 
 
 def parse_cell(text: str) -> Any:
@@ -292,51 +311,104 @@ def parse_cell(text: str) -> Any:
     return text
 
 
+CHECK_COLUMN = "row_check"
+"""The last column of ``results.csv``: :func:`row_check` of the row's other cells, so that a
+row cut short (even inside a number, with its newline kept) or edited is recognised."""
+
+
+def row_check(cells: Sequence[str]) -> str:
+    """CRC-32 (8 hex digits) of a row's cells as written, over whatever columns there are."""
+    return f"{zlib.crc32(chr(31).join(cells).encode('utf-8')):08x}"
+
+
 class ResultsFile:
     """``results.csv``: one row per finished episode, appended and fsynced one at a time.
 
-    Opening it reads the rows already there (a last line cut short by a crash is dropped
-    from the file) and checks that the header matches :func:`result_columns`.
+    Every row ends with :data:`CHECK_COLUMN`. Opening the file reads the rows already there
+    and checks the header (``columns`` + the check column). A last row cut short by a crash
+    (no newline, or a cell cut inside with the newline kept: it fails its check) is dropped
+    from the file with a notice on stderr, so that its episode runs again. Any other damage
+    (bytes that are not UTF-8, a row that fails its check before the last, a bad key cell,
+    a path that is not a readable file) is a UserError naming the file and the line: the
+    file is never overwritten.
 
     Parameters
     ----------
     path : Path
         The CSV file (created with its header if missing or empty).
     columns : sequence of str
-        The header.
+        The data columns (the check column is added after them).
     """
 
     def __init__(self, path: Path, columns: Sequence[str]) -> None:
         self.path = Path(path)
         self.columns = tuple(columns)
+        self.header = (*self.columns, CHECK_COLUMN)
         self.rows: list[dict[str, Any]] = []
-        if self.path.exists() and self.path.stat().st_size > 0:
-            self._read_existing()
-        else:
-            with self.path.open("w", newline="", encoding="utf-8") as fh:
-                csv.writer(fh).writerow(self.columns)
-                fh.flush()
-                os.fsync(fh.fileno())
+        self.dropped: list[int] = []
+        """Line numbers of cut rows dropped on opening."""
+        try:
+            if self.path.is_dir():
+                raise UserError(f"{self.path}: is a directory, expected the results file")
+            if self.path.exists() and self.path.stat().st_size > 0:
+                self._read_existing()
+            else:
+                with self.path.open("w", newline="", encoding="utf-8") as fh:
+                    csv.writer(fh).writerow(self.header)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+        except OSError as err:
+            raise UserError(
+                f"{self.path}: cannot use the results file ({err.strerror or err})"
+            ) from None
+
+    def _damaged(self, line: int, what: str) -> UserError:
+        return UserError(
+            f"{self.path}: line {line}: {what}; the file is damaged or was edited: repair or "
+            "delete that line, or use another --out"
+        )
 
     def _read_existing(self) -> None:
         raw = self.path.read_bytes()
-        if not raw.endswith(b"\n"):
-            # Killed in the middle of a row: drop the partial line so appends stay aligned.
-            raw = raw[: raw.rfind(b"\n") + 1]
-            with self.path.open("r+b") as fh:
-                fh.truncate(len(raw))
-        reader = csv.reader(io.StringIO(raw.decode("utf-8"), newline=""))
-        header = tuple(next(reader, ()))
-        if header != self.columns:
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as err:
+            raise self._damaged(raw[: err.start].count(b"\n") + 1, "not UTF-8 text") from None
+        lines = text.split("\n")  # a row is one line: _cell keeps newlines out of cells
+        if lines[-1] == "":
+            lines.pop()
+            cut = None
+        else:
+            cut = len(lines)  # killed in the middle of the last row: no newline
+        header = tuple(next(csv.reader([lines[0]]), ()))
+        if header != self.header:
             raise UserError(
                 f"{self.path}: expected the results columns of this version "
-                f"({', '.join(self.columns[:4])}, ...), got "
+                f"({', '.join(self.header[:4])}, ... {CHECK_COLUMN}), got "
                 f"{', '.join(header[:4]) or 'an empty header'}; use another --out directory"
             )
-        for cells in reader:
-            if len(cells) != len(self.columns):
-                continue
-            self.rows.append({k: parse_cell(v) for k, v in zip(self.columns, cells, strict=True)})
+        for number, line in enumerate(lines[1:], start=2):
+            cells = next(csv.reader([line]), [])
+            intact = len(cells) == len(self.header) and cells[-1] == row_check(cells[:-1])
+            if number == len(lines) and (cut is not None or not intact):
+                cut = number
+                break
+            if not intact:
+                raise self._damaged(number, f"the row fails its {CHECK_COLUMN}")
+            row = {k: parse_cell(v) for k, v in zip(self.columns, cells, strict=False)}
+            if "seed" in row and not (isinstance(row["seed"], int) and row["seed"] >= 0):
+                raise self._damaged(number, f"seed {cells[self.columns.index('seed')]!r}")
+            self.rows.append(row)
+        if cut is not None:
+            keep = "".join(f"{line}\n" for line in lines[: cut - 1]).encode("utf-8")
+            with self.path.open("r+b") as fh:
+                fh.truncate(len(keep))
+            self.dropped.append(cut)
+            print(
+                f"aerial-vantage: {self.path}: line {cut} was cut short (a batch stopped while "
+                "writing it); dropped, its episode runs again",
+                file=sys.stderr,
+            )
 
     def latest(self) -> dict[tuple[str, str, int], dict[str, Any]]:
         """The last row of each (world, tracker, seed)."""
@@ -347,11 +419,12 @@ class ResultsFile:
 
     def append(self, row: dict[str, Any]) -> None:
         """Write one row and make it durable before returning (flush + fsync)."""
+        cells = [_cell(row.get(c)) for c in self.columns]
         with self.path.open("a", newline="", encoding="utf-8") as fh:
-            csv.writer(fh).writerow([_cell(row.get(c)) for c in self.columns])
+            csv.writer(fh).writerow([*cells, row_check(cells)])
             fh.flush()
             os.fsync(fh.fileno())
-        self.rows.append({c: parse_cell(_cell(row.get(c))) for c in self.columns})
+        self.rows.append({c: parse_cell(v) for c, v in zip(self.columns, cells, strict=True)})
 
 
 # --------------------------------------------------------------------------------------
@@ -370,17 +443,27 @@ def parse_seeds(text: str) -> list[int]:
     """
     expected = "START:STOP (stop exclusive, STOP > START >= 0), a seed, or a list a,b,c"
     s = text.strip()
+    limit = (
+        f"expected at most {bounds.MAX_SEEDS:,} seeds, each at most {bounds.MAX_SEED}, got {text!r}"
+    )
     try:
         if ":" in s:
             start_text, _, stop_text = s.partition(":")
             start, stop = int(start_text), int(stop_text)
-            seeds = list(range(start, stop))
             if start < 0 or stop <= start:
                 raise ValueError
+            if stop - start > bounds.MAX_SEEDS or stop - 1 > bounds.MAX_SEED:
+                raise UserError(f"--seeds: {limit}")
+            seeds = list(range(start, stop))
         else:
-            seeds = [int(v) for v in s.split(",")]
+            parts = s.split(",")
+            if len(parts) > bounds.MAX_SEEDS:
+                raise UserError(f"--seeds: {limit}")
+            seeds = [int(v) for v in parts]
             if any(v < 0 for v in seeds) or len(set(seeds)) != len(seeds):
                 raise ValueError
+            if any(v > bounds.MAX_SEED for v in seeds):
+                raise UserError(f"--seeds: {limit}")
     except ValueError:
         raise UserError(f"--seeds: expected {expected}, got {text!r}") from None
     return seeds
@@ -471,6 +554,8 @@ def check_trackers_build(
             for name in trackers:
                 try:
                     make_tracker(name, tracker_context(world, world.sensor), world.tracker.params)
+                except ParameterError as err:
+                    raise UserError(f"{world.source}: tracker.{err.key}: {err}") from None
                 except UserError as err:
                     raise UserError(f"{world.source}: {err}") from None
                 except Exception:  # noqa: BLE001, S110 - reported per episode when it runs
@@ -526,8 +611,16 @@ def plan_batch(
             )
     if dynamics not in DYNAMICS:
         raise UserError(f"--dynamics: expected one of {', '.join(DYNAMICS)}, got {dynamics!r}")
-    if generate < 0:
-        raise UserError(f"--generate: expected an integer >= 0, got {generate}")
+    if not 0 <= generate <= bounds.MAX_GENERATED:
+        raise UserError(
+            f"--generate: expected an integer in [0, {bounds.MAX_GENERATED:,}], got {generate}"
+        )
+    n_worlds = len(world_args) + generate
+    if n_worlds * len(trackers) * len(seeds) > bounds.MAX_EPISODES:
+        raise UserError(
+            f"batch: expected at most {bounds.MAX_EPISODES:,} episodes, got {n_worlds:,} "
+            f"world(s) x {len(trackers)} tracker(s) x {len(seeds):,} seed(s)"
+        )
     worlds = [load_world(a) for a in world_args]
     generated = generated_worlds(generate, generator_seed) if generate else []
     worlds += generated
@@ -636,15 +729,74 @@ def _failed_row(ep: Episode, error: str) -> dict[str, Any]:
     }
 
 
+def _timeout_row(ep: Episode, timeout: float | None) -> dict[str, Any]:
+    """The results row of an episode stopped by ``--episode-timeout``."""
+    return {
+        **_failed_row(ep, f"Timeout: the episode ran longer than --episode-timeout {timeout} s"),
+        "status": STATUS_TIMEOUT,
+    }
+
+
+LOCK_NAME = ".batch.lock"
+"""The lock file inside ``--out`` held by the batch running there."""
+
+_LOCKS: dict[Path, list[Any]] = {}
+"""Locks this process holds: resolved directory -> [open lock file, depth]."""
+
+
+@contextlib.contextmanager
+def batch_lock(out: Path) -> Iterator[None]:
+    """Hold ``out/.batch.lock`` (an exclusive ``flock``, released by the system when this
+    process ends, however it ends) while a batch runs, so that a second batch on the same
+    directory refuses instead of running everything again. Re-entrant in one process.
+
+    Raises
+    ------
+    UserError
+        Another process holds the lock.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    key = out.resolve()
+    if key in _LOCKS:
+        _LOCKS[key][1] += 1
+        try:
+            yield
+        finally:
+            _LOCKS[key][1] -= 1
+        return
+    fh = (key / LOCK_NAME).open("a+", encoding="utf-8")
+    try:
+        if fcntl is not None:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.seek(0)
+        holder = fh.read().strip() or "?"
+        fh.close()
+        raise UserError(
+            f"--out {str(out)!r}: another batch (process {holder}) is running in this "
+            "directory; wait for it to finish, or use another --out"
+        ) from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(f"{os.getpid()}\n")
+    fh.flush()
+    _LOCKS[key] = [fh, 1]
+    try:
+        yield
+    finally:
+        del _LOCKS[key]
+        fh.close()  # releases the flock
+
+
 def _error_log(out: Path, row: dict[str, Any]) -> None:
     text = row.get("traceback")
     if not text:
         return
     folder = out / ERRORS_DIR_NAME
     folder.mkdir(exist_ok=True)
-    (folder / f"{episode_stem(row['world'], row['tracker'], row['seed'])}.txt").write_text(
-        text, encoding="utf-8"
-    )
+    path = folder / f"{episode_stem(row['world'], row['tracker'], row['seed'])}.txt"
+    bounds.inside(out, path).write_text(text, encoding="utf-8")
 
 
 def run_batch(
@@ -672,20 +824,38 @@ def run_batch(
         Show a tqdm bar on stderr (default: when stderr is a terminal).
     log : callable, optional
         Receives one line per notable event (errors, a dead pool); default: stderr.
+
+    Raises
+    ------
+    UserError
+        Another batch holds ``out`` (:func:`batch_lock`), or the results file is damaged.
     """
+    out = Path(out)
+    with batch_lock(out):
+        return _run_batch(plan, out, executor, retry_errors, progress, log)
+
+
+def _run_batch(
+    plan: BatchPlan,
+    out: Path,
+    executor: Any,
+    retry_errors: bool,
+    progress: bool | None,
+    log: Callable[[str], None] | None,
+) -> BatchReport:
     from concurrent.futures.process import BrokenProcessPool
 
     from tqdm import tqdm
 
     log = log or (lambda line: print(line, file=sys.stderr, flush=True))
-    out = Path(out)
     results = open_results(plan, out)
     done = results.latest()
     if plan.generated:
         folder = out / WORLDS_DIR_NAME
         folder.mkdir(exist_ok=True)
         for world in plan.generated:
-            (folder / f"{world.name}.toml").write_text(world_to_toml(world), encoding="utf-8")
+            path = bounds.inside(out, folder / f"{bounds.safe_stem(world.name)}.toml")
+            path.write_text(world_to_toml(world), encoding="utf-8")
 
     def pending(ep: Episode) -> bool:
         row = done.get(ep.key)
@@ -746,7 +916,19 @@ def run_batch(
                         row = _failed_row(ep, _one_line(err))
                     record(ep, row)
                 pool_broken = bool(broken)
+                timed_out = getattr(executor, "timed_out", set())
+                stopped = [ep for ep in broken if ep.key in timed_out]
+                for ep in stopped:
+                    timed_out.discard(ep.key)
+                    if ep.record:
+                        _partial_recording(ep).unlink(missing_ok=True)
+                    record(ep, _timeout_row(ep, getattr(executor, "episode_timeout", None)))
                 for ep in broken:
+                    if ep in stopped:
+                        continue
+                    if stopped:  # lost to the pool broken by stopping another: not its fault
+                        queue.append(ep)
+                        continue
                     lost[ep.key] = lost.get(ep.key, 0) + 1
                     if len(group) == 1:
                         if ep.record:
@@ -780,11 +962,19 @@ def available_cores() -> int:
 
 
 def _out_dir(text: str) -> Path:
+    """``--out``: an existing directory, or one to create in an existing directory; either
+    way probed for writing now (a file is created and deleted) rather than at the end."""
+    if "\0" in text:
+        raise UserError(f"--out: expected a directory path, got {text!r} (a NUL character)")
     out = Path(text)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out: {text!r} exists and is not a directory")
-    if not out.exists() and not out.parent.exists():
-        raise UserError(f"--out: parent directory {str(out.parent)!r} does not exist")
+    try:
+        if out.exists() and not out.is_dir():
+            raise UserError(f"--out: {text!r} exists and is not a directory")
+        if not out.exists() and not out.parent.is_dir():
+            raise UserError(f"--out: parent directory {str(out.parent)!r} does not exist")
+        probe_directory(out if out.exists() else out.parent, "--out")
+    except OSError as err:
+        raise UserError(f"--out: cannot use {text!r} ({err.strerror or err})") from None
     return out
 
 
@@ -819,27 +1009,32 @@ def cmd_batch(args: argparse.Namespace) -> int:
         record_detail=args.record_detail or "low",
     )
     jobs = args.jobs or max(1, min(available_cores(), len(plan.episodes)))
-    # Started before the slow checks below, so that the workers' imports overlap with them.
-    executor = make_executor(args.executor, jobs, args.scheduler)
-    try:
-        check_trackers_build(plan.worlds, plan.trackers, extra)
-        open_results(plan, out)
-        print(
-            f"batch: {len(plan.worlds)} world(s) x {len(plan.trackers)} tracker(s) x "
-            f"{len(plan.seeds)} seed(s) = {len(plan.episodes)} episode(s) on "
-            f"{executor.description}",
-            file=sys.stderr,
-            flush=True,
-        )
-        report = run_batch(
-            plan,
-            out,
-            executor,
-            retry_errors=args.retry_errors,
-            progress=None if not args.quiet else False,
-        )
-    finally:
-        executor.close()
+    # Locked before the results are opened: nobody else may be appending to them.
+    with batch_lock(out):
+        # Started before the slow checks below, so that the workers' imports overlap with them.
+        open_results(plan, out)  # a damaged results file before any worker starts
+        executor = make_executor(args.executor, jobs, args.scheduler, args.episode_timeout)
+        finished = False
+        try:
+            check_trackers_build(plan.worlds, plan.trackers, extra)
+            print(
+                f"batch: {len(plan.worlds)} world(s) x {len(plan.trackers)} tracker(s) x "
+                f"{len(plan.seeds)} seed(s) = {len(plan.episodes)} episode(s) on "
+                f"{executor.description}",
+                file=sys.stderr,
+                flush=True,
+            )
+            report = run_batch(
+                plan,
+                out,
+                executor,
+                retry_errors=args.retry_errors,
+                progress=None if not args.quiet else False,
+            )
+            finished = True
+        finally:
+            # After Ctrl-C or an error, running (or hung) workers are killed, not waited for.
+            (executor.close if finished else getattr(executor, "terminate", executor.close))()
     groups = summarise(report.rows)
     command = "aerial-vantage " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["batch"] else None
     table = write_outputs(groups, report.rows, out, command=command, plots=not args.no_plots)
@@ -859,6 +1054,17 @@ def cmd_batch(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def timeout_arg(text: str) -> float:
+    """argparse type of ``--episode-timeout``: seconds in (0, 1 day]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 < value <= 86400:
+        raise argparse.ArgumentTypeError(f"expected seconds in (0, 86400], got {text!r}")
+    return value
 
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -888,11 +1094,13 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="START:STOP (stop exclusive), one seed, or a list a,b,c (default 0:10)",
     )
     p.add_argument(
-        "--steps", type=positive_int, help="control steps per episode (default: each world's)"
+        "--steps", type=steps_arg, help="control steps per episode (default: each world's)"
     )
     p.add_argument("--dynamics", default="dynamic", choices=DYNAMICS, help="helicopter dynamics")
     p.add_argument(
-        "--jobs", type=positive_int, help="worker processes (default: the cores available)"
+        "--jobs",
+        type=int_in(1, bounds.MAX_JOBS, "worker processes"),
+        help="worker processes (default: the cores available)",
     )
     p.add_argument(
         "--out",
@@ -902,14 +1110,14 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--generate",
-        type=nonneg_int,
+        type=int_in(0, bounds.MAX_GENERATED, "generated worlds"),
         default=0,
         metavar="N",
         help="also run N procedurally generated worlds (named gen<S>_<k>)",
     )
     p.add_argument(
         "--generator-seed",
-        type=nonneg_int,
+        type=seed_arg,
         default=0,
         metavar="S",
         help="seed the generated worlds' seeds derive from (default 0)",
@@ -944,7 +1152,18 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         choices=("low", "full"),
         help="detail of the recordings (see `run --record-detail`; default low)",
     )
-    p.add_argument("--retry-errors", action="store_true", help="rerun episodes recorded as errors")
+    p.add_argument(
+        "--episode-timeout",
+        type=timeout_arg,
+        metavar="SECONDS",
+        help="stop an episode that runs longer (status timeout; its worker is replaced; "
+        "local executor only)",
+    )
+    p.add_argument(
+        "--retry-errors",
+        action="store_true",
+        help="rerun episodes recorded as errors or timeouts",
+    )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_batch)
@@ -969,6 +1188,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
             raise UserError(f"--out: directory {str(out.parent)!r} does not exist")
         if out.exists() and not args.force:
             raise UserError(f"--out: {args.out!r} exists; pass --force to overwrite it")
+        probe_directory(out.parent, "--out")
+    if args.name is not None:
+        bounds.check_name(args.name, "--name")
     opts: dict[str, Any] = {}
     if args.blocks is not None:
         opts["blocks"] = tuple(args.blocks)
@@ -976,8 +1198,6 @@ def cmd_generate(args: argparse.Namespace) -> int:
         opts["legs"] = args.legs
     world = generate_world(args.seed, **opts)
     if args.name is not None:
-        if not args.name.strip():
-            raise UserError("--name: expected a non-empty string")
         world = dataclasses.replace(world, name=args.name)
     text = f"# aerial-vantage generate --seed {args.seed}\n" + world_to_toml(world)
     if out is None:
@@ -997,17 +1217,21 @@ def register_generate(subparsers: argparse._SubParsersAction) -> argparse.Argume
         description="Generate a city with a target path that turns corners, and write it as a "
         "world file (it loads back exactly, so runs can be repeated and shared).",
     )
-    p.add_argument("--seed", type=nonneg_int, required=True, help="seed of the world")
+    p.add_argument("--seed", type=seed_arg, required=True, help="seed of the world")
     p.add_argument("--out", metavar="PATH.toml", help="file to write (default: stdout)")
     p.add_argument("--name", help="world name (default generated_<seed>)")
     p.add_argument(
         "--blocks",
-        type=positive_int,
+        type=int_in(3, bounds.MAX_GENERATE_BLOCKS, "blocks per side"),
         nargs=2,
         metavar=("NX", "NY"),
         help="blocks along x and y (each >= 3; default 5 5)",
     )
-    p.add_argument("--legs", type=positive_int, help="straight legs of the target path (default 5)")
+    p.add_argument(
+        "--legs",
+        type=int_in(1, bounds.MAX_LEGS, "legs"),
+        help="straight legs of the target path (default 5)",
+    )
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_generate)
     return p

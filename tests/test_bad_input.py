@@ -1,0 +1,414 @@
+"""The bad-input corpus: every bad world file and command line is one line on stderr naming
+the key, exit status 2, no traceback, and fast (an oversized sensor or city is refused before
+anything is allocated).
+
+The cases run in-process through the CLI's ``main(argv)``; a handful run again as real
+subprocesses. Files of other kinds (suite files) join :data:`BAD_FILES` as more
+:class:`BadFile` entries with their own command.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from aerial_vantage.cli import main
+
+CASE_SECONDS = 10.0
+"""Longest a refused input may take, imports included (most take milliseconds)."""
+
+WORLD = """\
+name = "corpus"
+description = "A small valid world that the cases below break one key at a time."
+dt = 0.1
+steps = 5
+
+[tracker]
+start = [-10.0, 0.0, 5.0]
+max_speed = 3.0
+
+[target]
+start = [-5.0, 0.0, 5.0]
+max_speed = 2.0
+waypoints = [[0.0, 0.0, 5.0]]
+
+[[buildings]]
+center = [20.0, 0.0]
+size = [4.0, 4.0, 10.0]
+"""
+
+
+def top(line: str) -> str:
+    """WORLD with a top-level ``line`` (after ``steps``), replacing the key if present."""
+    key = line.split("=")[0].strip()
+    lines = [x for x in WORLD.splitlines() if x.split("=")[0].strip() != key or "[" in x]
+    at = lines.index("steps = 5") + 1 if key != "steps" else lines.index("dt = 0.1") + 1
+    return "\n".join(lines[:at] + [line] + lines[at:]) + "\n"
+
+
+def table(header: str, line: str) -> str:
+    """WORLD with ``line`` in table ``[header]`` (the table is added if missing); a key that
+    is already there is replaced."""
+    lines = WORLD.splitlines()
+    if f"[{header}]" not in lines:
+        return WORLD + f"\n[{header}]\n{line}\n"
+    start = lines.index(f"[{header}]") + 1
+    key = line.split("=")[0].strip()
+    end = start
+    while end < len(lines) and lines[end] and not lines[end].startswith("["):
+        end += 1
+    body = [x for x in lines[start:end] if x.split("=")[0].strip() != key]
+    return "\n".join(lines[:start] + body + [line] + lines[end:]) + "\n"
+
+
+def without(line: str) -> str:
+    return WORLD.replace(line + "\n", "")
+
+
+@dataclass(frozen=True)
+class BadFile:
+    """A bad input file: its name, its text (str, or bytes for encoding errors), a fragment
+    the one-line error must contain (the key, or what names the place), and the command
+    that reads it (``{path}`` is the file)."""
+
+    case: str
+    filename: str
+    text: str | bytes
+    key: str
+    command: tuple[str, ...] = ("run", "{path}", "--steps", "1")
+
+
+def world(case: str, text: str | bytes, key: str) -> BadFile:
+    return BadFile(case, f"{case}.toml", text, key)
+
+
+WORLD_CASES = [
+    # names: they become parts of file names
+    world("name-parent", top('name = "../../x"'), "name"),
+    world("name-absolute", top('name = "/abs/x"'), "name"),
+    world("name-slash", top('name = "a/b"'), "name"),
+    world("name-nul", top('name = "x\\u0000y"'), "name"),
+    world("name-newline", top('name = "x\\ny"'), "name"),
+    world("name-empty", top('name = ""'), "name"),
+    world("name-dot", top('name = ".hidden"'), "name"),
+    world("name-dash", top('name = "-rf"'), "name"),
+    world("name-long", top(f'name = "{"n" * 65}"'), "name"),
+    world("name-unicode", top('name = "café"'), "name"),
+    world("name-space", top('name = "a b"'), "name"),
+    world("name-number", top("name = 3"), "name"),
+    world("name-missing", without('name = "corpus"'), "name"),
+    # the control period
+    world("dt-huge", top("dt = 1e308"), "dt"),
+    world("dt-100", top("dt = 100"), "dt"),
+    world("dt-tiny", top("dt = 1e-6"), "dt"),
+    world("dt-not-multiple", top("dt = 0.0075"), "dt"),
+    world("dt-negative", top("dt = -0.1"), "dt"),
+    world("dt-nan", top("dt = nan"), "dt"),
+    world("dt-inf", top("dt = inf"), "dt"),
+    world("dt-string", top('dt = "0.1"'), "dt"),
+    world("dt-zero", top("dt = 0"), "dt"),
+    # episode length
+    world("steps-int64", top("steps = 9223372036854775807"), "steps"),
+    world("steps-zero", top("steps = 0"), "steps"),
+    world("steps-negative", top("steps = -5"), "steps"),
+    world("steps-float", top("steps = 1.5"), "steps"),
+    world("steps-huge", top("steps = 2000000"), "steps"),
+    # the laser: refused before its rays are allocated
+    world("rays-elevation", table("sensor", "elevation_resolution_deg = 1e-6"), "elevation_res"),
+    world("rays-azimuth", table("sensor", "azimuth_resolution_deg = 1e-6"), "azimuth_res"),
+    world("rays-denormal", table("sensor", "azimuth_resolution_deg = 1e-320"), "azimuth_res"),
+    world("azimuth-zero", table("sensor", "azimuth_resolution_deg = 0"), "azimuth_res"),
+    world("azimuth-negative", table("sensor", "azimuth_resolution_deg = -1"), "azimuth_res"),
+    world("fov-tiny", table("sensor", "fov_deg = 1e-9"), "sensor.fov_deg"),
+    world("fov-400", table("sensor", "fov_deg = 400"), "sensor.fov_deg"),
+    world("fov-nan", table("sensor", "fov_deg = nan"), "sensor.fov_deg"),
+    world("range-huge", table("sensor", "max_range = 1e12"), "sensor.max_range"),
+    world("range-zero", table("sensor", "max_range = 0"), "sensor.max_range"),
+    world("range-inf", table("sensor", "max_range = inf"), "sensor.max_range"),
+    world("min-range-over-max", table("sensor", "min_range = 100"), "sensor.min_range"),
+    world("dropout-one", table("sensor", "dropout = 1.0"), "sensor.dropout"),
+    world("noise-negative", table("sensor", "noise_sigma = -1"), "sensor.noise_sigma"),
+    world("noise-huge", table("sensor", "noise_sigma = 1e9"), "sensor.noise_sigma"),
+    world("elevation-100", table("sensor", "elevation_min_deg = -100"), "elevation_min_deg"),
+    world("elevation-order", table("sensor", "elevation_min_deg = 40"), "elevation_min_deg"),
+    world("sweep-int", table("sensor", "sweep = 1"), "sensor.sweep"),
+    world("sensor-unknown", table("sensor", "resolution = 1"), "sensor.resolution"),
+    # generated cities: refused before they are built
+    world("blocks-2000", table("generator", "blocks = [2000, 2000]"), "generator.blocks"),
+    world("blocks-zero", table("generator", "blocks = [0, 3]"), "generator.blocks"),
+    world("blocks-one-number", table("generator", "blocks = [3]"), "generator.blocks"),
+    world("blocks-float", table("generator", "blocks = [2.5, 3]"), "generator.blocks"),
+    world("block-size-huge", table("generator", "block_size = 1e9"), "generator.block_size"),
+    world("street-zero", table("generator", "street_width = 0"), "generator.street_width"),
+    world("fill-two", table("generator", "fill = 2"), "generator.fill"),
+    world("gen-seed-negative", table("generator", "seed = -1"), "generator.seed"),
+    world("gen-seed-2-64", table("generator", "seed = 18446744073709551616"), "generator.seed"),
+    world("heights-order", table("generator", "height_range = [5, 2]"), "height_range"),
+    world("gen-kind", table("generator", 'kind = "radial"'), "generator.kind"),
+    # the tracker and its planner parameters
+    world("speed-huge", table("tracker", "max_speed = 1e308"), "tracker.max_speed"),
+    world("speed-zero", table("tracker", "max_speed = 0"), "tracker.max_speed"),
+    world("accel-negative", table("tracker", "max_accel = -1"), "tracker.max_accel"),
+    world("radius-huge", table("tracker", "radius = 1e6"), "tracker.radius"),
+    world("start-nan", table("tracker", "start = [nan, 0.0, 5.0]"), "tracker.start"),
+    world("start-far", table("tracker", "start = [1e300, 0.0, 5.0]"), "tracker.start"),
+    world("start-2d", table("tracker", "start = [0.0, 0.0]"), "tracker.start"),
+    world("start-in-building", table("tracker", "start = [20.0, 0.0, 5.0]"), "tracker.start"),
+    world("start-underground", table("tracker", "start = [-10.0, 0.0, -1.0]"), "tracker.start"),
+    world("ground-clearance", table("tracker", "ground_clearance = -5"), "tracker.ground_cl"),
+    world("clearance-nan", table("tracker", "clearance = nan"), "tracker.clearance"),
+    world("standoff-inf", table("tracker", "standoff = inf"), "tracker.standoff"),
+    world("param-unknown", table("tracker", "no_such = 1"), "tracker.no_such"),
+    world("param-table", table("tracker", "gains = {kp = 1}"), "tracker.gains"),
+    # the target
+    world("target-faster", table("target", "max_speed = 5.0"), "target.max_speed"),
+    world("target-motion", table("target", 'motion = "teleport"'), "target.motion"),
+    world("waypoints-empty", table("target", "waypoints = []"), "target.waypoints"),
+    world("waypoint-2d", table("target", "waypoints = [[0.0, 0.0]]"), "target.waypoints[0]"),
+    world("waypoint-inside", table("target", "waypoints = [[20.0, 0.0, 5.0]]"), "waypoints[0]"),
+    world("target-accel", table("target", "max_accel = 0"), "target.max_accel"),
+    # obstacles
+    world("size-zero", WORLD.replace("[4.0, 4.0, 10.0]", "[0.0, 4.0, 10.0]"), "buildings[0].size"),
+    world("size-huge", WORLD.replace("[4.0, 4.0, 10.0]", "[4.0, 4.0, 1e9]"), "buildings[0].size"),
+    world("center-far", WORLD.replace("[20.0, 0.0]", "[1e300, 0.0]"), "buildings[0].center"),
+    world("center-string", WORLD.replace("[20.0, 0.0]", '"x"'), "buildings[0].center"),
+    world("wall-zero", WORLD + "[[walls]]\nstart = [1.0, 1.0]\nend = [1.0, 1.0]\n", "walls[0].end"),
+    world(
+        "wall-thickness",
+        WORLD + "[[walls]]\nstart = [1.0, 9.0]\nend = [5.0, 9.0]\nthickness = -1\n",
+        "walls[0].thickness",
+    ),
+    world("altitude-zero", table("planar", "altitude = 0"), "planar.altitude"),
+    world("altitude-huge", table("planar", "altitude = 1e9"), "planar.altitude"),
+    # the file itself
+    world("not-toml", WORLD + "speed = \n", "line"),
+    world("duplicate-key", WORLD + "[tracker]\nmax_speed = 3.0\n", "invalid TOML"),
+    world("not-utf8", WORLD.encode() + b"# caf\xe9\n", "cannot read"),
+    world("top-unknown", top("speed = 3"), "speed"),
+    world(
+        "tracker-not-table",
+        'name = "corpus"\ntracker = 5\n' + WORLD.split("\n[tracker]")[1].split("\n", 3)[3],
+        "tracker",
+    ),
+    world("target-missing", WORLD.split("[target]")[0], "target"),
+]
+
+SUITE_CASES: list[BadFile] = []
+"""Bad suite files (``aerial-vantage suite``), with ``command=("suite", "{path}")``."""
+
+BAD_FILES = WORLD_CASES + SUITE_CASES
+
+
+def run_main(argv: list[str], capsys) -> tuple[int, str, float]:
+    t0 = time.perf_counter()
+    code = main(argv)
+    elapsed = time.perf_counter() - t0
+    return code, capsys.readouterr().err, elapsed
+
+
+def assert_clean(code: int, err: str, elapsed: float, fragment: str) -> None:
+    lines = err.strip().splitlines()
+    assert code == 2, err
+    assert "Traceback" not in err
+    assert len(lines) == 1, err
+    assert fragment in lines[0], lines[0]
+    assert elapsed < CASE_SECONDS, f"{elapsed:.1f} s"
+
+
+@pytest.mark.parametrize("bad", BAD_FILES, ids=[b.case for b in BAD_FILES])
+def test_bad_file_is_one_line_exit_2(bad: BadFile, tmp_path: Path, capsys) -> None:
+    path = tmp_path / bad.filename
+    if isinstance(bad.text, bytes):
+        path.write_bytes(bad.text)
+    else:
+        path.write_text(bad.text, encoding="utf-8")
+    code, err, elapsed = run_main([a.format(path=path) for a in bad.command], capsys)
+    assert_clean(code, err, elapsed, bad.key)
+    assert bad.filename in err  # the message names the file
+    assert sorted(p.name for p in tmp_path.iterdir()) == [bad.filename]  # nothing written
+
+
+def test_the_corpus_world_itself_is_valid() -> None:
+    """The cases break a world that loads: each error is the case's, not the base's."""
+    import tomllib
+
+    from aerial_vantage.config import parse_world
+
+    assert parse_world(tomllib.loads(WORLD), "corpus.toml").name == "corpus"
+
+
+UNWRITABLE = "/proc/self"
+"""A directory nobody can create files in, root included."""
+
+
+def bad_commands(tmp: Path) -> list[tuple[str, list[str], str]]:
+    """(case, argv, fragment of the one-line error) of bad command lines; ``tmp`` holds a
+    file ``a_file`` and a directory ``dir.json`` (:func:`prepare`)."""
+    w = "single_wall"
+    d = str(tmp / "out")
+    return [
+        ("steps-zero", ["run", w, "--steps", "0"], "--steps"),
+        ("steps-huge", ["run", w, "--steps", "99999999999"], "--steps"),
+        ("steps-text", ["run", w, "--steps", "abc"], "--steps"),
+        ("seed-negative", ["run", w, "--seed", "-1"], "--seed"),
+        ("seed-huge", ["run", w, "--seed", "99999999999999999999999"], "--seed"),
+        ("tracker-unknown", ["run", w, "--tracker", "nope"], "--tracker"),
+        ("dynamics", ["run", w, "--dynamics", "fly"], "--dynamics"),
+        ("metrics-missing-dir", ["run", w, "--metrics", "/nonexistent/m.json"], "--metrics"),
+        ("metrics-suffix", ["run", w, "--metrics", str(tmp / "m.txt")], "--metrics"),
+        ("metrics-directory", ["run", w, "--metrics", str(tmp / "dir.json")], "--metrics"),
+        ("metrics-unwritable", ["run", w, "--metrics", f"{UNWRITABLE}/m.json"], "--metrics"),
+        ("trajectory-unwritable", ["run", w, "--trajectory", f"{UNWRITABLE}/t.csv"], "--traj"),
+        ("record-unwritable", ["run", w, "--record", f"{UNWRITABLE}/r.rrd"], "--record"),
+        ("record-suffix", ["run", w, "--record", str(tmp / "r.txt")], "--record"),
+        ("metrics-nul", ["run", w, "--metrics", str(tmp / "a\0b.json")], "--metrics"),
+        ("param-no-equals", ["run", w, "--param", "nokey"], "--param"),
+        ("param-no-key", ["run", w, "--param", "=3"], "--param"),
+        ("param-negative", ["run", w, "--param", "ground_clearance=-5"], "ground_clearance"),
+        ("param-nan", ["run", w, "--param", "clearance=nan"], "clearance"),
+        ("param-unknown", ["run", w, "--param", "no_such=1"], "no_such"),
+        ("lookout-not-stealth", ["run", w, "--lookout", "1"], "--lookout"),
+        ("lookout-inf", ["run", w, "--tracker", "stealth2d", "--lookout", "inf"], "--lookout"),
+        ("lookout-negative", ["run", w, "--tracker", "stealth2d", "--lookout", "-1"], "lookout"),
+        ("world-unknown", ["run", "no_such_world"], "no_such_world"),
+        ("pose-nan", ["inspect", w, "--pose", "nan", "nan", "nan"], "--pose"),
+        ("pose-inf", ["inspect", w, "--pose", "0", "0", "inf"], "--pose"),
+        ("pose-underground", ["inspect", w, "--pose", "0", "0", "-5"], "--pose"),
+        ("pose-far", ["inspect", w, "--pose", "1e300", "0", "5"], "--pose"),
+        ("pose-short", ["inspect", w, "--pose", "0", "0"], "--pose"),
+        (
+            "target-nan",
+            ["inspect", w, "--pose", "0", "-8", "5", "--target", "0", "nan", "1"],
+            "--target",
+        ),
+        (
+            "json-unwritable",
+            ["inspect", w, "--pose", "0", "-8", "5", "--json", f"{UNWRITABLE}/x.json"],
+            "--json",
+        ),
+        ("seeds-trillion", ["batch", w, "--seeds", "0:1000000000000", "--out", d], "--seeds"),
+        ("seeds-empty-range", ["batch", w, "--seeds", "5:2", "--out", d], "--seeds"),
+        ("seeds-text", ["batch", w, "--seeds", "a,b", "--out", d], "--seeds"),
+        ("seeds-twice", ["batch", w, "--seeds", "1,1", "--out", d], "--seeds"),
+        (
+            "seeds-beyond-int64",
+            ["batch", w, "--seeds", "9223372036854775808", "--out", d],
+            "--seeds",
+        ),
+        ("out-unwritable", ["batch", w, "--out", f"{UNWRITABLE}/x"], "--out"),
+        ("out-file", ["batch", w, "--out", str(tmp / "a_file")], "--out"),
+        ("out-no-parent", ["batch", w, "--out", "/nonexistent/a/b"], "--out"),
+        ("out-nul", ["batch", w, "--out", str(tmp / "a\0b")], "--out"),
+        ("jobs-zero", ["batch", w, "--jobs", "0", "--out", d], "--jobs"),
+        ("jobs-huge", ["batch", w, "--jobs", "100000", "--out", d], "--jobs"),
+        ("trackers-unknown", ["batch", w, "--trackers", "nope", "--out", d], "--trackers"),
+        ("trackers-twice", ["batch", w, "--trackers", "servo,servo", "--out", d], "--trackers"),
+        (
+            "tracker-class-import",
+            ["batch", w, "--tracker-class", "x=no_such_module:X", "--trackers", "x", "--out", d],
+            "--tracker-class",
+        ),
+        (
+            "tracker-class-form",
+            ["batch", w, "--tracker-class", "bad", "--out", d],
+            "--tracker-class",
+        ),
+        ("timeout-zero", ["batch", w, "--episode-timeout", "0", "--out", d], "--episode-timeout"),
+        ("timeout-nan", ["batch", w, "--episode-timeout", "nan", "--out", d], "--episode-timeout"),
+        (
+            "record-detail-alone",
+            ["batch", w, "--record-detail", "full", "--out", d],
+            "--record-detail",
+        ),
+        ("generate-many", ["batch", w, "--generate", "100000", "--out", d], "--generate"),
+        ("no-world", ["batch", "--out", d], "WORLD"),
+        ("world-twice", ["batch", w, w, "--out", d], "single_wall"),
+        ("batch-steps-zero", ["batch", w, "--steps", "0", "--out", d], "--steps"),
+        ("blocks-2000", ["generate", "--seed", "1", "--blocks", "2000", "2000"], "--blocks"),
+        ("blocks-2", ["generate", "--seed", "1", "--blocks", "2", "5"], "--blocks"),
+        ("legs-huge", ["generate", "--seed", "1", "--legs", "100000"], "--legs"),
+        ("generate-name", ["generate", "--seed", "1", "--name", "../x"], "--name"),
+        ("generate-suffix", ["generate", "--seed", "1", "--out", str(tmp / "x.txt")], "--out"),
+        ("generate-seed", ["generate", "--seed", "-1"], "--seed"),
+        (
+            "generate-unwritable",
+            ["generate", "--seed", "1", "--out", f"{UNWRITABLE}/x.toml"],
+            "--out",
+        ),
+        ("unknown-command", ["fly"], "fly"),
+    ]
+
+
+def prepare(tmp: Path) -> None:
+    (tmp / "a_file").write_text("x")
+    (tmp / "dir.json").mkdir()
+
+
+COMMAND_CASES = [c[0] for c in bad_commands(Path("/nonexistent"))]
+
+
+@pytest.mark.parametrize("case", COMMAND_CASES)
+def test_bad_command_line_is_one_line_exit_2(case: str, tmp_path: Path, capsys) -> None:
+    prepare(tmp_path)
+    argv, fragment = {c: (a, f) for c, a, f in bad_commands(tmp_path)}[case]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code, err, elapsed = run_main(argv, capsys)
+    assert_clean(code, err, elapsed, fragment)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+
+
+def test_the_corpus_is_as_large_as_promised() -> None:
+    assert len(BAD_FILES) >= 60 and len(COMMAND_CASES) >= 30
+
+
+# --------------------------------------------------------------------------------------
+# A handful as real subprocesses (the console's view: stderr, exit status)
+# --------------------------------------------------------------------------------------
+
+
+def subprocess_env(*extra: str) -> dict[str, str]:
+    """The environment with ``extra`` directories in front of PYTHONPATH."""
+    paths = [*extra, os.environ.get("PYTHONPATH", "")]
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in paths if p)}
+
+
+SUBPROCESS_FILES = ["name-parent", "rays-elevation", "dt-huge", "blocks-2000", "not-utf8"]
+SUBPROCESS_COMMANDS = ["pose-nan", "seeds-trillion", "metrics-unwritable", "blocks-2000"]
+
+
+@pytest.mark.parametrize("case", SUBPROCESS_FILES)
+def test_bad_file_in_a_subprocess(case: str, tmp_path: Path) -> None:
+    bad = next(b for b in BAD_FILES if b.case == case)
+    path = tmp_path / bad.filename
+    path.write_bytes(bad.text if isinstance(bad.text, bytes) else bad.text.encode())
+    argv = [a.format(path=path) for a in bad.command]
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-m", "aerial_vantage", *argv],
+        capture_output=True,
+        text=True,
+        env=subprocess_env(),
+        timeout=60,
+    )
+    assert_clean(proc.returncode, proc.stderr, time.perf_counter() - t0, bad.key)
+
+
+@pytest.mark.parametrize("case", SUBPROCESS_COMMANDS)
+def test_bad_command_in_a_subprocess(case: str, tmp_path: Path) -> None:
+    prepare(tmp_path)
+    argv, fragment = {c: (a, f) for c, a, f in bad_commands(tmp_path)}[case]
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-m", "aerial_vantage", *argv],
+        capture_output=True,
+        text=True,
+        env=subprocess_env(),
+        timeout=60,
+    )
+    assert_clean(proc.returncode, proc.stderr, time.perf_counter() - t0, fragment)
