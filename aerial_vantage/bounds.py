@@ -163,14 +163,15 @@ MAX_SENSOR_RAYS = 2_000_000
 arrays through sensing and perception, so 2 million rays is ~0.5 GB at peak."""
 MAX_EXTENT = 10_000.0
 """Largest coordinate or size in a world file (m): a city, not a planet."""
-MAX_BLOCKS = 100
-"""Blocks along each side of a generated city (100 x 100 is ~8,000 buildings, built in
-seconds; the simulation compiles every building into MuJoCo)."""
-MAX_GENERATE_BLOCKS = 50
+MAX_BLOCKS = 316
+"""Blocks along each side of a world file's ``[generator]`` city: 316 x 316 is 99,856
+buildings, the largest city benchmarked (``aerial-vantage bench``)."""
+MAX_GENERATE_BLOCKS = 150
 """Blocks along each side of ``aerial-vantage generate``: its blocks are cut into up to four
-lots each, so 50 x 50 stays within :data:`MAX_BUILDINGS`."""
-MAX_BUILDINGS = 10_000
-"""Buildings and walls of one world (each is a MuJoCo geom tested by every sweep)."""
+lots each, so 150 x 150 stays within :data:`MAX_BUILDINGS` (and takes about 8 s)."""
+MAX_BUILDINGS = 100_000
+"""Buildings and walls of one world (each is a MuJoCo geom; the largest city benchmarked
+has 99,856)."""
 MAX_SEED = 2**63 - 1
 """Seeds fit a signed 64-bit integer (results tables, numpy)."""
 MAX_SEEDS = 100_000
@@ -206,7 +207,7 @@ WORLD_BOUNDS: dict[str, Bound] = {
         1,
         MAX_BLOCKS,
         "",
-        f"per side; {MAX_BLOCKS} x {MAX_BLOCKS} is ~8,000 buildings",
+        f"per side; {MAX_BLOCKS} x {MAX_BLOCKS} is the largest city benchmarked",
         integer=True,
     ),
     "generator.block_size": Bound(0, 1000.0, "m", lo_open=True),
