@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from aerial_vantage import bounds
 from aerial_vantage.config import (
     LaserConfig,
     PlanarConfig,
@@ -58,6 +59,13 @@ _SUITES_DIR = Path(__file__).resolve().parent.parent / "data" / "suites"
 """Bundled suite files (a symlink to the repository's ``suites/`` in a source checkout,
 package data in an installed wheel)."""
 
+FAMILY_NAME_MAX = 40
+"""Longest family name: an episode's world is named ``FAMILY-kkk`` (``FAMILY-WORLD-kkk`` in a
+worlds family), within the world-name bound."""
+MAX_FAMILY_EPISODES = 10_000
+"""Most episodes of one family (every one is drawn and written as a world file)."""
+_EPISODES = f"an integer in [1, {MAX_FAMILY_EPISODES}]"
+_STEPS = f"an integer in [1, {bounds.MAX_STEPS}]"
 CITY_KINDS = ("grid", "jittered", "rooms")
 SUITE_MOTIONS = ("route", "random", "evasive", "waypoints")
 MOBILITIES = ("point", "diffdrive")
@@ -271,8 +279,9 @@ def _parse_family(raw: Any, source: str, i: int, top: SuiteConfig, steps: int, e
     prefix = f"family[{i}]"
     t = _Table(raw, source, prefix, _FAMILY_KEYS)
     name = t.string("name")
-    if not name.strip():
-        raise t.error("name", "expected a non-empty string")
+    problem = bounds.name_problem(name)
+    if problem is not None or len(name) > FAMILY_NAME_MAX:
+        raise t.error("name", problem or f"expected at most {FAMILY_NAME_MAX} characters")
     has_worlds, has_city = "worlds" in t.data, "city" in t.data
     if has_worlds == has_city:
         raise WorldFileError(
@@ -342,8 +351,10 @@ def _parse_family(raw: Any, source: str, i: int, top: SuiteConfig, steps: int, e
     family = FamilyConfig(
         name=name,
         description=t.string("description", ""),
-        episodes=t.integer("episodes", episodes, what="a positive integer", check=lambda v: v > 0),
-        steps=t.integer("steps", steps, what="a positive integer", check=lambda v: v > 0),
+        episodes=t.integer(
+            "episodes", episodes, what=_EPISODES, check=lambda v: 0 < v <= MAX_FAMILY_EPISODES
+        ),
+        steps=t.integer("steps", steps, what=_STEPS, check=lambda v: 0 < v <= bounds.MAX_STEPS),
         worlds=worlds,
         city=city,
         motion=motion,
@@ -380,7 +391,13 @@ def _parse_family(raw: Any, source: str, i: int, top: SuiteConfig, steps: int, e
     if family.exposure_slack is not None and not family.planar:
         raise t.error("exposure_slack", "expected only in a planar family (a [planar] slice)")
     for world in worlds:
-        load_world(world)  # an unknown world or a bad file: the error names it now
+        loaded = load_world(world)  # an unknown world or a bad file: the error names it now
+        if len(f"{name}-{loaded.name}-{family.episodes - 1:03d}") > bounds.NAME_MAX:
+            raise t.error(
+                "name",
+                f"expected the episodes' names {name}-{loaded.name}-kkk to fit in "
+                f"{bounds.NAME_MAX} characters; use a shorter family name",
+            )
     return family
 
 
@@ -396,10 +413,13 @@ def parse_suite(data: dict[str, Any], source: str = "<memory>") -> SuiteConfig:
     """
     t = _Table(data, source, "", _TOP_KEYS)
     name = t.string("name")
-    if not name.strip():
-        raise t.error("name", "expected a non-empty string")
-    steps = t.integer("steps", 400, what="a positive integer", check=lambda v: v > 0)
-    episodes = t.integer("episodes", 20, what="a positive integer", check=lambda v: v > 0)
+    problem = bounds.name_problem(name)
+    if problem is not None:
+        raise t.error("name", problem)
+    steps = t.integer("steps", 400, what=_STEPS, check=lambda v: 0 < v <= bounds.MAX_STEPS)
+    episodes = t.integer(
+        "episodes", 20, what=_EPISODES, check=lambda v: 0 < v <= MAX_FAMILY_EPISODES
+    )
     top = SuiteConfig(
         name=name,
         families=(),
