@@ -91,10 +91,11 @@ def tracker_context(world: WorldConfig, laser: LaserConfig) -> TrackerContext:
     )
 
 
-def tracker_exposure_slack(tracker: Tracker, max_speed: float, dt: float) -> float:
+def tracker_exposure_slack(tracker: Tracker | None, max_speed: float, dt: float) -> float:
     """The slack L (m) of the ``exposed_steps`` metric: the tracker's own lookout distance if
-    it has one (the stealth tracker, sec. 4.1.2), else the default L = V Δt of the stealth
-    tracker (Δt = :data:`~aerial_vantage.tracking.stealth.DEFAULT_LOOKOUT_TIME`)."""
+    it has one (the stealth tracker, sec. 4.1.2), else (no tracker, or one without a lookout)
+    the default L = V Δt of the stealth tracker
+    (Δt = :data:`~aerial_vantage.tracking.stealth.DEFAULT_LOOKOUT_TIME`)."""
     from aerial_vantage.tracking.stealth import DEFAULT_LOOKOUT_TIME
 
     lookout = getattr(tracker, "lookout_distance", None)
@@ -108,6 +109,205 @@ def occluders(scene: LocalScene, planar: bool) -> int:
     if planar and scene.planar is not None:
         return int(np.count_nonzero(scene.planar.gaps.kind == GAP_OCCLUSION))
     return len(scene.planes)
+
+
+class EpisodeStepper:
+    """One episode, one control step at a time: the loop of :func:`run_episode` opened up, so
+    that a caller chooses each step's command (:func:`run_episode` asks its tracker; the
+    Gymnasium environment, :mod:`aerial_vantage.env`, its policy).
+
+    Each step is :meth:`perceive` (the LocalScene of the current sweep), a
+    :class:`TrackerOutput` chosen from it, and :meth:`advance` (the base's command, the ground
+    truth of the step, the physics and the next sweep), until :attr:`done`.
+
+    Parameters
+    ----------
+    world : WorldConfig or str
+        A world, or a bundled world name / file path.
+    tracker : str, Tracker or None
+        A registered tracker name, a tracker object, or None when the caller chooses the
+        commands itself (then ``planar`` says which scene to build and ``name`` names it).
+    steps, seed, dynamics, mobility, tracker_params, scene_filter, exposure_slack
+        As in :func:`run_episode`.
+    planar : bool
+        Without a tracker: build the planar slice and hold the world's planar altitude.
+    name : str
+        Without a tracker: the name the records and the result give the commands' author.
+    """
+
+    def __init__(
+        self,
+        world: WorldConfig | str,
+        tracker: str | Tracker | None = "servo",
+        *,
+        steps: int | None = None,
+        seed: int = 0,
+        dynamics: str = "dynamic",
+        mobility: str = "point",
+        tracker_params: dict[str, Any] | None = None,
+        scene_filter: Callable[[LocalScene], LocalScene] | None = None,
+        exposure_slack: float | None = None,
+        planar: bool = False,
+        name: str = "external",
+    ) -> None:
+        if mobility not in MOBILITIES:
+            raise ValueError(f"mobility must be one of {MOBILITIES}, got {mobility!r}")
+        if isinstance(world, str):
+            world = load_world(world)
+        self.world = world
+        self.steps = int(world.steps if steps is None else steps)
+        self.seed = seed
+        self.mobility = mobility
+        self.scene_filter = scene_filter
+        self.sim = sim = Simulation(world, seed=seed, dynamics=dynamics)
+        if isinstance(tracker, str):
+            params = {**world.tracker.params, **(tracker_params or {})}
+            tracker = make_tracker(tracker, tracker_context(world, sim.laser_config), params)
+        self.tracker = tracker
+        if tracker is not None:
+            tracker.reset()
+            planar = bool(getattr(tracker, "planar", False))
+            name = tracker.name
+        self.name = name
+        self.perception = Perception()
+        self.planar = planar
+        self.altitude = world.planar.altitude if (planar and world.planar is not None) else None
+        self.info = {
+            "tracker": name,
+            "seed": seed,
+            "steps": self.steps,
+            "dt": sim.dt,
+            "dynamics": dynamics,
+            "mobility": mobility,
+            "laser": sim.laser_config,
+        }
+        self.slack = (
+            tracker_exposure_slack(tracker, world.tracker.max_speed, sim.dt)
+            if exposure_slack is None
+            else float(exposure_slack)
+        )
+        self.safety = sim.safety_separation
+
+        # The base's yaw set-point: the integral of the yaw rates it was commanded.
+        self.heading_setpoint = sim.heading("tracker")
+        t0 = perf_counter()
+        self.scan = sim.sweep()
+        """The sweep the next step perceives."""
+        self.sense_ms = (perf_counter() - t0) * 1e3
+        self.records: list[StepRecord] = []
+        self.scene: LocalScene | None = None
+        """The scene of the last :meth:`perceive` (None once :meth:`advance` used it)."""
+        self.state: TrackerState | None = None
+        """The tracker's own state that scene was built with."""
+        self._perceive_ms = 0.0
+
+    @property
+    def done(self) -> bool:
+        """Every step of the episode has been taken."""
+        return len(self.records) >= self.steps
+
+    def perceive(self) -> LocalScene:
+        """The LocalScene of the current sweep (what the tracker may see)."""
+        sim = self.sim
+        tracker_pos = sim.body_position("tracker")
+        tracker_vel = sim.body_velocity("tracker")
+        self.state = TrackerState(tracker_pos, tracker_vel, sim.heading("tracker"), sim.time)
+        t1 = perf_counter()
+        scene = self.perception(self.scan, self.state, planar=self.planar)
+        if self.scene_filter is not None:
+            scene = self.scene_filter(scene)
+        t2 = perf_counter()
+        self._perceive_ms = (t2 - t1) * 1e3
+        self.scene = scene
+        return scene
+
+    def plan(self, scene: LocalScene) -> tuple[TrackerOutput, float]:
+        """The tracker's decision on ``scene`` and the milliseconds it took."""
+        if self.tracker is None:
+            raise ValueError("EpisodeStepper.plan: this episode has no tracker")
+        t2 = perf_counter()
+        output = self.tracker.act(scene, self.sim.dt)
+        t3 = perf_counter()
+        return output, (t3 - t2) * 1e3
+
+    def advance(self, output: TrackerOutput, plan_ms: float = 0.0) -> StepRecord:
+        """Fly ``output`` for one control period after :meth:`perceive`: the base's command
+        (diff drive, planar altitude), the step's ground truth, the physics and the next
+        sweep. Returns the step's record."""
+        if self.scene is None or self.state is None:
+            raise ValueError("EpisodeStepper.advance: call perceive() first")
+        sim, world, state, scene = self.sim, self.world, self.state, self.scene
+        tracker_pos, tracker_vel = state.position, state.velocity
+        k = len(self.records)
+        command = np.asarray(output.velocity, dtype=np.float64)
+        yaw_rate = float(output.yaw_rate)
+        if self.mobility == "diffdrive":
+            speed, yaw_rate = diffdrive_command(
+                command[:2],
+                state.heading,
+                world.tracker.max_speed,
+                DIFFDRIVE_TURN_RATE,
+                sim.dt,
+                fov_yaw_rate=yaw_rate,
+                heading_setpoint=self.heading_setpoint,
+            )
+            self.heading_setpoint = float(self.heading_setpoint + yaw_rate * sim.dt)
+            command = np.array(
+                [speed * math.cos(state.heading), speed * math.sin(state.heading), command[2]]
+            )
+        if self.altitude is not None:
+            command = np.array(
+                [command[0], command[1], PLANAR_ALTITUDE_GAIN * (self.altitude - tracker_pos[2])]
+            )
+        los, depth = sim.tracker_los(), sim.tracker_exposure_depth()
+        loss_reason = sim.target_loss_reason()
+        separation = sim.separation()
+        record = StepRecord(
+            step=k,
+            time=sim.time,
+            tracker_pos=tuple(tracker_pos),
+            tracker_vel=tuple(tracker_vel),
+            target_pos=tuple(sim.body_position("target")),
+            target_vel=tuple(sim.body_velocity("target")),
+            command=tuple(command),
+            visible=loss_reason == "",
+            detected=bool(scene.target.detected),
+            tracked=bool(scene.target.tracked),
+            collision=False,
+            los=los,
+            exposure_depth=depth,
+            exposed=is_exposed(los, depth, self.slack),
+            mode=output.mode,
+            risk=float(output.diagnostics.get("risk", float("nan"))),
+            sde=float(output.diagnostics.get("sde", float("nan"))),
+            n_planes=occluders(scene, self.planar),
+            sense_ms=self.sense_ms,
+            perceive_ms=self._perceive_ms,
+            plan_ms=plan_ms,
+            separation=separation,
+            near_miss=separation < self.safety,
+            loss_reason=loss_reason,
+        )
+        collisions_before = sim.collisions
+        sense_before = sim.laser.sense_seconds
+        self.scan = sim.step(command, yaw_rate)
+        self.sense_ms = (sim.laser.sense_seconds - sense_before) * 1e3
+        if sim.collisions > collisions_before:
+            record = replace(record, collision=True)
+        self.records.append(record)
+        self.scene = None
+        return record
+
+    def result(self) -> EpisodeResult:
+        """The records so far and their metrics."""
+        return EpisodeResult(
+            self.world.name,
+            self.name,
+            self.seed,
+            list(self.records),
+            episode_metrics(self.records, self.slack, self.sim.dt),
+            self.sim.warnings(),
+        )
 
 
 def run_episode(
@@ -155,126 +355,32 @@ def run_episode(
         The slack L (m) of the ``exposed`` metric, the same for every tracker (a benchmark
         compares them at one common slack); default: :func:`tracker_exposure_slack`.
     """
-    if mobility not in MOBILITIES:
-        raise ValueError(f"mobility must be one of {MOBILITIES}, got {mobility!r}")
-    if isinstance(world, str):
-        world = load_world(world)
-    n_steps = int(world.steps if steps is None else steps)
-    sim = Simulation(world, seed=seed, dynamics=dynamics)
-    if isinstance(tracker, str):
-        params = {**world.tracker.params, **(tracker_params or {})}
-        tracker = make_tracker(tracker, tracker_context(world, sim.laser_config), params)
-    tracker.reset()
-    perception = Perception()
-    planar = bool(getattr(tracker, "planar", False))
-    altitude = world.planar.altitude if (planar and world.planar is not None) else None
-    info = {
-        "tracker": tracker.name,
-        "seed": seed,
-        "steps": n_steps,
-        "dt": sim.dt,
-        "dynamics": dynamics,
-        "mobility": mobility,
-        "laser": sim.laser_config,
-    }
-    slack = (
-        tracker_exposure_slack(tracker, world.tracker.max_speed, sim.dt)
-        if exposure_slack is None
-        else float(exposure_slack)
+    stepper = EpisodeStepper(
+        world,
+        tracker,
+        steps=steps,
+        seed=seed,
+        dynamics=dynamics,
+        mobility=mobility,
+        tracker_params=tracker_params,
+        scene_filter=scene_filter,
+        exposure_slack=exposure_slack,
     )
-    safety = sim.safety_separation
     for obs in observers:
-        obs.start(world, info)
-
-    # The base's yaw set-point: the integral of the yaw rates it was commanded.
-    heading_setpoint = sim.heading("tracker")
-    t0 = perf_counter()
-    scan = sim.sweep()
-    sense_ms = (perf_counter() - t0) * 1e3
-    records: list[StepRecord] = []
-    for k in range(n_steps):
-        tracker_pos = sim.body_position("tracker")
-        tracker_vel = sim.body_velocity("tracker")
-        state = TrackerState(tracker_pos, tracker_vel, sim.heading("tracker"), sim.time)
-        t1 = perf_counter()
-        scene = perception(scan, state, planar=planar)
-        if scene_filter is not None:
-            scene = scene_filter(scene)
-        t2 = perf_counter()
-        output = tracker.act(scene, sim.dt)
-        t3 = perf_counter()
-        command = np.asarray(output.velocity, dtype=np.float64)
-        yaw_rate = float(output.yaw_rate)
-        if mobility == "diffdrive":
-            speed, yaw_rate = diffdrive_command(
-                command[:2],
-                state.heading,
-                world.tracker.max_speed,
-                DIFFDRIVE_TURN_RATE,
-                sim.dt,
-                fov_yaw_rate=yaw_rate,
-                heading_setpoint=heading_setpoint,
-            )
-            heading_setpoint = float(heading_setpoint + yaw_rate * sim.dt)
-            command = np.array(
-                [speed * math.cos(state.heading), speed * math.sin(state.heading), command[2]]
-            )
-        if altitude is not None:
-            command = np.array(
-                [command[0], command[1], PLANAR_ALTITUDE_GAIN * (altitude - tracker_pos[2])]
-            )
-        los, depth = sim.tracker_los(), sim.tracker_exposure_depth()
-        loss_reason = sim.target_loss_reason()
-        separation = sim.separation()
-        record = StepRecord(
-            step=k,
-            time=sim.time,
-            tracker_pos=tuple(tracker_pos),
-            tracker_vel=tuple(tracker_vel),
-            target_pos=tuple(sim.body_position("target")),
-            target_vel=tuple(sim.body_velocity("target")),
-            command=tuple(command),
-            visible=loss_reason == "",
-            detected=bool(scene.target.detected),
-            tracked=bool(scene.target.tracked),
-            collision=False,
-            los=los,
-            exposure_depth=depth,
-            exposed=is_exposed(los, depth, slack),
-            mode=output.mode,
-            risk=float(output.diagnostics.get("risk", float("nan"))),
-            sde=float(output.diagnostics.get("sde", float("nan"))),
-            n_planes=occluders(scene, planar),
-            sense_ms=sense_ms,
-            perceive_ms=(t2 - t1) * 1e3,
-            plan_ms=(t3 - t2) * 1e3,
-            separation=separation,
-            near_miss=separation < safety,
-            loss_reason=loss_reason,
-        )
-        collisions_before = sim.collisions
-        sense_before = sim.laser.sense_seconds
-        scan_next = sim.step(command, yaw_rate)
-        sense_ms = (sim.laser.sense_seconds - sense_before) * 1e3
-        if sim.collisions > collisions_before:
-            record = replace(record, collision=True)
-        records.append(record)
+        obs.start(stepper.world, stepper.info)
+    for k in range(stepper.steps):
+        scan = stepper.scan
+        scene = stepper.perceive()
+        output, plan_ms = stepper.plan(scene)
+        record = stepper.advance(output, plan_ms)
         for obs in observers:
             obs.step(record, scan, scene, output)
         for frame in frame_observers:
-            frame(sim)
-        scan = scan_next
+            frame(stepper.sim)
         if progress is not None:
             progress(k)
 
-    result = EpisodeResult(
-        world.name,
-        tracker.name,
-        seed,
-        records,
-        episode_metrics(records, slack, sim.dt),
-        sim.warnings(),
-    )
+    result = stepper.result()
     for obs in observers:
         obs.finish(result)
     return result
