@@ -76,3 +76,16 @@ def test_reproduction_scripts_create_their_output_directory(tmp_path):
     (tmp_path / "f").write_text("x")
     with pytest.raises(argparse.ArgumentTypeError, match="is a file"):
         output_dir(str(tmp_path / "f"))
+
+
+def test_env_example_runs_both_policies():
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPTS / "env_example.py"), "--world", "single_wall", "--steps", "8"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert [line.split()[0] for line in lines] == ["random", "vantage"]
+    assert lines[1].endswith("collisions 0  steps 8")  # vantage flies the whole episode
