@@ -9,9 +9,68 @@ The package follows one direction of data flow, one stage per sub-package::
 
 with ``experiment`` (episodes, metrics, batches), ``recording`` (rerun) and the CLI around
 them. Perception and tracking never import MuJoCo.
+
+The Python API (imported on first use, PEP 562, so that ``import aerial_vantage`` stays
+light)::
+
+    from aerial_vantage import load_world, run_episode, make_tracker, TrackerOutput
+
+- worlds: :func:`load_world`, :func:`bundled_worlds`, :class:`WorldConfig`;
+- episodes: :func:`run_episode` -> :class:`EpisodeResult` (its :class:`StepRecord` list and
+  metrics), :class:`EpisodeStepper` (the same loop one step at a time);
+- the stages: :class:`Simulation`, :class:`RangeScan`, :class:`Perception` ->
+  :class:`LocalScene` (:class:`TrackerState`), and a tracker (:class:`Tracker` protocol,
+  :class:`TrackerOutput`, :class:`TrackerContext`, :func:`make_tracker`,
+  :func:`available_trackers`, :data:`TRACKERS`);
+- batches: :func:`plan_batch`, :func:`run_batch`; Gymnasium: :class:`AerialVantageEnv`
+  (registered as ``AerialVantage-v0`` and ``AerialVantagePlanar-v0``);
+- errors: :class:`UserError`, :class:`WorldFileError`.
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    "WorldConfig": "aerial_vantage.config",
+    "bundled_worlds": "aerial_vantage.config",
+    "load_world": "aerial_vantage.config",
+    "EpisodeResult": "aerial_vantage.experiment.episode",
+    "EpisodeStepper": "aerial_vantage.experiment.episode",
+    "run_episode": "aerial_vantage.experiment.episode",
+    "StepRecord": "aerial_vantage.experiment.metrics",
+    "plan_batch": "aerial_vantage.experiment.batch",
+    "run_batch": "aerial_vantage.experiment.batch",
+    "Simulation": "aerial_vantage.sim",
+    "RangeScan": "aerial_vantage.sensing.scan",
+    "Perception": "aerial_vantage.perception.pipeline",
+    "LocalScene": "aerial_vantage.perception.scene",
+    "TrackerState": "aerial_vantage.perception.scene",
+    "Tracker": "aerial_vantage.tracking.base",
+    "TrackerOutput": "aerial_vantage.tracking.base",
+    "TRACKERS": "aerial_vantage.tracking.registry",
+    "TrackerContext": "aerial_vantage.tracking.registry",
+    "available_trackers": "aerial_vantage.tracking.registry",
+    "make_tracker": "aerial_vantage.tracking.registry",
+    "AerialVantageEnv": "aerial_vantage.env",
+    "UserError": "aerial_vantage.errors",
+    "WorldFileError": "aerial_vantage.errors",
+}
+
+__all__ = ["__version__", *sorted(_EXPORTS)]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(_EXPORTS[name]), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
 
 
 def _register_envs() -> None:

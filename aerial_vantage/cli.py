@@ -10,37 +10,38 @@ import argparse
 import csv
 import json
 import sys
-from typing import Any
 
 from aerial_vantage import __version__
 from aerial_vantage.argtypes import nonneg_int, output_path, positive_int
 from aerial_vantage.errors import UserError
 
-
-def _parse_value(text: str) -> Any:
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return text
-
-
-def parse_params(items: list[str] | None) -> dict[str, Any]:
-    """``["sigma=0.5", "newton_steps=3"]`` -> ``{"sigma": 0.5, "newton_steps": 3}``."""
-    out: dict[str, Any] = {}
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise UserError(f"--param: expected KEY=VALUE, got {item!r}")
-        out[key.strip()] = _parse_value(value.strip())
-    return out
-
-
 # ---------------------------------------------------------------------------------- run
+
+
+def run_tracker_name(tracker: str | None, tracker_class: str | None) -> str:
+    """The tracker ``run`` flies: ``--tracker`` (default servo), or the class of
+    ``--tracker-class [NAME=]MODULE:CLASS``, registered for this run under NAME (default: the
+    class's ``name``)."""
+    from aerial_vantage.tracking.registry import TRACKERS, available_trackers, load_tracker_class
+
+    if tracker_class is None:
+        name = tracker or "servo"
+        known = available_trackers()
+        if name not in known:
+            raise UserError(
+                f"--tracker: unknown tracker {name!r}; expected one of {', '.join(sorted(known))}"
+            )
+        return name
+    if tracker is not None:
+        raise UserError("--tracker-class: runs the class it names; drop --tracker")
+    name, sep, target = tracker_class.rpartition("=")
+    cls = load_tracker_class(target, "--tracker-class")
+    if not sep:
+        name = str(getattr(cls, "name", "") or cls.__name__)
+    if not name.strip():
+        raise UserError(f"--tracker-class: expected [NAME=]MODULE:CLASS, got {tracker_class!r}")
+    TRACKERS[name] = target
+    return name
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -57,7 +58,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     trajectory = output_path(args.trajectory, "--trajectory", (".csv",))
     world = load_world(args.world)
     steps = args.steps if args.steps is not None else world.steps
-    params = parse_params(args.param)
+    args.tracker = run_tracker_name(args.tracker, args.tracker_class)
+    from aerial_vantage.experiment.parameters import parse_param_args
+
+    params = parse_param_args(args.param, [args.tracker], bare_to=args.tracker).get(
+        args.tracker, {}
+    )
     if args.lookout is not None:
         if args.tracker != "stealth2d":
             raise UserError("--lookout: only the stealth2d tracker has a lookout distance")
@@ -113,6 +119,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             "world": result.world,
             "tracker": result.tracker,
             "seed": result.seed,
+            "params": params,
             **result.metrics,
         }
         metrics_path.write_text(json.dumps(payload, indent=2) + "\n")
@@ -207,8 +214,6 @@ def cmd_worlds(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from aerial_vantage.tracking.registry import TRACKERS
-
     parser = argparse.ArgumentParser(
         prog="aerial-vantage",
         description="Map-free, visibility-based aerial target tracking in MuJoCo cities.",
@@ -226,7 +231,15 @@ def build_parser() -> argparse.ArgumentParser:
         "world", help="bundled world name (see `aerial-vantage worlds`) or path to a .toml file"
     )
     run.add_argument(
-        "--tracker", default="servo", choices=sorted(TRACKERS), help="tracker (default: servo)"
+        "--tracker",
+        help="tracker name (default: servo; `aerial-vantage trackers` lists them and their "
+        "parameters)",
+    )
+    run.add_argument(
+        "--tracker-class",
+        metavar="[NAME=]MODULE:CLASS",
+        help="run a tracker class of your own (a class with from_params(context, params), "
+        "importable from MODULE)",
     )
     run.add_argument(
         "--steps", type=positive_int, help="control steps (default: the world's `steps`)"
@@ -255,8 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--param",
         action="append",
-        metavar="KEY=VALUE",
-        help="tracker parameter, overriding the world's [tracker] table (repeatable)",
+        metavar="[TRACKER.]KEY=VALUE",
+        help="tracker parameter over the world file's (repeatable; `aerial-vantage trackers` "
+        "lists them)",
     )
     run.add_argument("--record", metavar="PATH.rrd", help="write a rerun recording")
     run.add_argument(
@@ -316,8 +330,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="List the bundled worlds with their descriptions.",
     )
     worlds.set_defaults(func=cmd_worlds)
-    from aerial_vantage.experiment import batch, bench, suite
+    from aerial_vantage.experiment import batch, bench, parameters, suite
 
+    parameters.register_trackers(sub)
     batch.register(sub)
     suite.register(sub)
     batch.register_generate(sub)

@@ -147,6 +147,9 @@ class TrackerConfig:
     params: dict = field(default_factory=dict)
     """Planner parameters (sigma, delta, newton_steps, clearances, ...), passed to the
     tracker's own config; unknown names are rejected by the tracker registry."""
+    tracker_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Planner parameters of one tracker each (``[tracker.params.NAME]``): tracker name ->
+    its parameters, over ``params``."""
 
 
 @dataclass(frozen=True)
@@ -452,8 +455,9 @@ def _parse_generator(raw: Any, source: str) -> GeneratorConfig:
 def _parse_tracker(raw: Any, source: str) -> TrackerConfig:
     t = _Table(raw, source, "tracker", None)
     params = {}
+    tracker_params = _parse_tracker_tables(t, t.data.get("params", {}))
     for key, value in t.data.items():
-        if key in _TRACKER_KEYS:
+        if key in _TRACKER_KEYS or key == "params":
             continue
         # Planner parameters are checked by the tracker registry; here only their shape.
         if not isinstance(value, bool | int | float | str):
@@ -468,7 +472,30 @@ def _parse_tracker(raw: Any, source: str) -> TrackerConfig:
         max_accel=t.positive("max_accel", TrackerConfig.max_accel, " (m/s^2)"),
         radius=t.positive("radius", TrackerConfig.radius, " (m)"),
         params=params,
+        tracker_params=tracker_params,
     )
+
+
+def _parse_tracker_tables(t: _Table, raw: Any) -> dict[str, dict[str, Any]]:
+    """``[tracker.params.NAME]`` tables: their shape only (names and keys are checked
+    against the trackers by :mod:`aerial_vantage.experiment.parameters`)."""
+    if not isinstance(raw, dict):
+        raise t.error("params", f"expected tables [tracker.params.NAME], got {_show(raw)}")
+    out: dict[str, dict[str, Any]] = {}
+    for name, table in raw.items():
+        if not isinstance(table, dict):
+            raise t.error(
+                f"params.{name}", f"expected a table [tracker.params.{name}], got {_show(table)}"
+            )
+        for key, value in table.items():
+            if not isinstance(value, bool | int | float | str):
+                raise t.error(
+                    f"params.{name}.{key}",
+                    "expected a planner parameter (number, true/false or string), "
+                    f"got {_show(value)}",
+                )
+        out[str(name)] = dict(table)
+    return out
 
 
 def _parse_target(raw: Any, source: str) -> TargetConfig:
@@ -724,6 +751,8 @@ def world_to_toml(world: WorldConfig) -> str:
             ],
         )
     )
+    for name, table in sorted(tr.tracker_params.items()):
+        parts.append(_toml_table(f"[tracker.params.{_toml_key(name)}]", sorted(table.items())))
     ta = world.target
     parts.append(
         _toml_table(

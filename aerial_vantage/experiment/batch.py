@@ -46,6 +46,14 @@ import numpy as np
 from aerial_vantage.argtypes import nonneg_int, positive_int
 from aerial_vantage.config import WorldConfig, load_world, world_to_toml
 from aerial_vantage.errors import UserError
+from aerial_vantage.experiment.parameters import (
+    TrackerVariant,
+    check_world_params,
+    episode_params,
+    parse_param_args,
+    parse_sweeps,
+    tracker_variants,
+)
 
 RESULTS_NAME = "results.csv"
 SUMMARY_NAME = "summary.md"
@@ -158,6 +166,9 @@ class Episode:
     exposure_slack: float | None = None
     """The common slack (m) of the ``exposed`` metric for every tracker (None: each
     tracker's own, see :func:`~aerial_vantage.experiment.episode.exposure_slack`)."""
+    base_tracker: str = ""
+    """The registered tracker of a variant (``""``: ``tracker`` itself; a variant's
+    ``tracker`` is its label, e.g. ``vantage[newton_steps=1]``)."""
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -233,7 +244,7 @@ def run_job(episode: Episode) -> dict[str, Any]:
         t0, c0 = perf_counter(), process_time()
         result = run_episode(
             episode.world,
-            episode.tracker,
+            episode.base_tracker or episode.tracker,
             steps=episode.steps,
             seed=int(episode.seed),
             dynamics=episode.dynamics,
@@ -458,11 +469,12 @@ def parse_tracker_classes(items: Sequence[str] | None) -> dict[str, str]:
 
 
 def parse_trackers(text: str, extra: dict[str, str]) -> list[str]:
-    """``"vantage,servo"`` -> names, each registered (or in ``extra``)."""
-    from aerial_vantage.tracking.registry import TRACKERS
+    """``"vantage,servo"`` -> names, each registered, installed (entry points) or in
+    ``extra``."""
+    from aerial_vantage.tracking.registry import available_trackers
 
     names = [t.strip() for t in text.split(",") if t.strip()]
-    known = sorted(set(TRACKERS) | set(extra))
+    known = sorted(set(available_trackers()) | set(extra))
     if not names:
         raise UserError(f"--trackers: expected a comma-separated list of {', '.join(known)}")
     for name in names:
@@ -505,20 +517,26 @@ def generated_worlds(count: int, generator_seed: int) -> list[WorldConfig]:
 
 
 def check_trackers_build(
-    worlds: Sequence[WorldConfig], trackers: Sequence[str], extra: dict[str, str]
+    worlds: Sequence[WorldConfig],
+    trackers: Sequence[str | TrackerVariant],
+    extra: dict[str, str],
 ) -> None:
-    """Build each tracker once per world, so that unknown planner parameters (a world's
-    ``[tracker]`` table) are a UserError now rather than an error in every episode."""
+    """Build each tracker (variant) once per world, so that unknown planner parameters (a
+    world's ``[tracker]`` tables, ``--param``, ``--sweep``) are a UserError now rather than
+    an error in every episode."""
     from aerial_vantage.experiment.episode import tracker_context
     from aerial_vantage.tracking.registry import TRACKERS, make_tracker
 
+    variants = [TrackerVariant(t) if isinstance(t, str) else t for t in trackers]
     saved = dict(TRACKERS)
     TRACKERS.update(extra)
     try:
         for world in worlds:
-            for name in trackers:
+            check_world_params(world, sorted({v.tracker for v in variants}))
+            for v in variants:
+                params = episode_params(world, v.tracker, v.params_dict())
                 try:
-                    make_tracker(name, tracker_context(world, world.sensor), world.tracker.params)
+                    make_tracker(v.tracker, tracker_context(world, world.sensor), params)
                 except UserError as err:
                     raise UserError(f"{world.source}: {err}") from None
                 except Exception:  # noqa: BLE001, S110 - reported per episode when it runs
@@ -538,6 +556,9 @@ class BatchPlan:
     seeds: tuple[int, ...]
     generated: tuple[WorldConfig, ...] = ()
     """The generated worlds (written to ``DIR/worlds/``)."""
+    variants: tuple[TrackerVariant, ...] = ()
+    """The trackers with their ``--param`` / ``--sweep`` values (``trackers`` are their
+    labels)."""
 
 
 def plan_batch(
@@ -553,6 +574,7 @@ def plan_batch(
     check_trackers: bool = True,
     record: str = "",
     record_detail: str = "low",
+    variants: Sequence[TrackerVariant] | None = None,
 ) -> BatchPlan:
     """Load / generate the worlds and list the episodes, seed-major (every world and tracker
     of seed 0, then of seed 1, ...), so that a batch stopped early covers all of them.
@@ -586,14 +608,19 @@ def plan_batch(
     if twice:
         raise UserError(f"batch: two worlds are named {twice[0]!r}; world names must be unique")
     extra = dict(extra_trackers or {})
+    if variants is None:
+        variants = [TrackerVariant(t) for t in trackers]
+    labels = [v.label for v in variants]
+    if len(set(labels)) != len(labels):
+        raise UserError(f"batch: a tracker variant is listed twice in {', '.join(labels)}")
     if check_trackers:
-        check_trackers_build(worlds, trackers, extra)
+        check_trackers_build(worlds, variants, extra)
     hashes = {w.name: world_hash(w) for w in worlds}
     extra_items = tuple(sorted(extra.items()))
     episodes = tuple(
         Episode(
             w,
-            t,
+            v.label,
             int(s),
             int(w.steps if steps is None else steps),
             dynamics,
@@ -601,13 +628,20 @@ def plan_batch(
             extra_items,
             record,
             record_detail,
+            tracker_params=v.params,
+            base_tracker=v.tracker if v.params else "",
         )
         for s in seeds
         for w in worlds
-        for t in trackers
+        for v in variants
     )
     return BatchPlan(
-        episodes, tuple(worlds), tuple(trackers), tuple(int(s) for s in seeds), tuple(generated)
+        episodes,
+        tuple(worlds),
+        tuple(labels),
+        tuple(int(s) for s in seeds),
+        tuple(generated),
+        tuple(variants),
     )
 
 
@@ -936,11 +970,28 @@ def cmd_batch(args: argparse.Namespace) -> int:
     seeds = parse_seeds(args.seeds)
     extra = parse_tracker_classes(args.tracker_class)
     trackers = parse_trackers(args.trackers, extra)
+    variants = tracker_variants(
+        trackers,
+        parse_param_args(args.param, trackers, bare_to=trackers[0] if len(trackers) == 1 else None),
+        parse_sweeps(args.sweep, trackers),
+    )
     reference = args.reference
     if reference is not None and reference not in trackers:
         raise UserError(f"--reference: {reference!r} is not one of --trackers {args.trackers!r}")
     if reference is None and "servo" in trackers and len(trackers) > 1:
         reference = "servo"
+    if reference is not None:
+        # The reference's rows are named by its variant (servo[gain=2]): it must be one only.
+        labels = [v.label for v in variants if v.tracker == reference]
+        if len(labels) == 1:
+            reference = labels[0]
+        elif args.reference is not None:
+            raise UserError(
+                f"--reference: {reference!r} runs as {len(labels)} variants ({', '.join(labels)});"
+                " compare against one: sweep another tracker"
+            )
+        else:  # the default reference is swept: no paired statistics
+            reference = None
     if args.scheduler is not None and args.executor != "dask":
         raise UserError("--scheduler: only used with --executor dask")
     if args.record_detail is not None and args.record is None:
@@ -961,6 +1012,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         check_trackers=False,
         record=args.record or "",
         record_detail=args.record_detail or "low",
+        variants=variants,
     )
     for line in seed_free_worlds(plan.worlds, plan.seeds):
         print(f"aerial-vantage: WARNING: {line}", file=sys.stderr, flush=True)
@@ -968,7 +1020,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     # Started before the slow checks below, so that the workers' imports overlap with them.
     executor = make_executor(args.executor, jobs, args.scheduler)
     try:
-        check_trackers_build(plan.worlds, plan.trackers, extra)
+        check_trackers_build(plan.worlds, plan.variants, extra)
         open_results(plan, out)
         print(
             f"batch: {len(plan.worlds)} world(s) x {len(plan.trackers)} tracker(s) x "
@@ -1080,6 +1132,21 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         action="append",
         metavar="NAME=MODULE:CLASS",
         help="register a tracker of your own for this batch (repeatable)",
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="TRACKER.KEY=VALUE",
+        help="a tracker's parameter over the world files' (repeatable; a bare KEY=VALUE with "
+        "one tracker; `aerial-vantage trackers` lists them); the tracker is then named with "
+        "its values in the results, e.g. vantage[newton_steps=1]",
+    )
+    p.add_argument(
+        "--sweep",
+        action="append",
+        metavar="TRACKER.KEY=V1,V2,...",
+        help="run the tracker once per value, each a variant named in the results "
+        "(vantage[newton_steps=0], ...); several sweeps of one tracker: every combination",
     )
     p.add_argument(
         "--record",

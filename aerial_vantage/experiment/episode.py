@@ -161,7 +161,10 @@ class EpisodeStepper:
         self.scene_filter = scene_filter
         self.sim = sim = Simulation(world, seed=seed, dynamics=dynamics)
         if isinstance(tracker, str):
-            params = {**world.tracker.params, **(tracker_params or {})}
+            from aerial_vantage.experiment.parameters import check_world_params, episode_params
+
+            check_world_params(world, [tracker])
+            params = episode_params(world, tracker, tracker_params)
             tracker = make_tracker(tracker, tracker_context(world, sim.laser_config), params)
         self.tracker = tracker
         if tracker is not None:
@@ -342,7 +345,8 @@ def run_episode(
     mobility : str
         ``"point"`` (holonomic) or ``"diffdrive"`` (see :data:`MOBILITIES`).
     tracker_params : dict, optional
-        Overrides of the world's ``[tracker]`` planner parameters.
+        Overrides of the world's planner parameters (``[tracker]``, then
+        ``[tracker.params.NAME]``).
     scene_filter : callable, optional
         Applied to each LocalScene before the tracker sees it (tests use it to keep a
         single occlusion plane, as in fig. 5.12).

@@ -45,17 +45,60 @@ TRACKERS: dict[str, str] = {
 """Tracker name -> ``module:Class``. Each class has ``from_params(context, params)``."""
 
 
+ENTRY_POINT_GROUP = "aerial_vantage.trackers"
+"""Entry-point group by which an installed package adds trackers by name: in its
+``pyproject.toml``, ``[project.entry-points."aerial_vantage.trackers"]`` with
+``mine = "my_pkg.trackers:MyTracker"``. A built-in name is never replaced."""
+
+
+def plugin_trackers() -> dict[str, str]:
+    """Trackers of installed packages (:data:`ENTRY_POINT_GROUP`): name -> ``module:Class``."""
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def available_trackers() -> dict[str, str]:
+    """Every tracker a name may select: the installed packages' and :data:`TRACKERS`
+    (built-in and registered in this process, which win on a clash)."""
+    return {**plugin_trackers(), **TRACKERS}
+
+
+def load_tracker_class(target: str, option: str = "--tracker-class") -> type:
+    """The class of ``"module:Class"``, imported and checked to have
+    ``from_params(context, params)``; anything else is a UserError naming ``option``."""
+    module, colon, cls_name = target.partition(":")
+    if not colon or not module or not cls_name:
+        raise UserError(f"{option}: expected MODULE:CLASS, got {target!r}")
+    try:
+        cls = getattr(importlib.import_module(module), cls_name)
+    except (ImportError, AttributeError) as err:
+        text = " ".join(str(err).split())
+        raise UserError(
+            f"{option} {target}: cannot import it ({type(err).__name__}: {text})"
+        ) from None
+    if not isinstance(cls, type) or not hasattr(cls, "from_params"):
+        raise UserError(f"{option} {target}: expected a class with from_params(context, params)")
+    return cls
+
+
+def tracker_class(name: str) -> type:
+    """The class of the tracker called ``name`` (:func:`available_trackers`)."""
+    known = available_trackers()
+    if name not in known:
+        raise UserError(
+            f"--tracker: unknown tracker {name!r}; expected one of {', '.join(sorted(known))}"
+        )
+    return load_tracker_class(known[name], f"tracker {name!r}")
+
+
 def make_tracker(
     name: str, context: TrackerContext, params: dict[str, Any] | None = None
 ) -> Tracker:
     """Build the tracker called ``name``; unknown names or parameters raise UserError."""
-    if name not in TRACKERS:
-        raise UserError(
-            f"--tracker: unknown tracker {name!r}; expected one of {', '.join(sorted(TRACKERS))}"
-        )
-    module, _, cls_name = TRACKERS[name].partition(":")
-    cls = getattr(importlib.import_module(module), cls_name)
-    return cls.from_params(context, dict(params or {}))
+    cls: Any = tracker_class(name)
+    tracker: Tracker = cls.from_params(context, dict(params or {}))
+    return tracker
 
 
 def build_params(cls: type, name: str, params: dict[str, Any]) -> Any:
