@@ -193,8 +193,10 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from aerial_vantage.recording.view import view_recording
+    from aerial_vantage.recording.view import print_recording_info, view_recording
 
+    if args.info:
+        return print_recording_info(args.recording)
     return view_recording(args.recording)
 
 
@@ -319,9 +321,16 @@ def build_parser() -> argparse.ArgumentParser:
     view = sub.add_parser(
         "view",
         help="open a recording in the rerun viewer",
-        description="Open a .rrd recording in the rerun viewer (from rerun-sdk).",
+        description="Open a .rrd recording in the rerun viewer (from rerun-sdk). What it "
+        "recorded is in its recording properties (the viewer's recording panel, or --info).",
     )
     view.add_argument("recording", metavar="PATH.rrd", help="a recording written by `run --record`")
+    view.add_argument(
+        "--info",
+        action="store_true",
+        help="print what the recording is (world, tracker, seed, parameters, version, final "
+        "metrics: its recording properties) instead of opening the viewer",
+    )
     view.set_defaults(func=cmd_view)
 
     worlds = sub.add_parser(

@@ -8,6 +8,7 @@ Observers (e.g. the rerun recorder) receive each step's data; the core runs with
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -102,6 +103,15 @@ def tracker_exposure_slack(tracker: Tracker | None, max_speed: float, dt: float)
     return float(lookout(dt)) if callable(lookout) else float(max_speed) * DEFAULT_LOOKOUT_TIME
 
 
+def tracker_parameter_values(tracker: Tracker | None) -> dict[str, Any]:
+    """Every planner parameter of ``tracker`` (its ``params`` dataclass, defaults included),
+    or {} if it has none."""
+    params = getattr(tracker, "params", None)
+    if params is None or not dataclasses.is_dataclass(params) or isinstance(params, type):
+        return {}
+    return dataclasses.asdict(params)
+
+
 def occluders(scene: LocalScene, planar: bool) -> int:
     """The occluders the tracker planned against (``StepRecord.n_planes``): the scene's
     occlusion planes, or for a planar tracker the occlusion gaps of its planar slice (the
@@ -177,6 +187,7 @@ class EpisodeStepper:
         self.altitude = world.planar.altitude if (planar and world.planar is not None) else None
         self.info = {
             "tracker": name,
+            "params": tracker_parameter_values(tracker),
             "seed": seed,
             "steps": self.steps,
             "dt": sim.dt,

@@ -48,7 +48,7 @@ from aerial_vantage.perception.scene import (
 )
 from aerial_vantage.perception.surface import check_voxel_input, voxel_keys
 from aerial_vantage.recording import paths as P
-from aerial_vantage.recording import shapes
+from aerial_vantage.recording import properties, shapes
 from aerial_vantage.recording.blueprint import SceneBounds, default_blueprint
 from aerial_vantage.recording.columns import ColumnBuffer
 from aerial_vantage.recording.danger_zone import danger_zone_2d, danger_zone_3d
@@ -260,6 +260,7 @@ class RerunRecorder:
         self._out = ColumnBuffer(self.rec)
         self._unsent = 0
         rec = self.rec
+        properties.send_episode(rec, world, info, self.detail_name)
         rec.log(P.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log(P.TOP, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._log_city(world)
@@ -314,6 +315,7 @@ class RerunRecorder:
         self._out.flush()
         m = getattr(result, "metrics", {}) or {}
         if m:
+            properties.send_metrics(self.rec, m)
             self.rec.log(
                 P.LOG,
                 rr.TextLog(

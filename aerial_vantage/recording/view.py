@@ -75,3 +75,27 @@ def view_recording(
             f"or serve it to a browser with `rerun --web-viewer {p}`"
         )
     return int(launch(viewer_command(p, exe)))
+
+
+def print_recording_info(path: str | Path, out: Callable[[str], None] = print) -> int:
+    """Print the recording properties of ``path`` (:mod:`.properties`): what it recorded.
+
+    Raises
+    ------
+    UserError
+        A missing or non-``.rrd`` file, or one rerun cannot read.
+    """
+    from aerial_vantage.recording.properties import describe_properties, read_properties
+
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"view: recording {str(path)!r} does not exist")
+    if p.suffix.lower() != ".rrd":
+        raise UserError(f"view: expected a rerun recording ending in .rrd, got {str(path)!r}")
+    try:
+        props = read_properties(p)
+    except Exception as err:  # noqa: BLE001 - rerun's reader raises several kinds
+        raise UserError(f"view: cannot read {str(path)!r} as a rerun recording ({err})") from None
+    for line in describe_properties(props):
+        out(line)
+    return 0
