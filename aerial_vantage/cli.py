@@ -212,6 +212,27 @@ def cmd_worlds(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------- export
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Write a world's compiled MuJoCo scene as MJCF."""
+    import mujoco
+
+    from aerial_vantage.config import load_world
+    from aerial_vantage.world.export import export_mjcf
+
+    out = output_path(args.mjcf, "--mjcf", (".xml",))
+    world = load_world(args.world)
+    export_mjcf(world, out)
+    model = mujoco.MjModel.from_xml_path(str(out))
+    print(
+        f"{out}: {world.name} as MJCF, {model.nbody} bodies, {model.ngeom} geoms, "
+        f"{model.njnt} joints (open it with `python -m mujoco.viewer --mjcf {out}`)"
+    )
+    return 0
+
+
 # ---------------------------------------------------------------------------------- parser
 
 
@@ -332,6 +353,16 @@ def build_parser() -> argparse.ArgumentParser:
         "metrics: its recording properties) instead of opening the viewer",
     )
     view.set_defaults(func=cmd_view)
+
+    export = sub.add_parser(
+        "export",
+        help="write a world's MuJoCo scene as MJCF",
+        description="Build WORLD and write its compiled MuJoCo scene (ground, buildings, "
+        "walls, both helicopters at their start poses) as MJCF that MuJoCo loads back.",
+    )
+    export.add_argument("world", help="bundled world name or path to a .toml file")
+    export.add_argument("--mjcf", required=True, metavar="OUT.xml", help="the MJCF file to write")
+    export.set_defaults(func=cmd_export)
 
     worlds = sub.add_parser(
         "worlds",

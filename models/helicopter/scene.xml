@@ -1,0 +1,34 @@
+<!--
+  The helicopter alone in a scene, as MuJoCo model folders carry one for the viewer
+  (`python -m mujoco.viewer --mjcf models/helicopter/scene.xml`): model.xml included, a floor,
+  a light, a sky. The `hover` keyframe starts it 1.5 m up; without thrust it drops onto its
+  skids' collision sphere. Worlds do not use this file: they attach model.xml themselves.
+-->
+<mujoco model="helicopter scene">
+  <include file="model.xml"/>
+
+  <statistic center="0 0 0.8" extent="3"/>
+
+  <visual>
+    <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>
+    <rgba haze="0.15 0.25 0.35 1"/>
+    <global azimuth="120" elevation="-20"/>
+  </visual>
+
+  <asset>
+    <texture type="skybox" builtin="gradient" rgb1="0.3 0.5 0.7" rgb2="0 0 0" width="512" height="3072"/>
+    <texture type="2d" name="groundplane" builtin="checker" mark="edge" rgb1="0.2 0.3 0.4"
+      rgb2="0.1 0.2 0.3" markrgb="0.8 0.8 0.8" width="300" height="300"/>
+    <material name="groundplane" texture="groundplane" texuniform="true" texrepeat="5 5"
+      reflectance="0.2"/>
+  </asset>
+
+  <worldbody>
+    <light name="sun" pos="0 0 5" dir="0 0 -1" directional="true"/>
+    <geom name="floor" size="0 0 0.05" type="plane" material="groundplane"/>
+  </worldbody>
+
+  <keyframe>
+    <key name="hover" qpos="0 0 1.5 1 0 0 0"/>
+  </keyframe>
+</mujoco>
