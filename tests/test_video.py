@@ -151,6 +151,7 @@ def test_the_video_module_does_not_import_mujoco():
 
 
 def test_backend_selection(monkeypatch):
+    monkeypatch.setattr(video.ctypes.util, "find_library", lambda name: f"lib{name}.so.1")
     assert select_gl_backend({"MUJOCO_GL": "EGL"}) == "egl"
     with pytest.raises(UserError, match="not a backend"):
         select_gl_backend({"MUJOCO_GL": "vulkan"})
@@ -174,3 +175,42 @@ def test_hud_marks_visibility_without_touching_the_frame():
     assert out[HUD_HEIGHT:].tolist() == frame[HUD_HEIGHT:].tolist()
     with pytest.raises(ValueError):
         hud(frame[..., 0], "x", True)
+
+
+def test_a_named_backend_without_its_library_is_one_line(monkeypatch, tmp_path):
+    monkeypatch.setattr(video.ctypes.util, "find_library", lambda name: None)
+    for backend, package in (("osmesa", "libosmesa6"), ("egl", "libegl1")):
+        with pytest.raises(UserError) as err:
+            select_gl_backend({"MUJOCO_GL": backend})
+        assert f"MUJOCO_GL={backend} needs lib" in str(err.value) and package in str(err.value)
+    # End to end, with the library hidden from the lookup as on a machine without it.
+    code = (
+        "import ctypes.util, sys; ctypes.util.find_library = lambda name: None; "
+        "from aerial_vantage.cli import main; sys.exit(main(sys.argv[1:]))"
+    )
+    out = tmp_path / "x.mp4"
+    proc = subprocess.run(
+        [sys.executable, "-c", code, "run", "single_wall", "--steps", "2", "--video", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "MUJOCO_GL": "osmesa"},
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert lines[0].startswith("aerial-vantage: error: --video: MUJOCO_GL=osmesa needs libOSMesa")
+    assert "apt-get install -y libosmesa6" in lines[0]
+    assert not out.exists()
+
+
+def test_the_renderer_checks_the_library_before_mujoco_does(monkeypatch):
+    from aerial_vantage import glcheck
+    from aerial_vantage.config import load_world
+    from aerial_vantage.sim import Simulation
+    from aerial_vantage.sim.render import Renderer
+
+    monkeypatch.setattr(glcheck.ctypes.util, "find_library", lambda name: None)
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    with pytest.raises(UserError, match="cannot render offscreen: MUJOCO_GL=egl needs libEGL"):
+        Renderer(Simulation(load_world("single_wall")), 64, 48)

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from aerial_vantage.argtypes import output_path
 from aerial_vantage.errors import UserError
+from aerial_vantage.glcheck import missing_gl_library
 from aerial_vantage.recording import paths as P
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -49,7 +50,8 @@ def select_gl_backend(environ: Mapping[str, str] | None = None) -> str:
     Raises
     ------
     UserError
-        No backend available; the message names the fix.
+        No backend available, or ``MUJOCO_GL`` names a headless backend whose library is not
+        installed; the message names the fix.
     """
     env = os.environ if environ is None else environ
     chosen = env.get("MUJOCO_GL", "").strip().lower()
@@ -58,6 +60,9 @@ def select_gl_backend(environ: Mapping[str, str] | None = None) -> str:
             raise UserError(
                 f"--video: MUJOCO_GL={chosen!r} is not a backend; use osmesa or egl (headless)"
             )
+        missing = missing_gl_library(chosen)
+        if missing is not None:
+            raise UserError(f"--video: {missing}")
         return chosen
     for backend in GL_BACKENDS:
         if ctypes.util.find_library(_GL_LIBRARY[backend]):

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aerial_vantage.errors import UserError
+from aerial_vantage.glcheck import missing_gl_library
 from aerial_vantage.sim.simulation import Simulation
 
 GL_FIX = (
@@ -93,6 +94,9 @@ class Renderer:
         self.width = int(width)
         self.height = int(height)
         backend = os.environ.get("MUJOCO_GL", "") or "(unset: glfw, needs a display)"
+        missing = missing_gl_library(backend)
+        if missing is not None:
+            raise UserError(f"cannot render offscreen: {missing}")
         try:
             # GLFW reports a missing display through warnings before failing; the error
             # below says it in one line.
