@@ -21,9 +21,10 @@ Observation (a ``Dict`` space; what a tracker may see, never ground truth):
   (zeros before the target was first seen);
 - ``tracked`` : 0 or 1, perception still holds the target (detected, or within its hold).
 
-Action: the commanded velocity (world frame) scaled to the tracker's speed bound V, in
-``Box(-1, 1)``: (3,) in 3-D, (vx, vy) on the planar slice (there the altitude is held). The
-command is ``V * action`` (m/s), its norm bounded by V by the simulation as for every tracker.
+Action: the commanded velocity (world frame) scaled to the tracker's speed bound V of the
+episode's world, in ``Box(-1, 1)``: (3,) in 3-D, (vx, vy) on the planar slice (there the
+altitude is held). The command is ``V * action`` (m/s), its norm bounded by V by the
+simulation as for every tracker.
 
 Reward, a training signal computed from ground truth like every metric: ``visible`` (1 if the
 target is truly in view after the step, else 0) plus ``collision`` (``-collision_penalty`` if
@@ -36,7 +37,10 @@ without the machine's timings, NaN as None), and the last step's info the episod
 can act as policies.
 
 ``reset(seed=s)`` starts the episode that ``run_episode(world, ..., seed=s)`` would run;
-``reset()`` without a seed draws the episode's seed from the environment's generator.
+``reset()`` without a seed draws the episode's seed from the environment's generator. With a
+suite (``suite="quick", family="corner_hug"`` at construction or in ``reset``'s options) the
+seed is the index k of the family's episode, drawn as ``aerial-vantage suite`` draws it (its
+world and its own simulation seed; ``info`` names both).
 """
 
 from __future__ import annotations
@@ -74,22 +78,24 @@ SEED_BOUND = 2**31
 """``reset()`` without a seed draws the episode's seed below this."""
 
 
-def suite_world(suite: str, family: str | None, seed: int) -> WorldConfig:
-    """HOOK for suites (``reset(options={"suite": ..., "family": ...})``): the world of the
-    episode of ``seed`` drawn from ``family`` of the suite file ``suite``.
+def suite_world(suite: str, family: str | None, k: int) -> tuple[WorldConfig, int]:
+    """Episode ``k`` of ``family`` of the suite ``suite`` (a file or a bundled name; the
+    family may be left out in a suite of one): its world and its simulation seed, as
+    ``aerial-vantage suite`` draws them
+    (:func:`~aerial_vantage.experiment.suite_file.draw_world`)."""
+    from aerial_vantage.experiment.suite_file import draw_world, load_suite
 
-    It calls ``aerial_vantage.experiment.suite.draw_world(suite, family, seed)``, the suite
-    runner's draw of an episode's WorldConfig from a family and a seed; until that module
-    exists, a suite option is a UserError.
-    """
-    try:
-        from aerial_vantage.experiment import suite as suite_module  # type: ignore[attr-defined]
-    except ImportError:
-        raise UserError(
-            "reset(options={'suite': ...}): suite files are not supported by this version"
-        ) from None
-    world: WorldConfig = suite_module.draw_world(suite, family, seed)
-    return world
+    config = load_suite(suite)
+    if family is None:
+        if len(config.families) != 1:
+            raise UserError(
+                f"reset(options=...): suite {config.name!r} has several families; give "
+                f"family, one of {', '.join(f.name for f in config.families)}"
+            )
+        chosen = config.families[0]
+    else:
+        chosen = config.family(str(family))
+    return draw_world(config, chosen, int(k))
 
 
 def record_info(record: StepRecord) -> dict[str, Any]:
@@ -113,7 +119,10 @@ class AerialVantageEnv(gym.Env[dict[str, Any], NDArray[np.float64]]):
     ----------
     world : WorldConfig or str
         The world of the episodes (a bundled name or a file); ``reset(options={"world":
-        ...})`` changes it, with the same laser image and speed bound.
+        ...})`` changes it (to one with the same laser image).
+    suite, family : str, optional
+        Draw every episode from this family of this suite instead (the spaces are taken
+        from its episode 0).
     planar : bool
         The planar variant: perception builds the planar slice, the action is (vx, vy).
     steps : int, optional
@@ -132,12 +141,17 @@ class AerialVantageEnv(gym.Env[dict[str, Any], NDArray[np.float64]]):
         self,
         world: WorldConfig | str = DEFAULT_WORLD,
         *,
+        suite: str | None = None,
+        family: str | None = None,
         planar: bool = False,
         steps: int | None = None,
         dynamics: str = "dynamic",
         mobility: str = "point",
         collision_penalty: float = DEFAULT_COLLISION_PENALTY,
     ) -> None:
+        self.suite, self.family = suite, family
+        if suite is not None:
+            world = suite_world(suite, family, 0)[0]
         self.world = load_world(world) if isinstance(world, str) else world
         if planar and self.world.planar is None:
             raise UserError(f"{self.world.source}: the planar environment needs a [planar] table")
@@ -147,11 +161,12 @@ class AerialVantageEnv(gym.Env[dict[str, Any], NDArray[np.float64]]):
         self.mobility = mobility
         self.collision_penalty = float(collision_penalty)
         self._stepper: EpisodeStepper | None = None
+        self._speed = float(self.world.tracker.max_speed)
+        """The speed bound V of the running episode's world (the action's scale)."""
         # The spaces are fixed for the environment's life: taken from a first episode.
         probe = self._new_stepper(self.world, 0)
         self._shape = probe.scan.ranges.shape
         self._max_range = float(probe.scan.max_range)
-        self._speed = float(self.world.tracker.max_speed)
         vector = spaces.Box(-POSITION_BOUND, POSITION_BOUND, shape=(3,), dtype=np.float64)
         speed = spaces.Box(-VELOCITY_BOUND, VELOCITY_BOUND, shape=(3,), dtype=np.float64)
         self.observation_space = spaces.Dict(
@@ -180,21 +195,27 @@ class AerialVantageEnv(gym.Env[dict[str, Any], NDArray[np.float64]]):
             name=POLICY_NAME,
         )
 
-    def _episode_world(self, options: dict[str, Any], seed: int) -> WorldConfig:
+    def _episode(
+        self, options: dict[str, Any], seed: int
+    ) -> tuple[WorldConfig, int, dict[str, Any]]:
+        """The episode's world, simulation seed and what ``info`` adds about it."""
         unknown = sorted(set(options) - {"world", "suite", "family"})
         if unknown:
             raise UserError(
                 f"reset(options=...): unknown option {unknown[0]!r}; "
                 "expected world, suite or family"
             )
-        if "suite" in options:
-            if "world" in options:
-                raise UserError("reset(options=...): give a world or a suite, not both")
-            return suite_world(str(options["suite"]), options.get("family"), seed)
-        if "family" in options:
-            raise UserError("reset(options=...): family is a family of a suite; give a suite")
-        world = options.get("world", self.world)
-        return load_world(world) if isinstance(world, str) else world
+        if "world" in options and ("suite" in options or "family" in options):
+            raise UserError("reset(options=...): give a world or a suite, not both")
+        suite = options.get("suite", None if "world" in options else self.suite)
+        if suite is None:
+            if "family" in options:
+                raise UserError("reset(options=...): family is a family of a suite; give a suite")
+            world = options.get("world", self.world)
+            return (load_world(world) if isinstance(world, str) else world), seed, {}
+        family = options.get("family", None if "suite" in options else self.family)
+        world, sim_seed = suite_world(str(suite), family, seed)
+        return world, sim_seed, {"episode": seed}
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -203,22 +224,23 @@ class AerialVantageEnv(gym.Env[dict[str, Any], NDArray[np.float64]]):
         ``world`` (a WorldConfig, bundled name or file), or ``suite`` and ``family``."""
         super().reset(seed=seed)
         episode_seed = int(seed) if seed is not None else int(self.np_random.integers(SEED_BOUND))
-        world = self._episode_world(dict(options or {}), episode_seed)
-        stepper = self._new_stepper(world, episode_seed)
+        world, sim_seed, extra = self._episode(dict(options or {}), episode_seed)
+        if self.planar and world.planar is None:
+            raise UserError(
+                f"reset(options=...): world {world.name!r} has no [planar] table, which the "
+                "planar environment needs"
+            )
+        stepper = self._new_stepper(world, sim_seed)
         if stepper.scan.ranges.shape != self._shape:
             raise UserError(
                 f"reset(options=...): world {world.name!r} has a laser image of shape "
                 f"{stepper.scan.ranges.shape}, this environment's is {self._shape}; "
                 "make a new environment for it"
             )
-        if float(world.tracker.max_speed) != self._speed:
-            raise UserError(
-                f"reset(options=...): world {world.name!r} has tracker max_speed "
-                f"{world.tracker.max_speed}, this environment's action bound is {self._speed}"
-            )
         self._stepper = stepper
+        self._speed = float(world.tracker.max_speed)
         scene = stepper.perceive()
-        return self._observation(scene), {"world": world.name, "seed": episode_seed}
+        return self._observation(scene), {"world": world.name, "seed": sim_seed, **extra}
 
     def step(
         self, action: NDArray[np.float64]

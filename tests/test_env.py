@@ -106,3 +106,26 @@ def test_reset_options_world_and_errors(tmp_path):
         env.reset(options={"world": "maze"})
     with pytest.raises(UserError, match="give a suite"):
         env.reset(options={"family": "dense"})
+    with pytest.raises(UserError, match="no \\[planar\\] table"):
+        AerialVantageEnv("maze", planar=True, steps=3).reset(options={"world": "two_buildings"})
+
+
+def test_suite_episodes_are_the_suites_draws():
+    from aerial_vantage.experiment.suite_file import draw_world, load_suite
+
+    env = AerialVantageEnv(suite="quick", family="corner_hug", steps=3)
+    obs, info = env.reset(seed=2)
+    suite = load_suite("quick")
+    world, sim_seed = draw_world(suite, suite.family("corner_hug"), 2)
+    assert info == {"world": world.name, "seed": sim_seed, "episode": 2}
+    np.testing.assert_allclose(obs["position"], world.tracker.start)
+    assert env.stepper.world == world
+    # the speed bound of the drawn world scales the action
+    env.step(np.array([1.0, 0.0, 0.0]))
+    assert env.stepper.records[0].command[0] == world.tracker.max_speed
+    _, info = env.reset(seed=0, options={"world": "single_wall"})
+    assert info == {"world": "single_wall", "seed": 0}
+    with pytest.raises(UserError, match="no family 'nope'"):
+        env.reset(options={"suite": "quick", "family": "nope"})
+    with pytest.raises(UserError, match="several families"):
+        env.reset(options={"suite": "quick"})
