@@ -162,7 +162,7 @@ def _finite(x: ArrayLike) -> NDArray[np.float64]:
     return x if all_finite(x) else np.where(np.isfinite(x), x, 0.0)
 
 
-_QUIET = {"divide": "ignore", "invalid": "ignore", "over": "ignore"}
+_QUIET: dict[str, Any] = {"divide": "ignore", "invalid": "ignore", "over": "ignore"}
 """np.errstate of the divisions below, whose degenerate results are replaced explicitly. The
 public functions set it once; their private kernels (``_name``) run inside it."""
 
@@ -688,7 +688,7 @@ def _components(v: NDArray[np.float64], *axes: NDArray[np.float64]) -> list[NDAr
     return [np.einsum("nkj,nj->nk", v, ax) for ax in axes]
 
 
-def _col(x: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+def _col(x: NDArray[Any], v: NDArray[np.float64]) -> NDArray[Any]:
     """Per-plane (n,) values shaped to broadcast against v's leading axes."""
     return x if v.ndim == 2 else x[:, None]
 
@@ -743,6 +743,7 @@ def _vantage_time(
     if n_lateral and section is None:
         section = _dl_section(geom, vt, v)
     if n_lateral and n_lateral == len(geom):  # every plane in D_L (Newton's planes): eq. 5.7
+        assert section is not None  # made above for any plane in D_L
         t_x, e_l, v_x, v_z, v_rl = section[:5]
         return _t_dl(t_x, e_l, v_x, v_z, r, v_rl, eta, cap)
     if section is not None:
@@ -767,6 +768,7 @@ def _vantage_time(
         )
         t = np.where(_col(is_n, v), t_n, t)
     if n_lateral:
+        assert section is not None
         t_x, e_l, v_x, v_z, v_rl = section[:5]
         is_l = geom.region == REGION_L
         t = np.where(_col(is_l, v), _t_dl(t_x, e_l, v_x, v_z, r, v_rl, eta, cap), t)
@@ -1771,7 +1773,7 @@ class VantageTracker:
         all_ok = np.count_nonzero(ok) == ok.size
         planes = scene.planes if all_ok else scene.planes.subset(ok)
         # where the valid planes' values go in the per-plane diagnostics (n,)
-        index = slice(None) if all_ok else ok.nonzero()[0]
+        index: slice | NDArray[np.intp] = slice(None) if all_ok else ok.nonzero()[0]
         vt = _finite(target.velocity)
         geom = plane_geometry(planes, q, p.eta)
         probs = escape_probabilities(
@@ -1787,7 +1789,7 @@ class VantageTracker:
         lateral = (
             ((geom.region == REGION_L) & (geom.dist > 0.0)).nonzero()[0]
             if geom.region_counts[REGION_L]
-            else ()
+            else np.empty(0, dtype=np.intp)
         )
         acts = plane_actions(
             geom,
@@ -1848,13 +1850,16 @@ class VantageTracker:
             rank = w_plane if w_plane.max() > 0 else probs.plane
             best = int(rank.argmax())
             dominant_sub = best if rank[best] > 0 else -1
-        dominant = -1 if dominant_sub < 0 else dominant_sub if all_ok else int(index[dominant_sub])
+        dominant = dominant_sub  # an index into the valid planes: back to the scene's
+        if dominant_sub >= 0 and isinstance(index, np.ndarray):
+            dominant = int(index[dominant_sub])
         self.recovery.observe(scene, dominant)
         out = self._constrain(v_star, scene, dt)
 
         sde = max(scene.max_range - vector_norm(q - scene.tracker.position), 0.0)
         if len(geom):
             sde = min(sde, float(geom.sde.min()))
+        plane: dict[str, Any]
         if all_ok:  # the per-plane diagnostics are the arrays at hand
             plane = {
                 "plane_risk": acts.risk.copy() if acts.risk is acts.t_rv else acts.risk,
@@ -1915,7 +1920,9 @@ class VantageTracker:
         return TrackerOutput(out.velocity, yaw, MODE_TRACK, diag)
 
 
-def _scatter(n: int, index: NDArray, values: NDArray[np.float64]) -> NDArray[np.float64]:
+def _scatter(
+    n: int, index: slice | NDArray[np.intp], values: NDArray[np.float64]
+) -> NDArray[np.float64]:
     full = np.full(n, np.nan)
     full[index] = values
     return full
