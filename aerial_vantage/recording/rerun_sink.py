@@ -121,7 +121,7 @@ DETAILS = {
 }
 """The ``--record-detail`` levels."""
 
-EVENT_STYLE = {
+EVENT_STYLE: dict[str, tuple[float, Any, Any]] = {
     TARGET_LOST: (0.0, P.COLOR_LOST, "Down"),
     TARGET_REGAINED: (1.0, P.COLOR_VISIBLE, "Up"),
     RECOVERY_STARTED: (0.25, P.MODE_COLORS["recover"], "Diamond"),
@@ -286,7 +286,7 @@ class RerunRecorder:
             raise RuntimeError("RerunRecorder.step() before start()")
         rec.set_time("step", sequence=record.step)
         rec.set_time("sim_time", duration=record.time)
-        self._out.set_time(record.step, record.time)
+        self._columns.set_time(record.step, record.time)
         diagnostics = output.diagnostics if isinstance(output.diagnostics, dict) else {}
         self._log_agents(record)
         if record.step % self.detail.laser_every == 0:
@@ -305,14 +305,14 @@ class RerunRecorder:
         self._log_events(record, scene, diagnostics)
         self._unsent += 1
         if self._unsent >= SEND_EVERY:
-            self._out.flush()
+            self._columns.flush()
             self._unsent = 0
 
     def finish(self, result: Any) -> None:
         """Log the summary and close the file."""
         if self.rec is None:
             return
-        self._out.flush()
+        self._columns.flush()
         m = getattr(result, "metrics", {}) or {}
         if m:
             properties.send_metrics(self.rec, m)
@@ -333,29 +333,43 @@ class RerunRecorder:
         stopped with an error: the steps it ran stay in the recording). Idempotent."""
         if self.rec is None:
             return
-        self._out.flush()
+        self._columns.flush()
         self.rec.flush()
         self.rec.disconnect()
         self.rec = None
 
     # -------------------------------------------------------------- helpers
 
+    @property
+    def _stream(self) -> rr.RecordingStream:
+        """The open recording (between :meth:`start` and :meth:`close`)."""
+        if self.rec is None:
+            raise RuntimeError("RerunRecorder: not started (or closed)")
+        return self.rec
+
+    @property
+    def _columns(self) -> ColumnBuffer:
+        """The open recording's column buffer."""
+        if self._out is None:
+            raise RuntimeError("RerunRecorder: not started")
+        return self._out
+
     def _log(self, path: str, archetype: type, **fields: Any) -> None:
         """A row of ``archetype`` at ``path`` that a later step may clear."""
-        self._out.log(path, archetype, **fields)
+        self._columns.log(path, archetype, **fields)
         self._live.add(path)
 
     def _clear(self, path: str) -> None:
         """Clear ``path`` and everything below it, once, if anything there is on screen."""
         live = {p for p in self._live if p == path or p.startswith(path + "/")}
         if live:
-            self._out.clear(path)
+            self._columns.clear(path)
             self._live -= live
 
     # -------------------------------------------------------------- static
 
     def _log_city(self, world: WorldConfig) -> None:
-        rec = self.rec
+        rec = self._stream
         boxes = world_boxes(world)
         if len(boxes) == 0:
             return
@@ -384,7 +398,7 @@ class RerunRecorder:
         )
 
     def _log_styles(self) -> None:
-        rec = self.rec
+        rec = self._stream
         for path, color, name in (
             (P.VISIBLE, P.COLOR_VISIBLE, "visible (ground truth)"),
             (P.DETECTED, P.COLOR_ESTIMATE, "detected by the laser"),
@@ -432,7 +446,7 @@ class RerunRecorder:
     # -------------------------------------------------------------- per step
 
     def _log_agents(self, record: StepRecord) -> None:
-        out = self._out
+        out = self._columns
         every = self.detail.trail_every
         for path, top, pos, color, label in (
             (P.TRACKER, P.TOP_TRACKER, record.tracker_pos, P.COLOR_TRACKER, "tracker"),
@@ -470,8 +484,8 @@ class RerunRecorder:
         target = np.asarray(scan.target_mask, dtype=bool)
         finite = np.isfinite(scan.ranges)
         cloud = voxel_downsample(scan.points_at(finite & ~target), self.detail.laser_voxel)
-        self._out.log(P.LASER, rr.Points3D, positions=cloud, colors=[P.COLOR_LASER], radii=0.06)
-        self._out.log(
+        self._columns.log(P.LASER, rr.Points3D, positions=cloud, colors=[P.COLOR_LASER], radii=0.06)
+        self._columns.log(
             f"{P.LASER}/target_hits",
             rr.Points3D,
             positions=scan.points_at(finite & target),
@@ -518,7 +532,7 @@ class RerunRecorder:
     def _log_command(self, record: StepRecord) -> None:
         p = np.asarray(record.tracker_pos)
         v = np.asarray(record.command) * ARROW_SECONDS
-        out = self._out
+        out = self._columns
         out.log(
             P.COMMAND, rr.Arrows3D, origins=[p], vectors=[v], colors=[P.COLOR_COMMAND], radii=0.08
         )
@@ -783,7 +797,7 @@ class RerunRecorder:
                 colors=colors,
                 radii=radius,
             )
-            if t is not None:
+            if t is not None and v is not None:
                 if t.shape[0]:
                     self._log(
                         f"{path}/fill",
@@ -802,7 +816,7 @@ class RerunRecorder:
     # -------------------------------------------------------------- series and events
 
     def _log_series(self, record: StepRecord) -> None:
-        series = [
+        series: list[tuple[str, Any]] = [
             (P.VISIBLE, record.visible),
             (P.DETECTED, record.detected),
             (P.TRACKER_SPEED, np.linalg.norm(record.tracker_vel)),
@@ -821,17 +835,17 @@ class RerunRecorder:
             if np.isfinite(value):
                 series.append((path, value))
         for path, value in series:
-            self._out.log(path, rr.Scalars, scalars=float(value))
+            self._columns.log(path, rr.Scalars, scalars=float(value))
 
     def _log_events(self, record: StepRecord, scene: LocalScene, diag: dict[str, Any]) -> None:
-        rec = self.rec
+        rec = self._stream
         for event in self._detector.update(record, scene, diag):
             self.events.append(event)
             rec.log(
                 P.LOG,
                 rr.TextLog(event.text, level=event.level, color=LEVEL_COLORS.get(event.level)),
             )
-            self._out.log(
+            self._columns.log(
                 f"{P.EVENTS}/{event.kind}", rr.Scalars, scalars=EVENT_STYLE[event.kind][0]
             )
         lanes = [
