@@ -462,7 +462,7 @@ def _draw_int(rng: np.random.Generator, r: tuple[int, int]) -> int:
 
 
 def _sensor(base: LaserConfig, rng: np.random.Generator, draws: dict[str, Any]) -> LaserConfig:
-    values = {}
+    values: dict[str, Any] = {}
     for key, r in draws.items():
         value = r if isinstance(r, bool) else _draw(rng, r)
         values[key] = round(value, 4) if key in ("noise_sigma", "dropout") else value
@@ -484,7 +484,9 @@ def draw_world(
     description = f"Episode {k} of family {family.name!r} of suite {suite.name!r}."
     if family.description:
         description = f"{family.description} {description}"
-    margin = {} if family.safety_margin is None else {"safety_margin": family.safety_margin}
+    margin: dict[str, Any] = (
+        {} if family.safety_margin is None else {"safety_margin": family.safety_margin}
+    )
     planar = PlanarConfig(family.planar_altitude) if family.planar_altitude is not None else None
     if family.worlds:
         base = load_world(family.worlds[world_index])

@@ -280,12 +280,13 @@ def summarise_suite(
         ] = r
     families = list(dict.fromkeys(f for f, _ in runs))
     trackers = list(dict.fromkeys(t for _, t in runs))
-    kw = {"seed": seed, "confidence": confidence, "n_resamples": n_resamples}
+    kw: dict[str, Any] = {"seed": seed, "confidence": confidence, "n_resamples": n_resamples}
     groups = []
     pool: dict[str, tuple[list, ...]] = {t: ([], [], [], []) for t in trackers}
     for family in families:
         ref = reference.get(family)
-        ref_ok = {k: r for k, r in runs.get((family, ref), {}).items() if r["status"] == "ok"}
+        ref_runs = runs.get((family, ref), {}) if ref is not None else {}
+        ref_ok = {k: r for k, r in ref_runs.items() if r["status"] == "ok"}
         for tracker in trackers:
             if (family, tracker) not in runs:
                 continue
@@ -297,7 +298,8 @@ def summarise_suite(
             ]  # fmt: skip
             by = ref if pairs else None
             groups.append(_group(family, tracker, good, len(failed), pairs, by, **kw))
-            for acc, new in zip(pool[tracker], (good, failed, pairs, [by]), strict=True):
+            news: tuple[list[Any], ...] = (good, failed, pairs, [by])
+            for acc, new in zip(pool[tracker], news, strict=True):
                 acc += new  # pairs are formed within the family, then pooled
     for t, (good, failed, pairs, refs) in pool.items():
         by = " / ".join(sorted(set(refs) - {None})) or None
@@ -373,7 +375,7 @@ def _md_cells(g: FamilyTrackerStats) -> list[str]:
     shares = (g.lost_blocked_pct, g.lost_range_pct, g.lost_fov_pct)
     pooled_ref = g.family == POOLED and g.paired is not None
     return [
-        f"{g.tracker} (vs {g.paired.reference})" if pooled_ref else g.tracker,
+        f"{g.tracker} (vs {g.paired.reference})" if pooled_ref and g.paired else g.tracker,
         f"{g.n_ok} ({g.n_failed})",
         *_compact(g)[3:],
         "-" if not math.isfinite(shares[0]) else " / ".join(_num(s, "{:.0f}") for s in shares),
