@@ -372,8 +372,9 @@ class _Table:
         return value
 
 
-def _vector(value: Any, n: int, source: str, key: str, what: str) -> tuple[float, ...]:
-    """``value`` as a tuple of ``n`` floats, or a WorldFileError for ``key``."""
+def _vector(value: Any, n: int, source: str, key: str, what: str) -> tuple[Any, ...]:
+    """``value`` as a tuple of ``n`` floats (typed for any length n), or a WorldFileError
+    for ``key``."""
     if not isinstance(value, list | tuple) or len(value) != n:
         raise WorldFileError(source, key, f"expected {what}, got {_show(value)}")
     if not all(_is_number(v) for v in value):

@@ -295,7 +295,7 @@ def _walk(rng: np.random.Generator, o: WorldOptions) -> list[tuple[int, int]]:
     for _ in range(1000):
         node = (int(rng.integers(1, n_x)), int(rng.integers(1, n_y)))
         heading = int(rng.integers(4))
-        nodes, used = [node], set()
+        nodes, used = [node], set[frozenset[tuple[int, int]]]()
         for leg in range(o.legs):
             if leg == 0:
                 options = [heading, (heading + 1) % 4, (heading + 2) % 4, (heading + 3) % 4]

@@ -56,6 +56,18 @@ def _round(values: Sequence[float] | NDArray[np.float64]) -> tuple[float, ...]:
     return tuple(round(float(v), 2) for v in np.ravel(values))
 
 
+def _point(values: Sequence[float] | NDArray[np.float64]) -> tuple[float, float, float]:
+    """An (x, y, z) point, :func:`_round`-ed."""
+    x, y, z = _round(values)
+    return (x, y, z)
+
+
+def _xy(values: Sequence[float] | NDArray[np.float64]) -> tuple[float, float]:
+    """The (x, y) of a point, :func:`_round`-ed."""
+    x, y = _round(values)[:2]
+    return (x, y)
+
+
 def street_walk(
     rng: np.random.Generator, crossings: tuple[int, int], legs: int
 ) -> list[tuple[int, int]]:
@@ -68,7 +80,7 @@ def street_walk(
     for _ in range(200):
         node = (int(rng.integers(1, n_x)), int(rng.integers(1, n_y)))
         heading = int(rng.integers(4))
-        nodes, used = [node], set()
+        nodes, used = [node], set[frozenset[tuple[int, int]]]()
         for leg in range(legs):
             if leg == 0:
                 options = [(heading + t) % 4 for t in range(4)]
@@ -218,7 +230,7 @@ def street_world(
         z = np.full(len(P), planar.altitude)
     else:
         z = rng.uniform(*agents.altitudes, size=len(P))
-    path = [_round([x, y, zz]) for (x, y), zz in zip(P, z, strict=True)]
+    path = [_point([x, y, zz]) for (x, y), zz in zip(P, z, strict=True)]
     d0 = (C[1] - C[0]) / np.linalg.norm(C[1] - C[0])
     tracker_xy = P[0] - agents.start_distance * d0
     motion = "waypoints" if agents.motion == "route" else agents.motion
@@ -229,7 +241,7 @@ def street_world(
         steps=steps,
         buildings=tuple(buildings),
         tracker=TrackerConfig(
-            start=_round([*tracker_xy, path[0][2]]), max_speed=agents.tracker_speed
+            start=_point([*tracker_xy, path[0][2]]), max_speed=agents.tracker_speed
         ),
         target=TargetConfig(
             start=path[0],
@@ -279,8 +291,8 @@ def _wall_with_door(
         pieces = [(a_, a_ + lo * u), (a_ + hi * u, b_)]
     return [
         WallConfig(
-            start=_round(p)[:2],
-            end=_round(q)[:2],
+            start=_xy(p),
+            end=_xy(q),
             thickness=room.wall_thickness,
             height=room.wall_height,
         )
@@ -337,7 +349,7 @@ def rooms_world(
     bearing = float(rng.uniform(-math.pi, math.pi))
     r = min(agents.start_distance, s / 3)
     tracker_xy = (centre[0] + r * math.cos(bearing), centre[1] + r * math.sin(bearing))
-    waypoints: tuple[tuple[float, ...], ...] = ()
+    waypoints: tuple[tuple[float, float, float], ...] = ()
     if agents.motion == "route":
         path, here, last = [], room, None
         for _ in range(agents.legs):
@@ -351,7 +363,7 @@ def rooms_world(
             path.append(doors[frozenset((here, nxt))])
             path.append(((nxt[0] + 0.5) * s, (nxt[1] + 0.5) * s))
             last, here = here, nxt
-        waypoints = tuple(_round([x, y, z]) for x, y in path)
+        waypoints = tuple(_point([x, y, z]) for x, y in path)
     motion = "waypoints" if agents.motion == "route" else agents.motion
     return WorldConfig(
         name=name,
@@ -359,9 +371,9 @@ def rooms_world(
         dt=dt,
         steps=steps,
         walls=tuple(walls),
-        tracker=TrackerConfig(start=_round([*tracker_xy, z]), max_speed=agents.tracker_speed),
+        tracker=TrackerConfig(start=_point([*tracker_xy, z]), max_speed=agents.tracker_speed),
         target=TargetConfig(
-            start=_round([*centre, z]),
+            start=_point([*centre, z]),
             max_speed=agents.target_speed,
             motion=motion,
             waypoints=waypoints,
