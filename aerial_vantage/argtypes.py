@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import overload
 
 from aerial_vantage.errors import UserError
 
@@ -28,6 +29,14 @@ def nonneg_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
     return value
+
+
+@overload
+def output_path(text: str, option: str, suffixes: tuple[str, ...]) -> Path: ...
+@overload
+def output_path(text: None, option: str, suffixes: tuple[str, ...]) -> None: ...
+@overload
+def output_path(text: str | None, option: str, suffixes: tuple[str, ...]) -> Path | None: ...
 
 
 def output_path(text: str | None, option: str, suffixes: tuple[str, ...]) -> Path | None:

@@ -125,6 +125,7 @@ def cpu_model() -> str:
 
 def machine_info() -> dict[str, Any]:
     """CPU, cores, load and library versions."""
+    usable: int | None
     try:
         usable = len(os.sched_getaffinity(0))
     except AttributeError:

@@ -256,7 +256,7 @@ class EpisodeStepper:
         command = np.asarray(output.velocity, dtype=np.float64)
         yaw_rate = float(output.yaw_rate)
         if self.mobility == "diffdrive":
-            speed, yaw_rate = diffdrive_command(
+            speed, turn = diffdrive_command(
                 command[:2],
                 state.heading,
                 world.tracker.max_speed,
@@ -265,6 +265,7 @@ class EpisodeStepper:
                 fov_yaw_rate=yaw_rate,
                 heading_setpoint=self.heading_setpoint,
             )
+            yaw_rate = float(turn)
             self.heading_setpoint = float(self.heading_setpoint + yaw_rate * sim.dt)
             command = np.array(
                 [speed * math.cos(state.heading), speed * math.sin(state.heading), command[2]]

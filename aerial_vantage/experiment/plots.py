@@ -117,11 +117,10 @@ def plot_distribution(groups: Sequence[GroupSummary], path: Path) -> Path:
 
 def plot_paired(groups: Sequence[FamilyTrackerStats], path: Path, *, title: str) -> Path:
     """Per compared tracker of one family: each episode's (reference, tracker) visible %."""
-    compared = [g for g in groups if g.paired is not None]
+    compared = [(g, g.paired) for g in groups if g.paired is not None]
     fig = Figure(figsize=(3.4 * len(compared) + 0.6, 3.8), layout="constrained")
     axes = fig.subplots(1, len(compared), squeeze=False, sharey=True)[0]
-    for ax, g in zip(axes, compared, strict=True):
-        pr = g.paired
+    for ax, (g, pr) in zip(axes, compared, strict=True):
         ax.plot([0, 100], [0, 100], color="0.6", lw=1, zorder=0)
         # Translucent points: identical episodes (often both at 100 %) show as darker dots.
         ax.plot(pr.reference_pct, pr.tracker_pct, "o", ms=5, alpha=0.5)
@@ -144,7 +143,7 @@ def plot_forest(groups: Sequence[FamilyTrackerStats], path: Path) -> Path:
     fig = Figure(figsize=(7.0, 1.0 + 0.32 * len(rows)), layout="constrained")
     ax = fig.add_subplot()
     y = np.arange(len(rows))[::-1]
-    d = [g.paired.diff_pp for g in rows]
+    d = [g.paired.diff_pp for g in rows if g.paired is not None]  # every row has one
     mean = np.array([e.mean for e in d])
     err = np.array([[e.mean - e.lo for e in d], [e.hi - e.mean for e in d]])
     pooled = np.array([g.family == POOLED for g in rows])
@@ -152,7 +151,7 @@ def plot_forest(groups: Sequence[FamilyTrackerStats], path: Path) -> Path:
         if mask.any():
             ax.errorbar(mean[mask], y[mask], xerr=err[:, mask], fmt="o", color=color, capsize=3)
     ax.axvline(0.0, color="0.3", lw=1)
-    ax.set_yticks(y, [f"{g.family} / {g.tracker} (n={g.paired.diff_pp.n})" for g in rows])
+    ax.set_yticks(y, [f"{g.family} / {g.tracker} (n={e.n})" for g, e in zip(rows, d, strict=True)])
     ax.set_xlabel("visible %: tracker - reference (percentage points), mean and CI")
     ax.set_title("Paired differences against each family's reference")
     return _save(fig, path)

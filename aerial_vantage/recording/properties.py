@@ -67,7 +67,8 @@ def send_episode(rec: rr.RecordingStream, world: Any, info: Mapping[str, Any], d
     """Name the recording and send its ``episode`` and ``tracker_params`` groups."""
     from aerial_vantage import __version__
 
-    rec.send_recording_name(recording_name(world.name, info.get("tracker"), info.get("seed")))
+    name = recording_name(world.name, str(info.get("tracker")), info.get("seed"))
+    rec.send_recording_name(name)
     send_group(
         rec,
         EPISODE,
