@@ -68,7 +68,7 @@ class VelocityController:
         self, v: Sequence[float], v_cmd: Sequence[float]
     ) -> tuple[float, float, float]:
         """:meth:`acceleration` on three floats each."""
-        cx, cy, cz = _clip3(*v_cmd, self.max_speed)
+        cx, cy, cz = _clip3(v_cmd[0], v_cmd[1], v_cmd[2], self.max_speed)
         vx, vy, vz = v
         kp = self.kp
         return _clip3(kp * (cx - vx), kp * (cy - vy), kp * (cz - vz), self.max_accel)

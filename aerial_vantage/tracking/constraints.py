@@ -60,10 +60,14 @@ def all_finite(v: NDArray[np.float64]) -> bool:
     return np.count_nonzero(np.isfinite(v)) == v.size
 
 
+_add_reduce: Any = np.add.reduce
+"""np.add.reduce (its overloads want a literal keepdims)."""
+
+
 def row_norms(v: NDArray[np.float64], axis: int = -1, keepdims: bool = False) -> NDArray:
     """Euclidean norms along ``axis``: np.linalg.norm(v, axis=axis, keepdims=keepdims), the
     same arithmetic without its dispatch."""
-    return np.sqrt(np.add.reduce(v * v, axis=axis, keepdims=keepdims))
+    return np.sqrt(_add_reduce(v * v, axis=axis, keepdims=keepdims))
 
 
 def vector_norm(v: NDArray[np.float64]) -> float:
@@ -297,10 +301,10 @@ def altitude_feasible(
     vz = c[:, 2]
     if vz.shape[0] == 1:  # one candidate (the request): the same arithmetic on floats
         w = float(vz[0])
-        z1, two_a = altitude + w * dt, 2.0 * max(max_accel, TOL.speed)
+        z_next, two_a = altitude + w * dt, 2.0 * max(max_accel, TOL.speed)
         down, up = max(-w, 0.0), max(w, 0.0)  # braking_distance of the descent / the climb
-        ground = z1 - down * down / two_a >= min(ground_clearance, altitude) - TOL.length
-        ceiling_ = z1 + up * up / two_a <= max(ceiling, altitude) + TOL.length
+        ground = z_next - down * down / two_a >= min(ground_clearance, altitude) - TOL.length
+        ceiling_ = z_next + up * up / two_a <= max(ceiling, altitude) + TOL.length
         return np.array([ground]), np.array([ceiling_])
     z1 = altitude + vz * dt
     ground_ok = (
