@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +44,7 @@ def mark_scan_checked(scan: RangeScan) -> None:
     of it are skipped: only a scan whose arrays are all read-only, so that it stays as it
     was made. Anything else is ignored and checked as usual."""
     global _checked_scan
+    arrays: tuple[NDArray[Any], ...]
     arrays = (scan.origins, scan.directions, scan.ranges, scan.geom_ids, scan.target_mask)
     arrays += (scan.azimuths, scan.elevations, scan.times)
     if all(isinstance(a, np.ndarray) and not a.flags.writeable for a in arrays):
@@ -119,7 +121,7 @@ class RangeScan:
     @property
     def shape(self) -> tuple[int, int]:
         """(h, w): elevation rows by azimuth columns."""
-        return self.ranges.shape  # type: ignore[return-value]
+        return self.ranges.shape
 
     @property
     def origin(self) -> NDArray[np.float64]:

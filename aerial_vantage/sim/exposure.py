@@ -90,15 +90,14 @@ def exposed(
     """
     a = _as_point(tracker_xy, "tracker_xy")
     b = _as_point(target_xy, "target_xy")
-    if isinstance(obstacles, Occluders):
-        obstacles = obstacles.union
+    geometry = obstacles.union if isinstance(obstacles, Occluders) else obstacles
     if float(np.hypot(*(a - b))) > max_range:
         return False
-    if obstacles is None or obstacles.is_empty:
+    if geometry is None or geometry.is_empty:
         return True
     if float(np.hypot(*(a - b))) <= TOL.length:
-        return not shapely.contains_xy(obstacles, *a)
-    return not shapely.relate_pattern(LineString([a, b]), obstacles, "T********")
+        return not shapely.contains_xy(geometry, *a)
+    return not shapely.relate_pattern(LineString([a, b]), geometry, "T********")
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,10 +171,10 @@ class Occluders:
         if not rings:
             return Occluders(np.zeros((0, 2, 2)), Polygon())
         k = max(len(r) for r in rings)
-        pieces = np.stack([np.vstack([r, np.repeat(r[-1:], k - len(r), axis=0)]) for r in rings])
+        stacked = np.stack([np.vstack([r, np.repeat(r[-1:], k - len(r), axis=0)]) for r in rings])
         union = shapely.union_all(kept)
         shapely.prepare(union)
-        return Occluders(pieces, union)
+        return Occluders(stacked, union)
 
 
 class LocalOccluders:
