@@ -15,7 +15,7 @@ import numpy as np
 from aerial_vantage.perception.scene import GAP_KIND_NAMES, PLANE_KIND_NAMES, LocalScene
 
 
-def _num(x: float) -> float | None:
+def _num(x: float | np.floating) -> float | None:
     """A float, or None where JSON has no number (NaN, inf)."""
     x = float(x)
     return x if math.isfinite(x) else None
