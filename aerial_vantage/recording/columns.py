@@ -92,7 +92,8 @@ class ColumnBuffer:
         self.step = 0
         self.time = 0.0
         self._clears: dict[str, _Rows] = {}
-        self._rows: dict[tuple[str, type, tuple[str, ...]], _Rows] = {}
+        # Keyed by the archetype class (rerun's classes have a ``columns`` classmethod).
+        self._rows: dict[tuple[str, Any, tuple[str, ...]], _Rows] = {}
 
     def __len__(self) -> int:
         """Rows waiting to be sent."""
@@ -126,7 +127,7 @@ class ColumnBuffer:
             self.rec.send_columns(
                 path,
                 indexes=_indexes(rows),
-                columns=rr.Clear.columns(is_recursive=np.ones(len(rows.steps), dtype=bool)),
+                columns=rr.Clear.columns(is_recursive=[True] * len(rows.steps)),
             )
         for (path, archetype, _), rows in self._rows.items():
             columns = []

@@ -219,6 +219,8 @@ class EventDetector:
         mid = 0.5 * (a + b)
         kind = PLANE_KIND_NAMES.get(int(planes.kind[i]), "?")
         prob = np.asarray(diagnostics.get("plane_prob", ()), dtype=np.float64).reshape(-1)
-        p = f", p = {prob[i]:.2f}" if prob.shape[0] == len(planes) else ""
-        text = f"new dominant plane: {kind} B_e at ({mid[0]:.1f}, {mid[1]:.1f}, {mid[2]:.1f}){p}"
+        shown = f", p = {prob[i]:.2f}" if prob.shape[0] == len(planes) else ""
+        text = (
+            f"new dominant plane: {kind} B_e at ({mid[0]:.1f}, {mid[1]:.1f}, {mid[2]:.1f}){shown}"
+        )
         return EdgeIdentity(a.copy(), b.copy(), planes.n_hat[i].copy()), text

@@ -22,11 +22,10 @@ def record_snapshot(
     target_position: np.ndarray | None = None,
 ) -> None:
     """Write ``scan`` and what perception made of it (``scene``) as step 0 of a recording."""
-    tracker = tuple(float(x) for x in scene.tracker.position)
-    target = tuple(
-        float(x)
-        for x in (target_position if target_position is not None else scene.target.position)
-    )
+    p = scene.tracker.position
+    q = target_position if target_position is not None else scene.target.position
+    tracker = (float(p[0]), float(p[1]), float(p[2]))
+    target = (float(q[0]), float(q[1]), float(q[2]))
     record = StepRecord(
         step=0,
         time=float(scene.tracker.time),

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -140,7 +140,8 @@ class PrismCity(NamedTuple):
     of the same city may share it."""
 
     boxes: PrismBoxes
-    tree: object | None
+    tree: Any
+    """``shapely.STRtree`` of the boxes' bounding squares, or None (few boxes)."""
 
 
 def prism_city(boxes: PrismBoxes) -> PrismCity:
@@ -187,7 +188,7 @@ class PrismCaster:
         self.cutoff = float(cutoff)
         self._city = city
         self._boxes: PrismBoxes | None = None
-        self._tree = None
+        self._tree: Any = None  # the city's STRtree, or None
         for name in ("moving_spheres", "cast_static_sectors"):  # optional, as inner has them
             method = getattr(inner, name, None)
             if callable(method):

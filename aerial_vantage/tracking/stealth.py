@@ -201,7 +201,7 @@ class StealthTracker:
     def __init__(self, context: TrackerContext, params: StealthParams = StealthParams()) -> None:
         self.context = context
         self.params = params
-        common = dict(
+        common: dict[str, Any] = dict(
             avoid_obstacles=params.avoid_obstacles,
             recovery_steps=params.recovery_steps,
             arrive_tolerance=params.arrive_tolerance,

@@ -861,8 +861,8 @@ def _subtended(
     Returns (n, 2) [lo, hi] rows. Each ring's angles are summed in its own row of a padded
     table, in the order of its vertices, as one ring alone would be."""
     d = coords - _vec2(point, "point")
-    first = np.searchsorted(ring, np.arange(n))
-    count = np.diff(np.append(first, ring.shape[0]))
+    first: NDArray[np.intp] = np.searchsorted(ring, np.arange(n))
+    count: NDArray[Any] = np.diff(np.append(first, ring.shape[0]))  # (n,) int
     a = np.arctan2(d[:, 1], d[:, 0])
     # Each vertex's step to the next one, the last one's back to its ring's first.
     nxt = np.arange(1, ring.shape[0] + 1)
