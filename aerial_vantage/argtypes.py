@@ -8,6 +8,7 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import overload
 
 from aerial_vantage import bounds
 from aerial_vantage.errors import UserError
@@ -33,6 +34,14 @@ def nonneg_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
     return value
+
+
+@overload
+def output_path(text: str, option: str, suffixes: tuple[str, ...]) -> Path: ...
+@overload
+def output_path(text: None, option: str, suffixes: tuple[str, ...]) -> None: ...
+@overload
+def output_path(text: str | None, option: str, suffixes: tuple[str, ...]) -> Path | None: ...
 
 
 def int_in(lo: int, hi: int, reason: str = "") -> Callable[[str], int]:

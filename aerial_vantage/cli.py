@@ -17,29 +17,6 @@ from aerial_vantage.argtypes import coordinate, finite_float, output_path, seed_
 from aerial_vantage.errors import ParameterError, UserError
 
 
-def _parse_value(text: str) -> Any:
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return text
-
-
-def parse_params(items: list[str] | None) -> dict[str, Any]:
-    """``["sigma=0.5", "newton_steps=3"]`` -> ``{"sigma": 0.5, "newton_steps": 3}``."""
-    out: dict[str, Any] = {}
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise UserError(f"--param: expected KEY=VALUE, got {item!r}")
-        out[key.strip()] = _parse_value(value.strip())
-    return out
-
-
 def check_tracker_params(world: Any, tracker: str, params: dict[str, Any], cli: dict) -> None:
     """Build ``tracker`` for ``world`` once, so that a parameter it rejects is reported
     before the episode, naming where it came from: ``--param KEY`` (a key of ``cli``) or
@@ -72,6 +49,32 @@ def close_all(closers: list[Any], failed: bool) -> None:
 # ---------------------------------------------------------------------------------- run
 
 
+def run_tracker_name(tracker: str | None, tracker_class: str | None) -> str:
+    """The tracker ``run`` flies: ``--tracker`` (default servo), or the class of
+    ``--tracker-class [NAME=]MODULE:CLASS``, registered for this run under NAME (default: the
+    class's ``name``)."""
+    from aerial_vantage.tracking.registry import TRACKERS, available_trackers, load_tracker_class
+
+    if tracker_class is None:
+        name = tracker or "servo"
+        known = available_trackers()
+        if name not in known:
+            raise UserError(
+                f"--tracker: unknown tracker {name!r}; expected one of {', '.join(sorted(known))}"
+            )
+        return name
+    if tracker is not None:
+        raise UserError("--tracker-class: runs the class it names; drop --tracker")
+    name, sep, target = tracker_class.rpartition("=")
+    cls = load_tracker_class(target, "--tracker-class")
+    if not sep:
+        name = str(getattr(cls, "name", "") or cls.__name__)
+    if not name.strip():
+        raise UserError(f"--tracker-class: expected [NAME=]MODULE:CLASS, got {tracker_class!r}")
+    TRACKERS[name] = target
+    return name
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     if args.video is not None:  # the GL backend must be chosen before mujoco is imported
         from aerial_vantage.recording.video import prepare_video
@@ -86,7 +89,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     trajectory = output_path(args.trajectory, "--trajectory", (".csv",))
     world = load_world(args.world)
     steps = args.steps if args.steps is not None else world.steps
-    cli_params = parse_params(args.param)
+    args.tracker = run_tracker_name(args.tracker, args.tracker_class)
+    from aerial_vantage.experiment.parameters import episode_params, parse_param_args
+
+    cli_params = parse_param_args(args.param, [args.tracker], bare_to=args.tracker).get(
+        args.tracker, {}
+    )
     params = dict(cli_params)
     if args.lookout is not None:
         if args.tracker != "stealth2d":
@@ -94,7 +102,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         if not args.lookout > 0:
             raise UserError(f"--lookout: expected a distance > 0 m, got {args.lookout}")
         params["lookout"] = args.lookout
-    check_tracker_params(world, args.tracker, {**world.tracker.params, **params}, cli_params)
+    all_params = episode_params(world, args.tracker, params)
+    check_tracker_params(world, args.tracker, all_params, cli_params)
 
     observers = []
     if record is not None:
@@ -142,6 +151,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             "world": result.world,
             "tracker": result.tracker,
             "seed": result.seed,
+            "params": params,
             **result.metrics,
         }
         metrics_path.write_text(json.dumps(payload, indent=2) + "\n")
@@ -215,8 +225,10 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from aerial_vantage.recording.view import view_recording
+    from aerial_vantage.recording.view import print_recording_info, view_recording
 
+    if args.info:
+        return print_recording_info(args.recording)
     return view_recording(args.recording)
 
 
@@ -229,6 +241,27 @@ def cmd_worlds(args: argparse.Namespace) -> int:
     for name, path in sorted(bundled_worlds().items()):
         world = load_world(str(path))
         print(f"{name:<24} {world.description}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------- export
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Write a world's compiled MuJoCo scene as MJCF."""
+    import mujoco
+
+    from aerial_vantage.config import load_world
+    from aerial_vantage.world.export import export_mjcf
+
+    out = output_path(args.mjcf, "--mjcf", (".xml",))
+    world = load_world(args.world)
+    export_mjcf(world, out)
+    model = mujoco.MjModel.from_xml_path(str(out))
+    print(
+        f"{out}: {world.name} as MJCF, {model.nbody} bodies, {model.ngeom} geoms, "
+        f"{model.njnt} joints (open it with `python -m mujoco.viewer --mjcf {out}`)"
+    )
     return 0
 
 
@@ -246,8 +279,6 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from aerial_vantage.tracking.registry import TRACKERS
-
     parser = OneLineParser(
         prog="aerial-vantage",
         description="Map-free, visibility-based aerial target tracking in MuJoCo cities.",
@@ -265,7 +296,15 @@ def build_parser() -> argparse.ArgumentParser:
         "world", help="bundled world name (see `aerial-vantage worlds`) or path to a .toml file"
     )
     run.add_argument(
-        "--tracker", default="servo", choices=sorted(TRACKERS), help="tracker (default: servo)"
+        "--tracker",
+        help="tracker name (default: servo; `aerial-vantage trackers` lists them and their "
+        "parameters)",
+    )
+    run.add_argument(
+        "--tracker-class",
+        metavar="[NAME=]MODULE:CLASS",
+        help="run a tracker class of your own (a class with from_params(context, params), "
+        "importable from MODULE)",
     )
     run.add_argument("--steps", type=steps_arg, help="control steps (default: the world's `steps`)")
     run.add_argument(
@@ -292,8 +331,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--param",
         action="append",
-        metavar="KEY=VALUE",
-        help="tracker parameter, overriding the world's [tracker] table (repeatable)",
+        metavar="[TRACKER.]KEY=VALUE",
+        help="tracker parameter over the world file's (repeatable; `aerial-vantage trackers` "
+        "lists them)",
     )
     run.add_argument("--record", metavar="PATH.rrd", help="write a rerun recording")
     run.add_argument(
@@ -342,10 +382,27 @@ def build_parser() -> argparse.ArgumentParser:
     view = sub.add_parser(
         "view",
         help="open a recording in the rerun viewer",
-        description="Open a .rrd recording in the rerun viewer (from rerun-sdk).",
+        description="Open a .rrd recording in the rerun viewer (from rerun-sdk). What it "
+        "recorded is in its recording properties (the viewer's recording panel, or --info).",
     )
     view.add_argument("recording", metavar="PATH.rrd", help="a recording written by `run --record`")
+    view.add_argument(
+        "--info",
+        action="store_true",
+        help="print what the recording is (world, tracker, seed, parameters, version, final "
+        "metrics: its recording properties) instead of opening the viewer",
+    )
     view.set_defaults(func=cmd_view)
+
+    export = sub.add_parser(
+        "export",
+        help="write a world's MuJoCo scene as MJCF",
+        description="Build WORLD and write its compiled MuJoCo scene (ground, buildings, "
+        "walls, both helicopters at their start poses) as MJCF that MuJoCo loads back.",
+    )
+    export.add_argument("world", help="bundled world name or path to a .toml file")
+    export.add_argument("--mjcf", required=True, metavar="OUT.xml", help="the MJCF file to write")
+    export.set_defaults(func=cmd_export)
 
     worlds = sub.add_parser(
         "worlds",
@@ -353,8 +410,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="List the bundled worlds with their descriptions.",
     )
     worlds.set_defaults(func=cmd_worlds)
-    from aerial_vantage.experiment import batch, bench, suite
+    from aerial_vantage.experiment import batch, bench, parameters, suite
 
+    parameters.register_trackers(sub)
     batch.register(sub)
     suite.register(sub)
     batch.register_generate(sub)

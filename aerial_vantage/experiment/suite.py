@@ -21,8 +21,10 @@ import argparse
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
-from aerial_vantage.argtypes import positive_int
+from aerial_vantage import bounds
+from aerial_vantage.argtypes import int_in, steps_arg
 from aerial_vantage.config import WorldConfig
 from aerial_vantage.errors import UserError
 from aerial_vantage.experiment.batch import (
@@ -30,9 +32,11 @@ from aerial_vantage.experiment.batch import (
     RECORDINGS_DIR_NAME,
     RESULTS_NAME,
     BatchPlan,
+    BatchReport,
     Episode,
     _out_dir,
     available_cores,
+    batch_lock,
     check_trackers_build,
     identical_rows,
     identical_worlds,
@@ -40,9 +44,16 @@ from aerial_vantage.experiment.batch import (
     parse_tracker_classes,
     parse_trackers,
     run_batch,
+    timeout_arg,
     world_hash,
 )
-from aerial_vantage.experiment.suite_file import FamilyConfig, SuiteConfig, draw_world, load_suite
+from aerial_vantage.experiment.suite_file import (
+    MAX_FAMILY_EPISODES,
+    FamilyConfig,
+    SuiteConfig,
+    draw_world,
+    load_suite,
+)
 
 PLANAR_COUNTERPART = {"vantage": "vantage2d", "sde": "sde2d", "servo": "servo2d"}
 """The planar tracker that stands for a 3-D one in a planar family."""
@@ -95,15 +106,31 @@ def plan_suite(
     extra_trackers: dict[str, str] | None = None,
     record: str = "",
     record_detail: str = "low",
+    params: Sequence[str] | None = None,
+    sweeps: Sequence[str] | None = None,
 ) -> SuitePlan:
     """Draw the episodes and list the jobs, episode-major (episode 0 of every family and
     tracker, then episode 1, ...), so that a suite stopped early covers every family.
 
-    ``episodes`` caps each family's episode count; ``steps`` overrides every family's."""
+    ``episodes`` caps each family's episode count; ``steps`` overrides every family's.
+    ``params`` and ``sweeps`` are ``--param TRACKER.KEY=VALUE`` and ``--sweep
+    TRACKER.KEY=V1,V2`` items, naming a tracker as it runs in a family (``vantage2d`` in a
+    planar one); a swept tracker runs as one variant per value, named by its values
+    (``vantage[newton_steps=1]``). The reference tracker cannot be swept."""
+    from aerial_vantage.experiment.parameters import (
+        TrackerVariant,
+        parse_param_args,
+        parse_sweeps,
+        tracker_variants,
+    )
+
     chosen = [suite.family(n) for n in families] if families else list(suite.families)
     if not chosen:
         raise UserError("--families: expected at least one family name")
     extra = dict(extra_trackers or {})
+    runnable = sorted({t for f in chosen for t in family_trackers(f, trackers)})
+    cli_params = parse_param_args(params, runnable)
+    cli_sweeps = parse_sweeps(sweeps, runnable)
     jobs: list[tuple[int, int, Episode]] = []
     worlds: list[WorldConfig] = []
     warnings: list[str] = []
@@ -116,19 +143,25 @@ def plan_suite(
                 f"--trackers: none of {', '.join(trackers)} runs in family {family.name!r} "
                 f"({'planar' if family.planar else '3-D'})"
             )
-        reference[family.name] = family_reference(family, suite.reference)
-        params = {}
+        ref = family_reference(family, suite.reference)
+        if ref in cli_sweeps:
+            raise UserError(f"--sweep: the reference tracker {ref!r} cannot be swept")
+        variants = tracker_variants(names, cli_params, cli_sweeps)
+        reference[family.name] = next((v.label for v in variants if v.tracker == ref), ref)
+        fixed: dict[str, dict[str, float]] = {}
         if family.exposure_slack is not None:
-            params[STEALTH_TRACKER] = (("lookout", float(family.exposure_slack)),)
+            # The stealth tracker plans with the slack it is judged at.
+            fixed[STEALTH_TRACKER] = {"lookout": float(family.exposure_slack)}
         family_worlds = []
         for k in range(n):
             for wi in range(max(1, len(family.worlds))):
                 world, seed = draw_world(suite, family, k, wi)
                 family_worlds.append(world)
-                for tracker in names:
+                for v in variants:
+                    values = {**fixed.get(v.tracker, {}), **v.params_dict()}
                     ep = Episode(
                         world,
-                        tracker,
+                        v.label,
                         seed,
                         int(family.steps if steps is None else steps),
                         "dynamic",
@@ -138,11 +171,22 @@ def plan_suite(
                         record_detail,
                         family=family.name,
                         mobility=family.mobility,
-                        tracker_params=params.get(tracker, ()),
+                        tracker_params=tuple(sorted(values.items())),
                         exposure_slack=family.exposure_slack,
+                        base_tracker=v.tracker if v.params else "",
                     )
                     jobs.append((k, fi, ep))
-        check_trackers_build(family_worlds[:1], names, extra)
+        check_trackers_build(
+            family_worlds[:1],
+            [
+                TrackerVariant(
+                    v.tracker,
+                    tuple(sorted({**fixed.get(v.tracker, {}), **v.params_dict()}.items())),
+                )
+                for v in variants
+            ],
+            extra,
+        )
         worlds += family_worlds
         warnings += identical_worlds(family.name, family_worlds)
     jobs.sort(key=lambda j: (j[0], j[1]))
@@ -172,7 +216,7 @@ def _warn(line: str) -> None:
 
 def cmd_suite(args: argparse.Namespace) -> int:
     """``aerial-vantage suite``: draw, check, run, compare; 1 if any episode failed."""
-    from aerial_vantage.experiment.executors import CLUSTER_INSTALL, dask_available, make_executor
+    from aerial_vantage.experiment.executors import CLUSTER_INSTALL, dask_available
     from aerial_vantage.experiment.suite_stats import (
         format_table,
         summarise_suite,
@@ -201,30 +245,15 @@ def cmd_suite(args: argparse.Namespace) -> int:
         extra_trackers=extra,
         record=args.record or "",
         record_detail=args.record_detail or "low",
+        params=args.param,
+        sweeps=args.sweep,
     )
     for line in plan.warnings:
         _warn(line)
     batch = plan.batch
     jobs = args.jobs or max(1, min(available_cores(), len(batch.episodes)))
-    executor = make_executor(args.executor, jobs, args.scheduler)
-    try:
-        open_results(batch, out)
-        print(
-            f"suite {suite.name}: {len(plan.families)} family(ies), "
-            f"{len(batch.worlds)} episode(s) x their trackers = {len(batch.episodes)} run(s) on "
-            f"{executor.description}",
-            file=sys.stderr,
-            flush=True,
-        )
-        report = run_batch(
-            batch,
-            out,
-            executor,
-            retry_errors=args.retry_errors,
-            progress=None if not args.quiet else False,
-        )
-    finally:
-        executor.close()
+    with batch_lock(out):
+        report = _run(plan, out, args, jobs)
     for line in identical_rows(report.rows):
         _warn(line)
     summary = summarise_suite(report.rows, plan.reference, seed=suite.seed)
@@ -253,6 +282,36 @@ def cmd_suite(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def _run(plan: SuitePlan, out: Path, args: argparse.Namespace, jobs: int) -> BatchReport:
+    """Run the plan's episodes under the batch's rules (the caller holds the lock)."""
+    from aerial_vantage.experiment.executors import make_executor
+
+    batch = plan.batch
+    open_results(batch, out)  # a damaged results file before any worker starts
+    executor = make_executor(args.executor, jobs, args.scheduler, args.episode_timeout)
+    finished = False
+    try:
+        print(
+            f"suite {plan.suite.name}: {len(plan.families)} family(ies), "
+            f"{len(batch.worlds)} episode(s) x their trackers = {len(batch.episodes)} run(s) on "
+            f"{executor.description}",
+            file=sys.stderr,
+            flush=True,
+        )
+        report = run_batch(
+            batch,
+            out,
+            executor,
+            retry_errors=args.retry_errors,
+            progress=None if not args.quiet else False,
+        )
+        finished = True
+    finally:
+        # After Ctrl-C or an error, running (or hung) workers are killed, not waited for.
+        (executor.close if finished else getattr(executor, "terminate", executor.close))()
+    return report
 
 
 def cmd_suites(args: argparse.Namespace) -> int:
@@ -289,11 +348,19 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "planar counterparts)",
     )
     p.add_argument("--families", help="comma-separated families to run (default: all)")
-    p.add_argument("--episodes", type=positive_int, help="at most this many episodes per family")
     p.add_argument(
-        "--steps", type=positive_int, help="control steps per episode (default: the suite's)"
+        "--episodes",
+        type=int_in(1, MAX_FAMILY_EPISODES, "episodes per family"),
+        help="at most this many episodes per family",
     )
-    p.add_argument("--jobs", type=positive_int, help="worker processes (default: the cores)")
+    p.add_argument(
+        "--steps", type=steps_arg, help="control steps per episode (default: the suite's)"
+    )
+    p.add_argument(
+        "--jobs",
+        type=int_in(1, bounds.MAX_JOBS, "worker processes"),
+        help="worker processes (default: the cores)",
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="suite output directory")
     p.add_argument(
         "--executor",
@@ -314,7 +381,29 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="keep rerun recordings of the episodes that lost the target (lost), failed, or all",
     )
     p.add_argument("--record-detail", choices=("low", "full"), help="detail of the recordings")
-    p.add_argument("--retry-errors", action="store_true", help="rerun episodes recorded as errors")
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="TRACKER.KEY=VALUE",
+        help="a tracker's parameter (repeatable), naming the tracker as it runs in a family "
+        "(vantage2d in a planar one); it is then named with its values in the results",
+    )
+    p.add_argument(
+        "--sweep",
+        action="append",
+        metavar="TRACKER.KEY=V1,V2,...",
+        help="run the tracker once per value, each a variant named in the results "
+        "(vantage[newton_steps=0], ...), each compared with the reference",
+    )
+    p.add_argument(
+        "--episode-timeout",
+        type=timeout_arg,
+        metavar="SECONDS",
+        help="stop an episode that runs longer (status timeout; its worker is replaced)",
+    )
+    p.add_argument(
+        "--retry-errors", action="store_true", help="rerun episodes recorded as errors or timeouts"
+    )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_suite)
