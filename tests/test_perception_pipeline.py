@@ -161,9 +161,9 @@ def test_describe_scene_is_json_ready(raycast, make_wall):
     assert t["position"] is None and t["steps_since_seen"] is None and t["velocity_sigma"] is None
 
 
-def test_read_only_directions_are_checked_once_and_never_trusted_blindly(raycast):
-    """A laser's read-only direction array is validated once; any other array, read-only
-    or not, is still checked, so a bad one never slips through behind a good one."""
+def test_directions_are_checked_whatever_array_holds_them(raycast):
+    """No array is trusted for being read-only or having passed before: a bad direction
+    array fails the scan check behind a good one, frozen or not."""
     from aerial_vantage.sensing.laser import sensor_directions
 
     scan = raycast((0.0, 0.0, 2.0))
@@ -171,7 +171,6 @@ def test_read_only_directions_are_checked_once_and_never_trusted_blindly(raycast
     assert not frozen.flags.writeable
     good = replace(scan, directions=frozen)
     good.validate()
-    good.validate()  # the second check of the same array is skipped
     bad = frozen.copy()
     bad[3, 4] = np.nan
     bad.flags.writeable = False
@@ -180,41 +179,42 @@ def test_read_only_directions_are_checked_once_and_never_trusted_blindly(raycast
     with pytest.raises(ValueError, match="directions"):
         replace(scan, directions=2.0 * frozen).validate()
     good.validate()
-
-
-def test_laser_directions_are_trusted_from_construction_only_when_finite():
-    """The laser's direction arrays are unit by construction and recorded as checked; one
-    built from a non-finite heading is not, and the scan check still refuses it."""
-    from aerial_vantage.sensing import scan as scan_module
-    from aerial_vantage.sensing.laser import sensor_directions
-
-    az, el = np.radians(np.arange(0.0, 360.0, 10.0)), np.radians([-10.0, 0.0, 10.0])
-    good = sensor_directions(az, el, 0.3)
-    assert scan_module._checked_directions() is good
-    bad = sensor_directions(az, el, float("nan"))
-    assert scan_module._checked_directions() is good
     with pytest.raises(ValueError, match="directions"):
-        scan_module._check_directions(bad)
+        replace(
+            scan, directions=sensor_directions(scan.azimuths, scan.elevations, np.nan)
+        ).validate()
 
 
 def test_the_lasers_scans_are_read_only_and_skip_the_checks_only_as_made():
-    """A scan from the laser (finite poses) is frozen and recorded as valid, so perception
-    does not check it again; any other scan, one derived from it included, is checked."""
+    """A scan from the laser (finite poses) is frozen and carries ``validated``, so
+    perception does not check it again; any other scan -- one derived from it by
+    ``replace``, a copy or an unpickled one included -- is checked."""
+    import copy
+    import pickle
+
     from aerial_vantage.config import load_world
     from aerial_vantage.perception.pipeline import check_scan
-    from aerial_vantage.sensing.scan import scan_checked
     from aerial_vantage.sim import Simulation
 
     scan = Simulation(load_world("single_wall"), seed=0).sweep()
-    assert scan_checked(scan) and check_scan(scan) is scan
+    assert scan.validated and check_scan(scan) is scan
     for name in ("origins", "directions", "ranges", "geom_ids", "target_mask", "times"):
         assert not getattr(scan, name).flags.writeable, name
         with pytest.raises(ValueError, match="read-only"):
             getattr(scan, name).flat[0] = 0
     bad = dataclasses.replace(scan, ranges=np.full(scan.shape, -1.0))
-    assert not scan_checked(bad)
+    assert not bad.validated
     with pytest.raises(ValueError, match="non-negative"):
         check_scan(bad)
+    assert not copy.copy(scan).validated
+    assert not pickle.loads(pickle.dumps(scan)).validated
+    with pytest.raises(TypeError):
+        RangeScan(**{**_fields(scan), "validated": True})
+    assert not RangeScan(**_fields(scan)).validated
+
+
+def _fields(scan):
+    return {f.name: getattr(scan, f.name) for f in dataclasses.fields(scan) if f.init}
 
 
 def _same_volumetric(a, b):
@@ -270,7 +270,6 @@ def test_perceptions_planes_pass_the_trackers_check_they_skip(world):
     their check: the check itself, run on an unmarked copy, accepts every one of them
     (noisy scans with dropouts, the tracker climbing and turning)."""
     from aerial_vantage.config import load_world
-    from aerial_vantage.perception.scene import planes_checked
     from aerial_vantage.sim import Simulation
     from aerial_vantage.tracking.vantage3d import valid_planes
 
@@ -283,7 +282,8 @@ def test_perceptions_planes_pass_the_trackers_check_they_skip(world):
         scan = sim.step(np.array([1.0, -0.5, 0.4]), 0.3)
         scene = perception(scan, TrackerState(sim.body_position("tracker"), np.zeros(3), time=k))
         planes = scene.planes
-        assert planes_checked(planes)
+        assert planes.validated
+        assert not dataclasses.replace(planes).validated and not planes.subset([0]).validated
         assert not planes.n_hat.flags.writeable
         assert valid_planes(dataclasses.replace(planes)).all()
         n_planes += len(planes)

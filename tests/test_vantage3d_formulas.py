@@ -318,18 +318,18 @@ def test_times_and_actions_are_finite_and_bounded(q, vt, half, speed):
 
 
 def test_valid_planes_skips_only_the_marked_planes():
-    from dataclasses import replace
+    from dataclasses import fields, replace
 
-    from aerial_vantage.perception.scene import mark_planes_checked, planes_checked
+    from aerial_vantage.perception.scene import OcclusionPlanes
     from aerial_vantage.tracking.vantage3d import planes_from_edges, valid_planes
 
     starts = np.array([[10.0, -2.0, 0.0], [10.0, 3.0, 0.0]])
     planes = planes_from_edges(np.zeros(3), starts, starts + [0.0, 0.0, 4.0], [20.0, 0.0, 0.0])
     bad = replace(planes, n_hat=planes.n_hat * [[1.0], [np.nan]])
-    assert not planes_checked(bad)
+    assert not bad.validated
     assert valid_planes(bad).tolist() == [True, False]
-    mark_planes_checked(bad)
-    assert planes_checked(bad)
+    bad = OcclusionPlanes.trusted(**{f.name: getattr(bad, f.name) for f in fields(bad) if f.init})
+    assert bad.validated
     assert not bad.n_hat.flags.writeable  # frozen, so that they stay as marked
     assert valid_planes(bad).tolist() == [True, True]  # taken on trust, as perception's
     # planes derived from marked ones are new objects, checked again

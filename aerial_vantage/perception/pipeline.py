@@ -24,7 +24,7 @@ from aerial_vantage.perception.scene import (
 )
 from aerial_vantage.perception.surface import obstacle_points, range_surface
 from aerial_vantage.perception.target import TargetTracker
-from aerial_vantage.sensing.scan import RangeScan, scan_checked
+from aerial_vantage.sensing.scan import RangeScan
 
 _DEFAULT_PIXEL = np.deg2rad(1.0)
 
@@ -34,7 +34,7 @@ def check_scan(scan: RangeScan) -> RangeScan:
     the field otherwise."""
     if not isinstance(scan, RangeScan):
         raise ValueError(f"perception needs a RangeScan, got {type(scan).__name__}")
-    if scan_checked(scan):  # a laser's scan, valid by construction and read-only
+    if scan.validated:  # a laser's scan, valid by construction and read-only
         return scan
     try:
         scan.validate()

@@ -47,7 +47,6 @@ from aerial_vantage.perception.scene import (
     PLANE_OBLIQUE,
     PLANE_VERTICAL,
     OcclusionPlanes,
-    mark_planes_checked,
 )
 
 _OFFSETS_PAD = np.array(
@@ -784,7 +783,10 @@ def occlusion_planes(
 
     edge_ends = o + F[:2]
     far_ends = o + max_range * _unit(F[:2])
-    planes = OcclusionPlanes(
+    # Valid by construction: finite (a piece with a non-finite point fails ``keep``), edges of
+    # at least min_edge_length, r_hat and n_hat normalised by norms checked above zero, p_hat =
+    # n_hat x r_hat with n_hat normal to the plane holding r_hat.
+    return OcclusionPlanes.trusted(
         origin=o,
         edge_start=edge_ends[0],
         edge_end=edge_ends[1],
@@ -796,9 +798,3 @@ def occlusion_planes(
         kind=plane_kinds(F[3], config.kind_tolerance_deg),
         support=cnt.astype(np.int32),
     )
-    # Valid by construction: finite (a piece with a non-finite point fails ``keep``), edges of
-    # at least min_edge_length, r_hat and n_hat normalised by norms checked above zero, p_hat =
-    # n_hat x r_hat with n_hat normal to the plane holding r_hat. Frozen and marked: the
-    # trackers' check (valid_planes) is skipped.
-    mark_planes_checked(planes)
-    return planes

@@ -19,7 +19,6 @@ the horizontal ring, its gap edges and obstacle vertices.
 
 from __future__ import annotations
 
-import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -70,6 +69,12 @@ class OcclusionPlanes:
         PLANE_VERTICAL, PLANE_HORIZONTAL or PLANE_OBLIQUE.
     support : (n,) int32
         Number of scan points that produced the edge (a confidence measure).
+    validated : bool
+        Set only by :meth:`trusted`, for planes valid by construction (perception's): their
+        vector fields are read-only, so they stay as they were made, and the trackers'
+        check (``valid_planes``) is skipped but for the origin. Not an argument: planes
+        made any other way, those derived from trusted ones (``subset``,
+        ``dataclasses.replace``) included, are checked.
     """
 
     origin: NDArray[np.float64]
@@ -82,6 +87,22 @@ class OcclusionPlanes:
     far_end: NDArray[np.float64]
     kind: NDArray[np.int8]
     support: NDArray[np.int32]
+    validated: bool = field(default=False, init=False, repr=False, compare=False)
+
+    @classmethod
+    def trusted(cls, **fields: Any) -> OcclusionPlanes:
+        """Planes their maker guarantees valid (finite, with edges of at least the minimum
+        edge length and unit frames, p_hat = n_hat x r_hat): the vector fields are made
+        read-only and the planes marked ``validated``."""
+        planes = cls(**fields)
+        for name in _PLANE_VECTORS:
+            np.asarray(getattr(planes, name)).flags.writeable = False
+        object.__setattr__(planes, "validated", True)
+        return planes
+
+    def __getstate__(self) -> dict[str, Any]:
+        # A copy or unpickled planes own new (writeable) arrays: they are checked again.
+        return {**self.__dict__, "validated": False}
 
     def __len__(self) -> int:
         return int(self.edge_start.shape[0])
@@ -132,28 +153,10 @@ class OcclusionPlanes:
 _PLANE_VECTORS = ("edge_start", "edge_end", "r_hat", "n_hat", "p_hat", "far_start", "far_end")
 """The (n, 3) fields of :class:`OcclusionPlanes` that a tracker's plane check reads."""
 
-_checked_planes: weakref.ref | None = None
-"""The last planes recorded by :func:`mark_planes_checked`."""
-
-
-def mark_planes_checked(planes: OcclusionPlanes) -> None:
-    """Freeze the vector fields of ``planes`` that its maker guarantees valid (perception's:
-    finite, with edges of at least the minimum edge length and unit frames) and record them,
-    so that the trackers' check (:func:`~aerial_vantage.tracking.vantage3d.valid_planes`) is
-    skipped: read-only, they stay as they were made. Planes derived from them (``subset``,
-    ``dataclasses.replace``) are new objects and checked as usual; the origin is always
-    checked. Planes whose fields are not NumPy arrays are not recorded."""
-    global _checked_planes
-    arrays = [getattr(planes, name) for name in _PLANE_VECTORS]
-    if all(isinstance(a, np.ndarray) for a in arrays):
-        for a in arrays:
-            a.flags.writeable = False
-        _checked_planes = weakref.ref(planes)
-
 
 def planes_checked(planes: OcclusionPlanes) -> bool:
-    """Whether ``planes`` is the set :func:`mark_planes_checked` last recorded."""
-    return _checked_planes is not None and _checked_planes() is planes
+    """Whether ``planes`` are valid by construction (``planes.validated``)."""
+    return planes.validated
 
 
 @dataclass(frozen=True, eq=False)

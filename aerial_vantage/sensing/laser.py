@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aerial_vantage.config import LaserConfig
-from aerial_vantage.sensing.scan import RangeScan, mark_directions_checked, mark_scan_checked
+from aerial_vantage.sensing.scan import RangeScan
 
 
 class RayCaster(Protocol):
@@ -280,7 +280,7 @@ def sensor_directions(
     azimuths: NDArray[np.float64], elevations: NDArray[np.float64], heading: float = 0.0
 ) -> NDArray[np.float64]:
     """(h, w, 3) float64 unit directions in the world frame for a sensor with ``heading``
-    (frozen, and marked as checked when every angle is finite)."""
+    (frozen)."""
     return _DirectionGrid(azimuths, elevations)(heading)
 
 
@@ -302,7 +302,6 @@ class _DirectionGrid:
         self._cols = np.ones((w, 3))
         self.column_cos, self.column_sin = self._cols[:, 0], self._cols[:, 1]
         """cos and sin of each column's world azimuth at the last heading asked for."""
-        self._finite = bool(np.isfinite(self.azimuths).all()) and bool(np.isfinite(e).all())
 
     def __call__(self, heading: float) -> NDArray[np.float64]:
         """(h, w, 3) float64 directions for ``heading`` (rad), frozen: shared by every scan
@@ -315,8 +314,6 @@ class _DirectionGrid:
         out = np.empty((h, self.azimuths.size, 3))
         np.multiply(self._rows, self._cols.reshape(1, -1), out=out.reshape(h, -1))
         out.flags.writeable = False
-        if self._finite and math.isfinite(heading):
-            mark_directions_checked(out)  # unit by construction: cos^2 + sin^2
         return out
 
 
@@ -658,7 +655,7 @@ class Laser:
             lost = np.isfinite(r)
             np.logical_not(lost, out=lost)
         np.copyto(geom, np.int32(-1), where=lost)
-        scan = RangeScan(
+        fields = dict(
             origins=origins,
             directions=self._dirs,
             ranges=r,
@@ -672,12 +669,14 @@ class Laser:
             max_range=cfg.max_range,
             fov=min(math.radians(cfg.fov_deg), 2 * math.pi),
         )
-        for a in (scan.origins, scan.ranges, scan.geom_ids, scan.target_mask, scan.times):
-            a.flags.writeable = False
-        # Valid by construction (shapes, unit directions, ranges >= 0 or inf or NaN, the
-        # grid's angles) once the poses it was cast from are finite.
+        # Valid by construction (shapes, unit directions cos^2 + sin^2, ranges >= 0 or inf
+        # or NaN, the grid's angles) once the poses it was cast from are finite.
         if math.isfinite(self._heading) and np.isfinite(self._group_origins).all():
-            mark_scan_checked(scan)
+            scan = RangeScan.trusted(**fields)
+        else:
+            scan = RangeScan(**fields)
+            for a in (scan.origins, scan.ranges, scan.geom_ids, scan.target_mask, scan.times):
+                a.flags.writeable = False
         self.sense_seconds += perf_counter() - t0
         return scan
 

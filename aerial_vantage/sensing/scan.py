@@ -10,56 +10,28 @@ its own origin (the sensor position at the moment it was cast).
 
 from __future__ import annotations
 
-import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 _ONES3 = np.ones(3)
 
-_checked_directions: weakref.ref | None = None
-"""The last read-only directions array found to hold finite unit vectors. A laser keeps one
-such array while its heading stays, so each of its scans does not pay the check again; an
-array that can be written to is always checked."""
-
-
-def mark_directions_checked(d: NDArray[np.float64]) -> None:
-    """Record a frozen (read-only, owning) array of unit directions as checked, for arrays
-    that hold finite unit vectors by construction (the laser's, built from finite angles by
-    cos and sin), so that the first scan of a new heading does not pay the check either.
-    Anything else is ignored and checked as usual."""
-    global _checked_directions
-    if isinstance(d, np.ndarray) and not d.flags.writeable and d.flags.owndata:
-        _checked_directions = weakref.ref(d)
-
-
-_checked_scan: weakref.ref | None = None
-"""The last scan recorded by :func:`mark_scan_checked`."""
-
-
-def mark_scan_checked(scan: RangeScan) -> None:
-    """Record ``scan`` as valid by construction (the laser's), so that perception's checks
-    of it are skipped: only a scan whose arrays are all read-only, so that it stays as it
-    was made. Anything else is ignored and checked as usual."""
-    global _checked_scan
-    arrays = (scan.origins, scan.directions, scan.ranges, scan.geom_ids, scan.target_mask)
-    arrays += (scan.azimuths, scan.elevations, scan.times)
-    if all(isinstance(a, np.ndarray) and not a.flags.writeable for a in arrays):
-        _checked_scan = weakref.ref(scan)
-
-
-def scan_checked(scan: RangeScan) -> bool:
-    """Whether ``scan`` is the one :func:`mark_scan_checked` last recorded."""
-    return _checked_scan is not None and _checked_scan() is scan
+_ARRAYS = (
+    "origins",
+    "directions",
+    "ranges",
+    "geom_ids",
+    "target_mask",
+    "azimuths",
+    "elevations",
+    "times",
+)
+"""The array fields of a :class:`RangeScan`."""
 
 
 def _check_directions(d: NDArray[np.float64]) -> None:
     """``ValueError`` unless every row of ``d`` (..., 3) is a finite unit vector."""
-    global _checked_directions
-    frozen = isinstance(d, np.ndarray) and not d.flags.writeable and d.flags.owndata
-    if frozen and _checked_directions is not None and _checked_directions() is d:
-        return
     f = np.asarray(d).reshape(-1, 3)
     sq = (f * f) @ _ONES3  # |d|^2, a BLAS reduction (faster than an einsum here)
     sq -= 1.0
@@ -68,8 +40,6 @@ def _check_directions(d: NDArray[np.float64]) -> None:
         raise ValueError("RangeScan.directions must be finite unit vectors (found NaN/inf)")
     if worst > 2e-6:
         raise ValueError("RangeScan.directions must be unit vectors")
-    if frozen:
-        _checked_directions = weakref.ref(d)
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,6 +71,11 @@ class RangeScan:
         Sensor limits (m).
     fov : float
         Horizontal field of view (rad), centred on ``heading``; ``2*pi`` = omnidirectional.
+    validated : bool
+        Set only by :meth:`trusted`, for a scan valid by construction (the laser's): its
+        arrays are read-only, so it stays as it was made, and perception does not check it
+        again. Not an argument: a scan made any other way, one derived from a trusted scan
+        by ``dataclasses.replace`` included, is checked.
     """
 
     origins: NDArray[np.float64]
@@ -115,6 +90,22 @@ class RangeScan:
     min_range: float = 0.3
     max_range: float = 60.0
     fov: float = 2.0 * np.pi
+    validated: bool = field(default=False, init=False, repr=False, compare=False)
+
+    @classmethod
+    def trusted(cls, **fields: object) -> RangeScan:
+        """A scan its maker guarantees valid (shapes, unit directions, ranges non-negative,
+        inf or NaN, increasing angles, finite origins): its arrays are made read-only and it
+        is marked ``validated``, so that perception skips its checks."""
+        scan = cls(**fields)  # type: ignore[arg-type]
+        for name in _ARRAYS:
+            np.asarray(getattr(scan, name)).flags.writeable = False
+        object.__setattr__(scan, "validated", True)
+        return scan
+
+    def __getstate__(self) -> dict[str, object]:
+        # A copy or an unpickled scan owns new (writeable) arrays: it is checked again.
+        return {**self.__dict__, "validated": False}
 
     @property
     def shape(self) -> tuple[int, int]:
