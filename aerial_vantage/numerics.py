@@ -32,6 +32,33 @@ class Tolerances:
     area: float = 1e-9
     """Polygons with a smaller area are empty (m^2)."""
 
+    # perception and sensing
+    seam: float = 1e-6
+    """A field of view (rad) within this of 2 pi may close the circle: the azimuth columns of
+    a scan wrap around if the step from the last back to the first is one column step."""
+    full_circle: float = 1e-9
+    """A field of view (rad) within this of 2 pi is omnidirectional: it has no FoV limits."""
+    unit_direction: float = 2e-6
+    """Largest | |d|^2 - 1 | (dimensionless) of a scan's unit ray direction d: directions
+    rounded to float32 still pass, a wrong length never does."""
+    parallel: float = 1e-9
+    """Two lines with directions u, v whose |u|^2 |v|^2 - (u.v)^2 (= |u x v|^2) is at most
+    this fraction of |u|^2 |v|^2 (sin^2 of their angle, dimensionless) are parallel: no
+    closest points."""
+    tiny: float = 1e-300
+    """Floor (m, m^2) of a length used as a divisor that may be exactly 0: it replaces only a
+    zero (every other quotient stays exact), so that 0 / 0 gives 0, not NaN."""
+    ray_sum: float = 1e-12
+    """Floor of |d_n + d_f| (dimensionless), the sum of two neighbouring unit rays normalised
+    to the half-pixel ray between them; only opposite rays come near it."""
+    edge_offset: float = 1e-6
+    """Smallest distance (m) from the sensor to the line of an obstacle edge B_e: the plane
+    frame's r_hat needs a foot of the perpendicular away from the sensor."""
+    plane_normal: float = 1e-9
+    """|e_0 x e_1| (twice the area of the triangle of the sensor and B_e, from its ends) must
+    be at least this fraction (dimensionless) of r |B_e| (the same area from the edge's
+    distance and length): below it cancellation has lost the normal of G."""
+
 
 TOL = Tolerances()
 """The package's tolerances."""

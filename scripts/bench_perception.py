@@ -28,6 +28,7 @@ from aerial_vantage.perception import Perception, PerceptionConfig, TrackerState
 from aerial_vantage.perception.discontinuities import find_discontinuities  # noqa: E402
 from aerial_vantage.perception.pipeline import check_scan, pixel_angle  # noqa: E402
 from aerial_vantage.perception.planes import occlusion_planes  # noqa: E402
+from aerial_vantage.perception.rays import classify  # noqa: E402
 from aerial_vantage.perception.surface import obstacle_points, range_surface  # noqa: E402
 from aerial_vantage.sensing.laser import sensor_directions  # noqa: E402
 
@@ -92,7 +93,7 @@ def main() -> None:
     perception = Perception(config)
     stages: dict[str, list[float]] = {
         k: []
-        for k in ("total", "total (cpu)", "validate", "discontinuities", "planes", "surface+points")
+        for k in ("total", "total (cpu)", "classify", "discontinuities", "planes", "surface+points")
     }
     n_planes = []
     for rep in range(args.repeat):
@@ -104,14 +105,14 @@ def main() -> None:
             scene = perception(scan, state)
             t1 = time.perf_counter()
             c1 = time.thread_time()
-            check_scan(scan)
+            rays = classify(check_scan(scan))
             t2 = time.perf_counter()
-            disc = find_discontinuities(scan, config)
+            disc = find_discontinuities(rays, config)
             t3 = time.perf_counter()
             occlusion_planes(disc, scan.origin, scan.max_range, pixel_angle(scan), config)
             t4 = time.perf_counter()
-            range_surface(scan, config)
-            obstacle_points(scan, config)
+            range_surface(rays, config)
+            obstacle_points(rays, config)
             t5 = time.perf_counter()
             for key, dt in zip(
                 stages, (t1 - t0, c1 - c0, t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True

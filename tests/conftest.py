@@ -214,7 +214,8 @@ def planar_scene_factory() -> Callable[..., object]:
     fov_deg=360.0, resolution_deg=1.0)``: the segments are cast on one elevation-0 row of
     rays and the row goes through perception's planar slice.
     """
-    from aerial_vantage.perception.planar import planar_scene_from_scan
+    from aerial_vantage.perception.planar import planar_scene
+    from aerial_vantage.perception.rays import classify
 
     def factory(
         segments: np.ndarray,
@@ -251,7 +252,7 @@ def planar_scene_factory() -> Callable[..., object]:
             max_range=max_range,
             fov=fov,
         ).validate()
-        return planar_scene_from_scan(scan)
+        return planar_scene(classify(scan))
 
     return factory
 

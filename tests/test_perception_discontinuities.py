@@ -8,16 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from aerial_vantage.perception.config import PerceptionConfig
-from aerial_vantage.perception.discontinuities import (
-    FAR_CCW,
-    FAR_CW,
-    FAR_DOWN,
-    FAR_UP,
-    find_discontinuities,
-    line_ray_range,
-    range_jump,
-    wraps_around,
-)
+from aerial_vantage.perception.continuity import line_ray_range
+from aerial_vantage.perception.discontinuities import find_discontinuities, range_jump
+from aerial_vantage.perception.neighbours import FAR_CCW, FAR_CW, FAR_DOWN, FAR_UP
+from aerial_vantage.perception.rays import classify, wraps_around
 
 
 def test_range_jump_threshold_by_hand():
@@ -52,12 +46,12 @@ def test_line_ray_range_by_hand():
 def test_flat_ground_has_no_discontinuities(raycast, z):
     """The ground's range grows fast at grazing elevations and leaves range at the horizon:
     neither is an occlusion (the extended surface predicts the next ray)."""
-    assert len(find_discontinuities(raycast((0.0, 0.0, z)))) == 0
+    assert len(find_discontinuities(classify(raycast((0.0, 0.0, z))))) == 0
 
 
 def test_wall_top_near_side_on_the_wall_far_side_above(raycast, make_wall):
     scan = raycast((0.0, 0.0, 2.0), [make_wall((8.0, -5.0), (8.0, 5.0), 3.0)])
-    d = find_discontinuities(scan)
+    d = find_discontinuities(classify(scan))
     up = d.direction == FAR_UP
     assert up.sum() > 40
     # Near rays hit the wall face (x = 7.85) just below its top; far rays see nothing.
@@ -80,10 +74,10 @@ def test_wall_top_near_side_on_the_wall_far_side_above(raycast, make_wall):
 
 
 def test_near_side_is_nearer_and_a_hit(raycast, city_boxes):
-    d = find_discontinuities(raycast((2.0, 1.0, 8.0), city_boxes))
+    d = find_discontinuities(classify(raycast((2.0, 1.0, 8.0), city_boxes)))
     assert len(d) > 100
     assert np.all(d.near_range < d.far_range)
-    assert np.all(d.hit[d.near[:, 0], d.near[:, 1]])
+    assert np.all(d.rays.hit[d.near[:, 0], d.near[:, 1]])
     assert np.array_equal(d.near_mask().sum(), len(np.unique(d.near, axis=0)))
 
 
@@ -92,7 +86,7 @@ def test_dropouts_are_neither_near_nor_far(raycast, make_wall):
     scan = raycast(
         (0.0, 0.0, 2.0), [make_wall((8.0, -5.0), (8.0, 5.0), 3.0)], dropout=0.05, rng=rng
     )
-    d = find_discontinuities(scan)
+    d = find_discontinuities(classify(scan))
     nan = np.isnan(scan.ranges)
     assert not nan[d.near[:, 0], d.near[:, 1]].any()
     assert not nan[d.far[:, 0], d.far[:, 1]].any()
@@ -105,11 +99,11 @@ def test_target_rays_are_transparent(raycast, make_wall):
     # Only the target, in empty space: no discontinuity at all.
     scan = raycast((0.0, 0.0, 5.0), ground=False, target=((6.0, 0.0, 5.0), 0.5))
     assert scan.target_mask.sum() > 10
-    assert len(find_discontinuities(scan)) == 0
+    assert len(find_discontinuities(classify(scan))) == 0
     # In front of a wall: nothing on or around the target's rays.
     wall = make_wall((8.0, -5.0), (8.0, 5.0), 3.0)
     scan = raycast((0.0, 0.0, 1.5), [wall], target=((5.0, 0.0, 1.5), 0.5))
-    d = find_discontinuities(scan)
+    d = find_discontinuities(classify(scan))
     tm = scan.target_mask
     assert not tm[d.near[:, 0], d.near[:, 1]].any() and not tm[d.far[:, 0], d.far[:, 1]].any()
     rim = (np.abs(d.point[:, 2] - 3.0) < 0.1) | (np.abs(np.abs(d.point[:, 1]) - 5.0) < 0.05)
@@ -119,9 +113,9 @@ def test_target_rays_are_transparent(raycast, make_wall):
 def test_edge_right_behind_the_target_is_still_found(raycast, make_wall):
     """The target hides the wall's end for some rows; comparing across it finds the edge."""
     wall = make_wall((8.0, -5.0), (8.0, 5.0), 3.0)
-    plain = find_discontinuities(raycast((0.0, 0.0, 1.5), [wall]))
+    plain = find_discontinuities(classify(raycast((0.0, 0.0, 1.5), [wall])))
     scan = raycast((0.0, 0.0, 1.5), [wall], target=((5.0, 3.125, 1.5), 0.4))
-    d = find_discontinuities(scan)
+    d = find_discontinuities(classify(scan))
     rows_plain = set(plain.near[plain.direction == FAR_CCW, 0])
     rows = set(d.near[d.direction == FAR_CCW, 0])
     covered = set(np.nonzero(scan.target_mask.any(axis=1))[0])
@@ -138,12 +132,12 @@ def test_edge_behind_a_target_on_the_seam_is_still_found(raycast, make_wall):
     the wall end right behind it is found in the rows the target covers as without it."""
     wall = make_wall((8.0, -5.0), (8.0, 0.0), 3.0)  # its end at azimuth 0, the seam
     heading = np.deg2rad(0.5)
-    plain = find_discontinuities(raycast((0.0, 0.0, 1.5), [wall], heading=heading))
+    plain = find_discontinuities(classify(raycast((0.0, 0.0, 1.5), [wall], heading=heading)))
     scan = raycast((0.0, 0.0, 1.5), [wall], heading=heading, target=((5.0, 0.0, 1.5), 0.3))
     w = scan.shape[1]
     covered = np.flatnonzero(scan.target_mask[:, 0] & scan.target_mask[:, w - 1])
     assert covered.size >= 3  # the target's rays run across the seam
-    d = find_discontinuities(scan)
+    d = find_discontinuities(classify(scan))
     az = (plain.direction == FAR_CCW) | (plain.direction == FAR_CW)
     az_t = (d.direction == FAR_CCW) | (d.direction == FAR_CW)
     rows_plain = set(plain.near[az, 0]) & set(covered)
@@ -183,16 +177,16 @@ def _walk_runs(t: np.ndarray, axis: int, wraps: bool) -> set:
 
 
 def _target_runs(target, axis, wraps):
-    """The perception's runs (``_runs``, both axes at once) of one axis, one entry per run
+    """The perception's runs (``target_runs``, both axes at once) of one axis, one entry per run
     as (first, last, before, after, length); a run through the seam once, from its first ray
     to its last (its part at column 0 ends at the ray before that part's ``after``)."""
-    from aerial_vantage.perception.discontinuities import _runs
+    from aerial_vantage.perception.neighbours import target_runs
 
     h, w = target.shape
     idx = np.flatnonzero(target)
     if idx.size == 0:
         return set()
-    runs = _runs(idx, h, w, wraps)
+    runs = target_runs(idx, h, w, wraps)
     last = np.where(runs.enter[1], runs.last, runs.after - 1)
     sel = (runs.own & (runs.along_rows == (axis == 1))).nonzero()[0]
     return set(
@@ -225,7 +219,7 @@ def test_azimuth_seam_is_compared_for_full_circle(raycast, make_wall):
         (0.0, 0.0, 2.0), [make_wall((8.0, 0.0), (8.0, 5.0), 3.0)], heading=np.deg2rad(0.5)
     )
     assert wraps_around(scan)
-    d = find_discontinuities(scan)
+    d = find_discontinuities(classify(scan))
     seam = (d.direction == FAR_CW) & (d.near[:, 1] == 0) & (d.far[:, 1] == scan.shape[1] - 1)
     assert seam.sum() >= 10
     narrow = raycast((0.0, 0.0, 2.0), fov_deg=90.0)
@@ -234,10 +228,10 @@ def test_azimuth_seam_is_compared_for_full_circle(raycast, make_wall):
 
 def test_empty_and_degenerate_scans(raycast):
     scan = raycast((0.0, 0.0, 5.0), ground=False)
-    assert len(find_discontinuities(scan)) == 0
+    assert len(find_discontinuities(classify(scan))) == 0
     one_row = raycast((0.0, 0.0, 5.0), elevation_min_deg=0.0, elevation_max_deg=0.0)
     assert one_row.shape == (1, 360)
-    assert len(find_discontinuities(one_row)) == 0
+    assert len(find_discontinuities(classify(one_row))) == 0
 
 
 @settings(max_examples=15, deadline=None)
@@ -252,7 +246,7 @@ def test_empty_and_degenerate_scans(raycast):
 def test_random_box_discontinuities_are_consistent(raycast, x, y, sx, sy, height, z):
     box = ((x, y, 0.0), (x + sx, y + sy, height))
     scan = raycast((0.0, 0.0, z), [box])
-    d = find_discontinuities(scan)
+    d = find_discontinuities(classify(scan))
     assert np.all(d.near_range < d.far_range)
     # Every near ray hits the box (never the ground: the ground only meets the box's foot).
     hits = scan.hit_points()[d.near[:, 0], d.near[:, 1]]
@@ -270,10 +264,10 @@ def test_grazing_rays_past_a_roof_onto_the_ground_are_no_edge(raycast):
     then beyond range): one continuous ground, no discontinuity (hypothesis found it)."""
     box = ((4.0, 0.0, 0.0), (6.0, 1.0, 2.0))
     scan = raycast((0.0, 0.0, 2.5), [box])
-    d = find_discontinuities(scan)
+    d = find_discontinuities(classify(scan))
     hits = scan.hit_points()[d.near[:, 0], d.near[:, 1]]
     assert np.all(hits[:, 2] > 0.05)  # every near ray is on the box, none on the ground
-    unaware = find_discontinuities(scan, PerceptionConfig(ground_height=None))
+    unaware = find_discontinuities(classify(scan), PerceptionConfig(ground_height=None))
     on_ground = scan.hit_points()[unaware.near[:, 0], unaware.near[:, 1]][:, 2] < 0.05
     assert on_ground.any()  # without the ground plane the range jump alone would be an edge
 

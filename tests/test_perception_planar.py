@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aerial_vantage.perception.planar import planar_scene_from_scan, ring_row
+from aerial_vantage.perception.planar import planar_scene, ring_row
+from aerial_vantage.perception.rays import classify
 from aerial_vantage.perception.scene import GAP_FOV, GAP_OCCLUSION, GAP_RANGE
 
 ROOM = [
@@ -26,7 +27,7 @@ def test_square_room_seen_from_its_centre(raycast):
     (45, 135, ... deg), so the polygon is the square itself: area 100, no escape gaps."""
     scan = raycast((0.0, 0.0, 1.5), ROOM)
     assert np.rad2deg(scan.elevations[ring_row(scan.elevations)]) == pytest.approx(0.0)
-    ps = planar_scene_from_scan(scan)
+    ps = planar_scene(classify(scan))
     phi = np.deg2rad(np.arange(360.0))
     expected = 5.0 / np.maximum(np.abs(np.cos(phi)), np.abs(np.sin(phi)))
     assert np.allclose(ps.angles, phi)
@@ -46,7 +47,7 @@ def test_single_box_in_the_open(raycast):
     silhouette rays (9 and 351 deg), hidden region on the box's side, and one range gap
     over the 341 free rays from 10 to 350 deg."""
     scan = raycast((0.0, 0.0, 1.5), [((6.0, -1.0, 0.0), (8.0, 1.0, 3.0))], ground=False)
-    ps = planar_scene_from_scan(scan)
+    ps = planar_scene(classify(scan))
     assert ps.is_obstacle.sum() == 19
     occ = ps.gaps.kind == GAP_OCCLUSION
     assert occ.sum() == 2
@@ -74,7 +75,7 @@ def test_limited_fov_includes_the_origin_and_fov_gaps(raycast):
     scan = raycast(
         (0.0, 0.0, 1.5), [((6.0, -1.0, 0.0), (8.0, 1.0, 3.0))], ground=False, fov_deg=90.0
     )
-    ps = planar_scene_from_scan(scan)
+    ps = planar_scene(classify(scan))
     assert np.allclose(ps.polygon[0], ps.origin) and ps.ranges[0] == 0.0 and not ps.is_obstacle[0]
     assert len(ps.polygon) == len(ps.angles) == len(ps.ranges) == len(ps.is_obstacle) == 92
     assert polygon_area(ps.polygon) > 0
@@ -98,7 +99,7 @@ def test_target_rays_give_no_vertex_and_no_gap(raycast):
     scan = raycast((0.0, 0.0, 1.5), ROOM, target=((2.0, 0.0, 1.5), 0.3))
     ring = scan.target_mask[ring_row(scan.elevations)]
     assert ring.sum() > 3
-    ps = planar_scene_from_scan(scan)
+    ps = planar_scene(classify(scan))
     assert len(ps.polygon) == 360 - ring.sum()
     assert len(ps.gaps) == 0
 
@@ -106,7 +107,7 @@ def test_target_rays_give_no_vertex_and_no_gap(raycast):
 def test_range_gap_across_the_seam_is_one_gap(raycast):
     # Free rays around heading 0 (the seam between columns 359 and 0).
     scan = raycast((0.0, 0.0, 1.5), [((-8.0, -1.0, 0.0), (-6.0, 1.0, 3.0))], ground=False)
-    ps = planar_scene_from_scan(scan)
+    ps = planar_scene(classify(scan))
     assert np.sum(ps.gaps.kind == GAP_RANGE) == 1
 
 

@@ -2,20 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from aerial_vantage.perception import Perception, PerceptionConfig, TrackerState
+from aerial_vantage.perception.chains import label_chains
 from aerial_vantage.perception.discontinuities import find_discontinuities
-from aerial_vantage.perception.planes import (
-    label_chains,
-    occlusion_planes,
-    plane_kinds,
-    principal_axis,
-    split_chains,
-)
+from aerial_vantage.perception.edges import principal_axis, split_chains
+from aerial_vantage.perception.planes import occlusion_planes, plane_kinds
+from aerial_vantage.perception.rays import classify
 from aerial_vantage.perception.scene import PLANE_HORIZONTAL, PLANE_OBLIQUE, PLANE_VERTICAL
 
 PIXEL = np.deg2rad(1.0)
@@ -195,7 +194,7 @@ def test_single_dropouts_neither_split_nor_create_planes(raycast, make_wall):
     wall = make_wall((8.0, -5.0), (8.0, 5.0), 3.0)
     scan = raycast((0.0, 0.0, 2.0), [wall])
     plain = planes_of(scan)
-    d = find_discontinuities(scan)
+    d = find_discontinuities(classify(scan))
     top = d.near[d.direction == 0]
     ranges = scan.ranges.copy()
     # One dropout on the top edge row, one in the middle of the wall, one on the ground.
@@ -203,7 +202,7 @@ def test_single_dropouts_neither_split_nor_create_planes(raycast, make_wall):
     ranges[r, c] = np.nan
     ranges[r - 10, c + 3] = np.nan
     ranges[20, 100] = np.nan
-    holed = planes_of(type(scan)(**{**scan.__dict__, "ranges": ranges}).validate())
+    holed = planes_of(dataclasses.replace(scan, ranges=ranges).validate())
     assert len(holed) == len(plain) == 3
     assert np.sum(holed.kind == PLANE_HORIZONTAL) == 1
 
@@ -318,7 +317,7 @@ def test_depth_staircases_are_not_chained(raycast):
     and the face's far end are both near sides of the same far direction, side by side; a
     near ray that is itself the far ray of another discontinuity is chained apart."""
     scan = raycast((43.0, 27.5, 10.0), [((0.0, 31.0, 0.0), (8.0, 41.0, 10.0))])
-    d = find_discontinuities(scan)
+    d = find_discontinuities(classify(scan))
     labels, n = label_chains(d)
     key = {
         (int(k), int(r), int(c)): i
@@ -335,7 +334,7 @@ def test_depth_staircases_are_not_chained(raycast):
 
 
 def test_chains_and_empty_inputs(raycast):
-    d = find_discontinuities(raycast((0.0, 0.0, 5.0), ground=False))
+    d = find_discontinuities(classify(raycast((0.0, 0.0, 5.0), ground=False)))
     labels, n = label_chains(d)
     assert labels.shape == (0,) and n == 0
     planes = occlusion_planes(d, np.zeros(3), 60.0, PIXEL)

@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from aerial_vantage.perception.config import PerceptionConfig
+from aerial_vantage.perception.rays import classify
 from aerial_vantage.perception.surface import (
     fov_bounds,
     obstacle_points,
@@ -19,7 +20,7 @@ from aerial_vantage.perception.surface import (
 def test_coverage_of_the_ground_seen_from_10_m(raycast):
     """Rays below -asin(10/60) = -9.6 deg hit the ground within range: rows -60..-10 (51 of
     91) return, the 40 rows from -9 to +30 deg do not."""
-    rs = range_surface(raycast((0.0, 0.0, 10.0)))
+    rs = range_surface(classify(raycast((0.0, 0.0, 10.0))))
     assert rs.coverage == pytest.approx(40 / 91)
     assert rs.mask.shape == (91, 360)
     assert np.all(rs.mask[51:]) and not np.any(rs.mask[:51])
@@ -30,9 +31,9 @@ def test_coverage_of_the_ground_seen_from_10_m(raycast):
 
 
 def test_no_return_scan_has_full_coverage_and_dropouts_are_not_no_return(raycast):
-    assert range_surface(raycast((0.0, 0.0, 5.0), ground=False)).coverage == 1.0
+    assert range_surface(classify(raycast((0.0, 0.0, 5.0), ground=False))).coverage == 1.0
     rng = np.random.default_rng(0)
-    rs = range_surface(raycast((0.0, 0.0, 5.0), ground=False, dropout=0.1, rng=rng))
+    rs = range_surface(classify(raycast((0.0, 0.0, 5.0), ground=False, dropout=0.1, rng=rng)))
     assert 0.85 < rs.coverage < 0.95
 
 
@@ -45,7 +46,7 @@ def test_fov_bounds_are_world_azimuths():
 
 def test_limited_fov_range_surface(raycast):
     scan = raycast((0.0, 0.0, 5.0), heading=1.0, fov_deg=180.0)
-    rs = range_surface(scan)
+    rs = range_surface(classify(scan))
     assert np.allclose(rs.fov_bounds, [1.0 - np.pi / 2, 1.0 + np.pi / 2])
     assert rs.fov == pytest.approx(np.pi)
 
@@ -53,7 +54,7 @@ def test_limited_fov_range_surface(raycast):
 def test_obstacle_points_exclude_the_target_and_are_capped(raycast, city_boxes):
     scan = raycast((2.0, 1.0, 8.0), city_boxes, target=((5.0, 1.0, 8.0), 0.6))
     assert scan.target_mask.sum() > 20
-    pts = obstacle_points(scan)
+    pts = obstacle_points(classify(scan))
     assert pts.ndim == 2 and pts.shape[1] == 3 and 100 < len(pts) <= 4000
     assert np.min(np.linalg.norm(pts - np.array([5.0, 1.0, 8.0]), axis=1)) > 0.6 + 1e-6
     # Points are real returns: on the ground or on a box.
@@ -66,9 +67,9 @@ def test_obstacle_points_exclude_the_target_and_are_capped(raycast, city_boxes):
         axis=1,
     )
     assert np.all(inside | (np.abs(pts[:, 2]) < 1e-6))
-    capped = obstacle_points(scan, PerceptionConfig(max_obstacle_points=50))
+    capped = obstacle_points(classify(scan), PerceptionConfig(max_obstacle_points=50))
     assert len(capped) == 50
-    assert len(obstacle_points(raycast((0.0, 0.0, 5.0), ground=False))) == 0
+    assert len(obstacle_points(classify(raycast((0.0, 0.0, 5.0), ground=False)))) == 0
 
 
 @settings(max_examples=30, deadline=None)

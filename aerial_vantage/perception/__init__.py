@@ -1,15 +1,17 @@
 """Perception: RangeScan -> LocalScene (range discontinuities -> occlusion planes, range
 surface, obstacle points, target estimate, planar slice). Never imports MuJoCo.
 
-The front door is :class:`Perception`; :func:`describe_scene` summarises its output.
+The front door is :class:`Perception` (:mod:`~aerial_vantage.perception.pipeline` lists its
+stages in order); :func:`describe_scene` summarises its output.
 """
 
 from aerial_vantage.perception.config import PerceptionConfig
 from aerial_vantage.perception.describe import describe_scene
 from aerial_vantage.perception.discontinuities import Discontinuities, find_discontinuities
 from aerial_vantage.perception.pipeline import Perception, check_scan
-from aerial_vantage.perception.planar import planar_scene_from_scan
+from aerial_vantage.perception.planar import planar_scene
 from aerial_vantage.perception.planes import occlusion_planes
+from aerial_vantage.perception.rays import Rays, classify
 from aerial_vantage.perception.scene import (
     GapEdges,
     LocalScene,
@@ -31,15 +33,17 @@ __all__ = [
     "PerceptionConfig",
     "PlanarScene",
     "RangeSurface",
+    "Rays",
     "TargetEstimate",
     "TargetTracker",
     "TrackerState",
     "check_scan",
+    "classify",
     "describe_scene",
     "find_discontinuities",
     "obstacle_points",
     "occlusion_planes",
-    "planar_scene_from_scan",
+    "planar_scene",
     "quadratic_velocity",
     "range_surface",
     "voxel_downsample",

@@ -1,10 +1,21 @@
 """The perception front door: RangeScan -> LocalScene (thesis 3.8, 5.1.2, 5.5.2).
 
-One call per control step, in the order of the data flow: validate the scan; find its range
-discontinuities (:mod:`discontinuities`); chain them into obstacle edges B_e and occlusion
-planes G (:mod:`planes`); the range surface and the obstacle points (:mod:`surface`); the
-target estimate (:mod:`target`, the only state); on request the planar slice
-(:mod:`planar`). Perception never imports MuJoCo and never sees ground truth.
+One call per control step, one pass in the order of the data flow, each stage handing its
+typed result to the next and never going back to the scan:
+
+1. validate the scan (:func:`check_scan`) and classify its rays once
+   (:mod:`~aerial_vantage.perception.rays`: hit, no return, unknown) -> :class:`Rays`;
+2. its range discontinuities (:mod:`~aerial_vantage.perception.discontinuities`, over the
+   neighbours of :mod:`~aerial_vantage.perception.neighbours`) -> ``Discontinuities``;
+3. chains of near rays (:mod:`~aerial_vantage.perception.chains`), split into straight
+   obstacle edges B_e (:mod:`~aerial_vantage.perception.edges`), each the edge of an
+   occlusion plane G (:mod:`~aerial_vantage.perception.planes`) -> ``OcclusionPlanes``;
+4. from the same :class:`Rays`: the range surface and the obstacle points
+   (:mod:`~aerial_vantage.perception.surface`) and, on request, the planar slice
+   (:mod:`~aerial_vantage.perception.planar`);
+5. the target estimate (:mod:`~aerial_vantage.perception.target`, the only state).
+
+Perception never imports MuJoCo and never sees ground truth.
 """
 
 from __future__ import annotations
@@ -12,10 +23,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from aerial_vantage.numerics import TOL
 from aerial_vantage.perception.config import DEFAULT_CONFIG, PerceptionConfig
-from aerial_vantage.perception.discontinuities import find_discontinuities, ray_states
-from aerial_vantage.perception.planar import planar_scene_from_scan
+from aerial_vantage.perception.discontinuities import find_discontinuities
+from aerial_vantage.perception.planar import planar_scene
 from aerial_vantage.perception.planes import occlusion_planes
+from aerial_vantage.perception.rays import Rays, classify
 from aerial_vantage.perception.scene import (
     LocalScene,
     OcclusionPlanes,
@@ -58,7 +71,7 @@ def check_scan(scan: RangeScan) -> RangeScan:
         raise ValueError("RangeScan.azimuths must increase (columns counter-clockwise)")
     if not np.isfinite(scan.max_range):
         raise ValueError(f"RangeScan.max_range must be finite, got {scan.max_range}")
-    if not (0.0 < scan.fov <= 2.0 * np.pi + 1e-9):
+    if not (0.0 < scan.fov <= 2.0 * np.pi + TOL.full_circle):
         raise ValueError(f"RangeScan.fov must be in (0, 2*pi], got {scan.fov}")
     if not np.isfinite(scan.heading):
         raise ValueError(f"RangeScan.heading must be finite, got {scan.heading}")
@@ -125,33 +138,17 @@ class Perception:
             )
         h, w = scan.shape
         origin = np.asarray(scan.origin, dtype=np.float64) if w else position
-        config = self.config
-
-        def volumetric() -> tuple[OcclusionPlanes, RangeSurface, NDArray[np.float64]]:
-            states = ray_states(scan)
-            if h * w:
-                disc = find_discontinuities(scan, config, states)
-                planes = occlusion_planes(
-                    disc, origin, float(scan.max_range), pixel_angle(scan), config
-                )
-            else:
-                planes = OcclusionPlanes.empty(origin)
-            return (
-                planes,
-                range_surface(scan, config, states[1]),
-                obstacle_points(scan, config, states[0]),
-            )
-
+        rays = classify(scan)
         target = self.target.update(scan, tracker.time)
         if planar:
             return LocalScene.deferred(
                 tracker,
                 target,
-                volumetric,
-                planar=planar_scene_from_scan(scan, config),
+                lambda: self.volumetric(rays, origin),
+                planar=planar_scene(rays, self.config),
                 max_range=float(scan.max_range),
             )
-        planes, surface, points = volumetric()
+        planes, surface, points = self.volumetric(rays, origin)
         return LocalScene(
             tracker=tracker,
             planes=planes,
@@ -160,3 +157,21 @@ class Perception:
             target=target,
             max_range=float(scan.max_range),
         )
+
+    def volumetric(
+        self, rays: Rays, origin: NDArray[np.float64]
+    ) -> tuple[OcclusionPlanes, RangeSurface, NDArray[np.float64]]:
+        """The occlusion planes through ``origin`` (3,), the range surface and the obstacle
+        points of the classified scan ``rays`` (stages 2-4 of the module)."""
+        scan, config = rays.scan, self.config
+        if rays.ranges.size:
+            planes = occlusion_planes(
+                find_discontinuities(rays, config),
+                origin,
+                float(scan.max_range),
+                pixel_angle(scan),
+                config,
+            )
+        else:
+            planes = OcclusionPlanes.empty(origin)
+        return planes, range_surface(rays, config), obstacle_points(rays, config)

@@ -35,15 +35,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from aerial_vantage.numerics import TOL
 from aerial_vantage.perception.config import DEFAULT_CONFIG, PerceptionConfig
-from aerial_vantage.perception.discontinuities import (
-    FAR_CW,
-    find_discontinuities,
-    ray_states,
-    wraps_around,
-)
+from aerial_vantage.perception.discontinuities import find_discontinuities
+from aerial_vantage.perception.neighbours import FAR_CW
+from aerial_vantage.perception.rays import Rays
 from aerial_vantage.perception.scene import GAP_FOV, GAP_OCCLUSION, GAP_RANGE, GapEdges, PlanarScene
-from aerial_vantage.sensing.scan import RangeScan
 
 
 def ring_row(elevations: NDArray[np.float64]) -> int:
@@ -54,25 +51,6 @@ def ring_row(elevations: NDArray[np.float64]) -> int:
             f"ring_row: elevations must be a non-empty (h,) array, got shape {el.shape}"
         )
     return int(np.argmin(np.abs(el)))
-
-
-def ring_scan(scan: RangeScan, row: int) -> RangeScan:
-    """The one-row scan of elevation row ``row``."""
-    sl = slice(row, row + 1)
-    return RangeScan(
-        origins=scan.origins,
-        directions=scan.directions[sl],
-        ranges=scan.ranges[sl],
-        geom_ids=scan.geom_ids[sl],
-        target_mask=scan.target_mask[sl],
-        azimuths=scan.azimuths,
-        elevations=scan.elevations[sl],
-        times=scan.times,
-        heading=scan.heading,
-        min_range=scan.min_range,
-        max_range=scan.max_range,
-        fov=scan.fov,
-    )
 
 
 def _runs(flag: NDArray[np.bool_], circular: bool) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -95,15 +73,13 @@ def _runs(flag: NDArray[np.bool_], circular: bool) -> tuple[NDArray[np.intp], ND
     return first, last
 
 
-def planar_scene_from_scan(
-    scan: RangeScan, config: PerceptionConfig = DEFAULT_CONFIG
-) -> PlanarScene:
-    """The planar slice of ``scan`` (section 3.8; conventions in the module docstring).
+def planar_scene(rays: Rays, config: PerceptionConfig = DEFAULT_CONFIG) -> PlanarScene:
+    """The planar slice of a scan (section 3.8; conventions in the module docstring).
 
     Parameters
     ----------
-    scan : RangeScan
-        A validated scan.
+    rays : Rays
+        The classified scan.
     config : PerceptionConfig
         Thresholds of the ring's range discontinuities (as in 3-D).
 
@@ -112,9 +88,10 @@ def planar_scene_from_scan(
     PlanarScene
         Empty polygon and gaps for an empty scan.
     """
+    scan = rays.scan
     h, w = scan.shape
     D = float(scan.max_range)
-    limited = scan.fov < 2.0 * np.pi - 1e-9
+    limited = scan.fov < 2.0 * np.pi - TOL.full_circle
     if h == 0 or w == 0:
         origin = np.asarray(scan.origins[-1][:2] if w else np.zeros(2), dtype=np.float64)
         z2 = np.zeros((0, 2))
@@ -131,12 +108,13 @@ def planar_scene_from_scan(
             D,
             float(scan.fov),
         )
-    ring = ring_scan(scan, ring_row(scan.elevations))
+    ring_rays = rays.row(ring_row(scan.elevations))
+    ring = ring_rays.scan
     x = np.asarray(ring.origin[:2], dtype=np.float64)
     d2 = ring.directions[0, :, :2]
     phi = np.unwrap(np.arctan2(d2[:, 1], d2[:, 0]))
     r = ring.ranges[0]
-    hit, no_return, _ = (s[0] for s in ray_states(ring))
+    hit, no_return = ring_rays.hit[0], ring_rays.no_return[0]
     known = np.flatnonzero(hit | no_return)
     angles = phi[known]
     ranges = np.where(hit[known], r[known], D)
@@ -151,7 +129,7 @@ def planar_scene_from_scan(
     ray_vertex = polygon[1:] if limited and n_ray else polygon
 
     # Occlusion gaps: the ring's range discontinuities.
-    disc = find_discontinuities(ring, config)
+    disc = find_discontinuities(ring_rays, config)
     jn = disc.near[:, 1]
     un = np.stack([np.cos(phi[jn]), np.sin(phi[jn])], axis=1)
     occ_start = x + disc.near_range[:, None] * un
@@ -160,7 +138,7 @@ def planar_scene_from_scan(
     occ_key = phi[jn]
 
     # Range gaps: maximal runs of no-return vertices.
-    first, last = _runs(no_return[known], circular=wraps_around(ring))
+    first, last = _runs(no_return[known], circular=ring_rays.wraps)
     rng_start = x + D * ray_u[first]
     rng_end = x + D * ray_u[last]
     rng_key = phi[known][first]

@@ -15,10 +15,10 @@ import functools
 import numpy as np
 from numpy.typing import NDArray
 
+from aerial_vantage.numerics import TOL
 from aerial_vantage.perception.config import DEFAULT_CONFIG, PerceptionConfig
-from aerial_vantage.perception.discontinuities import ray_states
+from aerial_vantage.perception.rays import Rays
 from aerial_vantage.perception.scene import RangeSurface
-from aerial_vantage.sensing.scan import RangeScan
 
 
 def wrap_angle(a: NDArray[np.float64] | float) -> NDArray[np.float64]:
@@ -35,27 +35,21 @@ def fov_bounds(heading: float, fov: float) -> NDArray[np.float64]:
         [right, left] wrapped to [-pi, pi); NaN for an omnidirectional sensor
         (``fov >= 2 pi``).
     """
-    if fov >= 2.0 * np.pi - 1e-9:
+    if fov >= 2.0 * np.pi - TOL.full_circle:
         return np.full(2, np.nan)
     return wrap_angle(np.array([heading - fov / 2.0, heading + fov / 2.0]))
 
 
-def range_surface(
-    scan: RangeScan,
-    config: PerceptionConfig = DEFAULT_CONFIG,
-    no_return: NDArray[np.bool_] | None = None,
-) -> RangeSurface:
+def range_surface(rays: Rays, config: PerceptionConfig = DEFAULT_CONFIG) -> RangeSurface:
     """The no-return part of the scan (section 5.3.2) and its FoV limits.
 
     Parameters
     ----------
-    scan : RangeScan
-        A validated scan.
+    rays : Rays
+        The classified scan.
     config : PerceptionConfig
         ``direction_stride``: the directions kept are those of every ``stride``-th row and
         column.
-    no_return : (h, w) bool, optional
-        The scan's no-return rays, if already known (:func:`ray_states`).
 
     Returns
     -------
@@ -63,8 +57,7 @@ def range_surface(
         ``coverage`` is the fraction of all rays with no return (0.0 for an empty scan);
         dropouts and target rays are not no-return.
     """
-    if no_return is None:
-        _, no_return, _ = ray_states(scan)
+    scan, no_return = rays.scan, rays.no_return
     k = config.direction_stride
     h, w = no_return.shape
     # The kept cells of the strided grid in row-major order, their rows taken from the flat
@@ -164,11 +157,7 @@ def _stride_grid(h: int, w: int, k: int) -> tuple[NDArray[np.intp], NDArray[np.i
     return ray, column
 
 
-def obstacle_points(
-    scan: RangeScan,
-    config: PerceptionConfig = DEFAULT_CONFIG,
-    hit: NDArray[np.bool_] | None = None,
-) -> NDArray[np.float64]:
+def obstacle_points(rays: Rays, config: PerceptionConfig = DEFAULT_CONFIG) -> NDArray[np.float64]:
     """Downsampled obstacle returns for clearance constraints (section 3.6.2).
 
     Every ``obstacle_stride``-th row and column of non-target hits, one per voxel of
@@ -176,20 +165,17 @@ def obstacle_points(
 
     Parameters
     ----------
-    scan : RangeScan
-        A validated scan.
+    rays : Rays
+        The classified scan.
     config : PerceptionConfig
         ``obstacle_stride``, ``voxel_size``, ``max_obstacle_points``.
-    hit : (h, w) bool, optional
-        The scan's non-target hits, if already known (:func:`ray_states`).
 
     Returns
     -------
     (m, 3) float64
         World points (m).
     """
-    if hit is None:
-        hit, _, _ = ray_states(scan)
+    scan, hit = rays.scan, rays.hit
     k = config.obstacle_stride
     h, w = hit.shape
     # The kept cells of the strided grid in row-major order (a flat nonzero on a contiguous
@@ -199,7 +185,7 @@ def obstacle_points(
         return np.zeros((0, 3))
     ray, column = _stride_grid(h, w, k)
     flat = ray.take(cells)
-    r = np.asarray(scan.ranges, dtype=np.float64).ravel().take(flat)
+    r = rays.ranges.ravel().take(flat)
     # np.take: several times faster than fancy indexing for rows of an (n, 3) array.
     d = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3).take(flat, axis=0)
     # r repeated per component: a product with r[:, None] runs NumPy's inner loop once per
