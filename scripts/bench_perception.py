@@ -30,7 +30,7 @@ from aerial_vantage.perception.pipeline import check_scan, pixel_angle  # noqa: 
 from aerial_vantage.perception.planes import occlusion_planes  # noqa: E402
 from aerial_vantage.perception.rays import classify  # noqa: E402
 from aerial_vantage.perception.surface import obstacle_points, range_surface  # noqa: E402
-from aerial_vantage.sensing.laser import sensor_directions  # noqa: E402
+from aerial_vantage.sensing.sweep import sensor_directions  # noqa: E402
 
 
 def city(seed: int = 0, blocks: int = 6, block: float = 20.0, street: float = 10.0) -> list:

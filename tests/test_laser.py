@@ -16,7 +16,7 @@ from aerial_vantage.config import (
     TrackerConfig,
     WorldConfig,
 )
-from aerial_vantage.sensing.laser import ray_grid
+from aerial_vantage.sensing.sweep import ray_grid
 from aerial_vantage.sim import Simulation
 
 
@@ -334,7 +334,7 @@ _SPHERE_AND_SECTOR = given(
 @_SPHERE_AND_SECTOR
 def test_sector_bound_never_misses_a_ray_that_meets_the_sphere(x, y, z, radius, lo, width):
     """Sampled rays of the sector that pass through the sphere imply the bound says True."""
-    from aerial_vantage.sensing.laser import sector_may_meet
+    from aerial_vantage.sensing.sweep import sector_may_meet
 
     centre = np.array([x, y, z])
     elevations = (-0.5, 0.3)
@@ -348,7 +348,7 @@ def test_sector_bound_never_misses_a_ray_that_meets_the_sphere(x, y, z, radius, 
 def test_sector_band_holds_every_ray_that_meets_the_sphere(x, y, z, radius, lo, width):
     """Sampled rays of the sector that pass through the sphere lie within the elevations
     the band gives (and there is a band)."""
-    from aerial_vantage.sensing.laser import sector_band
+    from aerial_vantage.sensing.sweep import sector_band
 
     centre = np.array([x, y, z])
     elevations = (-0.5, 0.3)

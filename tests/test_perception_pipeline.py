@@ -164,7 +164,7 @@ def test_describe_scene_is_json_ready(raycast, make_wall):
 def test_directions_are_checked_whatever_array_holds_them(raycast):
     """No array is trusted for being read-only or having passed before: a bad direction
     array fails the scan check behind a good one, frozen or not."""
-    from aerial_vantage.sensing.laser import sensor_directions
+    from aerial_vantage.sensing.sweep import sensor_directions
 
     scan = raycast((0.0, 0.0, 2.0))
     frozen = sensor_directions(scan.azimuths, scan.elevations, scan.heading)

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 
 from aerial_vantage.config import LaserConfig, bundled_worlds, load_world
 from aerial_vantage.experiment.bench import scaling_world
-from aerial_vantage.sensing.laser import GroundPlane, Laser
+from aerial_vantage.sensing.casters import GroundPlane
+from aerial_vantage.sensing.laser import Laser
 from aerial_vantage.sensing.prism_caster import (
     TREE_MIN_BOXES,
     PrismBoxes,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from aerial_vantage.sensing.laser import RayCaster, merge_nearer
+from aerial_vantage.sensing.casters import RayCaster, merge_nearer
 
 RANGE_SLACK = 1.0
 """Static hits are searched up to the laser's range plus this (m): 50 sigma of the largest

@@ -2,9 +2,10 @@
 tracker helicopter).
 
 The laser owns the ray pattern, the sweep schedule and the noise model; the geometry
-queries go to an injected :class:`RayCaster` (MuJoCo's ``mj_multiRay`` in
-:mod:`aerial_vantage.sim.raycast`, or any other backend), so this module never touches
-MuJoCo state.
+queries go to an injected :class:`~aerial_vantage.sensing.casters.RayCaster` (MuJoCo's
+``mj_multiRay`` in :mod:`aerial_vantage.sim.raycast`, or any other backend), so this module
+never touches MuJoCo state. The ray grid and its directions are :mod:`sweep`'s, the backend
+protocols :mod:`casters`', the analytic ground plane :mod:`ground`'s.
 
 Sweeping: the image's columns are split into ``n_groups`` contiguous groups; group ``k`` is
 cast from the pose the tracker has at the ``k``-th physics sub-step of the sweep period, so
@@ -21,368 +22,15 @@ from __future__ import annotations
 import bisect
 import math
 from time import perf_counter
-from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from aerial_vantage.config import LaserConfig
+from aerial_vantage.sensing.casters import GroundPlane, RayCaster, SweepGrid, merge_moving
+from aerial_vantage.sensing.ground import GroundCast
 from aerial_vantage.sensing.scan import RangeScan
-
-
-class RayCaster(Protocol):
-    """A ray-casting backend."""
-
-    def cast(
-        self, origin: NDArray[np.float64], directions: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
-        """Cast unit ``directions`` (n, 3) from ``origin`` (3,).
-
-        Returns
-        -------
-        dist : (n,) float64
-            Distance (m) to the first hit, ``inf`` for a miss.
-        geom : (n,) int32
-            Id of the hit geom, -1 for a miss.
-        """
-
-
-_MIN_DOWN = 1e-15
-"""A ray meets a :class:`GroundPlane` only if its z is at most minus this (MuJoCo's
-mjMINVAL, as in its ray-plane test)."""
-
-
-class GroundPlane(NamedTuple):
-    """A horizontal plane facing up, z = ``z``, within ``half_x`` and ``half_y`` of
-    (``x``, ``y``) (a half extent <= 0: unbounded): the ground, as a caster that leaves it
-    to the laser describes it; ``geom`` is its geom id, below every other one cast."""
-
-    x: float
-    y: float
-    z: float
-    half_x: float
-    half_y: float
-    geom: int
-
-
-class IntoCaster(RayCaster, Protocol):
-    """A backend that can also write a cast into buffers it is given (optional): the laser
-    then casts each group straight into its own arrays.
-
-    The laser casts the moving bodies only for the column groups that can see them (if the
-    caster bounds them, with ``moving_spheres`` as a :class:`BoundedCaster`). If the
-    caster's ``static_fixed`` is true (the rest does not move), it casts them at each
-    sub-step and the static city for every group at the end of the sweep, from each
-    group's own origin: one burst of casts on warm caches. The ground it intersects
-    analytically once per sweep, if the caster has a ``ground`` :class:`GroundPlane` (None
-    otherwise)."""
-
-    ground: GroundPlane | None
-
-    def cast_into(
-        self,
-        origin: NDArray[np.float64],
-        directions: NDArray[np.float64],
-        dist: NDArray[np.float64],
-        geom: NDArray[np.int32],
-        *,
-        static: bool = True,
-        moving: bool = True,
-        ground: bool = True,
-    ) -> None:
-        """Like :meth:`RayCaster.cast`, into the contiguous ``dist`` (n,) float64 and ``geom``
-        (n,) int32, except that a miss's distance is negative (``geom`` -1 marks it too; a
-        hit's distance is never NaN); ``origin`` (3,) and ``directions`` (n, 3) are
-        contiguous float64. ``static=False`` leaves the static city out (the ground too),
-        ``moving=False`` the moving bodies, ``ground=False`` the ground plane."""
-
-
-class SectorCaster(IntoCaster, Protocol):
-    """An :class:`IntoCaster` whose ``static_fixed`` city can also be cast for all the
-    column groups of a sweep at once, given each group's azimuth sector (optional): the
-    laser then calls it at the end of the sweep instead of ``cast_into`` per group, so
-    that the backend can leave out of each group what lies outside its sector."""
-
-    def cast_static_sectors(
-        self,
-        origins: NDArray[np.float64],
-        directions: list[NDArray[np.float64]],
-        dist: list[NDArray[np.float64]],
-        geom: list[NDArray[np.int32]],
-        azimuths: NDArray[np.float64],
-        half_width: float,
-        *,
-        ground: bool = True,
-    ) -> None:
-        """``cast_into(origins[k], directions[k], dist[k], geom[k], moving=False,
-        ground=ground)`` for each group k, whose rays all have a world azimuth within
-        ``half_width`` (rad) of ``azimuths[k]``."""
-
-
-class SweepGrid(NamedTuple):
-    """The ray grid of one sweep, for a :class:`GridCaster`: the ray of row i and column j
-    has the direction (row_cos[i] col_cos[j], row_cos[i] col_sin[j], row_sin[i]) and is cast
-    from the origin of the column's group."""
-
-    row_cos: NDArray[np.float64]
-    """(h,) cos of each row's elevation, rows by increasing elevation."""
-    row_sin: NDArray[np.float64]
-    """(h,) sin of each row's elevation."""
-    row_slope: NDArray[np.float64]
-    """(h,) row_sin / row_cos (increasing)."""
-    row_tables: NDArray[np.float64]
-    """(2 h,) 1 / row_sin (inf at elevation 0), then 1 / row_cos."""
-    col_cos: NDArray[np.float64]
-    """(w,) cos of each column's world azimuth, this sweep."""
-    col_sin: NDArray[np.float64]
-    """(w,) sin of each column's world azimuth."""
-    col_group: NDArray[np.intp]
-    """(w,) the group of each column."""
-    col_key: NDArray[np.float64]
-    """(w,) 8 k + the column's azimuth relative to its group's middle, for group k (rad):
-    increasing."""
-    group_mid: NDArray[np.float64]
-    """(groups,) world azimuth of each group's middle, this sweep (rad)."""
-    half_width: float
-    """Largest angle (rad) between a column's azimuth and its group's middle."""
-    starts: NDArray[np.intp]
-    """(groups,) first column of each group."""
-    widths: NDArray[np.intp]
-    """(groups,) columns of each group."""
-
-
-class GridCaster(IntoCaster, Protocol):
-    """An :class:`IntoCaster` whose ``static_fixed`` city can also be cast for a whole
-    sweep's ray grid at once (optional): the laser then calls it at the end of the sweep,
-    in place of :class:`SectorCaster` or per-group casts."""
-
-    def cast_static_grid(
-        self,
-        origins: NDArray[np.float64],
-        grid: SweepGrid,
-        dist: NDArray[np.float64],
-        geom: NDArray[np.int32],
-        *,
-        ground: bool = True,
-    ) -> bool:
-        """``cast_into(origins[k], directions of group k, ..., moving=False, ground=ground)``
-        for every group k of ``grid``, into the flat (h*w,) images ``dist`` and ``geom``
-        (row by row: ray (i, j) at i * w + j); a miss has geom -1 and a negative or
-        infinite distance. Returns False, having cast nothing, to decline a sweep (the
-        laser then casts it group by group)."""
-
-
-class SplitCaster(RayCaster, Protocol):
-    """A backend whose static part does not move: the laser casts the moving bodies at each
-    sub-step and the whole static image once, at the end of the sweep, from each column's
-    own origin (same result as casting everything per group; one call instead of many)."""
-
-    def cast_static(
-        self, origins: NDArray[np.float64], directions: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
-        """Like :meth:`cast`, against the static geometry, with origins (3,) or (n, 3)."""
-
-    def cast_dynamic(
-        self, origin: NDArray[np.float64], directions: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
-        """Like :meth:`cast`, against the moving bodies only."""
-
-
-class BoundedCaster(Protocol):
-    """A split or into backend that can also bound its moving bodies, so that the laser
-    leaves them out of the sub-step casts of column groups none of them can be seen in
-    (optional)."""
-
-    def moving_spheres(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Centres (k, 3) (m, world frame) and radii (k,) of spheres that contain everything
-        :meth:`SplitCaster.cast_dynamic` can hit (or, for an :class:`IntoCaster`, every
-        moving body), now."""
-
-
-def sector_may_meet(
-    centre: NDArray[np.float64] | tuple[float, float, float],
-    radius: float,
-    azimuth_range: tuple[float, float],
-    elevation_range: tuple[float, float],
-) -> bool:
-    """Whether a ray from the origin with a world azimuth in ``azimuth_range`` (rad, lo <= hi,
-    any turn) and an elevation in ``elevation_range`` (rad) can meet the sphere of
-    ``radius`` about ``centre`` (relative to the origin). Conservative: True whenever the
-    sphere's cone of directions overlaps the sector (and when the origin is inside)."""
-    return sector_band(centre, radius, azimuth_range, elevation_range) is not None
-
-
-def sector_band(
-    centre: NDArray[np.float64] | tuple[float, float, float],
-    radius: float,
-    azimuth_range: tuple[float, float],
-    elevation_range: tuple[float, float],
-) -> tuple[float, float] | None:
-    """The elevations (lo, hi) (rad) within which a ray of the sector of
-    :func:`sector_may_meet` can meet the sphere, or None if none can: a ray meets it only
-    within the cone's half-angle of the centre's direction, and two directions are at least
-    their difference in elevation apart. Conservative, as :func:`sector_may_meet`; the
-    whole ``elevation_range`` when the origin is inside the sphere."""
-    cx, cy, cz = float(centre[0]), float(centre[1]), float(centre[2])
-    horizontal = math.hypot(cx, cy)
-    dist = math.hypot(horizontal, cz)
-    if dist <= radius * (1.0 + 1e-9) + 1e-12:
-        return elevation_range
-    rho = math.asin(radius / dist) + 1e-9  # the cone's half-angle
-    elev = math.atan2(cz, horizontal)
-    e_lo, e_hi = elevation_range
-    if elev - rho > e_hi or elev + rho < e_lo:
-        return None
-    band = (max(elev - rho, e_lo), min(elev + rho, e_hi))
-    if abs(elev) + rho >= 0.5 * math.pi:
-        return band  # the cone holds a pole: every azimuth
-    spread = math.asin(min(1.0, math.sin(rho) / math.cos(elev)))
-    lo, hi = azimuth_range
-    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    off = (math.atan2(cy, cx) - mid + math.pi) % (2.0 * math.pi) - math.pi
-    return band if abs(off) <= half + spread else None
-
-
-def merge_nearer(
-    dist: NDArray[np.float64],
-    geom: NDArray[np.int32],
-    other_dist: NDArray[np.float64],
-    other_geom: NDArray[np.int32],
-) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
-    """Per ray, the nearer of two casts (in place in ``dist``, ``geom``, which are returned)."""
-    nearer = other_dist < dist
-    dist[nearer] = other_dist[nearer]
-    geom[nearer] = other_geom[nearer]
-    return dist, geom
-
-
-def ray_grid(config: LaserConfig) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Azimuths (w,) and elevations (h,) in rad of the laser's image.
-
-    A 360° sensor has columns at 0, res, ..., 360° - res; a limited FoV has columns from
-    -fov/2 to +fov/2 inclusive. Rows run from ``elevation_min_deg`` to ``elevation_max_deg``
-    inclusive.
-    """
-    res = config.azimuth_resolution_deg
-    if config.fov_deg >= 360.0:
-        w = max(1, int(round(360.0 / res)))
-        az = np.arange(w) * res
-    else:
-        w = int(math.floor(config.fov_deg / res + 1e-9)) + 1
-        az = -config.fov_deg / 2 + np.arange(w) * res
-    span = config.elevation_max_deg - config.elevation_min_deg
-    h = int(math.floor(span / config.elevation_resolution_deg + 1e-9)) + 1
-    el = config.elevation_min_deg + np.arange(h) * config.elevation_resolution_deg
-    return np.radians(az), np.radians(el)
-
-
-def sensor_directions(
-    azimuths: NDArray[np.float64], elevations: NDArray[np.float64], heading: float = 0.0
-) -> NDArray[np.float64]:
-    """(h, w, 3) float64 unit directions in the world frame for a sensor with ``heading``
-    (frozen)."""
-    return _DirectionGrid(azimuths, elevations)(heading)
-
-
-class _DirectionGrid:
-    """The directions of one ray grid for any heading: (cos e, cos e, sin e) of the row
-    times (cos a, sin a, 1) of the column and heading, one contiguous multiply (each
-    component is a single product)."""
-
-    def __init__(self, azimuths: NDArray[np.float64], elevations: NDArray[np.float64]) -> None:
-        self.azimuths = np.asarray(azimuths, dtype=np.float64)
-        e = np.asarray(elevations, dtype=np.float64)
-        h, w = e.size, self.azimuths.size
-        self.row_cos, self.row_sin = np.cos(e), np.sin(e)
-        """Per row, the factor of the horizontal components and the z component (exact)."""
-        rows = np.empty((h, w, 3))
-        rows[..., 0] = rows[..., 1] = self.row_cos[:, None]
-        rows[..., 2] = self.row_sin[:, None]
-        self._rows = rows.reshape(h, 3 * w)
-        self._cols = np.ones((w, 3))
-        self.column_cos, self.column_sin = self._cols[:, 0], self._cols[:, 1]
-        """cos and sin of each column's world azimuth at the last heading asked for."""
-
-    def __call__(self, heading: float) -> NDArray[np.float64]:
-        """(h, w, 3) float64 directions for ``heading`` (rad), frozen: shared by every scan
-        of this heading."""
-        a = self.azimuths + heading
-        np.cos(a, out=self._cols[:, 0])
-        np.sin(a, out=self._cols[:, 1])
-        self.column_cos, self.column_sin = self._cols[:, 0], self._cols[:, 1]
-        h = self._rows.shape[0]
-        out = np.empty((h, self.azimuths.size, 3))
-        np.multiply(self._rows, self._cols.reshape(1, -1), out=out.reshape(h, -1))
-        out.flags.writeable = False
-        return out
-
-
-class _GroupLayout:
-    """Where each column group's rays sit in the laser's group-major buffers.
-
-    Group ``k`` (columns ``c0:c1``) holds its ``h * (c1 - c0)`` rays row by row, at ray
-    offset ``h * c0``: the order in which the image's block ``[:, c0:c1]`` flattens. Moving
-    between the image and a buffer copies each (row, group) run of columns as one opaque
-    record, one call per run of equally wide groups (``np.array_split`` makes at most two).
-    """
-
-    def __init__(self, h: int, groups: list[NDArray[np.int64]]) -> None:
-        self.h = h
-        self.w = int(groups[-1][-1]) + 1
-        self.columns = [(int(c[0]), int(c[-1]) + 1) for c in groups]
-        self.rays = [(h * c0, h * c1) for c0, c1 in self.columns]
-        self.widths = np.array([c1 - c0 for c0, c1 in self.columns])
-        self.runs: list[tuple[int, int, int, int]] = []  # (c0, c1, groups, width)
-        for c0, c1 in self.columns:
-            last = self.runs[-1] if self.runs else None
-            if last is not None and last[3] == c1 - c0:
-                self.runs[-1] = (last[0], c1, last[2] + 1, last[3])
-            else:
-                self.runs.append((c0, c1, 1, c1 - c0))
-
-    def records(self, buffer: NDArray) -> list[tuple[int, int, np.dtype, NDArray]]:
-        """Per run of ``buffer`` (h*w, ...) (group-major, kept by the caller): its span of
-        an image row's values, the record dtype and the buffer's part as (h, groups)
-        records, for :meth:`to_image` and :meth:`to_groups`."""
-        h = self.h
-        m = buffer.size // (h * self.w)  # values per ray: 1, or 3 for a direction
-        flat = buffer.reshape(-1)
-        out = []
-        for c0, c1, n, width in self.runs:
-            record = np.dtype((np.void, width * m * buffer.itemsize))
-            grouped = flat[h * c0 * m : h * c1 * m].reshape(n, h, width * m).view(record)
-            out.append((c0 * m, c1 * m, record, grouped.reshape(n, h).T))
-        return out
-
-    def to_image(self, records: list, image: NDArray) -> None:
-        """Copy a buffer (its :meth:`records`) into ``image`` (h, w, ...), C-contiguous."""
-        rows = image.reshape(self.h, -1)
-        for lo, hi, record, grouped in records:
-            np.copyto(rows[:, lo:hi].view(record), grouped)
-
-    def to_groups(self, image: NDArray, records: list) -> None:
-        """Copy ``image`` (h, w, ...), C-contiguous, into a buffer (its :meth:`records`)."""
-        rows = image.reshape(self.h, -1)
-        for lo, hi, record, grouped in records:
-            np.copyto(grouped, rows[:, lo:hi].view(record))
-
-
-def _merge_moving(
-    d: NDArray[np.float64],
-    g: NDArray[np.int32],
-    d_m: NDArray[np.float64],
-    g_m: NDArray[np.int32],
-) -> None:
-    """Merge the moving bodies' hits ``d_m``, ``g_m`` (a miss's distance negative) into the
-    static city's ``d``, ``g`` (a miss's distance negative or inf), in place, per ray as
-    ``mj_multiRay`` decides: a hit replaces a farther one or a miss, and of two hits at the
-    same distance the lower geom id stays."""
-    use = d_m < d
-    use |= d < 0  # a miss
-    use |= (d_m == d) & (g_m < g)
-    use &= d_m >= 0  # the moving bodies' hits only
-    np.copyto(d, d_m, where=use)
-    np.copyto(g, g_m, where=use)
+from aerial_vantage.sensing.sweep import DirectionGrid, GroupLayout, ray_grid, sector_band
 
 
 class Laser:
@@ -420,7 +68,7 @@ class Laser:
         self._shape = (h, w)
         self.n_groups = max(1, min(int(n_groups), w)) if config.sweep else 1
         self.groups = np.array_split(np.arange(w), self.n_groups)
-        self._layout = layout = _GroupLayout(h, self.groups)
+        self._layout = layout = GroupLayout(h, self.groups)
         # The group-major buffers: directions of the current heading, and the latest hits.
         self._ray_dirs = np.empty((h * w, 3))
         self._ray_dist = np.full(h * w, np.inf)
@@ -435,7 +83,7 @@ class Laser:
         self._geom_records = layout.records(self._ray_geom)
         self._group_origins = np.zeros((self.n_groups, 3))
         self._group_times = np.zeros(self.n_groups)
-        self._directions = _DirectionGrid(self.azimuths, self.elevations)
+        self._directions = DirectionGrid(self.azimuths, self.elevations)
         self._heading = 0.0
         self._dirs = self._directions(0.0)
         layout.to_groups(self._dirs, self._dirs_records)
@@ -462,14 +110,15 @@ class Laser:
         self._spheres = getattr(caster, "moving_spheres", None)
         if not callable(self._spheres):
             self._spheres = None
-        self._ground: GroundPlane | None = getattr(caster, "ground", None) if self._into else None
-        if self._ground is not None:
-            # Every ray of a row has the same z, sin(elevation), and a horizontal part no
-            # longer than cos(elevation), whatever the heading; the rows that can meet the
-            # ground from above come first.
-            self._row_dz = self._directions.row_sin
-            self._row_cos = np.abs(self._directions.row_cos)
-            self._ground_rows = int(np.count_nonzero(self._row_dz <= -_MIN_DOWN))
+        plane: GroundPlane | None = getattr(caster, "ground", None) if self._into else None
+        self._ground = (
+            None
+            if plane is None
+            else GroundCast(
+                plane, self._directions.row_sin, self._directions.row_cos, layout.widths
+            )
+        )
+        """The caster's ground plane, intersected by the laser (None: the caster casts it)."""
         # Per group, its columns' azimuth span (sensor frame), for the moving-body bound.
         self._group_azimuths = [
             (float(self.azimuths[c[0]]), float(self.azimuths[c[-1]])) for c in self.groups
@@ -622,7 +271,10 @@ class Laser:
                 self._layout.to_image(self._dist_records, r)
                 self._layout.to_image(self._geom_records, geom)
             if self._ground is not None:
-                self._add_ground(r, geom)
+                # noise can bring a hit beyond the range back in: then every ground hit counts
+                self._ground.merge(
+                    r, geom, self._group_origins, self._dirs, cfg.max_range, cfg.noise_sigma > 0
+                )
         # Raw hits of an IntoCaster, without noise: a range ends non-finite exactly where
         # ``lost`` is set (no return, too near or dropped), as a hit's distance is a number.
         raw = self._into and cfg.noise_sigma <= 0
@@ -682,10 +334,11 @@ class Laser:
 
     def _cast_static(self) -> None:
         """Cast the static city for every group from its origin (without the ground, when
-        the caster leaves it to :meth:`_add_ground`; as azimuth sectors, when it is a
-        :class:`SectorCaster`) and merge in the moving bodies' hits of the groups cast
-        against them: per ray, as ``mj_multiRay`` decides, a hit replaces a farther one or
-        a miss, and of two hits at the same distance the lower geom id stays."""
+        the caster leaves it to :class:`~aerial_vantage.sensing.ground.GroundCast`; as
+        azimuth sectors, when it is a :class:`SectorCaster`) and merge in the moving bodies'
+        hits of the groups cast against them: per ray, as ``mj_multiRay`` decides, a hit
+        replaces a farther one or a miss, and of two hits at the same distance the lower
+        geom id stays."""
         ground = self._ground is None
         directions = self._all_group_directions()
         if self._sectors is not None:
@@ -714,7 +367,7 @@ class Laser:
         for k, i0, i1 in self._moving_groups:
             wk = self._widths[k]
             band = slice(i0 * wk, i1 * wk)
-            _merge_moving(
+            merge_moving(
                 self._group_dist[k][band],
                 self._group_geom[k][band],
                 self._moving_dist[k][band],
@@ -735,7 +388,7 @@ class Laser:
         for k, i0, i1 in self._moving_groups:
             c0, c1 = self._layout.columns[k]
             band = slice(i0 * (c1 - c0), i1 * (c1 - c0))
-            _merge_moving(
+            merge_moving(
                 r[i0:i1, c0:c1],
                 geom[i0:i1, c0:c1],
                 self._moving_dist[k][band].reshape(i1 - i0, c1 - c0),
@@ -780,77 +433,6 @@ class Laser:
                 **self._grid_fixed,
             )
         return self._grid
-
-    def _add_ground(self, r: NDArray[np.float64], geom: NDArray[np.int32]) -> None:
-        """Merge the caster's ground plane into the raw image ``r``, ``geom`` (h, w) of a
-        sweep cast without it (a miss's distance negative): the nearer hit wins, the ground
-        on a tie (its id is the lowest, as in ``mj_multiRay``); distances exactly as
-        MuJoCo's ray-plane test gives them, -(o_z - z) / d_z for d_z <= -1e-15 and a result
-        >= 0, within the extent.
-
-        A row's rays share d_z and a group's rays their origin, so the distances are a
-        (rows, groups) table; only rows whose hits may leave the plane's extent within the
-        range that matters are checked ray by ray. Without noise, a hit beyond the range
-        ends as no return whatever it is, so rows whose ground lies beyond it are skipped.
-        """
-        g, n = self._ground, self._ground_rows
-        if g is None or n == 0:
-            return
-        cfg = self.config
-        exact = cfg.noise_sigma > 0  # noise can bring a hit beyond the range back in
-        o = self._group_origins
-        # d_z <= -1e-15 on these rows
-        t = np.negative(o[:, 2] - g.z) / self._row_dz[:n, None]  # (n, groups)
-        np.copyto(t, np.inf, where=t < 0)  # the plane is behind the sensor
-        if not exact:
-            # t grows row by row towards the horizon: keep the rows that reach the ground
-            n = int(np.count_nonzero(t.min(axis=1) <= cfg.max_range))
-            if n == 0:
-                return
-            t = t[:n]
-        tg = t.repeat(self._layout.widths, axis=1)  # (n, w)
-        if (g.half_x > 0 or g.half_y > 0) and (exact or not self._within(g, cfg.max_range)):
-            # |hit - plane centre| per axis is at most |o - c| + t cos(e): inside for sure?
-            reach = t * self._row_cos[:n, None]
-            reach *= 1.0 + 1e-12
-            sure = np.ones(t.shape, dtype=bool)
-            for c, half, axis in ((g.x, g.half_x, 0), (g.y, g.half_y, 1)):
-                if half > 0:
-                    sure &= np.abs(o[:, axis] - c) + reach <= half
-            unsure = ~sure & (np.isfinite(t) if exact else t <= cfg.max_range)
-            if unsure.any():
-                self._ground_extent(tg, np.flatnonzero(unsure.any(axis=1)))
-        # The ground wins a tie (it has the lowest id) and where the cast found nothing.
-        head = r[:n]
-        use = tg <= head
-        use |= head < 0
-        np.copyto(head, tg, where=use)
-        np.copyto(geom[:n], np.int32(g.geom), where=use)
-
-    def _within(self, g: GroundPlane, reach: float) -> bool:
-        """Whether every ray of this sweep meets the plane ``g`` inside its extent when it
-        meets it within ``reach`` (m): every group's origin lies ``reach`` inside it."""
-        lo, hi = self._group_origins.min(axis=0).tolist(), self._group_origins.max(axis=0).tolist()
-        reach *= 1.0 + 1e-12
-        for c, half, axis in ((g.x, g.half_x, 0), (g.y, g.half_y, 1)):
-            if half > 0 and not (c - half <= lo[axis] - reach and hi[axis] + reach <= c + half):
-                return False
-        return True
-
-    def _ground_extent(self, tg: NDArray[np.float64], rows: NDArray[np.intp]) -> None:
-        """Set ``tg`` (ground distances of the first rows, (n, w)) to inf on ``rows`` where
-        the hit falls outside the plane's extent (MuJoCo's test, ray by ray)."""
-        g = self._ground
-        origins = self._group_origins.repeat(self._layout.widths, axis=0)  # (w, 3)
-        t = tg[rows]
-        d = self._dirs[rows]
-        out = np.zeros(t.shape, dtype=bool)
-        with np.errstate(invalid="ignore"):
-            for c, half, axis in ((g.x, g.half_x, 0), (g.y, g.half_y, 1)):
-                if half > 0:
-                    out |= np.abs((origins[:, axis] - c) + t * d[..., axis]) > half
-        t[out] = np.inf
-        tg[rows] = t
 
     def _target_mask(self, geom: NDArray[np.int32]) -> NDArray[np.bool_]:
         """(h, w) bool: where ``geom`` is one of the target's geoms. Ids below the range's

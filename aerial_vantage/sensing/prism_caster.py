@@ -1,6 +1,6 @@
 """An analytic laser backend for a city of upright boxes, cast a column of the sweep at a time.
 
-The laser's rays form a grid (:class:`~aerial_vantage.sensing.laser.SweepGrid`): the rays of
+The laser's rays form a grid (:class:`~aerial_vantage.sensing.casters.SweepGrid`): the rays of
 one column share an origin (their group's) and a world azimuth, so they all lie in one
 vertical half-plane. An upright box -- a building, any yaw -- meets that half-plane, if at
 all, in a rectangle: horizontal distances ``[s_a, s_b]`` along the column (the 2-D slab test
@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from aerial_vantage.sensing.laser import GroundPlane, IntoCaster, SweepGrid
+from aerial_vantage.sensing.casters import GroundPlane, IntoCaster, SweepGrid
 
 TREE_MIN_BOXES = 256
 """From this many boxes a sweep first gathers the boxes near its origins from an STRtree of
@@ -215,7 +215,7 @@ class PrismCaster:
         return self.inner.cast(origin, directions)
 
     def cast_into(self, origin, directions, dist, geom, *, static=True, moving=True, ground=True):
-        """``inner.cast_into`` (see :class:`~aerial_vantage.sensing.laser.IntoCaster`)."""
+        """``inner.cast_into`` (see :class:`~aerial_vantage.sensing.casters.IntoCaster`)."""
         self.inner.cast_into(
             origin, directions, dist, geom, static=static, moving=moving, ground=ground
         )
@@ -240,7 +240,7 @@ class PrismCaster:
         ground: bool = True,
     ) -> bool:
         """The static city of a whole sweep by :func:`cast_prisms` (see
-        :class:`~aerial_vantage.sensing.laser.GridCaster`); declined (False) when the ground
+        :class:`~aerial_vantage.sensing.casters.GridCaster`); declined (False) when the ground
         is asked for, an origin lies inside a box or a row looks straight up or down: the
         laser then casts the sweep through ``inner``."""
         if not ground and grid.row_cos.min() > 0.0:

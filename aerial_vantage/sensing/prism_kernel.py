@@ -53,7 +53,7 @@ def sweep(
 ):  # fmt: skip
     """:func:`~aerial_vantage.sensing.prism_caster.cast_prisms` on its boxes (centre, axes,
     half, rbound, already restricted to the near ones), the group origins and the fields of
-    its :class:`~aerial_vantage.sensing.laser.SweepGrid` (``bounded``: ``half_width`` below
+    its :class:`~aerial_vantage.sensing.casters.SweepGrid` (``bounded``: ``half_width`` below
     90 deg), writing the key image ``keys`` (h*w,) int64 -- ``dist``'s bits, its distances
     at the end -- and ``geom`` (h*w,) int32 through ``table`` (2**bits,), the geom id of each
     box position (-1 past them). False, the images undefined, if an origin lies inside a

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from aerial_vantage.numerics import TOL
+
 _ONES3 = np.ones(3)
 
 _ARRAYS = (
@@ -38,7 +40,7 @@ def _check_directions(d: NDArray[np.float64]) -> None:
     worst = max(float(sq.max()), -float(sq.min()))  # max/min propagate NaN
     if not np.isfinite(worst):
         raise ValueError("RangeScan.directions must be finite unit vectors (found NaN/inf)")
-    if worst > 2e-6:
+    if worst > TOL.unit_direction:
         raise ValueError("RangeScan.directions must be unit vectors")
 
 

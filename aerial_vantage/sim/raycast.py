@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from aerial_vantage.sensing.laser import GroundPlane
+from aerial_vantage.sensing.casters import GroundPlane
 from aerial_vantage.sensing.prism_caster import PrismBoxes
 
 # Geom types as plain ints: an array compared with MuJoCo's enum objects is compared
@@ -41,7 +41,7 @@ class MujocoRayCaster:
     - the static city (every other geom), to be cast at another moment, as it does not move;
     - the ground: when one of ``groups`` holds nothing but one horizontal plane of the
       world body, the first geom cast, :attr:`ground` describes it, for the caller to
-      intersect analytically (:class:`~aerial_vantage.sensing.laser.GroundPlane`).
+      intersect analytically (:class:`~aerial_vantage.sensing.casters.GroundPlane`).
 
     :meth:`cast_static_sectors` casts the static city for many narrow azimuth sectors at
     once, each without the geoms it cannot meet (see there).

@@ -28,8 +28,9 @@ from numpy.typing import NDArray
 
 from aerial_vantage.config import LaserConfig, WorldConfig
 from aerial_vantage.errors import UserError
+from aerial_vantage.sensing.casters import RayCaster
 from aerial_vantage.sensing.embree_caster import HybridCaster, embree_available, embree_scene
-from aerial_vantage.sensing.laser import Laser, RayCaster
+from aerial_vantage.sensing.laser import Laser
 from aerial_vantage.sensing.prism_caster import (
     PrismCaster,
     PrismCity,
