@@ -165,6 +165,10 @@ def _jump_pairs(
     rays (dropouts, target) NaN -- a NaN never passes it. ``bridges`` are the target's
     (:class:`~aerial_vantage.perception.neighbours.TargetBridges`), or None without a
     target. Call under ``np.errstate(invalid="ignore")`` (inf - inf: two no-returns).
+
+    The vectorised form of :func:`aerial_vantage.perception.reference.jump_pairs` (the same
+    pairs, tested): 0.56 ms on a 32,760-ray scan of ``urban_blocks`` against 1.5 s ray by
+    ray.
     """
     h, w = r.shape
     n_rays = h * w

@@ -8,6 +8,8 @@ sweep in ``urban_blocks`` episodes, mostly in laying out the few (ray, box) elem
 pair; compiled, 0.18 ms (0.10 ms timed alone, its data in cache). The arithmetic is the
 vectorised version's, operation for operation, so the scans (and the trajectories of the
 bundled episodes) are the same bit for bit.
+The geometry as the slab test states it, ray by ray and box by box, is
+:func:`aerial_vantage.sensing.reference.slab_distances`; a property test ties the two.
 
 Imported at the first sweep: numba and the cached machine code take about 0.3 s; the first
 compilation on a machine about 1.6 s, cached then beside this file (or in numba's user cache

@@ -1,6 +1,7 @@
 """The prism laser backend: the static city cast analytically a column at a time gives the
 scans of MuJoCo's ray casts, on every bundled world, in flight, with noise, in a generated
-city of yawed buildings, and against a brute-force 3-D slab test on random boxes."""
+city of yawed buildings, and against the reference 3-D slab test
+(aerial_vantage.sensing.reference) on random boxes."""
 
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from aerial_vantage.sensing.prism_caster import (
     PrismCaster,
     prism_city,
 )
+from aerial_vantage.sensing.reference import slab_distances
 from aerial_vantage.sim import Simulation
 
 # Off the worlds' round-number coordinates: a ray exactly through a box edge is a
@@ -152,29 +154,6 @@ def _random_boxes(rng: np.random.Generator, n: int) -> PrismBoxes:
     )
 
 
-def _brute_force(boxes: PrismBoxes, origins, dirs, cutoff):
-    """Each ray's distance (n, 1 + m) to the ground z = 0 (geom 0, column 0) and to each box
-    (geom k, column k; inf for a miss): a 3-D slab test in the box's frame, boxes culled as
-    mj_multiRay culls them."""
-    n = dirs.shape[0]
-    out = np.full((n, 1 + len(boxes)), np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        down = dirs[:, 2] < 0
-        out[down, 0] = -origins[down, 2] / dirs[down, 2]
-        for b in range(len(boxes)):
-            p = origins - boxes.centre[b]
-            ux, uy, vx, vy = boxes.axes[b]
-            frame = np.array([[ux, uy, 0.0], [vx, vy, 0.0], [0.0, 0.0, 1.0]])
-            pl, dl = p @ frame.T, dirs @ frame.T
-            t1, t2 = (-boxes.half[b] - pl) / dl, (boxes.half[b] - pl) / dl
-            t_in = np.nanmax(np.minimum(t1, t2), axis=1)
-            t_out = np.nanmin(np.maximum(t1, t2), axis=1)
-            culled = np.linalg.norm(p, axis=1) - boxes.rbound[b] > cutoff
-            hit = (t_in <= t_out) & (t_in > 0) & ~culled
-            out[hit, boxes.geom[b]] = t_in[hit]
-    return out
-
-
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), groups=st.sampled_from([1, 7, 20]))
 def test_cast_prisms_matches_a_brute_force_slab_test(seed, groups):
@@ -201,7 +180,7 @@ def test_cast_prisms_matches_a_brute_force_slab_test(seed, groups):
         return
     dirs = scan.directions.reshape(-1, 3)
     origins = np.broadcast_to(scan.origins[None], (*scan.shape, 3)).reshape(-1, 3)
-    each = _brute_force(boxes, origins, dirs, cutoff)
+    each = slab_distances(boxes, origins, dirs, cutoff)
     t = each.min(axis=1)
     t[t > config.max_range] = np.inf
     r, gid = scan.ranges.ravel(), scan.geom_ids.ravel()

@@ -1,0 +1,1 @@
+"""Tests of aerial_vantage.perception, one file per module."""

@@ -1,0 +1,1 @@
+"""Tests of aerial_vantage.sensing, one file per module."""
