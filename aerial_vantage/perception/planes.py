@@ -98,7 +98,8 @@ def occlusion_planes(
     pixel_angle: float,
     config: PerceptionConfig = DEFAULT_CONFIG,
 ) -> OcclusionPlanes:
-    """Occlusion planes G of one scan (steps 1-3: chains, edges, planes).
+    """Occlusion planes G of one scan (section 5.1.2, fig. 5.1b, from the discontinuities of
+    section 5.5.2; steps 1-3: chains, edges, planes).
 
     Parameters
     ----------
