@@ -14,17 +14,22 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from conftest import planes_from_edges  # noqa: E402
+
 from aerial_vantage.experiment.bench import moving_target_scenes  # noqa: E402
 from aerial_vantage.perception.scene import LocalScene, RangeSurface, TargetEstimate, TrackerState  # noqa: E402
 from aerial_vantage.tracking.registry import TrackerContext, make_tracker  # noqa: E402
-from aerial_vantage.tracking.vantage3d import planes_from_edges  # noqa: E402
 
 
 def random_scene(n: int, rng: np.random.Generator) -> LocalScene:

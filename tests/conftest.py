@@ -4,6 +4,10 @@ Perception: an analytic ray caster for axis-aligned boxes, an optional ground pl
 and an optional spherical target, producing :class:`RangeScan` objects on the default laser
 grid (360 azimuth columns at 1 deg, CCW from the heading; 91 elevation rows from -60 to +30
 deg), so perception can be tested on hand-made scenes without MuJoCo.
+
+Tracking: :func:`planes_from_edges`, occlusion planes made by hand from obstacle edges (a
+plain function, importable as ``from conftest import planes_from_edges``, since test modules
+build their scenes at import time).
 """
 
 from __future__ import annotations
@@ -12,8 +16,75 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import pytest
+from numpy.typing import ArrayLike
 
+from aerial_vantage.numerics import as_float, cross, dot, unit
+from aerial_vantage.perception.scene import (
+    PLANE_HORIZONTAL,
+    PLANE_OBLIQUE,
+    PLANE_VERTICAL,
+    OcclusionPlanes,
+)
 from aerial_vantage.sensing.scan import RangeScan
+
+
+def planes_from_edges(
+    origin: ArrayLike,
+    starts: ArrayLike,
+    ends: ArrayLike,
+    hidden: ArrayLike,
+    max_range: float = 60.0,
+) -> OcclusionPlanes:
+    """Occlusion planes seen from ``origin`` through obstacle edges B_e (for hand-made scenes).
+
+    Parameters
+    ----------
+    origin : (3,) float64
+        Sensor position x_R (m).
+    starts, ends : (n, 3) float64
+        Ends of each B_e (m).
+    hidden : (n, 3) or (3,) float64
+        A point on the hidden side of each plane (e.g. on the obstacle below a wall top):
+        n_hat is chosen to point away from it.
+    max_range : float
+        D_max (m): the far ends lie at this distance from ``origin``.
+
+    Returns
+    -------
+    OcclusionPlanes
+        Support 10 each; kinds by 30 deg from the vertical and the horizontal.
+    """
+    o = as_float(origin)
+    a = as_float(starts).reshape(-1, 3)
+    b = as_float(ends).reshape(-1, 3)
+    h = np.broadcast_to(as_float(hidden), a.shape)
+    if o.shape != (3,) or a.shape != b.shape:
+        raise ValueError("origin must be (3,), starts and ends (n, 3) of the same shape")
+    p_hat = unit(b - a, np.array([1.0, 0.0, 0.0]))
+    foot = a + dot(o - a, p_hat)[:, None] * p_hat
+    r_hat = unit(foot - o, np.array([0.0, 1.0, 0.0]))
+    n_hat = unit(cross(r_hat, p_hat), np.array([0.0, 0.0, 1.0]))
+    n_hat = np.where((dot(h - a, n_hat) > 0)[:, None], -n_hat, n_hat)
+    far_start = o + max_range * unit(a - o, r_hat)
+    far_end = o + max_range * unit(b - o, r_hat)
+    nz = np.abs(n_hat[:, 2])
+    kind = np.where(
+        nz > np.cos(np.radians(30)),
+        PLANE_HORIZONTAL,
+        np.where(nz < np.sin(np.radians(30)), PLANE_VERTICAL, PLANE_OBLIQUE),
+    )
+    return OcclusionPlanes(
+        o,
+        a,
+        b,
+        r_hat,
+        n_hat,
+        p_hat,
+        far_start,
+        far_end,
+        kind.astype(np.int8),
+        np.full(a.shape[0], 10, np.int32),
+    )
 
 
 def _box_hits(o: np.ndarray, d: np.ndarray, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import planes_from_edges
 
 from aerial_vantage.tracking.vantage3d import (
     REGION_N,
     lateral_shift,
     plane_geometry,
-    planes_from_edges,
 )
 
 # A vertical building corner 10 m ahead (B_e from z = 0 to z = 12 at x = 10, y = 0), seen from

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import planes_from_edges
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.special import erf
@@ -23,7 +24,6 @@ from aerial_vantage.tracking.prediction import (
     range_probability,
     zenith_mass,
 )
-from aerial_vantage.tracking.vantage3d import planes_from_edges
 
 ONE_SIGMA = erf(1.0 / np.sqrt(2.0))  # 0.682689...
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import planes_from_edges
 
 from aerial_vantage.errors import UserError
 from aerial_vantage.perception.scene import (
@@ -24,7 +25,6 @@ from aerial_vantage.tracking.recovery import (
     recovery_velocity,
 )
 from aerial_vantage.tracking.registry import TrackerContext, make_tracker
-from aerial_vantage.tracking.vantage3d import planes_from_edges
 
 CTX = TrackerContext(max_speed=5.0)
 NONE = RangeSurface(np.zeros((2, 2), bool), np.zeros((0, 3)), 0.0, 60.0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import planes_from_edges
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -18,7 +19,7 @@ from aerial_vantage.perception.scene import (
 from aerial_vantage.tracking.base import MODE_RECOVER, MODE_TRACK, Tracker
 from aerial_vantage.tracking.registry import TrackerContext, make_tracker
 from aerial_vantage.tracking.sde3d import SDETracker, sde_gradients
-from aerial_vantage.tracking.vantage3d import plane_geometry, planes_from_edges
+from aerial_vantage.tracking.vantage3d import plane_geometry
 
 CTX = TrackerContext(max_speed=5.0)
 NONE = RangeSurface(np.zeros((2, 2), bool), np.zeros((0, 3)), 0.0, 60.0)

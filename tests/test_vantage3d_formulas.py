@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import planes_from_edges
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -26,7 +27,6 @@ from aerial_vantage.tracking.vantage3d import (
     omega_p,
     plane_actions,
     plane_geometry,
-    planes_from_edges,
     rates,
     t_dl,
     t_dn,
@@ -321,7 +321,7 @@ def test_valid_planes_skips_only_the_marked_planes():
     from dataclasses import fields, replace
 
     from aerial_vantage.perception.scene import OcclusionPlanes
-    from aerial_vantage.tracking.vantage3d import planes_from_edges, valid_planes
+    from aerial_vantage.tracking.vantage3d import valid_planes
 
     starts = np.array([[10.0, -2.0, 0.0], [10.0, 3.0, 0.0]])
     planes = planes_from_edges(np.zeros(3), starts, starts + [0.0, 0.0, 4.0], [20.0, 0.0, 0.0])

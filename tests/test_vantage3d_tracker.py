@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import planes_from_edges
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -21,7 +22,6 @@ from aerial_vantage.tracking.registry import TrackerContext, make_tracker
 from aerial_vantage.tracking.vantage3d import (
     VantageTracker,
     plane_geometry,
-    planes_from_edges,
     to_plane_frame,
 )
 

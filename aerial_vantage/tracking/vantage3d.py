@@ -70,7 +70,7 @@ no escape surface threatens (fig. 3.11).
 
 Symbols of this module: region constants, :func:`omega_n`, :func:`omega_p`, :func:`t_dn`,
 :func:`t_dl`, :func:`t_dr`, :func:`t_esc_range`, :func:`time_from_rate`,
-:func:`planes_from_edges`, :class:`PlaneGeometry`, :func:`plane_geometry`, :func:`rates`,
+:class:`PlaneGeometry`, :func:`plane_geometry`, :func:`rates`,
 :func:`vantage_time`, :func:`vantage_time_gradient` (and both at once,
 :func:`vantage_time_and_gradient`), :func:`escape_time`,
 :func:`newton_directions`, :func:`conservative_directions`, :func:`plane_actions`,
@@ -94,9 +94,6 @@ from scipy.spatial import cKDTree
 
 from aerial_vantage.errors import UserError
 from aerial_vantage.perception.scene import (
-    PLANE_HORIZONTAL,
-    PLANE_OBLIQUE,
-    PLANE_VERTICAL,
     LocalScene,
     OcclusionPlanes,
     planes_checked,
@@ -386,69 +383,6 @@ def t_esc_range(
     with np.errstate(**_QUIET):
         t = np.where(den > TOL.speed, dist / np.maximum(den, TOL.speed), cap)
     return np.where(np.isfinite(t), t, cap).clip(0.0, cap)
-
-
-# --------------------------------------------------------------------------------------
-# Hand-made planes (tests, benchmarks, examples)
-# --------------------------------------------------------------------------------------
-
-
-def planes_from_edges(
-    origin: ArrayLike,
-    starts: ArrayLike,
-    ends: ArrayLike,
-    hidden: ArrayLike,
-    max_range: float = 60.0,
-) -> OcclusionPlanes:
-    """Occlusion planes seen from ``origin`` through obstacle edges B_e (for hand-made scenes).
-
-    Parameters
-    ----------
-    origin : (3,) float64
-        Sensor position x_R (m).
-    starts, ends : (n, 3) float64
-        Ends of each B_e (m).
-    hidden : (n, 3) or (3,) float64
-        A point on the hidden side of each plane (e.g. on the obstacle below a wall top):
-        n̂ is chosen to point away from it.
-    max_range : float
-        D_max (m): the far ends lie at this distance from ``origin``.
-
-    Returns
-    -------
-    OcclusionPlanes
-    """
-    o = _f(origin)
-    a = _f(starts).reshape(-1, 3)
-    b = _f(ends).reshape(-1, 3)
-    h = np.broadcast_to(_f(hidden), a.shape)
-    if o.shape != (3,) or a.shape != b.shape:
-        raise ValueError("origin must be (3,), starts and ends (n, 3) of the same shape")
-    p_hat = _unit(b - a, np.array([1.0, 0.0, 0.0]))
-    foot = a + _dot(o - a, p_hat)[:, None] * p_hat
-    r_hat = _unit(foot - o, np.array([0.0, 1.0, 0.0]))
-    n_hat = _unit(np.cross(r_hat, p_hat), np.array([0.0, 0.0, 1.0]))
-    n_hat = np.where((_dot(h - a, n_hat) > 0)[:, None], -n_hat, n_hat)
-    far_start = o + max_range * _unit(a - o, r_hat)
-    far_end = o + max_range * _unit(b - o, r_hat)
-    nz = np.abs(n_hat[:, 2])
-    kind = np.where(
-        nz > np.cos(np.radians(30)),
-        PLANE_HORIZONTAL,
-        np.where(nz < np.sin(np.radians(30)), PLANE_VERTICAL, PLANE_OBLIQUE),
-    )
-    return OcclusionPlanes(
-        o,
-        a,
-        b,
-        r_hat,
-        n_hat,
-        p_hat,
-        far_start,
-        far_end,
-        kind.astype(np.int8),
-        np.full(a.shape[0], 10, np.int32),
-    )
 
 
 # --------------------------------------------------------------------------------------
@@ -1520,8 +1454,8 @@ def fov_yaw_rate(scene: LocalScene, fov: float, gain: float) -> float:
 def valid_planes(planes: OcclusionPlanes) -> NDArray[np.bool_]:
     """(n,) bool: planes with finite data and a non-degenerate edge and frame.
 
-    Planes that perception marked as valid by construction
-    (:func:`~aerial_vantage.perception.scene.mark_planes_checked`) are not checked again,
+    Planes valid by construction (perception's,
+    :meth:`~aerial_vantage.perception.scene.OcclusionPlanes.trusted`) are not checked again,
     but for their origin."""
     if len(planes) == 0:
         return np.zeros(0, dtype=bool)
