@@ -58,6 +58,21 @@ class Tolerances:
     """|e_0 x e_1| (twice the area of the triangle of the sensor and B_e, from its ends) must
     be at least this fraction (dimensionless) of r |B_e| (the same area from the edge's
     distance and length): below it cancellation has lost the normal of G."""
+    grid_steps: float = 1e-9
+    """Fraction of a step (dimensionless) added before a laser's field of view or elevation
+    span is floored to whole grid steps: a span of a whole number of steps, rounded below it
+    in binary, keeps its last ray."""
+    cone: float = 1e-9
+    """Margin (rad, and relative on a sphere's radius) by which the cone of directions to a
+    moving body's bounding sphere is widened: the laser's sector bound stays conservative
+    under rounding."""
+    inside_sphere: float = 1e-12
+    """Distance (m) beyond a bounding sphere's radius (widened by ``cone``) within which the
+    sensor counts as inside it: every direction may then meet the body."""
+    reach: float = 1e-12
+    """Relative margin (dimensionless) of the horizontal reach t cos(e) of a ray to the
+    ground: a hit the bound puts inside the ground plane's extent is inside it also after
+    rounding."""
 
 
 TOL = Tolerances()

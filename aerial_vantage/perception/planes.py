@@ -139,35 +139,31 @@ def occlusion_planes(
     on = seg >= 0
     cnt = cnt.take(good)
     axis = axis.take(good, axis=0)
-    # The two ends e0, e1 of each B_e, stacked (2, k, 3) -- as are the other pairs of
-    # vectors below: one operation for both.
-    E = mean.take(good, axis=0) + t.take(good, axis=1)[:, :, None] * axis
+    mean = mean.take(good, axis=0)
+    t_lo, t_hi = t.take(good, axis=1)
+    # The ends e0, e1 of each B_e, relative to x from here on.
+    e0 = mean + t_lo[:, None] * axis
+    e1 = mean + t_hi[:, None] * axis
 
-    # G through x and B_e; visible side: the far rays (which pass B_e) lie on +n_hat. With
-    # the normal, the edge vector and their lengths.
-    G = np.empty_like(E)
-    cross_rows(E[0], E[1], out=G[0])
-    np.subtract(E[1], E[0], out=G[1])
-    norms = norm(G)
-    n_len, length = norms[0], norms[1]
-    G_hat = G / np.maximum(norms, TOL.tiny)[:, :, None]
-    n_hat, p_dir = G_hat[0], G_hat[1]
+    # G through x and B_e: its normal, and the edge's direction.
+    normal = cross_rows(e0, e1)
+    edge = e1 - e0
+    n_len, length = norm(normal), norm(edge)
+    n_hat = normal / np.maximum(n_len, TOL.tiny)[:, None]
+    p_dir = edge / np.maximum(length, TOL.tiny)[:, None]
+    # Visible side: the far rays (which pass B_e) lie on +n_hat.
     far_offset = (disc.far_direction - disc.near_direction).compress(on, axis=0)
     seg_on = seg.compress(on)
     side = np.bincount(seg_on, dot(far_offset, n_hat.take(seg_on, axis=0)), minlength=k)
-    # e0, e1, r_hat, n_hat, p_hat of every plane, in one array (5, k, 3).
-    F = np.empty((5, k, 3))
-    np.copyto(F[3], np.where((side < 0)[:, None], -n_hat, n_hat))
-    n_hat = F[3]
-
-    # The frame (coordinates relative to x from here on).
-    e0, edge = E[0], G[1]
+    n_hat = np.where((side < 0)[:, None], -n_hat, n_hat)
+    # The frame: r_hat towards the foot of the perpendicular from x onto B_e's line,
+    # p_hat = n_hat x r_hat along B_e, and e0 -> e1 along +p_hat.
     foot = e0 - dot(e0, p_dir)[:, None] * p_dir
     r_len = norm(foot)
-    r_hat = np.divide(foot, np.maximum(r_len, TOL.tiny)[:, None], out=F[2])
-    p_hat = cross_rows(n_hat, r_hat, out=F[4])
-    flip = dot(edge, p_hat) < 0
-    np.copyto(F[:2], np.where(flip[:, None], E[::-1], E))
+    r_hat = foot / np.maximum(r_len, TOL.tiny)[:, None]
+    p_hat = cross_rows(n_hat, r_hat)
+    flip = (dot(edge, p_hat) < 0)[:, None]
+    e0, e1 = np.where(flip, e1, e0), np.where(flip, e0, e1)
 
     keep = (
         (length >= config.min_edge_length)
@@ -176,65 +172,82 @@ def occlusion_planes(
         & (side != 0)
     )
     idx = keep.nonzero()[0]
-    idx = idx.take((-cnt.take(idx)).argsort(kind="stable"))
-    F = F.take(idx, axis=1)
+    idx = idx.take((-cnt.take(idx)).argsort(kind="stable"))  # by decreasing support
+    e0, e1, r_hat, n_hat, p_hat = (x.take(idx, axis=0) for x in (e0, e1, r_hat, n_hat, p_hat))
     cnt = cnt.take(idx)
-
-    # One edge seen by both the azimuth and the elevation test gives two planes: a plane
-    # whose edge lies in a better supported plane's G (ends within twice the angular
-    # tolerance) and whose middle lies on that plane's edge (within the depth tolerance) is
-    # dropped, and the better plane is extended over it.
-    q = len(idx)
-    if q > 1:
-        n_hat = F[3]
-        ii, jj = (n_hat @ n_hat.T >= _cos_sin_deg(config.duplicate_angle_deg)[0]).nonzero()
-        upper = jj > ii  # each pair once, the better supported plane first
-        ii, jj = ii.compress(upper), jj.compress(upper)
-        if ii.size:
-            # The ends a0, a1 of the better plane's edge, b0, b1 of the other's.
-            a, b = F[:2].take(ii, axis=1), F[:2].take(jj, axis=1)
-            mid = 0.5 * (b[0] + b[1])
-            out = dot(b, n_hat.take(ii, axis=0))
-            np.abs(out, out=out)
-            tol = line_tolerances(mid, pixel_angle, config)
-            same = (np.maximum(out[0], out[1]) <= 2.0 * tol[0]) & (
-                _point_segment_distance(mid, a[0], a[1]) <= tol[1]
+    if idx.size > 1:
+        e0, e1, kept = _absorb_duplicates(e0, e1, n_hat, p_hat, pixel_angle, config)
+        if kept is not None:
+            e0, e1, r_hat, n_hat, p_hat = (
+                x.compress(kept, axis=0) for x in (e0, e1, r_hat, n_hat, p_hat)
             )
-            pair = same.nonzero()[0]
-            ii, jj = ii.take(pair), jj.take(pair)
-            drop = np.zeros(q, dtype=bool)
-            drop[jj] = True
-            ext = ~drop.take(ii)
-            if ext.any():
-                # The better plane's edge from e0 along p_hat, from lo to hi: over both
-                # ends of each plane it absorbs (b0's then b1's, in the order of the pairs).
-                pair, ii = pair.compress(ext), ii.compress(ext)
-                b = b.take(pair, axis=1)
-                b -= a[0].take(pair, axis=0)
-                s_ = dot(b, F[4].take(ii, axis=0)).ravel()
-                ii = np.concatenate((ii, ii))
-                lo_hi = np.zeros((2, q))
-                lo_hi[1] = norm(F[1] - F[0])
-                np.minimum.at(lo_hi[0], ii, s_)
-                np.maximum.at(lo_hi[1], ii, s_)
-                F[:2] = F[0] + lo_hi[:, :, None] * F[4]
-            F = F.compress(~drop, axis=1)
-            cnt = cnt.compress(~drop)
+            cnt = cnt.compress(kept)
 
-    edge_ends = o + F[:2]
-    far_ends = o + max_range * unit(F[:2])
     # Valid by construction: finite (a piece with a non-finite point fails ``keep``), edges of
     # at least min_edge_length, r_hat and n_hat normalised by norms checked above zero, p_hat =
     # n_hat x r_hat with n_hat normal to the plane holding r_hat.
     return OcclusionPlanes.trusted(
         origin=o,
-        edge_start=edge_ends[0],
-        edge_end=edge_ends[1],
-        r_hat=F[2],
-        n_hat=F[3],
-        p_hat=F[4],
-        far_start=far_ends[0],
-        far_end=far_ends[1],
-        kind=plane_kinds(F[3], config.kind_tolerance_deg),
+        edge_start=o + e0,
+        edge_end=o + e1,
+        r_hat=r_hat,
+        n_hat=n_hat,
+        p_hat=p_hat,
+        far_start=o + max_range * unit(e0),
+        far_end=o + max_range * unit(e1),
+        kind=plane_kinds(n_hat, config.kind_tolerance_deg),
         support=cnt.astype(np.int32),
     )
+
+
+def _absorb_duplicates(
+    e0: NDArray[np.float64],
+    e1: NDArray[np.float64],
+    n_hat: NDArray[np.float64],
+    p_hat: NDArray[np.float64],
+    pixel_angle: float,
+    config: PerceptionConfig,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_] | None]:
+    """One edge seen by both the azimuth and the elevation test gives two planes: a plane
+    whose edge lies in a better supported plane's G (ends within twice the angular
+    tolerance), with normals within ``duplicate_angle_deg``, and whose middle lies on that
+    plane's edge (within the depth tolerance) is dropped, and the better plane's edge is
+    extended over it.
+
+    ``e0``, ``e1``, ``n_hat``, ``p_hat`` (q, 3) are the planes' edge ends (relative to the
+    sensor) and frames, by decreasing support. Returns the edge ends after the extensions
+    and which planes stay (q,) bool, or None when no plane is dropped."""
+    q = e0.shape[0]
+    ii, jj = (n_hat @ n_hat.T >= _cos_sin_deg(config.duplicate_angle_deg)[0]).nonzero()
+    upper = jj > ii  # each pair once, the better supported plane first
+    ii, jj = ii.compress(upper), jj.compress(upper)
+    if ii.size == 0:
+        return e0, e1, None
+    # The ends a0, a1 of the better plane's edge, b0, b1 of the other's.
+    ends = np.stack((e0, e1))
+    a, b = ends.take(ii, axis=1), ends.take(jj, axis=1)
+    mid = 0.5 * (b[0] + b[1])
+    out = dot(b, n_hat.take(ii, axis=0))
+    np.abs(out, out=out)
+    tol = line_tolerances(mid, pixel_angle, config)
+    same = (np.maximum(out[0], out[1]) <= 2.0 * tol[0]) & (
+        _point_segment_distance(mid, a[0], a[1]) <= tol[1]
+    )
+    pair = same.nonzero()[0]
+    ii, jj = ii.take(pair), jj.take(pair)
+    drop = np.zeros(q, dtype=bool)
+    drop[jj] = True
+    ext = ~drop.take(ii)
+    if ext.any():
+        # The better plane's edge from e0 along p_hat, from lo to hi: over both ends of each
+        # plane it absorbs (b0's then b1's, in the order of the pairs).
+        pair, ii = pair.compress(ext), ii.compress(ext)
+        b = b.take(pair, axis=1)
+        b -= a[0].take(pair, axis=0)
+        s = dot(b, p_hat.take(ii, axis=0)).ravel()
+        ii = np.concatenate((ii, ii))
+        lo, hi = np.zeros(q), norm(e1 - e0)
+        np.minimum.at(lo, ii, s)
+        np.maximum.at(hi, ii, s)
+        e0, e1 = e0 + lo[:, None] * p_hat, e0 + hi[:, None] * p_hat
+    return e0, e1, ~drop

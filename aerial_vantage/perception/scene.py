@@ -154,11 +154,6 @@ _PLANE_VECTORS = ("edge_start", "edge_end", "r_hat", "n_hat", "p_hat", "far_star
 """The (n, 3) fields of :class:`OcclusionPlanes` that a tracker's plane check reads."""
 
 
-def planes_checked(planes: OcclusionPlanes) -> bool:
-    """Whether ``planes`` are valid by construction (``planes.validated``)."""
-    return planes.validated
-
-
 @dataclass(frozen=True, eq=False)
 class RangeSurface:
     """The part of the sensing sphere with no return within max range (section 5.3.2).

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from aerial_vantage.numerics import TOL
 from aerial_vantage.sensing.casters import GroundPlane
 
 MIN_DOWN = 1e-15
@@ -83,7 +84,7 @@ class GroundCast:
         if (g.half_x > 0 or g.half_y > 0) and (exact or not self._within(o, max_range)):
             # |hit - plane centre| per axis is at most |o - c| + t cos(e): inside for sure?
             reach = t * self.row_cos[:n, None]
-            reach *= 1.0 + 1e-12
+            reach *= 1.0 + TOL.reach
             sure = np.ones(t.shape, dtype=bool)
             for c, half, axis in ((g.x, g.half_x, 0), (g.y, g.half_y, 1)):
                 if half > 0:
@@ -103,7 +104,7 @@ class GroundCast:
         extent when it meets it within ``reach`` (m): every origin lies ``reach`` inside it."""
         g = self.plane
         lo, hi = o.min(axis=0).tolist(), o.max(axis=0).tolist()
-        reach *= 1.0 + 1e-12
+        reach *= 1.0 + TOL.reach
         for c, half, axis in ((g.x, g.half_x, 0), (g.y, g.half_y, 1)):
             if half > 0 and not (c - half <= lo[axis] - reach and hi[axis] + reach <= c + half):
                 return False

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aerial_vantage.config import LaserConfig
+from aerial_vantage.numerics import TOL
 
 
 def ray_grid(config: LaserConfig) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -29,10 +30,10 @@ def ray_grid(config: LaserConfig) -> tuple[NDArray[np.float64], NDArray[np.float
         w = max(1, int(round(360.0 / res)))
         az = np.arange(w) * res
     else:
-        w = int(math.floor(config.fov_deg / res + 1e-9)) + 1
+        w = int(math.floor(config.fov_deg / res + TOL.grid_steps)) + 1
         az = -config.fov_deg / 2 + np.arange(w) * res
     span = config.elevation_max_deg - config.elevation_min_deg
-    h = int(math.floor(span / config.elevation_resolution_deg + 1e-9)) + 1
+    h = int(math.floor(span / config.elevation_resolution_deg + TOL.grid_steps)) + 1
     el = config.elevation_min_deg + np.arange(h) * config.elevation_resolution_deg
     return np.radians(az), np.radians(el)
 
@@ -155,9 +156,9 @@ def sector_band(
     cx, cy, cz = float(centre[0]), float(centre[1]), float(centre[2])
     horizontal = math.hypot(cx, cy)
     dist = math.hypot(horizontal, cz)
-    if dist <= radius * (1.0 + 1e-9) + 1e-12:
+    if dist <= radius * (1.0 + TOL.cone) + TOL.inside_sphere:
         return elevation_range
-    rho = math.asin(radius / dist) + 1e-9  # the cone's half-angle
+    rho = math.asin(radius / dist) + TOL.cone  # the cone's half-angle
     elev = math.atan2(cz, horizontal)
     e_lo, e_hi = elevation_range
     if elev - rho > e_hi or elev + rho < e_lo:

@@ -96,7 +96,6 @@ from aerial_vantage.errors import UserError
 from aerial_vantage.perception.scene import (
     LocalScene,
     OcclusionPlanes,
-    planes_checked,
 )
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, TrackerOutput
 from aerial_vantage.tracking.constraints import (
@@ -1459,7 +1458,7 @@ def valid_planes(planes: OcclusionPlanes) -> NDArray[np.bool_]:
     but for their origin."""
     if len(planes) == 0:
         return np.zeros(0, dtype=bool)
-    if planes_checked(planes):
+    if planes.validated:
         return np.full(len(planes), all_finite(planes.origin))
     fields = (
         planes.edge_start,
