@@ -258,7 +258,7 @@ def find_discontinuities(rays: Rays, config: PerceptionConfig = DEFAULT_CONFIG) 
         else None
     )
     grid = neighbour_grid(h, w, rays.wraps)
-    column = grid[3]  # the column of each ray: its origin
+    column = grid.column  # the column of each ray: its origin
     rf = rays.ranges.ravel()
     origins_all = np.asarray(scan.origins, dtype=np.float64)
     dirs_all = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3)

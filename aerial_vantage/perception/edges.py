@@ -241,18 +241,18 @@ def split_chains(
         z = np.zeros((0, 3))
         return EdgeFit(seg, np.zeros(0, np.intp), z, z, np.zeros(0), np.zeros(0))
     V = P - o
-    seg, ids, cnt, mean, ax, t, fin = split_pieces(
+    pieces = split_pieces(
         V, line_tolerances(V, pixel_angle, config), seg, int(seg.max()) + 1, config
     )
-    order, renumber = pieces_by_id(ids, fin & (cnt > 0))
-    t = t.take(order, axis=1)
+    order, renumber = pieces_by_id(pieces.ids, pieces.final & (pieces.count > 0))
+    t_lo, t_hi = pieces.t.take(order, axis=1)
     return EdgeFit(
-        renumber.take(seg),
-        cnt.take(order),
-        mean.take(order, axis=0),
-        ax.take(order, axis=0),
-        t[0],
-        t[1],
+        renumber.take(pieces.piece),
+        pieces.count.take(order),
+        pieces.mean.take(order, axis=0),
+        pieces.axis.take(order, axis=0),
+        t_lo,
+        t_hi,
     )
 
 
@@ -282,6 +282,26 @@ def pieces_by_id(
     return order, renumber
 
 
+class Pieces(NamedTuple):
+    """Every piece of every round of :func:`split_pieces` (a piece split in a round comes
+    again in the next), with the piece of each point."""
+
+    piece: NDArray[np.intp]
+    """(m,) piece id of each point."""
+    ids: NDArray[np.intp]
+    """(p,) the pieces' ids."""
+    count: NDArray[np.intp]
+    """(p,) points per piece."""
+    mean: NDArray[np.float64]
+    """(p, 3) centroid, relative to the origin (m)."""
+    axis: NDArray[np.float64]
+    """(p, 3) unit direction of the line."""
+    t: NDArray[np.float64]
+    """(2, p) smallest and largest coordinate along ``axis`` from ``mean`` (m)."""
+    final: NDArray[np.bool_]
+    """(p,) whether the piece is final: not split (empty pieces included)."""
+
+
 def split_pieces(
     V: NDArray[np.float64],
     tol: NDArray[np.float64],
@@ -289,7 +309,7 @@ def split_pieces(
     k: int,
     config: PerceptionConfig,
     min_count: int = 0,
-) -> tuple[NDArray, ...]:
+) -> Pieces:
     """:func:`split_chains` of the points V (m, 3) relative to the origin, with their
     tolerances (2, m) and chain labels 0..k-1 (m,), already checked; ``seg`` is overwritten.
 
@@ -302,15 +322,7 @@ def split_pieces(
 
     Returns
     -------
-    seg : (m,) intp
-        Piece id of each point.
-    ids, cnt, mean, ax : (p,) intp, (p,) intp, (p, 3), (p, 3)
-        Every piece of every round (a piece split in a round comes again in the next): its
-        id, count and line, as in :class:`EdgeFit`.
-    t : (2, p) float64
-        Their ``t_lo`` and ``t_hi``.
-    fin : (p,) bool
-        Which of them are final: not split (empty pieces included).
+    Pieces
     """
     min_split = max(3, config.min_support)
     ids = np.arange(k)
@@ -395,7 +407,7 @@ def split_pieces(
         k = 2 * n_bad
         X, tp, ta, s = X_b, tp_b, ta_b, r_b + move * n_bad
     ids, cnt, mean, ax, t, fin = zip(*done, strict=True)
-    return (
+    return Pieces(
         seg,
         np.concatenate(ids),
         np.concatenate(cnt),

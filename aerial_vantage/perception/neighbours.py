@@ -57,18 +57,29 @@ def cells(h: int, w: int) -> NDArray[np.intp]:
     return cells
 
 
-@functools.lru_cache(maxsize=8)
-def neighbour_grid(
-    h: int, w: int, wraps: bool
-) -> tuple[NDArray[np.intp], NDArray[np.bool_], NDArray[np.intp], NDArray[np.intp]]:
-    """Look-up tables for one step from a ray along the image axes (cached per grid).
+class NeighbourGrid(NamedTuple):
+    """Look-up tables for one step from a ray along the image axes.
 
-    ``ray`` and ``inside`` (4 h w,) hold, at ``offset[code] + i`` for the direction code
-    (FAR_UP ... FAR_CW) and the ray i, the ray one step away (across the azimuth seam of a
-    closed row, the ray on the other side; outside the image, the nearest ray, with row and
-    column clipped) and whether it is one; ``offset`` (4,) is ``code * h * w``. ``column``
-    (h w,) is each ray's column.
+    At ``offset[code] + i``, for the direction code (FAR_UP ... FAR_CW) and the ray i,
+    ``ray`` holds the ray one step away (across the azimuth seam of a closed row, the ray on
+    the other side; outside the image, the nearest ray, with row and column clipped) and
+    ``inside`` whether it is one.
     """
+
+    ray: NDArray[np.intp]
+    """(4 h w,) the ray one step away."""
+    inside: NDArray[np.bool_]
+    """(4 h w,) whether that step stays in the image."""
+    offset: NDArray[np.intp]
+    """(4,) ``code * h * w``: where each direction code's block starts."""
+    column: NDArray[np.intp]
+    """(h w,) each ray's column (the index of its origin)."""
+
+
+@functools.lru_cache(maxsize=8)
+def neighbour_grid(h: int, w: int, wraps: bool) -> NeighbourGrid:
+    """The :class:`NeighbourGrid` of an (h, w) image whose rows close the circle if
+    ``wraps`` (cached per grid, read-only)."""
     i, j = np.divmod(np.arange(h * w), w)
     rows = i + _STEP_CODE_ROWS[:, None]
     cols = j + _STEP_CODE_COLS[:, None]
@@ -79,7 +90,7 @@ def neighbour_grid(
     offset = np.arange(4, dtype=np.intp) * (h * w)
     for x in (ray, inside, offset, j):
         x.flags.writeable = False
-    return ray, inside, offset, j
+    return NeighbourGrid(ray, inside, offset, j)
 
 
 class TargetBridges(NamedTuple):
@@ -253,17 +264,16 @@ def target_bridges(
 def step(
     start: NDArray[np.intp],
     code: NDArray[np.int8],
-    grid: tuple,
+    grid: NeighbourGrid,
     bridges: TargetBridges | None,
     target_f: NDArray[np.bool_],
 ) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
     """Flat index of the ray one step from each ``start`` ray (never a target ray) in the
     image direction ``code`` (FAR_UP ... FAR_CW), passing over a run of target rays as
     ``bridges`` allow; and whether it exists (then it is no target ray)."""
-    ray, inside, offset, _ = grid
-    p = offset.take(code)
+    p = grid.offset.take(code)
     p += start
-    idx, ok = ray.take(p), inside.take(p)
+    idx, ok = grid.ray.take(p), grid.inside.take(p)
     if bridges is None:  # no target in the scan
         return idx, ok
     on_target = (ok & target_f.take(idx)).nonzero()[0]
@@ -282,7 +292,7 @@ def step(
 def surface_neighbour(
     start: NDArray[np.intp],
     code: NDArray[np.int8],
-    grid: tuple,
+    grid: NeighbourGrid,
     bridges: TargetBridges | None,
     target_f: NDArray[np.bool_],
     unknown_f: NDArray[np.bool_],

@@ -127,20 +127,20 @@ def occlusion_planes(
     chains, n_chains = label_chains(disc)
     V = disc.point - o
     # split_chains, without the pieces too small to become planes.
-    piece, ids, cnt, mean, axis, t, fin = split_pieces(
+    pieces = split_pieces(
         V, line_tolerances(V, pixel_angle, config), chains, n_chains, config, config.min_support
     )
     # Only pieces with enough support become planes.
-    good, renumber = pieces_by_id(ids, fin & (cnt >= config.min_support))
+    good, renumber = pieces_by_id(pieces.ids, pieces.final & (pieces.count >= config.min_support))
     if good.size == 0:
         return OcclusionPlanes.empty(o)
     k = good.size
-    seg = renumber.take(piece)
+    seg = renumber.take(pieces.piece)
     on = seg >= 0
-    cnt = cnt.take(good)
-    axis = axis.take(good, axis=0)
-    mean = mean.take(good, axis=0)
-    t_lo, t_hi = t.take(good, axis=1)
+    cnt = pieces.count.take(good)
+    axis = pieces.axis.take(good, axis=0)
+    mean = pieces.mean.take(good, axis=0)
+    t_lo, t_hi = pieces.t.take(good, axis=1)
     # The ends e0, e1 of each B_e, relative to x from here on.
     e0 = mean + t_lo[:, None] * axis
     e1 = mean + t_hi[:, None] * axis
