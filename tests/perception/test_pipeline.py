@@ -288,3 +288,35 @@ def test_perceptions_planes_pass_the_trackers_check_they_skip(world):
         assert valid_planes(dataclasses.replace(planes)).all()
         n_planes += len(planes)
     assert n_planes > 0
+
+
+def test_one_pass_classifies_the_rays_once_and_hands_them_on(raycast, city_boxes, monkeypatch):
+    """Every stage reads the one Rays of the scan: it is classified once per call, with the
+    planar slice and the 3-D parts (read later) both, and the ring of the planar slice is a
+    row of that classification, not a scan classified again."""
+    from aerial_vantage.perception import discontinuities, pipeline, planar, rays
+
+    scan = raycast((2.0, 1.0, 8.0), city_boxes, target=((6.0, 2.0, 8.0), 0.5))
+    classified, found = [], []
+    monkeypatch.setattr(
+        pipeline, "classify", lambda s: classified.append(rays.classify(s)) or classified[-1]
+    )
+    real_find = discontinuities.find_discontinuities
+
+    def find(r, config):
+        found.append(r)
+        return real_find(r, config)
+
+    monkeypatch.setattr(pipeline, "find_discontinuities", find)
+    monkeypatch.setattr(planar, "find_discontinuities", find)
+    scene = Perception()(scan, state(scan), planar=True)
+    assert len(scene.planes) > 0 and scene.planar is not None
+    assert len(classified) == 1
+    whole = classified[0]
+    ring, volume = found  # the planar slice first, then the 3-D parts when read
+    assert volume is whole
+    row = planar.ring_row(scan.elevations)
+    assert ring.scan.shape == (1, scan.shape[1])
+    for name in ("hit", "no_return", "unknown", "target"):
+        assert np.shares_memory(getattr(ring, name), getattr(whole, name)), name
+        assert np.array_equal(getattr(ring, name)[0], getattr(whole, name)[row]), name
