@@ -621,7 +621,10 @@ def parse_world(data: dict[str, Any], source: str = "<memory>") -> WorldConfig:
     WorldFileError
         The first problem found, naming ``source``, the dotted key (``buildings[2].size``)
         and what was expected: unknown keys, wrong types or list lengths, missing required
-        keys, non-positive sizes / speeds / dt / steps / ranges, ``min_range >= max_range``,
+        keys, a name that is not a safe file name, values outside their
+        :mod:`~aerial_vantage.bounds` (dt a whole number of physics steps up to 1 s, steps,
+        speeds, ranges, rays per sweep, city size, coordinates within 10 km),
+        non-positive sizes, ``min_range >= max_range``,
         dropout outside [0, 1), a start point or waypoint inside an obstacle or at z <= 0, a
         target faster than the tracker, motion "waypoints" without waypoints.
     """

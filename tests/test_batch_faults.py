@@ -89,6 +89,13 @@ def children(pid: int) -> list[int]:
     return out
 
 
+def cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:  # gone meanwhile
+        return b""
+
+
 def alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -132,14 +139,8 @@ def hung_batch(tmp_path: Path) -> tuple[subprocess.Popen, list[int]]:
     )
     workers: list[int] = []
     deadline = time.monotonic() + 90
-    # The workers have started their episodes once they use CPU time beyond the imports:
-    # simpler, wait for the two spawn workers and then for the episodes to begin hanging.
     while time.monotonic() < deadline and proc.poll() is None:
-        workers = [
-            p
-            for p in children(proc.pid)
-            if b"spawn_main" in Path(f"/proc/{p}/cmdline").read_bytes()
-        ]
+        workers = [p for p in children(proc.pid) if b"spawn_main" in cmdline(p)]
         if len(workers) == 2:
             break
         time.sleep(0.1)

@@ -94,9 +94,7 @@ def test_city_scaling_takes_the_sizes_asked_for() -> None:
 def test_bench_rejects_bad_city_blocks(text: str, capsys) -> None:
     from aerial_vantage.cli import main
 
-    with pytest.raises(SystemExit) as exit_:
-        main(["bench", "--quick", "--city-blocks", text])
-    assert exit_.value.code == 2
+    assert main(["bench", "--quick", "--city-blocks", text]) == 2
     err = capsys.readouterr().err
     assert "--city-blocks" in err and "positive integers" in err and "Traceback" not in err
 
