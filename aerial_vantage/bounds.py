@@ -126,16 +126,16 @@ class Bound:
     def describe(self) -> str:
         """``"a positive number <= 1000 m"``, ``"a number in [1, 360] deg"`` (+ the
         reason)."""
-        kind = "integer" if self.integer else "number"
+        kind, a = ("integer", "an") if self.integer else ("number", "a")
         unit = f" {self.unit}" if self.unit else ""
         below = "<" if self.hi_open else "<="
         if self.lo == 0 and self.lo_open or self.integer and self.lo == 1 and not self.lo_open:
             text = f"a positive {kind} {below} {_fmt(self.hi)}{unit}"
         elif self.lo == 0:
-            text = f"a {kind} >= 0 and {below} {_fmt(self.hi)}{unit}"
+            text = f"{a} {kind} >= 0 and {below} {_fmt(self.hi)}{unit}"
         else:
             left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
-            text = f"a {kind} in {left}{_fmt(self.lo)}, {_fmt(self.hi)}{right}{unit}"
+            text = f"{a} {kind} in {left}{_fmt(self.lo)}, {_fmt(self.hi)}{right}{unit}"
         return f"{text} ({self.reason})" if self.reason else text
 
     def problem(self, value: Any) -> str | None:

@@ -275,7 +275,8 @@ def test_fov_surface_keeps_a_climbing_target_in_the_scanned_band():
     scene = LocalScene(
         TrackerState(x, np.zeros(3)), empty, NO_SKY, np.zeros((0, 3)), target(q, (0, 0, 2.0), 0.2)
     )
-    out = make_tracker("vantage", CTX, {"ground_clearance": -10.0}).act(scene, 0.1)
+    # The tracker is at z = 0 and climbs: a zero ground clearance leaves the move free.
+    out = make_tracker("vantage", CTX, {"ground_clearance": 0.0}).act(scene, 0.1)
     d = out.diagnostics
     assert d["fov_prob"] == pytest.approx(1.0)  # the only escape surface left
     e_hat = np.array([-5.0, 0.0, 10.0]) / np.sqrt(125.0)

@@ -83,11 +83,13 @@ def build_params(cls: type, name: str, params: dict[str, Any]) -> Any:
                 raise ParameterError(
                     key, f"tracker {name!r}: parameter {key!r} must be a number, got {value!r}"
                 )
-            check_tracker_param(name, key, value)  # finite, in its bound: float() is safe
-            if isinstance(default, int) and not float(value).is_integer():
+            if isinstance(default, int) and not (
+                isinstance(value, int) or float(value).is_integer()
+            ):
                 raise ParameterError(
                     key, f"tracker {name!r}: parameter {key!r} must be an integer, got {value!r}"
                 )
+            check_tracker_param(name, key, value)  # finite, in its bound: float() is safe
             value = type(default)(value)
         elif isinstance(default, str) and not isinstance(value, str):
             raise ParameterError(
