@@ -199,7 +199,55 @@ WORLD_CASES = [
     world("target-missing", WORLD.split("[target]")[0], "target"),
 ]
 
-SUITE_CASES: list[BadFile] = []
+_CITY = (
+    'city = { kind = "grid", blocks = [4, 5], block_size = [14.0, 24.0], '
+    "street_width = [6.0, 10.0], height_range = [6.0, 30.0], fill = [0.7, 1.0] }"
+)
+
+
+def suite(case: str, family: str, key: str, head: str = 'name = "s"\nsteps = 20\n') -> BadFile:
+    text = f'{head}\n[[family]]\nname = "f"\n{family}\n'
+    return BadFile(case, f"{case}.toml", text, key, ("suite", "{path}", "--out", "{path}.out"))
+
+
+SUITE_CASES: list[BadFile] = [
+    suite("suite-name-parent", _CITY, "name", head='name = "../x"\n'),
+    suite("suite-name-slash", _CITY, "name", head='name = "a/b"\n'),
+    suite("suite-unknown-top", _CITY, "colour", head='name = "s"\ncolour = 1\n'),
+    suite("suite-steps-zero", _CITY, "steps", head='name = "s"\nsteps = 0\n'),
+    suite("suite-steps-huge", _CITY, "steps", head='name = "s"\nsteps = 10000000\n'),
+    suite("suite-episodes-range", _CITY, "episodes", head='name = "s"\nepisodes = [2, 4]\n'),
+    suite("suite-seed-negative", _CITY, "seed", head='name = "s"\nseed = -1\n'),
+    suite("suite-no-family", "", "family[0]"),
+    suite("suite-family-unknown-key", f"{_CITY}\nweather = 1", "family[0].weather"),
+    suite("suite-city-and-worlds", f'worlds = ["single_wall"]\n{_CITY}', "family[0]"),
+    suite("suite-city-kind", 'city = { kind = "hex" }', "family[0].city.kind"),
+    suite("suite-fill-lo-hi", "city = { fill = [0.9, 0.1] }", "family[0].city.fill"),
+    suite("suite-fill-over-one", "city = { fill = [0.5, 1.5] }", "family[0].city.fill"),
+    suite("suite-blocks-float", "city = { blocks = [4.5, 5] }", "family[0].city.blocks"),
+    suite("suite-blocks-too-few", "city = { blocks = [2, 5] }", "family[0].city.blocks"),
+    suite("suite-motion-unknown", f'{_CITY}\ntarget = {{ motion = "orbit" }}', "target.motion"),
+    suite(
+        "suite-speed-ratio-over-one",
+        f"{_CITY}\ntarget = {{ speed_ratio = [0.8, 1.2] }}",
+        "family[0].target.speed_ratio",
+    ),
+    suite(
+        "suite-clearance-wider-than-street",
+        f"{_CITY}\ntarget = {{ corner_clearance = 4.0 }}",
+        "family[0].target.corner_clearance",
+    ),
+    suite("suite-tracker-key", f"{_CITY}\ntracker = {{ radius = 1 }}", "family[0].tracker.radius"),
+    suite(
+        "suite-sensor-range-reversed",
+        f"{_CITY}\nsensor = {{ noise_sigma = [0.1, 0.0] }}",
+        "family[0].sensor.noise_sigma",
+    ),
+    suite("suite-mobility", f'{_CITY}\nplanar = {{ mobility = "legs" }}', "planar.mobility"),
+    suite("suite-slack-not-planar", f"{_CITY}\nexposure_slack = 1.5", "exposure_slack"),
+    suite("suite-unknown-world", 'worlds = ["no_such_world"]', "no_such_world"),
+    suite("suite-empty-worlds", "worlds = []", "family[0].worlds"),
+]
 """Bad suite files (``aerial-vantage suite``), with ``command=("suite", "{path}")``."""
 
 BAD_FILES = WORLD_CASES + SUITE_CASES

@@ -391,7 +391,12 @@ def _parse_family(raw: Any, source: str, i: int, top: SuiteConfig, steps: int, e
     if family.exposure_slack is not None and not family.planar:
         raise t.error("exposure_slack", "expected only in a planar family (a [planar] slice)")
     for world in worlds:
-        loaded = load_world(world)  # an unknown world or a bad file: the error names it now
+        try:
+            loaded = load_world(world)  # an unknown world or a bad file: named now
+        except WorldFileError:
+            raise  # names the world file and its key
+        except UserError as err:
+            raise t.error("worlds", str(err)) from None
         if len(f"{name}-{loaded.name}-{family.episodes - 1:03d}") > bounds.NAME_MAX:
             raise t.error(
                 "name",
