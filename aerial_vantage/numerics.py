@@ -31,6 +31,22 @@ class Tolerances:
     """|a x b| / (|a| |b|) below this counts as collinear (dimensionless)."""
     area: float = 1e-9
     """Polygons with a smaller area are empty (m^2)."""
+    full_turn: float = 1e-9
+    """A field of view (rad) within this of 2π is omnidirectional: it has no FoV edges."""
+    singular: float = 1e-12
+    """det(H) / (h11 h22) below this counts as singular (dimensionless): a 2x2 Hessian that
+    is not safely positive definite takes a gradient step instead of a Newton step."""
+    tiny: float = 1e-300
+    """A positive floor for divisors that may be any positive size (gradient norms, partition
+    functions): it only keeps 0 / 0 from becoming NaN."""
+    cap_inside: float = 1e-9
+    """The boundary of the conservative cap (cos, dimensionless) is taken this far inside it,
+    so that the chosen direction satisfies the condition after rounding."""
+    unit_frame: float = 2e-3
+    """| |u|^2 - 1 | below this counts a plane's frame vector as unit (dimensionless;
+    perception's frames are unit to rounding, far below this)."""
+    unit_warm_start: float = 1e-6
+    """| |u| - 1 | below this counts a stored warm-start direction as unit (dimensionless)."""
 
 
 TOL = Tolerances()

@@ -35,7 +35,7 @@ from aerial_vantage.tracking.vantage3d import (
     time_from_rate,
     to_plane_frame,
     vantage_time,
-    vantage_time_gradient,
+    vantage_time_and_gradient,
 )
 
 ORIGIN = np.zeros(3)
@@ -242,7 +242,7 @@ def test_gradient_matches_finite_differences():
         g = geom_h(q)
         for _ in range(10):
             v = rng.normal(size=(1, 3)) * 3.0
-            grad = vantage_time_gradient(g, vt, v)[0]
+            grad = vantage_time_and_gradient(g, vt, v)[1][0]
             h = 1e-6
             fd = np.array(
                 [

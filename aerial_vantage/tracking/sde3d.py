@@ -38,12 +38,12 @@ from aerial_vantage.tracking.vantage3d import (
     REGION_L,
     REGION_N,
     PlaneGeometry,
-    _empty_diagnostics,
     check_params,
     fov_yaw_rate,
     plane_geometry,
     valid_planes,
 )
+from aerial_vantage.tracking.vantage3d.tracker import _empty_diagnostics
 
 
 def sde_gradients(
