@@ -16,7 +16,7 @@ from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_ex
 from aerial_vantage.sim import Simulation, simulation
 from aerial_vantage.sim.exposure import LocalOccluders, Occluders, exposure_depth
 from aerial_vantage.tracking import make_tracker
-from aerial_vantage.tracking.stealth import DEFAULT_LOOKOUT_TIME
+from aerial_vantage.tracking.planar.stealth import DEFAULT_LOOKOUT_TIME
 
 
 def test_exposed_is_line_of_sight_deeper_than_the_slack():

@@ -94,8 +94,8 @@ def tracker_context(world: WorldConfig, laser: LaserConfig) -> TrackerContext:
 def tracker_exposure_slack(tracker: Tracker, max_speed: float, dt: float) -> float:
     """The slack L (m) of the ``exposed_steps`` metric: the tracker's own lookout distance if
     it has one (the stealth tracker, sec. 4.1.2), else the default L = V Δt of the stealth
-    tracker (Δt = :data:`~aerial_vantage.tracking.stealth.DEFAULT_LOOKOUT_TIME`)."""
-    from aerial_vantage.tracking.stealth import DEFAULT_LOOKOUT_TIME
+    tracker (Δt = :data:`~aerial_vantage.tracking.planar.stealth.DEFAULT_LOOKOUT_TIME`)."""
+    from aerial_vantage.tracking.planar.stealth import DEFAULT_LOOKOUT_TIME
 
     lookout = getattr(tracker, "lookout_distance", None)
     return float(lookout(dt)) if callable(lookout) else float(max_speed) * DEFAULT_LOOKOUT_TIME

@@ -685,7 +685,7 @@ class RerunRecorder:
     ) -> NDArray[np.float64]:
         """Fig. 3.16 segments of a planar tracker that reports ``gap_prob`` but not
         ``prob_segments``: towards each gap edge's nearest point, length p · 5 m."""
-        from aerial_vantage.tracking.vantage2d import gap_geometries, probability_segments
+        from aerial_vantage.tracking.planar.gaps import gap_geometries, probability_segments
 
         return probability_segments(planar.origin, gap_geometries(planar)[: prob.shape[0]], prob)
 
@@ -747,7 +747,7 @@ class RerunRecorder:
         ]
         range_gaps = np.flatnonzero(np.asarray(gaps.kind) == GAP_RANGE)
         if range_gaps.size:
-            from aerial_vantage.tracking.vantage2d import range_arc
+            from aerial_vantage.tracking.planar.gaps import range_arc
 
             for i in range_gaps:
                 geom = range_arc(planar, int(i))

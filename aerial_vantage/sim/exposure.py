@@ -9,7 +9,7 @@ visibility region (:func:`exposure_depth`), from the true obstacle footprints on
 slice (:class:`Occluders`, prepared once per world).
 
 This is ground truth: only the simulation and the metrics use it, never a tracker. It shares
-no code with the stealth tracker's own geometry (:mod:`aerial_vantage.tracking.stealth_geometry`),
+no code with the stealth tracker's own geometry (:mod:`aerial_vantage.tracking.planar.visibility`),
 so the metric does not inherit the errors of what it measures.
 """
 

@@ -37,10 +37,10 @@ TRACKERS: dict[str, str] = {
     "servo": "aerial_vantage.tracking.servo:ServoTracker",
     "vantage": "aerial_vantage.tracking.vantage3d:VantageTracker",
     "sde": "aerial_vantage.tracking.sde3d:SDETracker",
-    "stealth2d": "aerial_vantage.tracking.stealth:StealthTracker",
-    "vantage2d": "aerial_vantage.tracking.vantage2d:Vantage2DTracker",
-    "sde2d": "aerial_vantage.tracking.baselines2d:SDE2DTracker",
-    "servo2d": "aerial_vantage.tracking.baselines2d:Servo2DTracker",
+    "stealth2d": "aerial_vantage.tracking.planar.stealth:StealthTracker",
+    "vantage2d": "aerial_vantage.tracking.planar.tracker:Vantage2DTracker",
+    "sde2d": "aerial_vantage.tracking.planar.baselines:SDE2DTracker",
+    "servo2d": "aerial_vantage.tracking.planar.baselines:Servo2DTracker",
 }
 """Tracker name -> ``module:Class``. Each class has ``from_params(context, params)``."""
 

@@ -15,14 +15,14 @@
   closer edge gets the higher risk), normalised over the occlusion and range edges.
 
 Both get the vantage tracker's emergency actions, as in the thesis' comparisons (section
-3.7.1): the constraints of section 3.6 (:mod:`~aerial_vantage.tracking.planar_constraints`,
+3.7.1): the constraints of section 3.6 (:mod:`~aerial_vantage.tracking.planar.constraints`,
 with the FoV cone of a limited FoV) and, for sde2d, the local recovery of section 3.6.3. The
 sensor-limit edges (section 3.4.2) use the shared terms of
-:mod:`~aerial_vantage.tracking.vantage2d` for sde2d — the target velocity from the same short
+:mod:`~aerial_vantage.tracking.planar.tracker` for sde2d — the target velocity from the same short
 history of detections, the same range-edge term and FoV yaw, the same gain — so that the
 comparison with vantage2d isolates the occlusion risk; servo2d turns its FoV onto the target.
 
-Symbols as in :mod:`aerial_vantage.tracking.vantage2d` (r, r̂, n̂, e, r', δθ).
+Symbols as in :mod:`aerial_vantage.tracking.planar` (r, r̂, n̂, e, r', δθ).
 """
 
 from __future__ import annotations
@@ -34,11 +34,10 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from aerial_vantage.numerics import TOL
 from aerial_vantage.perception.scene import GAP_OCCLUSION, GAP_RANGE, LocalScene
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, TrackerOutput
-from aerial_vantage.tracking.registry import TrackerContext, build_params
-from aerial_vantage.tracking.vantage2d import (
-    EPS,
+from aerial_vantage.tracking.planar.tracker import (
     RECOVER_DONE,
     TWO_PI,
     PlanarRecovery,
@@ -57,6 +56,7 @@ from aerial_vantage.tracking.vantage2d import (
     require_planar,
     shortest_escape_distance,
 )
+from aerial_vantage.tracking.registry import TrackerContext, build_params
 
 SDE_EPS = 0.05
 """Floor (m) on e in the SDE risk, so a target on the edge gives a large but finite action."""
@@ -175,7 +175,7 @@ class Servo2DTracker:
             speed = min(
                 self.context.max_speed, self.params.gain * max(dist - self.params.standoff, 0.0)
             )
-            v_request = offset / dist * speed if dist > EPS else np.zeros(2)
+            v_request = offset / dist * speed if dist > TOL.length else np.zeros(2)
             edges = gap_geometries(planar)
             sde = shortest_escape_distance(edges, target)
             diagnostics.update(
@@ -188,7 +188,7 @@ class Servo2DTracker:
             aim = self.recovery.last_seen if self.recovery.last_seen is not None else origin
             mode = MODE_IDLE if phase == RECOVER_DONE else MODE_RECOVER
         yaw_rate = 0.0
-        if planar.fov < TWO_PI - EPS:
+        if planar.fov < TWO_PI - TOL.full_turn:
             yaw_rate = bearing_yaw_rate(origin, planar.heading, aim, self.params.max_yaw_rate, dt)
         return constrained_output(self, planar, scene, v_request, yaw_rate, mode, diagnostics, dt)
 
@@ -204,17 +204,18 @@ class SDE2DParams:
     """Yaw-rate bound (rad/s) for guarding FoV edges (eqs. 3.16-3.17)."""
     escape_horizon: float = 3.0
     """τ (s) of the shared sensor-limit terms
-    (:func:`~aerial_vantage.tracking.vantage2d.escape_action`)."""
+    (:func:`~aerial_vantage.tracking.planar.occlusion.escape_action`)."""
     avoid_obstacles: bool = True
     """Obstacle avoidance, eq. 3.24."""
     fov_margin: float = math.radians(45.0)
     """Margin (rad) of the FoV cone the velocity is kept in for a limited FoV, as vantage2d."""
     fov_centring: float = 0.3
     """τ_c (s) of the FoV yaw, as vantage2d
-    (:func:`~aerial_vantage.tracking.vantage2d.centring_yaw_rate`); 0 = the escape-rate yaw."""
+    (:func:`~aerial_vantage.tracking.planar.surfaces.centring_yaw_rate`); 0 = the escape-rate
+    yaw."""
     velocity_window: int = 6
     """Detections of the target's short history for v' of the sensor-limit terms, as
-    vantage2d (:class:`~aerial_vantage.tracking.vantage2d.TargetHistory`)."""
+    vantage2d (:class:`~aerial_vantage.tracking.planar.heading.TargetHistory`)."""
     position_sigma: float = 0.1
     """σ_p (m) of a detected target position."""
     recovery_steps: int = 10
@@ -269,7 +270,7 @@ class SDE2DTracker:
             diagnostics["recovery_phase"] = phase
             aim = self.recovery.last_seen if self.recovery.last_seen is not None else origin
             yaw_rate = 0.0
-            if planar.fov < TWO_PI - EPS:
+            if planar.fov < TWO_PI - TOL.full_turn:
                 yaw_rate = bearing_yaw_rate(origin, heading, aim, self.params.max_yaw_rate, dt)
             mode = MODE_IDLE if phase == RECOVER_DONE else MODE_RECOVER
             return constrained_output(
@@ -291,7 +292,7 @@ class SDE2DTracker:
             geom = occlusion_geometry(
                 origin, gaps.start[occl], gaps.side[occl], target, target_velocity
             )
-            ok = geom.r > EPS
+            ok = geom.r > TOL.length
             risk[occl] = np.where(ok, sde_risk(geom.r, geom.e), 0.0)
             action[occl] = np.where(
                 ok[:, None], sde_gradient(geom.r, geom.e, geom.r_hat, geom.n_hat), 0.0
@@ -317,7 +318,7 @@ class SDE2DTracker:
         v_request = _clip(v_occlusion + v_range, V)
 
         yaw_rate = 0.0
-        if planar.fov < TWO_PI - EPS:
+        if planar.fov < TWO_PI - TOL.full_turn:
             fov = fov_risk(origin, heading, planar.fov, target, target_velocity, at_rest, 0.0)
             w_max = self.params.max_yaw_rate
             if (fov.delta_theta < 0).any():

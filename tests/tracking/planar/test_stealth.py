@@ -14,8 +14,7 @@ from shapely.geometry import Point, Polygon
 from aerial_vantage.errors import UserError
 from aerial_vantage.perception.scene import LocalScene, TargetEstimate
 from aerial_vantage.sim.exposure import exposed
-from aerial_vantage.tracking.registry import TRACKERS, TrackerContext, make_tracker
-from aerial_vantage.tracking.stealth import (
+from aerial_vantage.tracking.planar.stealth import (
     DEFAULT_LOOKOUT_TIME,
     STATUS_NO_COVER,
     STATUS_RECOVER,
@@ -24,7 +23,8 @@ from aerial_vantage.tracking.stealth import (
     StealthParams,
     StealthTracker,
 )
-from aerial_vantage.tracking.vantage2d import Vantage2DParams, Vantage2DTracker
+from aerial_vantage.tracking.planar.tracker import Vantage2DParams, Vantage2DTracker
+from aerial_vantage.tracking.registry import TRACKERS, TrackerContext, make_tracker
 
 V = 2.0
 DT = 0.1
@@ -53,7 +53,7 @@ def shadow_offset(q: np.ndarray, target: np.ndarray) -> float:
 
 
 def test_registered_and_built_from_params():
-    assert TRACKERS["stealth2d"] == "aerial_vantage.tracking.stealth:StealthTracker"
+    assert TRACKERS["stealth2d"] == "aerial_vantage.tracking.planar.stealth:StealthTracker"
     tracker = make_tracker("stealth2d", CTX, {"lookout": 1.5, "risk": "sde", "drop_ov_cap": False})
     assert isinstance(tracker, StealthTracker)
     assert tracker.name == "stealth2d" and tracker.planar is True

@@ -10,8 +10,8 @@ the linearised risk (sec. 4.2.4, Theorem 3):
 
 The risk Φ is selectable: ``"sde"``, the shortest-distance-to-escape risk of [3] used in the
 thesis' experiments (sec. 4.3), or ``"vantage"``, the relative-vantage risk of chapter 3. The
-chapter-3 tracker of that risk (:class:`~aerial_vantage.tracking.baselines2d.SDE2DTracker` or
-:class:`~aerial_vantage.tracking.vantage2d.Vantage2DTracker`) runs inside this one and gives
+chapter-3 tracker of that risk (:class:`~aerial_vantage.tracking.planar.baselines.SDE2DTracker` or
+:class:`~aerial_vantage.tracking.planar.tracker.Vantage2DTracker`) runs inside this one and gives
 the unconstrained action; only its direction enters the linear program of Theorem 3.
 
 Two engineering choices beyond the thesis, both parameters: the lookout band is the part of
@@ -54,18 +54,25 @@ from numpy.typing import NDArray
 
 from aerial_vantage.errors import UserError
 from aerial_vantage.perception.scene import LocalScene, PlanarScene
-from aerial_vantage.tracking import stealth_geometry as sg
 from aerial_vantage.tracking.base import MODE_TRACK, TrackerOutput
-from aerial_vantage.tracking.baselines2d import SDE2DParams, SDE2DTracker
-from aerial_vantage.tracking.planar_constraints import (
+from aerial_vantage.tracking.planar.baselines import SDE2DParams, SDE2DTracker
+from aerial_vantage.tracking.planar.constraints import (
     braking_distance,
     obstacle_region,
     reachable_region,
     straight_moves_inside,
     visibility_region,
 )
+from aerial_vantage.tracking.planar.lookout import (
+    FeasibleRegion,
+    best_vertex,
+    feasible_region,
+    geometry_rings,
+    lookout_regions,
+)
+from aerial_vantage.tracking.planar.tracker import Vantage2DParams, Vantage2DTracker, require_planar
+from aerial_vantage.tracking.planar.visibility import StealthEdges, target_visibility
 from aerial_vantage.tracking.registry import TrackerContext, build_params
-from aerial_vantage.tracking.vantage2d import Vantage2DParams, Vantage2DTracker, require_planar
 
 RISKS = ("sde", "vantage")
 """Selectable risk functions Φ."""
@@ -166,21 +173,21 @@ class StealthPlan:
     ----------
     v_prime : (m, 2) float64
         V′ (m).
-    edges : sg.StealthEdges
+    edges : StealthEdges
         Its stealth edges G′.
     lookouts : list of shapely.Polygon
         The lookout band of each stealth edge: S′_g of width L, minus the first
         ``margin_fraction`` L of depth into V′ (empty for unsupported edges).
-    feasible : sg.FeasibleRegion
+    feasible : FeasibleRegion
         𝓛 (eq. 4.2).
     lookout : float
         L (m).
     """
 
     v_prime: NDArray[np.float64]
-    edges: sg.StealthEdges
+    edges: StealthEdges
     lookouts: list[shapely.Polygon]
-    feasible: sg.FeasibleRegion
+    feasible: FeasibleRegion
     lookout: float
 
 
@@ -259,7 +266,7 @@ class StealthTracker:
             Radius of R (m); default V Δt.
         """
         x = np.asarray(planar.origin, dtype=np.float64)[:2]
-        vis = sg.target_visibility(
+        vis = target_visibility(
             planar.polygon - x, np.zeros(2), target - x, planar.max_range, planar.is_obstacle
         )
         lookout = self.lookout_distance(dt)
@@ -268,15 +275,15 @@ class StealthTracker:
         keep_in = v_prime.buffer(-margin, join_style="mitre") if margin > 0 else v_prime
         lookouts = [
             s.intersection(keep_in) if not s.is_empty else s
-            for s in sg.lookout_regions(vis.edges, lookout, self.params.drop_ov_cap)
+            for s in lookout_regions(vis.edges, lookout, self.params.drop_ov_cap)
         ]
         reach = self.context.max_speed * dt if reach is None else reach
-        feasible = sg.feasible_region(reachable_region(reach), lookouts, avoid=clearance)
+        feasible = feasible_region(reachable_region(reach), lookouts, avoid=clearance)
         shift = shapely.affinity.translate
-        world = sg.FeasibleRegion(
+        world = FeasibleRegion(
             shift(feasible.region, *x), [p + x for p in feasible.pieces], feasible.vertices + x
         )
-        edges = sg.StealthEdges(
+        edges = StealthEdges(
             vis.edges.start + x, vis.edges.end + x, vis.edges.side, vis.edges.supported
         )
         return StealthPlan(vis.polygon + x, edges, [shift(s, *x) for s in lookouts], world, lookout)
@@ -331,8 +338,8 @@ class StealthTracker:
             lookout=plan.lookout,
             v_prime=plan.v_prime,
             stealth_edges=np.stack([plan.edges.start, plan.edges.end], axis=1),
-            lookout_regions=[r for s in plan.lookouts for r in sg.geometry_rings(s)],
-            feasible_region=sg.geometry_rings(plan.feasible.region),
+            lookout_regions=[r for s in plan.lookouts for r in geometry_rings(s)],
+            feasible_region=geometry_rings(plan.feasible.region),
             feasible_pieces=plan.feasible.pieces,
             in_lookout=bool(inside.any()),
             lookout_vertices=plan.edges.start[inside].reshape(-1, 2),
@@ -375,7 +382,7 @@ class StealthTracker:
             # any of them restores the clearance
             stay = bool(region.buffer(STAY_TOL).contains(origin))
             if candidates.shape[0]:
-                dx, _ = sg.best_vertex(candidates, np.zeros(2), -request, include_stay=stay)
+                dx, _ = best_vertex(candidates, np.zeros(2), -request, include_stay=stay)
                 return dx, STATUS_STEALTH
             if stay:
                 return np.zeros(2), STATUS_STEALTH

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from aerial_vantage.perception.scene import GapEdges, PlanarScene
-from aerial_vantage.tracking.planar_constraints import (
+from aerial_vantage.tracking.planar.constraints import (
     POINT_QUAD_SEGS,
     QUAD_SEGS,
     STATUS_CLEARANCE,

@@ -9,7 +9,7 @@ import pytest
 
 from aerial_vantage.errors import UserError
 from aerial_vantage.tracking import make_tracker
-from aerial_vantage.tracking.baselines2d import SDE_EPS, sde_gradient, sde_risk, sde_weights
+from aerial_vantage.tracking.planar.baselines import SDE_EPS, sde_gradient, sde_risk, sde_weights
 from aerial_vantage.tracking.registry import TrackerContext
 
 CTX = TrackerContext(max_speed=1.5, radius=0.6, dt=0.1)

@@ -21,16 +21,14 @@ from aerial_vantage.sim.exposure import (
     true_stealth_edge,
     visibility_region,
 )
-from aerial_vantage.tracking.planar_constraints import obstacle_region
-from aerial_vantage.tracking.stealth_geometry import (
+from aerial_vantage.tracking.planar.constraints import obstacle_region
+from aerial_vantage.tracking.planar.lookout import (
     best_vertex,
-    disc,
     feasible_region,
     lookout_region,
     lookout_regions,
-    ray_boundary_hit,
-    target_visibility,
 )
+from aerial_vantage.tracking.planar.visibility import disc, ray_boundary_hit, target_visibility
 
 # --------------------------------------------------------------------------------------
 # Brute force: the visibility polygon of x′ inside V by casting a ray at every vertex
@@ -493,7 +491,8 @@ def test_exposure_depth_is_rigid_invariant_and_a_lower_bound(seed, angle, tx, ty
 
 @pytest.mark.parametrize("seed", range(20))
 def test_dedupe_matches_the_point_by_point_rule(seed):
-    from aerial_vantage.tracking.stealth_geometry import TOL, _dedupe, _dedupe_loop
+    from aerial_vantage.numerics import TOL
+    from aerial_vantage.tracking.planar.visibility import _dedupe, _dedupe_loop
 
     rng = np.random.default_rng(seed)
     n = 60

@@ -18,38 +18,35 @@ from aerial_vantage.perception.scene import (
     TargetEstimate,
     TrackerState,
 )
-from aerial_vantage.tracking.vantage2d import (
-    EDGE_ESCAPE,
-    EDGE_GUARD,
-    EDGE_SAFE,
-    EDGE_VANTAGE,
-    PlanarRecovery,
+from aerial_vantage.tracking.planar.gaps import gap_geometries, gap_zones, range_arc
+from aerial_vantage.tracking.planar.heading import (
     TargetHistory,
     action_velocity,
-    centring_yaw_rate,
     combine_actions,
-    escape_action,
-    fov_risk,
-    gap_geometries,
-    gap_zones,
     heading_distribution,
     heading_probabilities,
     history_velocity,
-    occlusion_escape_time,
-    occlusion_geometry,
-    occlusion_risk,
-    range_arc,
-    range_risk,
-    recovery_velocity,
     subtended_interval,
-    vantage_conditions,
-    vantage_gradient,
-    vantage_optimum,
-    vantage_time,
     wrapped_normal_mass,
     zone_intervals,
     zones_intervals,
 )
+from aerial_vantage.tracking.planar.occlusion import (
+    EDGE_ESCAPE,
+    EDGE_GUARD,
+    EDGE_SAFE,
+    EDGE_VANTAGE,
+    escape_action,
+    occlusion_escape_time,
+    occlusion_geometry,
+    occlusion_risk,
+    vantage_conditions,
+    vantage_gradient,
+    vantage_optimum,
+    vantage_time,
+)
+from aerial_vantage.tracking.planar.recovery import PlanarRecovery, recovery_velocity
+from aerial_vantage.tracking.planar.surfaces import centring_yaw_rate, fov_risk, range_risk
 
 # The fig. 3.7 frame used by the hand computations: tracker at the origin, O_v = (4, 0), the
 # hidden region counter-clockwise of G (side +1), so n_hat = (0, -1) points to the visible side.
@@ -471,7 +468,7 @@ def test_gap_zone_keeps_the_visible_side(planar_scene_from_segments, box_sides):
 
 
 def test_bearing_yaw_rate_by_hand():
-    from aerial_vantage.tracking.vantage2d import bearing_yaw_rate
+    from aerial_vantage.tracking.planar.recovery import bearing_yaw_rate
 
     # Bearing 0.1 rad off: half of it per 0.1 s step = 0.5 rad/s; large errors saturate.
     point = [math.cos(0.1), math.sin(0.1)]

@@ -42,6 +42,7 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
+from aerial_vantage.numerics import TOL
 from aerial_vantage.perception.scene import PlanarScene
 
 QUAD_SEGS = 16
@@ -50,7 +51,6 @@ POINT_QUAD_SEGS = 4
 """Segments per quarter circle of each obstacle point's clearance disc."""
 COVER_TOL = 1e-7
 """Slack (m) when testing that a straight move stays inside L (vertices lie on its boundary)."""
-SPEED_EPS = 1e-9
 """Speeds (m/s) below this are "stay put"."""
 
 
@@ -108,7 +108,7 @@ def sagitta(step: float, radius: ArrayLike) -> NDArray[np.float64]:
     """Depth (m) by which a straight step of length ``step`` between two points of a circle
     of ``radius`` dips inside it, step² / (8 radius): the slack that lets a tracker on the
     boundary of C slide along it in straight steps."""
-    r = np.maximum(np.asarray(radius, dtype=np.float64), SPEED_EPS)
+    r = np.maximum(np.asarray(radius, dtype=np.float64), TOL.speed)
     return step**2 / (8.0 * r)
 
 
@@ -455,10 +455,10 @@ def constrain_action(
         # Inside C: restore the clearance (deficit / Δt along the mean away direction) while
         # keeping the part of the request that does not close on a violated point.
         dist = np.linalg.norm(points[violated], axis=1)
-        away = -points[violated] / np.maximum(dist, SPEED_EPS)[:, None]
+        away = -points[violated] / np.maximum(dist, TOL.speed)[:, None]
         push = away.sum(axis=0)
         norm = float(np.linalg.norm(push))
-        if norm <= SPEED_EPS:
+        if norm <= TOL.speed:
             return ConstrainedAction(np.zeros(2), v, STATUS_CLEARANCE)
         n_hat = push / norm
         slide = v - min(float(v @ n_hat), 0.0) * n_hat
@@ -468,7 +468,7 @@ def constrain_action(
         if speed_out > max_speed:
             out *= max_speed / speed_out
         return ConstrainedAction(out, v, STATUS_CLEARANCE)
-    if speed <= SPEED_EPS:
+    if speed <= TOL.speed:
         return ConstrainedAction(np.zeros(2), v, STATUS_FREE)
 
     reach = speed * dt

@@ -23,9 +23,9 @@ from aerial_vantage.perception.scene import (
 )
 from aerial_vantage.tracking import TRACKERS, make_tracker
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, Tracker
-from aerial_vantage.tracking.planar_constraints import sagitta
+from aerial_vantage.tracking.planar.constraints import sagitta
+from aerial_vantage.tracking.planar.heading import combine_actions
 from aerial_vantage.tracking.registry import TrackerContext
-from aerial_vantage.tracking.vantage2d import combine_actions
 
 CTX = TrackerContext(max_speed=1.5, radius=0.6, dt=0.1)
 DT = 0.1
