@@ -45,6 +45,9 @@ class Tolerances:
     unit_frame: float = 2e-3
     """| |u|^2 - 1 | below this counts a plane's frame vector as unit (dimensionless;
     perception's frames are unit to rounding, far below this)."""
+    vertical: float = 1e-9
+    """|n_z| of a unit plane normal below this: the plane is vertical, a vertical line never
+    meets it (dimensionless)."""
     pull_inside: float = 1e-6
     """A target estimate outside the tracker's visibility polygon is pulled inside by this
     fraction of its ray (dimensionless; stealth tracker)."""
