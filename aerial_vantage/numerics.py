@@ -10,6 +10,7 @@ here with its unit and why, rather than a literal epsilon of its own.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,6 +46,9 @@ class Tolerances:
     unit_frame: float = 2e-3
     """| |u|^2 - 1 | below this counts a plane's frame vector as unit (dimensionless;
     perception's frames are unit to rounding, far below this)."""
+    cover: float = 1e-7
+    """Slack (m) of planar region tests whose points lie on the boundary by construction: a
+    straight move to a vertex of L, the tracker standing on the edge of a lookout region."""
     vertical: float = 1e-9
     """|n_z| of a unit plane normal below this: the plane is vertical, a vertical line never
     meets it (dimensionless)."""
@@ -57,6 +61,13 @@ class Tolerances:
 
 TOL = Tolerances()
 """The package's tolerances."""
+
+
+def all_finite(v: NDArray[np.float64]) -> bool:
+    """np.isfinite(v).all(), cheaper on small arrays (a short vector is checked as floats)."""
+    if v.ndim == 1 and v.size <= 8:
+        return all(map(math.isfinite, v.tolist()))
+    return np.count_nonzero(np.isfinite(v)) == v.size
 
 
 def as_float(x: ArrayLike) -> NDArray[np.float64]:

@@ -19,12 +19,9 @@ C        velocities whose step x + v dt ends within s_r + s_b of an obstacle poi
 L        feasible set R - C (eq. 3.22)
 Φ        risk, linearised as Φ(x + Δx) ≈ Φ(x) + ∇Φ · Δx (eq. 3.23)
 
-Symbols of this module: :data:`TOL`, :class:`Tolerances`, :class:`EmergencyParams`,
-:func:`speed_limit`, :func:`braking_distance`, :func:`obstacle_feasible`,
-:func:`altitude_feasible`, :func:`candidate_velocities`, :func:`choose_action`,
-:class:`ConstrainedAction`, :func:`cross3`, and the small-array helpers shared by the
-tracking modules (:func:`all_finite`, :func:`row_norms`, :func:`vector_norm`), which give the
-same results as their numpy counterparts at less call overhead.
+Symbols of this module: :class:`EmergencyParams`, :func:`speed_limit`,
+:func:`braking_distance`, :func:`obstacle_feasible`, :func:`altitude_feasible`,
+:func:`candidate_velocities`, :func:`choose_action`, :class:`ConstrainedAction`.
 """
 
 from __future__ import annotations
@@ -36,55 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-
-@dataclass(frozen=True)
-class Tolerances:
-    """Numerical tolerances of the tracking geometry, in one place."""
-
-    length: float = 1e-9
-    """Lengths (m) below this count as zero (coincident points, zero distances)."""
-    speed: float = 1e-9
-    """Speeds (m/s) below this count as zero (no motion, undefined directions)."""
-    angle: float = 1e-12
-    """Angles (rad) below this count as zero."""
-
-
-TOL = Tolerances()
-"""The tolerances used by the 3-D tracking modules (constraints, prediction, vantage3d, ...)."""
-
-
-def all_finite(v: NDArray[np.float64]) -> bool:
-    """np.isfinite(v).all(), cheaper on small arrays (a 3-vector is checked as floats)."""
-    if v.ndim == 1 and v.size <= 8:
-        return all(map(math.isfinite, v.tolist()))
-    return np.count_nonzero(np.isfinite(v)) == v.size
-
-
-def row_norms(v: NDArray[np.float64], axis: int = -1, keepdims: bool = False) -> NDArray:
-    """Euclidean norms along ``axis``: np.linalg.norm(v, axis=axis, keepdims=keepdims), the
-    same arithmetic without its dispatch."""
-    return np.sqrt(np.add.reduce(v * v, axis=axis, keepdims=keepdims))
-
-
-def vector_norm(v: NDArray[np.float64]) -> float:
-    """Euclidean norm of a vector: float(np.linalg.norm(v)), the same arithmetic without its
-    dispatch."""
-    return math.sqrt(v.dot(v))
-
-
-def cross3(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """a × b over the last axis (..., 3), broadcasting; cheaper than np.cross on small batches."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
-    x, y, z = out[..., 0], out[..., 1], out[..., 2]
-    np.multiply(a1, b2, out=x)
-    x -= a2 * b1
-    np.multiply(a2, b0, out=y)
-    y -= a0 * b2
-    np.multiply(a0, b1, out=z)
-    z -= a1 * b0
-    return out
+from aerial_vantage.numerics import TOL, all_finite, dot
 
 
 @dataclass(frozen=True)
@@ -243,7 +192,7 @@ def obstacle_feasible(
         vx, vy, vz = c[0].tolist()
         vmax = math.sqrt(vx * vx + vy * vy + vz * vz)
     else:
-        vmax = math.sqrt(np.einsum("ij,ij->i", c, c).max())
+        vmax = math.sqrt(dot(c, c).max())
     # braking_distance(vmax) on a float; reach bounds the cull only, which its margin makes
     # insensitive to rounding.
     reach = safe_radius + vmax * dt + vmax * vmax / (2.0 * max(max_accel, TOL.speed)) + TOL.length
@@ -251,13 +200,13 @@ def obstacle_feasible(
     if not np.count_nonzero(near):
         return np.ones(c.shape[0], dtype=bool)
     rel = x - o[near]
-    dist0 = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+    dist0 = np.sqrt(dot(rel, rel))
     away = rel / np.maximum(dist0, TOL.length)[:, None]
     # approach speed v_b of each candidate towards each point: (k, m)
     vb = -(c @ away.T)
     required = safe_radius + braking_distance(vb, max_accel)  # eq. 3.24: s_r + s_b
     step_end = rel[None, :, :] + c[:, None, :] * dt
-    dist1 = np.sqrt(np.einsum("kmj,kmj->km", step_end, step_end))
+    dist1 = np.sqrt(dot(step_end, step_end))
     ok = dist1 >= np.minimum(required, dist0[None, :]) - TOL.length
     return ok.all(axis=1)
 

@@ -23,8 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-SPEED_EPS = 1e-9
-"""Speeds (m/s) below this count as "no motion requested" (the heading error is undefined)."""
+from aerial_vantage.numerics import TOL
 
 
 def _scalar_or_array(x: NDArray[np.float64]) -> float | NDArray[np.float64]:
@@ -116,7 +115,7 @@ def diffdrive_command(
     omega_fov = np.asarray(fov_yaw_rate, dtype=np.float64)
 
     demand = np.minimum(np.linalg.norm(v_star, axis=-1), max_speed)
-    moving = demand > SPEED_EPS
+    moving = demand > TOL.speed  # below: no motion requested, the heading error is undefined
     direction = np.arctan2(v_star[..., 1], v_star[..., 0])
     alpha = np.where(moving, wrap_angle(direction - theta), 0.0)
     speed = demand * np.cos(alpha)

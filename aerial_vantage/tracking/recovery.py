@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from aerial_vantage.numerics import TOL, all_finite, dot
 from aerial_vantage.perception.scene import LocalScene, OcclusionPlanes
-from aerial_vantage.tracking.constraints import TOL, all_finite, vector_norm
 
 PHASE_TRACK = "track"
 PHASE_SWING = "swing"
@@ -54,9 +54,7 @@ def _edge_points(planes: OcclusionPlanes, point: NDArray[np.float64]) -> tuple[N
     """Nearest point of each plane's B_e segment to ``point``: (n, 3) points, (n,) distances."""
     a, b = planes.edge_start, planes.edge_end
     ab = b - a
-    s = np.einsum("ij,ij->i", point - a, ab) / np.maximum(
-        np.einsum("ij,ij->i", ab, ab), TOL.length**2
-    )
+    s = dot(point - a, ab) / np.maximum(dot(ab, ab), TOL.length**2)
     foot = a + np.clip(s, 0.0, 1.0)[:, None] * ab
     return foot, np.linalg.norm(point - foot, axis=1)
 
@@ -169,7 +167,7 @@ class TargetRecovery:
             normal = planes.n_hat[dominant]
             if all_finite(foot) and all_finite(normal):
                 self.occlusion_point = foot
-                self.normal = normal / max(vector_norm(normal), TOL.length)
+                self.normal = normal / max(float(np.linalg.norm(normal)), TOL.length)
                 return
         self.occlusion_point = None
         self.normal = None

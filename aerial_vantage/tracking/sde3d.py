@@ -29,9 +29,10 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from aerial_vantage.numerics import TOL
 from aerial_vantage.perception.scene import LocalScene
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, TrackerOutput
-from aerial_vantage.tracking.constraints import TOL, EmergencyParams, constrain_for
+from aerial_vantage.tracking.constraints import EmergencyParams, constrain_for
 from aerial_vantage.tracking.recovery import PHASE_UNKNOWN, TargetRecovery
 from aerial_vantage.tracking.registry import TrackerContext, build_params
 from aerial_vantage.tracking.vantage3d import (

@@ -17,6 +17,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from aerial_vantage.numerics import TOL
 from aerial_vantage.perception.scene import LocalScene
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, TrackerOutput
 from aerial_vantage.tracking.constraints import EmergencyParams, constrain_for
@@ -73,7 +74,7 @@ class ServoTracker:
             offset = q - scene.tracker.position
             dist = float(np.linalg.norm(offset))
             speed = min(ctx.max_speed, self.params.gain * max(dist - self.params.standoff, 0.0))
-            v = offset / dist * speed if dist > 1e-9 else np.zeros(3)
+            v = offset / dist * speed if dist > TOL.length else np.zeros(3)
             mode = MODE_TRACK
             diagnostics["sde"] = shortest_distance_to_escape(
                 scene.planes, scene.tracker.position, q, scene.max_range

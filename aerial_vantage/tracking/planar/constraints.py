@@ -49,9 +49,6 @@ QUAD_SEGS = 16
 """Segments per quarter circle of the polygonised discs (R has 4 * QUAD_SEGS vertices)."""
 POINT_QUAD_SEGS = 4
 """Segments per quarter circle of each obstacle point's clearance disc."""
-COVER_TOL = 1e-7
-"""Slack (m) when testing that a straight move stays inside L (vertices lie on its boundary)."""
-"""Speeds (m/s) below this are "stay put"."""
 
 
 STATUS_FREE = "free"
@@ -298,7 +295,7 @@ def straight_moves_inside(region: shapely.Geometry, targets: ArrayLike) -> NDArr
         return np.zeros(t.shape[0], dtype=bool)
     segments = np.stack([np.zeros_like(t), t], axis=1)
     lines = shapely.linestrings(segments)
-    return np.asarray(shapely.covers(region.buffer(COVER_TOL, quad_segs=2), lines), dtype=bool)
+    return np.asarray(shapely.covers(region.buffer(TOL.cover, quad_segs=2), lines), dtype=bool)
 
 
 def clear_moves(
@@ -341,10 +338,10 @@ def clear_moves(
         s = np.broadcast_to(np.asarray(clearance, dtype=np.float64), (p.shape[0],))
         dist = shapely.distance(shapely.points(p)[:, None], lines[None, :])  # (m, n)
         slack = np.broadcast_to(np.asarray(slack, dtype=np.float64), (p.shape[0],))
-        ok &= np.all(dist >= (s - slack)[:, None] - COVER_TOL, axis=0)
+        ok &= np.all(dist >= (s - slack)[:, None] - TOL.cover, axis=0)
     if visibility is not None:
         ok &= np.asarray(
-            shapely.covers(visibility.buffer(COVER_TOL, quad_segs=2), lines), dtype=bool
+            shapely.covers(visibility.buffer(TOL.cover, quad_segs=2), lines), dtype=bool
         )
     return ok
 
@@ -450,7 +447,7 @@ def constrain_action(
         points, clearance = np.zeros((0, 2)), np.zeros(0)
 
     slack = sagitta(speed * dt, clearance) if points.shape[0] else np.zeros(0)
-    violated = np.linalg.norm(points, axis=1) < clearance - slack - COVER_TOL
+    violated = np.linalg.norm(points, axis=1) < clearance - slack - TOL.cover
     if violated.any():
         # Inside C: restore the clearance (deficit / Δt along the mean away direction) while
         # keeping the part of the request that does not close on a violated point.

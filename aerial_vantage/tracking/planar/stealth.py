@@ -53,6 +53,7 @@ import shapely.ops
 from numpy.typing import NDArray
 
 from aerial_vantage.errors import UserError
+from aerial_vantage.numerics import TOL
 from aerial_vantage.perception.scene import LocalScene, PlanarScene
 from aerial_vantage.tracking.base import MODE_TRACK, TrackerOutput
 from aerial_vantage.tracking.planar.baselines import SDE2DParams, SDE2DTracker
@@ -85,9 +86,6 @@ STATUS_NO_COVER = "no_cover"
 """V′ has no stealth edge: plain chapter-3 tracking inside R ∩ V − C."""
 STATUS_RECOVER = "recover"
 """The target is lost: the chapter-3 local recovery (sec. 3.6.3)."""
-
-STAY_TOL = 1e-7
-"""Slack (m) of the test that the tracker's own position lies in a region."""
 
 
 DEFAULT_LOOKOUT_TIME = 0.5
@@ -331,7 +329,7 @@ class StealthTracker:
         if speed > self.context.max_speed:
             velocity = velocity * (self.context.max_speed / speed)
 
-        here = shapely.Point(x).buffer(STAY_TOL)
+        here = shapely.Point(x).buffer(TOL.cover)
         inside = np.array([not s.is_empty and s.intersects(here) for s in plan.lookouts], bool)
         diagnostics.update(
             stealth_status=status,
@@ -375,12 +373,12 @@ class StealthTracker:
         if not plan.feasible.is_empty:
             region = shapely.affinity.translate(plan.feasible.region, *(-x))
             candidates = plan.feasible.vertices - x
-            if motion.buffer(STAY_TOL).contains(origin):
+            if motion.buffer(TOL.cover).contains(origin):
                 # a vertex counts only if the straight move to it is collision-free
                 candidates = candidates[straight_moves_inside(motion, candidates)]
             # else the tracker is already inside C: every vertex of 𝓛 lies outside C, and
             # any of them restores the clearance
-            stay = bool(region.buffer(STAY_TOL).contains(origin))
+            stay = bool(region.buffer(TOL.cover).contains(origin))
             if candidates.shape[0]:
                 dx, _ = best_vertex(candidates, np.zeros(2), -request, include_stay=stay)
                 return dx, STATUS_STEALTH
@@ -392,7 +390,7 @@ class StealthTracker:
         cover = shapely.union_all(lookouts)
         if clearance is not None and not cover.difference(clearance).is_empty:
             cover = cover.difference(clearance)
-        if cover.buffer(STAY_TOL).contains(origin):
+        if cover.buffer(TOL.cover).contains(origin):
             return np.zeros(2), STATUS_STEALTH  # in S, and no step of the request's length helps
         # exposed: run for the nearest clear point of a lookout region, one step at most
         if motion.is_empty:

@@ -23,9 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aerial_vantage.numerics import TOL, norm
+from aerial_vantage.numerics import TOL, all_finite, norm
 from aerial_vantage.perception.scene import OcclusionPlanes, RangeSurface, TargetEstimate
-from aerial_vantage.tracking.constraints import all_finite
 from aerial_vantage.tracking.prediction.heading import (
     _TWO_PI,
     AZIMUTH_UNIFORM,

@@ -33,7 +33,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aerial_vantage.numerics import TOL, as_float, dot, norm, unit
+from aerial_vantage.numerics import TOL, all_finite, as_float, dot, norm, unit
 from aerial_vantage.perception.scene import (
     PLANE_HORIZONTAL,
     PLANE_OBLIQUE,
@@ -41,7 +41,6 @@ from aerial_vantage.perception.scene import (
     OcclusionPlanes,
     planes_checked,
 )
-from aerial_vantage.tracking.constraints import all_finite
 
 REGION_N = 0
 """Nearest point of G in its interior O_p (danger zone part D_N)."""

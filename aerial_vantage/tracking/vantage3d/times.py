@@ -22,8 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aerial_vantage.numerics import TOL, as_float, dot
-from aerial_vantage.tracking.constraints import all_finite
+from aerial_vantage.numerics import TOL, all_finite, as_float, dot
 from aerial_vantage.tracking.vantage3d.geometry import REGION_L, REGION_N, PlaneGeometry
 
 TIME_CAP = 100.0

@@ -24,14 +24,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from aerial_vantage.errors import UserError
-from aerial_vantage.numerics import TOL, as_float, norm
+from aerial_vantage.numerics import TOL, all_finite, as_float, norm
 from aerial_vantage.perception.scene import LocalScene, OcclusionPlanes
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, TrackerOutput
-from aerial_vantage.tracking.constraints import (
-    EmergencyParams,
-    all_finite,
-    constrain_for,
-)
+from aerial_vantage.tracking.constraints import EmergencyParams, constrain_for
 from aerial_vantage.tracking.prediction import AZIMUTH_MODELS, escape_probabilities
 from aerial_vantage.tracking.recovery import PHASE_UNKNOWN, TargetRecovery
 from aerial_vantage.tracking.registry import TrackerContext, build_params
