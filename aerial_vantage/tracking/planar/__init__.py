@@ -8,5 +8,6 @@
 :mod:`.recovery`     local target recovery (section 3.6.3)
 :mod:`.tracker`      the 2-D vantage tracker (chapter 3)
 :mod:`.baselines`    the SDE and servo baselines (section 3.7.1)
+:mod:`.reference`    eqs. 3.6-3.11 as printed, the check of :mod:`.occlusion`
 :mod:`.visibility`, :mod:`.lookout`, :mod:`.stealth`  the stealth tracker (chapter 4)
 """

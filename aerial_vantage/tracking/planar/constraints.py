@@ -105,7 +105,7 @@ def sagitta(step: float, radius: ArrayLike) -> NDArray[np.float64]:
     """Depth (m) by which a straight step of length ``step`` between two points of a circle
     of ``radius`` dips inside it, step² / (8 radius): the slack that lets a tracker on the
     boundary of C slide along it in straight steps."""
-    r = np.maximum(np.asarray(radius, dtype=np.float64), TOL.speed)
+    r = np.maximum(np.asarray(radius, dtype=np.float64), TOL.length)
     return step**2 / (8.0 * r)
 
 
@@ -452,7 +452,7 @@ def constrain_action(
         # Inside C: restore the clearance (deficit / Δt along the mean away direction) while
         # keeping the part of the request that does not close on a violated point.
         dist = np.linalg.norm(points[violated], axis=1)
-        away = -points[violated] / np.maximum(dist, TOL.speed)[:, None]
+        away = -points[violated] / np.maximum(dist, TOL.length)[:, None]
         push = away.sum(axis=0)
         norm = float(np.linalg.norm(push))
         if norm <= TOL.speed:

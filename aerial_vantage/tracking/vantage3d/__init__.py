@@ -5,6 +5,7 @@
 :mod:`.optimise`  each plane's action: Newton-Raphson (eq. 5.8), conservative switch (eq. 3.7)
 :mod:`.surfaces`  the range (eq. 5.10) and FoV (eqs. 3.16-3.17) surfaces' actions
 :mod:`.tracker`   the combination (eq. 3.20, section 5.3.3) and the Tracker
+:mod:`.reference` eq. 5.7 as printed, the check of :func:`.times.t_dl`
 """
 
 from aerial_vantage.tracking.vantage3d.geometry import (

@@ -40,12 +40,14 @@ from aerial_vantage.tracking.planar.occlusion import (
     occlusion_escape_time,
     occlusion_geometry,
     occlusion_risk,
-    vantage_conditions,
-    vantage_gradient,
     vantage_optimum,
-    vantage_time,
 )
 from aerial_vantage.tracking.planar.recovery import PlanarRecovery, recovery_velocity
+from aerial_vantage.tracking.planar.reference import (
+    vantage_conditions,
+    vantage_gradient,
+    vantage_time,
+)
 from aerial_vantage.tracking.planar.surfaces import centring_yaw_rate, fov_risk, range_risk
 
 # The fig. 3.7 frame used by the hand computations: tracker at the origin, O_v = (4, 0), the
