@@ -311,7 +311,7 @@ def choose_action(
     dt: float,
     risk_gradient: ArrayLike | None = None,
 ) -> ConstrainedAction:
-    """The best feasible action (eq. 3.22), by the linearised risk of section 3.6.1.
+    """The best feasible action (eqs. 3.1, 3.22), by the linearised risk of section 3.6.1.
 
     v* is first limited to the speed bound. If it is feasible it is returned unchanged;
     otherwise every feasible candidate of :func:`candidate_velocities` is scored by the

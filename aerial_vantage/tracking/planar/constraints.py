@@ -400,7 +400,8 @@ def constrain_action(
     dt: float,
     avoid_obstacles: bool = True,
 ) -> ConstrainedAction:
-    """Keep the requested velocity in L (eq. 3.22), choosing a vertex when it is not (3.6.1).
+    """Keep the requested velocity in L (eqs. 3.1, 3.22: v* Δt ∈ L), choosing a vertex when it
+    is not (section 3.6.1).
 
     The requested velocity v (already within the speed bound) sets R = disc(|v| Δt). If the
     straight move v Δt keeps eq. 3.24 and stays in V (:func:`clear_moves`) it is returned

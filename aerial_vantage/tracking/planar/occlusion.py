@@ -159,7 +159,8 @@ def occlusion_geometry(
 def occlusion_escape_time(
     e: ArrayLike, r: ArrayLike, r_prime: ArrayLike, v_n: ArrayLike, v_e: ArrayLike
 ) -> NDArray:
-    """t_esc = Dist(T, G) / V_eff(T, G) = e / (v_e' - v_n r'/r) (section 3.4.1, after eq. 3.6).
+    """t_esc = Dist(T, G) / V_eff(T, G) = e / (v_e' - v_n r'/r) (eq. 3.5; section 3.4.1, after
+    eq. 3.6).
 
     Returns
     -------
@@ -264,6 +265,10 @@ def occlusion_risk(
     guard: bool = True,
 ) -> OcclusionRisk:
     """Risk φ and action v_i* of each occlusion gap with the conservative switch of section 3.3.
+
+    φ = t_r.v = Dist(T, D) / V_eff(T, D) (eq. 3.4): eq. 3.6 in D_N, eq. 3.9 in D_R (r' = 0),
+    with V_eff = v · w - v_e', w = r̂ + (r'/r) n̂, in the world frame (eq. 3.6's
+    v_n r'/r + v_r - v_e' summed in another order; :mod:`.reference` has it as printed).
 
     Inside D (η r > e) t_r.v is minimised subject to the constraints of eq. 3.7 (eq. 3.10)
     (:func:`vantage_optimum`). Where the optimum exists and D gains on the target there

@@ -248,7 +248,8 @@ class StealthTracker:
         dt: float,
         reach: float | None = None,
     ) -> StealthPlan:
-        """V′, G′, S′_g and 𝓛 for the target at ``target`` (sec. 4.2), in world coordinates.
+        """V′, G′, S′_g and 𝓛 for the target at ``target`` (sec. 4.2), in world coordinates: the
+        region in which :meth:`act` solves v* = argmin Φ s.t. v* Δt ∈ 𝓛 (eq. 4.1).
 
         Parameters
         ----------

@@ -292,7 +292,8 @@ def plane_actions(
     cap: float = TIME_CAP,
     refine: NDArray[np.bool_] | None = None,
 ) -> PlaneActions:
-    """v_i* and the optimised time of every plane (sections 3.3, 5.2, 5.3.1).
+    """v_i* and the optimised time of every plane (sections 3.3, 5.2, 5.3.1): eq. 5.3, the
+    minimiser of t_r.v over the target's region.
 
     1. Direction minimising t_r.v: a / |a| of :func:`~.times.rates` (eq. 5.6; pure r̂ at B_e
        and O_v, eq. 5.9); in D_L refined on eq. 5.7 by :func:`newton_directions` from

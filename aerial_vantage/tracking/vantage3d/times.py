@@ -129,7 +129,8 @@ def t_dn(
     """
     r = np.maximum(as_float(r), TOL.length)
     dist = eta * r - as_float(e)
-    v_eff = eta * as_float(v_r) + as_float(v_n) * as_float(r_prime) / r - as_float(v_n_target)
+    v_r, v_n, r_prime, v_n_target = map(as_float, (v_r, v_n, r_prime, v_n_target))
+    v_eff = eta * v_r + v_n * r_prime / r - v_n_target  # eq. 5.6
     return time_from_rate(dist, v_eff, cap)
 
 
@@ -155,7 +156,7 @@ def t_dr(
         v'_r: the target's velocity towards B_e / O_v (m/s).
     """
     dist = eta * as_float(r) - as_float(e)
-    v_eff = eta * as_float(v_r) - as_float(v_r_target)
+    v_eff = eta * as_float(v_r) - as_float(v_r_target)  # eq. 5.9
     return time_from_rate(dist, v_eff, cap)
 
 
@@ -234,7 +235,7 @@ def t_esc_range(
     dist = np.maximum(d_max - as_float(e), 0.0)
     den = as_float(v_r_target) - as_float(v_r)
     with np.errstate(**QUIET):
-        t = np.where(den > TOL.speed, dist / np.maximum(den, TOL.speed), cap)
+        t = np.where(den > TOL.speed, dist / np.maximum(den, TOL.speed), cap)  # eq. 5.10
     return np.where(np.isfinite(t), t, cap).clip(0.0, cap)
 
 
