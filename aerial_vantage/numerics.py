@@ -46,6 +46,11 @@ class Tolerances:
     unit_frame: float = 2e-3
     """| |u|^2 - 1 | below this counts a plane's frame vector as unit (dimensionless;
     perception's frames are unit to rounding, far below this)."""
+    fraction: float = 1e-12
+    """A fraction along a segment (dimensionless) within this of [0, 1] lies on it."""
+    rounding: float = 1e-12
+    """Absolute differences below this are rounding, in the quantity's SI unit: a velocity
+    (m/s) that the constraints left as requested, tied linearised risks (s)."""
     cover: float = 1e-7
     """Slack (m) of planar region tests whose points lie on the boundary by construction: a
     straight move to a vertex of L, the tracker standing on the edge of a lookout region."""

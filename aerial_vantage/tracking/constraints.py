@@ -348,7 +348,7 @@ def choose_action(
         raise ValueError(f"dt must be > 0, got {dt}")
     active: list[str] = []
     v = speed_limit(request, max_speed)
-    if float(np.abs(v - request).max()) > 1e-12:  # np.allclose costs more than the check
+    if float(np.abs(v - request).max()) > TOL.rounding:  # np.allclose costs more than the check
         active.append("speed")
     safe_radius = radius + params.clearance
 
@@ -371,7 +371,7 @@ def choose_action(
     grad = -v if risk_gradient is None else _vec3("risk_gradient", risk_gradient)
     # eq. 3.23: the change of risk over the step is ∇Φ · v dt; dt > 0 does not change the order.
     score = np.where(feasible, cand @ grad, np.inf)
-    best = np.flatnonzero(score <= np.min(score) + 1e-12)
+    best = np.flatnonzero(score <= np.min(score) + TOL.rounding)
     pick = best[np.argmin(np.linalg.norm(cand[best], axis=1))]
     return ConstrainedAction(cand[pick].copy(), request.copy(), tuple(active))
 

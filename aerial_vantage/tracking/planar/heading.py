@@ -284,13 +284,13 @@ def heading_probabilities(
     ends = [np.mod(r, TWO_PI).ravel() for r in rows if r.shape[0]]
     cuts = np.unique(np.concatenate([np.zeros(1), *ends])) if ends else np.zeros(1)
     pieces = np.stack([cuts, np.append(cuts[1:], TWO_PI)], axis=1)
-    pieces = pieces[pieces[:, 1] - pieces[:, 0] > 1e-12]
+    pieces = pieces[pieces[:, 1] - pieces[:, 0] > TOL.angle]
     mid = pieces.mean(axis=1)
     member = np.zeros((z, pieces.shape[0]), dtype=bool)
     for i, r in enumerate(rows):
         for lo, hi in r:
             width = hi - lo
-            if width >= TWO_PI - 1e-12:
+            if width >= TWO_PI - TOL.angle:
                 member[i] = True
             elif width > 0:
                 member[i] |= np.mod(mid - lo, TWO_PI) <= width

@@ -174,7 +174,7 @@ def ray_boundary_hit(
         t = cross2(a - o, e) / den
         s = cross2(a - o, u) / den
     scale = TOL.length / max(float(np.linalg.norm(u)), TOL.length)
-    ok &= (t > scale) & (s >= -1e-12) & (s <= 1.0 + 1e-12)
+    ok &= (t > scale) & (s >= -TOL.fraction) & (s <= 1.0 + TOL.fraction)
     if not np.any(ok):
         return np.full(2, np.nan), -1, float("nan"), float("inf")
     t = np.where(ok, t, np.inf)
