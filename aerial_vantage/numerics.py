@@ -76,13 +76,21 @@ def all_finite(v: NDArray[np.float64]) -> bool:
 
 
 def as_float(x: ArrayLike) -> NDArray[np.float64]:
-    """``x`` as a float64 array (no copy when it already is one)."""
+    """``x`` as a float64 array (``x`` itself when it already is one)."""
+    if type(x) is np.ndarray and x.dtype == np.float64:  # the common case, without asarray's cost
+        return x
     return np.asarray(x, dtype=np.float64)
 
 
 def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Dot products over the last axis, broadcast over the leading ones: (..., k) x (..., k)
-    -> (...)."""
+    -> (...).
+
+    Rows (n, k) of equal shape take einsum's two-axis subscripts, which sum the same way and
+    parse faster (6.8 against 7.7 us for n = 20, 2026-12; the trackers call this ~30 times a
+    step)."""
+    if a.ndim == 2 and a.shape == b.shape:
+        return np.einsum("ij,ij->i", a, b)
     return np.einsum("...j,...j->...", a, b)
 
 
@@ -106,8 +114,18 @@ def unit(v: NDArray[np.float64], fallback: Any = None) -> NDArray[np.float64]:
 
 
 def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cross products of 3-vectors over the last axis: (..., 3) x (..., 3) -> (..., 3)."""
-    return np.cross(a, b)
+    """Cross products of 3-vectors over the last axis: (..., 3) x (..., 3) -> (..., 3).
+
+    np.cross's products and differences component by component (so its bits), without its
+    axis handling, which made it 4x slower on the trackers' (n, 3) batches (66 against
+    16 us for n = 5, 2026-12)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    np.subtract(a1 * b2, a2 * b1, out=out[..., 0])
+    np.subtract(a2 * b0, a0 * b2, out=out[..., 1])
+    np.subtract(a0 * b1, a1 * b0, out=out[..., 2])
+    return out
 
 
 def cross2(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -252,11 +252,11 @@ def valid_planes(planes: OcclusionPlanes) -> NDArray[np.bool_]:
         planes.far_start,
         planes.far_end,
     )
-    ok = np.logical_and.reduce([np.isfinite(x).all(axis=1) for x in vectors])
+    ok = np.isfinite(np.concatenate(vectors, axis=1)).all(axis=1)
     edge = planes.edge_end - planes.edge_start
     ok &= dot(edge, edge) > TOL.length**2
-    for frame in (planes.r_hat, planes.n_hat, planes.p_hat):
-        ok &= np.abs(dot(frame, frame) - 1.0) < TOL.unit_frame
+    frames = np.stack([planes.r_hat, planes.n_hat, planes.p_hat], axis=1)  # (n, 3, 3)
+    ok &= (np.abs(dot(frames, frames) - 1.0) < TOL.unit_frame).all(axis=1)
     return ok & all_finite(planes.origin)
 
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aerial_vantage.numerics import TOL, as_float, cross, dot, unit
+from aerial_vantage.numerics import TOL, as_float, cross, dot, norm, unit
 from aerial_vantage.tracking.vantage3d.geometry import REGION_L, REGION_N, PlaneGeometry
 from aerial_vantage.tracking.vantage3d.times import (
     QUIET,
@@ -149,12 +149,12 @@ def newton_directions(
                 )
                 / det[:, None]
             )  # eq. 5.8: Δα = -H⁻¹ ∇t
-            gnorm = np.linalg.norm(grad, axis=-1, keepdims=True)
+            gnorm = norm(grad)[:, None]
             descent = -0.25 * grad / np.maximum(gnorm, TOL.tiny)
             delta = np.where(
                 pd[:, None] & np.isfinite(newton).all(axis=1, keepdims=True), newton, descent
             )
-            dnorm = np.linalg.norm(delta, axis=-1, keepdims=True)
+            dnorm = norm(delta)[:, None]
             delta = np.where(dnorm > 0.5, delta * 0.5 / np.maximum(dnorm, TOL.tiny), delta)
             delta = np.where(gnorm > 0.0, delta, 0.0)
             if not (np.abs(delta) > tol).any():
@@ -342,7 +342,7 @@ def plane_actions(
         start = u[lat]
         if warm_start is not None:
             w = as_float(warm_start)[lat]
-            unit_length = np.abs(np.linalg.norm(w, axis=-1) - 1.0) < TOL.unit_warm_start
+            unit_length = np.abs(norm(w) - 1.0) < TOL.unit_warm_start
             good = np.isfinite(w).all(axis=1) & unit_length
             start = np.where(good[:, None], w, start)
         # Never worse than the first-order direction a / |a| (compared on t_r.v).
@@ -369,7 +369,7 @@ def plane_actions(
         s = np.where(infeasible, max_speed, s.clip(0.0, max_speed))
         action = s[:, None] * u
         risk = t_rv
-        escape_mode = infeasible & (np.linalg.norm(b, axis=-1) > TOL.length)
+        escape_mode = infeasible & (norm(b) > TOL.length)
         if np.count_nonzero(escape_mode):
             v_esc = max_speed * unit(b, geom.n_hat)
             action = np.where(escape_mode[:, None], v_esc, action)

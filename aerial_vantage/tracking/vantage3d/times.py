@@ -92,8 +92,7 @@ def time_from_rate(dist: ArrayLike, v_eff: ArrayLike, cap: float = TIME_CAP) -> 
         Bound (s).
     """
     dist, v_eff = as_float(dist), as_float(v_eff)
-    with np.errstate(**QUIET):
-        t_out = dist / np.maximum(np.abs(v_eff), TOL.speed)  # eq. 5.2
+    t_out = dist / np.maximum(np.abs(v_eff), TOL.speed)  # eq. 5.2
     # where v_eff > TOL.speed, Dist / v_eff is t_out; elsewhere inside D, ∂D does not gain
     t_in = np.where(v_eff > TOL.speed, np.minimum(t_out, cap), cap)
     t = np.where(dist > 0.0, t_in, np.maximum(t_out, -cap))
@@ -192,7 +191,7 @@ def t_dl(
     -------
     (...) float64 in [-cap, cap].
     """
-    t_x, e, v_x, v_z, r, v_r = np.broadcast_arrays(*map(as_float, (t_x, e, v_x, v_z, r, v_r)))
+    t_x, e, v_x, v_z, r, v_r = map(as_float, (t_x, e, v_x, v_z, r, v_r))
     radius = eta * r
     toward = -t_x * v_x + e * v_z  # the section rate's numerator
     a = v_x * v_x + v_z * v_z - (eta * v_r) ** 2  # eq. 5.7: a t² + 2 b t + c = 0
@@ -201,23 +200,25 @@ def t_dl(
     c = dist2 - radius * radius
     disc = b * b - a * c
     sq = np.sqrt(np.maximum(disc, 0.0))
-    with np.errstate(**QUIET):
-        # the numerically stable pair of roots
-        qq = -(b + np.where(b >= 0.0, sq, -sq))
-        roots = np.stack([qq / a, c / qq])
-        ok = (
-            (disc >= 0.0)
-            & np.isfinite(roots)
-            & (roots > 0.0)
-            & (eta * (r - v_r * roots) >= -TOL.length)
-        )
+    # the numerically stable pair of roots; a vanishing divisor gives no root (inf)
+    qq = -(b + np.where(b >= 0.0, sq, -sq))
+    roots = np.full((2, *np.broadcast_shapes(qq.shape, a.shape, c.shape)), np.inf)
+    np.divide(qq, a, out=roots[0, ...], where=a != 0.0)
+    np.divide(c, qq, out=roots[1, ...], where=qq != 0.0)
+    ok = (
+        (disc >= 0.0)
+        & np.isfinite(roots)
+        & (roots > 0.0)
+        & (eta * (r - v_r * roots) >= -TOL.length)
+    )
     both = np.where(ok, roots, np.inf)
     t = np.minimum(np.minimum(both[0], both[1]), cap)
     inside = c < 0
     if np.count_nonzero(inside) < inside.size:  # outside the zone: the first-order form
         dist_x = np.sqrt(dist2)
-        with np.errstate(**QUIET):
-            rate = eta * v_r + np.where(dist_x > TOL.length, toward / dist_x, v_z)
+        rate = eta * v_r + np.where(
+            dist_x > TOL.length, toward / np.maximum(dist_x, TOL.length), v_z
+        )
         t = np.where(inside, t, time_from_rate(radius - dist_x, rate, cap))
     return np.where(np.isfinite(t), t, cap)
 
@@ -234,8 +235,7 @@ def t_esc_range(
     """
     dist = np.maximum(d_max - as_float(e), 0.0)
     den = as_float(v_r_target) - as_float(v_r)
-    with np.errstate(**QUIET):
-        t = np.where(den > TOL.speed, dist / np.maximum(den, TOL.speed), cap)  # eq. 5.10
+    t = np.where(den > TOL.speed, dist / np.maximum(den, TOL.speed), cap)  # eq. 5.10
     return np.where(np.isfinite(t), t, cap).clip(0.0, cap)
 
 
@@ -395,9 +395,9 @@ def vantage_time_and_gradient(
     d_b = ex(k) * (ex(-t_x) * i_hat + ex(e_l) * n_hat) + eta * eta * ex(r) * r_hat
     den = 2.0 * (aa * t + bb)
     quad = (_col(geom.region, v) == REGION_L) & (dist > 0.0)
-    with np.errstate(**QUIET):
-        g_q = -(ex(t * t) * d_a + 2.0 * ex(t) * d_b) / ex(den)  # eq. 5.5 of eq. 5.7's root
     ok_q = quad & (np.abs(t) < cap) & (np.abs(den) > TOL.speed)
+    den = np.where(ok_q, den, 1.0)
+    g_q = -(ex(t * t) * d_a + 2.0 * ex(t) * d_b) / ex(den)  # eq. 5.5 of eq. 5.7's root
     g = np.where(ex(ok_q), g_q, 0.0)
     if np.count_nonzero(quad) < quad.size:  # some planes take the linear forms
         a_b = a if v.ndim == 2 else a[:, None, :]
@@ -440,6 +440,5 @@ def escape_time(
     """
     _, c, b = rates(geom, target_velocity, eta) if plane_rates is None else plane_rates
     den = -c - dot(as_float(v), b)
-    with np.errstate(**QUIET):
-        t = np.where(den > TOL.speed, geom.sde / np.maximum(den, TOL.speed), cap)  # eq. 3.5
+    t = np.where(den > TOL.speed, geom.sde / np.maximum(den, TOL.speed), cap)  # eq. 3.5
     return np.where(np.isfinite(t), t, cap).clip(0.0, cap)
