@@ -1,4 +1,5 @@
-"""The chapter-3 formulas of vantage2d against hand-computed values and geometric properties."""
+"""Section 3.4.1 (planar.occlusion): the occlusion edges' geometry, risk and actions against
+hand-computed values and geometric properties."""
 
 from __future__ import annotations
 
@@ -6,30 +7,11 @@ import math
 
 import numpy as np
 import pytest
-import shapely
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from aerial_vantage.perception.scene import (
-    GAP_RANGE,
-    LocalScene,
-    OcclusionPlanes,
-    RangeSurface,
-    TargetEstimate,
-    TrackerState,
-)
-from aerial_vantage.tracking.planar.gaps import gap_geometries, gap_zones, range_arc
 from aerial_vantage.tracking.planar.heading import (
-    TargetHistory,
     action_velocity,
-    combine_actions,
-    heading_distribution,
-    heading_probabilities,
-    history_velocity,
-    subtended_interval,
-    wrapped_normal_mass,
-    zone_intervals,
-    zones_intervals,
 )
 from aerial_vantage.tracking.planar.occlusion import (
     EDGE_ESCAPE,
@@ -42,13 +24,11 @@ from aerial_vantage.tracking.planar.occlusion import (
     occlusion_risk,
     vantage_optimum,
 )
-from aerial_vantage.tracking.planar.recovery import PlanarRecovery, recovery_velocity
 from aerial_vantage.tracking.planar.reference import (
     vantage_conditions,
     vantage_gradient,
     vantage_time,
 )
-from aerial_vantage.tracking.planar.surfaces import centring_yaw_rate, fov_risk, range_risk
 
 # The fig. 3.7 frame used by the hand computations: tracker at the origin, O_v = (4, 0), the
 # hidden region counter-clockwise of G (side +1), so n_hat = (0, -1) points to the visible side.
@@ -256,227 +236,12 @@ def test_occlusion_risk_is_frame_invariant(frame, shift, target, v):
     np.testing.assert_allclose(base.action @ R.T, moved.action, rtol=1e-6, atol=1e-6)
 
 
-def test_range_edges_eqs_3_18_3_19_by_hand():
-    # Target 6 m ahead receding at 1 m/s, tracker following at 0.5 m/s, D_max = 8:
-    # e = 2, v_eff = 0.5, t_esc = 4, grad = e / v_eff^2 = 8 along +x; D_min = 2: e = 4, the
-    # target does not close on it.
-    rr = range_risk([0, 0], [6, 0], [1, 0], [0.5, 0], max_range=8.0, min_range=2.0)
-    np.testing.assert_allclose(rr.e, [2.0, 4.0])
-    np.testing.assert_allclose(rr.v_eff, [0.5, -0.5])
-    np.testing.assert_allclose(rr.t_esc, [4.0, np.inf])
-    np.testing.assert_allclose(rr.gradient, [[8.0, 0.0], [0.0, 0.0]])
-    np.testing.assert_allclose(rr.push, [[1.0, 0.0], [-1.0, 0.0]])
-
-
-def test_min_range_edge_backs_away():
-    rr = range_risk([0, 0], [3, 0], [-1, 0], [0, 0], max_range=8.0, min_range=2.0)
-    np.testing.assert_allclose(rr.t_esc, [np.inf, 1.0])
-    assert rr.gradient[1, 0] < 0
-
-
-def test_fov_edges_eqs_3_16_3_17_by_hand():
-    # 180 deg FoV facing +x, target at bearing 45 deg moving with omega_T = (d x v)/|d|^2 = 1.
-    # With the body turning at 0.25 rad/s: left edge delta = pi/4, omega_eff = 0.75.
-    f = fov_risk([0, 0], 0.0, math.pi, [1, 1], [-1, 1], [0, 0], yaw_rate=0.25)
-    np.testing.assert_allclose(f.delta_theta, [3 * math.pi / 4, math.pi / 4])
-    np.testing.assert_allclose(f.omega_eff, [-0.75, 0.75])
-    np.testing.assert_allclose(f.t_esc, [np.inf, (math.pi / 4) / 0.75])
-    np.testing.assert_allclose(f.yaw_gradient, [0.0, (math.pi / 4) / 0.75**2])
-
-
-def test_omnidirectional_sensor_has_no_fov_edges():
-    f = fov_risk([0, 0], 0.0, 2 * math.pi, [1, 1], [-1, 1], [0, 0])
-    assert np.all(np.isinf(f.t_esc))
-    np.testing.assert_array_equal(f.yaw_gradient, [0.0, 0.0])
-
-
 def test_escape_action_by_hand():
     # (dt / V)(tau / t_esc): 0.1 / 2 * 3 / 1.5 = 0.1; no action for t_esc = inf.
     out = escape_action(np.array([1.5, np.inf]), np.array([[1.0, 0.0], [0.0, 1.0]]), 2.0, 0.1, 3.0)
     np.testing.assert_allclose(out, [[0.1, 0.0], [0.0, 0.0]])
     # ... which action_velocity turns into V tau / t_esc = 4 m/s, clipped to V = 2.
     np.testing.assert_allclose(action_velocity(out[0], 2.0, 0.1), [2.0, 0.0])
-
-
-def test_action_velocity_scale_and_clip():
-    np.testing.assert_allclose(action_velocity([0.01, 0.0], 2.0, 0.1), [0.4, 0.0])
-    v = action_velocity([3.0, 4.0], 2.0, 0.1)
-    np.testing.assert_allclose(np.linalg.norm(v), 2.0)
-    np.testing.assert_allclose(v / 2.0, [0.6, 0.8])
-    np.testing.assert_array_equal(action_velocity([0.0, 0.0], 2.0, 0.1), [0.0, 0.0])
-
-
-def test_wrapped_normal_mass():
-    np.testing.assert_allclose(
-        wrapped_normal_mass([-0.3], [0.3], 0.0, 0.3), [math.erf(1 / math.sqrt(2))]
-    )
-    np.testing.assert_allclose(wrapped_normal_mass([0.0], [2 * math.pi], 1.0, 2.0), [1.0])
-    # Wrapping: the mass of [pi - 0.2, pi + 0.2] around a mean at -pi equals that around pi.
-    np.testing.assert_allclose(
-        wrapped_normal_mass([math.pi - 0.2], [math.pi + 0.2], -math.pi, 0.4),
-        wrapped_normal_mass([-0.2], [0.2], 0.0, 0.4),
-    )
-    np.testing.assert_allclose(wrapped_normal_mass([0.0], [math.pi / 2], 0.0, math.inf), [0.25])
-
-
-def test_heading_distribution():
-    mu, s = heading_distribution([0.0, 2.0], 0.2, 0.5)
-    assert mu == pytest.approx(math.pi / 2)
-    assert s == pytest.approx(math.hypot(0.5, 0.1))
-    assert heading_distribution([0.0, 0.0], 0.2, 0.5)[1] == math.inf
-    assert heading_distribution([1.0, 0.0], math.inf, 0.5)[1] == math.inf
-
-
-def test_subtended_interval_of_a_square():
-    ring = [[2, -0.5], [3, -0.5], [3, 0.5], [2, 0.5]]
-    lo, hi = subtended_interval(ring, [0, 0])
-    np.testing.assert_allclose([lo, hi], [-math.atan(0.25), math.atan(0.25)])
-    lo, hi = subtended_interval(ring, [2.5, 0.0])  # inside: every direction
-    assert hi - lo == pytest.approx(2 * math.pi)
-    # Behind the viewpoint (across the -pi / pi cut) the interval stays contiguous.
-    lo, hi = subtended_interval([[-3, -0.5], [-2, -0.5], [-2, 0.5], [-3, 0.5]], [0, 0])
-    assert hi - lo == pytest.approx(2 * math.atan(0.25))
-
-
-def test_eq_3_21_overlap_split_uniform():
-    # Zones [0, 1] and [0.5, 1.5] under the uniform f: the overlap [0.5, 1] is split evenly.
-    hp = heading_probabilities([np.array([[0.0, 1.0]]), np.array([[0.5, 1.5]])], 0.0, math.inf)
-    np.testing.assert_allclose(hp.p, [0.75 / (2 * math.pi), 0.75 / (2 * math.pi)])
-    np.testing.assert_allclose(hp.mass.sum(), 1.0)
-    assert hp.h.max() == 2
-
-
-def test_eq_3_21_gaussian_and_disjoint():
-    hp = heading_probabilities([np.array([[-0.2, 0.2]]), np.array([[1.0, 2.0]])], 0.0, 0.2)
-    np.testing.assert_allclose(hp.p[0], math.erf(1 / math.sqrt(2)), rtol=1e-9)
-    expected = 0.5 * (math.erf(2.0 / (0.2 * math.sqrt(2))) - math.erf(1.0 / (0.2 * math.sqrt(2))))
-    np.testing.assert_allclose(hp.p[1], expected, atol=1e-12)
-
-
-@settings(max_examples=40, deadline=None)
-@given(
-    ivs=st.lists(st.tuples(st.floats(-7, 7), st.floats(0.0, 2 * math.pi)), min_size=1, max_size=6),
-    mu=st.floats(-math.pi, math.pi),
-    spread=st.one_of(st.floats(0.05, 3.0), st.just(math.inf)),
-)
-def test_heading_probabilities_sum_to_covered_mass(ivs, mu, spread):
-    """Σ p_g equals the probability of hitting at least one zone (h >= 1), never more than 1."""
-    zones = [np.array([[lo, lo + w]]) for lo, w in ivs]
-    hp = heading_probabilities(zones, mu, spread)
-    assert np.all(hp.p >= 0)
-    np.testing.assert_allclose(hp.p.sum(), hp.mass[hp.h > 0].sum(), atol=1e-9)
-    assert hp.p.sum() <= 1.0 + 1e-9
-    np.testing.assert_allclose(hp.mass.sum(), 1.0, atol=1e-9)
-
-
-def test_zone_intervals_of_a_split_zone():
-    zone = shapely.MultiPolygon([shapely.box(2, -0.5, 3, 0.5), shapely.box(-0.5, 2, 0.5, 3)])
-    iv = zone_intervals(zone, [0.0, 0.0])
-    assert iv.shape == (2, 2)
-    np.testing.assert_allclose(sorted(iv[:, 1] - iv[:, 0]), [2 * math.atan(0.25)] * 2)
-
-
-def test_zones_intervals_match_each_zone_and_ring_alone():
-    point = [0.4, -0.2]
-    zones = [
-        shapely.MultiPolygon([shapely.box(2, -0.5, 3, 0.5), shapely.box(-0.5, 2, 0.5, 3)]),
-        shapely.Polygon(),
-        shapely.box(-1, -1, 1, 1),  # around the point: every direction
-        shapely.box(0.4, -0.2, 1.0, 1.0),  # touching it
-        shapely.GeometryCollection(
-            [shapely.LineString([(0, 0), (1, 1)]), shapely.box(-3, 0, -2, 5)]
-        ),
-        shapely.Polygon([(-3, -0.1), (-2, -0.1), (-2, 0.1), (-3, 0.1)]),  # across the -pi/pi cut
-    ]
-    got = zones_intervals(zones, point)
-    assert [len(g) for g in got] == [2, 0, 1, 1, 1, 1]
-    for zone, g in zip(zones, got, strict=True):
-        rings = [
-            shapely.get_coordinates(p.exterior)
-            for p in shapely.get_parts(zone)
-            if isinstance(p, shapely.Polygon) and not p.is_empty and p.area > 0
-        ]
-        want = np.array([subtended_interval(r, point) for r in rings]).reshape(-1, 2)
-        np.testing.assert_array_equal(g, want)
-    assert got[2][0, 1] - got[2][0, 0] == pytest.approx(2 * math.pi)
-    assert tuple(got[3][0]) == (-math.pi, math.pi)
-    assert zones_intervals([], point) == []
-
-
-def test_eq_3_20_combination_is_the_weighted_sum():
-    p = np.array([0.2, 0.5, 0.3])
-    a = np.array([[1.0, 0.0], [0.0, 2.0], [-1.0, -1.0]])
-    np.testing.assert_allclose(combine_actions(p, a), [0.2 - 0.3, 1.0 - 0.3])
-    np.testing.assert_array_equal(combine_actions(np.zeros(0), np.zeros((0, 2))), [0.0, 0.0])
-    with pytest.raises(ValueError):
-        combine_actions([1.0], np.zeros((2, 2)))
-
-
-def test_recovery_velocity_by_hand():
-    # x = 0, O = (4, 0), P = (4, 3) (hidden, counter-clockwise): r = 4, r' = 3, n_hat = (0, -1).
-    v = recovery_velocity([0, 0], [4, 0], [4, 3], 2.0)
-    np.testing.assert_allclose(v, 2.0 * np.array([4.0, -3.0]) / 5.0)
-    np.testing.assert_allclose(recovery_velocity([4, 0], [4, 0], [4, 2], 2.0), [0.0, 2.0])
-
-
-def test_planar_recovery_phases(planar_scene_from_segments):
-    segs = np.array([[[20.0, 0.0], [20.0, 15.0]]])
-    scene = planar_scene_from_segments(segs, (15.0, 10.0), target=(21.0, 17.0), max_range=40)
-    rec = PlanarRecovery(swing_steps=2, arrive_tolerance=0.5)
-    rec.observe(scene.planar, [21.0, 17.0])
-    np.testing.assert_allclose(rec.vertex, scene.planar.gaps.start[0])
-    for _ in range(2):
-        v, phase = rec.velocity([15.0, 10.0], 1.0)
-        assert phase == "swing"
-        np.testing.assert_allclose(v, recovery_velocity([15, 10], rec.vertex, [21, 17], 1.0))
-    v, phase = rec.velocity([15.0, 10.0], 1.0)
-    assert phase == "last_seen"
-    np.testing.assert_allclose(v, np.array([6.0, 7.0]) / math.hypot(6, 7))
-    assert rec.velocity([21.2, 17.1], 1.0)[1] == "done"
-    # A later scan in which the edge flickered out keeps the remembered vertex.
-    vertex = rec.vertex.copy()
-    bare = planar_scene_from_segments(np.zeros((0, 2, 2)), (15.0, 10.0), max_range=40)
-    rec.observe(bare.planar, [21.5, 17.5])
-    np.testing.assert_array_equal(rec.vertex, vertex)
-    np.testing.assert_array_equal(rec.last_seen, [21.5, 17.5])
-
-
-def test_range_arc_is_the_range_gaps_geometry(planar_scene_from_segments):
-    segs = np.array([[[5.0, -3.0], [5.0, 3.0]], [[-4.0, 6.0], [2.0, 6.0]]])
-    scene = planar_scene_from_segments(segs, (0.0, 0.0), max_range=15.0).planar
-    ranged = np.flatnonzero(np.asarray(scene.gaps.kind) == GAP_RANGE)
-    assert ranged.size >= 2
-    everything = gap_geometries(scene)
-    for i in ranged:
-        arc = range_arc(scene, int(i))
-        assert isinstance(arc, shapely.LineString) and arc.equals_exact(everything[i], 0.0)
-
-
-def test_gap_zone_keeps_the_visible_side(planar_scene_from_segments, box_sides):
-    # The stub's tip gap (hidden side clockwise): points beside the edge on the visible side
-    # are in the zone, their mirror images on the hidden side are not.
-    segs = np.concatenate([box_sides((0, 0), (40, 40)), [[[20.0, 0.0], [20.0, 15.0]]]])
-    scene = planar_scene_from_segments(segs, (15.0, 10.0), max_range=60.0).planar
-    (edge,) = gap_geometries(scene)
-    (zone,) = gap_zones(scene, [edge], 0.2)
-    a, b = np.array(edge.coords)
-    u = (b - a) / np.linalg.norm(b - a)
-    n_visible = np.array([-u[1], u[0]])  # counter-clockwise of the edge: the visible side
-    mid = a + 3.0 * u
-    assert zone.contains(shapely.Point(mid + 0.1 * n_visible))
-    assert not zone.contains(shapely.Point(mid - 0.1 * n_visible))
-    # The edge ends where its ray meets the far wall, (40, 35), not at D_max behind it.
-    np.testing.assert_allclose(b, [40.0, 35.0], atol=0.5)
-
-
-def test_bearing_yaw_rate_by_hand():
-    from aerial_vantage.tracking.planar.recovery import bearing_yaw_rate
-
-    # Bearing 0.1 rad off: half of it per 0.1 s step = 0.5 rad/s; large errors saturate.
-    point = [math.cos(0.1), math.sin(0.1)]
-    assert bearing_yaw_rate([0, 0], 0.0, point, 1.5, 0.1) == pytest.approx(0.5)
-    assert bearing_yaw_rate([0, 0], 0.0, [-1.0, -0.1], 1.5, 0.1) == pytest.approx(-1.5)
-    assert bearing_yaw_rate([0, 0], 0.0, [0.0, 0.0], 1.5, 0.1) == 0.0
 
 
 def test_eq_3_7_conservative_constraint_binds_on_the_chord():
@@ -565,66 +330,3 @@ def test_escape_swing_leaves_the_rest_of_the_speed_to_t_rv():
     towards = np.array([4.0, -0.5]) / math.hypot(4.0, 0.5)
     np.testing.assert_allclose(risk.action[0], swing + (1.0 - 0.45 / 2.0) * (0.1 / 2.0) * towards)
     assert np.linalg.norm(action_velocity(risk.action[0], 2.0, 0.1)) <= 2.0
-
-
-def test_history_velocity_is_the_least_squares_line():
-    t = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
-    x = np.column_stack([1.0 + 1.5 * t, -2.0 + 0.5 * t])
-    v, sigma = history_velocity(t, x, 0.1)
-    np.testing.assert_allclose(v, [1.5, 0.5])
-    np.testing.assert_allclose(sigma, 0.1 / math.sqrt(np.sum((t - t.mean()) ** 2)))
-    noisy = x + np.random.default_rng(0).normal(0.0, 0.05, x.shape)
-    np.testing.assert_allclose(history_velocity(t, noisy, 0.1)[0], np.polyfit(t, noisy, 1)[0])
-    assert history_velocity([1.0, 1.0], [[0.0, 0.0], [1.0, 1.0]], 0.1)[1] == math.inf
-
-
-def _scene_with_target(position, velocity, time, detected=True, tracked=True):
-    est = TargetEstimate(
-        detected, tracked, np.r_[position, 1.5], np.r_[velocity, 0.0], 2.5, 0, np.r_[position, 1.5]
-    )
-    return LocalScene(
-        TrackerState(np.array([0.0, 0.0, 1.5]), np.zeros(3), 0.0, time),
-        OcclusionPlanes.empty(),
-        RangeSurface(np.zeros((1, 1), bool), np.zeros((0, 3)), 0.0, 10.0),
-        np.zeros((0, 3)),
-        est,
-    )
-
-
-def test_target_history_fits_its_window_and_forgets_a_lost_target():
-    h = TargetHistory(window=4, position_sigma=0.1)
-    noisy = np.array([5.0, 5.0])  # the perception's own (3-point) estimate
-    # Fewer than three detections: the perception's estimate.
-    for k in range(2):
-        v, s = h.update(_scene_with_target([0.2 * k, 0.0], noisy, 0.1 * k))
-        np.testing.assert_array_equal(v, noisy)
-    for k in range(2, 7):
-        v, _ = h.update(_scene_with_target([0.2 * k, 0.0], noisy, 0.1 * k))
-        np.testing.assert_allclose(v, [2.0, 0.0])
-    assert len(h.times) == 4
-    # A missed scan within the hold keeps the fit without adding a point.
-    v, _ = h.update(_scene_with_target([1.2, 0.0], noisy, 0.7, detected=False))
-    np.testing.assert_allclose(v, [2.0, 0.0])
-    assert len(h.times) == 4
-    h.update(_scene_with_target([1.2, 0.0], noisy, 0.8, detected=False, tracked=False))
-    assert h.times == []
-    off = TargetHistory(window=0, position_sigma=0.1)
-    for k in range(5):
-        v, _ = off.update(_scene_with_target([0.2 * k, 0.0], noisy, 0.1 * k))
-    np.testing.assert_array_equal(v, noisy)
-
-
-def test_centring_yaw_turns_with_the_target_and_centres_it():
-    # 180 deg FoV facing +x; target at bearing 30 deg, 2 m away, moving at omega_T = 0.2 rad/s.
-    d = 2.0 * np.array([math.cos(math.pi / 6), math.sin(math.pi / 6)])
-    perp = np.array([-d[1], d[0]]) / 2.0
-    f = fov_risk([0, 0], 0.0, math.pi, d, 0.2 * 2.0 * perp, [0, 0])
-    np.testing.assert_allclose(centring_yaw_rate(f, 1.0, 1.5), 0.2 + math.pi / 6)
-    np.testing.assert_allclose(centring_yaw_rate(f, 0.3, 1.5), 1.5)  # clipped
-    # Centred and still: no turn; the mirror image turns the other way.
-    still = fov_risk([0, 0], 0.0, math.pi, [2.0, 0.0], [0.0, 0.0], [0, 0])
-    assert centring_yaw_rate(still, 0.3, 1.5) == 0.0
-    mirror = fov_risk([0, 0], 0.0, math.pi, d * [1, -1], -0.2 * 2.0 * perp * [-1, 1], [0, 0])
-    np.testing.assert_allclose(centring_yaw_rate(mirror, 1.0, 1.5), -(0.2 + math.pi / 6))
-    omni = fov_risk([0, 0], 0.0, 2 * math.pi, d, [0.0, 1.0], [0, 0])
-    assert centring_yaw_rate(omni, 0.3, 1.5) == 0.0
