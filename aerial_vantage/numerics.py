@@ -10,6 +10,7 @@ here with its unit and why, rather than a literal epsilon of its own.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,6 +32,36 @@ class Tolerances:
     """|a x b| / (|a| |b|) below this counts as collinear (dimensionless)."""
     area: float = 1e-9
     """Polygons with a smaller area are empty (m^2)."""
+    full_turn: float = 1e-9
+    """A field of view (rad) within this of 2π is omnidirectional: it has no FoV edges."""
+    singular: float = 1e-12
+    """det(H) / (h11 h22) below this counts as singular (dimensionless): a 2x2 Hessian that
+    is not safely positive definite takes a gradient step instead of a Newton step."""
+    tiny: float = 1e-300
+    """A positive floor for divisors that may be any positive size (gradient norms, partition
+    functions): it only keeps 0 / 0 from becoming NaN."""
+    cap_inside: float = 1e-9
+    """The boundary of the conservative cap (cos, dimensionless) is taken this far inside it,
+    so that the chosen direction satisfies the condition after rounding."""
+    unit_frame: float = 2e-3
+    """| |u|^2 - 1 | below this counts a plane's frame vector as unit (dimensionless;
+    perception's frames are unit to rounding, far below this)."""
+    fraction: float = 1e-12
+    """A fraction along a segment (dimensionless) within this of [0, 1] lies on it."""
+    rounding: float = 1e-12
+    """Absolute differences below this are rounding, in the quantity's SI unit: a velocity
+    (m/s) that the constraints left as requested, tied linearised risks (s)."""
+    cover: float = 1e-7
+    """Slack (m) of planar region tests whose points lie on the boundary by construction: a
+    straight move to a vertex of L, the tracker standing on the edge of a lookout region."""
+    vertical: float = 1e-9
+    """|n_z| of a unit plane normal below this: the plane is vertical, a vertical line never
+    meets it (dimensionless)."""
+    pull_inside: float = 1e-6
+    """A target estimate outside the tracker's visibility polygon is pulled inside by this
+    fraction of its ray (dimensionless; stealth tracker)."""
+    unit_warm_start: float = 1e-6
+    """| |u| - 1 | below this counts a stored warm-start direction as unit (dimensionless)."""
 
     # perception and sensing
     seam: float = 1e-6
@@ -79,14 +110,29 @@ TOL = Tolerances()
 """The package's tolerances."""
 
 
+def all_finite(v: NDArray[np.float64]) -> bool:
+    """np.isfinite(v).all(), cheaper on small arrays (a short vector is checked as floats)."""
+    if v.ndim == 1 and v.size <= 8:
+        return all(map(math.isfinite, v.tolist()))
+    return np.count_nonzero(np.isfinite(v)) == v.size
+
+
 def as_float(x: ArrayLike) -> NDArray[np.float64]:
-    """``x`` as a float64 array (no copy when it already is one)."""
+    """``x`` as a float64 array (``x`` itself when it already is one)."""
+    if type(x) is np.ndarray and x.dtype == np.float64:  # the common case, without asarray's cost
+        return x
     return np.asarray(x, dtype=np.float64)
 
 
 def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Dot products over the last axis, broadcast over the leading ones: (..., k) x (..., k)
-    -> (...)."""
+    -> (...).
+
+    Rows (n, k) of equal shape take einsum's two-axis subscripts, which sum the same way and
+    parse faster (6.8 against 7.7 us for n = 20, 2026-12; the trackers call this ~30 times a
+    step)."""
+    if a.ndim == 2 and a.shape == b.shape:
+        return np.einsum("ij,ij->i", a, b)
     return np.einsum("...j,...j->...", a, b)
 
 
@@ -110,8 +156,18 @@ def unit(v: NDArray[np.float64], fallback: Any = None) -> NDArray[np.float64]:
 
 
 def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cross products of 3-vectors over the last axis: (..., 3) x (..., 3) -> (..., 3)."""
-    return np.cross(a, b)
+    """Cross products of 3-vectors over the last axis: (..., 3) x (..., 3) -> (..., 3).
+
+    np.cross's products and differences component by component (so its bits), without its
+    axis handling, which made it 4x slower on the trackers' (n, 3) batches (66 against
+    16 us for n = 5, 2026-12)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    np.subtract(a1 * b2, a2 * b1, out=out[..., 0])
+    np.subtract(a2 * b0, a0 * b2, out=out[..., 1])
+    np.subtract(a0 * b1, a1 * b0, out=out[..., 2])
+    return out
 
 
 def cross2(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -42,16 +42,13 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
+from aerial_vantage.numerics import TOL
 from aerial_vantage.perception.scene import PlanarScene
 
 QUAD_SEGS = 16
 """Segments per quarter circle of the polygonised discs (R has 4 * QUAD_SEGS vertices)."""
 POINT_QUAD_SEGS = 4
 """Segments per quarter circle of each obstacle point's clearance disc."""
-COVER_TOL = 1e-7
-"""Slack (m) when testing that a straight move stays inside L (vertices lie on its boundary)."""
-SPEED_EPS = 1e-9
-"""Speeds (m/s) below this are "stay put"."""
 
 
 STATUS_FREE = "free"
@@ -108,7 +105,7 @@ def sagitta(step: float, radius: ArrayLike) -> NDArray[np.float64]:
     """Depth (m) by which a straight step of length ``step`` between two points of a circle
     of ``radius`` dips inside it, step² / (8 radius): the slack that lets a tracker on the
     boundary of C slide along it in straight steps."""
-    r = np.maximum(np.asarray(radius, dtype=np.float64), SPEED_EPS)
+    r = np.maximum(np.asarray(radius, dtype=np.float64), TOL.length)
     return step**2 / (8.0 * r)
 
 
@@ -298,7 +295,7 @@ def straight_moves_inside(region: shapely.Geometry, targets: ArrayLike) -> NDArr
         return np.zeros(t.shape[0], dtype=bool)
     segments = np.stack([np.zeros_like(t), t], axis=1)
     lines = shapely.linestrings(segments)
-    return np.asarray(shapely.covers(region.buffer(COVER_TOL, quad_segs=2), lines), dtype=bool)
+    return np.asarray(shapely.covers(region.buffer(TOL.cover, quad_segs=2), lines), dtype=bool)
 
 
 def clear_moves(
@@ -341,10 +338,10 @@ def clear_moves(
         s = np.broadcast_to(np.asarray(clearance, dtype=np.float64), (p.shape[0],))
         dist = shapely.distance(shapely.points(p)[:, None], lines[None, :])  # (m, n)
         slack = np.broadcast_to(np.asarray(slack, dtype=np.float64), (p.shape[0],))
-        ok &= np.all(dist >= (s - slack)[:, None] - COVER_TOL, axis=0)
+        ok &= np.all(dist >= (s - slack)[:, None] - TOL.cover, axis=0)
     if visibility is not None:
         ok &= np.asarray(
-            shapely.covers(visibility.buffer(COVER_TOL, quad_segs=2), lines), dtype=bool
+            shapely.covers(visibility.buffer(TOL.cover, quad_segs=2), lines), dtype=bool
         )
     return ok
 
@@ -403,7 +400,8 @@ def constrain_action(
     dt: float,
     avoid_obstacles: bool = True,
 ) -> ConstrainedAction:
-    """Keep the requested velocity in L (eq. 3.22), choosing a vertex when it is not (3.6.1).
+    """Keep the requested velocity in L (eqs. 3.1, 3.22: v* Δt ∈ L), choosing a vertex when it
+    is not (section 3.6.1).
 
     The requested velocity v (already within the speed bound) sets R = disc(|v| Δt). If the
     straight move v Δt keeps eq. 3.24 and stays in V (:func:`clear_moves`) it is returned
@@ -450,15 +448,15 @@ def constrain_action(
         points, clearance = np.zeros((0, 2)), np.zeros(0)
 
     slack = sagitta(speed * dt, clearance) if points.shape[0] else np.zeros(0)
-    violated = np.linalg.norm(points, axis=1) < clearance - slack - COVER_TOL
+    violated = np.linalg.norm(points, axis=1) < clearance - slack - TOL.cover
     if violated.any():
         # Inside C: restore the clearance (deficit / Δt along the mean away direction) while
         # keeping the part of the request that does not close on a violated point.
         dist = np.linalg.norm(points[violated], axis=1)
-        away = -points[violated] / np.maximum(dist, SPEED_EPS)[:, None]
+        away = -points[violated] / np.maximum(dist, TOL.length)[:, None]
         push = away.sum(axis=0)
         norm = float(np.linalg.norm(push))
-        if norm <= SPEED_EPS:
+        if norm <= TOL.speed:
             return ConstrainedAction(np.zeros(2), v, STATUS_CLEARANCE)
         n_hat = push / norm
         slide = v - min(float(v @ n_hat), 0.0) * n_hat
@@ -468,7 +466,7 @@ def constrain_action(
         if speed_out > max_speed:
             out *= max_speed / speed_out
         return ConstrainedAction(out, v, STATUS_CLEARANCE)
-    if speed <= SPEED_EPS:
+    if speed <= TOL.speed:
         return ConstrainedAction(np.zeros(2), v, STATUS_FREE)
 
     reach = speed * dt
