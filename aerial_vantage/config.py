@@ -14,6 +14,7 @@ D_max = ``max_range``). Keys::
     [target]      start, max_speed, motion, waypoints = [[x, y, z], ...], max_accel
     [sensor]      the LaserConfig fields
     [planar]      altitude
+    [[movers]]    shape, size, speed, motion, start, waypoints, count, region, seed
 
 Functions: :func:`bundled_worlds`, :func:`resolve_world`, :func:`load_world` (file ->
 validated :class:`WorldConfig`, or :class:`~aerial_vantage.errors.WorldFileError` naming the
@@ -167,6 +168,47 @@ class TargetConfig:
     """Acceleration bound (m/s^2) of the dynamic mode."""
 
 
+MOVER_SHAPES = ("box", "sphere")
+"""Allowed values of ``movers[i].shape``."""
+MOVER_MOTIONS = ("waypoints", "random", "crossing")
+"""Allowed values of ``movers[i].motion``."""
+
+
+@dataclass(frozen=True)
+class MoverConfig:
+    """Moving obstacles (``[[movers]]``): free bodies the laser sees and the tracker can hit.
+
+    They are kinematic (moved along their paths by the simulation, pushed by nothing) and
+    never touch the target, like the helicopter pair; the tracker's contacts with them are
+    ``collisions`` as with buildings. A ``"random"`` entry stands for ``count`` movers placed
+    in ``region`` by ``seed`` (:func:`aerial_vantage.world.movers.place_movers`).
+    """
+
+    shape: str = "box"
+    """``"box"`` (axis-aligned, extents ``size``) or ``"sphere"`` (diameter ``size[0]``)."""
+    size: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Full extents (m); a file gives one number (a cube, a sphere's diameter) or, for a box,
+    ``[sx, sy, sz]``."""
+    speed: float = 1.0
+    """Speed along the path (m/s); bounded by what the physics step can resolve
+    (:func:`aerial_vantage.world.movers.max_mover_speed`)."""
+    motion: str = "waypoints"
+    """``"waypoints"`` (start, waypoints..., back to start, in a loop), ``"crossing"`` (start
+    to the last waypoint and back, to and fro) or ``"random"`` (seeded random goals in
+    ``region``, each reached along a clear straight leg)."""
+    start: tuple[float, float, float] | None = None
+    """Start position (m); required but for ``"random"`` (placed by ``seed``)."""
+    waypoints: tuple[tuple[float, float, float], ...] = ()
+    """Path points (m) of ``"waypoints"`` / ``"crossing"``."""
+    count: int = 1
+    """How many movers a ``"random"`` entry stands for."""
+    region: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    """Box ``[[x0, y0, z0], [x1, y1, z1]]`` (m) the ``"random"`` movers start and roam in."""
+    seed: int = 0
+    """Seed of the ``"random"`` movers' start placement (their goals are drawn from the
+    simulation's seed)."""
+
+
 @dataclass(frozen=True)
 class PlanarConfig:
     """The planar slice used by the 2-D trackers (``[planar]``)."""
@@ -192,6 +234,8 @@ class WorldConfig:
     generator: GeneratorConfig | None = None
     sensor: LaserConfig = field(default_factory=LaserConfig)
     planar: PlanarConfig | None = None
+    movers: tuple[MoverConfig, ...] = ()
+    """Moving obstacles, in file order."""
     safety_margin: float = 0.5
     """Margin (m) added to the tracker's radius and the target's collision radius to give the
     safety separation; coming closer counts as a near miss (the metrics' ``near_misses``)."""
@@ -226,6 +270,7 @@ _TOP_KEYS = (
     "target",
     "sensor",
     "planar",
+    "movers",
 )
 _TRACKER_KEYS = ("start", "max_speed", "max_accel", "radius")
 _TARGET_KEYS = ("start", "max_speed", "motion", "waypoints", "max_accel")
@@ -617,6 +662,7 @@ def parse_world(data: dict[str, Any], source: str = "<memory>") -> WorldConfig:
         tracker=_parse_tracker(data["tracker"], source),
         target=_parse_target(data["target"], source),
         sensor=_parse_sensor(data["sensor"], source) if "sensor" in data else LaserConfig(),
+        movers=_parse_movers(top.tables("movers"), source),
         planar=_parse_planar(data["planar"], source) if "planar" in data else None,
         safety_margin=top.number(
             "safety_margin", 0.5, what="a number >= 0 (m)", check=lambda v: v >= 0
@@ -624,6 +670,7 @@ def parse_world(data: dict[str, Any], source: str = "<memory>") -> WorldConfig:
         source=source,
     )
     _check_placement(world)
+    _check_movers(world)
     return world
 
 
@@ -759,6 +806,7 @@ def world_to_toml(world: WorldConfig) -> str:
             [("yaw_deg", b.yaw_deg)] if b.yaw_deg else []
         )
         parts.append(_toml_table("[[buildings]]", items))
+    parts += _movers_toml(world.movers)
     for w in world.walls:
         parts.append(
             _toml_table(
@@ -772,3 +820,100 @@ def world_to_toml(world: WorldConfig) -> str:
             )
         )
     return "\n".join(parts)
+
+
+# --------------------------------------------------------------------------------------
+# Moving obstacles ([[movers]])
+# --------------------------------------------------------------------------------------
+
+_MOVER_KEYS = tuple(f.name for f in dataclasses.fields(MoverConfig))
+
+
+def _parse_movers(raws: list[Any], source: str) -> tuple[MoverConfig, ...]:
+    """The ``[[movers]]`` entries (placement and speed are checked by :func:`_check_movers`)."""
+    return tuple(_parse_mover(raw, source, i) for i, raw in enumerate(raws))
+
+
+def _parse_mover(raw: Any, source: str, i: int) -> MoverConfig:
+    t = _Table(raw, source, f"movers[{i}]", _MOVER_KEYS)
+    shape = t.string("shape", "box", choices=MOVER_SHAPES)
+    motion = t.string("motion", "waypoints", choices=MOVER_MOTIONS)
+    size_what = (
+        "a positive number (m), the diameter"
+        if shape == "sphere"
+        else "a positive number (m) or a list of 3 positive numbers [sx, sy, sz] (m)"
+    )
+    raw_size = t.get("size", 1.0, size_what)
+    if _is_number(raw_size) and raw_size > 0:
+        size = (float(raw_size),) * 3
+    elif shape == "box" and isinstance(raw_size, list):
+        size = _vector(raw_size, 3, source, t.key("size"), size_what)
+        if min(size) <= 0:
+            raise t.error("size", f"expected {size_what}, got {_show(raw_size)}")
+    else:
+        raise t.error("size", f"expected {size_what}, got {_show(raw_size)}")
+    point = "a list of 3 numbers [x, y, z] (m)"
+    raw_waypoints = t.get("waypoints", [], "a list of [x, y, z] points (m)")
+    if not isinstance(raw_waypoints, list):
+        raise t.error(
+            "waypoints", f"expected a list of [x, y, z] points (m), got {_show(raw_waypoints)}"
+        )
+    waypoints = tuple(
+        _vector(p, 3, source, t.key(f"waypoints[{k}]"), point) for k, p in enumerate(raw_waypoints)
+    )
+    start = t.vector("start", 3, None, what=point) if "start" in t.data else None
+    region = None
+    if motion == "random":
+        for key in ("start", "waypoints"):
+            if key in t.data:
+                raise t.error(key, 'expected no such key for motion = "random" (use region)')
+        region_what = "a box [[x0, y0, z0], [x1, y1, z1]] (m) with x0 < x1, y0 < y1, z0 <= z1"
+        raw_region = t.get("region", _REQUIRED, region_what)
+        if not isinstance(raw_region, list) or len(raw_region) != 2:
+            raise t.error("region", f"expected {region_what}, got {_show(raw_region)}")
+        lo, hi = (_vector(p, 3, source, t.key("region"), region_what) for p in raw_region)
+        if not (lo[0] < hi[0] and lo[1] < hi[1] and 0 < lo[2] <= hi[2]):
+            raise t.error("region", f"expected {region_what} above the ground, got {raw_region}")
+        region = (lo, hi)
+    else:
+        for key in ("count", "region", "seed"):
+            if key in t.data:
+                raise t.error(key, 'expected this key only with motion = "random"')
+        if start is None:
+            t.get("start", _REQUIRED, f"{point} for motion = {motion!r}")
+        if not waypoints:
+            raise t.error("waypoints", f"expected at least one [x, y, z] point for {motion!r}")
+    return MoverConfig(
+        shape=shape,
+        size=size,
+        speed=t.positive("speed", MoverConfig.speed, " (m/s)"),
+        motion=motion,
+        start=start,
+        waypoints=waypoints,
+        count=t.integer("count", 1, what="an integer >= 1", check=lambda v: v >= 1),
+        region=region,
+        seed=t.integer("seed", 0, what="an integer >= 0", check=lambda v: v >= 0),
+    )
+
+
+def _check_movers(world: WorldConfig) -> None:
+    """Every mover placed clear of buildings, walls and the ground, along paths that stay
+    clear, no faster than the physics step resolves (:mod:`aerial_vantage.world.movers`)."""
+    if world.movers:
+        from aerial_vantage.world.movers import place_movers
+
+        place_movers(world)
+
+
+def _movers_toml(movers: tuple[MoverConfig, ...]) -> list[str]:
+    """The ``[[movers]]`` tables of ``movers`` (keys without meaning for the motion left out)."""
+    parts = []
+    for m in movers:
+        size: Any = m.size[0] if m.shape == "sphere" or len(set(m.size)) == 1 else m.size
+        items = [("shape", m.shape), ("size", size), ("speed", m.speed), ("motion", m.motion)]
+        if m.motion == "random":
+            items += [("count", m.count), ("region", m.region), ("seed", m.seed)]
+        else:
+            items += [("start", m.start), ("waypoints", m.waypoints)]
+        parts.append(_toml_table("[[movers]]", items))
+    return parts

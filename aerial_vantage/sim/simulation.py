@@ -39,6 +39,7 @@ from aerial_vantage.sensing.prism_caster import (
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim.dynamics import DYNAMICS_MODES, VelocityController, clip_norm
 from aerial_vantage.sim.exposure import LocalOccluders, Occluders, exposure_depth
+from aerial_vantage.sim.movers import MoverMotion
 from aerial_vantage.sim.raycast import (
     BodyCaster,
     MujocoRayCaster,
@@ -58,6 +59,7 @@ from aerial_vantage.world.builder import (
     build_world,
 )
 from aerial_vantage.world.geometry import footprint_polygons, world_boxes
+from aerial_vantage.world.movers import place_movers
 
 LASER_BACKENDS = ("mujoco", "prism", "embree")
 BACKEND_CHOICES = ("auto", *LASER_BACKENDS)
@@ -216,6 +218,10 @@ class Simulation:
         self.motion = make_motion(
             world.target, world.planar.altitude if world.planar is not None else None
         )
+        # Moving obstacles: mocap bodies set from their paths at every physics sub-step.
+        self.movers = MoverMotion(place_movers(world), world_boxes(world)) if world.movers else None
+        self._mover_bodies = self.built.mover_body_ids()
+        self._mover_geoms = set(np.flatnonzero(np.isin(m.geom_bodyid, self._mover_bodies)).tolist())
         self.backend = choose_backend(world, backend, self.laser_config)
         self.caster = self._make_caster(self.backend)
         self.reset(seed)
@@ -257,7 +263,7 @@ class Simulation:
                     exclude_body=exclude,
                     cutoff=cutoff,
                 ),
-                [self._bid[TARGET]],
+                [self._bid[TARGET], *self._mover_bodies.tolist()],
             )
             if self._compiled.embree is None:  # built once per compiled world
                 vertices, faces, face_geom = self._static_triangles()
@@ -316,6 +322,15 @@ class Simulation:
         for j in range(g):
             self._group_at[((j + 1) * n) // g - 1] = j
         self.motion.reset(target_rng)
+        if self.movers is not None:
+            # A child of its own (the third), so the laser's and target's streams, and every
+            # world without movers, stay as they were.
+            self.movers.reset(
+                np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(2,)))
+            )
+            self.data.mocap_pos[:] = self.movers.positions(np.zeros(1))[0]
+        self.mover_collisions = 0
+        self._mover_contact = False
         self._yaw_des = {TRACKER: 0.0, TARGET: 0.0}
         self.place(tracker=self.world.tracker.start, target=self.world.target.start)
         self.target_command = np.zeros(3)
@@ -356,6 +371,10 @@ class Simulation:
         """Yaw of the body (rad)."""
         return _yaw_of(self.data.xquat[self._bid[agent]])
 
+    def mover_positions(self) -> NDArray[np.float64]:
+        """(k, 3) positions of the movers' centres (m), in order (``mover0, mover1, ...``)."""
+        return self.data.xpos[self._mover_bodies].copy()
+
     def sensor_position(self) -> NDArray[np.float64]:
         """(3,) position of the tracker's laser site (m)."""
         return self.data.site_xpos[self._site[TRACKER]].copy()
@@ -369,10 +388,13 @@ class Simulation:
     # ------------------------------------------------------------------ ground truth
 
     def segment_clear(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
-        """Ground truth: the segment a -> b meets no building, wall or the ground. In a city
+        """Ground truth: the segment a -> b meets no building, wall, mover or the ground (a
+        mover occludes as a building does, :meth:`MoverMotion.segment_blocked`). In a city
         of at least :data:`SEGMENT_PRISM_MIN` boxes cast by the prism backend, a segment
         above the ground is tested against the boxes near it
         (:func:`~aerial_vantage.sensing.prism_caster.segment_blocked`), not by ``mj_ray``."""
+        if self.movers is not None and self.movers.segment_blocked(self.mover_positions(), a, b):
+            return False
         prism = self._segment_city
         if prism is not None and min(float(a[2]), float(b[2])) > prism[1]:
             return not segment_blocked(prism[0], a, b)
@@ -497,6 +519,16 @@ class Simulation:
         tg = self._tracker_geoms
         return any(int(a) in tg or int(b) in tg for a, b in zip(g1, g2, strict=True))
 
+    def tracker_touches_mover(self) -> bool:
+        """True if a contact joins one of the tracker's geoms and a mover's."""
+        n = self.data.ncon
+        if n == 0 or not self._mover_geoms:
+            return False
+        c = self.data.contact
+        tg, mg = self._tracker_geoms, self._mover_geoms
+        pairs = zip(c.geom1[:n].tolist(), c.geom2[:n].tolist(), strict=True)
+        return any((a in tg and b in mg) or (a in mg and b in tg) for a, b in pairs)
+
     # ------------------------------------------------------------------ stepping
 
     def _set_yaw(self, agent: str, yaw: float) -> None:
@@ -545,7 +577,13 @@ class Simulation:
         n = self.n_substeps
         if self.dynamics == "point":
             start = {TRACKER: self.body_position(TRACKER), TARGET: self.body_position(TARGET)}
+        if self.movers is not None:
+            h = self.model.opt.timestep if self.dynamics == "dynamic" else dt / n
+            mover_at = self.movers.positions(self.time + h * np.arange(1, n + 1))
+        mover_contact = False
         for k in range(n):
+            if self.movers is not None:
+                self.data.mocap_pos[:] = mover_at[k]
             self._yaw_des[TRACKER] = yaw0 + yaw_rate * dt * (k + 1) / n
             if self.dynamics == "dynamic":
                 self._apply_forces(TRACKER, v_tr)
@@ -563,11 +601,16 @@ class Simulation:
                 self.data.time += dt / n
                 mujoco.mj_forward(self.model, self.data)
             contact = contact or self.tracker_in_contact()
+            if self.movers is not None:
+                mover_contact = mover_contact or self.tracker_touches_mover()
             if self._group_at[k] >= 0:
                 self.laser.cast_group(self._group_at[k], self.sensor_position(), self.time)
         if contact and not self._in_contact:
             self.collisions += 1
         self._in_contact = contact
+        if mover_contact and not self._mover_contact:
+            self.mover_collisions += 1
+        self._mover_contact = mover_contact
         return self.laser.finish()
 
     def warnings(self) -> list[str]:

@@ -9,6 +9,12 @@ and ``target/``, at the start poses. Geom groups:
 * group 2 — the helicopters' visual geoms (what the laser sees of them);
 * group 3 — the helicopters' collision spheres (invisible to the laser).
 
+Moving obstacles (``[[movers]]``, :func:`~aerial_vantage.world.movers.place_movers`) are mocap
+bodies ``mover0, mover1, ...`` (kinematic: the simulation sets their poses, nothing pushes
+them), each with one geom in group 2, so the laser sees them as it sees the helicopters (the
+moving part of a sweep) and renderers draw them. The geom collides with the tracker (its
+contacts are ``collisions`` like the city's); an ``exclude`` pair keeps it off the target.
+
 The two helicopters never touch each other: an ``exclude`` pair of their bodies drops every
 contact between them (the fair rule of the benchmark: a tracker must not stall the target
 with its body). Each still collides with the static city, and the tracker's contacts with it
@@ -42,6 +48,7 @@ AGENTS = (TRACKER, TARGET)
 _AGENT_RGBA = {TRACKER: (0.15, 0.75, 0.3, 1.0), TARGET: (0.2, 0.4, 0.95, 1.0)}
 BUILDING_RGBA = (0.72, 0.72, 0.78, 1.0)
 WALL_RGBA = (0.62, 0.45, 0.4, 1.0)
+MOVER_RGBA = (0.95, 0.55, 0.1, 1.0)
 
 
 def models_dir() -> Path:
@@ -168,6 +175,7 @@ def build_spec(world: WorldConfig) -> mujoco.MjSpec:
     # An exclude pair rather than contype/conaffinity bits: it names exactly the one pair
     # that must not touch and leaves the bits (and so every contact with the city) alone.
     spec.add_exclude(bodyname1=f"{TRACKER}/helicopter", bodyname2=f"{TARGET}/helicopter")
+    _add_movers(spec, world)
     tracker_body = spec.body(f"{TRACKER}/helicopter")
     tracker_body.add_camera(
         name="chase",
@@ -176,6 +184,25 @@ def build_spec(world: WorldConfig) -> mujoco.MjSpec:
         xyaxes=[0.7071, -0.7071, 0, 0.3, 0.3, 0.9055],
     )
     return spec
+
+
+def _add_movers(spec: mujoco.MjSpec, world: WorldConfig) -> None:
+    """One mocap body per placed mover, at its start, with one box or sphere geom."""
+    if not world.movers:
+        return
+    from aerial_vantage.world.movers import place_movers
+
+    for mover in place_movers(world):
+        body = spec.worldbody.add_body(name=mover.name, mocap=True, pos=mover.path[0].tolist())
+        sphere = mover.config.shape == "sphere"
+        body.add_geom(
+            name=mover.name,
+            type=mujoco.mjtGeom.mjGEOM_SPHERE if sphere else mujoco.mjtGeom.mjGEOM_BOX,
+            size=mover.half.tolist(),
+            rgba=list(MOVER_RGBA),
+            group=GROUP_HELI_VISUAL,
+        )
+        spec.add_exclude(bodyname1=mover.name, bodyname2=f"{TARGET}/helicopter")
 
 
 @dataclass
@@ -198,6 +225,12 @@ class BuiltWorld:
         """All geom ids of the agent's body."""
         bid = self.body_id(agent)
         return np.flatnonzero(self.model.geom_bodyid == bid).astype(np.int32)
+
+    def mover_body_ids(self) -> np.ndarray:
+        """Body ids of the movers (``mover0, mover1, ...``, the world's only mocap bodies), in
+        the order of their mocap ids."""
+        ids = np.flatnonzero(self.model.body_mocapid >= 0)
+        return ids[np.argsort(self.model.body_mocapid[ids])].astype(np.int32)
 
     def static_geom_ids(self) -> np.ndarray:
         """Ids of the ground, buildings and walls."""
