@@ -9,6 +9,7 @@ import pytest
 from aerial_vantage.config import bundled_worlds, load_world
 from aerial_vantage.sim import Simulation
 from aerial_vantage.world.builder import build_spec, build_world, helicopter_path
+from aerial_vantage.world.movers import place_movers
 
 WORLDS = sorted(bundled_worlds())
 
@@ -38,9 +39,10 @@ def test_world_compiles_and_steps_without_warnings(name):
     m = built.model
     n_static = len(world.buildings) + len(world.walls)
     heli = mujoco.MjModel.from_xml_path(str(helicopter_path()))
-    # pinned sizes: ground + static boxes + two helicopters
-    assert m.nbody == 3
-    assert m.ngeom == 1 + n_static + 2 * heli.ngeom
+    n_movers = len(place_movers(world)) if world.movers else 0
+    # pinned sizes: ground + static boxes + two helicopters + one mocap body and geom per mover
+    assert m.nbody == 3 + n_movers and m.nmocap == n_movers
+    assert m.ngeom == 1 + n_static + 2 * heli.ngeom + n_movers
     assert m.nq == 14 and m.nv == 12
     assert m.opt.timestep == pytest.approx(0.005)
     sim = Simulation(world, seed=0)
