@@ -10,7 +10,8 @@ D_max = ``max_range``). Keys::
     [[buildings]] center = [x, y], size = [sx, sy, height], yaw_deg
     [[walls]]     start = [x, y], end = [x, y], thickness, height
     [generator]   kind, blocks = [nx, ny], block_size, street_width, height_range, fill, seed
-    [tracker]     start = [x, y, z], max_speed, max_accel, radius, <planner parameters>
+    [tracker]     start = [x, y, z], max_speed, max_accel, radius, odometry_sigma,
+                  odometry_drift, <planner parameters>
     [target]      start, max_speed, motion, waypoints = [[x, y, z], ...], max_accel
     [sensor]      the LaserConfig fields
     [planar]      altitude
@@ -145,6 +146,14 @@ class TrackerConfig:
     """Acceleration bound (m/s^2) of the dynamic mode."""
     radius: float = 0.6
     """Collision radius used by the planner's clearance constraint (m)."""
+    odometry_sigma: float = 0.0
+    """White noise (m, standard deviation per axis and control step) on the position the
+    tracker is told; at most :data:`MAX_ODOMETRY_SIGMA`
+    (:class:`~aerial_vantage.sim.odometry.OdometryNoise`)."""
+    odometry_drift: float = 0.0
+    """Random-walk drift of the told position (m/s): its standard deviation per axis after t
+    seconds is ``odometry_drift * sqrt(t)``; at most ``max_speed`` (an odometry that drifts
+    faster than the vehicle flies measures nothing)."""
     params: dict = field(default_factory=dict)
     """Planner parameters (sigma, delta, newton_steps, clearances, ...), passed to the
     tracker's own config; unknown names are rejected by the tracker registry."""
@@ -272,7 +281,10 @@ _TOP_KEYS = (
     "planar",
     "movers",
 )
-_TRACKER_KEYS = ("start", "max_speed", "max_accel", "radius")
+_TRACKER_KEYS = ("start", "max_speed", "max_accel", "radius", "odometry_sigma", "odometry_drift")
+MAX_ODOMETRY_SIGMA = 10.0
+"""Largest ``tracker.odometry_sigma`` (m): a sixth of the laser's default range; beyond it the
+told position says nothing about the scene seen."""
 _TARGET_KEYS = ("start", "max_speed", "motion", "waypoints", "max_accel")
 
 
@@ -512,6 +524,18 @@ def _parse_tracker(raw: Any, source: str) -> TrackerConfig:
         max_speed=t.positive("max_speed", unit=" (m/s)"),
         max_accel=t.positive("max_accel", TrackerConfig.max_accel, " (m/s^2)"),
         radius=t.positive("radius", TrackerConfig.radius, " (m)"),
+        odometry_sigma=t.number(
+            "odometry_sigma",
+            0.0,
+            what=f"a number (m) in [0, {MAX_ODOMETRY_SIGMA:g}]",
+            check=lambda v: 0 <= v <= MAX_ODOMETRY_SIGMA,
+        ),
+        odometry_drift=t.number(
+            "odometry_drift",
+            0.0,
+            what="a number (m/s) in [0, max_speed]",
+            check=lambda v: 0 <= v <= t.data.get("max_speed", math.inf),
+        ),
         params=params,
     )
 
@@ -767,6 +791,11 @@ def world_to_toml(world: WorldConfig) -> str:
                 ("max_speed", tr.max_speed),
                 ("max_accel", tr.max_accel),
                 ("radius", tr.radius),
+                *[
+                    (k, getattr(tr, k))
+                    for k in ("odometry_sigma", "odometry_drift")
+                    if getattr(tr, k)
+                ],
                 *sorted(tr.params.items()),
             ],
         )

@@ -23,6 +23,7 @@ from aerial_vantage.perception.pipeline import Perception
 from aerial_vantage.perception.scene import GAP_OCCLUSION
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim import Simulation
+from aerial_vantage.sim.odometry import OdometryNoise
 from aerial_vantage.tracking import Tracker, TrackerOutput, make_tracker
 from aerial_vantage.tracking.mobility import diffdrive_command
 from aerial_vantage.tracking.registry import TrackerContext
@@ -186,6 +187,9 @@ def run_episode(
     for obs in observers:
         obs.start(world, info)
 
+    # The position the tracker is told (world key [tracker] odometry_*); the laser casts from
+    # the true one.
+    odometry = OdometryNoise.for_episode(world.tracker, sim.dt, seed)
     # The base's yaw set-point: the integral of the yaw rates it was commanded.
     heading_setpoint = sim.heading("tracker")
     t0 = perf_counter()
@@ -195,7 +199,9 @@ def run_episode(
     for k in range(n_steps):
         tracker_pos = sim.body_position("tracker")
         tracker_vel = sim.body_velocity("tracker")
-        state = TrackerState(tracker_pos, tracker_vel, sim.heading("tracker"), sim.time)
+        state = TrackerState(
+            odometry.told(tracker_pos), tracker_vel, sim.heading("tracker"), sim.time
+        )
         t1 = perf_counter()
         scene = perception(scan, state, planar=planar)
         if scene_filter is not None:
