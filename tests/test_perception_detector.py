@@ -1,0 +1,156 @@
+"""The range-only target detector (perception/detector.py) on analytic scans, and the track
+confirmation that associates its candidates with a predicted target position."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from aerial_vantage.perception.detector import (
+    Detections,
+    DetectorConfig,
+    TrackConfirmation,
+    connected_returns,
+    detect_clusters,
+)
+
+FAR_WALL = ((20.0, -15.0, 0.0), (21.0, 15.0, 15.0))
+
+
+def test_a_target_in_the_open_is_one_candidate_with_exactly_its_rays(raycast):
+    scan = raycast((0.0, 0.0, 5.0), [FAR_WALL], target=((10.0, 3.0, 5.0), 0.5))
+    d = detect_clusters(scan)
+    assert len(d) == 1
+    np.testing.assert_array_equal(d.mask(0), scan.target_mask)
+    # The centroid of the visible (near) half lies within the radius of the centre.
+    assert np.linalg.norm(d.centroid[0] - [10.0, 3.0, 5.0]) < 0.5
+    assert np.all(d.extent[0] <= 1.0 + 1e-9) and d.n_rays[0] == scan.target_mask.sum()
+
+
+def test_the_detector_reads_no_labels(raycast):
+    scan = raycast((0.0, 0.0, 5.0), [FAR_WALL], target=((10.0, 3.0, 5.0), 0.5))
+    blind = dataclasses.replace(
+        scan,
+        target_mask=np.zeros_like(scan.target_mask),
+        geom_ids=np.full_like(scan.geom_ids, -1),
+    )
+    a, b = detect_clusters(scan), detect_clusters(blind)
+    np.testing.assert_array_equal(a.labels, b.labels)
+    np.testing.assert_array_equal(a.centroid, b.centroid)
+
+
+def test_a_target_across_the_azimuth_seam_stays_one_candidate(raycast):
+    # Straight ahead (azimuth 0): its rays fall in the first and the last columns.
+    scan = raycast((0.0, 0.0, 5.0), [FAR_WALL], target=((10.0, 0.0, 5.0), 0.5))
+    w = scan.shape[1]
+    assert scan.target_mask[:, 0].any() and scan.target_mask[:, w - 1].any()
+    d = detect_clusters(scan)
+    assert len(d) == 1
+    np.testing.assert_array_equal(d.mask(0), scan.target_mask)
+    labels, _ = connected_returns(scan, DetectorConfig())
+    assert np.unique(labels[scan.target_mask]).size == 1
+
+
+def test_buildings_and_the_ground_are_not_candidates(raycast, city_boxes):
+    scan = raycast((0.0, 0.0, 6.0), city_boxes)
+    assert len(detect_clusters(scan)) == 0
+
+
+def test_a_box_on_the_ground_is_left_out_and_the_same_box_in_the_air_kept(raycast):
+    on_ground = ((10.0, -0.5, 0.0), (11.0, 0.5, 1.0))
+    flying = ((10.0, -0.5, 4.0), (11.0, 0.5, 5.0))
+    assert len(detect_clusters(raycast((0.0, 0.0, 5.0), [FAR_WALL, on_ground]))) == 0
+    d = detect_clusters(raycast((0.0, 0.0, 5.0), [FAR_WALL, flying]))
+    assert len(d) == 1 and d.centroid[0, 0] == pytest.approx(10.0)
+
+
+def _window_scene():
+    """A near wall at x = 8 with a 1 m square window; the far wall seen through it."""
+    near = [
+        ((8.0, -10.0, 0.0), (8.3, -0.5, 12.0)),
+        ((8.0, 0.5, 0.0), (8.3, 10.0, 12.0)),
+        ((8.0, -0.5, 0.0), (8.3, 0.5, 4.5)),
+        ((8.0, -0.5, 5.5), (8.3, 0.5, 12.0)),
+    ]
+    return [FAR_WALL, *near]
+
+
+def test_background_seen_through_a_gap_lies_behind_its_border_and_is_left_out(raycast):
+    scan = raycast(
+        (0.0, 0.0, 5.0), _window_scene(), azimuth_resolution_deg=0.5, elevation_resolution_deg=0.5
+    )
+    assert len(detect_clusters(scan)) == 0
+    # The border test is what leaves it out: without it, the patch is target-sized.
+    loose = detect_clusters(scan, DetectorConfig(max_occluded_border=1.0))
+    assert len(loose) == 1 and loose.centroid[0, 0] == pytest.approx(20.0)
+
+
+def test_noise_and_dropouts_keep_the_target(raycast):
+    rng = np.random.default_rng(5)
+    scan = raycast(
+        (0.0, 0.0, 5.0),
+        [FAR_WALL],
+        target=((12.0, -4.0, 6.0), 0.5),
+        noise_sigma=0.02,
+        dropout=0.05,
+        rng=rng,
+    )
+    d = detect_clusters(scan)
+    true = [k for k in range(len(d)) if (d.mask(k) & scan.target_mask).sum() >= d.n_rays[k] / 2]
+    assert len(true) == 1 and len(d) == 1
+
+
+def test_bad_config_is_refused():
+    with pytest.raises(ValueError, match="min_extent"):
+        DetectorConfig(min_extent=4.0, max_extent=3.0)
+    with pytest.raises(ValueError, match="link_rel"):
+        DetectorConfig(link_rel=-0.1)
+
+
+def _detections(*centroids) -> Detections:
+    c = np.asarray(centroids, dtype=np.float64).reshape(-1, 3)
+    return Detections(
+        centroid=c,
+        extent=np.ones_like(c),
+        n_rays=np.full(len(c), 10),
+        labels=np.full((2, 2), -1, dtype=np.int32),
+        n_components=len(c),
+    )
+
+
+def test_gate_is_the_chi_square_quantile_of_the_mahalanobis_distance():
+    tc = TrackConfirmation(gate_probability=0.99)
+    assert tc.gate == pytest.approx(chi2.ppf(0.99, 3))
+    cov = np.diag([1.0, 4.0, 0.25])
+    # Along y the prediction is loose (2 m), along z tight (0.5 m); measurement sigma 0.
+    a = tc.update(_detections([0.0, 5.0, 0.0], [0.0, 0.0, 2.0]), np.zeros(3), cov, 0.0)
+    np.testing.assert_allclose(a.d2, [25.0 / 4.0, 4.0 / 0.25])
+    assert a.index == 0  # 6.25 < 11.34 < 16
+
+
+def test_nearest_consistent_candidate_is_taken_and_the_track_confirmed_after_n_scans():
+    tc = TrackConfirmation(confirm_scans=3, drop_scans=2)
+    predicted, cov = np.array([10.0, 0.0, 5.0]), np.eye(3)
+    both = _detections([13.0, 0.0, 5.0], [10.4, 0.2, 5.0])
+    states = [tc.update(both, predicted, cov) for _ in range(3)]
+    assert [s.index for s in states] == [1, 1, 1]
+    assert [s.confirmed for s in states] == [False, False, True]
+    far = _detections([20.0, 0.0, 5.0])
+    assert tc.update(far, predicted, cov).confirmed  # one miss: kept
+    assert not tc.update(far, predicted, cov).confirmed  # two: dropped
+    # An interrupted run starts over.
+    tc.reset()
+    tc.update(both, predicted, cov)
+    tc.update(far, predicted, cov)
+    tc.update(both, predicted, cov)
+    assert not tc.update(both, predicted, cov).confirmed
+    assert tc.update(both, predicted, cov).confirmed
+
+
+def test_no_candidates_is_a_miss():
+    tc = TrackConfirmation()
+    a = tc.update(_detections(), np.zeros(3), np.eye(3))
+    assert a.index == -1 and a.d2.shape == (0,) and not a.confirmed
