@@ -4,9 +4,10 @@ Fixed step order per control period ``dt`` (``world.dt``, 0.1 s by default), wit
 sub-steps of :data:`~aerial_vantage.world.builder.PHYSICS_TIMESTEP` (5 ms):
 
 1. the target's motion model chooses its velocity (it may use ground truth);
-2. for each physics sub-step: the dynamics controllers set forces (or, in point mode, the
-   poses are moved along v*dt), MuJoCo steps, and the laser casts the next group of its
-   sweep from the tracker's pose at that moment;
+2. for each physics sub-step: the movers (``[[movers]]``, kinematic) are set to their paths,
+   the dynamics controllers set forces (or, in point mode, the poses are moved along v*dt),
+   MuJoCo steps, and the laser casts the next group of its sweep from the tracker's pose at
+   that moment;
 3. ground truth for the step: contacts (collisions), target visibility.
 
 Accessors are named (``body_position("tracker")``); nothing outside ``sim/`` indexes qpos.
