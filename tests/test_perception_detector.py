@@ -4,6 +4,9 @@ confirmation that associates its candidates with a predicted target position."""
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -154,3 +157,19 @@ def test_no_candidates_is_a_miss():
     tc = TrackConfirmation()
     a = tc.update(_detections(), np.zeros(3), np.eye(3))
     assert a.index == -1 and a.d2.shape == (0,) and not a.confirmed
+
+
+def test_measurement_script_scores_real_scans():
+    root = Path(__file__).parent.parent
+    proc = subprocess.run(
+        [sys.executable, str(root / "scripts" / "measure_detector.py"), "two_buildings"]
+        + ["--steps", "12", "--every", "3"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    line = proc.stdout.strip()
+    assert line.startswith("two_buildings: 4 scans (4 with the target in view)")
+    recall = float(line.split("recall ")[1].split(",")[0])
+    assert recall == 1.0  # the target hovers in the open, in front of the building
