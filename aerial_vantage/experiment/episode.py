@@ -24,6 +24,7 @@ from aerial_vantage.perception.pipeline import Perception
 from aerial_vantage.perception.scene import GAP_OCCLUSION
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim import Simulation
+from aerial_vantage.sim.odometry import OdometryNoise
 from aerial_vantage.tracking import Tracker, TrackerOutput, make_tracker
 from aerial_vantage.tracking.mobility import diffdrive_command
 from aerial_vantage.tracking.registry import TrackerContext
@@ -200,6 +201,9 @@ class EpisodeStepper:
             else float(exposure_slack)
         )
         self.safety = sim.safety_separation
+        # The position the tracker is told (world keys [tracker] odometry_*); the laser casts
+        # from the true one.
+        self.odometry = OdometryNoise.for_episode(world.tracker, sim.dt, seed)
 
         # The base's yaw set-point: the integral of the yaw rates it was commanded.
         self.heading_setpoint = sim.heading("tracker")
@@ -213,6 +217,7 @@ class EpisodeStepper:
         self.state: TrackerState | None = None
         """The tracker's own state that scene was built with."""
         self._perceive_ms = 0.0
+        self._true_position = np.zeros(3)
 
     @property
     def done(self) -> bool:
@@ -224,7 +229,10 @@ class EpisodeStepper:
         sim = self.sim
         tracker_pos = sim.body_position("tracker")
         tracker_vel = sim.body_velocity("tracker")
-        self.state = TrackerState(tracker_pos, tracker_vel, sim.heading("tracker"), sim.time)
+        self._true_position = tracker_pos
+        self.state = TrackerState(
+            self.odometry.told(tracker_pos), tracker_vel, sim.heading("tracker"), sim.time
+        )
         t1 = perf_counter()
         scene = self.perception(self.scan, self.state, planar=self.planar)
         if self.scene_filter is not None:
@@ -250,7 +258,9 @@ class EpisodeStepper:
         if self.scene is None or self.state is None:
             raise ValueError("EpisodeStepper.advance: call perceive() first")
         sim, world, state, scene = self.sim, self.world, self.state, self.scene
-        tracker_pos, tracker_vel = state.position, state.velocity
+        # Ground truth in the record and for the base's altitude hold; the plan saw the told
+        # position.
+        tracker_pos, tracker_vel = self._true_position, state.velocity
         k = len(self.records)
         command = np.asarray(output.velocity, dtype=np.float64)
         yaw_rate = float(output.yaw_rate)
