@@ -48,7 +48,7 @@ import numpy as np
 try:
     import fcntl
 except ImportError:  # not POSIX: batches on one --out are not locked against each other
-    fcntl = None
+    fcntl = None  # type: ignore[assignment]
 
 from aerial_vantage import bounds
 from aerial_vantage.argtypes import int_in, probe_directory, seed_arg, steps_arg
@@ -1003,7 +1003,7 @@ def _run_batch(
                         row = _failed_row(ep, _one_line(err))
                     record(ep, row)
                 pool_broken = bool(broken)
-                timed_out = getattr(executor, "timed_out", set())
+                timed_out: set[tuple[str, str, int]] = getattr(executor, "timed_out", set())
                 stopped = [ep for ep in broken if ep.key in timed_out]
                 for ep in stopped:
                     timed_out.discard(ep.key)
