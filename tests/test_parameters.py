@@ -139,8 +139,8 @@ def test_a_world_table_reaches_only_its_tracker(tables_world: Path):
 @pytest.mark.parametrize(
     ("table", "fragment"),
     [
-        ("[tracker.params.vantage]\nnewton_step = 1\n", "[tracker.params.vantage] newton_step: "),
-        ("[tracker.params.vantag]\nsigma = 1\n", "[tracker.params.vantag]: unknown tracker"),
+        ("[tracker.params.vantage]\nnewton_step = 1\n", "params.vantage.newton_step: unknown"),
+        ("[tracker.params.vantag]\nsigma = 1\n", "tracker.params.vantag: unknown tracker"),
         ("[tracker.params.vantage]\nsigma = [1, 2]\n", "tracker.params.vantage.sigma: expected"),
     ],
 )
@@ -160,7 +160,7 @@ def test_a_shared_key_one_tracker_lacks_points_to_the_tables(tmp_path: Path):
     path.write_text(WORLD.replace("clearance = 1.5", "newton_steps = 3"))
     world = load_world(str(path))
     check_world_params(world, ["vantage"])
-    with pytest.raises(WorldFileError, match=r"\[tracker\] newton_steps: .*'servo'.*params"):
+    with pytest.raises(WorldFileError, match=r"tracker.newton_steps: .*'servo'.*params"):
         check_world_params(world, ["servo"])
 
 

@@ -165,7 +165,8 @@ def check_world_params(world: WorldConfig, trackers: Sequence[str]) -> None:
     ------
     WorldFileError
         A ``[tracker.params.NAME]`` of an unknown tracker, a key that tracker does not have,
-        or a ``[tracker]`` key one of ``trackers`` does not have (naming the file and table).
+        or a ``[tracker]`` key one of ``trackers`` does not have (naming the file and the
+        dotted key, its table included: ``tracker.params.vantage.newton_step``).
     """
     from aerial_vantage.tracking.params import parameter_names
     from aerial_vantage.tracking.registry import available_trackers, tracker_class
@@ -175,7 +176,7 @@ def check_world_params(world: WorldConfig, trackers: Sequence[str]) -> None:
         if name not in known:
             raise WorldFileError(
                 world.source,
-                f"[tracker.params.{name}]",
+                f"tracker.params.{name}",
                 f"unknown tracker {name!r}; expected one of {', '.join(sorted(known))}",
             )
         names = parameter_names(tracker_class(name))
@@ -183,7 +184,7 @@ def check_world_params(world: WorldConfig, trackers: Sequence[str]) -> None:
             if names is not None and key not in names:
                 raise WorldFileError(
                     world.source,
-                    f"[tracker.params.{name}] {key}",
+                    f"tracker.params.{name}.{key}",
                     f"unknown parameter of tracker {name!r}; expected one of "
                     f"{', '.join(sorted(names))}",
                 )
@@ -195,7 +196,7 @@ def check_world_params(world: WorldConfig, trackers: Sequence[str]) -> None:
             if names is not None and key not in names:
                 raise WorldFileError(
                     world.source,
-                    f"[tracker] {key}",
+                    f"tracker.{key}",
                     f"unknown parameter of tracker {name!r} ([tracker] keys go to every "
                     f"tracker; put it in [tracker.params.TRACKER]); expected one of "
                     f"{', '.join(sorted(names))}",
