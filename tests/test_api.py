@@ -66,7 +66,7 @@ def readme_tracker() -> str:
 
 def test_readme_custom_tracker_runs_in_python_and_from_the_cli(tmp_path):
     code = readme_tracker()
-    assert len(code[code.index("class Follow") : code.index("print(")].splitlines()) <= 12
+    assert len(code[code.index("class Follow") : code.index("if __name__")].splitlines()) <= 12
     (tmp_path / "follow.py").write_text(code.replace("steps=100", "steps=5"))
     proc = subprocess.run(
         [sys.executable, "follow.py"], capture_output=True, text=True, cwd=tmp_path, timeout=300
