@@ -36,14 +36,6 @@ def nonneg_int(text: str) -> int:
     return value
 
 
-@overload
-def output_path(text: str, option: str, suffixes: tuple[str, ...]) -> Path: ...
-@overload
-def output_path(text: None, option: str, suffixes: tuple[str, ...]) -> None: ...
-@overload
-def output_path(text: str | None, option: str, suffixes: tuple[str, ...]) -> Path | None: ...
-
-
 def int_in(lo: int, hi: int, reason: str = "") -> Callable[[str], int]:
     """argparse type: an integer in [lo, hi] (the message gives the range and ``reason``)."""
     what = f"an integer in [{lo:,}, {hi:,}]" + (f" ({reason})" if reason else "")
@@ -99,6 +91,14 @@ def probe_directory(directory: Path, option: str) -> None:
         ) from None
     os.close(fd)
     os.unlink(name)
+
+
+@overload
+def output_path(text: str, option: str, suffixes: tuple[str, ...]) -> Path: ...
+@overload
+def output_path(text: None, option: str, suffixes: tuple[str, ...]) -> None: ...
+@overload
+def output_path(text: str | None, option: str, suffixes: tuple[str, ...]) -> Path | None: ...
 
 
 def output_path(text: str | None, option: str, suffixes: tuple[str, ...]) -> Path | None:
