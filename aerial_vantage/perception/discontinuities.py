@@ -117,8 +117,8 @@ class Discontinuities:
 
 
 def range_jump(
-    r_n: NDArray[np.float64],
-    r_f: NDArray[np.float64],
+    r_n: NDArray[np.float64] | float,
+    r_f: NDArray[np.float64] | float,
     max_range: float,
     abs_tol: float,
     rel_tol: float,
@@ -217,9 +217,9 @@ def _jump_pairs(
     # Test 1 with the nearer of the two as N. Two no-returns are both D_max: no jump; a NaN
     # fails it.
     jump = range_jump(np.minimum(ra, rb), np.maximum(ra, rb), max_range, abs_tol, rel_tol)
-    jump = jump.nonzero()[0]
+    rows = jump.nonzero()[0]
     code = AXIS_CODES.repeat((n0, n - n0))
-    return ab.reshape(2, n).take(jump, axis=1), code.take(jump)
+    return ab.reshape(2, n).take(rows, axis=1), code.take(rows)
 
 
 _FILL = np.array([1.0, 2.0, 1.0, 1.0])
@@ -344,6 +344,7 @@ def _off_ground(
 
     Two neighbouring rays that both reach the ground see one continuous surface (a plane
     has no occluding edge between them), however far apart their ranges."""
+    assert config.ground_height is not None  # the caller asks only with a ground plane
     i_z = ab * 3
     i_z += 2  # the z component in the flat (h w 3) directions
     z = dirs.ravel().take(i_z)

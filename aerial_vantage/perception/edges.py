@@ -178,7 +178,7 @@ class EdgeFit(NamedTuple):
 
     piece: NDArray[np.intp]
     """(m,) piece index of each point, 0..k-1."""
-    count: NDArray[np.intp]
+    count: NDArray[np.intp]  # type: ignore[assignment]  # a field named like tuple.count
     """(k,) points per piece."""
     mean: NDArray[np.float64]
     """(k, 3) centroid, relative to the origin (m)."""
@@ -290,7 +290,7 @@ class Pieces(NamedTuple):
     """(m,) piece id of each point."""
     ids: NDArray[np.intp]
     """(p,) the pieces' ids."""
-    count: NDArray[np.intp]
+    count: NDArray[np.intp]  # type: ignore[assignment]  # a field named like tuple.count
     """(p,) points per piece."""
     mean: NDArray[np.float64]
     """(p, 3) centroid, relative to the origin (m)."""
@@ -355,7 +355,7 @@ def split_pieces(
         t_min, t_max = t_ext[0], t_ext[1]
         np.minimum.at(t_min, s, t)
         np.maximum.at(t_max, s, t)
-        n_bad = np.count_nonzero(bad)
+        n_bad = int(np.count_nonzero(bad))
         # Every piece of the round, and which of them are finished (taken out at the end).
         done.append((ids, cnt, mean, ax, t_ext, ~bad))
         if n_bad == 0:

@@ -128,7 +128,7 @@ class TargetRuns(NamedTuple):
     ends: NDArray[np.intp]
     """(2, k) first and last target ray (the first: lowest row of a column run, first
     column of a row run)."""
-    index: NDArray[np.intp]
+    index: NDArray[np.intp]  # type: ignore[assignment]  # a field named like tuple.index
     """(2, k) positions of the first and the last ray in the sorted target rays."""
     around: NDArray[np.intp]
     """(2, k) the ray before and the ray after the run along its axis, -1 if outside the

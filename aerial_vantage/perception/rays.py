@@ -56,7 +56,7 @@ class Rays:
     @property
     def shape(self) -> tuple[int, int]:
         """(h, w): elevation rows by azimuth columns."""
-        return self.ranges.shape  # type: ignore[return-value]
+        return self.ranges.shape
 
     def row(self, i: int) -> Rays:
         """The one-row scan of elevation row ``i`` with its rays' classes (the planar slice

@@ -112,7 +112,7 @@ class RangeScan:
     @property
     def shape(self) -> tuple[int, int]:
         """(h, w): elevation rows by azimuth columns."""
-        return self.ranges.shape  # type: ignore[return-value]
+        return self.ranges.shape
 
     @property
     def origin(self) -> NDArray[np.float64]:
