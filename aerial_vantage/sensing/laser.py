@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Callable
 from time import perf_counter
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -128,13 +130,13 @@ class Laser:
         self._widths = self._layout.widths.tolist()
         # A deferring caster that can cast the groups as azimuth sectors: each group's
         # middle azimuth (sensor frame) and the widest group's half span.
-        self._sectors_cast = getattr(caster, "cast_static_sectors", None)
+        self._sectors_cast: Callable[..., Any] | None = getattr(caster, "cast_static_sectors", None)
         self._sectors: tuple[NDArray[np.float64], float] | None = None
         if self._defer and callable(self._sectors_cast):
             spans = np.array(self._group_azimuths)
             self._sectors = (spans.mean(axis=1), float(0.5 * (spans[:, 1] - spans[:, 0]).max()))
         # A deferring caster that can cast the whole grid at once: the grid's fixed parts.
-        self._grid_cast = getattr(caster, "cast_static_grid", None)
+        self._grid_cast: Callable[..., Any] | None = getattr(caster, "cast_static_grid", None)
         self._grid: SweepGrid | None = None
         if not (self._defer and callable(self._grid_cast)):
             self._grid_cast = None
@@ -307,7 +309,7 @@ class Laser:
             lost = np.isfinite(r)
             np.logical_not(lost, out=lost)
         np.copyto(geom, np.int32(-1), where=lost)
-        fields = dict(
+        fields: dict[str, Any] = dict(
             origins=origins,
             directions=self._dirs,
             ranges=r,
@@ -341,7 +343,7 @@ class Laser:
         geom id stays."""
         ground = self._ground is None
         directions = self._all_group_directions()
-        if self._sectors is not None:
+        if self._sectors is not None and self._sectors_cast is not None:
             mid, half = self._sectors
             self._sectors_cast(
                 self._group_origins,
@@ -379,6 +381,8 @@ class Laser:
         """Cast the static city of the sweep into the images ``r``, ``geom`` (h, w) through
         the :class:`GridCaster` and merge in the moving bodies' hits, as
         :meth:`_cast_static` does; False (nothing cast) if the caster declines the sweep."""
+        if self._grid_cast is None:
+            return False
         grid = self._sweep_grid()
         if not self._grid_cast(
             self._group_origins, grid, r.reshape(-1), geom.reshape(-1), ground=self._ground is None
