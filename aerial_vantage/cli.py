@@ -20,14 +20,18 @@ from aerial_vantage.errors import ParameterError, UserError
 def check_tracker_params(world: Any, tracker: str, params: dict[str, Any], cli: dict) -> None:
     """Build ``tracker`` for ``world`` once, so that a parameter it rejects is reported
     before the episode, naming where it came from: ``--param KEY`` (a key of ``cli``) or
-    the world file's ``tracker.KEY``."""
+    the world file's ``tracker.KEY`` or ``tracker.params.TRACKER.KEY``."""
     from aerial_vantage.experiment.episode import tracker_context
+    from aerial_vantage.experiment.parameters import check_world_params
     from aerial_vantage.tracking.registry import make_tracker
 
+    check_world_params(world, [tracker])
     try:
         make_tracker(tracker, tracker_context(world, world.sensor), params)
     except ParameterError as err:
-        where = f"--param {err.key}" if err.key in cli else f"{world.source}: tracker.{err.key}"
+        own = world.tracker.tracker_params.get(tracker, {})
+        table = f"tracker.params.{tracker}" if err.key in own else "tracker"
+        where = f"--param {err.key}" if err.key in cli else f"{world.source}: {table}.{err.key}"
         raise UserError(f"{where}: {err}") from None
 
 

@@ -216,3 +216,19 @@ def test_a_swept_variant_runs_with_its_values(tables_world: Path):
     bad = tracker_variants(["vantage"], {"vantage": {"newton_stepz": 1}})
     with pytest.raises(UserError, match="unknown parameter 'newton_stepz'"):
         plan_batch([str(tables_world)], [], [0], steps=4, variants=bad)
+
+
+def test_a_bad_value_in_a_tracker_table_names_that_table(tmp_path: Path):
+    path = tmp_path / "bad_value.toml"
+    path.write_text(WORLD.replace("ground_clearance = 6.0", "ground_clearance = -1.0"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "aerial_vantage", "run", str(path), "--tracker", "vantage"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ),
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert f"{path}: tracker.params.vantage.ground_clearance: " in lines[0]

@@ -621,10 +621,12 @@ def check_trackers_build(
                 try:
                     make_tracker(v.tracker, tracker_context(world, world.sensor), params)
                 except ParameterError as err:
+                    own = world.tracker.tracker_params.get(v.tracker, {})
+                    table = f"tracker.params.{v.tracker}" if err.key in own else "tracker"
                     where = (
                         f"--param {v.tracker}.{err.key}"
                         if err.key in v.params_dict()
-                        else f"{world.source}: tracker.{err.key}"
+                        else f"{world.source}: {table}.{err.key}"
                     )
                     raise UserError(f"{where}: {err}") from None
                 except UserError as err:
