@@ -139,8 +139,8 @@ def test_a_world_table_reaches_only_its_tracker(tables_world: Path):
 @pytest.mark.parametrize(
     ("table", "fragment"),
     [
-        ("[tracker.params.vantage]\nnewton_step = 1\n", "[tracker.params.vantage] newton_step: "),
-        ("[tracker.params.vantag]\nsigma = 1\n", "[tracker.params.vantag]: unknown tracker"),
+        ("[tracker.params.vantage]\nnewton_step = 1\n", "params.vantage.newton_step: unknown"),
+        ("[tracker.params.vantag]\nsigma = 1\n", "tracker.params.vantag: unknown tracker"),
         ("[tracker.params.vantage]\nsigma = [1, 2]\n", "tracker.params.vantage.sigma: expected"),
     ],
 )
@@ -160,7 +160,7 @@ def test_a_shared_key_one_tracker_lacks_points_to_the_tables(tmp_path: Path):
     path.write_text(WORLD.replace("clearance = 1.5", "newton_steps = 3"))
     world = load_world(str(path))
     check_world_params(world, ["vantage"])
-    with pytest.raises(WorldFileError, match=r"\[tracker\] newton_steps: .*'servo'.*params"):
+    with pytest.raises(WorldFileError, match=r"tracker.newton_steps: .*'servo'.*params"):
         check_world_params(world, ["servo"])
 
 
@@ -216,3 +216,19 @@ def test_a_swept_variant_runs_with_its_values(tables_world: Path):
     bad = tracker_variants(["vantage"], {"vantage": {"newton_stepz": 1}})
     with pytest.raises(UserError, match="unknown parameter 'newton_stepz'"):
         plan_batch([str(tables_world)], [], [0], steps=4, variants=bad)
+
+
+def test_a_bad_value_in_a_tracker_table_names_that_table(tmp_path: Path):
+    path = tmp_path / "bad_value.toml"
+    path.write_text(WORLD.replace("ground_clearance = 6.0", "ground_clearance = -1.0"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "aerial_vantage", "run", str(path), "--tracker", "vantage"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ),
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert f"{path}: tracker.params.vantage.ground_clearance: " in lines[0]

@@ -48,7 +48,7 @@ import numpy as np
 try:
     import fcntl
 except ImportError:  # not POSIX: batches on one --out are not locked against each other
-    fcntl = None
+    fcntl = None  # type: ignore[assignment]
 
 from aerial_vantage import bounds
 from aerial_vantage.argtypes import int_in, probe_directory, seed_arg, steps_arg
@@ -621,10 +621,12 @@ def check_trackers_build(
                 try:
                     make_tracker(v.tracker, tracker_context(world, world.sensor), params)
                 except ParameterError as err:
+                    own = world.tracker.tracker_params.get(v.tracker, {})
+                    table = f"tracker.params.{v.tracker}" if err.key in own else "tracker"
                     where = (
                         f"--param {v.tracker}.{err.key}"
                         if err.key in v.params_dict()
-                        else f"{world.source}: tracker.{err.key}"
+                        else f"{world.source}: {table}.{err.key}"
                     )
                     raise UserError(f"{where}: {err}") from None
                 except UserError as err:
@@ -1003,7 +1005,7 @@ def _run_batch(
                         row = _failed_row(ep, _one_line(err))
                     record(ep, row)
                 pool_broken = bool(broken)
-                timed_out = getattr(executor, "timed_out", set())
+                timed_out: set[tuple[str, str, int]] = getattr(executor, "timed_out", set())
                 stopped = [ep for ep in broken if ep.key in timed_out]
                 for ep in stopped:
                     timed_out.discard(ep.key)
