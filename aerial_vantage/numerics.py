@@ -38,8 +38,9 @@ class Tolerances:
     """det(H) / (h11 h22) below this counts as singular (dimensionless): a 2x2 Hessian that
     is not safely positive definite takes a gradient step instead of a Newton step."""
     tiny: float = 1e-300
-    """A positive floor for divisors that may be any positive size (gradient norms, partition
-    functions): it only keeps 0 / 0 from becoming NaN."""
+    """A positive floor for divisors that may be any positive size or exactly 0 (gradient
+    norms, partition functions, lengths in m or m^2): it replaces only a zero (every other
+    quotient stays exact), so that 0 / 0 gives 0, not NaN."""
     cap_inside: float = 1e-9
     """The boundary of the conservative cap (cos, dimensionless) is taken this far inside it,
     so that the chosen direction satisfies the condition after rounding."""
@@ -76,9 +77,6 @@ class Tolerances:
     """Two lines with directions u, v whose |u|^2 |v|^2 - (u.v)^2 (= |u x v|^2) is at most
     this fraction of |u|^2 |v|^2 (sin^2 of their angle, dimensionless) are parallel: no
     closest points."""
-    tiny: float = 1e-300
-    """Floor (m, m^2) of a length used as a divisor that may be exactly 0: it replaces only a
-    zero (every other quotient stays exact), so that 0 / 0 gives 0, not NaN."""
     ray_sum: float = 1e-12
     """Floor of |d_n + d_f| (dimensionless), the sum of two neighbouring unit rays normalised
     to the half-pixel ray between them; only opposite rays come near it."""

@@ -16,6 +16,7 @@ from time import perf_counter
 from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from aerial_vantage.config import LaserConfig, WorldConfig, load_world
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
@@ -217,7 +218,7 @@ class EpisodeStepper:
         self.state: TrackerState | None = None
         """The tracker's own state that scene was built with."""
         self._perceive_ms = 0.0
-        self._true_position = np.zeros(3)
+        self._true_position: NDArray[Any] = np.zeros(3)  # the true position of perceive()
 
     @property
     def done(self) -> bool:

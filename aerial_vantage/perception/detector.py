@@ -279,7 +279,11 @@ def _in_front(scan, labels, of_label, g: int, max_occluded: float) -> NDArray[np
     far = np.asarray(scan.ranges, dtype=np.float64)[i0:i1]
     occluded = np.zeros(g)
     border = np.zeros(g)
-    pairs = [(np.s_[:, :-1], np.s_[:, 1:]), (np.s_[:-1, :], np.s_[1:, :])]
+    # (this side, that side) of each pair of neighbouring cells
+    pairs: list[tuple[tuple[slice, slice], tuple[slice, slice]]] = [
+        (np.s_[:, :-1], np.s_[:, 1:]),
+        (np.s_[:-1, :], np.s_[1:, :]),
+    ]
     if _wraps(scan):
         pairs.append((np.s_[:, -1:], np.s_[:, :1]))
     for sa, sb in pairs:

@@ -208,7 +208,8 @@ def obstacle_feasible(
     step_end = rel[None, :, :] + c[:, None, :] * dt
     dist1 = np.sqrt(dot(step_end, step_end))
     ok = dist1 >= np.minimum(required, dist0[None, :]) - TOL.length
-    return ok.all(axis=1)
+    feasible: NDArray[np.bool_] = np.logical_and.reduce(ok, axis=1)
+    return feasible
 
 
 def altitude_feasible(

@@ -101,6 +101,7 @@ def place_movers(world: WorldConfig) -> list[PlacedMover]:
             )
         r = mover_radius(m)
         if m.motion == "random":
+            assert m.region is not None  # validated with the file: a random mover has a region
             rng = np.random.default_rng(m.seed)
             lo, hi = (np.asarray(p, dtype=np.float64) for p in m.region)
             for _ in range(m.count):

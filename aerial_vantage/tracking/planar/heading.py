@@ -191,7 +191,7 @@ def _subtended(
     table, in the order of its vertices, as one ring alone would be."""
     d = coords - vec2(point, "point")
     first = np.searchsorted(ring, np.arange(n))
-    count = np.diff(np.append(first, ring.shape[0]))
+    count = np.diff(np.append(first, ring.shape[0])).astype(np.intp, copy=False)
     a = np.arctan2(d[:, 1], d[:, 0])
     # Each vertex's step to the next one, the last one's back to its ring's first.
     nxt = np.arange(1, ring.shape[0] + 1)

@@ -152,7 +152,7 @@ def heading_density(theta: ArrayLike, phi: ArrayLike, model: HeadingModel) -> ND
     p_phi = _zenith_density(np.asarray(phi, dtype=np.float64), model)
     if model.azimuth == AZIMUTH_UNIFORM:
         # a constant; an array only where theta widens the result's shape
-        p_theta = 1.0 / _TWO_PI
+        p_theta: float | NDArray[np.float64] = 1.0 / _TWO_PI
         if np.shape(theta) != np.shape(p_phi):
             p_theta = np.full(np.shape(theta), p_theta)
     else:

@@ -33,10 +33,10 @@ from numpy.typing import ArrayLike, NDArray
 from aerial_vantage.numerics import TOL, as_float, cross, dot, norm, unit
 from aerial_vantage.tracking.vantage3d.geometry import REGION_L, REGION_N, PlaneGeometry
 from aerial_vantage.tracking.vantage3d.times import (
-    QUIET,
     TIME_CAP,
     escape_time,
     finite_velocity,
+    quiet,
     rates,
     vantage_time,
     vantage_time_and_gradient,
@@ -129,7 +129,7 @@ def newton_directions(
         t_extra = t[:, 3] if extra is not None else None
         return basis, length, pts[:, 1:3], t[:, 0], g[:, 0], g[:, 1:3], t_extra
 
-    with np.errstate(**QUIET):
+    with quiet():
         basis, length, us, f0, g0, gs, t_alt = probe(u, alt)
         for step in range(int(steps)):
             grad = speed * np.einsum("mj,mkj->mk", g0, basis)
@@ -349,7 +349,7 @@ def plane_actions(
         u[lat] = newton_directions(
             geom.subset(lat), vt, start, speed, newton_steps, eta, cap, alternative=u[lat]
         )
-    with np.errstate(**QUIET):
+    with quiet():
         u, _, infeasible = conservative_directions(geom, vt, u, speed, eta, plane_rates)
         g, h = conservative_condition(geom, plane_rates, eta)
         v_full = speed * u
@@ -424,7 +424,7 @@ def lateral_shift(
         return np.zeros((len(geom), 3))
     cos_b = np.maximum(np.abs(np.cos(geom.beta)), 0.1)
     d_prime = np.maximum(geom.d_prime, TOL.length)
-    with np.errstate(**QUIET):
+    with quiet():
         v_p = (mu + margin) * geom.d / (d_prime * cos_b * max(horizon, TOL.speed))
     v_p = np.where(near_end & np.isfinite(v_p), np.minimum(v_p, max_speed), 0.0)
     towards_end = np.where(geom.side.astype(bool), 1.0, -1.0)  # side 1: the end at edge_end (+p̂)

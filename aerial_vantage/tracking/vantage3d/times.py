@@ -19,6 +19,8 @@ n̂, the lateral swing of O_e about O_v; v_r, v_n, v_p the tracker velocity alon
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -28,8 +30,12 @@ from aerial_vantage.tracking.vantage3d.geometry import REGION_L, REGION_N, Plane
 TIME_CAP = 100.0
 """Default bound (s) on every vantage / escape time."""
 
-QUIET = {"divide": "ignore", "invalid": "ignore", "over": "ignore"}
-"""np.errstate of the divisions whose degenerate results are replaced explicitly."""
+_Value = TypeVar("_Value", bound=np.generic)
+
+
+def quiet() -> np.errstate:
+    """np.errstate of the divisions whose degenerate results are replaced explicitly."""
+    return np.errstate(divide="ignore", invalid="ignore", over="ignore")
 
 
 def finite_velocity(x: ArrayLike) -> NDArray[np.float64]:
@@ -282,7 +288,7 @@ def _components(v: NDArray[np.float64], *axes: NDArray[np.float64]) -> list[NDAr
     return [np.einsum("nkj,nj->nk", v, ax) for ax in axes]
 
 
-def _col(x: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+def _col(x: NDArray[_Value], v: NDArray[np.float64]) -> NDArray[_Value]:
     """Per-plane (n,) values shaped to broadcast against v's leading axes."""
     return x if v.ndim == 2 else x[:, None]
 
@@ -329,6 +335,7 @@ def vantage_time(
     if n_lateral and section is None:
         section = lateral_section(geom, vt, v)
     if n_lateral and n_lateral == len(geom):  # every plane in D_L (Newton's planes): eq. 5.7
+        assert section is not None
         t_x, e_l, v_x, v_z, v_rl = section[:5]
         return t_dl(t_x, e_l, v_x, v_z, r, v_rl, eta, cap)
     if section is not None:
@@ -344,6 +351,7 @@ def vantage_time(
         t_n = t_dn(r, _col(geom.e_v, v), _col(geom.r_prime, v), v_r, v_n, v_n_target, eta, cap)
         t = np.where(_col(geom.region == REGION_N, v), t_n, t)
     if n_lateral:
+        assert section is not None
         t_x, e_l, v_x, v_z, v_rl = section[:5]
         t_l = t_dl(t_x, e_l, v_x, v_z, r, v_rl, eta, cap)
         t = np.where(_col(geom.region == REGION_L, v), t_l, t)

@@ -260,7 +260,7 @@ class VantageTracker:
         all_ok = np.count_nonzero(ok) == ok.size
         planes = scene.planes if all_ok else scene.planes.subset(ok)
         # where the valid planes' values go in the per-plane diagnostics (n,)
-        index = slice(None) if all_ok else ok.nonzero()[0]
+        index: NDArray[np.intp] = ok.nonzero()[0]
         vt = finite_velocity(target.velocity)
         geom = plane_geometry(planes, q, p.eta)
         probs = escape_probabilities(
@@ -273,10 +273,10 @@ class VantageTracker:
             distances=geom.sde,
             elevation_limits=(ctx.elevation_min, ctx.elevation_max),
         )
-        lateral = (
+        lateral: NDArray[np.intp] = (
             ((geom.region == REGION_L) & (geom.dist > 0.0)).nonzero()[0]
             if geom.region_counts[REGION_L]
-            else ()
+            else np.zeros(0, dtype=np.intp)
         )
         acts = plane_actions(
             geom,
@@ -344,6 +344,7 @@ class VantageTracker:
         sde = max(scene.max_range - float(np.linalg.norm(q - scene.tracker.position)), 0.0)
         if len(geom):
             sde = min(sde, float(geom.sde.min()))
+        plane: dict[str, Any]
         if all_ok:  # the per-plane diagnostics are the arrays at hand
             plane = {
                 "plane_risk": acts.risk.copy() if acts.risk is acts.t_rv else acts.risk,
