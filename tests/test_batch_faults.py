@@ -298,8 +298,10 @@ def test_a_damaged_results_file_is_one_line_and_kept(
     argv = ["batch", "single_wall", "--seeds", "0,1", "--steps", "2", "--out", str(out)]
     code = main(argv)
     err = capsys.readouterr().err
-    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
-    assert "results.csv" in err and fragment in err
+    # the one error line (two seeds of a seed-free world also print the seed warning first)
+    errors = [line for line in err.splitlines() if "WARNING" not in line]
+    assert code == 2 and len(errors) == 1 and "Traceback" not in err
+    assert "results.csv" in errors[0] and fragment in errors[0]
     if before is not None:
         assert results.read_bytes() == before  # never overwritten
 
