@@ -5,12 +5,18 @@ and compares them with these, to the bit: a change that should not change behavi
 refactor, a speed-up) must leave them as they are. Rerun this script only in a commit that
 changes behaviour on purpose, and say so in its message.
 
+The episodes are flown on a pinned floating-point platform (:data:`PINNED_PLATFORM`): the
+script re-runs itself with it, so the test and a recording anywhere fly the same arithmetic.
+
     python scripts/record_trajectories.py [--out tests/data/trajectories.npz]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import platform
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +28,15 @@ STEPS = 40
 """Control steps per reference episode (enough to cross a few occlusion events, short enough
 for the test suite)."""
 TRACKERS_3D = ("vantage", "sde", "servo")
+PINNED_PLATFORM = {
+    "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
+    "OPENBLAS_CORETYPE": "Haswell",
+}
+"""Environment that pins the floating-point platform to x86-64-v3 (AVX2 and FMA). NumPy's SIMD
+loops and OpenBLAS's kernels are chosen per CPU when they load (AVX-512 on one machine, AVX2
+on another), and their last bits differ: unpinned, 37 of the 50 episodes differed between an
+AVX-512 Xeon and an AVX2 EPYC, three of them by metres after a decision flipped. Measured on
+the EPYC: OpenBLAS's Sandy Bridge kernels change 26 episodes, NumPy's x86-64-v2 loops 4."""
 TRACKERS_PLANAR = ("vantage2d", "stealth2d", "sde2d", "servo2d")
 
 
@@ -44,7 +59,28 @@ def fly(world: str, tracker: str) -> np.ndarray:
     )
 
 
+def platform_available() -> bool:
+    """Whether this machine can run :data:`PINNED_PLATFORM` (an x86-64 CPU with AVX2 and FMA)."""
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    machine = platform.machine().lower()
+    return machine in ("x86_64", "amd64") and bool(__cpu_features__.get("X86_V3"))
+
+
+def on_pinned_platform() -> bool:
+    """Whether this process runs with :data:`PINNED_PLATFORM` (it must be set before NumPy
+    loads)."""
+    return all(os.environ.get(k) == v for k, v in PINNED_PLATFORM.items())
+
+
 def main() -> None:
+    if not on_pinned_platform():
+        if not platform_available():
+            sys.exit(
+                "record_trajectories: the references are flown on x86-64-v3 (AVX2 and FMA); "
+                "this machine has no such CPU"
+            )
+        os.execve(sys.executable, [sys.executable, *sys.argv], os.environ | PINNED_PLATFORM)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--out", default=str(Path(__file__).parent.parent / "tests" / "data" / "trajectories.npz")
