@@ -26,13 +26,14 @@ from aerial_vantage.experiment.bench import (
     scaling_world,
     synthetic_scene,
 )
+from aerial_vantage.experiment.bench_compare import compare, format_comparison, load_baseline
 from aerial_vantage.sim.simulation import Simulation, choose_backend
 
 
 def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
     path = tmp_path / "bench.json"
     proc = subprocess.run(
-        [sys.executable, "-m", "aerial_vantage", "bench", "--quick", "--json", str(path)],
+        [sys.executable, "-m", "aerial_vantage", "bench", "--quick", "--save", str(path)],
         capture_output=True,
         text=True,
         timeout=300,
@@ -68,6 +69,56 @@ def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
     rec = r["recording"]
     assert rec["runs"] == 1 and rec["steps"] == 10 and rec["bytes_per_step"] > 0
     assert rec["recorded_ms_per_step"] > 0 and rec["plain_ms_per_step"] > 0
+    # the saved run is a baseline: against itself every stage is 1x, as measured and normalised
+    rows = compare(r, load_baseline(path))
+    stages = {row.stage for row in rows}
+    assert {"perception per scan", "control vantage step", "laser prism sweep"} <= stages
+    assert "tracker vantage 50 planes" in stages and "recording extra per step" in stages
+    assert all(row.ratio == 1.0 and row.normalised == 1.0 for row in rows)
+
+
+def _run(stage_ms: float, reference: float) -> dict:
+    return {
+        "world": "urban_blocks",
+        "settings": {"quick": False},
+        "machine": {"cpu": "test", "reference_ms": {"start": reference, "end": reference}},
+        "perception": {"ms_per_scan": stage_ms},
+        "control": {"reference_ms": reference, "vantage": {"step_ms": 2 * stage_ms}},
+    }
+
+
+def test_compare_normalises_by_the_reference_workload() -> None:
+    # twice as slow, on a machine that is itself twice as slow: the code did not change
+    rows = {r.stage: r for r in compare(_run(6.0, 2.0), _run(3.0, 1.0))}
+    assert rows["perception per scan"].ratio == 2.0
+    assert rows["perception per scan"].normalised == 1.0
+    assert rows["control vantage step"].normalised == 1.0
+    # twice as slow on a machine as fast as before: flagged
+    rows_list = compare(_run(6.0, 1.0), _run(3.0, 1.0))
+    assert all(r.normalised == 2.0 for r in rows_list)
+    text = format_comparison(rows_list, _run(6.0, 1.0), _run(3.0, 1.0), "base.json")
+    assert "2 of 2 stages slower than 1.15x" in text and text.count("slower") == 3
+    quick = {**_run(6.0, 1.0), "settings": {"quick": True}}
+    assert "settings differ: quick False -> True" in format_comparison(
+        rows_list, quick, _run(3.0, 1.0), "base.json"
+    )
+
+
+@pytest.mark.parametrize(
+    ("content", "fragment"),
+    [(None, "is not a file"), ("{", "not valid JSON"), ("{}", "holds no bench stages")],
+)
+def test_bench_compare_refuses_a_bad_baseline_before_timing(
+    content, fragment, tmp_path: Path, capsys
+) -> None:
+    from aerial_vantage.cli import main
+
+    path = tmp_path / "base.json"
+    if content is not None:
+        path.write_text(content)
+    assert main(["bench", "--quick", "--compare", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "--compare" in err and fragment in err and len(err.strip().splitlines()) == 1
 
 
 def test_control_step_pools_the_steps_of_alternating_runs() -> None:

@@ -722,13 +722,16 @@ def format_results(r: dict[str, Any]) -> str:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """``aerial-vantage bench``."""
+    from aerial_vantage.experiment.bench_compare import compare, format_comparison, load_baseline
+
     json_path = None
     if args.json is not None:
         json_path = Path(args.json)
         if json_path.suffix.lower() != ".json":
-            raise UserError(f"--json: expected a path ending in .json, got {args.json!r}")
+            raise UserError(f"--save: expected a path ending in .json, got {args.json!r}")
         if not json_path.parent.exists():
-            raise UserError(f"--json: directory {str(json_path.parent)!r} does not exist")
+            raise UserError(f"--save: directory {str(json_path.parent)!r} does not exist")
+    baseline = load_baseline(args.compare) if args.compare is not None else None
     settings = QUICK if args.quick else BenchSettings()
     if args.repeats is not None:
         settings = replace(settings, repeats=args.repeats, city_repeats=args.repeats)
@@ -742,6 +745,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     print(format_results(results))
     if json_path is not None:
         json_path.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    if baseline is not None:
+        print()
+        print(format_comparison(compare(results, baseline), results, baseline, args.compare))
     return 0
 
 
@@ -775,7 +781,17 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "factor, and the laser's cost as the city grows. Prints medians as a table.",
     )
     p.add_argument(
-        "--json", metavar="PATH.json", help="also write the results and machine details as JSON"
+        "--save",
+        "--json",
+        dest="json",
+        metavar="PATH.json",
+        help="also write the results and machine details as JSON (a baseline for --compare)",
+    )
+    p.add_argument(
+        "--compare",
+        metavar="PATH.json",
+        help="report each stage as a ratio to a saved run (benchmarks/baseline.json), also "
+        "normalised by the reference workload both runs timed",
     )
     p.add_argument(
         "--quick", action="store_true", help="few repeats and short episodes (seconds, noisy)"
