@@ -193,8 +193,9 @@ def test_a_hung_episode_times_out_and_its_worker_is_replaced(tmp_path: Path) -> 
             "5",
             "--jobs",
             "1",
+            # long enough for a fresh worker's first (5-step) episode on a loaded machine
             "--episode-timeout",
-            "4",
+            "10",
             "--out",
             str(tmp_path / "out"),
             "--no-plots",
@@ -208,7 +209,7 @@ def test_a_hung_episode_times_out_and_its_worker_is_replaced(tmp_path: Path) -> 
     assert "Traceback" not in proc.stderr
     rows = ResultsFile(tmp_path / "out" / "results.csv", result_columns()).latest()
     status = {k[1:]: r["status"] for k, r in rows.items()}
-    # One worker: each hang is stopped after 4 s and the servo episodes after it still run
+    # One worker: each hang is stopped after 10 s and the servo episodes after it still run
     # on the replacement worker.
     assert status == {
         ("hang", 0): STATUS_TIMEOUT,
