@@ -414,13 +414,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="List the bundled worlds with their descriptions.",
     )
     worlds.set_defaults(func=cmd_worlds)
-    from aerial_vantage.experiment import batch, bench, parameters, suite
+    from aerial_vantage.experiment import batch, bench_cli, parameters, suite
 
     parameters.register_trackers(sub)
     batch.register(sub)
     suite.register(sub)
     batch.register_generate(sub)
-    bench.register(sub)
+    bench_cli.register(sub)
     return parser
 
 

@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from conftest import planes_from_edges  # noqa: E402
 
-from aerial_vantage.experiment.bench import moving_target_scenes  # noqa: E402
+from aerial_vantage.experiment.bench_scenes import moving_target_scenes  # noqa: E402
 from aerial_vantage.perception.scene import LocalScene, RangeSurface, TargetEstimate, TrackerState  # noqa: E402
 from aerial_vantage.tracking.registry import TrackerContext, make_tracker  # noqa: E402
 

@@ -22,11 +22,10 @@ from aerial_vantage.experiment.bench import (
     BenchSettings,
     bench_city_scaling,
     bench_control,
-    moving_target_scenes,
     scaling_world,
-    synthetic_scene,
 )
 from aerial_vantage.experiment.bench_compare import compare, format_comparison, load_baseline
+from aerial_vantage.experiment.bench_scenes import moving_target_scenes, synthetic_scene
 from aerial_vantage.sim.simulation import Simulation, choose_backend
 
 

@@ -24,27 +24,26 @@ Machine details (CPU model, cores, load average, python / numpy / mujoco version
 the JSON. The machine may be shared: load averages at start and end are recorded, and a
 fixed reference workload (:func:`reference_workload`) is timed before and after the suite,
 so that a slow machine can be told from slow code when two runs are compared.
+
+The synthetic tracker scenes are in :mod:`.bench_scenes`, the command line and the table in
+:mod:`.bench_cli`, the comparison with a saved baseline in :mod:`.bench_compare`.
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib.metadata
-import json
-import math
 import os
 import platform
 import statistics
-import sys
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from time import perf_counter
 from typing import Any
 
 import numpy as np
 
-from aerial_vantage.errors import UserError
+from aerial_vantage.experiment.bench_scenes import moving_target_scenes, synthetic_scene
 
 PLANE_COUNTS = (10, 50, 200)
 CITY_BLOCKS = (10, 32, 55)
@@ -172,111 +171,6 @@ def reference_ms(repeats: int, warmup_s: float = 0.5) -> float:
 
 
 # --------------------------------------------------------------------------------------
-# Synthetic scenes for the trackers
-# --------------------------------------------------------------------------------------
-
-
-def synthetic_scene(n_planes: int, rng: np.random.Generator, *, max_range: float = 60.0):
-    """A LocalScene with ``n_planes`` well-formed occlusion planes around a tracker at
-    (0, 0, 10) and a tracked target 8 m ahead, for timing trackers without perception.
-
-    Each plane has an obstacle edge B_e of 2-10 m at 5-40 m, along z (vertical plane, 60 %),
-    horizontal (30 %) or oblique; ``r_hat`` points from the tracker to the foot of the
-    perpendicular on the line of B_e, ``p_hat`` along B_e, ``n_hat = r_hat x p_hat`` turned
-    to the visible side (the target's, e >= 0); the lateral edges end at ``max_range``.
-
-    Returns
-    -------
-    LocalScene
-        With ``planes`` of length ``n_planes``, obstacle points along the edges, a range
-        surface over the upper rows and a detected, tracked target.
-    """
-    from aerial_vantage.perception.scene import (
-        PLANE_HORIZONTAL,
-        PLANE_OBLIQUE,
-        PLANE_VERTICAL,
-        LocalScene,
-        OcclusionPlanes,
-        RangeSurface,
-        TargetEstimate,
-        TrackerState,
-    )
-
-    if n_planes < 0:
-        raise ValueError(f"n_planes must be >= 0, got {n_planes}")
-    o = np.array([0.0, 0.0, 10.0])
-    x_t = o + np.array([8.0, 0.0, -1.0])
-    n = int(n_planes)
-    az = rng.uniform(-np.pi, np.pi, n)
-    el = np.radians(rng.uniform(-30.0, 20.0, n))
-    dist = rng.uniform(5.0, 40.0, n)
-    u = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-    mid = o + dist[:, None] * u
-    kind = rng.choice(
-        np.array([PLANE_VERTICAL, PLANE_HORIZONTAL, PLANE_OBLIQUE], np.int8), n, p=[0.6, 0.3, 0.1]
-    )
-    horizontal = np.column_stack([-np.sin(az), np.cos(az), np.zeros(n)])
-    vertical = np.tile([0.0, 0.0, 1.0], (n, 1))
-    p_hat = np.where(
-        (kind == PLANE_VERTICAL)[:, None],
-        vertical,
-        np.where((kind == PLANE_HORIZONTAL)[:, None], horizontal, horizontal + vertical),
-    )
-    p_hat /= np.linalg.norm(p_hat, axis=1, keepdims=True)
-    # Foot of the perpendicular from o onto the line of B_e.
-    foot = mid + np.einsum("ij,ij->i", o - mid, p_hat)[:, None] * p_hat
-    r_hat = (foot - o) / np.linalg.norm(foot - o, axis=1, keepdims=True)
-    n_hat = np.cross(r_hat, p_hat)
-    n_hat /= np.linalg.norm(n_hat, axis=1, keepdims=True)
-    # n_hat points to the visible side: the target's signed distance e must be >= 0.
-    n_hat *= np.where(n_hat @ (x_t - o) < 0, -1.0, 1.0)[:, None]
-    half = rng.uniform(1.0, 5.0, n)[:, None]
-    start, end = mid - half * p_hat, mid + half * p_hat
-
-    def far(p: np.ndarray) -> np.ndarray:
-        return o + max_range * (p - o) / np.linalg.norm(p - o, axis=1, keepdims=True)
-
-    planes = OcclusionPlanes(
-        origin=o,
-        edge_start=start,
-        edge_end=end,
-        r_hat=r_hat,
-        n_hat=n_hat,
-        p_hat=p_hat,
-        far_start=far(start) if n else np.zeros((0, 3)),
-        far_end=far(end) if n else np.zeros((0, 3)),
-        kind=kind.astype(np.int8),
-        support=rng.integers(5, 50, n).astype(np.int32),
-    )
-    s = np.linspace(0.0, 1.0, 8)
-    points = (start[:, None] + s[None, :, None] * (end - start)[:, None]).reshape(-1, 3)
-    mask = np.zeros((91, 360), dtype=bool)
-    mask[60:] = True
-    sky = rng.normal(size=(200, 3))
-    sky[:, 2] = np.abs(sky[:, 2])
-    sky /= np.linalg.norm(sky, axis=1, keepdims=True)
-    target = TargetEstimate(
-        detected=True,
-        tracked=True,
-        position=x_t.copy(),
-        velocity=np.array([1.0, 0.5, 0.0]),
-        velocity_sigma=0.2,
-        steps_since_seen=0,
-        last_seen_position=x_t.copy(),
-    )
-    return LocalScene(
-        tracker=TrackerState(o.copy(), np.zeros(3), heading=0.0, time=0.0),
-        planes=planes,
-        range_surface=RangeSurface(
-            mask=mask, directions=sky, coverage=float(mask.mean()), max_range=max_range
-        ),
-        obstacle_points=points,
-        target=target,
-        max_range=max_range,
-    )
-
-
-# --------------------------------------------------------------------------------------
 # The measurements
 # --------------------------------------------------------------------------------------
 
@@ -359,21 +253,6 @@ def three_d_trackers() -> dict[str, Any]:
             continue
         if not getattr(cls, "planar", False):
             out[name] = cls
-    return out
-
-
-def moving_target_scenes(scene, steps: int, dt: float) -> list:
-    """``steps`` copies of ``scene`` with the target moved along its velocity by one control
-    period each: consecutive control steps, so a tracker's warm starts are as near (and as
-    far) from the new optimum as in an episode."""
-    from dataclasses import replace as _replace
-
-    t = scene.target
-    v = np.asarray(t.velocity, dtype=np.float64)
-    out = []
-    for k in range(steps):
-        q = np.asarray(t.position, dtype=np.float64) + k * dt * v
-        out.append(_replace(scene, target=_replace(t, position=q, last_seen_position=q.copy())))
     return out
 
 
@@ -587,223 +466,3 @@ def run_bench(
     }
     results["total_s"] = perf_counter() - t0
     return results
-
-
-# --------------------------------------------------------------------------------------
-# Presentation
-# --------------------------------------------------------------------------------------
-
-
-def _fmt(x: float, digits: int = 2) -> str:
-    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
-
-
-def format_results(r: dict[str, Any]) -> str:
-    """The results as a table for people: section, measurement, value."""
-    rows: list[tuple[str, str, str]] = []
-    w = r["world"]
-    laser = r["laser"]
-    for b in _BACKEND_ORDER:
-        if b in laser:
-            x = laser[b]
-            rows.append(
-                (
-                    "laser",
-                    f"{b} on {w} ({x['rays']:,} rays)",
-                    f"{_fmt(x['mrays_per_s'])} Mrays/s ({_fmt(x['sweep_ms'])} ms/sweep)",
-                )
-            )
-    rows.append(("laser", f"auto backend on {w}", laser["auto_backend"]))
-    p = r["perception"]
-    rows.append(
-        (
-            "perception",
-            f"ms per scan ({p['scans']} scans, median {p['planes_median']:.0f} planes)",
-            _fmt(p["ms_per_scan"]),
-        )
-    )
-    for name, per_n in r["trackers"].items():
-        if isinstance(per_n, str):
-            rows.append(("tracker", name, per_n))
-            continue
-        text = ", ".join(f"{n} planes {_fmt(ms, 3)}" for n, ms in per_n.items())
-        rows.append(("tracker", f"{name} ms per step", text))
-    c = r["control"]
-    for name in CONTROL_TRACKERS:
-        x = c.get(name)
-        if not isinstance(x, dict):
-            rows.append(("control step", name, str(x)))
-            continue
-        runs = x.get("run_step_ms", [])
-        per_run = f" (runs: {', '.join(_fmt(m) for m in runs)})" if len(runs) > 1 else ""
-        rows.append(
-            (
-                "control step",
-                f"{name} on {w} (sense+perceive+plan ms)",
-                f"{_fmt(x['step_ms'])} = {_fmt(x['sense_ms'])} + {_fmt(x['perceive_ms'])} + "
-                f"{_fmt(x['plan_ms'], 3)}{per_run}",
-            )
-        )
-    if "ratio_vantage_servo" in c:
-        rows.append(("control step", "ratio vantage / servo", _fmt(c["ratio_vantage_servo"])))
-    for name in CONTROL_TRACKERS:
-        x = c.get(name)
-        if isinstance(x, dict):
-            rows.append(
-                (
-                    "episode",
-                    f"{name} real-time factor ({x['steps']} steps)",
-                    f"{_fmt(x['real_time_factor'])}x",
-                )
-            )
-    sc = r["city_scaling"]
-    for b in _BACKEND_ORDER:
-        if b in sc:
-            text = ", ".join(f"{x['buildings']}: {_fmt(x['sweep_ms'])} ms" for x in sc[b])
-            rows.append(("city size", f"{b} sweep", text))
-            rows.append(
-                (
-                    "city size",
-                    f"{b} cost largest / smallest",
-                    f"{_fmt(sc[f'{b}_ratio_largest_smallest'])}x",
-                )
-            )
-    rows.append(("city size", "auto backend", ", ".join(sc["auto"])))
-    if "auto_sweep_ms" in sc:
-        text = ", ".join(
-            f"{x['buildings']}: {_fmt(ms)} ms"
-            for x, ms in zip(sc["prism"], sc["auto_sweep_ms"], strict=True)
-        )
-        rows.append(("city size", "auto sweep", text))
-        rows.append(
-            (
-                "city size",
-                "auto cost largest / smallest",
-                f"{_fmt(sc['auto_ratio_largest_smallest'])}x",
-            )
-        )
-    rec = r.get("recording")
-    if rec:
-        rows.append(
-            (
-                "recording",
-                f"vantage --record, low detail ({rec['steps']} steps)",
-                f"+{_fmt(rec['extra_ms_per_step'])} ms per step "
-                f"({_fmt(rec['ratio_recorded_plain'])}x the plain episode, "
-                f"{rec['bytes_per_step'] / 1e3:.0f} kB per step)",
-            )
-        )
-    m = r["machine"]
-    ref = m.get("reference_ms")
-    if ref:
-        before_control = c.get("reference_ms")
-        rows.append(
-            (
-                "machine",
-                "reference workload ms (start / before control / end)"
-                if before_control is not None
-                else "reference workload ms (start / end)",
-                f"{_fmt(ref['start'], 3)} / "
-                + (f"{_fmt(before_control, 3)} / " if before_control is not None else "")
-                + f"{_fmt(ref['end'], 3)}",
-            )
-        )
-    head = (
-        f"aerial-vantage bench{' --quick' if r['settings']['quick'] else ''}: {m['cpu']}, "
-        f"{m['usable_cores']} cores, "
-        f"load {_fmt(m['load_average'][0]) if m['load_average'] else '-'}; "
-        f"python {m['python']}, numpy {m['numpy']}, mujoco {m['mujoco']}, "
-        f"numba {m.get('numba')}, embreex {m['embreex']}"
-    )
-    widths = [max(len(row[k]) for row in rows) for k in range(2)]
-    body = [f"{a:<{widths[0]}}  {b:<{widths[1]}}  {c_}" for a, b, c_ in rows]
-    return "\n".join([head, *body, f"(medians; {r['total_s']:.0f} s in all)"])
-
-
-def cmd_bench(args: argparse.Namespace) -> int:
-    """``aerial-vantage bench``."""
-    from aerial_vantage.experiment.bench_compare import compare, format_comparison, load_baseline
-
-    json_path = None
-    if args.json is not None:
-        json_path = Path(args.json)
-        if json_path.suffix.lower() != ".json":
-            raise UserError(f"--save: expected a path ending in .json, got {args.json!r}")
-        if not json_path.parent.exists():
-            raise UserError(f"--save: directory {str(json_path.parent)!r} does not exist")
-    baseline = load_baseline(args.compare) if args.compare is not None else None
-    settings = QUICK if args.quick else BenchSettings()
-    if args.repeats is not None:
-        settings = replace(settings, repeats=args.repeats, city_repeats=args.repeats)
-    settings = replace(settings, world=args.world)
-    if args.city_blocks is not None:
-        settings = replace(settings, city_blocks=args.city_blocks)
-    from aerial_vantage.config import load_world
-
-    load_world(settings.world)
-    results = run_bench(settings, log=lambda line: print(line, file=sys.stderr, flush=True))
-    print(format_results(results))
-    if json_path is not None:
-        json_path.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
-    if baseline is not None:
-        print()
-        print(format_comparison(compare(results, baseline), results, baseline, args.compare))
-    return 0
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
-
-
-def _block_counts(text: str) -> tuple[int, ...]:
-    """argparse type of ``--city-blocks``: comma-separated positive integers, sorted."""
-    parts = [p.strip() for p in text.split(",")]
-    if not all(p.isdigit() and int(p) > 0 for p in parts):
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated positive integers (blocks per side), got {text!r}"
-        )
-    return tuple(sorted({int(p) for p in parts}))
-
-
-def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``bench`` sub-command."""
-    p = subparsers.add_parser(
-        "bench",
-        help="time every stage of the control loop on this machine",
-        description="Laser rays/s per backend, perception ms per scan, tracker ms against the "
-        "number of planes, the full control step of vantage and servo, the episode real-time "
-        "factor, and the laser's cost as the city grows. Prints medians as a table.",
-    )
-    p.add_argument(
-        "--save",
-        "--json",
-        dest="json",
-        metavar="PATH.json",
-        help="also write the results and machine details as JSON (a baseline for --compare)",
-    )
-    p.add_argument(
-        "--compare",
-        metavar="PATH.json",
-        help="report each stage as a ratio to a saved run (benchmarks/baseline.json), also "
-        "normalised by the reference workload both runs timed",
-    )
-    p.add_argument(
-        "--quick", action="store_true", help="few repeats and short episodes (seconds, noisy)"
-    )
-    p.add_argument("--repeats", type=_positive_int, help="timed repetitions per measurement")
-    p.add_argument("--world", default="urban_blocks", help="benchmark world (default urban_blocks)")
-    p.add_argument(
-        "--city-blocks",
-        type=_block_counts,
-        metavar="N,N,...",
-        help="blocks per side of the generated cities the laser is timed on (N x N "
-        f"buildings; default {','.join(map(str, CITY_BLOCKS))}: 100, 1,024 and 3,025)",
-    )
-    p.set_defaults(func=cmd_bench)
-    return p
