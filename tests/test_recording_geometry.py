@@ -13,7 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from aerial_vantage.experiment.metrics import StepRecord
-from aerial_vantage.recording.danger_zone import danger_zone_2d, danger_zone_3d, edge_distance
+from aerial_vantage.recording.danger_zone import danger_zone_3d, edge_distance
+from aerial_vantage.recording.danger_zone_2d import danger_zone_2d
 from aerial_vantage.recording.events import (
     COLLISION,
     RECOVERY_ENDED,

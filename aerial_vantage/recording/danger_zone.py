@@ -23,9 +23,7 @@ O_p, O_e, B_e or is O_v) cut at distance r, so every vertex of the drawn surface
 lies at distance exactly r from G. Points near O_r are left to the range surface, as in the
 thesis (sec. 5.3.2).
 
-2-D, fig. 3.7, for an occlusion gap edge G from O_v to its far end: D = V ∩ {dist(q, G) < r}
-exactly (shapely), split into D_N (nearest point of G inside the edge) and D_R (nearest
-point O_v).
+The 2-D danger zone (fig. 3.7) is in :mod:`.danger_zone_2d`.
 
 Symbols: x (tracker), A, B (O_v), A', B' (far ends), n̂ (normal of G towards the visible
 side), w (in-plane outward normal of an edge of G), r (D_safe), φ (angle about an edge from
@@ -38,7 +36,6 @@ import functools
 from dataclasses import dataclass, field
 
 import numpy as np
-import shapely
 from numpy.typing import ArrayLike, NDArray
 
 EPS = 1e-9
@@ -100,7 +97,9 @@ class DangerZone3D:
         return {"D_N": self.d_n, "D_L": self.d_l, "D_R": self.d_r, "D_V": self.d_v}
 
 
-def _unit(v: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def unit_and_length(v: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Unit vectors of ``v`` along its last axis and their lengths; a vector shorter than
+    :data:`EPS` is returned as it is (with its length)."""
     norm = np.linalg.norm(v, axis=-1)
     safe = np.where(norm > EPS, norm, 1.0)
     return v / safe[..., None], norm
@@ -132,7 +131,7 @@ def edge_distance(x: ArrayLike, a: ArrayLike, b: ArrayLike) -> NDArray[np.float6
     a, b = _points(a, "a"), _points(b, "b")
     if a.shape != b.shape:
         raise ValueError(f"a and b must have the same shape, got {a.shape} and {b.shape}")
-    e1, length = _unit(b - a)
+    e1, length = unit_and_length(b - a)
     d = x - a
     along = np.einsum("ij,ij->i", d, e1)
     perp = d - along[:, None] * e1
@@ -157,7 +156,7 @@ def outward_normal(
     p, q, n_hat, inside = (
         _points(v, k) for v, k in ((p, "p"), (q, "q"), (n_hat, "n_hat"), (inside, "inside"))
     )
-    w, _ = _unit(np.cross(q - p, n_hat))
+    w, _ = unit_and_length(np.cross(q - p, n_hat))
     flip = np.einsum("ij,ij->i", w, inside - p) > 0
     return np.where(flip[:, None], -w, w)
 
@@ -184,7 +183,7 @@ def plane_normal(quad: ArrayLike, n_hat: ArrayLike) -> NDArray[np.float64]:
     # Newell's normal of the polygon: robust for slightly non-planar or thin quads.
     nxt = np.roll(quad, -1, axis=1)
     newell = np.cross(quad, nxt).sum(axis=1)
-    n, norm = _unit(newell)
+    n, norm = unit_and_length(newell)
     n = np.where((norm > EPS)[:, None], n, n_hat)
     return np.where((np.einsum("ij,ij->i", n, n_hat) < 0)[:, None], -n, n)
 
@@ -391,7 +390,7 @@ def spherical_wedge(
         np.sin(t[None, :] * alpha[:, None]) / np.where(small, 1.0, sin_a)[:, None],
     )
     d = a0[:, :, None] * w0[:, None, :] + a1[:, :, None] * w1[:, None, :]
-    d, _ = _unit(d)
+    d, _ = unit_and_length(d)
     cos, sin = _half_circle(segments)
     ray = (
         cos[None, None, :, None] * n[:, None, None, :] + sin[None, None, :, None] * d[:, :, None, :]
@@ -486,90 +485,3 @@ def danger_zone_3d(
         np.concatenate([a, b]), n2, np.tile(w_be, (2, 1)), w_lat, r2, segments, idx2
     )
     return DangerZone3D(d_n, d_l, d_r, d_v, radius_out)
-
-
-# --------------------------------------------------------------------------------------
-# 2-D (chapter 3)
-# --------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class DangerZone2D:
-    """D of g occlusion gap edges, split as in fig. 3.7.
-
-    Attributes
-    ----------
-    d_n, d_r : (g,) object arrays of shapely geometries
-        D_N (nearest point of G inside the edge) and D_R (nearest point O_v); empty
-        geometries where D is empty.
-    radius : (g,) float64
-        r = |O_v - x| (m).
-    """
-
-    d_n: NDArray[np.object_]
-    d_r: NDArray[np.object_]
-    radius: NDArray[np.float64]
-
-
-def danger_zone_2d(
-    visibility: ArrayLike, origin: ArrayLike, start: ArrayLike, end: ArrayLike, quad_segs: int = 16
-) -> DangerZone2D:
-    """D = V ∩ {q : dist(q, G) < r} (eq. 3.2, η = 1) of each occlusion gap G = start -> end.
-
-    Parameters
-    ----------
-    visibility : (k, 2) float64
-        The visibility polygon V (m), k >= 3.
-    origin : (2,) float64
-        Tracker position x (m).
-    start, end : (g, 2) float64
-        G: from its obstacle vertex O_v to its far end (m).
-    quad_segs : int
-        Segments per quarter circle of the buffer.
-
-    Returns
-    -------
-    DangerZone2D
-    """
-    v = np.asarray(visibility, dtype=np.float64)
-    if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
-        raise ValueError(f"visibility must have shape (k >= 3, 2), got {v.shape}")
-    x = np.asarray(origin, dtype=np.float64).reshape(-1)[:2]
-    s, e = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
-    if s.ndim != 2 or s.shape[1] != 2 or s.shape != e.shape:
-        raise ValueError(
-            f"start and end must have the same shape (g, 2), got {s.shape} and {e.shape}"
-        )
-    g = s.shape[0]
-    r = np.linalg.norm(s - x, axis=1)
-    if g == 0:
-        empty = np.zeros(0, dtype=object)
-        return DangerZone2D(empty, empty, r)
-    poly = shapely.make_valid(shapely.Polygon(v))
-    u, length = _unit(e - s)
-    normal = np.stack([-u[:, 1], u[:, 0]], axis=1)
-    # Strips across G pick the nearest-feature cells: (q - O_v)·u < 0 for D_R and
-    # 0 <= (q - O_v)·u <= |G| for D_N, wide enough to hold the whole buffer.
-    half = r + length + 1.0
-    back = _strip(s, u, normal, -half, np.zeros(g), half)
-    middle = _strip(s, u, normal, np.zeros(g), length, half)
-    zone = shapely.intersection(
-        poly, shapely.buffer(shapely.linestrings(np.stack([s, e], axis=1)), r, quad_segs=quad_segs)
-    )
-    d_r = shapely.intersection(zone, back)
-    d_n = shapely.intersection(zone, middle)
-    return DangerZone2D(np.asarray(d_n, dtype=object), np.asarray(d_r, dtype=object), r)
-
-
-def _strip(
-    s: NDArray[np.float64],
-    u: NDArray[np.float64],
-    normal: NDArray[np.float64],
-    a0: NDArray[np.float64],
-    a1: NDArray[np.float64],
-    half: NDArray[np.float64],
-) -> NDArray[np.object_]:
-    """Rectangles {s + a u + b normal : a0 <= a <= a1, |b| <= half} as shapely polygons."""
-    a = np.stack([a0, a1, a1, a0], axis=1)[:, :, None]
-    b = (np.array([-1.0, -1.0, 1.0, 1.0])[None, :] * half[:, None])[:, :, None]
-    return shapely.polygons(s[:, None, :] + a * u[:, None, :] + b * normal[:, None, :])

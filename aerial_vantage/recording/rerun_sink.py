@@ -51,7 +51,8 @@ from aerial_vantage.recording import paths as P
 from aerial_vantage.recording import properties, shapes
 from aerial_vantage.recording.blueprint import SceneBounds, default_blueprint
 from aerial_vantage.recording.columns import ColumnBuffer
-from aerial_vantage.recording.danger_zone import danger_zone_2d, danger_zone_3d
+from aerial_vantage.recording.danger_zone import danger_zone_3d
+from aerial_vantage.recording.danger_zone_2d import danger_zone_2d
 from aerial_vantage.recording.events import (
     COLLISION,
     DOMINANT_PLANE,
