@@ -3,7 +3,8 @@
 * :mod:`.rerun_sink` — :class:`RerunRecorder`, the episode observer writing ``.rrd`` files;
 * :mod:`.blueprint`, :mod:`.paths` — the default layout, entity paths and colours;
 * :mod:`.events` — lost / regained, recovery, collision, new dominant plane;
-* :mod:`.danger_zone`, :mod:`.danger_zone_2d`, :mod:`.shapes` — the geometry of what the tracker thought;
+* :mod:`.danger_zone`, :mod:`.danger_zone_2d`, :mod:`.shapes` — the geometry of what the
+  tracker thought;
 * :mod:`.video` — :class:`VideoRecorder` (MuJoCo offscreen frames, imageio);
 * :mod:`.readback`, :mod:`.view` — reading a recording back, opening the viewer.
 
