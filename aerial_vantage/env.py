@@ -57,8 +57,8 @@ from numpy.typing import NDArray
 from aerial_vantage.config import WorldConfig, load_world
 from aerial_vantage.errors import UserError
 from aerial_vantage.experiment.episode import EpisodeStepper
-from aerial_vantage.experiment.metrics import StepRecord
 from aerial_vantage.perception.scene import LocalScene
+from aerial_vantage.records import StepRecord
 from aerial_vantage.tracking.base import TrackerOutput
 
 ENV_ID = "AerialVantage-v0"

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aerial_vantage.experiment.metrics import StepRecord
 from aerial_vantage.perception.scene import GAP_OCCLUSION, PLANE_KIND_NAMES, LocalScene
+from aerial_vantage.records import StepRecord
 
 TARGET_LOST = "target_lost"
 TARGET_REGAINED = "target_regained"

@@ -38,7 +38,6 @@ import shapely
 from numpy.typing import NDArray
 
 from aerial_vantage.config import WorldConfig
-from aerial_vantage.experiment.metrics import StepRecord
 from aerial_vantage.perception.scene import (
     GAP_OCCLUSION,
     GAP_RANGE,
@@ -65,6 +64,7 @@ from aerial_vantage.recording.events import (
     dominant_gap,
     dominant_index,
 )
+from aerial_vantage.records import StepRecord
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.tracking.base import TrackerOutput
 from aerial_vantage.world.geometry import box_corners, world_boxes

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from aerial_vantage.config import WorldConfig
-from aerial_vantage.experiment.metrics import StepRecord
 from aerial_vantage.perception.scene import LocalScene
 from aerial_vantage.recording.rerun_sink import RerunRecorder
+from aerial_vantage.records import StepRecord
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.tracking.base import MODE_IDLE, TrackerOutput
 
