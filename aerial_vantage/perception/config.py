@@ -11,6 +11,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+TARGET_FILTERS = ("centroid", "kalman")
+"""Allowed values of :attr:`PerceptionConfig.target_filter`."""
+
 
 @dataclass(frozen=True)
 class PerceptionConfig:
@@ -72,6 +75,31 @@ class PerceptionConfig:
     (grazing rays past a roof edge land metres apart on it): no discontinuity."""
     ground_tol: float = 0.05
     """Distance (m) from the ground plane within which a hit counts as on the ground."""
+    target_filter: str = "centroid"
+    """The target estimator (one of :data:`TARGET_FILTERS`): ``"centroid"``, the hits'
+    centroid and the quadratic-fit velocity of sec. 3.1.2
+    (:class:`~aerial_vantage.perception.target.TargetTracker`), or ``"kalman"``, this
+    project's constant-velocity Kalman filter on the bias-corrected centroid
+    (:class:`~aerial_vantage.perception.target_filter.KalmanTargetFilter`). The keys below
+    up to ``target_initial_speed_sigma`` are the filter's only."""
+    target_accel_sigma: float = 2.0
+    """Process noise of the Kalman filter: standard deviation (m/s^2, per axis) of the
+    target's piecewise-constant white acceleration."""
+    target_predict_horizon: float = 1.0
+    """Longest prediction (s) past the last detection through missed scans; beyond it the
+    estimate stays at the prediction at this horizon."""
+    target_radius: float = 0.5
+    """The target's radius (m): the hull sphere of ``models/helicopter`` (the episode sets it
+    from the model). The hits lie on its near side."""
+    target_depth_fraction: float = 2.0 / 3.0
+    """The centroid of the hits is moved ``target_depth_fraction * target_radius`` away from
+    the sensor along the line of sight: 2/3 for a sphere (the hits' mean depth in front of
+    its centre)."""
+    range_noise_sigma: float = 0.0
+    """The laser's range noise (m, standard deviation; the episode sets it from
+    ``[sensor] noise_sigma``), a term of the filter's measurement noise."""
+    target_initial_speed_sigma: float = 3.0
+    """Standard deviation (m/s, per axis) of the velocity when a track starts (at v' = 0)."""
 
     def __post_init__(self) -> None:
         positive = {
@@ -81,7 +109,15 @@ class PerceptionConfig:
             "voxel_size": self.voxel_size,
             "target_position_sigma": self.target_position_sigma,
             "ground_tol": self.ground_tol,
+            "target_accel_sigma": self.target_accel_sigma,
+            "target_radius": self.target_radius,
+            "target_initial_speed_sigma": self.target_initial_speed_sigma,
         }
+        if self.target_filter not in TARGET_FILTERS:
+            raise ValueError(
+                f"PerceptionConfig.target_filter must be one of {', '.join(TARGET_FILTERS)}, "
+                f"got {self.target_filter!r}"
+            )
         for name, value in positive.items():
             if not value > 0:
                 raise ValueError(f"PerceptionConfig.{name} must be > 0, got {value!r}")
@@ -92,10 +128,24 @@ class PerceptionConfig:
             "min_edge_length": self.min_edge_length,
             "target_hold_steps": self.target_hold_steps,
             "target_bridge_max": self.target_bridge_max,
+            "target_predict_horizon": self.target_predict_horizon,
+            "target_depth_fraction": self.target_depth_fraction,
+            "range_noise_sigma": self.range_noise_sigma,
         }
         for name, value in non_negative.items():
             if not value >= 0:
                 raise ValueError(f"PerceptionConfig.{name} must be >= 0, got {value!r}")
+        for name in (
+            "target_accel_sigma",
+            "target_predict_horizon",
+            "target_radius",
+            "target_depth_fraction",
+            "range_noise_sigma",
+            "target_initial_speed_sigma",
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not math.isfinite(value):
+                raise ValueError(f"PerceptionConfig.{name} must be finite, got {value!r}")
         at_least_one = {
             "min_support": self.min_support,
             "max_split_rounds": self.max_split_rounds,

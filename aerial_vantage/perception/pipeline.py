@@ -13,7 +13,9 @@ typed result to the next and never going back to the scan:
 4. from the same :class:`Rays`: the range surface and the obstacle points
    (:mod:`~aerial_vantage.perception.surface`) and, on request, the planar slice
    (:mod:`~aerial_vantage.perception.planar`);
-5. the target estimate (:mod:`~aerial_vantage.perception.target`, the only state).
+5. the target estimate, the only state: :mod:`~aerial_vantage.perception.target` (the
+   centroid, by default) or :mod:`~aerial_vantage.perception.target_filter` (the Kalman
+   filter), by ``PerceptionConfig.target_filter``.
 
 Perception never imports MuJoCo and never sees ground truth.
 """
@@ -37,6 +39,7 @@ from aerial_vantage.perception.scene import (
 )
 from aerial_vantage.perception.surface import obstacle_points, range_surface
 from aerial_vantage.perception.target import TargetTracker
+from aerial_vantage.perception.target_filter import KalmanTargetFilter
 from aerial_vantage.sensing.scan import RangeScan
 
 _DEFAULT_PIXEL = np.deg2rad(1.0)
@@ -97,7 +100,11 @@ class Perception:
 
     def __init__(self, config: PerceptionConfig = DEFAULT_CONFIG) -> None:
         self.config = config
-        self.target = TargetTracker(config)
+        self.target: TargetTracker | KalmanTargetFilter
+        if config.target_filter == "kalman":
+            self.target = KalmanTargetFilter(config)
+        else:
+            self.target = TargetTracker(config)
 
     def reset(self) -> None:
         """Forget the target (a new episode)."""

@@ -206,6 +206,12 @@ class TargetEstimate:
         Control steps since the last detection (0 when detected now).
     last_seen_position : (3,) float64
         Position at the last detection (m); NaN if never seen.
+    covariance : (6, 6) float64 or None
+        Covariance of (position, velocity) (m^2, m^2/s, m^2/s^2) from the Kalman filter
+        (``PerceptionConfig.target_filter = "kalman"``,
+        :mod:`~aerial_vantage.perception.target_filter`), predicted like the mean through
+        missed scans; None from the centroid estimator, whose only uncertainty is
+        ``velocity_sigma``.
     """
 
     detected: bool
@@ -215,6 +221,17 @@ class TargetEstimate:
     velocity_sigma: float
     steps_since_seen: int
     last_seen_position: NDArray[np.float64]
+    covariance: NDArray[np.float64] | None = None
+
+    @property
+    def position_covariance(self) -> NDArray[np.float64] | None:
+        """The (3, 3) position block of ``covariance`` (m^2), or None."""
+        return None if self.covariance is None else self.covariance[:3, :3]
+
+    @property
+    def velocity_covariance(self) -> NDArray[np.float64] | None:
+        """The (3, 3) velocity block of ``covariance`` (m^2/s^2), or None."""
+        return None if self.covariance is None else self.covariance[3:, 3:]
 
     @staticmethod
     def unknown() -> TargetEstimate:
