@@ -252,6 +252,10 @@ class WorldConfig:
     safety_margin: float = 0.5
     """Margin (m) added to the tracker's radius and the target's collision radius to give the
     safety separation; coming closer counts as a near miss (the metrics' ``near_misses``)."""
+    perception: dict[str, Any] = field(default_factory=dict)
+    """The target estimator's settings (``[perception]``, keys :data:`PERCEPTION_KEYS`):
+    :class:`~aerial_vantage.perception.config.PerceptionConfig` fields over its defaults;
+    empty for the defaults (``target_filter = "centroid"``)."""
     source: str = "<memory>"
     """The file this world came from (for error messages)."""
 
@@ -284,7 +288,29 @@ _TOP_KEYS = (
     "sensor",
     "planar",
     "movers",
+    "perception",
 )
+PERCEPTION_KEYS = (
+    "target_filter",
+    "target_accel_sigma",
+    "target_predict_horizon",
+    "target_depth_fraction",
+    "target_initial_speed_sigma",
+    "target_hold_steps",
+    "target_position_sigma",
+)
+"""Keys of a world file's ``[perception]`` table: the target estimator's
+:class:`~aerial_vantage.perception.config.PerceptionConfig` fields (the target's radius and the
+laser's noise come from the model and ``[sensor]``)."""
+_PERCEPTION_WHAT = {
+    "target_filter": "one of 'centroid', 'kalman'",
+    "target_accel_sigma": "a number > 0 (m/s^2)",
+    "target_predict_horizon": "a number >= 0 (s)",
+    "target_depth_fraction": "a number >= 0",
+    "target_initial_speed_sigma": "a number > 0 (m/s)",
+    "target_hold_steps": "an integer >= 0 (steps)",
+    "target_position_sigma": "a number > 0 (m)",
+}
 _TRACKER_KEYS = ("start", "max_speed", "max_accel", "radius", "odometry_sigma", "odometry_drift")
 MAX_ODOMETRY_SIGMA = 10.0
 """Largest ``tracker.odometry_sigma`` (m): a sixth of the laser's default range; beyond it the
@@ -676,6 +702,32 @@ def _parse_sensor(raw: Any, source: str) -> LaserConfig:
     return sensor
 
 
+def _parse_perception(raw: Any, source: str) -> dict[str, Any]:
+    """The ``[perception]`` table: each value of the type its PerceptionConfig field takes
+    and accepted by it (PerceptionConfig is imported only when the table is present)."""
+    from aerial_vantage.perception.config import PerceptionConfig
+
+    t = _Table(raw, source, "perception", PERCEPTION_KEYS)
+    out: dict[str, Any] = {}
+    for key, value in t.data.items():
+        what = _PERCEPTION_WHAT[key]
+        if key == "target_filter":
+            ok = isinstance(value, str)
+        elif key == "target_hold_steps":
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        else:
+            ok = _is_number(value)
+        if ok:
+            try:
+                PerceptionConfig(**{key: value})
+            except ValueError:
+                ok = False
+        if not ok:
+            raise t.error(key, f"expected {what}, got {_show(value)}")
+        out[key] = float(value) if what.startswith("a number") else value
+    return out
+
+
 def _parse_planar(raw: Any, source: str) -> PlanarConfig:
     t = _Table(raw, source, "planar", ("altitude",))
     return PlanarConfig(altitude=t.bounded("altitude"))
@@ -772,6 +824,7 @@ def parse_world(data: dict[str, Any], source: str = "<memory>") -> WorldConfig:
         sensor=_parse_sensor(data["sensor"], source) if "sensor" in data else LaserConfig(),
         movers=_parse_movers(top.tables("movers"), source),
         planar=_parse_planar(data["planar"], source) if "planar" in data else None,
+        perception=_parse_perception(data["perception"], source) if "perception" in data else {},
         safety_margin=top.number(
             "safety_margin", 0.5, what="a number >= 0 (m)", check=lambda v: v >= 0
         ),
@@ -909,6 +962,8 @@ def world_to_toml(world: WorldConfig) -> str:
         parts.append(_toml_table("[sensor]", sensor))
     if world.planar is not None:
         parts.append(_toml_table("[planar]", [("altitude", world.planar.altitude)]))
+    if world.perception:
+        parts.append(_toml_table("[perception]", sorted(world.perception.items())))
     if world.generator is not None:
         g = world.generator
         parts.append(

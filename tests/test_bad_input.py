@@ -166,6 +166,14 @@ WORLD_CASES = [
     world("standoff-inf", table("tracker", "standoff = inf"), "tracker.standoff"),
     world("param-unknown", table("tracker", "no_such = 1"), "tracker.no_such"),
     world("param-table", table("tracker", "gains = {kp = 1}"), "tracker.gains"),
+    # the target estimator
+    world("filter-unknown", table("perception", 'target_filter = "particle"'), "perception.tar"),
+    world("filter-number", table("perception", "target_filter = 1"), "perception.target_filter"),
+    world("accel-zero", table("perception", "target_accel_sigma = 0"), "perception.target_acc"),
+    world("accel-nan", table("perception", "target_accel_sigma = nan"), "perception.target_acc"),
+    world("horizon-inf", table("perception", "target_predict_horizon = inf"), "target_predict"),
+    world("hold-float", table("perception", "target_hold_steps = 1.5"), "target_hold_steps"),
+    world("perception-unknown", table("perception", "radius = 1"), "perception.radius"),
     # the target
     world("target-faster", table("target", "max_speed = 5.0"), "target.max_speed"),
     world("target-motion", table("target", 'motion = "teleport"'), "target.motion"),

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from aerial_vantage.config import LaserConfig, WorldConfig, load_world
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
 from aerial_vantage.perception import LocalScene, TrackerState
+from aerial_vantage.perception.config import PerceptionConfig
 from aerial_vantage.perception.pipeline import Perception
 from aerial_vantage.perception.scene import GAP_OCCLUSION
 from aerial_vantage.sensing.scan import RangeScan
@@ -91,6 +92,19 @@ def tracker_context(world: WorldConfig, laser: LaserConfig) -> TrackerContext:
         fov=min(math.radians(laser.fov_deg), 2 * math.pi),
         elevation_min=math.radians(laser.elevation_min_deg),
         elevation_max=math.radians(laser.elevation_max_deg),
+    )
+
+
+def perception_config(
+    world: WorldConfig, laser: LaserConfig, target_radius: float
+) -> PerceptionConfig:
+    """What perception is told: the world's ``[perception]`` keys over the defaults, with
+    the target's size (its model's hull radius, m) and the laser's range noise (m) -- the
+    configuration of the platform, not its state."""
+    return PerceptionConfig(
+        **world.perception,
+        target_radius=float(target_radius),
+        range_noise_sigma=float(laser.noise_sigma),
     )
 
 
@@ -183,7 +197,8 @@ class EpisodeStepper:
             planar = bool(getattr(tracker, "planar", False))
             name = tracker.name
         self.name = name
-        self.perception = Perception()
+        self.perception_config = perception_config(world, sim.laser_config, sim.target_radius)
+        self.perception = Perception(self.perception_config)
         self.planar = planar
         self.altitude = world.planar.altitude if (planar and world.planar is not None) else None
         self.info = {
@@ -195,6 +210,7 @@ class EpisodeStepper:
             "dynamics": dynamics,
             "mobility": mobility,
             "laser": sim.laser_config,
+            "perception": self.perception_config,
         }
         self.slack = (
             tracker_exposure_slack(tracker, world.tracker.max_speed, sim.dt)
