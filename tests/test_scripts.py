@@ -89,3 +89,30 @@ def test_env_example_runs_both_policies():
     lines = proc.stdout.splitlines()
     assert [line.split()[0] for line in lines] == ["random", "vantage"]
     assert lines[1].endswith("collisions 0  steps 8")  # vantage flies the whole episode
+
+
+def test_measure_estimator_reports_both_estimators():
+    """scripts/measure_estimator.py on one short episode: a row per estimator, with the
+    position and velocity errors counted on the same steps."""
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(SCRIPTS / "measure_estimator.py"),
+            "--families",
+            "corner_hug",
+            "--episodes",
+            "1",
+            "--steps",
+            "12",
+            "--closed-loop",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    rows = {line.split()[0]: line.split() for line in proc.stdout.splitlines()[2:4]}
+    assert sorted(rows) == ["centroid", "kalman"]
+    assert rows["centroid"][1] == rows["kalman"][1] and int(rows["kalman"][1]) > 0
+    assert rows["centroid"][5] == rows["kalman"][5]
+    assert "closed loop, mean visible fraction: centroid" in proc.stdout

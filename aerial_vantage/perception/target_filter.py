@@ -29,6 +29,10 @@ position; H = [I 0] the measurement matrix; R (3, 3) the measurement noise; K th
 * Update (:func:`update`): innovation ``y = z - H x``, ``S = H P H^T + R``,
   ``K = P H^T S^-1``, ``x <- x + K y``, ``P <- (I - K H) P (I - K H)^T + K R K^T`` (the
   Joseph form, symmetric and positive semi-definite whatever the rounding).
+* Time: the sweep casts its columns over the control period, so the measurement is taken at
+  the mean cast time of the target hits (``RangeScan.times``; at the scan's time instead if
+  that mean is not after the last update, or is after the scan's time), and the estimate
+  handed on is predicted from there to the scan's time.
 * Missed scans: the estimate is the prediction from the last update to the current time,
   but no further than ``target_predict_horizon`` (s) past it; the target is lost after
   ``target_hold_steps`` missed scans (as for the centroid estimator, sec. 3.8), and the filter
@@ -147,17 +151,22 @@ def measurement_noise(
     return s0 * s0 * _I3 + along * uu + across * (_I3 - uu)
 
 
-def target_hits(scan: RangeScan) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def target_hits(
+    scan: RangeScan,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """The scan's target hits (n, 3) and the sensor positions they were cast from (n, 3),
-    (m); n = 0 if the target was not hit (finite ranges only)."""
+    (m), and their cast times (n,) (s); n = 0 if the target was not hit (finite ranges
+    only)."""
     h, w = scan.shape
     idx = np.asarray(scan.target_mask, dtype=bool).ravel().nonzero()[0]
     r = np.asarray(scan.ranges, dtype=np.float64).ravel()[idx]
     keep = np.isfinite(r)
     idx, r = idx[keep], r[keep]
     d = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3)[idx]
-    o = np.asarray(scan.origins, dtype=np.float64)[idx % w] if w else np.zeros((0, 3))
-    return o + r[:, None] * d, o
+    if not w:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    o = np.asarray(scan.origins, dtype=np.float64)[idx % w]
+    return o + r[:, None] * d, o, np.asarray(scan.times, dtype=np.float64)[idx % w]
 
 
 def _pixel(scan: RangeScan) -> float:
@@ -210,8 +219,11 @@ class KalmanTargetFilter:
             )
         self._last_time = time
         config = self.config
-        points, origins = target_hits(scan)
+        points, origins, times = target_hits(scan)
         if len(points):
+            t_z = float(times.mean())
+            if not (self._x is None or self._t_update < t_z) or not t_z <= time:
+                t_z = time
             z, u = corrected_centroid(
                 points, origins, config.target_depth_fraction * config.target_radius
             )
@@ -224,10 +236,11 @@ class KalmanTargetFilter:
                 P[3:, 3:] = config.target_initial_speed_sigma**2 * _I3
                 self._x, self._P = x, P
             else:
-                x, P = predict(self._x, self._P, time - self._t_update, config.target_accel_sigma)
+                x, P = predict(self._x, self._P, t_z - self._t_update, config.target_accel_sigma)
                 self._x, self._P = update(x, P, z, R)
-            self._t_update, self._missed = time, 0
-            return self._estimate(True, True, self._x, self._P, 0)
+            self._t_update, self._missed = t_z, 0
+            x, P = predict(self._x, self._P, time - t_z, config.target_accel_sigma)
+            return self._estimate(True, True, x, P, 0)
         if self._x is None:
             return TargetEstimate.unknown()
         self._missed += 1

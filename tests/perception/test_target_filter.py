@@ -54,7 +54,7 @@ def test_bias_correction_pushes_the_centroid_away_from_the_sensor(raycast):
         scan = raycast(o, ground=False, target=(c, 0.5))
         raw = target_centroid(scan)
         assert raw is not None
-        points, origins = target_hits(scan)
+        points, origins, _ = target_hits(scan)
         z, u = corrected_centroid(points, origins, KALMAN.target_depth_fraction * 0.5)
         los = (raw - o) / np.linalg.norm(raw - o)
         assert np.allclose(u, los)
@@ -157,3 +157,20 @@ def test_perception_picks_the_estimator_by_config(raycast):
         PerceptionConfig(target_filter="particle")
     with pytest.raises(ValueError, match="target_accel_sigma"):
         PerceptionConfig(target_accel_sigma=float("inf"))
+
+
+def test_measurement_is_taken_at_the_hits_cast_time(raycast):
+    """The sweep saw the target 0.05 s before the scan's time: the estimate handed on is
+    predicted to the scan's time, 0.05 s * v ahead of a filter told the hits are current."""
+    import dataclasses
+
+    early, current = KalmanTargetFilter(KALMAN), KalmanTargetFilter(KALMAN)
+    v = np.array([2.0, 0.0, 0.0])
+    for k in range(40):
+        t = 0.1 * k
+        c_seen = np.array([8.0, 0.0, 5.0]) + v * (t - 0.05)
+        scan = raycast((0.0, 0.0, 5.0), ground=False, target=(c_seen, 0.5), time=t)
+        a = early.update(dataclasses.replace(scan, times=np.full(scan.azimuths.size, t - 0.05)), t)
+        b = current.update(scan, t)
+    assert np.linalg.norm(a.velocity - v) < 0.05
+    assert np.allclose(a.position - b.position, v * 0.05, atol=0.01)

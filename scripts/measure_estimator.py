@@ -1,0 +1,178 @@
+"""Measure the target estimators (centroid vs Kalman) against ground truth on suite episodes.
+
+Episodes of a suite's families (``suites/quick.toml`` by default) are flown by one tracker
+(servo by default) with the episode's own perception. Every scan that perception saw is fed
+again to both target estimators, built from the episode's ``PerceptionConfig``:
+
+- ``centroid``: :class:`~aerial_vantage.perception.target.TargetTracker`, the hits' centroid
+  and the quadratic-fit velocity of thesis sec. 3.1.2 (the default);
+- ``kalman``: :class:`~aerial_vantage.perception.target_filter.KalmanTargetFilter`, the
+  constant-velocity Kalman filter on the bias-corrected centroid.
+
+Each estimate is scored against the target's true position and velocity at the scan's time
+(ground truth, read here and never by perception or a tracker):
+
+- ``pos``: position error (m) on the steps the target was detected;
+- ``vel``: velocity error (m/s) on the detected steps where both estimators have a velocity
+  estimate (finite sigma: the centroid's from the second detection of a track on);
+- ``held``: position error (m) on the steps missed but still tracked (the centroid freezes
+  there, the filter predicts);
+- ``los bias``: median signed position error along the true line of sight (m; negative is
+  towards the sensor, the centroid's near-side bias).
+
+With ``--closed-loop`` every episode is flown a second time with ``[perception]
+target_filter = "kalman"`` driving the tracker, and the visible fractions are compared.
+
+    python scripts/measure_estimator.py [--suite quick] [--families corner_hug random_walk]
+        [--episodes 2] [--steps 40] [--tracker servo] [--closed-loop]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+
+from aerial_vantage.experiment import run_episode
+from aerial_vantage.experiment.suite import family_trackers
+from aerial_vantage.experiment.suite_file import draw_world, load_suite
+from aerial_vantage.perception.target import TargetTracker
+from aerial_vantage.perception.target_filter import KalmanTargetFilter
+
+ESTIMATORS = ("centroid", "kalman")
+"""The estimators compared, in table order."""
+
+
+class _Errors:
+    """Feeds each perceived scan to both estimators and keeps their errors."""
+
+    def __init__(self) -> None:
+        self.errors: dict[str, dict[str, list[float]]] = {
+            e: {"pos": [], "vel": [], "held": [], "los": []} for e in ESTIMATORS
+        }
+
+    def start(self, world, info: dict[str, Any]) -> None:
+        config = info["perception"]
+        self.estimators = {
+            "centroid": TargetTracker(config),
+            "kalman": KalmanTargetFilter(config),
+        }
+
+    def step(self, record, scan, scene, output) -> None:
+        x_true, v_true = np.asarray(record.target_pos), np.asarray(record.target_vel)
+        u = x_true - np.asarray(record.tracker_pos)
+        u /= max(float(np.linalg.norm(u)), 1e-9)
+        estimates = {n: e.update(scan, record.time) for n, e in self.estimators.items()}
+        # Velocities are compared where both estimators have one (the centroid's needs two
+        # detections).
+        both = all(np.isfinite(e.velocity_sigma) for e in estimates.values())
+        for name, est in estimates.items():
+            err = self.errors[name]
+            if est.detected:
+                err["pos"].append(float(np.linalg.norm(est.position - x_true)))
+                err["los"].append(float((est.position - x_true) @ u))
+                if both:
+                    err["vel"].append(float(np.linalg.norm(est.velocity - v_true)))
+            elif est.tracked:
+                err["held"].append(float(np.linalg.norm(est.position - x_true)))
+
+    def finish(self, result) -> None:
+        pass
+
+
+def episodes(suite_name: str, families: list[str] | None, n: int, tracker: str):
+    """(world, seed, tracker) of the first ``n`` episodes of each chosen family."""
+    suite = load_suite(suite_name)
+    chosen = [suite.family(f) for f in families] if families else list(suite.families)
+    for family in chosen:
+        name = family_trackers(family, [tracker])[0]
+        for k in range(min(n, family.episodes)):
+            world, seed = draw_world(suite, family, k)
+            yield world, seed, name
+
+
+def measure(
+    suite: str = "quick",
+    families: list[str] | None = None,
+    n_episodes: int = 2,
+    steps: int | None = None,
+    tracker: str = "servo",
+    closed_loop: bool = False,
+) -> dict[str, Any]:
+    """The errors of the module docstring, pooled over the episodes, and (``closed_loop``)
+    the visible fraction of each episode flown with each estimator driving."""
+    errors = _Errors()
+    visible: dict[str, list[float]] = {e: [] for e in ESTIMATORS}
+    count = 0
+    for world, seed, name in episodes(suite, families, n_episodes, tracker):
+        errors_run = run_episode(world, name, steps=steps, seed=seed, observers=[errors])
+        count += 1
+        if closed_loop:
+            kalman_world = dataclasses.replace(
+                world, perception={**world.perception, "target_filter": "kalman"}
+            )
+            kalman_run = run_episode(kalman_world, name, steps=steps, seed=seed)
+            visible["centroid"].append(errors_run.metrics["visible_fraction"])
+            visible["kalman"].append(kalman_run.metrics["visible_fraction"])
+    return {"episodes": count, "errors": errors.errors, "visible": visible}
+
+
+def _stats(values: list[float]) -> str:
+    if not values:
+        return f"{'-':>6} {'-':>6} {'-':>6}"
+    a = np.asarray(values)
+    return f"{np.median(a):6.3f} {np.percentile(a, 95):6.3f} {a.max():6.3f}"
+
+
+def table(result: dict[str, Any]) -> list[str]:
+    """The result as fixed-width lines: per estimator, the counts and median / 95th pct /
+    max of each error."""
+    head = (
+        f"{'estimator':<9} {'n pos':>6} {'pos median  p95    max':>22}   {'n vel':>6} "
+        f"{'vel median  p95    max':>22}   {'n held':>6} {'held median p95    max':>22}   "
+        f"{'los bias':>8}"
+    )
+    lines = [head]
+    for name in ESTIMATORS:
+        e = result["errors"][name]
+        bias = f"{np.median(e['los']):8.3f}" if e["los"] else f"{'-':>8}"
+        lines.append(
+            f"{name:<9} {len(e['pos']):6d} {_stats(e['pos']):>22}   {len(e['vel']):6d} "
+            f"{_stats(e['vel']):>22}   {len(e['held']):6d} {_stats(e['held']):>22}   {bias}"
+        )
+    if any(result["visible"].values()):
+        lines.append(
+            "closed loop, mean visible fraction: "
+            + ", ".join(f"{n} {np.mean(result['visible'][n]):.3f}" for n in ESTIMATORS)
+        )
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--suite", default="quick", help="bundled suite name or .toml path")
+    parser.add_argument("--families", nargs="+", help="family names (default: all)")
+    parser.add_argument("--episodes", type=int, default=2, help="episodes per family")
+    parser.add_argument("--steps", type=int, help="control steps (default: the family's)")
+    parser.add_argument("--tracker", default="servo", help="the tracker flying the episodes")
+    parser.add_argument(
+        "--closed-loop", action="store_true", help="also fly each episode with the Kalman filter"
+    )
+    args = parser.parse_args()
+    t0 = time.process_time()
+    result = measure(
+        args.suite, args.families, args.episodes, args.steps, args.tracker, args.closed_loop
+    )
+    print(
+        f"suite {args.suite}, tracker {args.tracker}: {result['episodes']} episodes "
+        f"({time.process_time() - t0:.0f} s CPU); errors in m and m/s"
+    )
+    for line in table(result):
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
