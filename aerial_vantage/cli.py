@@ -94,7 +94,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     world = load_world(args.world)
     steps = args.steps if args.steps is not None else world.steps
     args.tracker = run_tracker_name(args.tracker, args.tracker_class)
-    from aerial_vantage.experiment.parameters import episode_params, parse_param_args
+    from aerial_vantage.experiment.parameters import (
+        episode_params,
+        parse_param_args,
+        parse_perception_args,
+        with_perception,
+    )
+
+    world = with_perception(world, parse_perception_args(args.perception))
 
     cli_params = parse_param_args(args.param, [args.tracker], bare_to=args.tracker).get(
         args.tracker, {}
@@ -338,6 +345,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="[TRACKER.]KEY=VALUE",
         help="tracker parameter over the world file's (repeatable; `aerial-vantage trackers` "
         "lists them)",
+    )
+    run.add_argument(
+        "--perception",
+        action="append",
+        metavar="KEY=VALUE",
+        help="a [perception] key over the world files' (repeatable): target_filter=kalman for "
+        "the Kalman target filter; target_accel_sigma, target_predict_horizon, ...",
     )
     run.add_argument("--record", metavar="PATH.rrd", help="write a rerun recording")
     run.add_argument(

@@ -702,29 +702,47 @@ def _parse_sensor(raw: Any, source: str) -> LaserConfig:
     return sensor
 
 
-def _parse_perception(raw: Any, source: str) -> dict[str, Any]:
-    """The ``[perception]`` table: each value of the type its PerceptionConfig field takes
-    and accepted by it (PerceptionConfig is imported only when the table is present)."""
+def perception_value(key: str, value: Any) -> Any:
+    """``value`` of the ``[perception]`` key ``key`` (:data:`PERCEPTION_KEYS`), as its
+    PerceptionConfig field takes it (a number as a float).
+
+    Raises
+    ------
+    ValueError
+        An unknown key, or a value of the wrong type or refused by PerceptionConfig; the
+        message says what was expected.
+    """
     from aerial_vantage.perception.config import PerceptionConfig
 
+    if key not in PERCEPTION_KEYS:
+        raise ValueError(f"unknown key; expected one of {', '.join(PERCEPTION_KEYS)}")
+    what = _PERCEPTION_WHAT[key]
+    if key == "target_filter":
+        ok = isinstance(value, str)
+    elif key == "target_hold_steps":
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    else:
+        ok = _is_number(value)
+    if ok:
+        try:
+            PerceptionConfig(**{key: value})
+        except ValueError:
+            ok = False
+    if not ok:
+        raise ValueError(f"expected {what}, got {_show(value)}")
+    return float(value) if what.startswith("a number") else value
+
+
+def _parse_perception(raw: Any, source: str) -> dict[str, Any]:
+    """The ``[perception]`` table, each value checked by :func:`perception_value`
+    (PerceptionConfig is imported only when the table is present)."""
     t = _Table(raw, source, "perception", PERCEPTION_KEYS)
     out: dict[str, Any] = {}
     for key, value in t.data.items():
-        what = _PERCEPTION_WHAT[key]
-        if key == "target_filter":
-            ok = isinstance(value, str)
-        elif key == "target_hold_steps":
-            ok = isinstance(value, int) and not isinstance(value, bool)
-        else:
-            ok = _is_number(value)
-        if ok:
-            try:
-                PerceptionConfig(**{key: value})
-            except ValueError:
-                ok = False
-        if not ok:
-            raise t.error(key, f"expected {what}, got {_show(value)}")
-        out[key] = float(value) if what.startswith("a number") else value
+        try:
+            out[key] = perception_value(key, value)
+        except ValueError as err:
+            raise t.error(key, str(err)) from None
     return out
 
 

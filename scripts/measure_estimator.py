@@ -25,6 +25,7 @@ target_filter = "kalman"`` driving the tracker, and the visible fractions are co
 
     python scripts/measure_estimator.py [--suite quick] [--families corner_hug random_walk]
         [--episodes 2] [--steps 40] [--tracker servo] [--closed-loop]
+        [--kalman target_accel_sigma=4 ...]
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from aerial_vantage.experiment import run_episode
+from aerial_vantage.experiment.parameters import parse_value
 from aerial_vantage.experiment.suite import family_trackers
 from aerial_vantage.experiment.suite_file import draw_world, load_suite
 from aerial_vantage.perception.target import TargetTracker
@@ -49,7 +51,8 @@ ESTIMATORS = ("centroid", "kalman")
 class _Errors:
     """Feeds each perceived scan to both estimators and keeps their errors."""
 
-    def __init__(self) -> None:
+    def __init__(self, kalman: dict[str, Any] | None = None) -> None:
+        self.kalman = dict(kalman or {})
         self.errors: dict[str, dict[str, list[float]]] = {
             e: {"pos": [], "vel": [], "held": [], "los": []} for e in ESTIMATORS
         }
@@ -58,7 +61,7 @@ class _Errors:
         config = info["perception"]
         self.estimators = {
             "centroid": TargetTracker(config),
-            "kalman": KalmanTargetFilter(config),
+            "kalman": KalmanTargetFilter(dataclasses.replace(config, **self.kalman)),
         }
 
     def step(self, record, scan, scene, output) -> None:
@@ -101,10 +104,12 @@ def measure(
     steps: int | None = None,
     tracker: str = "servo",
     closed_loop: bool = False,
+    kalman: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The errors of the module docstring, pooled over the episodes, and (``closed_loop``)
-    the visible fraction of each episode flown with each estimator driving."""
-    errors = _Errors()
+    the visible fraction of each episode flown with each estimator driving; ``kalman``
+    overrides the filter's PerceptionConfig fields (``{"target_accel_sigma": 4.0}``)."""
+    errors = _Errors(kalman)
     visible: dict[str, list[float]] = {e: [] for e in ESTIMATORS}
     count = 0
     for world, seed, name in episodes(suite, families, n_episodes, tracker):
@@ -112,7 +117,8 @@ def measure(
         count += 1
         if closed_loop:
             kalman_world = dataclasses.replace(
-                world, perception={**world.perception, "target_filter": "kalman"}
+                world,
+                perception={**world.perception, **(kalman or {}), "target_filter": "kalman"},
             )
             kalman_run = run_episode(kalman_world, name, steps=steps, seed=seed)
             visible["centroid"].append(errors_run.metrics["visible_fraction"])
@@ -161,13 +167,31 @@ def main() -> None:
     parser.add_argument(
         "--closed-loop", action="store_true", help="also fly each episode with the Kalman filter"
     )
+    parser.add_argument(
+        "--kalman",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="the filter's [perception] keys, e.g. target_accel_sigma=4",
+    )
     args = parser.parse_args()
+    kalman = {}
+    for item in args.kalman:
+        key, _, value = item.partition("=")
+        kalman[key] = parse_value(value)
     t0 = time.process_time()
     result = measure(
-        args.suite, args.families, args.episodes, args.steps, args.tracker, args.closed_loop
+        args.suite,
+        args.families,
+        args.episodes,
+        args.steps,
+        args.tracker,
+        args.closed_loop,
+        kalman,
     )
     print(
-        f"suite {args.suite}, tracker {args.tracker}: {result['episodes']} episodes "
+        f"suite {args.suite}, tracker {args.tracker}, kalman {kalman or 'defaults'}: "
+        f"{result['episodes']} episodes "
         f"({time.process_time() - t0:.0f} s CPU); errors in m and m/s"
     )
     for line in table(result):

@@ -49,3 +49,29 @@ def test_perception_table_loads_writes_back_and_reaches_the_episode():
     run_episode(plain, "servo", steps=8, seed=0, observers=[again])
     for a, b in zip(again.estimates, centroid.estimates, strict=True):
         np.testing.assert_array_equal(a.position, b.position)
+
+
+def test_perception_option_goes_over_every_world(tmp_path):
+    """--perception KEY=VALUE: over the world's table in run, batch and suite plans."""
+    from aerial_vantage.cli import main
+    from aerial_vantage.experiment.batch import plan_batch
+    from aerial_vantage.experiment.parameters import parse_perception_args, with_perception
+    from aerial_vantage.experiment.suite import plan_suite
+    from aerial_vantage.experiment.suite_file import load_suite
+
+    items = ["target_filter=kalman", "target_accel_sigma=4", "target_hold_steps=2"]
+    values = parse_perception_args(items)
+    assert values == {"target_filter": "kalman", "target_accel_sigma": 4.0, "target_hold_steps": 2}
+    world = with_perception(load_world("single_wall"), {"target_accel_sigma": 1.0})
+    assert with_perception(world, values).perception == values
+    assert with_perception(world, {}) is world
+
+    plan = plan_batch(["single_wall"], ["servo"], [0], steps=2, perception=values)
+    assert all(ep.world.perception == values for ep in plan.episodes)
+    suite = plan_suite(load_suite("quick"), ["servo"], episodes=1, steps=2, perception=items)
+    assert all(ep.world.perception == values for ep in suite.batch.episodes)
+
+    metrics = tmp_path / "m.json"
+    argv = ["run", "single_wall", "--steps", "3", "--perception", "target_filter=kalman"]
+    assert main([*argv, "--metrics", str(metrics)]) == 0
+    assert metrics.exists()

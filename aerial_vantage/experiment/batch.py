@@ -59,8 +59,10 @@ from aerial_vantage.experiment.parameters import (
     check_world_params,
     episode_params,
     parse_param_args,
+    parse_perception_args,
     parse_sweeps,
     tracker_variants,
+    with_perception,
 )
 
 RESULTS_NAME = "results.csv"
@@ -667,6 +669,7 @@ def plan_batch(
     record: str = "",
     record_detail: str = "low",
     variants: Sequence[TrackerVariant] | None = None,
+    perception: dict[str, Any] | None = None,
 ) -> BatchPlan:
     """Load / generate the worlds and list the episodes, seed-major (every world and tracker
     of seed 0, then of seed 1, ...), so that a batch stopped early covers all of them.
@@ -701,6 +704,7 @@ def plan_batch(
     worlds = [load_world(a) for a in world_args]
     generated = generated_worlds(generate, generator_seed) if generate else []
     worlds += generated
+    worlds = [with_perception(w, perception) for w in worlds]
     if not worlds:
         raise UserError("batch: expected at least one WORLD or --generate N")
     names = [w.name for w in worlds]
@@ -1210,6 +1214,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         record=args.record or "",
         record_detail=args.record_detail or "low",
         variants=variants,
+        perception=parse_perception_args(args.perception),
     )
     for line in seed_free_worlds(plan.worlds, plan.seeds):
         print(f"aerial-vantage: WARNING: {line}", file=sys.stderr, flush=True)
@@ -1355,6 +1360,13 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="a tracker's parameter over the world files' (repeatable; a bare KEY=VALUE with "
         "one tracker; `aerial-vantage trackers` lists them); the tracker is then named with "
         "its values in the results, e.g. vantage[newton_steps=1]",
+    )
+    p.add_argument(
+        "--perception",
+        action="append",
+        metavar="KEY=VALUE",
+        help="a [perception] key over the world files' (repeatable): target_filter=kalman for "
+        "the Kalman target filter; target_accel_sigma, target_predict_horizon, ...",
     )
     p.add_argument(
         "--sweep",

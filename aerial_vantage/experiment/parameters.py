@@ -8,12 +8,15 @@ named in the results by its values: ``vantage[newton_steps=1]``.
 
 Main names: :class:`TrackerVariant`, :func:`parse_param_args`, :func:`parse_sweeps`,
 :func:`tracker_variants`, :func:`episode_params`, :func:`check_world_params`,
-:func:`register_trackers` (the ``trackers`` sub-command).
+:func:`register_trackers` (the ``trackers`` sub-command); and the perception settings of
+the same commands, ``--perception KEY=VALUE`` over the world's ``[perception]`` table
+(:func:`parse_perception_args`, :func:`with_perception`).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -144,6 +147,31 @@ def tracker_variants(
             values = {**fixed, **dict(zip(keys, combo, strict=True))}
             out.append(TrackerVariant(name, tuple(sorted(values.items()))))
     return out
+
+
+def parse_perception_args(items: Sequence[str] | None) -> dict[str, Any]:
+    """``--perception KEY=VALUE`` values -> {key: value}: the world's ``[perception]`` keys
+    (:data:`~aerial_vantage.config.PERCEPTION_KEYS`), over every world's own table."""
+    from aerial_vantage.config import perception_value
+
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise UserError(f"--perception: expected KEY=VALUE, got {item!r}")
+        try:
+            out[key] = perception_value(key, parse_value(text.strip()))
+        except ValueError as err:
+            raise UserError(f"--perception {key}: {err}") from None
+    return out
+
+
+def with_perception(world: WorldConfig, perception: dict[str, Any] | None) -> WorldConfig:
+    """``world`` with the ``--perception`` values over its ``[perception]`` table."""
+    if not perception:
+        return world
+    return dataclasses.replace(world, perception={**world.perception, **perception})
 
 
 def episode_params(

@@ -108,6 +108,7 @@ def plan_suite(
     record_detail: str = "low",
     params: Sequence[str] | None = None,
     sweeps: Sequence[str] | None = None,
+    perception: Sequence[str] | None = None,
 ) -> SuitePlan:
     """Draw the episodes and list the jobs, episode-major (episode 0 of every family and
     tracker, then episode 1, ...), so that a suite stopped early covers every family.
@@ -116,12 +117,15 @@ def plan_suite(
     ``params`` and ``sweeps`` are ``--param TRACKER.KEY=VALUE`` and ``--sweep
     TRACKER.KEY=V1,V2`` items, naming a tracker as it runs in a family (``vantage2d`` in a
     planar one); a swept tracker runs as one variant per value, named by its values
-    (``vantage[newton_steps=1]``). The reference tracker cannot be swept."""
+    (``vantage[newton_steps=1]``). The reference tracker cannot be swept. ``perception``
+    items (``--perception KEY=VALUE``) go over every drawn world's ``[perception]``."""
     from aerial_vantage.experiment.parameters import (
         TrackerVariant,
         parse_param_args,
+        parse_perception_args,
         parse_sweeps,
         tracker_variants,
+        with_perception,
     )
 
     chosen = [suite.family(n) for n in families] if families else list(suite.families)
@@ -131,6 +135,7 @@ def plan_suite(
     runnable = sorted({t for f in chosen for t in family_trackers(f, trackers)})
     cli_params = parse_param_args(params, runnable)
     cli_sweeps = parse_sweeps(sweeps, runnable)
+    cli_perception = parse_perception_args(perception)
     jobs: list[tuple[int, int, Episode]] = []
     worlds: list[WorldConfig] = []
     warnings: list[str] = []
@@ -156,6 +161,7 @@ def plan_suite(
         for k in range(n):
             for wi in range(max(1, len(family.worlds))):
                 world, seed = draw_world(suite, family, k, wi)
+                world = with_perception(world, cli_perception)
                 family_worlds.append(world)
                 for v in variants:
                     values = {**fixed.get(v.tracker, {}), **v.params_dict()}
@@ -247,6 +253,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
         record_detail=args.record_detail or "low",
         params=args.param,
         sweeps=args.sweep,
+        perception=args.perception,
     )
     for line in plan.warnings:
         _warn(line)
@@ -387,6 +394,13 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         metavar="TRACKER.KEY=VALUE",
         help="a tracker's parameter (repeatable), naming the tracker as it runs in a family "
         "(vantage2d in a planar one); it is then named with its values in the results",
+    )
+    p.add_argument(
+        "--perception",
+        action="append",
+        metavar="KEY=VALUE",
+        help="a [perception] key over the world files' (repeatable): target_filter=kalman for "
+        "the Kalman target filter; target_accel_sigma, target_predict_horizon, ...",
     )
     p.add_argument(
         "--sweep",
