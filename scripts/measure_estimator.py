@@ -17,11 +17,16 @@ Each estimate is scored against the target's true position and velocity at the s
   estimate (finite sigma: the centroid's from the second detection of a track on);
 - ``held``: position error (m) on the steps missed but still tracked (the centroid freezes
   there, the filter predicts);
+- ``vel/sigma``: median velocity error over its claimed standard deviation (``sqrt(3)
+  velocity_sigma``, the three axes): about 0.9 for a calibrated estimate (the median of a
+  chi distribution with 3 degrees of freedom over sqrt(3)), far below it for an
+  over-cautious one;
 - ``los bias``: median signed position error along the true line of sight (m; negative is
   towards the sensor, the centroid's near-side bias).
 
 With ``--closed-loop`` every episode is flown a second time with ``[perception]
-target_filter = "kalman"`` driving the tracker, and the visible fractions are compared.
+target_filter = "kalman"`` driving the tracker, and the visible fractions and times lost are
+compared, episode by episode.
 
     python scripts/measure_estimator.py [--suite quick] [--families corner_hug random_walk]
         [--episodes 2] [--steps 40] [--tracker servo] [--closed-loop]
@@ -32,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import time
 from typing import Any
 
@@ -54,7 +60,7 @@ class _Errors:
     def __init__(self, kalman: dict[str, Any] | None = None) -> None:
         self.kalman = dict(kalman or {})
         self.errors: dict[str, dict[str, list[float]]] = {
-            e: {"pos": [], "vel": [], "held": [], "los": []} for e in ESTIMATORS
+            e: {"pos": [], "vel": [], "held": [], "los": [], "z": []} for e in ESTIMATORS
         }
 
     def start(self, world, info: dict[str, Any]) -> None:
@@ -78,7 +84,9 @@ class _Errors:
                 err["pos"].append(float(np.linalg.norm(est.position - x_true)))
                 err["los"].append(float((est.position - x_true) @ u))
                 if both:
-                    err["vel"].append(float(np.linalg.norm(est.velocity - v_true)))
+                    e_v = float(np.linalg.norm(est.velocity - v_true))
+                    err["vel"].append(e_v)
+                    err["z"].append(e_v / (math.sqrt(3.0) * est.velocity_sigma))
             elif est.tracked:
                 err["held"].append(float(np.linalg.norm(est.position - x_true)))
 
@@ -111,6 +119,7 @@ def measure(
     overrides the filter's PerceptionConfig fields (``{"target_accel_sigma": 4.0}``)."""
     errors = _Errors(kalman)
     visible: dict[str, list[float]] = {e: [] for e in ESTIMATORS}
+    lost: dict[str, list[float]] = {e: [] for e in ESTIMATORS}
     count = 0
     for world, seed, name in episodes(suite, families, n_episodes, tracker):
         errors_run = run_episode(world, name, steps=steps, seed=seed, observers=[errors])
@@ -121,9 +130,10 @@ def measure(
                 perception={**world.perception, **(kalman or {}), "target_filter": "kalman"},
             )
             kalman_run = run_episode(kalman_world, name, steps=steps, seed=seed)
-            visible["centroid"].append(errors_run.metrics["visible_fraction"])
-            visible["kalman"].append(kalman_run.metrics["visible_fraction"])
-    return {"episodes": count, "errors": errors.errors, "visible": visible}
+            for name, run in (("centroid", errors_run), ("kalman", kalman_run)):
+                visible[name].append(run.metrics["visible_fraction"])
+                lost[name].append(run.metrics["times_lost"])
+    return {"episodes": count, "errors": errors.errors, "visible": visible, "lost": lost}
 
 
 def _stats(values: list[float]) -> str:
@@ -139,20 +149,27 @@ def table(result: dict[str, Any]) -> list[str]:
     head = (
         f"{'estimator':<9} {'n pos':>6} {'pos median  p95    max':>22}   {'n vel':>6} "
         f"{'vel median  p95    max':>22}   {'n held':>6} {'held median p95    max':>22}   "
-        f"{'los bias':>8}"
+        f"{'los bias':>8} {'vel/sigma':>9}"
     )
     lines = [head]
     for name in ESTIMATORS:
         e = result["errors"][name]
         bias = f"{np.median(e['los']):8.3f}" if e["los"] else f"{'-':>8}"
+        bias += f" {np.median(e['z']):9.3f}" if e["z"] else f" {'-':>9}"
         lines.append(
             f"{name:<9} {len(e['pos']):6d} {_stats(e['pos']):>22}   {len(e['vel']):6d} "
             f"{_stats(e['vel']):>22}   {len(e['held']):6d} {_stats(e['held']):>22}   {bias}"
         )
     if any(result["visible"].values()):
+        v = result["visible"]
+        diff = np.asarray(v["kalman"]) - np.asarray(v["centroid"])
         lines.append(
             "closed loop, mean visible fraction: "
-            + ", ".join(f"{n} {np.mean(result['visible'][n]):.3f}" for n in ESTIMATORS)
+            + ", ".join(f"{n} {np.mean(v[n]):.3f}" for n in ESTIMATORS)
+            + "; mean times lost: "
+            + ", ".join(f"{n} {np.mean(result['lost'][n]):.2f}" for n in ESTIMATORS)
+            + f"; kalman better in {int((diff > 0).sum())}, worse in {int((diff < 0).sum())} "
+            f"of {diff.size} episodes"
         )
     return lines
 

@@ -116,3 +116,4 @@ def test_measure_estimator_reports_both_estimators():
     assert rows["centroid"][1] == rows["kalman"][1] and int(rows["kalman"][1]) > 0
     assert rows["centroid"][5] == rows["kalman"][5]
     assert "closed loop, mean visible fraction: centroid" in proc.stdout
+    assert "of 1 episodes" in proc.stdout
