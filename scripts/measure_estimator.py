@@ -30,7 +30,7 @@ compared, episode by episode.
 
     python scripts/measure_estimator.py [--suite quick] [--families corner_hug random_walk]
         [--episodes 2] [--steps 40] [--tracker servo] [--closed-loop]
-        [--kalman target_accel_sigma=4 ...]
+        [--kalman target_accel_sigma=4 ...] [--param sigma=0.9 ...]
 """
 
 from __future__ import annotations
@@ -113,23 +113,29 @@ def measure(
     tracker: str = "servo",
     closed_loop: bool = False,
     kalman: dict[str, Any] | None = None,
+    params: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The errors of the module docstring, pooled over the episodes, and (``closed_loop``)
     the visible fraction of each episode flown with each estimator driving; ``kalman``
-    overrides the filter's PerceptionConfig fields (``{"target_accel_sigma": 4.0}``)."""
+    overrides the filter's PerceptionConfig fields (``{"target_accel_sigma": 4.0}``), ``params``
+    the tracker's parameters (both runs)."""
     errors = _Errors(kalman)
     visible: dict[str, list[float]] = {e: [] for e in ESTIMATORS}
     lost: dict[str, list[float]] = {e: [] for e in ESTIMATORS}
     count = 0
     for world, seed, name in episodes(suite, families, n_episodes, tracker):
-        errors_run = run_episode(world, name, steps=steps, seed=seed, observers=[errors])
+        errors_run = run_episode(
+            world, name, steps=steps, seed=seed, observers=[errors], tracker_params=params
+        )
         count += 1
         if closed_loop:
             kalman_world = dataclasses.replace(
                 world,
                 perception={**world.perception, **(kalman or {}), "target_filter": "kalman"},
             )
-            kalman_run = run_episode(kalman_world, name, steps=steps, seed=seed)
+            kalman_run = run_episode(
+                kalman_world, name, steps=steps, seed=seed, tracker_params=params
+            )
             for name, run in (("centroid", errors_run), ("kalman", kalman_run)):
                 visible[name].append(run.metrics["visible_fraction"])
                 lost[name].append(run.metrics["times_lost"])
@@ -191,11 +197,15 @@ def main() -> None:
         metavar="KEY=VALUE",
         help="the filter's [perception] keys, e.g. target_accel_sigma=4",
     )
+    parser.add_argument(
+        "--param", nargs="+", default=[], metavar="KEY=VALUE", help="the tracker's parameters"
+    )
     args = parser.parse_args()
-    kalman = {}
-    for item in args.kalman:
-        key, _, value = item.partition("=")
-        kalman[key] = parse_value(value)
+    kalman, params = {}, {}
+    for items, out in ((args.kalman, kalman), (args.param, params)):
+        for item in items:
+            key, _, value = item.partition("=")
+            out[key] = parse_value(value)
     t0 = time.process_time()
     result = measure(
         args.suite,
@@ -205,9 +215,11 @@ def main() -> None:
         args.tracker,
         args.closed_loop,
         kalman,
+        params,
     )
     print(
-        f"suite {args.suite}, tracker {args.tracker}, kalman {kalman or 'defaults'}: "
+        f"suite {args.suite}, tracker {args.tracker} {params or ''}, "
+        f"kalman {kalman or 'defaults'}: "
         f"{result['episodes']} episodes "
         f"({time.process_time() - t0:.0f} s CPU); errors in m and m/s"
     )
