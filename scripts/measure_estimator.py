@@ -218,7 +218,7 @@ def main() -> None:
         params,
     )
     print(
-        f"suite {args.suite}, tracker {args.tracker} {params or ''}, "
+        f"suite {args.suite}, tracker {args.tracker}{f' {params}' if params else ''}, "
         f"kalman {kalman or 'defaults'}: "
         f"{result['episodes']} episodes "
         f"({time.process_time() - t0:.0f} s CPU); errors in m and m/s"
