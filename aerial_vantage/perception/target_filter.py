@@ -170,6 +170,8 @@ def target_hits(
 
 
 def _pixel(scan: RangeScan) -> float:
+    """The scan's angular grid step (rad), by the rule of ``pipeline.pixel_angle`` (not
+    imported from there: the pipeline imports this module)."""
     steps = [
         float(a[-1] - a[0]) / (len(a) - 1) for a in (scan.elevations, scan.azimuths) if len(a) > 1
     ]
