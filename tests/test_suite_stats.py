@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from aerial_vantage.experiment.reports import write_suite_outputs
 from aerial_vantage.experiment.suite_stats import (
     POOLED,
     format_table,
@@ -20,7 +21,6 @@ from aerial_vantage.experiment.suite_stats import (
     mean_ci,
     summarise_suite,
     wilcoxon_p,
-    write_suite_outputs,
 )
 
 STEPS = 100

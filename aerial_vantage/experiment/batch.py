@@ -54,6 +54,15 @@ from aerial_vantage import bounds
 from aerial_vantage.argtypes import int_in, probe_directory, seed_arg, steps_arg
 from aerial_vantage.config import WorldConfig, load_world, world_to_toml
 from aerial_vantage.errors import ParameterError, UserError
+from aerial_vantage.experiment.layout import (
+    ERRORS_DIR_NAME,
+    LOCK_NAME,
+    RECORDINGS_DIR_NAME,
+    RESULTS_NAME,
+    SUMMARY_NAME,
+    WORLDS_DIR_NAME,
+    episode_stem,
+)
 from aerial_vantage.experiment.parameters import (
     TrackerVariant,
     check_world_params,
@@ -64,12 +73,6 @@ from aerial_vantage.experiment.parameters import (
     tracker_variants,
     with_perception,
 )
-
-RESULTS_NAME = "results.csv"
-SUMMARY_NAME = "summary.md"
-WORLDS_DIR_NAME = "worlds"
-ERRORS_DIR_NAME = "errors"
-RECORDINGS_DIR_NAME = "recordings"
 
 RECORD_MODES = ("lost", "failed", "all")
 """``--record``: keep the recordings of the episodes in which the target was out of view at
@@ -208,12 +211,6 @@ class Episode:
     def recording_path(self) -> Path:
         """Where its recording is kept."""
         return Path(self.record_dir) / f"{episode_stem(*self.key)}.rrd"
-
-
-def episode_stem(world: str, tracker: str, seed: int) -> str:
-    """``world__tracker__seed``: the file name (without suffix) of an episode's error log
-    and recording, made of safe characters only (:func:`~aerial_vantage.bounds.safe_stem`)."""
-    return bounds.safe_stem(world, tracker, seed)
 
 
 ERROR_CHARS = 300
@@ -830,9 +827,6 @@ def _timeout_row(ep: Episode, timeout: float | None) -> dict[str, Any]:
     }
 
 
-LOCK_NAME = ".batch.lock"
-"""The lock file inside ``--out`` held by the batch running there."""
-
 _LOCKS: dict[Path, list[Any]] = {}
 """Locks this process holds: resolved directory -> [open lock file, depth]."""
 
@@ -1116,11 +1110,8 @@ def write_paired(
 ) -> str:
     """The suite's paired statistics for a batch (each world a family, every tracker against
     ``reference``), in ``DIR/paired.md`` and ``DIR/paired.csv``; returns the terminal table."""
-    from aerial_vantage.experiment.suite_stats import (
-        format_table,
-        summarise_suite,
-        write_suite_outputs,
-    )
+    from aerial_vantage.experiment.reports import write_suite_outputs
+    from aerial_vantage.experiment.suite_stats import format_table, summarise_suite
 
     by_world = [{**r, "family": r["world"]} for r in rows]
     summary = summarise_suite(by_world, {str(r["world"]): reference for r in rows})
@@ -1165,7 +1156,8 @@ def _out_dir(text: str) -> Path:
 def cmd_batch(args: argparse.Namespace) -> int:
     """``aerial-vantage batch``: check everything, run, summarise; 1 if any episode failed."""
     from aerial_vantage.experiment.executors import CLUSTER_INSTALL, dask_available, make_executor
-    from aerial_vantage.experiment.summary import summarise, write_outputs
+    from aerial_vantage.experiment.reports import write_outputs
+    from aerial_vantage.experiment.summary import summarise
 
     out = _out_dir(args.out)
     seeds = parse_seeds(args.seeds)

@@ -29,8 +29,6 @@ from aerial_vantage.config import WorldConfig
 from aerial_vantage.errors import UserError
 from aerial_vantage.experiment.batch import (
     RECORD_MODES,
-    RECORDINGS_DIR_NAME,
-    RESULTS_NAME,
     BatchPlan,
     BatchReport,
     Episode,
@@ -47,6 +45,7 @@ from aerial_vantage.experiment.batch import (
     timeout_arg,
     world_hash,
 )
+from aerial_vantage.experiment.layout import RECORDINGS_DIR_NAME, RESULTS_NAME
 from aerial_vantage.experiment.suite_file import (
     MAX_FAMILY_EPISODES,
     FamilyConfig,
@@ -223,11 +222,8 @@ def _warn(line: str) -> None:
 def cmd_suite(args: argparse.Namespace) -> int:
     """``aerial-vantage suite``: draw, check, run, compare; 1 if any episode failed."""
     from aerial_vantage.experiment.executors import CLUSTER_INSTALL, dask_available
-    from aerial_vantage.experiment.suite_stats import (
-        format_table,
-        summarise_suite,
-        write_suite_outputs,
-    )
+    from aerial_vantage.experiment.reports import write_suite_outputs
+    from aerial_vantage.experiment.suite_stats import format_table, summarise_suite
 
     out = _out_dir(args.out)
     suite = load_suite(args.suite)

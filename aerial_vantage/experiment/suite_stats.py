@@ -29,7 +29,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import re
 import warnings
 import zlib
 from collections.abc import Mapping, Sequence
@@ -43,9 +42,6 @@ from scipy import stats
 
 POOLED = "pooled"
 """Family name of the per-tracker rows pooled over all families."""
-SUMMARY_MD = "summary.md"
-SUMMARY_CSV = "summary.csv"
-FOREST_PNG = "paired_differences.png"
 
 
 @dataclass(frozen=True)
@@ -472,41 +468,3 @@ def _cell(v: Any) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return ""
     return repr(v) if isinstance(v, float) else str(v)
-
-
-def _file_stem(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
-
-
-def write_suite_outputs(
-    summary: SuiteSummary,
-    rows: Sequence[dict[str, Any]],
-    out_dir: Path,
-    *,
-    title: str,
-    command: str | None = None,
-    plots: bool = True,
-    md_name: str = SUMMARY_MD,
-    csv_name: str = SUMMARY_CSV,
-) -> str:
-    """Write ``summary.md``, ``summary.csv`` (or ``md_name``, ``csv_name``) and (``plots``) the
-    PNGs into ``out_dir``.
-
-    The PNGs: ``paired_<family>.png`` per family with paired episodes (each episode's
-    tracker vs reference visible %, a panel per tracker) and ``paired_differences.png``
-    (a forest plot of the paired differences). Returns the markdown text.
-    """
-    out = Path(out_dir)
-    names: list[str] = []
-    if plots and any(g.paired for g in summary.groups):
-        from aerial_vantage.experiment.plots import plot_forest, plot_paired
-
-        for family in summary.families:
-            if any(g.paired for g in summary.family(family)):
-                path = out / f"paired_{_file_stem(family)}.png"
-                names.append(plot_paired(summary.family(family), path, title=family).name)
-        names.append(plot_forest(summary.groups, out / FOREST_PNG).name)
-    text = markdown(summary, rows, title=title, command=command, plots=names)
-    (out / md_name).write_text(text, encoding="utf-8")
-    (out / csv_name).write_text(csv_text(summary), encoding="utf-8")
-    return text

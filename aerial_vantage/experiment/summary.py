@@ -9,7 +9,8 @@ Summarised per group (successful episodes only; failures are counted):
 
 Spread is the sample standard deviation over seeds (0 for a single seed), with the minimum
 and maximum. Functions: :func:`spread`, :func:`summarise`, :func:`format_table`,
-:func:`markdown`, :func:`write_outputs` (``summary.md`` + plots).
+:func:`markdown`; :func:`~aerial_vantage.experiment.reports.write_outputs` writes
+``summary.md`` and its plots.
 """
 
 from __future__ import annotations
@@ -179,35 +180,3 @@ def markdown(
     if plots:
         lines += ["", "## Plots", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots]
     return "\n".join(lines) + "\n"
-
-
-def write_outputs(
-    groups: Sequence[GroupSummary],
-    rows: Sequence[dict[str, Any]],
-    out: Path,
-    *,
-    command: str | None = None,
-    plots: bool = True,
-) -> str:
-    """Write ``out/summary.md`` (and the PNG plots); return the terminal table."""
-    from aerial_vantage.experiment.batch import RECORDINGS_DIR_NAME, SUMMARY_NAME, episode_stem
-
-    recordings = []
-    for r in rows:
-        path = f"{RECORDINGS_DIR_NAME}/{episode_stem(r['world'], r['tracker'], r['seed'])}.rrd"
-        if (Path(out) / path).is_file():
-            recordings.append((r, path))
-
-    paths: list[str] = []
-    if plots and any(g.visible_values for g in groups):
-        from aerial_vantage.experiment.plots import plot_distribution, plot_visible
-
-        paths = [
-            str(plot_visible(groups, Path(out) / "visible.png")),
-            str(plot_distribution(groups, Path(out) / "visible_distribution.png")),
-        ]
-    (Path(out) / SUMMARY_NAME).write_text(
-        markdown(groups, rows, command=command, plots=paths, recordings=recordings),
-        encoding="utf-8",
-    )
-    return format_table(groups)
