@@ -77,6 +77,14 @@ class LaserConfig:
     sweep: bool = True
     """Cast columns in groups from the tracker's pose at each physics sub-step over the sweep
     period (one full sweep per control step); False casts the whole image at once."""
+    detector: str = "oracle"
+    """Who labels the target's rays for perception (one of :data:`DETECTORS`): ``"oracle"``,
+    the geoms each ray hit (ground truth); ``"cluster"``, the range-only detector of
+    :mod:`aerial_vantage.perception.detector`, which never reads the geom labels."""
+
+
+DETECTORS = ("oracle", "cluster")
+"""The values of ``[sensor] detector``."""
 
 
 # --------------------------------------------------------------------------------------
@@ -640,6 +648,7 @@ def _parse_sensor(raw: Any, source: str) -> LaserConfig:
             "dropout", d.dropout, what="a probability in [0, 1)", check=lambda v: 0 <= v < 1
         ),
         sweep=t.boolean("sweep", d.sweep),
+        detector=t.string("detector", d.detector, choices=DETECTORS),
     )
     if sensor.elevation_min_deg > sensor.elevation_max_deg:
         raise t.error(

@@ -139,6 +139,8 @@ WORLD_CASES = [
     world("elevation-order", table("sensor", "elevation_min_deg = 40"), "elevation_min_deg"),
     world("sweep-int", table("sensor", "sweep = 1"), "sensor.sweep"),
     world("sensor-unknown", table("sensor", "resolution = 1"), "sensor.resolution"),
+    world("detector-unknown", table("sensor", 'detector = "yolo"'), "sensor.detector"),
+    world("detector-not-a-string", table("sensor", "detector = 1"), "sensor.detector"),
     # generated cities: refused before they are built
     world("blocks-2000", table("generator", "blocks = [2000, 2000]"), "generator.blocks"),
     world("blocks-zero", table("generator", "blocks = [0, 3]"), "generator.blocks"),

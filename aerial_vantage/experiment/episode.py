@@ -21,8 +21,9 @@ from numpy.typing import NDArray
 from aerial_vantage.config import LaserConfig, WorldConfig, load_world
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
 from aerial_vantage.perception import LocalScene, TrackerState
+from aerial_vantage.perception.detector import ClusterDetector
 from aerial_vantage.perception.pipeline import Perception
-from aerial_vantage.perception.scene import GAP_OCCLUSION
+from aerial_vantage.perception.scene import GAP_OCCLUSION, TargetEstimate
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim import Simulation
 from aerial_vantage.sim.odometry import OdometryNoise
@@ -184,6 +185,13 @@ class EpisodeStepper:
             name = tracker.name
         self.name = name
         self.perception = Perception()
+        # [sensor] detector = "cluster": the target's rays come from the range-only detector,
+        # cued on the target's designated start; "oracle": from the geom labels.
+        self.detector = (
+            ClusterDetector(world.target.start, world.tracker.max_speed)
+            if sim.laser_config.detector == "cluster"
+            else None
+        )
         self.planar = planar
         self.altitude = world.planar.altitude if (planar and world.planar is not None) else None
         self.info = {
@@ -219,6 +227,10 @@ class EpisodeStepper:
         """The tracker's own state that scene was built with."""
         self._perceive_ms = 0.0
         self._true_position: NDArray[Any] = np.zeros(3)  # the true position of perceive()
+        self.perceived_scan: RangeScan | None = None
+        """The scan the last :meth:`perceive` handed perception: :attr:`scan` itself with the
+        oracle, else relabelled by the detector (no geom labels)."""
+        self._estimate: TargetEstimate | None = None  # perception's last target estimate
 
     @property
     def done(self) -> bool:
@@ -235,7 +247,12 @@ class EpisodeStepper:
             self.odometry.told(tracker_pos), tracker_vel, sim.heading("tracker"), sim.time
         )
         t1 = perf_counter()
-        scene = self.perception(self.scan, self.state, planar=self.planar)
+        scan = self.scan
+        if self.detector is not None:
+            scan = scan.relabelled(self.detector(scan, self._estimate, sim.time).mask)
+        self.perceived_scan = scan
+        scene = self.perception(scan, self.state, planar=self.planar)
+        self._estimate = scene.target
         if self.scene_filter is not None:
             scene = self.scene_filter(scene)
         t2 = perf_counter()
@@ -287,6 +304,7 @@ class EpisodeStepper:
         los, depth = sim.tracker_los(), sim.tracker_exposure_depth()
         loss_reason = sim.target_loss_reason()
         separation = sim.separation()
+        oracle_detected, on_target = self._detection_truth(bool(scene.target.detected))
         record = StepRecord(
             step=k,
             time=sim.time,
@@ -312,6 +330,8 @@ class EpisodeStepper:
             separation=separation,
             near_miss=separation < self.safety,
             loss_reason=loss_reason,
+            oracle_detected=oracle_detected,
+            detection_on_target=on_target,
         )
         collisions_before = sim.collisions
         sense_before = sim.laser.sense_seconds
@@ -322,6 +342,20 @@ class EpisodeStepper:
         self.records.append(record)
         self.scene = None
         return record
+
+    def _detection_truth(self, detected: bool) -> tuple[bool, bool]:
+        """Ground truth of this step's detection: whether the geom labels put a return on the
+        target, and whether the detection handed to perception (``detected``) lies on it --
+        half of its returns or more on the target's geoms."""
+        truth = np.asarray(self.scan.target_mask, dtype=bool)
+        finite = np.isfinite(self.scan.ranges)
+        seen = bool(np.count_nonzero(truth & finite))
+        perceived = self.perceived_scan
+        if perceived is None or perceived is self.scan:  # the oracle: its own labels
+            return seen, detected
+        mask = np.asarray(perceived.target_mask, dtype=bool) & finite
+        n = np.count_nonzero(mask)
+        return seen, bool(detected and n and 2 * np.count_nonzero(mask & truth) >= n)
 
     def result(self) -> EpisodeResult:
         """The records so far and their metrics."""

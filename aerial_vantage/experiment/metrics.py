@@ -42,11 +42,21 @@ Episode metrics (all from ground truth, never shown to a tracker):
 * ``exposure_slack`` — that slack (m): the stealth tracker's lookout distance L, and for
   every other tracker the stealth tracker's default L = V Δt (sec. 4.1.2, Δt =
   ``DEFAULT_LOOKOUT_TIME`` = 0.5 s), so the metric compares across trackers; or one common
-  slack for every tracker, given to ``run_episode(exposure_slack=...)``.
+  slack for every tracker, given to ``run_episode(exposure_slack=...)``;
+* ``detection_recall`` — of the steps whose scan put a return on the target by the geom
+  labels (``oracle_detected``), the fraction in which perception detected the target
+  (``detection_on_target``); NaN without such a step. 1.0 with ``[sensor] detector =
+  "oracle"``;
+* ``detection_precision`` — of the steps with a detection, the fraction whose detection lay
+  on the target (half of its returns or more); NaN without a detection;
+* ``false_track_steps`` — steps whose detection lay on something else;
+* ``wrong_object_s`` — time (s) the target estimate spent on a wrong object: tracked steps
+  whose latest detection was off the target (the hold after it included).
 
 Per step (:class:`StepRecord`, the trajectory CSV): ``los``, ``exposure_depth`` (m, NaN
 without ``[planar]``), ``exposed``, ``separation`` (m), ``near_miss`` and ``loss_reason``
-(``""`` when visible, else ``"range"``, ``"fov"`` or ``"blocked"``).
+(``""`` when visible, else ``"range"``, ``"fov"`` or ``"blocked"``), ``oracle_detected``
+and ``detection_on_target``.
 
 Times (``reacquire_s``, ``longest_loss_s``) are differences of the records' ``time``; a
 censored run ends one control period ``dt`` after its last record's time (``dt`` given, or
@@ -80,7 +90,8 @@ class StepRecord:
     visible: bool
     """Ground truth: target in line of sight, range and FoV at the start of the step."""
     detected: bool
-    """The laser hit the target in this step's scan."""
+    """Perception found the target in this step's scan (the detector's labels: the geom
+    labels with the oracle, see ``[sensor] detector``)."""
     tracked: bool
     """The tracker's estimate still holds the target (detected or within the hold)."""
     collision: bool
@@ -115,6 +126,12 @@ class StepRecord:
     loss_reason: str = ""
     """Ground truth: ``""`` when ``visible``, else why not: ``"range"``, ``"fov"`` (field of
     view or elevation band) or ``"blocked"`` (line of sight), the first that fails."""
+    oracle_detected: bool = False
+    """Ground truth: the scan's geom labels put a return on the target (what the oracle
+    detector finds)."""
+    detection_on_target: bool = False
+    """Ground truth: ``detected``, and half of the detection's returns or more hit the
+    target's geoms (False when nothing was detected)."""
 
     @property
     def step_ms(self) -> float:
@@ -210,6 +227,29 @@ def episode_metrics(
         "los_steps": int(sum(r.los for r in records)),
         "exposed_steps": int(sum(r.exposed for r in records)),
         "exposure_slack": None if exposure_slack is None else float(exposure_slack),
+        **detection_metrics(records, dt),
+    }
+
+
+def detection_metrics(records: list[StepRecord], dt: float) -> dict[str, Any]:
+    """The detection metrics of the module docstring from the step records (``dt`` (s), the
+    control period)."""
+    seen = np.array([r.oracle_detected for r in records], dtype=bool)
+    detected = np.array([r.detected for r in records], dtype=bool)
+    right = np.array([r.detection_on_target for r in records], dtype=bool)
+    # The estimate rests on a wrong object from a detection off the target until the next
+    # detection, as long as it is tracked.
+    wrong, on_wrong = False, 0
+    for r in records:
+        if r.detected:
+            wrong = not r.detection_on_target
+        on_wrong += bool(wrong and r.tracked)
+    n_seen, n_detected = int(seen.sum()), int(detected.sum())
+    return {
+        "detection_recall": float((seen & right).sum() / n_seen) if n_seen else float("nan"),
+        "detection_precision": float(right.sum() / n_detected) if n_detected else float("nan"),
+        "false_track_steps": int((detected & ~right).sum()),
+        "wrong_object_s": float(on_wrong * dt),
     }
 
 

@@ -25,7 +25,18 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    target's detection, and the track is confirmed after ``confirm_scans`` consecutive scans
    with one, dropped after ``drop_scans`` without.
 
-Not wired into :class:`~aerial_vantage.perception.pipeline.Perception` yet.
+4. **The stage** (:class:`ClusterDetector`): each scan, the gate is centred on perception's
+   previous target estimate (its position, the centroid of the last detection handed out)
+   with a spread ``s = spread + V * dt`` per axis, V the tracker's speed bound (which bounds
+   the target's, V' <= V) and dt the time since that detection; before any detection, on
+   the cue (the target's designated start). The rays of the associated candidate are the
+   target's -- for perception's target estimate and for the rays its discontinuity search
+   treats as transparent -- once the track is confirmed; the other candidates stay
+   obstacles.
+
+The episode stepper (:class:`~aerial_vantage.experiment.episode.EpisodeStepper`) runs the
+stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands perception
+``scan.relabelled(mask)``: a scan without geom labels.
 """
 
 from __future__ import annotations
@@ -37,6 +48,7 @@ import scipy.ndimage as ndi
 from numpy.typing import NDArray
 from scipy.stats import chi2
 
+from aerial_vantage.perception.scene import TargetEstimate
 from aerial_vantage.sensing.scan import RangeScan
 
 
@@ -361,3 +373,92 @@ class TrackConfirmation:
             if self.misses >= self.drop_scans:
                 self.confirmed = False
         return Association(index, self.confirmed, d2)
+
+
+@dataclass(frozen=True, eq=False)
+class Detection:
+    """What :class:`ClusterDetector` made of one scan."""
+
+    mask: NDArray[np.bool_]
+    """(h, w) bool: the rays handed to perception as the target's (none unless the track is
+    confirmed and a candidate lay in the gate)."""
+    candidates: Detections
+    """Every candidate of the scan."""
+    association: Association
+    """The gate's verdict (the candidate taken, the confirmation)."""
+    predicted: NDArray[np.float64]
+    """(3,) float64: the centre of the gate (m)."""
+    spread: float
+    """Standard deviation of the gate per axis (m)."""
+
+
+class ClusterDetector:
+    """The range-only detector as a stage of perception (step 4 of the module docstring).
+
+    Parameters
+    ----------
+    cue : (3,) float
+        Where the target is designated at the first scan (m): the gate's centre until a
+        detection is handed out.
+    speed_bound : float
+        V (m/s), the most the target can move per second (the tracker's speed bound).
+    config : DetectorConfig, optional
+        The segmentation's parameters.
+    confirmation : TrackConfirmation, optional
+        The gate and the confirmation (default: :class:`TrackConfirmation`'s).
+    spread : float
+        The gate's standard deviation per axis at dt = 0 (m): the centroid's offset from the
+        target's centre (up to its radius) and the noise of the estimate.
+    """
+
+    def __init__(
+        self,
+        cue: NDArray[np.float64] | tuple[float, float, float],
+        speed_bound: float,
+        config: DetectorConfig | None = None,
+        confirmation: TrackConfirmation | None = None,
+        spread: float = 0.5,
+    ) -> None:
+        c = np.asarray(cue, dtype=np.float64)
+        if c.shape != (3,) or not np.isfinite(c).all():
+            raise ValueError(f"ClusterDetector: cue must be a finite (3,) vector, got {cue!r}")
+        if not speed_bound >= 0 or not spread > 0:
+            raise ValueError("ClusterDetector: speed_bound >= 0 and spread > 0")
+        self.cue, self.speed_bound, self.spread = c, float(speed_bound), float(spread)
+        self.config = config or DetectorConfig()
+        self.confirmation = confirmation or TrackConfirmation()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the track (a new episode): the next scan is gated on the cue."""
+        self.confirmation.reset()
+        self._start: float | None = None  # time of the first scan (the cue's)
+        self._seen: float | None = None  # time of the last detection handed out
+
+    def predict(
+        self, estimate: TargetEstimate | None, time: float
+    ) -> tuple[NDArray[np.float64], float]:
+        """The gate's centre (3,) (m) and spread per axis (m) at ``time`` (s): the estimate's
+        position (or the cue before any detection) and ``spread + V * dt``."""
+        if self._start is None:
+            self._start = float(time)
+        known = estimate is not None and bool(np.isfinite(estimate.position).all())
+        if known and estimate is not None and self._seen is not None:
+            centre, since = np.asarray(estimate.position, dtype=np.float64), self._seen
+        else:
+            centre, since = self.cue, self._start
+        return centre, self.spread + self.speed_bound * max(float(time) - since, 0.0)
+
+    def __call__(self, scan: RangeScan, estimate: TargetEstimate | None, time: float) -> Detection:
+        """Detect, gate and confirm on ``scan`` taken at ``time`` (s), with perception's
+        previous target ``estimate`` (None before the first scan); the scan's labels are not
+        read."""
+        centre, s = self.predict(estimate, time)
+        candidates = detect_clusters(scan, self.config)
+        a = self.confirmation.update(candidates, centre, s**2 * np.eye(3))
+        if a.index >= 0 and a.confirmed:
+            mask = candidates.mask(a.index)
+            self._seen = float(time)
+        else:
+            mask = np.zeros(scan.shape, dtype=bool)
+        return Detection(mask, candidates, a, centre, s)

@@ -10,7 +10,7 @@ its own origin (the sensor position at the moment it was cast).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -108,6 +108,25 @@ class RangeScan:
     def __getstate__(self) -> dict[str, object]:
         # A copy or an unpickled scan owns new (writeable) arrays: it is checked again.
         return {**self.__dict__, "validated": False}
+
+    def relabelled(self, target_mask: NDArray[np.bool_]) -> RangeScan:
+        """This sweep with the target's rays as a detector labelled them, ``target_mask``
+        (h, w) bool, and without the geom labels (``geom_ids`` all -1: they are ground truth,
+        which the scan handed to perception then no longer carries). A trusted scan stays
+        trusted (only its labels changed); ``ValueError`` for a mask of another shape or
+        dtype."""
+        mask = np.asarray(target_mask)
+        if mask.shape != self.ranges.shape or mask.dtype != np.bool_:
+            raise ValueError(
+                f"RangeScan.relabelled: target_mask must be a bool array of shape "
+                f"{self.ranges.shape}, got {mask.dtype} {mask.shape}"
+            )
+        target: NDArray[np.bool_] = mask.copy()
+        geom_ids: NDArray[np.int32] = np.full(self.shape, -1, dtype=np.int32)
+        if not self.validated:
+            return replace(self, target_mask=target, geom_ids=geom_ids)
+        values = {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+        return RangeScan.trusted(**{**values, "target_mask": target, "geom_ids": geom_ids})
 
     @property
     def shape(self) -> tuple[int, int]:

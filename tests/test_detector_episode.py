@@ -1,0 +1,155 @@
+"""The range-only detector wired into the episode (``[sensor] detector = "cluster"``): the
+stage that gates and confirms its candidates, the relabelled scan perception is handed, the
+detection metrics, and a short episode on a bundled world."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from aerial_vantage.config import load_world, parse_world, world_to_toml
+from aerial_vantage.experiment.episode import EpisodeStepper
+from aerial_vantage.experiment.metrics import StepRecord, detection_metrics, episode_metrics
+from aerial_vantage.perception import TrackerState
+from aerial_vantage.perception.detector import ClusterDetector, TrackConfirmation
+from aerial_vantage.perception.pipeline import Perception
+
+FAR_WALL = ((20.0, -15.0, 0.0), (21.0, 15.0, 15.0))
+DECOY = ((9.5, -6.5, 4.5), (10.5, -5.5, 5.5))
+"""A target-sized box in the air: the detector's candidate as much as the target is."""
+
+
+def _state(t: float = 0.0) -> TrackerState:
+    return TrackerState(np.array([0.0, 0.0, 5.0]), np.zeros(3), 0.0, t)
+
+
+def test_the_track_is_confirmed_after_n_scans_and_only_then_handed_out(raycast):
+    scan = raycast((0.0, 0.0, 5.0), [FAR_WALL], target=((10.0, 3.0, 5.0), 0.5))
+    det = ClusterDetector((10.0, 3.0, 5.0), 3.0, confirmation=TrackConfirmation(confirm_scans=3))
+    masks = [det(scan, None, 0.1 * k).mask for k in range(4)]
+    assert [m.any() for m in masks] == [False, False, True, True]
+    np.testing.assert_array_equal(masks[2], scan.target_mask)
+
+
+def test_the_gate_follows_the_estimate_and_grows_with_the_time_since_the_detection(raycast):
+    scan = raycast((0.0, 0.0, 5.0), [FAR_WALL], target=((10.0, 3.0, 5.0), 0.5))
+    det = ClusterDetector((10.0, 3.0, 5.0), 2.0, confirmation=TrackConfirmation(confirm_scans=1))
+    perception = Perception()
+    found = det(scan, None, 1.0)
+    assert found.mask.any() and found.spread == pytest.approx(0.5)  # the cue, at dt = 0
+    estimate = perception(scan.relabelled(found.mask), _state(1.0)).target
+    centre, spread = det.predict(estimate, 1.5)
+    np.testing.assert_array_equal(centre, estimate.position)
+    assert spread == pytest.approx(0.5 + 2.0 * 0.5)
+
+
+def test_perception_takes_the_detectors_labels_not_the_oracles(raycast):
+    """Cued on the decoy, the detector labels the decoy; the oracle labels the target. The
+    scan handed to perception carries the detector's mask and no geom labels, and the
+    estimate lands on the decoy: perception read the detector's labels."""
+    scan = raycast((0.0, 0.0, 5.0), [FAR_WALL, DECOY], target=((10.0, 3.0, 5.0), 0.5))
+    det = ClusterDetector((10.0, -6.0, 5.0), 1.0, confirmation=TrackConfirmation(confirm_scans=1))
+    found = det(scan, None, 0.0)
+    seen = scan.relabelled(found.mask)
+    assert found.mask.any() and not (found.mask & scan.target_mask).any()
+    np.testing.assert_array_equal(seen.target_mask, found.mask)
+    assert (seen.geom_ids == -1).all() and seen.validated == scan.validated
+    estimate = Perception()(seen, _state()).target
+    assert np.linalg.norm(estimate.position - [10.0, -6.0, 5.0]) < 1.0
+    # Its rays are transparent to the discontinuity search in the oracle's place.
+    oracle_est = Perception()(scan, _state()).target
+    assert np.linalg.norm(oracle_est.position - [10.0, 3.0, 5.0]) < 1.0
+
+
+def test_relabelled_refuses_a_mask_of_another_shape(raycast):
+    scan = raycast((0.0, 0.0, 5.0), [FAR_WALL])
+    with pytest.raises(ValueError, match="target_mask"):
+        scan.relabelled(np.zeros((3, 3), dtype=bool))
+    with pytest.raises(ValueError, match="target_mask"):
+        scan.relabelled(np.zeros(scan.shape, dtype=np.int32))
+
+
+def _record(k: int, seen: bool, detected: bool, right: bool, tracked: bool) -> StepRecord:
+    z = (0.0, 0.0, 0.0)
+    return StepRecord(
+        k, 0.1 * k, z, z, z, z, z, True, detected, tracked, False, True, math.nan, False, "",
+        math.nan, math.nan, 0, 0.0, 0.0, 0.0, oracle_detected=seen, detection_on_target=right,
+    )  # fmt: skip
+
+
+def test_detection_metrics_count_recall_precision_false_tracks_and_time_on_a_wrong_object():
+    # (oracle sees it, detected, detection on the target, estimate tracked)
+    steps = [
+        (True, False, False, False),  # a miss
+        (True, True, True, True),
+        (True, True, False, True),  # a false track ...
+        (False, False, False, True),  # ... held while the target is hidden
+        (True, True, True, True),
+        (False, False, False, False),
+    ]
+    records = [_record(k, *s) for k, s in enumerate(steps)]
+    m = detection_metrics(records, 0.1)
+    assert m["detection_recall"] == pytest.approx(2 / 4)
+    assert m["detection_precision"] == pytest.approx(2 / 3)
+    assert m["false_track_steps"] == 1
+    assert m["wrong_object_s"] == pytest.approx(0.2)
+    assert {k: m[k] for k in m} == {k: episode_metrics(records, dt=0.1)[k] for k in m}
+    empty = detection_metrics([], 0.1)
+    assert math.isnan(empty["detection_recall"]) and math.isnan(empty["detection_precision"])
+
+
+def _world(detector: str):
+    w = load_world("two_buildings")
+    return dataclasses.replace(w, sensor=dataclasses.replace(w.sensor, detector=detector))
+
+
+def test_a_cluster_episode_finds_the_target_from_the_ranges_alone():
+    """40 steps on a bundled world: perception is handed, every step, the detector's mask
+    and no geom labels; the target is found in nearly every step the oracle sees it, and
+    never anything else."""
+    stepper = EpisodeStepper(_world("cluster"), "servo", steps=40, seed=0)
+    assert stepper.detector is not None
+    inner, masks = stepper.detector, []
+
+    def spy(scan, estimate, time):
+        found = inner(scan, estimate, time)
+        masks.append(found.mask)
+        return found
+
+    stepper.detector = spy  # type: ignore[assignment]
+    differs = 0
+    while not stepper.done:
+        scene = stepper.perceive()
+        seen = stepper.perceived_scan
+        assert seen is not None and seen is not stepper.scan
+        np.testing.assert_array_equal(seen.target_mask, masks[-1])
+        assert (seen.geom_ids == -1).all()
+        differs += not np.array_equal(seen.target_mask, stepper.scan.target_mask)
+        stepper.advance(*stepper.plan(scene))
+    m = stepper.result().metrics
+    assert len(masks) == 40 and differs >= 2  # at least the scans before the confirmation
+    assert m["detection_recall"] >= 0.9
+    assert m["detection_precision"] == 1.0
+    assert m["false_track_steps"] == 0 and m["wrong_object_s"] == 0.0
+
+
+def test_the_oracle_is_the_default_and_scores_perfectly():
+    stepper = EpisodeStepper("two_buildings", "servo", steps=10, seed=0)
+    assert stepper.detector is None and stepper.world.sensor.detector == "oracle"
+    while not stepper.done:
+        scene = stepper.perceive()
+        assert stepper.perceived_scan is stepper.scan
+        stepper.advance(*stepper.plan(scene))
+    m = stepper.result().metrics
+    assert (m["detection_recall"], m["detection_precision"], m["false_track_steps"]) == (1, 1, 0)
+
+
+def test_the_detector_key_round_trips_through_the_world_file():
+    w = _world("cluster")
+    text = world_to_toml(w)
+    assert 'detector = "cluster"' in text
+    assert parse_world(__import__("tomllib").loads(text), w.source).sensor.detector == "cluster"
+    assert "detector" not in world_to_toml(_world("oracle"))
