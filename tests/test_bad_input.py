@@ -245,6 +245,16 @@ SUITE_CASES: list[BadFile] = [
         f"{_CITY}\nsensor = {{ noise_sigma = [0.1, 0.0] }}",
         "family[0].sensor.noise_sigma",
     ),
+    suite(
+        "suite-detector-unknown",
+        f'{_CITY}\nsensor = {{ detector = "yolo" }}',
+        "family[0].sensor.detector",
+    ),
+    suite(
+        "suite-detector-range",
+        f"{_CITY}\nsensor = {{ detector = [0, 1] }}",
+        "family[0].sensor.detector",
+    ),
     suite("suite-mobility", f'{_CITY}\nplanar = {{ mobility = "legs" }}', "planar.mobility"),
     suite("suite-slack-not-planar", f"{_CITY}\nexposure_slack = 1.5", "exposure_slack"),
     suite("suite-unknown-world", 'worlds = ["no_such_world"]', "no_such_world"),

@@ -15,6 +15,7 @@ import pytest
 
 from aerial_vantage.experiment.suite_stats import (
     POOLED,
+    csv_text,
     format_table,
     markdown,
     mean_ci,
@@ -160,6 +161,24 @@ def test_loss_reasons_reacquisition_collisions_and_near_misses():
     assert (g.reacquire_median_s, g.recovered_losses, g.unrecovered_losses) == (2.0, 3, 1)
     assert (g.collisions, g.collision_episodes, g.near_misses) == (2, 1, 4)
     assert (g.exposed_steps_mean, g.min_separation, g.step_ms_median) == (15.0, 1.5, 3.0)
+
+
+def test_detection_metrics_are_averaged_over_the_episodes_that_report_them():
+    nan = float("nan")
+    rows = [
+        row("f", "servo", 0, 80, detection_recall=0.9, detection_precision=1.0,
+            false_track_steps=0),
+        row("f", "servo", 1, 90, detection_recall=0.7, detection_precision=nan,
+            false_track_steps=3),
+        row("f", "servo", 2, 70),  # an old row: no detection metrics
+    ]  # fmt: skip
+    s = summarise_suite(rows, {})
+    g = s.get("f", "servo")
+    assert g.detection_recall_mean == pytest.approx(0.8)
+    assert (g.detection_precision_mean, g.false_track_steps) == (1.0, 3)
+    assert "0.800 / 1.000" in markdown(s, rows, title="t")
+    assert "detection_recall_mean" in csv_text(s).splitlines()[0]
+    assert math.isnan(summarise_suite([rows[2]], {}).get("f", "servo").detection_recall_mean)
 
 
 def test_missing_optional_metrics_and_a_family_without_reference(tmp_path: Path, no_warnings):

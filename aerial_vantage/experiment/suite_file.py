@@ -16,7 +16,7 @@ randomness. Keys::
     target  = { motion = "route" | "random" | "evasive" | "waypoints", corner_clearance, legs,
                 speed_ratio, altitude }
     tracker = { max_speed, start_distance }
-    sensor  = { <any [sensor] field of a world file> }
+    sensor  = { <any [sensor] field of a world file>, e.g. detector = "cluster" }
     planar  = { altitude, mobility = "point" | "diffdrive" }
 
 A value written ``[lo, hi]`` is drawn uniformly per episode (an integer key draws an integer
@@ -43,6 +43,7 @@ import numpy as np
 
 from aerial_vantage import bounds
 from aerial_vantage.config import (
+    DETECTORS,
     LaserConfig,
     PlanarConfig,
     WorldConfig,
@@ -340,7 +341,9 @@ def _parse_family(raw: Any, source: str, i: int, top: SuiteConfig, steps: int, e
     )
     sensor: dict[str, Any] = {}
     for key, value in st.data.items():
-        if isinstance(value, bool):
+        if key == "detector":
+            sensor[key] = st.string(key, choices=DETECTORS)
+        elif isinstance(value, bool):
             sensor[key] = value
         else:
             sensor[key] = _range(st, key, None, what="a number")
@@ -489,8 +492,11 @@ def _draw_int(rng: np.random.Generator, r: tuple[int, int]) -> int:
 def _sensor(base: LaserConfig, rng: np.random.Generator, draws: dict[str, Any]) -> LaserConfig:
     values: dict[str, Any] = {}
     for key, r in draws.items():
-        value = r if isinstance(r, bool) else _draw(rng, r)
-        values[key] = round(value, 4) if key in ("noise_sigma", "dropout") else value
+        if isinstance(r, bool | str):
+            values[key] = r
+        else:
+            value = _draw(rng, r)
+            values[key] = round(value, 4) if key in ("noise_sigma", "dropout") else value
     return dataclasses.replace(base, **values)
 
 

@@ -105,6 +105,12 @@ class FamilyTrackerStats:
     """Smallest tracker-target separation over the episodes (m)."""
     step_ms_median: float
     """Median of the episodes' median control-step time (ms)."""
+    detection_recall_mean: float = math.nan
+    detection_precision_mean: float = math.nan
+    """Mean over the episodes that report them (``[sensor] detector``; 1.0 with the oracle);
+    NaN when none does."""
+    false_track_steps: int | None = None
+    """Steps whose detection lay on something else, summed; None when not reported."""
 
 
 @dataclass(frozen=True)
@@ -172,6 +178,10 @@ def wilcoxon_p(diffs: Sequence[float]) -> float:
 
 def _values(rows: Sequence[dict[str, Any]], key: str) -> list[float]:
     return [float(r[key]) for r in rows if r.get(key) is not None]
+
+
+def _finite(rows: Sequence[dict[str, Any]], key: str) -> list[float]:
+    return [v for v in _values(rows, key) if math.isfinite(v)]
 
 
 def _total(rows: Sequence[dict[str, Any]], key: str) -> int | None:
@@ -242,6 +252,9 @@ def _group(
         exposed_steps_mean=_agg(np.mean, _values(ok, "exposed_steps")),
         min_separation=_agg(np.min, _values(ok, "min_separation")),
         step_ms_median=_agg(np.median, _values(ok, "step_ms_median")),
+        detection_recall_mean=_agg(np.mean, _finite(ok, "detection_recall")),
+        detection_precision_mean=_agg(np.mean, _finite(ok, "detection_precision")),
+        false_track_steps=_total(ok, "false_track_steps"),
     )
 
 
@@ -367,7 +380,8 @@ def format_table(summary: SuiteSummary) -> str:
 MD_HEADERS = (
     "tracker", "n ok (failed)", "visible % [CI]", "Δ vs ref pp [CI]", "W/T/L", "p",
     "lost: blocked / range / FoV %", "reacquire s (median)", "unrecovered",
-    "collisions (episodes)", "near misses", "exposed steps", "step ms",
+    "collisions (episodes)", "near misses", "exposed steps", "detection recall / precision",
+    "step ms",
 )  # fmt: skip
 
 
@@ -384,6 +398,9 @@ def _md_cells(g: FamilyTrackerStats) -> list[str]:
         f"{g.collisions} ({g.collision_episodes})",
         _num(g.near_misses, "{:d}"),
         _num(g.exposed_steps_mean),
+        " / ".join(_num(x, "{:.3f}") for x in (g.detection_recall_mean, g.detection_precision_mean))
+        if math.isfinite(g.detection_recall_mean)
+        else "-",
         _num(g.step_ms_median, "{:.2f}"),
     ]
 
@@ -443,6 +460,7 @@ CSV_COLUMNS = (
     "reacquire_median_s", "recovered_losses", "unrecovered_losses",
     "collisions", "collision_episodes", "near_misses",
     "exposed_steps_mean", "min_separation", "step_ms_median",
+    "detection_recall_mean", "detection_precision_mean", "false_track_steps",
 )  # fmt: skip
 """Columns of ``summary.csv``: one row per family x tracker, pooled rows last."""
 
