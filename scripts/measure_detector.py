@@ -13,11 +13,20 @@ detector). Per world:
 - detector and perception ms per scan (medians, measured alternately on the same scans).
 
     python scripts/measure_detector.py urban_blocks crowd [--steps 150] [--every 3]
+
+With ``--episodes TRACKER ...`` the detector is measured wired instead: each world and
+tracker flies one episode with ``[sensor] detector = "oracle"`` and one with ``"cluster"``
+(the same seed), and a Markdown table gives the visible % of both, their difference (pp), the
+cluster episode's detection metrics (recall, precision, false-track steps, time on a wrong
+object) and the median perception time per step of both (the detector is part of it):
+
+    python scripts/measure_detector.py urban_blocks crowd --episodes servo vantage --steps 200
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -94,12 +103,58 @@ def measure(world: str, steps: int, every: int, seed: int = 0) -> dict[str, floa
     }
 
 
+def compare(world: str, tracker: str, steps: int, seed: int = 0) -> dict[str, float]:
+    """One episode of ``tracker`` on ``world`` with each detector: the numbers of the
+    ``--episodes`` table."""
+    base = load_world(world)
+    out: dict[str, float] = {}
+    for detector in ("oracle", "cluster"):
+        w = dataclasses.replace(base, sensor=dataclasses.replace(base.sensor, detector=detector))
+        result = run_episode(w, tracker, steps=steps, seed=seed)
+        out[f"visible_{detector}"] = 100.0 * result.metrics["visible_fraction"]
+        out[f"perceive_ms_{detector}"] = float(np.median(result.array("perceive_ms")))
+        if detector == "cluster":
+            for key in ("detection_recall", "detection_precision", "false_track_steps"):
+                out[key] = float(result.metrics[key])
+            out["wrong_object_s"] = float(result.metrics["wrong_object_s"])
+    return out
+
+
+def print_comparison(worlds: list[str], trackers: list[str], steps: int) -> None:
+    """The ``--episodes`` table, one row per world and tracker as it is flown."""
+    print(
+        "| world | tracker | visible % oracle | visible % cluster | diff (pp) | recall "
+        "| precision | false-track steps | wrong object (s) | perceive ms oracle / cluster |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for world in worlds:
+        for tracker in trackers:
+            m = compare(world, tracker, steps)
+            print(
+                f"| {world} | {tracker} | {m['visible_oracle']:.1f} | {m['visible_cluster']:.1f} "
+                f"| {m['visible_cluster'] - m['visible_oracle']:+.1f} "
+                f"| {m['detection_recall']:.3f} | {m['detection_precision']:.3f} "
+                f"| {m['false_track_steps']:.0f} | {m['wrong_object_s']:.1f} "
+                f"| {m['perceive_ms_oracle']:.1f} / {m['perceive_ms_cluster']:.1f} |",
+                flush=True,
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("worlds", nargs="+", help="bundled world names or .toml paths")
     parser.add_argument("--steps", type=int, default=150, help="control steps per episode")
     parser.add_argument("--every", type=int, default=3, help="keep every n-th scan")
+    parser.add_argument(
+        "--episodes",
+        nargs="+",
+        metavar="TRACKER",
+        help="fly these trackers with each detector and print the comparison table",
+    )
     args = parser.parse_args()
+    if args.episodes:
+        print_comparison(args.worlds, args.episodes, args.steps)
+        return
     for world in args.worlds:
         m = measure(world, args.steps, args.every)
         print(

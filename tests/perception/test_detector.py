@@ -173,3 +173,19 @@ def test_measurement_script_scores_real_scans():
     assert line.startswith("two_buildings: 4 scans (4 with the target in view)")
     recall = float(line.split("recall ")[1].split(",")[0])
     assert recall == 1.0  # the target hovers in the open, in front of the building
+
+
+def test_measurement_script_compares_the_detectors_in_episodes():
+    root = Path(__file__).parent.parent.parent
+    proc = subprocess.run(
+        [sys.executable, str(root / "scripts" / "measure_detector.py"), "two_buildings"]
+        + ["--episodes", "servo", "--steps", "12"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    header, rule, line = proc.stdout.strip().splitlines()
+    assert header.startswith("| world | tracker | visible % oracle") and rule.startswith("|---")
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[:2] == ["two_buildings", "servo"] and float(cells[5]) > 0.5
