@@ -39,11 +39,34 @@ def test_the_gate_follows_the_estimate_and_grows_with_the_time_since_the_detecti
     det = ClusterDetector((10.0, 3.0, 5.0), 2.0, confirmation=TrackConfirmation(confirm_scans=1))
     perception = Perception()
     found = det(scan, None, 1.0)
-    assert found.mask.any() and found.spread == pytest.approx(0.5)  # the cue, at dt = 0
+    assert found.mask.any() and found.spread == pytest.approx(0.3)  # the cue, at dt = 0
     estimate = perception(scan.relabelled(found.mask), _state(1.0)).target
     centre, spread = det.predict(estimate, 1.5)
-    np.testing.assert_array_equal(centre, estimate.position)
-    assert spread == pytest.approx(0.5 + 2.0 * 0.5)
+    np.testing.assert_array_equal(centre, estimate.position)  # no velocity yet
+    assert spread == pytest.approx(0.3 + 2.0 * 0.5)
+    moving = dataclasses.replace(estimate, velocity=np.array([4.0, 0.0, 0.0]), velocity_sigma=1.0)
+    centre, _ = det.predict(moving, 1.5)  # on by the velocity, clipped to V = 2 m/s
+    np.testing.assert_allclose(centre, estimate.position + [1.0, 0.0, 0.0])
+
+
+def test_an_object_seen_beside_the_target_is_not_taken_for_it_when_the_target_hides(raycast):
+    """The decoy, 3 m from the target, was another candidate when the target was taken; when
+    the target is gone the grown gate holds the decoy, but the decoy explains it better than
+    the prediction: no detection. The target, back, is taken again."""
+    beside = ((9.5, 5.5, 4.5), (10.5, 6.5, 5.5))
+    both = raycast((0.0, 0.0, 5.0), [FAR_WALL, beside], target=((10.0, 3.0, 5.0), 0.5))
+    decoy_only = raycast((0.0, 0.0, 5.0), [FAR_WALL, beside])
+    det = ClusterDetector((10.0, 3.0, 5.0), 3.0, confirmation=TrackConfirmation(confirm_scans=1))
+    perception = Perception()
+    first = det(both, None, 0.0)
+    assert len(first.candidates) == 2 and np.array_equal(first.mask, both.target_mask)
+    estimate = perception(both.relabelled(first.mask), _state(0.0)).target
+    hidden = det(decoy_only, estimate, 0.5)
+    assert len(hidden.candidates) == 1 and hidden.association.d2[0] <= det.confirmation.gate
+    assert hidden.association.index == -1 and not hidden.mask.any()
+    estimate = perception(decoy_only.relabelled(hidden.mask), _state(0.5)).target
+    back = det(both, estimate, 1.0)
+    np.testing.assert_array_equal(back.mask, both.target_mask)
 
 
 def test_perception_takes_the_detectors_labels_not_the_oracles(raycast):

@@ -32,7 +32,13 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    the cue (the target's designated start). The rays of the associated candidate are the
    target's -- for perception's target estimate and for the rays its discontinuity search
    treats as transparent -- once the track is confirmed; the other candidates stay
-   obstacles.
+   obstacles. The centre moves on by the estimate's velocity (clipped to V) when it has
+   one. A candidate that the previous scan's other candidates explain better than the
+   prediction does (nearer, in the same metric, to one of them than to the gate's centre)
+   is that other object moving on, not the target, and is not eligible: a passer-by that
+   hides the target is not taken for it when the gate grows. The other candidates are
+   those of the last scan in which one was taken (only then are they known not to be it),
+   but for those within half the largest target extent of it (its fragments).
 
 The episode stepper (:class:`~aerial_vantage.experiment.episode.EpisodeStepper`) runs the
 stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands perception
@@ -355,14 +361,19 @@ class TrackConfirmation:
         predicted: NDArray[np.float64],
         covariance: NDArray[np.float64],
         measurement_sigma: float = 0.3,
+        eligible: NDArray[np.bool_] | None = None,
     ) -> Association:
         """Gate ``detections`` against ``predicted`` (3,) (m) with the prediction's
         ``covariance`` (3, 3) (m^2) plus a centroid noise of ``measurement_sigma`` (m) per
-        axis, take the nearest consistent candidate and update the confirmation."""
+        axis, take the nearest consistent candidate (of the ``eligible`` ones (k,) bool, if
+        given) and update the confirmation."""
         s = np.asarray(covariance, dtype=np.float64) + measurement_sigma**2 * np.eye(3)
         v = detections.centroid - np.asarray(predicted, dtype=np.float64)
         d2 = np.einsum("ki,ki->k", v, np.linalg.solve(s, v.T).T) if len(detections) else np.zeros(0)
-        inside = np.flatnonzero(d2 <= self.gate)
+        ok = d2 <= self.gate
+        if eligible is not None:
+            ok &= np.asarray(eligible, dtype=bool)
+        inside = np.flatnonzero(ok)
         index = int(inside[np.argmin(d2[inside])]) if inside.size else -1
         if index >= 0:
             self.hits, self.misses = self.hits + 1, 0
@@ -417,7 +428,7 @@ class ClusterDetector:
         speed_bound: float,
         config: DetectorConfig | None = None,
         confirmation: TrackConfirmation | None = None,
-        spread: float = 0.5,
+        spread: float = 0.3,
     ) -> None:
         c = np.asarray(cue, dtype=np.float64)
         if c.shape != (3,) or not np.isfinite(c).all():
@@ -434,6 +445,8 @@ class ClusterDetector:
         self.confirmation.reset()
         self._start: float | None = None  # time of the first scan (the cue's)
         self._seen: float | None = None  # time of the last detection handed out
+        self._others = np.zeros((0, 3))  # the candidates beside the last one taken (m)
+        self._last: float | None = None  # the time of their scan
 
     def predict(
         self, estimate: TargetEstimate | None, time: float
@@ -443,11 +456,15 @@ class ClusterDetector:
         if self._start is None:
             self._start = float(time)
         known = estimate is not None and bool(np.isfinite(estimate.position).all())
-        if known and estimate is not None and self._seen is not None:
-            centre, since = np.asarray(estimate.position, dtype=np.float64), self._seen
-        else:
-            centre, since = self.cue, self._start
-        return centre, self.spread + self.speed_bound * max(float(time) - since, 0.0)
+        if not (known and estimate is not None and self._seen is not None):
+            return self.cue, self.spread + self.speed_bound * max(float(time) - self._start, 0.0)
+        dt = max(float(time) - self._seen, 0.0)
+        centre = np.asarray(estimate.position, dtype=np.float64)
+        v = np.asarray(estimate.velocity, dtype=np.float64)
+        speed = float(np.linalg.norm(v))
+        if np.isfinite(estimate.velocity_sigma) and np.isfinite(speed) and speed > 0:
+            centre = centre + v * (min(1.0, self.speed_bound / speed) * dt)
+        return centre, self.spread + self.speed_bound * dt
 
     def __call__(self, scan: RangeScan, estimate: TargetEstimate | None, time: float) -> Detection:
         """Detect, gate and confirm on ``scan`` taken at ``time`` (s), with perception's
@@ -455,10 +472,32 @@ class ClusterDetector:
         read."""
         centre, s = self.predict(estimate, time)
         candidates = detect_clusters(scan, self.config)
-        a = self.confirmation.update(candidates, centre, s**2 * np.eye(3))
+        eligible = self._unexplained(candidates.centroid, centre, s, float(time))
+        a = self.confirmation.update(candidates, centre, s**2 * np.eye(3), eligible=eligible)
+        if a.index >= 0:  # the others are known not to be the target only beside it
+            c = candidates.centroid
+            apart = np.linalg.norm(c - c[a.index], axis=1) > 0.5 * self.config.max_extent
+            self._others = c[apart]
+            self._last = float(time)
         if a.index >= 0 and a.confirmed:
             mask = candidates.mask(a.index)
             self._seen = float(time)
         else:
             mask = np.zeros(scan.shape, dtype=bool)
         return Detection(mask, candidates, a, centre, s)
+
+    def _unexplained(
+        self, centroid: NDArray[np.float64], centre: NDArray[np.float64], s: float, time: float
+    ) -> NDArray[np.bool_]:
+        """(k,) bool: the candidates nearer the gate's ``centre`` (spread ``s``) than any of
+        the other candidates of the last scan with an association (each spread ``spread + V
+        dt``, dt since that scan) in Mahalanobis distance -- those not explained as another
+        object moving on."""
+        k = centroid.shape[0]
+        if not k or not self._others.shape[0] or self._last is None:
+            return np.ones(k, dtype=bool)
+        s_other = self.spread + self.speed_bound * max(time - self._last, 0.0)
+        to_target = np.sum((centroid - centre) ** 2, axis=1) / s**2
+        gap = centroid[:, None, :] - self._others[None, :, :]
+        to_other = np.min(np.sum(gap * gap, axis=2), axis=1) / s_other**2
+        return to_target <= to_other

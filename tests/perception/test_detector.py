@@ -153,6 +153,15 @@ def test_nearest_consistent_candidate_is_taken_and_the_track_confirmed_after_n_s
     assert tc.update(both, predicted, cov).confirmed
 
 
+def test_only_eligible_candidates_are_taken():
+    tc = TrackConfirmation(confirm_scans=1)
+    both = _detections([10.4, 0.2, 5.0], [11.0, 0.0, 5.0])
+    a = tc.update(both, np.array([10.0, 0.0, 5.0]), np.eye(3), eligible=np.array([False, True]))
+    assert a.index == 1 and a.d2[0] < a.d2[1]
+    a = tc.update(both, np.array([10.0, 0.0, 5.0]), np.eye(3), eligible=np.zeros(2, bool))
+    assert a.index == -1
+
+
 def test_no_candidates_is_a_miss():
     tc = TrackConfirmation()
     a = tc.update(_detections(), np.zeros(3), np.eye(3))
