@@ -14,7 +14,8 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    whose boxes come within ``merge_gap`` are one object's fragments (the rotor and the
    fuselage, with background seen between them) and are merged.
 2. **Candidates.** A component is kept when it is target-sized (``min_rays`` returns, its
-   bounding box diagonal within ``[min_extent, max_extent]``), clear of the ground (its lowest
+   bounding box diagonal within ``[min_extent, max_extent]``, its height at most
+   ``max_height``), clear of the ground (its lowest
    point above ``ground_z + ground_clearance``) and in front of what surrounds it: of the
    neighbour pairs across its border, at most ``max_occluded_border`` may have the outside ray
    nearer (a sliver of background seen past an edge lies behind its border; a helicopter in
@@ -74,6 +75,10 @@ class DetectorConfig:
     max_extent: float = 3.0
     """Largest bounding-box diagonal of a candidate (m): the helicopter is 1.9 m long with a
     1.5 m rotor."""
+    max_height: float = 1.0
+    """Largest vertical side of a candidate's bounding box (m): the helicopter stands 0.62 m
+    from skids to rotor, and its 1.5 m rotor tilted by 15 deg adds 0.4 m; a person, a
+    lamp post or a box of a crowd stands taller."""
     ground_z: float = 0.0
     """Height of the ground (m, world frame)."""
     ground_clearance: float = 0.3
@@ -89,6 +94,7 @@ class DetectorConfig:
             "link_rel",
             "min_extent",
             "max_extent",
+            "max_height",
             "ground_clearance",
             "merge_gap",
         )
@@ -261,6 +267,7 @@ def detect_clusters(scan: RangeScan, config: DetectorConfig | None = None) -> De
     np.add.at(g_sum, group, total[small])
     g_diag = np.linalg.norm(g_hi - g_lo, axis=1)
     keep = (g_count >= cfg.min_rays) & (g_diag >= cfg.min_extent) & (g_diag <= cfg.max_extent)
+    keep &= g_hi[:, 2] - g_lo[:, 2] <= cfg.max_height
     keep &= g_lo[:, 2] > cfg.ground_z + cfg.ground_clearance
     of_label = np.full(n + 1, -1, dtype=np.int64)  # the group of each component, or -1
     of_label[small_labels[small]] = group

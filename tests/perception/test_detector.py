@@ -70,6 +70,14 @@ def test_a_box_on_the_ground_is_left_out_and_the_same_box_in_the_air_kept(raycas
     assert len(d) == 1 and d.centroid[0, 0] == pytest.approx(10.0)
 
 
+def test_a_box_standing_taller_than_the_target_is_left_out(raycast):
+    tall = ((10.0, -0.4, 4.0), (10.8, 0.4, 6.0))  # 2 m tall, its diagonal target-sized
+    scan = raycast((0.0, 0.0, 5.0), [FAR_WALL, tall], target=((10.0, 4.0, 5.0), 0.5))
+    d = detect_clusters(scan)
+    assert len(d) == 1 and np.array_equal(d.mask(0), scan.target_mask)
+    assert len(detect_clusters(scan, DetectorConfig(max_height=2.5))) == 2
+
+
 def _window_scene():
     """A near wall at x = 8 with a 1 m square window; the far wall seen through it."""
     near = [
@@ -86,8 +94,9 @@ def test_background_seen_through_a_gap_lies_behind_its_border_and_is_left_out(ra
         (0.0, 0.0, 5.0), _window_scene(), azimuth_resolution_deg=0.5, elevation_resolution_deg=0.5
     )
     assert len(detect_clusters(scan)) == 0
-    # The border test is what leaves it out: without it, the patch is target-sized.
-    loose = detect_clusters(scan, DetectorConfig(max_occluded_border=1.0))
+    # The border test is what leaves it out: without it (and the height bound: the patch,
+    # 12 m behind the window, is 2.5 m tall), the patch is target-sized.
+    loose = detect_clusters(scan, DetectorConfig(max_occluded_border=1.0, max_height=3.0))
     assert len(loose) == 1 and loose.centroid[0, 0] == pytest.approx(20.0)
 
 
