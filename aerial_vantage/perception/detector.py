@@ -10,7 +10,10 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    differ by at most ``d_link = link_abs + link_rel * max(r, r')`` -- the step between
    returns of one surface grows with range and obliquity, the step from an object to what
    lies behind it does not. The components (``scipy.ndimage.label``) are the objects in
-   view; a building and the ground it stands on form one large component. Small components
+   view; a building and the ground it stands on form one large component. The rays of the
+   components too large for a target are labelled again at the finer ``fine_link_rel``: a
+   target hovering just in front of a wall or a roof, linked to it by its rim rays, then
+   stands apart (the surface falls into patches that the tests below leave out). Small components
    whose boxes come within ``merge_gap`` are one object's fragments (the rotor and the
    fuselage, with background seen between them) and are merged.
 2. **Candidates.** A component is kept when it is target-sized (``min_rays`` returns, its
@@ -48,6 +51,7 @@ stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands percepti
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,6 +79,11 @@ class DetectorConfig:
     max_extent: float = 3.0
     """Largest bounding-box diagonal of a candidate (m): the helicopter is 1.9 m long with a
     1.5 m rotor."""
+    fine_link_rel: float = 0.02
+    """link_rel of a second pass over the rays of the components too large for a target
+    (per m of range): a target within d_link of a wall or roof behind it joins that
+    surface's component, and separates from it at this finer link (``link_rel`` or more: no
+    second pass)."""
     max_height: float = 1.0
     """Largest vertical side of a candidate's bounding box (m): the helicopter stands 0.62 m
     from skids to rotor, and its 1.5 m rotor tilted by 15 deg adds 0.4 m; a person, a
@@ -92,6 +101,7 @@ class DetectorConfig:
         names = (
             "link_abs",
             "link_rel",
+            "fine_link_rel",
             "min_extent",
             "max_extent",
             "max_height",
@@ -232,13 +242,17 @@ def detect_clusters(scan: RangeScan, config: DetectorConfig | None = None) -> De
     """
     cfg = config or DetectorConfig()
     labels, n = connected_returns(scan, cfg)
-    flat = labels.ravel()
     r = np.asarray(scan.ranges, dtype=np.float64).ravel()
+    few = _few_rays(scan, labels, n, r, cfg)
+    if cfg.fine_link_rel < cfg.link_rel:
+        # The rays of the large components, segmented again at the finer link: a target
+        # within d_link of a surface behind it separates from that surface.
+        fine, m = connected_returns(scan, dataclasses.replace(cfg, link_rel=cfg.fine_link_rel))
+        labels = np.where(few[labels] | (fine == 0), labels, fine + n).astype(np.int32)
+        n += m
+        few = _few_rays(scan, labels, n, r, cfg)
+    flat = labels.ravel()
     count = np.bincount(flat, minlength=n + 1)
-    r_min = np.full(n + 1, np.inf)
-    np.minimum.at(r_min, flat, np.where(flat > 0, r, np.inf))
-    few = (count >= 1) & (count <= _max_rays(scan, cfg.max_extent, r_min))
-    few[0] = False
     small_labels = np.flatnonzero(few)
     rays = np.flatnonzero(few[flat])
     ray_label = flat[rays]
@@ -283,6 +297,20 @@ def detect_clusters(scan: RangeScan, config: DetectorConfig | None = None) -> De
         labels=cand[labels].astype(np.int32),
         n_components=n,
     )
+
+
+def _few_rays(
+    scan: RangeScan, labels: NDArray[np.int32], n: int, r: NDArray[np.float64], cfg: DetectorConfig
+) -> NDArray[np.bool_]:
+    """(n + 1,) bool: the components with no more rays than a target-sized object at their
+    nearest range can return (:func:`_max_rays`); label 0 (no return) never."""
+    flat = labels.ravel()
+    count = np.bincount(flat, minlength=n + 1)
+    r_min = np.full(n + 1, np.inf)
+    np.minimum.at(r_min, flat, np.where(flat > 0, r, np.inf))
+    few = (count >= 1) & (count <= _max_rays(scan, cfg.max_extent, r_min))
+    few[0] = False
+    return few
 
 
 def _points_of(scan: RangeScan, rays: NDArray[np.int64]) -> NDArray[np.float64]:

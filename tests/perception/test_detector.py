@@ -70,6 +70,16 @@ def test_a_box_on_the_ground_is_left_out_and_the_same_box_in_the_air_kept(raycas
     assert len(d) == 1 and d.centroid[0, 0] == pytest.approx(10.0)
 
 
+def test_a_target_just_in_front_of_a_wall_separates_at_the_finer_link(raycast):
+    """0.2 m in front of a wall, the target's rim rays link with the wall at link_rel; the
+    second pass over the wall's component, at fine_link_rel, separates them."""
+    wall = ((10.7, -15.0, 0.0), (11.7, 15.0, 15.0))
+    scan = raycast((0.0, 0.0, 5.0), [wall], target=((10.0, 3.0, 5.0), 0.5))
+    assert len(detect_clusters(scan, DetectorConfig(fine_link_rel=0.06))) == 0  # one pass
+    d = detect_clusters(scan)
+    assert len(d) == 1 and np.array_equal(d.mask(0), scan.target_mask)
+
+
 def test_a_box_standing_taller_than_the_target_is_left_out(raycast):
     tall = ((10.0, -0.4, 4.0), (10.8, 0.4, 6.0))  # 2 m tall, its diagonal target-sized
     scan = raycast((0.0, 0.0, 5.0), [FAR_WALL, tall], target=((10.0, 4.0, 5.0), 0.5))
