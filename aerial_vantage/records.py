@@ -32,7 +32,8 @@ class StepRecord:
     visible: bool
     """Ground truth: target in line of sight, range and FoV at the start of the step."""
     detected: bool
-    """The laser hit the target in this step's scan."""
+    """Perception found the target in this step's scan (the detector's labels: the geom
+    labels with the oracle, see ``[sensor] detector``)."""
     tracked: bool
     """The tracker's estimate still holds the target (detected or within the hold)."""
     collision: bool
@@ -67,6 +68,12 @@ class StepRecord:
     loss_reason: str = ""
     """Ground truth: ``""`` when ``visible``, else why not: ``"range"``, ``"fov"`` (field of
     view or elevation band) or ``"blocked"`` (line of sight), the first that fails."""
+    oracle_detected: bool = False
+    """Ground truth: the scan's geom labels put a return on the target (what the oracle
+    detector finds)."""
+    detection_on_target: bool = False
+    """Ground truth: ``detected``, and half of the detection's returns or more hit the
+    target's geoms (False when nothing was detected)."""
 
     @property
     def step_ms(self) -> float:

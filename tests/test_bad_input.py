@@ -140,6 +140,8 @@ WORLD_CASES = [
     world("elevation-order", table("sensor", "elevation_min_deg = 40"), "elevation_min_deg"),
     world("sweep-int", table("sensor", "sweep = 1"), "sensor.sweep"),
     world("sensor-unknown", table("sensor", "resolution = 1"), "sensor.resolution"),
+    world("detector-unknown", table("sensor", 'detector = "yolo"'), "sensor.detector"),
+    world("detector-not-a-string", table("sensor", "detector = 1"), "sensor.detector"),
     # generated cities: refused before they are built
     world("blocks-2000", table("generator", "blocks = [2000, 2000]"), "generator.blocks"),
     world("blocks-zero", table("generator", "blocks = [0, 3]"), "generator.blocks"),
@@ -251,6 +253,16 @@ SUITE_CASES: list[BadFile] = [
         "suite-sensor-range-reversed",
         f"{_CITY}\nsensor = {{ noise_sigma = [0.1, 0.0] }}",
         "family[0].sensor.noise_sigma",
+    ),
+    suite(
+        "suite-detector-unknown",
+        f'{_CITY}\nsensor = {{ detector = "yolo" }}',
+        "family[0].sensor.detector",
+    ),
+    suite(
+        "suite-detector-range",
+        f"{_CITY}\nsensor = {{ detector = [0, 1] }}",
+        "family[0].sensor.detector",
     ),
     suite("suite-mobility", f'{_CITY}\nplanar = {{ mobility = "legs" }}', "planar.mobility"),
     suite("suite-slack-not-planar", f"{_CITY}\nexposure_slack = 1.5", "exposure_slack"),

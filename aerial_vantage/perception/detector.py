@@ -10,11 +10,15 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    differ by at most ``d_link = link_abs + link_rel * max(r, r')`` -- the step between
    returns of one surface grows with range and obliquity, the step from an object to what
    lies behind it does not. The components (``scipy.ndimage.label``) are the objects in
-   view; a building and the ground it stands on form one large component. Small components
+   view; a building and the ground it stands on form one large component. The rays of the
+   components too large for a target are labelled again at the finer ``fine_link_rel``: a
+   target hovering just in front of a wall or a roof, linked to it by its rim rays, then
+   stands apart (the surface falls into patches that the tests below leave out). Small components
    whose boxes come within ``merge_gap`` are one object's fragments (the rotor and the
    fuselage, with background seen between them) and are merged.
 2. **Candidates.** A component is kept when it is target-sized (``min_rays`` returns, its
-   bounding box diagonal within ``[min_extent, max_extent]``), clear of the ground (its lowest
+   bounding box diagonal within ``[min_extent, max_extent]``, its height at most
+   ``max_height``), clear of the ground (its lowest
    point above ``ground_z + ground_clearance``) and in front of what surrounds it: of the
    neighbour pairs across its border, at most ``max_occluded_border`` may have the outside ray
    nearer (a sliver of background seen past an edge lies behind its border; a helicopter in
@@ -25,11 +29,29 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    target's detection, and the track is confirmed after ``confirm_scans`` consecutive scans
    with one, dropped after ``drop_scans`` without.
 
-Not wired into :class:`~aerial_vantage.perception.pipeline.Perception` yet.
+4. **The stage** (:class:`ClusterDetector`): each scan, the gate is centred on perception's
+   previous target estimate (its position, the centroid of the last detection handed out)
+   with a spread ``s = spread + V * dt`` per axis, V the tracker's speed bound (which bounds
+   the target's, V' <= V) and dt the time since that detection; before any detection, on
+   the cue (the target's designated start). The rays of the associated candidate are the
+   target's -- for perception's target estimate and for the rays its discontinuity search
+   treats as transparent -- once the track is confirmed; the other candidates stay
+   obstacles. The centre moves on by the estimate's velocity (clipped to V) when it has
+   one. A candidate that the previous scan's other candidates explain better than the
+   prediction does (nearer, in the same metric, to one of them than to the gate's centre)
+   is that other object moving on, not the target, and is not eligible: a passer-by that
+   hides the target is not taken for it when the gate grows. The other candidates are
+   those of the last scan in which one was taken (only then are they known not to be it),
+   but for those within half the largest target extent of it (its fragments).
+
+The episode stepper (:class:`~aerial_vantage.experiment.episode.EpisodeStepper`) runs the
+stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands perception
+``scan.relabelled(mask)``: a scan without geom labels.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +59,7 @@ import scipy.ndimage as ndi
 from numpy.typing import NDArray
 from scipy.stats import chi2
 
+from aerial_vantage.perception.scene import TargetEstimate
 from aerial_vantage.sensing.scan import RangeScan
 
 
@@ -56,6 +79,15 @@ class DetectorConfig:
     max_extent: float = 3.0
     """Largest bounding-box diagonal of a candidate (m): the helicopter is 1.9 m long with a
     1.5 m rotor."""
+    fine_link_rel: float = 0.02
+    """link_rel of a second pass over the rays of the components too large for a target
+    (per m of range): a target within d_link of a wall or roof behind it joins that
+    surface's component, and separates from it at this finer link (``link_rel`` or more: no
+    second pass)."""
+    max_height: float = 1.0
+    """Largest vertical side of a candidate's bounding box (m): the helicopter stands 0.62 m
+    from skids to rotor, and its 1.5 m rotor tilted by 15 deg adds 0.4 m; a person, a
+    lamp post or a box of a crowd stands taller."""
     ground_z: float = 0.0
     """Height of the ground (m, world frame)."""
     ground_clearance: float = 0.3
@@ -69,8 +101,10 @@ class DetectorConfig:
         names = (
             "link_abs",
             "link_rel",
+            "fine_link_rel",
             "min_extent",
             "max_extent",
+            "max_height",
             "ground_clearance",
             "merge_gap",
         )
@@ -208,13 +242,17 @@ def detect_clusters(scan: RangeScan, config: DetectorConfig | None = None) -> De
     """
     cfg = config or DetectorConfig()
     labels, n = connected_returns(scan, cfg)
-    flat = labels.ravel()
     r = np.asarray(scan.ranges, dtype=np.float64).ravel()
+    few = _few_rays(scan, labels, n, r, cfg)
+    if cfg.fine_link_rel < cfg.link_rel:
+        # The rays of the large components, segmented again at the finer link: a target
+        # within d_link of a surface behind it separates from that surface.
+        fine, m = connected_returns(scan, dataclasses.replace(cfg, link_rel=cfg.fine_link_rel))
+        labels = np.where(few[labels] | (fine == 0), labels, fine + n).astype(np.int32)
+        n += m
+        few = _few_rays(scan, labels, n, r, cfg)
+    flat = labels.ravel()
     count = np.bincount(flat, minlength=n + 1)
-    r_min = np.full(n + 1, np.inf)
-    np.minimum.at(r_min, flat, np.where(flat > 0, r, np.inf))
-    few = (count >= 1) & (count <= _max_rays(scan, cfg.max_extent, r_min))
-    few[0] = False
     small_labels = np.flatnonzero(few)
     rays = np.flatnonzero(few[flat])
     ray_label = flat[rays]
@@ -243,6 +281,7 @@ def detect_clusters(scan: RangeScan, config: DetectorConfig | None = None) -> De
     np.add.at(g_sum, group, total[small])
     g_diag = np.linalg.norm(g_hi - g_lo, axis=1)
     keep = (g_count >= cfg.min_rays) & (g_diag >= cfg.min_extent) & (g_diag <= cfg.max_extent)
+    keep &= g_hi[:, 2] - g_lo[:, 2] <= cfg.max_height
     keep &= g_lo[:, 2] > cfg.ground_z + cfg.ground_clearance
     of_label = np.full(n + 1, -1, dtype=np.int64)  # the group of each component, or -1
     of_label[small_labels[small]] = group
@@ -258,6 +297,20 @@ def detect_clusters(scan: RangeScan, config: DetectorConfig | None = None) -> De
         labels=cand[labels].astype(np.int32),
         n_components=n,
     )
+
+
+def _few_rays(
+    scan: RangeScan, labels: NDArray[np.int32], n: int, r: NDArray[np.float64], cfg: DetectorConfig
+) -> NDArray[np.bool_]:
+    """(n + 1,) bool: the components with no more rays than a target-sized object at their
+    nearest range can return (:func:`_max_rays`); label 0 (no return) never."""
+    flat = labels.ravel()
+    count = np.bincount(flat, minlength=n + 1)
+    r_min = np.full(n + 1, np.inf)
+    np.minimum.at(r_min, flat, np.where(flat > 0, r, np.inf))
+    few = (count >= 1) & (count <= _max_rays(scan, cfg.max_extent, r_min))
+    few[0] = False
+    return few
 
 
 def _points_of(scan: RangeScan, rays: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -343,14 +396,19 @@ class TrackConfirmation:
         predicted: NDArray[np.float64],
         covariance: NDArray[np.float64],
         measurement_sigma: float = 0.3,
+        eligible: NDArray[np.bool_] | None = None,
     ) -> Association:
         """Gate ``detections`` against ``predicted`` (3,) (m) with the prediction's
         ``covariance`` (3, 3) (m^2) plus a centroid noise of ``measurement_sigma`` (m) per
-        axis, take the nearest consistent candidate and update the confirmation."""
+        axis, take the nearest consistent candidate (of the ``eligible`` ones (k,) bool, if
+        given) and update the confirmation."""
         s = np.asarray(covariance, dtype=np.float64) + measurement_sigma**2 * np.eye(3)
         v = detections.centroid - np.asarray(predicted, dtype=np.float64)
         d2 = np.einsum("ki,ki->k", v, np.linalg.solve(s, v.T).T) if len(detections) else np.zeros(0)
-        inside = np.flatnonzero(d2 <= self.gate)
+        ok = d2 <= self.gate
+        if eligible is not None:
+            ok &= np.asarray(eligible, dtype=bool)
+        inside = np.flatnonzero(ok)
         index = int(inside[np.argmin(d2[inside])]) if inside.size else -1
         if index >= 0:
             self.hits, self.misses = self.hits + 1, 0
@@ -361,3 +419,120 @@ class TrackConfirmation:
             if self.misses >= self.drop_scans:
                 self.confirmed = False
         return Association(index, self.confirmed, d2)
+
+
+@dataclass(frozen=True, eq=False)
+class Detection:
+    """What :class:`ClusterDetector` made of one scan."""
+
+    mask: NDArray[np.bool_]
+    """(h, w) bool: the rays handed to perception as the target's (none unless the track is
+    confirmed and a candidate lay in the gate)."""
+    candidates: Detections
+    """Every candidate of the scan."""
+    association: Association
+    """The gate's verdict (the candidate taken, the confirmation)."""
+    predicted: NDArray[np.float64]
+    """(3,) float64: the centre of the gate (m)."""
+    spread: float
+    """Standard deviation of the gate per axis (m)."""
+
+
+class ClusterDetector:
+    """The range-only detector as a stage of perception (step 4 of the module docstring).
+
+    Parameters
+    ----------
+    cue : (3,) float
+        Where the target is designated at the first scan (m): the gate's centre until a
+        detection is handed out.
+    speed_bound : float
+        V (m/s), the most the target can move per second (the tracker's speed bound).
+    config : DetectorConfig, optional
+        The segmentation's parameters.
+    confirmation : TrackConfirmation, optional
+        The gate and the confirmation (default: :class:`TrackConfirmation`'s).
+    spread : float
+        The gate's standard deviation per axis at dt = 0 (m): the centroid's offset from the
+        target's centre (up to its radius) and the noise of the estimate.
+    """
+
+    def __init__(
+        self,
+        cue: NDArray[np.float64] | tuple[float, float, float],
+        speed_bound: float,
+        config: DetectorConfig | None = None,
+        confirmation: TrackConfirmation | None = None,
+        spread: float = 0.3,
+    ) -> None:
+        c = np.asarray(cue, dtype=np.float64)
+        if c.shape != (3,) or not np.isfinite(c).all():
+            raise ValueError(f"ClusterDetector: cue must be a finite (3,) vector, got {cue!r}")
+        if not speed_bound >= 0 or not spread > 0:
+            raise ValueError("ClusterDetector: speed_bound >= 0 and spread > 0")
+        self.cue, self.speed_bound, self.spread = c, float(speed_bound), float(spread)
+        self.config = config or DetectorConfig()
+        self.confirmation = confirmation or TrackConfirmation()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the track (a new episode): the next scan is gated on the cue."""
+        self.confirmation.reset()
+        self._start: float | None = None  # time of the first scan (the cue's)
+        self._seen: float | None = None  # time of the last detection handed out
+        self._others = np.zeros((0, 3))  # the candidates beside the last one taken (m)
+        self._last: float | None = None  # the time of their scan
+
+    def predict(
+        self, estimate: TargetEstimate | None, time: float
+    ) -> tuple[NDArray[np.float64], float]:
+        """The gate's centre (3,) (m) and spread per axis (m) at ``time`` (s): the estimate's
+        position (or the cue before any detection) and ``spread + V * dt``."""
+        if self._start is None:
+            self._start = float(time)
+        known = estimate is not None and bool(np.isfinite(estimate.position).all())
+        if not (known and estimate is not None and self._seen is not None):
+            return self.cue, self.spread + self.speed_bound * max(float(time) - self._start, 0.0)
+        dt = max(float(time) - self._seen, 0.0)
+        centre = np.asarray(estimate.position, dtype=np.float64)
+        v = np.asarray(estimate.velocity, dtype=np.float64)
+        speed = float(np.linalg.norm(v))
+        if np.isfinite(estimate.velocity_sigma) and np.isfinite(speed) and speed > 0:
+            centre = centre + v * (min(1.0, self.speed_bound / speed) * dt)
+        return centre, self.spread + self.speed_bound * dt
+
+    def __call__(self, scan: RangeScan, estimate: TargetEstimate | None, time: float) -> Detection:
+        """Detect, gate and confirm on ``scan`` taken at ``time`` (s), with perception's
+        previous target ``estimate`` (None before the first scan); the scan's labels are not
+        read."""
+        centre, s = self.predict(estimate, time)
+        candidates = detect_clusters(scan, self.config)
+        eligible = self._unexplained(candidates.centroid, centre, s, float(time))
+        a = self.confirmation.update(candidates, centre, s**2 * np.eye(3), eligible=eligible)
+        if a.index >= 0:  # the others are known not to be the target only beside it
+            c = candidates.centroid
+            apart = np.linalg.norm(c - c[a.index], axis=1) > 0.5 * self.config.max_extent
+            self._others = c[apart]
+            self._last = float(time)
+        if a.index >= 0 and a.confirmed:
+            mask = candidates.mask(a.index)
+            self._seen = float(time)
+        else:
+            mask = np.zeros(scan.shape, dtype=bool)
+        return Detection(mask, candidates, a, centre, s)
+
+    def _unexplained(
+        self, centroid: NDArray[np.float64], centre: NDArray[np.float64], s: float, time: float
+    ) -> NDArray[np.bool_]:
+        """(k,) bool: the candidates nearer the gate's ``centre`` (spread ``s``) than any of
+        the other candidates of the last scan with an association (each spread ``spread + V
+        dt``, dt since that scan) in Mahalanobis distance -- those not explained as another
+        object moving on."""
+        k = centroid.shape[0]
+        if not k or not self._others.shape[0] or self._last is None:
+            return np.ones(k, dtype=bool)
+        s_other = self.spread + self.speed_bound * max(time - self._last, 0.0)
+        to_target = np.sum((centroid - centre) ** 2, axis=1) / s**2
+        gap = centroid[:, None, :] - self._others[None, :, :]
+        to_other = np.min(np.sum(gap * gap, axis=2), axis=1) / s_other**2
+        return to_target <= to_other

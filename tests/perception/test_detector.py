@@ -70,6 +70,24 @@ def test_a_box_on_the_ground_is_left_out_and_the_same_box_in_the_air_kept(raycas
     assert len(d) == 1 and d.centroid[0, 0] == pytest.approx(10.0)
 
 
+def test_a_target_just_in_front_of_a_wall_separates_at_the_finer_link(raycast):
+    """0.2 m in front of a wall, the target's rim rays link with the wall at link_rel; the
+    second pass over the wall's component, at fine_link_rel, separates them."""
+    wall = ((10.7, -15.0, 0.0), (11.7, 15.0, 15.0))
+    scan = raycast((0.0, 0.0, 5.0), [wall], target=((10.0, 3.0, 5.0), 0.5))
+    assert len(detect_clusters(scan, DetectorConfig(fine_link_rel=0.06))) == 0  # one pass
+    d = detect_clusters(scan)
+    assert len(d) == 1 and np.array_equal(d.mask(0), scan.target_mask)
+
+
+def test_a_box_standing_taller_than_the_target_is_left_out(raycast):
+    tall = ((10.0, -0.4, 4.0), (10.8, 0.4, 6.0))  # 2 m tall, its diagonal target-sized
+    scan = raycast((0.0, 0.0, 5.0), [FAR_WALL, tall], target=((10.0, 4.0, 5.0), 0.5))
+    d = detect_clusters(scan)
+    assert len(d) == 1 and np.array_equal(d.mask(0), scan.target_mask)
+    assert len(detect_clusters(scan, DetectorConfig(max_height=2.5))) == 2
+
+
 def _window_scene():
     """A near wall at x = 8 with a 1 m square window; the far wall seen through it."""
     near = [
@@ -86,8 +104,9 @@ def test_background_seen_through_a_gap_lies_behind_its_border_and_is_left_out(ra
         (0.0, 0.0, 5.0), _window_scene(), azimuth_resolution_deg=0.5, elevation_resolution_deg=0.5
     )
     assert len(detect_clusters(scan)) == 0
-    # The border test is what leaves it out: without it, the patch is target-sized.
-    loose = detect_clusters(scan, DetectorConfig(max_occluded_border=1.0))
+    # The border test is what leaves it out: without it (and the height bound: the patch,
+    # 12 m behind the window, is 2.5 m tall), the patch is target-sized.
+    loose = detect_clusters(scan, DetectorConfig(max_occluded_border=1.0, max_height=3.0))
     assert len(loose) == 1 and loose.centroid[0, 0] == pytest.approx(20.0)
 
 
@@ -153,6 +172,15 @@ def test_nearest_consistent_candidate_is_taken_and_the_track_confirmed_after_n_s
     assert tc.update(both, predicted, cov).confirmed
 
 
+def test_only_eligible_candidates_are_taken():
+    tc = TrackConfirmation(confirm_scans=1)
+    both = _detections([10.4, 0.2, 5.0], [11.0, 0.0, 5.0])
+    a = tc.update(both, np.array([10.0, 0.0, 5.0]), np.eye(3), eligible=np.array([False, True]))
+    assert a.index == 1 and a.d2[0] < a.d2[1]
+    a = tc.update(both, np.array([10.0, 0.0, 5.0]), np.eye(3), eligible=np.zeros(2, bool))
+    assert a.index == -1
+
+
 def test_no_candidates_is_a_miss():
     tc = TrackConfirmation()
     a = tc.update(_detections(), np.zeros(3), np.eye(3))
@@ -173,3 +201,19 @@ def test_measurement_script_scores_real_scans():
     assert line.startswith("two_buildings: 4 scans (4 with the target in view)")
     recall = float(line.split("recall ")[1].split(",")[0])
     assert recall == 1.0  # the target hovers in the open, in front of the building
+
+
+def test_measurement_script_compares_the_detectors_in_episodes():
+    root = Path(__file__).parent.parent.parent
+    proc = subprocess.run(
+        [sys.executable, str(root / "scripts" / "measure_detector.py"), "two_buildings"]
+        + ["--episodes", "servo", "--steps", "12"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    header, rule, line = proc.stdout.strip().splitlines()
+    assert header.startswith("| world | tracker | visible % oracle") and rule.startswith("|---")
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[:2] == ["two_buildings", "servo"] and float(cells[5]) > 0.5
