@@ -22,8 +22,10 @@ light)::
   :class:`LocalScene` (:class:`TrackerState`), and a tracker (:class:`Tracker` protocol,
   :class:`TrackerOutput`, :class:`TrackerContext`, :func:`make_tracker`,
   :func:`available_trackers`, :data:`TRACKERS`);
-- batches: :func:`plan_batch`, :func:`run_batch`; Gymnasium: :class:`AerialVantageEnv`
-  (registered as ``AerialVantage-v0`` and ``AerialVantagePlanar-v0``);
+- batches: :func:`plan_batch`, :func:`run_batch`; suites: :func:`load_suite`,
+  :func:`run_suite` -> :class:`SuiteRun` (its rows and paired summary); Gymnasium:
+  :class:`AerialVantageEnv` (registered as ``AerialVantage-v0`` and
+  ``AerialVantagePlanar-v0``);
 - errors: :class:`UserError`, :class:`WorldFileError`.
 """
 
@@ -44,6 +46,9 @@ _EXPORTS = {
     "StepRecord": "aerial_vantage.experiment.metrics",
     "plan_batch": "aerial_vantage.experiment.batch",
     "run_batch": "aerial_vantage.experiment.batch",
+    "load_suite": "aerial_vantage.experiment.suite_file",
+    "run_suite": "aerial_vantage.experiment.suite",
+    "SuiteRun": "aerial_vantage.experiment.suite",
     "Simulation": "aerial_vantage.sim",
     "RangeScan": "aerial_vantage.sensing.scan",
     "Perception": "aerial_vantage.perception.pipeline",

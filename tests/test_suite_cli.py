@@ -63,6 +63,48 @@ def test_suite_resumes_without_rerunning(suite_run, capsys):
     assert (out / "results.csv").read_bytes() == before
 
 
+def test_run_suite_in_python_gives_the_command_line_s_episodes(suite_run, tmp_path):
+    from aerial_vantage import run_suite
+
+    out, _ = suite_run
+    lines: list[str] = []
+    run = run_suite(
+        "quick",
+        tmp_path / "api",
+        ["vantage", "servo"],
+        families=["corner_hug"],
+        episodes=2,
+        steps=12,
+        jobs=1,
+        plots=False,
+        log=lines.append,
+    )
+    assert (run.report.ran, run.report.failed) == (4, 0)
+    assert lines and lines[0].startswith("suite quick: 1 family(ies), 2 episode(s)")
+    key = ("world", "tracker", "seed")
+    cli_rows = {tuple(r[k] for k in key): r for r in read_rows(out / "results.csv")}
+    api_rows = read_rows(tmp_path / "api" / "results.csv")
+    assert len(api_rows) == 4
+    for r in api_rows:
+        theirs = cli_rows[tuple(r[k] for k in key)]
+        assert (r["visible_steps"], r["trajectory_digest"]) == (
+            theirs["visible_steps"],
+            theirs["trajectory_digest"],
+        )
+    pooled = run.summary.get("pooled", "vantage")
+    assert pooled.n_ok == 2 and pooled.paired is not None
+    assert (tmp_path / "api" / "summary.md").is_file()
+    assert not (tmp_path / "api" / "paired_differences.png").exists()
+
+
+def test_run_suite_refuses_an_unknown_tracker_before_running(tmp_path):
+    from aerial_vantage import UserError, run_suite
+
+    with pytest.raises(UserError, match="unknown tracker 'nope'"):
+        run_suite("quick", tmp_path / "x", ["vantage", "nope"])
+    assert not (tmp_path / "x").exists()
+
+
 def test_a_drawn_episode_reruns_alone_from_its_world_file(suite_run, tmp_path):
     out, _ = suite_run
     row = next(

@@ -19,9 +19,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from aerial_vantage import bounds
 from aerial_vantage.argtypes import int_in, steps_arg
@@ -54,6 +55,11 @@ from aerial_vantage.experiment.suite_file import (
     load_suite,
 )
 
+if TYPE_CHECKING:
+    from aerial_vantage.experiment.suite_stats import SuiteSummary
+
+DEFAULT_TRACKERS = ("vantage", "sde", "servo")
+"""The trackers a suite runs unless told otherwise."""
 PLANAR_COUNTERPART = {"vantage": "vantage2d", "sde": "sde2d", "servo": "servo2d"}
 """The planar tracker that stands for a 3-D one in a planar family."""
 PLANAR_TRACKERS = ("vantage2d", "sde2d", "servo2d", "stealth2d")
@@ -215,61 +221,191 @@ def plan_suite(
 # --------------------------------------------------------------------------------------
 
 
-def _warn(line: str) -> None:
-    print(f"aerial-vantage: WARNING: {line}", file=sys.stderr, flush=True)
+@dataclass(frozen=True)
+class SuiteRun:
+    """What :func:`run_suite` ran and found."""
+
+    plan: SuitePlan
+    """The drawn episodes and each family's reference tracker."""
+    report: BatchReport
+    """The batch's counts (ran, ok, failed, skipped) and every row of ``results.csv``."""
+    summary: SuiteSummary
+    """The paired comparison with the reference tracker (``summary.md`` / ``summary.csv``)."""
+
+    @property
+    def rows(self) -> list[dict[str, Any]]:
+        """Every run of the suite, as its row of ``results.csv``."""
+        return list(self.report.rows)
+
+
+def run_suite(
+    suite: str | Path | SuiteConfig,
+    out: str | Path,
+    trackers: Sequence[str] = DEFAULT_TRACKERS,
+    *,
+    families: Sequence[str] | None = None,
+    episodes: int | None = None,
+    steps: int | None = None,
+    jobs: int | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
+    extra_trackers: dict[str, str] | None = None,
+    params: Sequence[str] | None = None,
+    sweeps: Sequence[str] | None = None,
+    perception: Sequence[str] | None = None,
+    record: str = "",
+    record_detail: str = "low",
+    episode_timeout: float | None = None,
+    retry_errors: bool = False,
+    plots: bool = True,
+    progress: bool | None = False,
+    command: str | None = None,
+    log: Callable[[str], None] | None = None,
+) -> SuiteRun:
+    """Draw a suite's episodes, run them with ``trackers`` in ``out`` and compare each
+    tracker with the suite's reference, episode by episode: the Python form of
+    ``aerial-vantage suite`` (the same files in ``out``: ``results.csv``, ``worlds/``,
+    ``summary.md``, ``summary.csv``, plots). Rerun with the same ``out`` to resume.
+
+    Parameters
+    ----------
+    suite : str, Path or SuiteConfig
+        A bundled suite name (``"quick"``, ``"standard"``), a suite file, or a loaded suite.
+    out : str or Path
+        The output directory (created in an existing parent if missing).
+    trackers : sequence of str
+        3-D tracker names; planar families run their planar counterparts.
+    families, episodes, steps
+        Run only these families, at most ``episodes`` per family, ``steps`` per episode.
+    jobs : int, optional
+        Worker processes (default: the usable cores, at most one per run).
+    executor, scheduler
+        ``"local"`` (a process pool) or ``"dask"`` (with ``scheduler``'s address, or a
+        local cluster).
+    extra_trackers : dict, optional
+        Trackers of your own, ``{"name": "module:Class"}``.
+    params, sweeps, perception
+        ``"TRACKER.KEY=VALUE"``, ``"TRACKER.KEY=V1,V2"`` and ``"KEY=VALUE"`` items, as
+        ``--param``, ``--sweep`` and ``--perception`` take them.
+    record, record_detail
+        Keep rerun recordings (``"lost"``, ``"failed"`` or ``"all"``) at this detail.
+    episode_timeout : float, optional
+        Stop an episode that runs longer (seconds; the local executor only).
+    retry_errors : bool
+        Rerun the episodes recorded as errors or timeouts.
+    plots : bool
+        Write the summary's PNG plots.
+    progress : bool, optional
+        A tqdm bar on stderr (``None``: when stderr is a terminal).
+    command : str, optional
+        The command line written at the head of ``summary.md``.
+    log : callable, optional
+        Receives each line for the user: the warnings, and the run's size and executor
+        (default: printed to stderr).
+
+    Raises
+    ------
+    UserError
+        A bad suite, tracker, parameter or output directory (the message names it).
+
+    Examples
+    --------
+    >>> from aerial_vantage import run_suite
+    >>> run = run_suite("quick", "runs/quick", ["vantage", "servo"], episodes=1)  # doctest: +SKIP
+    >>> run.summary.get("POOLED", "vantage").visible.mean  # doctest: +SKIP
+    """
+    from aerial_vantage.experiment.executors import CLUSTER_INSTALL, dask_available, make_executor
+    from aerial_vantage.experiment.reports import write_suite_outputs
+    from aerial_vantage.experiment.suite_stats import summarise_suite
+
+    say = log or _stderr
+    out = _out_dir(str(out))
+    trackers = parse_trackers(",".join(trackers), dict(extra_trackers or {}))
+    config = suite if isinstance(suite, SuiteConfig) else load_suite(suite)
+    if scheduler is not None and executor != "dask":
+        raise UserError("--scheduler: only used with --executor dask")
+    if executor == "dask" and not dask_available():
+        raise UserError(
+            f"--executor dask needs the cluster extra (dask[distributed]): {CLUSTER_INSTALL}"
+        )
+    plan = plan_suite(
+        config,
+        trackers,
+        families=families,
+        episodes=episodes,
+        steps=steps,
+        extra_trackers=extra_trackers,
+        record=record,
+        record_detail=record_detail,
+        params=params,
+        sweeps=sweeps,
+        perception=perception,
+    )
+    for line in plan.warnings:
+        say(f"aerial-vantage: WARNING: {line}")
+    batch = plan.batch
+    workers = jobs or max(1, min(available_cores(), len(batch.episodes)))
+    with batch_lock(out):
+        open_results(batch, out)  # a damaged results file before any worker starts
+        pool = make_executor(executor, workers, scheduler, episode_timeout)
+        finished = False
+        try:
+            say(
+                f"suite {config.name}: {len(plan.families)} family(ies), "
+                f"{len(batch.worlds)} episode(s) x their trackers = {len(batch.episodes)} "
+                f"run(s) on {pool.description}"
+            )
+            report = run_batch(batch, out, pool, retry_errors=retry_errors, progress=progress)
+            finished = True
+        finally:
+            # After Ctrl-C or an error, running (or hung) workers are killed, not waited for.
+            (pool.close if finished else getattr(pool, "terminate", pool.close))()
+    for line in identical_rows(report.rows):
+        say(f"aerial-vantage: WARNING: {line}")
+    summary = summarise_suite(report.rows, plan.reference, seed=config.seed)
+    write_suite_outputs(
+        summary, report.rows, out, title=f"suite {config.name}", command=command, plots=plots
+    )
+    return SuiteRun(plan, report, summary)
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
 
 
 def cmd_suite(args: argparse.Namespace) -> int:
     """``aerial-vantage suite``: draw, check, run, compare; 1 if any episode failed."""
-    from aerial_vantage.experiment.executors import CLUSTER_INSTALL, dask_available
-    from aerial_vantage.experiment.reports import write_suite_outputs
-    from aerial_vantage.experiment.suite_stats import format_table, summarise_suite
+    from aerial_vantage.experiment.suite_stats import format_table
 
-    out = _out_dir(args.out)
-    suite = load_suite(args.suite)
     extra = parse_tracker_classes(args.tracker_class)
     trackers = parse_trackers(args.trackers, extra)
-    if args.scheduler is not None and args.executor != "dask":
-        raise UserError("--scheduler: only used with --executor dask")
     if args.record_detail is not None and args.record is None:
         raise UserError("--record-detail: only used with --record lost|failed|all")
-    if args.executor == "dask" and not dask_available():
-        raise UserError(
-            f"--executor dask needs the cluster extra (dask[distributed]): {CLUSTER_INSTALL}"
-        )
-    families = [f.strip() for f in args.families.split(",")] if args.families else None
-    plan = plan_suite(
-        suite,
+    command = "aerial-vantage " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["suite"] else None
+    run = run_suite(
+        args.suite,
+        args.out,
         trackers,
-        families=families,
+        families=[f.strip() for f in args.families.split(",")] if args.families else None,
         episodes=args.episodes,
         steps=args.steps,
+        jobs=args.jobs,
+        executor=args.executor,
+        scheduler=args.scheduler,
         extra_trackers=extra,
-        record=args.record or "",
-        record_detail=args.record_detail or "low",
         params=args.param,
         sweeps=args.sweep,
         perception=args.perception,
-    )
-    for line in plan.warnings:
-        _warn(line)
-    batch = plan.batch
-    jobs = args.jobs or max(1, min(available_cores(), len(batch.episodes)))
-    with batch_lock(out):
-        report = _run(plan, out, args, jobs)
-    for line in identical_rows(report.rows):
-        _warn(line)
-    summary = summarise_suite(report.rows, plan.reference, seed=suite.seed)
-    command = "aerial-vantage " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["suite"] else None
-    write_suite_outputs(
-        summary,
-        report.rows,
-        out,
-        title=f"suite {suite.name}",
-        command=command,
+        record=args.record or "",
+        record_detail=args.record_detail or "low",
+        episode_timeout=args.episode_timeout,
+        retry_errors=args.retry_errors,
         plots=not args.no_plots,
+        progress=None if not args.quiet else False,
+        command=command,
     )
-    print(format_table(summary))
+    report, out = run.report, Path(args.out)
+    print(format_table(run.summary))
     print(
         f"{report.ran} run(s) ({report.ok} ok, {report.failed} failed), {report.skipped} "
         f"already in {out / RESULTS_NAME}, {report.elapsed_s:.1f} s; summary in "
@@ -285,36 +421,6 @@ def cmd_suite(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
-
-
-def _run(plan: SuitePlan, out: Path, args: argparse.Namespace, jobs: int) -> BatchReport:
-    """Run the plan's episodes under the batch's rules (the caller holds the lock)."""
-    from aerial_vantage.experiment.executors import make_executor
-
-    batch = plan.batch
-    open_results(batch, out)  # a damaged results file before any worker starts
-    executor = make_executor(args.executor, jobs, args.scheduler, args.episode_timeout)
-    finished = False
-    try:
-        print(
-            f"suite {plan.suite.name}: {len(plan.families)} family(ies), "
-            f"{len(batch.worlds)} episode(s) x their trackers = {len(batch.episodes)} run(s) on "
-            f"{executor.description}",
-            file=sys.stderr,
-            flush=True,
-        )
-        report = run_batch(
-            batch,
-            out,
-            executor,
-            retry_errors=args.retry_errors,
-            progress=None if not args.quiet else False,
-        )
-        finished = True
-    finally:
-        # After Ctrl-C or an error, running (or hung) workers are killed, not waited for.
-        (executor.close if finished else getattr(executor, "terminate", executor.close))()
-    return report
 
 
 def cmd_suites(args: argparse.Namespace) -> int:
@@ -346,7 +452,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("suite", help="a bundled suite name (see `aerial-vantage suites`) or a path")
     p.add_argument(
         "--trackers",
-        default="vantage,sde,servo",
+        default=",".join(DEFAULT_TRACKERS),
         help="comma-separated trackers (default vantage,sde,servo; planar families run their "
         "planar counterparts)",
     )
