@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import sys
 from typing import Any
 
@@ -453,6 +454,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("aerial-vantage: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader of stdout went away (`aerial-vantage trackers | head`): stop quietly, as
+        # a Unix filter does. stdout is pointed at /dev/null so that the interpreter's own
+        # flush at exit cannot raise again (Python's documentation, "Note on SIGPIPE").
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, the shell's status for a filter stopped this way
 
 
 if __name__ == "__main__":

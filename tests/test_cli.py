@@ -169,3 +169,18 @@ def test_lookout_option_is_for_the_stealth_tracker(tmp_path):
     assert proc.returncode == 2 and "--lookout" in proc.stderr and "Traceback" not in proc.stderr
     proc = cli("run", "corridor", "--tracker", "stealth2d", "--lookout", "-1", "--steps", "2")
     assert proc.returncode == 2 and "--lookout" in proc.stderr
+
+
+def test_a_reader_that_stops_early_ends_the_command_quietly():
+    # `aerial-vantage trackers | head -1`: the pipe is closed before the listing is written.
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "aerial_vantage", "trackers"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
