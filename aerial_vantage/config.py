@@ -293,8 +293,11 @@ _TOP_KEYS = (
 PERCEPTION_KEYS = (
     "target_filter",
     "target_accel_sigma",
+    "target_maneuver_accel_sigma",
+    "target_maneuver_nis",
     "target_predict_horizon",
     "target_depth_fraction",
+    "target_depth_sigma",
     "target_initial_speed_sigma",
     "target_hold_steps",
     "target_position_sigma",
@@ -305,8 +308,11 @@ laser's noise come from the model and ``[sensor]``)."""
 _PERCEPTION_WHAT = {
     "target_filter": "one of 'centroid', 'kalman'",
     "target_accel_sigma": "a number > 0 (m/s^2)",
+    "target_maneuver_accel_sigma": "a number >= 0 (m/s^2; 0 for none)",
+    "target_maneuver_nis": "a number >= 0",
     "target_predict_horizon": "a number >= 0 (s)",
     "target_depth_fraction": "a number >= 0",
+    "target_depth_sigma": "a number >= 0 (m)",
     "target_initial_speed_sigma": "a number > 0 (m/s)",
     "target_hold_steps": "an integer >= 0 (steps)",
     "target_position_sigma": "a number > 0 (m)",

@@ -24,13 +24,28 @@ Each estimate is scored against the target's true position and velocity at the s
 - ``los bias``: median signed position error along the true line of sight (m; negative is
   towards the sensor, the centroid's near-side bias).
 
+The filter's noise model is checked on its own (``consistency`` lines):
+
+- the measurement z (the bias-corrected centroid, :func:`corrected_centroid`) against the
+  true position at its time t_z (the mean cast time of the hits; the truth moved there at
+  the true velocity), split along the line of sight u and across it: the RMS errors (m) and
+  the mean of each squared error over its variance in R (:func:`measurement_noise`; 1 when R
+  is calibrated: ``e_u^2 / R_uu`` along, ``|e_perp|^2 / tr((I - uu^T) R)`` across);
+- the normalised innovation squared ``y^T S^-1 y`` of the filter's updates
+  (``KalmanTargetFilter.innovation``; no ground truth): mean 3 and median 2.37 (chi-square,
+  3 degrees of freedom) when the filter is consistent.
+
+``--dump FILE.npz`` saves the measurement errors (e_u, |e_perp|, e_v along the true
+velocity, the number of hits n, the distance r, the ray grid step delta) and the normalised
+innovations, to fit the noise model.
+
 With ``--closed-loop`` every episode is flown a second time with ``[perception]
 target_filter = "kalman"`` driving the tracker, and the visible fractions and times lost are
 compared, episode by episode.
 
     python scripts/measure_estimator.py [--suite quick] [--families corner_hug random_walk]
         [--episodes 2] [--steps 40] [--tracker servo] [--closed-loop]
-        [--kalman target_accel_sigma=4 ...] [--param sigma=0.9 ...]
+        [--kalman target_accel_sigma=4 ...] [--param sigma=0.9 ...] [--dump FILE.npz]
 """
 
 from __future__ import annotations
@@ -48,7 +63,13 @@ from aerial_vantage.experiment.parameters import parse_value
 from aerial_vantage.experiment.suite import family_trackers
 from aerial_vantage.experiment.suite_file import draw_world, load_suite
 from aerial_vantage.perception.target import TargetTracker
-from aerial_vantage.perception.target_filter import KalmanTargetFilter
+from aerial_vantage.perception.target_filter import (
+    KalmanTargetFilter,
+    _pixel,
+    corrected_centroid,
+    measurement_noise,
+    target_hits,
+)
 
 ESTIMATORS = ("centroid", "kalman")
 """The estimators compared, in table order."""
@@ -62,19 +83,59 @@ class _Errors:
         self.errors: dict[str, dict[str, list[float]]] = {
             e: {"pos": [], "vel": [], "held": [], "los": [], "z": []} for e in ESTIMATORS
         }
+        # the measurement errors of the filter's z and its normalised innovations
+        self.measured: dict[str, list[float]] = {
+            k: [] for k in ("e_u", "e_perp", "e_v", "n", "r", "delta", "q_u", "q_perp", "nis")
+        }
 
     def start(self, world, info: dict[str, Any]) -> None:
         config = info["perception"]
+        self.kalman_config = dataclasses.replace(config, **self.kalman)
         self.estimators = {
             "centroid": TargetTracker(config),
-            "kalman": KalmanTargetFilter(dataclasses.replace(config, **self.kalman)),
+            "kalman": KalmanTargetFilter(self.kalman_config),
         }
+
+    def _measurement(self, record, scan) -> None:
+        """The error of the filter's measurement z against the truth at its time."""
+        points, origins, times = target_hits(scan)
+        if not len(points):
+            return
+        config = self.kalman_config
+        t_z = min(float(times.mean()), float(record.time))
+        x_true = np.asarray(record.target_pos) + np.asarray(record.target_vel) * (
+            t_z - float(record.time)
+        )
+        z, u = corrected_centroid(
+            points, origins, config.target_depth_fraction * config.target_radius
+        )
+        r = float(np.linalg.norm(points.mean(axis=0) - origins.mean(axis=0)))
+        delta = _pixel(scan)
+        R = measurement_noise(u, len(points), r, delta, config)
+        e = z - x_true
+        e_u = float(e @ u)
+        e_perp = e - e_u * u
+        m = self.measured
+        m["e_u"].append(e_u)
+        m["e_perp"].append(float(np.linalg.norm(e_perp)))
+        v_true = np.asarray(record.target_vel)
+        m["e_v"].append(float(e @ v_true) / max(float(np.linalg.norm(v_true)), 1e-9))
+        m["n"].append(len(points))
+        m["r"].append(r)
+        m["delta"].append(delta)
+        m["q_u"].append(e_u * e_u / float(u @ R @ u))
+        m["q_perp"].append(float(e_perp @ e_perp) / float(np.trace(R) - u @ R @ u))
 
     def step(self, record, scan, scene, output) -> None:
         x_true, v_true = np.asarray(record.target_pos), np.asarray(record.target_vel)
         u = x_true - np.asarray(record.tracker_pos)
         u /= max(float(np.linalg.norm(u)), 1e-9)
         estimates = {n: e.update(scan, record.time) for n, e in self.estimators.items()}
+        self._measurement(record, scan)
+        innovation = self.estimators["kalman"].innovation
+        if innovation is not None:
+            y, S = innovation
+            self.measured["nis"].append(float(y @ np.linalg.solve(S, y)))
         # Velocities are compared where both estimators have one (the centroid's needs two
         # detections).
         both = all(np.isfinite(e.velocity_sigma) for e in estimates.values())
@@ -139,7 +200,13 @@ def measure(
             for name, run in (("centroid", errors_run), ("kalman", kalman_run)):
                 visible[name].append(run.metrics["visible_fraction"])
                 lost[name].append(run.metrics["times_lost"])
-    return {"episodes": count, "errors": errors.errors, "visible": visible, "lost": lost}
+    return {
+        "episodes": count,
+        "errors": errors.errors,
+        "measured": errors.measured,
+        "visible": visible,
+        "lost": lost,
+    }
 
 
 def _stats(values: list[float]) -> str:
@@ -165,6 +232,21 @@ def table(result: dict[str, Any]) -> list[str]:
         lines.append(
             f"{name:<9} {len(e['pos']):6d} {_stats(e['pos']):>22}   {len(e['vel']):6d} "
             f"{_stats(e['vel']):>22}   {len(e['held']):6d} {_stats(e['held']):>22}   {bias}"
+        )
+    m = {k: np.asarray(v) for k, v in result["measured"].items()}
+    if m["e_u"].size:
+        lines.append(
+            f"consistency: measurement z, {m['e_u'].size} scans: RMS error along the line of "
+            f"sight {np.sqrt(np.mean(m['e_u'] ** 2)):.3f} m (median {np.median(m['e_u']):.3f}), "
+            f"across {np.sqrt(np.mean(m['e_perp'] ** 2) / 2):.3f} m per axis; "
+            f"mean e^2/R along {np.mean(m['q_u']):.3f}, across {np.mean(m['q_perp']):.3f} "
+            "(1 if calibrated)"
+        )
+    if m["nis"].size:
+        lines.append(
+            f"consistency: filter, {m['nis'].size} updates: normalised innovation squared "
+            f"mean {np.mean(m['nis']):.2f} (3 if consistent), median {np.median(m['nis']):.2f} "
+            "(2.37)"
         )
     if any(result["visible"].values()):
         v = result["visible"]
@@ -200,6 +282,7 @@ def main() -> None:
     parser.add_argument(
         "--param", nargs="+", default=[], metavar="KEY=VALUE", help="the tracker's parameters"
     )
+    parser.add_argument("--dump", metavar="FILE.npz", help="save the measurement errors")
     args = parser.parse_args()
     kalman, params = {}, {}
     for items, out in ((args.kalman, kalman), (args.param, params)):
@@ -225,6 +308,8 @@ def main() -> None:
     )
     for line in table(result):
         print(line)
+    if args.dump:
+        np.savez(args.dump, **{k: np.asarray(v) for k, v in result["measured"].items()})
 
 
 if __name__ == "__main__":

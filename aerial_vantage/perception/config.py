@@ -82,9 +82,23 @@ class PerceptionConfig:
     project's constant-velocity Kalman filter on the bias-corrected centroid
     (:class:`~aerial_vantage.perception.target_filter.KalmanTargetFilter`). The keys below
     up to ``target_initial_speed_sigma`` are the filter's only."""
-    target_accel_sigma: float = 2.0
+    target_accel_sigma: float = 0.5
     """Process noise of the Kalman filter: standard deviation (m/s^2, per axis) of the
-    target's piecewise-constant white acceleration."""
+    target's piecewise-constant white acceleration between manoeuvres. Calibrated with
+    ``scripts/measure_estimator.py`` (standard suite, corner_hug, canyon, random_walk,
+    evasive, 2 episodes of 200 steps each): with ``target_maneuver_accel_sigma`` = 4 the
+    median velocity error over its claimed sigma is 0.78 (0.54 with the former single 2.0;
+    0.89 is calibrated), the median error 0.24 m/s (0.34), the 95th percentile 1.79
+    (1.72)."""
+    target_maneuver_accel_sigma: float = 4.0
+    """Process noise (m/s^2) of a manoeuvre, or 0 for none: an update whose normalised
+    innovation squared under ``target_accel_sigma`` exceeds ``target_maneuver_nis`` is
+    predicted again with this larger acceleration (Bar-Shalom et al. 2001, sec. 11.2, the
+    adjustable level of process noise): a quiet sigma calibrated for straight flight, and
+    the corners still followed."""
+    target_maneuver_nis: float = 6.25
+    """The threshold of the normalised innovation squared above which an update counts as a
+    manoeuvre: 6.25 is the 90th percentile of a chi-square with 3 degrees of freedom."""
     target_predict_horizon: float = 1.0
     """Longest prediction (s) past the last detection through missed scans; beyond it the
     estimate stays at the prediction at this horizon."""
@@ -95,6 +109,15 @@ class PerceptionConfig:
     """The centroid of the hits is moved ``target_depth_fraction * target_radius`` away from
     the sensor along the line of sight: 2/3 for a sphere (the hits' mean depth in front of
     its centre)."""
+    target_depth_sigma: float = 0.11
+    """Standard deviation (m) of the depth correction ``target_depth_fraction *
+    target_radius`` itself, a term of the filter's measurement noise along the line of sight:
+    the target is not the ideal sphere of the correction (a partly occluded or grazed target
+    leaves a cap of another depth). Measured against ground truth with
+    ``scripts/measure_estimator.py``: the corrected centroid's error along the line of sight
+    has an interquartile spread of 0.15 m (normal-equivalent sigma), the rest of R accounts
+    for 0.10 m, hence sqrt(0.15^2 - 0.10^2) ~ 0.11; with it the mean squared error over R
+    along the line of sight is 1.3 (2.8 without), across 1.2."""
     range_noise_sigma: float = 0.0
     """The laser's range noise (m, standard deviation; the episode sets it from
     ``[sensor] noise_sigma``), a term of the filter's measurement noise."""
@@ -129,7 +152,10 @@ class PerceptionConfig:
             "target_hold_steps": self.target_hold_steps,
             "target_bridge_max": self.target_bridge_max,
             "target_predict_horizon": self.target_predict_horizon,
+            "target_maneuver_accel_sigma": self.target_maneuver_accel_sigma,
+            "target_maneuver_nis": self.target_maneuver_nis,
             "target_depth_fraction": self.target_depth_fraction,
+            "target_depth_sigma": self.target_depth_sigma,
             "range_noise_sigma": self.range_noise_sigma,
         }
         for name, value in non_negative.items():
@@ -137,9 +163,12 @@ class PerceptionConfig:
                 raise ValueError(f"PerceptionConfig.{name} must be >= 0, got {value!r}")
         for name in (
             "target_accel_sigma",
+            "target_maneuver_accel_sigma",
+            "target_maneuver_nis",
             "target_predict_horizon",
             "target_radius",
             "target_depth_fraction",
+            "target_depth_sigma",
             "range_noise_sigma",
             "target_initial_speed_sigma",
         ):

@@ -26,6 +26,10 @@ position; H = [I 0] the measurement matrix; R (3, 3) the measurement noise; K th
   ``F = [[I, dt I], [0, I]]`` and the piecewise-constant white acceleration of standard
   deviation sigma_a (``target_accel_sigma``, m/s^2):
   ``Q = sigma_a^2 [[dt^4/4 I, dt^3/2 I], [dt^3/2 I, dt^2 I]]`` (eq. 6.3.2-4 of the book).
+* Manoeuvres (optional, ``target_maneuver_accel_sigma`` > 0): if the normalised innovation
+  squared ``y^T S^-1 y`` of the prediction exceeds ``target_maneuver_nis`` (a chi-square
+  quantile), the step is predicted again with sigma_a = ``target_maneuver_accel_sigma``
+  (the adjustable level of process noise, sec. 11.2 of the book).
 * Update (:func:`update`): innovation ``y = z - H x``, ``S = H P H^T + R``,
   ``K = P H^T S^-1``, ``x <- x + K y``, ``P <- (I - K H) P (I - K H)^T + K R K^T`` (the
   Joseph form, symmetric and positive semi-definite whatever the rounding).
@@ -140,12 +144,13 @@ def measurement_noise(
     """R (3, 3) of :func:`corrected_centroid` from ``n`` >= 1 hits at ``distance`` (m) along
     the unit line of sight ``u`` (3,), on a ray grid of step ``pixel`` (rad).
 
-    ``R = s0^2 I + (sigma_r^2 + a^2/18)/n u u^T + (a^2/4 + (r delta)^2/12)/n (I - u u^T)``,
-    with s0 = ``target_position_sigma``, sigma_r = ``range_noise_sigma``, a =
-    ``target_radius``, r = ``distance``, delta = ``pixel``.
+    ``R = s0^2 I + (sigma_b^2 + (sigma_r^2 + a^2/18)/n) u u^T
+    + (a^2/4 + (r delta)^2/12)/n (I - u u^T)``, with s0 = ``target_position_sigma``,
+    sigma_b = ``target_depth_sigma``, sigma_r = ``range_noise_sigma``, a = ``target_radius``,
+    r = ``distance``, delta = ``pixel``.
     """
     a, s0 = config.target_radius, config.target_position_sigma
-    along = (config.range_noise_sigma**2 + a * a / 18.0) / n
+    along = config.target_depth_sigma**2 + (config.range_noise_sigma**2 + a * a / 18.0) / n
     across = (a * a / 4.0 + (distance * pixel) ** 2 / 12.0) / n
     uu = np.outer(u, u)
     return s0 * s0 * _I3 + along * uu + across * (_I3 - uu)
@@ -203,6 +208,17 @@ class KalmanTargetFilter:
         self._t_update = 0.0
         self._missed = 0
         self._last_time: float | None = None
+        self._innovation: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+
+    @property
+    def innovation(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """The last update's innovation y = z - H x (3,) (m) and its covariance
+        S = H P H^T + R (3, 3) (m^2), or None if the last scan brought no update to an
+        existing track. For a consistent filter the normalised innovation squared
+        ``y^T S^-1 y`` averages 3 (a chi-square with 3 degrees of freedom)."""
+        if self._innovation is None:
+            return None
+        return self._innovation[0].copy(), self._innovation[1].copy()
 
     @property
     def state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
@@ -222,6 +238,7 @@ class KalmanTargetFilter:
         self._last_time = time
         config = self.config
         points, origins, times = target_hits(scan)
+        self._innovation = None
         if len(points):
             t_z = float(times.mean())
             if not (self._x is None or self._t_update < t_z) or not t_z <= time:
@@ -238,7 +255,17 @@ class KalmanTargetFilter:
                 P[3:, 3:] = config.target_initial_speed_sigma**2 * _I3
                 self._x, self._P = x, P
             else:
-                x, P = predict(self._x, self._P, t_z - self._t_update, config.target_accel_sigma)
+                dt = t_z - self._t_update
+                x, P = predict(self._x, self._P, dt, config.target_accel_sigma)
+                y, S = z - _H @ x, _H @ P @ _H.T + R
+                if (
+                    config.target_maneuver_accel_sigma > 0
+                    and float(y @ np.linalg.solve(S, y)) > config.target_maneuver_nis
+                ):
+                    # A manoeuvre: the same prediction with its larger process noise.
+                    x, P = predict(self._x, self._P, dt, config.target_maneuver_accel_sigma)
+                    S = _H @ P @ _H.T + R
+                self._innovation = (y, S)
                 self._x, self._P = update(x, P, z, R)
             self._t_update, self._missed = t_z, 0
             x, P = predict(self._x, self._P, time - t_z, config.target_accel_sigma)

@@ -164,7 +164,9 @@ def test_measurement_is_taken_at_the_hits_cast_time(raycast):
     predicted to the scan's time, 0.05 s * v ahead of a filter told the hits are current."""
     import dataclasses
 
-    early, current = KalmanTargetFilter(KALMAN), KalmanTargetFilter(KALMAN)
+    # One process noise, large enough to converge within the 4 s from rest.
+    cv = dataclasses.replace(KALMAN, target_accel_sigma=2.0, target_maneuver_accel_sigma=0.0)
+    early, current = KalmanTargetFilter(cv), KalmanTargetFilter(cv)
     v = np.array([2.0, 0.0, 0.0])
     for k in range(40):
         t = 0.1 * k
