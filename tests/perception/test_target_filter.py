@@ -176,3 +176,33 @@ def test_measurement_is_taken_at_the_hits_cast_time(raycast):
         b = current.update(scan, t)
     assert np.linalg.norm(a.velocity - v) < 0.05
     assert np.allclose(a.position - b.position, v * 0.05, atol=0.01)
+
+
+def test_depth_sigma_widens_the_measurement_noise_along_the_line_of_sight_only():
+    u = np.array([0.6, 0.8, 0.0])
+    base = PerceptionConfig(target_depth_sigma=0.0)
+    R0 = measurement_noise(u, 20, 8.0, np.deg2rad(1.0), base)
+    R1 = measurement_noise(u, 20, 8.0, np.deg2rad(1.0), PerceptionConfig(target_depth_sigma=0.2))
+    assert np.allclose(R1 - R0, 0.04 * np.outer(u, u))
+
+
+def test_a_manoeuvre_is_followed_faster_with_the_adjustable_process_noise(raycast):
+    """A sphere target at 2 m/s turns through 90 deg: with the manoeuvre's process noise
+    switched on by the innovation, the velocity error 1 s after the turn is smaller than with
+    the quiet process noise alone; on the straight before it both are small."""
+    quiet = PerceptionConfig(target_accel_sigma=0.5, target_maneuver_accel_sigma=0.0)
+    both = PerceptionConfig(target_accel_sigma=0.5, target_maneuver_accel_sigma=4.0)
+    errors: dict[str, float] = {}
+    for name, cfg in (("quiet", quiet), ("both", both)):
+        kf = KalmanTargetFilter(cfg)
+        c, v = np.array([8.0, -4.0, 5.0]), np.array([0.0, 2.0, 0.0])
+        for k in range(50):
+            if k == 40:
+                v = np.array([-2.0, 0.0, 0.0])
+            c = c + 0.1 * v
+            est = kf.update(raycast((0.0, 0.0, 5.0), ground=False, target=(c, 0.5)), 0.1 * k)
+            if k == 39:
+                errors[name + "_straight"] = float(np.linalg.norm(est.velocity - v))
+        errors[name] = float(np.linalg.norm(est.velocity - v))
+    assert errors["both"] < 0.5 * errors["quiet"]
+    assert errors["both_straight"] < 0.2 and errors["quiet_straight"] < 0.2
