@@ -16,6 +16,7 @@ within ``match_radius``, and the recovery memory.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
@@ -46,6 +47,13 @@ class VantageParams(EmergencyParams):
 
     sigma: float = 0.35
     """Floor σ_min (rad) of the heading's zenith standard deviation (section 5.4)."""
+    heading_accel: float = 0.0
+    """a_h (m/s^2), or 0 for none: the heading distribution is that of the target's velocity
+    over the horizon τ, not now: its uncertainty ``velocity_sigma`` is widened to
+    ``hypot(velocity_sigma, a_h τ)`` (an acceleration a_h held for τ changes the velocity by
+    a_h τ) before σ = max(σ_min, atan2(., |v'|)). This project's addition, not the thesis'
+    (sec. 5.4 takes the estimate's own uncertainty): a confident estimator (the Kalman
+    filter's) would otherwise claim the heading of the next τ seconds to within σ_min."""
     azimuth: str = "uniform"
     """Azimuth model of the heading: ``"uniform"`` (eq. 5.12) or ``"gaussian"``."""
     delta: float = 1.0
@@ -185,6 +193,7 @@ class VantageTracker:
             p,
             positive=("horizon", "range_horizon", "fov_horizon", "sigma", "eta", "time_cap"),
             nonnegative=(
+                "heading_accel",
                 "delta",
                 "lateral_zone",
                 "lateral_margin",
@@ -263,6 +272,12 @@ class VantageTracker:
         index: NDArray[np.intp] = ok.nonzero()[0]
         vt = finite_velocity(target.velocity)
         geom = plane_geometry(planes, q, p.eta)
+        if p.heading_accel > 0:
+            # the velocity's uncertainty over the horizon (VantageParams.heading_accel)
+            target = replace(
+                target,
+                velocity_sigma=math.hypot(target.velocity_sigma, p.heading_accel * p.horizon),
+            )
         probs = escape_probabilities(
             planes,
             scene.range_surface,

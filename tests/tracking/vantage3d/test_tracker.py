@@ -404,3 +404,15 @@ def test_degenerate_scenes_give_finite_bounded_outputs(edges, q, v, sigma, on_pl
     assert np.all((d["plane_prob"] >= 0) & (d["plane_prob"] <= 1))
     assert np.all(np.abs(d["plane_risk"]) <= 100.0)
     assert np.isfinite(d["risk"]) and np.isfinite(d["sde"])
+
+
+def test_heading_accel_widens_the_heading_over_the_horizon():
+    """heading_accel a_h: the zenith sigma is that of the velocity over the horizon tau,
+    atan2(hypot(velocity_sigma, a_h tau), |v'|); 0 (the default) leaves eq. 5.11's sigma."""
+    scene = wall_scene((0.0, 0.0, 2.0), (0.0, 14.0, 5.0), v=(2.0, 0.0, 0.0), sigma=0.1)
+    plain = make_tracker("vantage", OMNI).act(scene, 0.1)
+    assert plain.diagnostics["sigma"] == pytest.approx(0.35)  # the floor sigma_min
+    wide = make_tracker("vantage", OMNI, {"heading_accel": 1.0, "horizon": 2.0}).act(scene, 0.1)
+    assert wide.diagnostics["sigma"] == pytest.approx(np.arctan2(np.hypot(0.1, 2.0), 2.0))
+    with pytest.raises(UserError, match="heading_accel"):
+        make_tracker("vantage", OMNI, {"heading_accel": -1.0})
