@@ -117,3 +117,35 @@ def test_measure_estimator_reports_both_estimators():
     assert rows["centroid"][5] == rows["kalman"][5]
     assert "closed loop, mean visible fraction: centroid" in proc.stdout
     assert "of 1 episodes" in proc.stdout
+
+
+def test_compare_suite_runs_pairs_the_episodes_of_two_runs(tmp_path):
+    """scripts/compare_suite_runs.py: B - A per family and pooled, on hand-made results."""
+    columns = ["tracker", "tracker_params", "family", "world", "seed", "status", "visible_fraction"]
+    runs = {
+        "a": [("f", "w0", "0.50"), ("f", "w1", "0.80"), ("g", "w2", "1.00")],
+        "b": [("f", "w0", "0.70"), ("f", "w1", "0.80"), ("g", "w2", "0.90")],
+    }
+    for name, rows in runs.items():
+        (tmp_path / name).mkdir()
+        with (tmp_path / name / "results.csv").open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(columns)
+            for family, world, visible in rows:
+                writer.writerow(["vantage", "", family, world, "7", "ok", visible])
+            writer.writerow(["vantage", "", "f", "w9", "7", "error", ""])  # left out
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPTS / "compare_suite_runs.py"), str(tmp_path / "a"),
+         str(tmp_path / "b"), "--labels", "old", "new"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    table = {
+        line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
+        for line in proc.stdout.splitlines()
+        if line.startswith("| ") and not line.startswith("| family")
+    }
+    assert table["f"][:3] == ["2", "65.0", "75.0"] and table["f"][4] == "1/1/0"
+    assert table["f"][3].startswith("+10.0")
+    assert table["g"][:3] == ["1", "100.0", "90.0"] and table["g"][4] == "0/0/1"
+    assert table["pooled"][:3] == ["3", "76.7", "80.0"] and table["pooled"][4] == "1/1/1"
