@@ -80,6 +80,17 @@ def coordinate(text: str) -> float:
     return value
 
 
+def timeout_arg(text: str) -> float:
+    """argparse type of ``--episode-timeout``: seconds in (0, 1 day]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 < value <= 86400:
+        raise argparse.ArgumentTypeError(f"expected seconds in (0, 86400], got {text!r}")
+    return value
+
+
 def probe_directory(directory: Path, option: str) -> None:
     """Create and delete a file in ``directory``, so that an unwritable place is a
     UserError before a long run rather than a traceback after it."""
@@ -125,3 +136,20 @@ def output_path(text: str | None, option: str, suffixes: tuple[str, ...]) -> Pat
     except OSError as err:  # a name too long, a loop of symbolic links, ...
         raise UserError(f"{option}: cannot use {str(text)!r} ({err.strerror or err})") from None
     return path
+
+
+def _out_dir(text: str) -> Path:
+    """``--out``: an existing directory, or one to create in an existing directory; either
+    way probed for writing now (a file is created and deleted) rather than at the end."""
+    if "\0" in text:
+        raise UserError(f"--out: expected a directory path, got {text!r} (a NUL character)")
+    out = Path(text)
+    try:
+        if out.exists() and not out.is_dir():
+            raise UserError(f"--out: {text!r} exists and is not a directory")
+        if not out.exists() and not out.parent.is_dir():
+            raise UserError(f"--out: parent directory {str(out.parent)!r} does not exist")
+        probe_directory(out if out.exists() else out.parent, "--out")
+    except OSError as err:
+        raise UserError(f"--out: cannot use {text!r} ({err.strerror or err})") from None
+    return out

@@ -17,20 +17,17 @@ import pytest
 
 from aerial_vantage.cli import main
 from aerial_vantage.errors import UserError
-from aerial_vantage.experiment.batch import (
+from aerial_vantage.experiment.batch import WORKER_DIED, plan_batch, run_batch
+from aerial_vantage.experiment.batch_cli import parse_seeds
+from aerial_vantage.experiment.executors import LocalExecutor, make_executor
+from aerial_vantage.experiment.jobs import (
     STATUS_ERROR,
     STATUS_OK,
-    WORKER_DIED,
-    ResultsFile,
     is_timing_column,
-    parse_cell,
-    parse_seeds,
-    plan_batch,
     result_columns,
-    run_batch,
     run_job,
 )
-from aerial_vantage.experiment.executors import LocalExecutor, make_executor
+from aerial_vantage.experiment.results_file import ResultsFile, parse_cell
 from aerial_vantage.experiment.summary import format_table, markdown, spread, summarise
 from aerial_vantage.recording.readback import read_recording
 
@@ -156,7 +153,7 @@ def test_parse_seeds_rejects(text: str) -> None:
 
 @pytest.mark.parametrize("value", [None, [], [3, 1, 4], 0, 17, 0.1, 1.0 / 3.0, 1e-300, "ok", "a b"])
 def test_cells_round_trip_exactly(value) -> None:
-    from aerial_vantage.experiment.batch import _cell
+    from aerial_vantage.experiment.results_file import _cell
 
     assert parse_cell(_cell(value)) == value
 

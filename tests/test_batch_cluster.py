@@ -9,8 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from aerial_vantage.experiment.batch import is_timing_column, plan_batch, run_batch
+from aerial_vantage.experiment.batch import plan_batch, run_batch
 from aerial_vantage.experiment.executors import DaskExecutor, LocalExecutor
+from aerial_vantage.experiment.jobs import is_timing_column
 
 pytestmark = pytest.mark.skipif(
     importlib.util.find_spec("distributed") is None,

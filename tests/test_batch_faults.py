@@ -25,16 +25,10 @@ import pytest
 from aerial_vantage.bounds import safe_stem
 from aerial_vantage.cli import main
 from aerial_vantage.errors import UserError
-from aerial_vantage.experiment.batch import (
-    STATUS_OK,
-    STATUS_TIMEOUT,
-    ResultsFile,
-    batch_lock,
-    plan_batch,
-    result_columns,
-    run_batch,
-)
+from aerial_vantage.experiment.batch import plan_batch, run_batch
 from aerial_vantage.experiment.executors import PARENT_POLL_S, LocalExecutor
+from aerial_vantage.experiment.jobs import STATUS_OK, STATUS_TIMEOUT, result_columns
+from aerial_vantage.experiment.results_file import ResultsFile, batch_lock
 
 HANG_TRACKER = '''\
 """A test-only tracker that hovers, then hangs in its second control step."""
@@ -231,7 +225,7 @@ def test_a_second_batch_on_the_same_directory_refuses(tmp_path: Path, capsys) ->
             "-c",
             "import sys, time\n"
             "from pathlib import Path\n"
-            "from aerial_vantage.experiment.batch import batch_lock\n"
+            "from aerial_vantage.experiment.results_file import batch_lock\n"
             "with batch_lock(Path(sys.argv[1])):\n"
             "    print('locked', flush=True)\n"
             "    time.sleep(60)\n",

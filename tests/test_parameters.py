@@ -16,7 +16,8 @@ import pytest
 from aerial_vantage.config import load_world, parse_world, world_to_toml
 from aerial_vantage.errors import UserError, WorldFileError
 from aerial_vantage.experiment import run_episode
-from aerial_vantage.experiment.batch import plan_batch, run_job
+from aerial_vantage.experiment.batch import plan_batch
+from aerial_vantage.experiment.jobs import run_job
 from aerial_vantage.experiment.parameters import (
     TrackerVariant,
     check_world_params,

@@ -9,7 +9,7 @@ import json
 import pytest
 
 from aerial_vantage.cli import main
-from aerial_vantage.experiment.batch import parse_cell
+from aerial_vantage.experiment.results_file import parse_cell
 
 
 def read_rows(path):

@@ -303,7 +303,7 @@ class DaskExecutor:
         self.close()
 
 
-WORKER_PRELOAD = ("aerial_vantage.experiment.batch", "aerial_vantage.experiment.episode")
+WORKER_PRELOAD = ("aerial_vantage.experiment.jobs", "aerial_vantage.experiment.episode")
 """What local batch workers import at start-up."""
 
 

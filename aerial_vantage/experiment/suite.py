@@ -25,28 +25,23 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from aerial_vantage import bounds
-from aerial_vantage.argtypes import int_in, steps_arg
+from aerial_vantage.argtypes import _out_dir, int_in, steps_arg, timeout_arg
 from aerial_vantage.config import WorldConfig
 from aerial_vantage.errors import UserError
 from aerial_vantage.experiment.batch import (
-    RECORD_MODES,
     BatchPlan,
     BatchReport,
-    Episode,
-    _out_dir,
     available_cores,
-    batch_lock,
     check_trackers_build,
-    identical_rows,
-    identical_worlds,
     open_results,
-    parse_tracker_classes,
     parse_trackers,
     run_batch,
-    timeout_arg,
-    world_hash,
 )
+from aerial_vantage.experiment.batch_cli import parse_tracker_classes
+from aerial_vantage.experiment.identical import identical_rows, identical_worlds
+from aerial_vantage.experiment.jobs import RECORD_MODES, Episode, world_hash
 from aerial_vantage.experiment.layout import RECORDINGS_DIR_NAME, RESULTS_NAME
+from aerial_vantage.experiment.results_file import batch_lock
 from aerial_vantage.experiment.suite_file import (
     MAX_FAMILY_EPISODES,
     FamilyConfig,
