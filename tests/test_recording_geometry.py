@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from aerial_vantage.experiment.metrics import StepRecord
 from aerial_vantage.recording.danger_zone import danger_zone_3d, edge_distance
 from aerial_vantage.recording.danger_zone_2d import danger_zone_2d
+from aerial_vantage.recording.entities import voxel_downsample
 from aerial_vantage.recording.events import (
     COLLISION,
     RECOVERY_ENDED,
@@ -27,7 +28,6 @@ from aerial_vantage.recording.events import (
     dominant_index,
     same_obstacle_edge,
 )
-from aerial_vantage.recording.rerun_sink import voxel_downsample
 from aerial_vantage.recording.shapes import outlines, triangulate
 
 TOL = 1e-7

@@ -1,6 +1,8 @@
 """Recording: rerun logging (the only package that imports rerun) and videos.
 
 * :mod:`.rerun_sink` — :class:`RerunRecorder`, the episode observer writing ``.rrd`` files;
+  its logging per stream in :mod:`.entities` (scene, series, events), :mod:`.thought_3d` and
+  :mod:`.thought_planar` (what the tracker thought), its detail levels in :mod:`.sink_base`;
 * :mod:`.blueprint`, :mod:`.paths` — the default layout, entity paths and colours;
 * :mod:`.events` — lost / regained, recovery, collision, new dominant plane;
 * :mod:`.danger_zone`, :mod:`.danger_zone_2d`, :mod:`.shapes` — the geometry of what the
@@ -19,8 +21,8 @@ from typing import Any
 
 _EXPORTS = {
     "RerunRecorder": "rerun_sink",
-    "RecordDetail": "rerun_sink",
-    "DETAILS": "rerun_sink",
+    "RecordDetail": "sink_base",
+    "DETAILS": "sink_base",
     "VideoRecorder": "video",
     "read_recording": "readback",
     "view_recording": "view",
