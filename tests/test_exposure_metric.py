@@ -13,7 +13,7 @@ from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.experiment.episode import tracker_context, tracker_exposure_slack
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
-from aerial_vantage.sim import Simulation, simulation
+from aerial_vantage.sim import Simulation, state
 from aerial_vantage.sim.exposure import LocalOccluders, Occluders, exposure_depth
 from aerial_vantage.tracking import make_tracker
 from aerial_vantage.tracking.planar.stealth import DEFAULT_LOOKOUT_TIME
@@ -164,7 +164,7 @@ def test_a_large_planar_city_serves_the_metric_near_the_target(monkeypatch):
     world = load_world("city_blocks_2d")
     whole = Simulation(world, seed=0, dynamics="point")
     assert isinstance(whole._occluders, Occluders)  # a few footprints: all of them at once
-    monkeypatch.setattr(simulation, "LOCAL_OCCLUDERS_MIN", 1)
+    monkeypatch.setattr(state, "LOCAL_OCCLUDERS_MIN", 1)
     local = Simulation(world, seed=0, dynamics="point")
     assert isinstance(local._occluders, LocalOccluders)
     target, seen = np.array(world.target.start), 0

@@ -1,10 +1,11 @@
 """Offscreen frames of a simulation with MuJoCo's classic renderer.
 
-Besides :mod:`aerial_vantage.sim.simulation` this is the only module that touches
-``MjData``, and only to read it: :meth:`Renderer.frame` draws the current kinematics
-(``xpos``/``xmat``) and never calls ``mj_forward``, so recording a video cannot change a
-trajectory (Simulation's reset and point-mode steps already run ``mj_forward``, and
-``mj_step`` leaves the kinematics of the step's start, 5 ms behind: invisible).
+Besides the simulation (:mod:`aerial_vantage.sim.simulation`, :mod:`.state`,
+:mod:`.stepping`) this is the only module that touches ``MjData``, and only to read it:
+:meth:`Renderer.frame` draws the current kinematics (``xpos``/``xmat``) and never calls
+``mj_forward``, so recording a video cannot change a trajectory (Simulation's reset and
+point-mode steps already run ``mj_forward``, and ``mj_step`` leaves the kinematics of the
+step's start, 5 ms behind: invisible).
 
 Headless GL: the backend is fixed when ``mujoco`` is first imported, from ``MUJOCO_GL``
 (``osmesa`` with Debian's ``libosmesa6``, or ``egl``); see

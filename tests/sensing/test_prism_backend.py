@@ -203,7 +203,7 @@ def test_segment_blocked_agrees_with_mj_ray_on_bundled_worlds():
     where MuJoCo's ray from a towards b hits a static geom before b."""
     from aerial_vantage.sensing.prism_caster import segment_blocked
     from aerial_vantage.sim.raycast import segment_clear
-    from aerial_vantage.sim.simulation import STATIC_GROUPS
+    from aerial_vantage.sim.state import STATIC_GROUPS
 
     rng = np.random.default_rng(5)
     for name in ("urban_blocks", "maze", "city_grid", "office"):
@@ -224,10 +224,10 @@ def test_a_large_citys_line_of_sight_goes_to_the_prism_boxes(monkeypatch):
     """From SEGMENT_PRISM_MIN boxes on, Simulation.segment_clear asks the prism city for a
     segment above the ground (mj_ray is not called) and agrees with mj_ray; a segment
     reaching the ground still goes to mj_ray."""
-    from aerial_vantage.sim import raycast, simulation
+    from aerial_vantage.sim import raycast, state
 
     world = scaling_world(71)
-    assert len(world.buildings) >= simulation.SEGMENT_PRISM_MIN
+    assert len(world.buildings) >= state.SEGMENT_PRISM_MIN
     sim = Simulation(world)
     calls = []
     real = raycast.segment_clear
@@ -236,14 +236,14 @@ def test_a_large_citys_line_of_sight_goes_to_the_prism_boxes(monkeypatch):
         calls.append(1)
         return real(*args)
 
-    monkeypatch.setattr(simulation, "segment_clear", counting)
+    monkeypatch.setattr(state, "segment_clear", counting)
     rng = np.random.default_rng(2)
     a0 = np.asarray(sim.sensor_position())
     for _ in range(100):
         a = a0 + rng.normal(0.0, [10.0, 10.0, 3.0])
         b = a + rng.normal(0.0, [30.0, 30.0, 5.0])
         a[2], b[2] = max(a[2], 0.3), max(b[2], 0.3)
-        assert sim.segment_clear(a, b) == real(sim.model, sim.data, a, b, simulation.STATIC_GROUPS)
+        assert sim.segment_clear(a, b) == real(sim.model, sim.data, a, b, state.STATIC_GROUPS)
     assert not calls
     sim.segment_clear(a0, np.array([a0[0], a0[1], -1.0]))
     assert calls == [1]
