@@ -34,7 +34,8 @@ import numpy as np
 from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.perception import TrackerState
-from aerial_vantage.perception.detector import TrackConfirmation, detect_clusters
+from aerial_vantage.perception.candidates import detect_clusters
+from aerial_vantage.perception.detector import TrackConfirmation
 from aerial_vantage.perception.pipeline import Perception
 
 

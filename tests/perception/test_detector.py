@@ -1,5 +1,6 @@
-"""The range-only target detector (perception/detector.py) on analytic scans, and the track
-confirmation that associates its candidates with a predicted target position."""
+"""The range-only target detector (perception/connected.py, candidates.py, detector.py) on
+analytic scans, and the track confirmation that associates its candidates with a predicted
+target position."""
 
 from __future__ import annotations
 
@@ -12,13 +13,9 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from aerial_vantage.perception.detector import (
-    Detections,
-    DetectorConfig,
-    TrackConfirmation,
-    connected_returns,
-    detect_clusters,
-)
+from aerial_vantage.perception.candidates import Detections, detect_clusters
+from aerial_vantage.perception.connected import DetectorConfig, connected_returns
+from aerial_vantage.perception.detector import TrackConfirmation
 
 FAR_WALL = ((20.0, -15.0, 0.0), (21.0, 15.0, 15.0))
 

@@ -1,0 +1,192 @@
+"""The range-only detector's step 2: the target candidates of a scan (sec. 3.8, in 3-D).
+
+:func:`detect_clusters` takes the components of :func:`~.connected.connected_returns`
+(labelled again at the finer ``fine_link_rel`` where they are too large for a target),
+merges the small ones whose boxes come within ``merge_gap`` (one object's fragments), and
+keeps a group as a candidate when it is target-sized, clear of the ground and in front of
+what surrounds it; :class:`Detections` holds the candidates. The detector as a whole is
+described in :mod:`.detector`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aerial_vantage.perception.connected import DetectorConfig, _wraps, connected_returns
+from aerial_vantage.sensing.scan import RangeScan
+
+
+@dataclass(frozen=True, eq=False)
+class Detections:
+    """The candidates of one scan (k of them)."""
+
+    centroid: NDArray[np.float64]
+    """(k, 3) float64: mean of each candidate's hit points (m, world frame)."""
+    extent: NDArray[np.float64]
+    """(k, 3) float64: sides of each candidate's axis-aligned bounding box (m)."""
+    n_rays: NDArray[np.int64]
+    """(k,) int64: returns in each candidate."""
+    labels: NDArray[np.int32]
+    """(h, w) int32: the candidate of each ray, -1 for none."""
+    n_components: int
+    """Components of the whole scan (candidates or not)."""
+
+    def __len__(self) -> int:
+        return self.centroid.shape[0]
+
+    def mask(self, k: int | None = None) -> NDArray[np.bool_]:
+        """(h, w) bool: the rays of candidate ``k``, or of every candidate."""
+        return self.labels >= 0 if k is None else self.labels == k
+
+
+def _max_rays(scan: RangeScan, extent: float, r_min: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The most rays an object within a box of diagonal ``extent`` (m) can return when its
+    nearest point is at ``r_min`` (m): its angular size over the grid's steps (the columns
+    closest where the elevation is steepest), plus one row and column."""
+    de = float(np.min(np.diff(scan.elevations))) if len(scan.elevations) > 1 else np.pi
+    da = float(np.min(np.abs(np.diff(scan.azimuths)))) if len(scan.azimuths) > 1 else np.pi
+    cos_e = max(float(np.min(np.cos(scan.elevations))), 1e-3)
+    ang = 2.0 * np.arctan2(0.5 * extent, np.maximum(r_min, 1e-6))
+    return (ang / (da * cos_e) + 2.0) * (ang / de + 2.0)
+
+
+def _merge_fragments(lo, hi, gap: float) -> NDArray[np.int64]:
+    """Group candidates whose bounding boxes come within ``gap`` (m) of each other (a
+    helicopter's rotor and fuselage, split by the background seen between them); the group
+    of each candidate, 0..g-1."""
+    k = lo.shape[0]
+    if k < 2:
+        return np.zeros(k, dtype=np.int64)
+    apart = np.maximum(lo[:, None] - hi[None], lo[None] - hi[:, None]).clip(min=0.0)
+    near = np.linalg.norm(apart, axis=2) <= gap
+    # Each candidate takes the smallest index it reaches (at most k rounds, a few in practice).
+    least = np.arange(k)
+    while True:
+        step = np.where(near, least[None, :], k).min(axis=1)
+        if np.array_equal(step, least):
+            break
+        least = step
+    return np.unique(least, return_inverse=True)[1].astype(np.int64)
+
+
+def detect_clusters(scan: RangeScan, config: DetectorConfig | None = None) -> Detections:
+    """Target candidates of ``scan`` from its ranges alone (steps 1 and 2 of the module
+    docstring); ``scan.target_mask`` and ``scan.geom_ids`` are not read.
+
+    Components with too many rays for a target-sized object at their nearest range
+    (:func:`_max_rays`) are dropped before any hit point is computed; of the rest, those
+    within ``merge_gap`` of each other are merged (fragments of one object), and a merged
+    group is kept if it passes the size, ground and border tests.
+    """
+    cfg = config or DetectorConfig()
+    labels, n = connected_returns(scan, cfg)
+    r = np.asarray(scan.ranges, dtype=np.float64).ravel()
+    few = _few_rays(scan, labels, n, r, cfg)
+    if cfg.fine_link_rel < cfg.link_rel:
+        # The rays of the large components, segmented again at the finer link: a target
+        # within d_link of a surface behind it separates from that surface.
+        fine, m = connected_returns(scan, dataclasses.replace(cfg, link_rel=cfg.fine_link_rel))
+        labels = np.where(few[labels] | (fine == 0), labels, fine + n).astype(np.int32)
+        n += m
+        few = _few_rays(scan, labels, n, r, cfg)
+    flat = labels.ravel()
+    count = np.bincount(flat, minlength=n + 1)
+    small_labels = np.flatnonzero(few)
+    rays = np.flatnonzero(few[flat])
+    ray_label = flat[rays]
+    order = np.argsort(ray_label, kind="stable")
+    rays, ray_label = rays[order], ray_label[order]
+    pts = _points_of(scan, rays)
+    k = small_labels.size
+    if k:
+        starts = np.searchsorted(ray_label, small_labels)
+        lo = np.minimum.reduceat(pts, starts, axis=0)
+        hi = np.maximum.reduceat(pts, starts, axis=0)
+        total = np.add.reduceat(pts, starts, axis=0)
+    else:
+        lo = hi = total = np.zeros((0, 3))
+    small_count = count[small_labels]
+    diag = np.linalg.norm(hi - lo, axis=1)
+    small = np.flatnonzero(diag <= cfg.max_extent)
+    group = _merge_fragments(lo[small], hi[small], cfg.merge_gap)
+    g = int(group.max()) + 1 if group.size else 0
+    g_count = np.bincount(group, weights=small_count[small], minlength=g)
+    g_lo = np.full((g, 3), np.inf)
+    g_hi = np.full((g, 3), -np.inf)
+    np.minimum.at(g_lo, group, lo[small])
+    np.maximum.at(g_hi, group, hi[small])
+    g_sum = np.zeros((g, 3))
+    np.add.at(g_sum, group, total[small])
+    g_diag = np.linalg.norm(g_hi - g_lo, axis=1)
+    keep = (g_count >= cfg.min_rays) & (g_diag >= cfg.min_extent) & (g_diag <= cfg.max_extent)
+    keep &= g_hi[:, 2] - g_lo[:, 2] <= cfg.max_height
+    keep &= g_lo[:, 2] > cfg.ground_z + cfg.ground_clearance
+    of_label = np.full(n + 1, -1, dtype=np.int64)  # the group of each component, or -1
+    of_label[small_labels[small]] = group
+    if keep.any():
+        keep &= _in_front(scan, labels, of_label, g, cfg.max_occluded_border)
+    lookup = np.full(g + 1, -1, dtype=np.int32)
+    lookup[np.flatnonzero(keep)] = np.arange(int(keep.sum()), dtype=np.int32)
+    cand = lookup[of_label]  # of_label -1 indexes lookup[g] = -1
+    return Detections(
+        centroid=(g_sum[keep] / g_count[keep, None]).reshape(-1, 3),
+        extent=(g_hi - g_lo)[keep].reshape(-1, 3),
+        n_rays=g_count[keep].astype(np.int64),
+        labels=cand[labels].astype(np.int32),
+        n_components=n,
+    )
+
+
+def _few_rays(
+    scan: RangeScan, labels: NDArray[np.int32], n: int, r: NDArray[np.float64], cfg: DetectorConfig
+) -> NDArray[np.bool_]:
+    """(n + 1,) bool: the components with no more rays than a target-sized object at their
+    nearest range can return (:func:`_max_rays`); label 0 (no return) never."""
+    flat = labels.ravel()
+    count = np.bincount(flat, minlength=n + 1)
+    r_min = np.full(n + 1, np.inf)
+    np.minimum.at(r_min, flat, np.where(flat > 0, r, np.inf))
+    few = (count >= 1) & (count <= _max_rays(scan, cfg.max_extent, r_min))
+    few[0] = False
+    return few
+
+
+def _points_of(scan: RangeScan, rays: NDArray[np.int64]) -> NDArray[np.float64]:
+    """(k, 3) float64: hit points (m) of the flat ray indices ``rays``, in their order."""
+    w = scan.shape[1]
+    r = np.asarray(scan.ranges, dtype=np.float64).ravel()[rays]
+    d = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3)[rays]
+    return np.asarray(scan.origins, dtype=np.float64)[rays % w] + r[:, None] * d
+
+
+def _in_front(scan, labels, of_label, g: int, max_occluded: float) -> NDArray[np.bool_]:
+    """(g,) bool: whether at most ``max_occluded`` of each group's border pairs (a ray of the
+    group beside a ray of something else, or of no return; dropouts left out) have the
+    outside ray nearer."""
+    grp_all = of_label[labels]  # (h, w): the group of each ray, -1 for none
+    rows = np.flatnonzero((grp_all >= 0).any(axis=1))
+    i0, i1 = max(int(rows[0]) - 1, 0), int(rows[-1]) + 2  # the rows of groups and beside
+    grp = grp_all[i0:i1]
+    far = np.asarray(scan.ranges, dtype=np.float64)[i0:i1]
+    occluded = np.zeros(g)
+    border = np.zeros(g)
+    # (this side, that side) of each pair of neighbouring cells
+    pairs: list[tuple[tuple[slice, slice], tuple[slice, slice]]] = [
+        (np.s_[:, :-1], np.s_[:, 1:]),
+        (np.s_[:-1, :], np.s_[1:, :]),
+    ]
+    if _wraps(scan):
+        pairs.append((np.s_[:, -1:], np.s_[:, :1]))
+    for sa, sb in pairs:
+        ga, gb = grp[sa], grp[sb]
+        ra, rb = far[sa], far[sb]
+        usable = (ga != gb) & ~np.isnan(ra) & ~np.isnan(rb)
+        for mine, ours, theirs in ((ga, ra, rb), (gb, rb, ra)):
+            on = usable & (mine >= 0)
+            border += np.bincount(mine[on], minlength=g)
+            occluded += np.bincount(mine[on], weights=theirs[on] < ours[on], minlength=g)
+    return occluded <= max_occluded * np.maximum(border, 1.0)

@@ -1,0 +1,135 @@
+"""The range-only detector's step 1: connected returns (sec. 3.8, fig. 3.27b, in 3-D).
+
+The segmentation of sec. 3.8 ("data points into clusters ... one of the clusters is the
+target") on the range image: two neighbouring rays (left/right, up/down; the azimuth wraps
+for a 360 deg laser) belong together when both return and their ranges differ by at most
+``d_link = link_abs + link_rel * max(r, r')``. :func:`connected_returns` labels the
+components; :class:`DetectorConfig` holds the parameters of the whole segmentation (this
+step and the candidate tests of :mod:`.candidates`). The detector as a whole is described in
+:mod:`.detector`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.ndimage as ndi
+from numpy.typing import NDArray
+
+from aerial_vantage.sensing.scan import RangeScan
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Parameters of :func:`detect_clusters` (lengths in m)."""
+
+    link_abs: float = 0.3
+    """Constant part of the neighbour link distance d_link (m)."""
+    link_rel: float = 0.06
+    """Range-proportional part of d_link (per m of range): about three times the 1 deg
+    spacing, so a surface seen obliquely still holds together."""
+    min_rays: int = 2
+    """Fewest returns of a candidate."""
+    min_extent: float = 0.1
+    """Smallest bounding-box diagonal of a candidate (m)."""
+    max_extent: float = 3.0
+    """Largest bounding-box diagonal of a candidate (m): the helicopter is 1.9 m long with a
+    1.5 m rotor."""
+    fine_link_rel: float = 0.02
+    """link_rel of a second pass over the rays of the components too large for a target
+    (per m of range): a target within d_link of a wall or roof behind it joins that
+    surface's component, and separates from it at this finer link (``link_rel`` or more: no
+    second pass)."""
+    max_height: float = 1.0
+    """Largest vertical side of a candidate's bounding box (m): the helicopter stands 0.62 m
+    from skids to rotor, and its 1.5 m rotor tilted by 15 deg adds 0.4 m; a person, a
+    lamp post or a box of a crowd stands taller."""
+    ground_z: float = 0.0
+    """Height of the ground (m, world frame)."""
+    ground_clearance: float = 0.3
+    """A candidate's lowest point must be this far above the ground (m)."""
+    max_occluded_border: float = 0.25
+    """Largest fraction of a candidate's border pairs where the outside ray is nearer."""
+    merge_gap: float = 0.5
+    """Small components whose bounding boxes come this close (m) are one object's fragments."""
+
+    def __post_init__(self) -> None:
+        names = (
+            "link_abs",
+            "link_rel",
+            "fine_link_rel",
+            "min_extent",
+            "max_extent",
+            "max_height",
+            "ground_clearance",
+            "merge_gap",
+        )
+        for name in names:
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"DetectorConfig.{name} must be >= 0, got {getattr(self, name)}")
+        if self.min_extent > self.max_extent:
+            raise ValueError("DetectorConfig.min_extent must not exceed max_extent")
+        if self.min_rays < 1 or not 0 <= self.max_occluded_border <= 1:
+            raise ValueError("DetectorConfig: min_rays >= 1, max_occluded_border in [0, 1]")
+
+
+def connected_returns(scan: RangeScan, config: DetectorConfig) -> tuple[NDArray[np.int32], int]:
+    """Step 1: the components of the range image's link graph.
+
+    Two neighbouring rays are linked when both return and their ranges differ by at most
+    ``link_abs + link_rel * max(r, r')``: the step between two returns of one surface grows
+    with range (and with the obliquity of the surface), a step from an object to what lies
+    behind it does not.
+
+    Returns
+    -------
+    labels : (h, w) int32
+        Component of each ray, in 1..n; 0 for a ray without a return.
+    n : int
+        Largest label (components joined across the seam leave their larger labels unused).
+
+    The graph is labelled by ``scipy.ndimage.label`` on the image of nodes and links
+    interleaved, (2h - 1, 2w - 1): rays at even (row, column), the link to the right or above
+    between them, 4-connected -- one C pass instead of a sparse graph of 65,000 edges. The
+    seam of a 360 deg laser (last column to first) is joined afterwards on the labels.
+    """
+    h, w = scan.shape
+    r = np.asarray(scan.ranges, dtype=np.float64)
+    a, b = config.link_abs, config.link_rel
+
+    def linked(r0, r1):
+        with np.errstate(invalid="ignore"):
+            d = np.abs(r0 - r1)  # finite exactly when both rays return
+            return (d <= a + b * np.fmax(r0, r1)) & np.isfinite(d)
+
+    big = np.zeros((2 * h - 1, 2 * w - 1), dtype=bool)
+    big[::2, ::2] = np.isfinite(r)
+    big[::2, 1::2] = linked(r[:, :-1], r[:, 1:])
+    big[1::2, ::2] = linked(r[:-1], r[1:])
+    lab, n = ndi.label(big)
+    labels = lab[::2, ::2].astype(np.int32)
+    if w > 2 and _wraps(scan):
+        seam = linked(r[:, -1], r[:, 0])
+        pairs = {(int(u), int(v)) for u, v in zip(labels[seam, -1], labels[seam, 0], strict=True)}
+        pairs = {p for p in pairs if p[0] != p[1]}
+        if pairs:  # a few dozen at most (one per row): a union-find over them
+            root = np.arange(n + 1, dtype=np.int32)
+
+            def find(x: int) -> int:
+                while root[x] != x:
+                    x = int(root[x])
+                return x
+
+            for u, v in pairs:
+                ru, rv = find(u), find(v)
+                root[max(ru, rv)] = min(ru, rv)
+            for x in range(n + 1):
+                root[x] = find(x)
+            labels = root[labels]  # labels with gaps (the merged ones' numbers unused)
+    return labels, int(n)
+
+
+def _wraps(scan: RangeScan) -> bool:
+    """Whether the first and last columns are neighbours (a 360 deg laser)."""
+    return bool(scan.fov >= 2 * np.pi - 1e-9)
