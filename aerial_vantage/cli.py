@@ -429,11 +429,11 @@ def build_parser() -> argparse.ArgumentParser:
         description="List the bundled worlds with their descriptions.",
     )
     worlds.set_defaults(func=cmd_worlds)
-    from aerial_vantage.experiment import batch_cli, bench_cli, parameters, suite
+    from aerial_vantage.experiment import batch_cli, bench_cli, parameters, suite_cli
 
     parameters.register_trackers(sub)
     batch_cli.register(sub)
-    suite.register(sub)
+    suite_cli.register(sub)
     batch_cli.register_generate(sub)
     bench_cli.register(sub)
     return parser
