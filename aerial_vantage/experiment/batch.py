@@ -1041,9 +1041,17 @@ def _run_batch(
 
 
 def _seed_free(world: WorldConfig) -> bool:
-    """No random source of the simulation depends on its seed in this world."""
-    s = world.sensor
-    return s.noise_sigma == 0 and s.dropout == 0 and world.target.motion == "waypoints"
+    """No random source of the simulation depends on its seed in this world (the laser's
+    noise, the target's motion, random movers' goals, own-pose noise)."""
+    s, tr = world.sensor, world.tracker
+    return (
+        s.noise_sigma == 0
+        and s.dropout == 0
+        and world.target.motion == "waypoints"
+        and not any(m.motion == "random" for m in world.movers)
+        and tr.odometry_sigma == 0
+        and tr.odometry_drift == 0
+    )
 
 
 def identical_worlds(family: str, worlds: Sequence[WorldConfig]) -> list[str]:
