@@ -268,6 +268,55 @@ SUITE_CASES: list[BadFile] = [
     suite("suite-slack-not-planar", f"{_CITY}\nexposure_slack = 1.5", "exposure_slack"),
     suite("suite-unknown-world", 'worlds = ["no_such_world"]', "no_such_world"),
     suite("suite-empty-worlds", "worlds = []", "family[0].worlds"),
+    suite("suite-movers-not-table", f"{_CITY}\nmovers = 5", "family[0].movers"),
+    suite("suite-movers-no-count", f"{_CITY}\nmovers = {{ size = 1.0 }}", "movers.count"),
+    suite("suite-movers-count-lo-hi", f"{_CITY}\nmovers = {{ count = [8, 5] }}", "movers.count"),
+    suite("suite-movers-count-huge", f"{_CITY}\nmovers = {{ count = 5000 }}", "movers.count"),
+    suite(
+        "suite-movers-size-negative",
+        f"{_CITY}\nmovers = {{ count = 5, size = [-1.0, 2.0] }}",
+        "family[0].movers.size",
+    ),
+    suite(
+        "suite-movers-too-fast",
+        f"{_CITY}\nmovers = {{ count = 5, speed = [1.0, 500.0] }}",
+        "family[0].movers.speed",
+    ),
+    suite(
+        "suite-movers-motion-unknown",
+        f'{_CITY}\nmovers = {{ count = 5, motion = "waypoints" }}',
+        "family[0].movers.motion",
+    ),
+    suite(
+        "suite-movers-target-sized-over-one",
+        f"{_CITY}\nmovers = {{ count = 5, target_sized = 1.5 }}",
+        "family[0].movers.target_sized",
+    ),
+    suite(
+        "suite-movers-unknown-key",
+        f"{_CITY}\nmovers = {{ count = 5, colour = 1 }}",
+        "family[0].movers.colour",
+    ),
+    suite(
+        "suite-movers-cannot-cross",
+        f'{_CITY}\nmovers = {{ count = 3, size = 5.0, motion = "crossing" }}',
+        "family[0].movers",
+    ),
+    suite(
+        "suite-odometry-lo-hi",
+        f"{_CITY}\ntracker = {{ odometry_sigma = [0.1, 0.0] }}",
+        "family[0].tracker.odometry_sigma",
+    ),
+    suite(
+        "suite-odometry-drift-negative",
+        f"{_CITY}\ntracker = {{ odometry_drift = -0.1 }}",
+        "family[0].tracker.odometry_drift",
+    ),
+    suite(
+        "suite-odometry-drift-over-speed",
+        f"{_CITY}\ntracker = {{ max_speed = 3.0, odometry_drift = 5.0 }}",
+        "family[0].tracker.odometry_drift",
+    ),
 ]
 """Bad suite files (``aerial-vantage suite``), with ``command=("suite", "{path}")``."""
 

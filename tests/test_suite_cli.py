@@ -9,6 +9,7 @@ import json
 import pytest
 
 from aerial_vantage.cli import main
+from aerial_vantage.config import load_world
 from aerial_vantage.experiment.batch import parse_cell
 
 
@@ -143,6 +144,22 @@ def test_a_bad_suite_file_names_file_and_key(tmp_path, capsys):
     assert main(["suite", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert "bad.toml" in err and "family[0].city.fill" in err and "\n" not in err
+
+
+def test_the_sensing_suite_runs_its_movers_detector_and_odometry_families(tmp_path):
+    """Every family of ``suites/sensing.toml`` runs to the end on short episodes, and its
+    drawn world files load with what the family asks for."""
+    out = tmp_path / "sensing"
+    argv = ["suite", "sensing", "--trackers", "servo", "--episodes", "2", "--steps", "12"]
+    assert main([*argv, "--jobs", "1", "--no-plots", "--quiet", "--out", str(out)]) == 0
+    rows = read_rows(out / "results.csv")
+    assert len(rows) == 3 * 2 and all(r["status"] == "ok" for r in rows)
+    assert {r["family"] for r in rows} == {"movers", "movers_cluster", "odometry"}
+    for k in range(2):
+        movers = load_world(out / "worlds" / f"movers_cluster-00{k}.toml")
+        assert len(movers.movers) >= 5 and movers.sensor.detector == "cluster"
+        odometry = load_world(out / "worlds" / f"odometry-00{k}.toml")
+        assert (odometry.tracker.odometry_sigma, odometry.tracker.odometry_drift) == (0.05, 0.02)
 
 
 def test_suites_lists_the_bundled_suites(capsys):

@@ -27,8 +27,9 @@ from aerial_vantage.experiment.suite_file import (
     load_suite,
     parse_suite,
 )
-from aerial_vantage.world.geometry import footprint_polygons, world_boxes
-from aerial_vantage.world.scenarios import hugging_route, street_walk
+from aerial_vantage.world.geometry import footprint_polygons, segments_hit_boxes, world_boxes
+from aerial_vantage.world.movers import START_CLEARANCE, place_movers
+from aerial_vantage.world.scenarios import TARGET_SIZED, hugging_route, street_walk
 
 CITY = (
     'city = { kind = "grid", blocks = [4, 5], block_size = [14.0, 24.0], '
@@ -45,7 +46,7 @@ def parse(text: str):
 
 
 def test_bundled_suites_load_and_standard_has_the_families_the_benchmark_promises():
-    assert {"standard", "quick"} <= set(bundled_suites())
+    assert {"standard", "quick", "sensing"} <= set(bundled_suites())
     standard = load_suite("standard")
     three_d = [f for f in standard.families if not f.planar]
     planar = [f for f in standard.families if f.planar]
@@ -86,6 +87,34 @@ def test_bundled_suites_load_and_standard_has_the_families_the_benchmark_promise
         ('worlds = ["no_such_world"]', "no_such_world"),
         ("worlds = []", "family[0].worlds"),
         ('worlds = ["single_wall"]\ntarget = { motion = "route" }', "family[0].target.motion"),
+        (f"{CITY}\nmovers = 5", "family[0].movers"),
+        (f"{CITY}\nmovers = {{ size = 1.0 }}", "family[0].movers.count"),  # count required
+        (f"{CITY}\nmovers = {{ count = [8, 5] }}", "family[0].movers.count"),  # lo > hi
+        (f"{CITY}\nmovers = {{ count = 0 }}", "family[0].movers.count"),
+        (f"{CITY}\nmovers = {{ count = 2.5 }}", "family[0].movers.count"),
+        (f"{CITY}\nmovers = {{ count = 5, size = [-1.0, 2.0] }}", "family[0].movers.size"),
+        (f"{CITY}\nmovers = {{ count = 5, size = 8.0 }}", "family[0].movers.size"),
+        (f"{CITY}\nmovers = {{ count = 5, speed = [1.0, 500.0] }}", "family[0].movers.speed"),
+        (f'{CITY}\nmovers = {{ count = 5, motion = "waypoints" }}', "family[0].movers.motion"),
+        (f"{CITY}\nmovers = {{ count = 5, motion = [] }}", "family[0].movers.motion"),
+        (f'{CITY}\nmovers = {{ count = 5, shape = ["box", "box"] }}', "family[0].movers.shape"),
+        (f"{CITY}\nmovers = {{ count = 5, target_sized = 1.5 }}", "family[0].movers.target_sized"),
+        (f"{CITY}\nmovers = {{ count = 5, altitude = [0.0, 4.0] }}", "family[0].movers.altitude"),
+        (f"{CITY}\nmovers = {{ count = 5, colour = 1 }}", "family[0].movers.colour"),
+        (
+            f"{CITY}\ntracker = {{ odometry_sigma = [0.1, 0.0] }}",
+            "family[0].tracker.odometry_sigma",
+        ),
+        (f"{CITY}\ntracker = {{ odometry_sigma = 11.0 }}", "family[0].tracker.odometry_sigma"),
+        (f"{CITY}\ntracker = {{ odometry_drift = -0.1 }}", "family[0].tracker.odometry_drift"),
+        (
+            f"{CITY}\ntracker = {{ max_speed = [2.0, 3.0], odometry_drift = 2.5 }}",
+            "family[0].tracker.odometry_drift",
+        ),
+        (
+            'worlds = ["single_wall"]\ntracker = { odometry_drift = 50.0 }',
+            "family[0].tracker.odometry_drift",
+        ),
     ],
 )
 def test_bad_family_is_one_error_naming_the_key(lines, key):
@@ -135,12 +164,23 @@ def test_episodes_differ_within_a_family_and_are_reproducible():
     assert world_to_toml(draw_world(other, family, 1)[0]) != texts[1]
 
 
-def test_drawn_world_reads_back_exactly_and_keeps_the_drawn_ranges():
+@pytest.mark.parametrize(
+    ("tracker_extra", "family_extra"),
+    [
+        ("", ""),
+        (
+            ", odometry_sigma = [0.02, 0.05], odometry_drift = 0.02",
+            '\nmovers = { count = [5, 8], motion = ["random", "crossing"], target_sized = 0.34 }',
+        ),
+    ],
+    ids=["plain", "movers_and_odometry"],
+)
+def test_drawn_world_reads_back_exactly_and_keeps_the_drawn_ranges(tracker_extra, family_extra):
     suite = parse(
         suite_text(
             CITY + "\ntarget = { speed_ratio = [0.8, 0.9], altitude = [4.0, 9.0] }\n"
-            "tracker = { max_speed = 3.0, start_distance = [5.0, 10.0] }\n"
-            "sensor = { noise_sigma = [0.01, 0.03], dropout = 0.02 }"
+            f"tracker = {{ max_speed = 3.0, start_distance = [5.0, 10.0]{tracker_extra} }}\n"
+            "sensor = { noise_sigma = [0.01, 0.03], dropout = 0.02 }" + family_extra
         )
     )
     for k in range(3):
@@ -169,6 +209,111 @@ def test_a_family_chooses_the_detector_and_draws_the_same_worlds_otherwise():
         other, other_seed = draw_world(plain, plain.families[0], k)
         assert seed == other_seed and other.sensor.detector == "oracle"
         assert dataclasses.replace(world, sensor=other.sensor) == other
+
+
+MOVERS = (
+    "movers = { count = [5, 8], size = [0.5, 2.0], speed = [0.5, 2.0], "
+    'motion = ["random", "crossing"], target_sized = 0.34 }'
+)
+ROUTE = 'target = { motion = "route", corner_clearance = [1.2, 3.0], legs = [4, 8] }'
+
+
+def test_a_family_with_movers_draws_a_crowd_per_episode_and_nothing_else_changes():
+    """Every episode its own crowd, the same one for the same seed; the movers come from a
+    child seed of their own, so the city, route, starts and sensor are those of the family
+    without them."""
+    with_movers = parse(suite_text(f"{CITY}\n{ROUTE}\n{MOVERS}"))
+    plain = parse(suite_text(f"{CITY}\n{ROUTE}"))
+    crowds = []
+    for k in range(3):
+        world, seed = draw_world(with_movers, with_movers.families[0], k)
+        again, again_seed = draw_world(with_movers, with_movers.families[0], k)
+        assert again == world and again_seed == seed
+        other, other_seed = draw_world(plain, plain.families[0], k)
+        assert other_seed == seed and dataclasses.replace(world, movers=()) == other
+        assert 5 <= len(world.movers) <= 8
+        assert sum(m.size == TARGET_SIZED for m in world.movers) == round(0.34 * len(world.movers))
+        assert {m.motion for m in world.movers} <= {"random", "crossing"}
+        assert all(0.5 <= m.speed <= 2.0 for m in world.movers)
+        crowds.append(world.movers)
+    assert len(set(crowds)) == 3, "every episode draws its own crowd"
+    # A random mover's placement seed comes from the episode's seed.
+    seeds = [m.seed for c in crowds for m in c if m.motion == "random"]
+    assert len(set(seeds)) == len(seeds) > 0
+
+
+def test_drawn_movers_start_clear_of_the_city_and_the_helicopters():
+    suite = parse(suite_text(f"{CITY}\n{ROUTE}\n{MOVERS}"))
+    for k in range(6):
+        world, _ = draw_world(suite, suite.families[0], k)
+        boxes = world_boxes(world)
+        starts = np.array([world.tracker.start, world.target.start])
+        placed = place_movers(world)
+        assert len(placed) == len(world.movers)
+        for m in placed:
+            hit = segments_hit_boxes(boxes, m.path[:1], m.path[:1], m.radius)
+            assert not hit.any(), f"{world.name}: {m.key} starts in a building"
+            assert m.path[0, 2] > m.radius
+            gaps = np.linalg.norm(starts - m.path[0], axis=1)
+            assert gaps.min() >= m.radius + START_CLEARANCE - 1e-9, f"{world.name}: {m.key}"
+            if m.config.motion == "crossing":
+                # Its whole stretch keeps the clearance (it moves from step 0) ...
+                a, b = m.path
+                for h in starts:
+                    f = np.clip(np.dot(h - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+                    assert np.linalg.norm(h - (a + f * (b - a))) >= m.radius + START_CLEARANCE
+                # ... and stays clear of the city.
+                assert not segments_hit_boxes(boxes, a[None], b[None], m.radius).any()
+
+
+def test_odometry_keys_land_in_the_drawn_tracker_and_change_nothing_else():
+    noisy = parse(
+        suite_text(
+            f"{CITY}\ntracker = {{ max_speed = 3.0, odometry_sigma = [0.02, 0.05], "
+            "odometry_drift = 0.02 }"
+        )
+    )
+    plain = parse(suite_text(f"{CITY}\ntracker = {{ max_speed = 3.0 }}"))
+    sigmas = set()
+    for k in range(3):
+        world, seed = draw_world(noisy, noisy.families[0], k)
+        assert 0.02 <= world.tracker.odometry_sigma <= 0.05
+        assert world.tracker.odometry_drift == 0.02
+        assert "odometry_sigma" in world_to_toml(world).split("[target]")[0]
+        sigmas.add(world.tracker.odometry_sigma)
+        other, other_seed = draw_world(plain, plain.families[0], k)
+        assert seed == other_seed and other.tracker.odometry_sigma == 0.0
+        assert dataclasses.replace(world, tracker=other.tracker) == other
+    assert len(sigmas) == 3
+
+
+def test_the_sensing_suite_is_standard_s_corner_hug_with_movers_a_detector_and_odometry():
+    sensing, standard = load_suite("sensing"), load_suite("standard")
+    base = standard.family("corner_hug")
+    by_name = {f.name: f for f in sensing.families}
+    assert set(by_name) == {"movers", "movers_cluster", "odometry"}
+    same = ("city", "motion", "corner_clearance", "legs", "speed_ratio", "altitude")
+    same += ("max_speed", "start_distance", "episodes", "steps")
+    for f in sensing.families:
+        assert all(getattr(f, key) == getattr(base, key) for key in same), f.name
+        assert f.episodes >= 20 and f.steps == 400
+    for name in ("movers", "movers_cluster"):
+        m = by_name[name].movers
+        assert m is not None and m.count[0] >= 5 and m.target_sized >= 1 / 3
+        assert set(m.motions) == {"random", "crossing"}
+    assert by_name["movers"].sensor.get("detector", "oracle") == "oracle"
+    assert by_name["movers_cluster"].sensor["detector"] == "cluster"
+    odometry = by_name["odometry"]
+    assert odometry.odometry_sigma == (0.05, 0.05) and odometry.odometry_drift == (0.02, 0.02)
+    assert odometry.movers is None
+
+
+def test_a_worlds_family_with_random_movers_or_odometry_is_not_flagged_as_seed_free():
+    """Random movers' goals and own-pose noise come from the simulation's seed."""
+    odometry = parse(suite_text('worlds = ["single_wall"]\ntracker = { odometry_sigma = 0.05 }'))
+    assert plan_suite(odometry, ["servo"]).warnings == ()
+    crowd = parse(suite_text('worlds = ["single_wall"]\nmovers = { count = 3, motion = "random" }'))
+    assert plan_suite(crowd, ["servo"]).warnings == ()
 
 
 @settings(max_examples=40, deadline=None)

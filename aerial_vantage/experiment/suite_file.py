@@ -15,15 +15,33 @@ randomness. Keys::
             | { kind = "rooms", rooms, room_size, door_width, openness, loops }
     target  = { motion = "route" | "random" | "evasive" | "waypoints", corner_clearance, legs,
                 speed_ratio, altitude }
-    tracker = { max_speed, start_distance }
+    tracker = { max_speed, start_distance, odometry_sigma, odometry_drift }
     sensor  = { <any [sensor] field of a world file>, e.g. detector = "cluster" }
     planar  = { altitude, mobility = "point" | "diffdrive" }
+    movers  = { count, size, speed, motion = "random" | "crossing" | [both],
+                shape = "box" | "sphere" | [both], target_sized, altitude }
 
 A value written ``[lo, hi]`` is drawn uniformly per episode (an integer key draws an integer
 in lo..hi); a plain number is used as it is. ``height_range`` is the city's own [lo, hi]
 range of building heights, not drawn. ``speed_ratio`` = V' / V, at most 1 (the thesis'
 assumption is V' <= V). ``motion = "waypoints"`` keeps a world file's own waypoints (worlds
 families only).
+
+``tracker.odometry_sigma`` / ``odometry_drift`` are the drawn world's ``[tracker]`` own-pose
+noise (m, white; m/s, random walk). ``movers`` draws a crowd of moving obstacles per episode
+(:func:`aerial_vantage.world.scenarios.crowd_movers`): ``count`` movers (an integer range),
+each with its own ``motion`` and ``shape`` (one of those listed, uniformly), ``size`` (a box's
+three extents or a sphere's diameter, each drawn from the range, m) and ``speed`` (m/s); the
+first ``round(target_sized * count)`` are boxes of the target helicopter's extents
+(:data:`~aerial_vantage.world.scenarios.TARGET_SIZED`), look-alikes for the detector.
+``altitude`` (default: the target's) is the altitude band of the random movers (on a planar
+slice, the slice's). A speed above what the physics step resolves for the smallest mover
+(:func:`aerial_vantage.world.movers.max_mover_speed`) is refused, as in a world file, not
+clipped: a clipped draw would no longer be the family the file declares.
+
+Draws that a family without a key would not make come from children of the episode's seed of
+their own (the movers the third, the odometry the fourth), so adding ``movers`` or the
+odometry keys to a family leaves its city, route, starts, speeds and sensor as they were.
 
 Functions: :func:`bundled_suites`, :func:`resolve_suite`, :func:`load_suite` (file ->
 validated :class:`SuiteConfig`, or a WorldFileError naming the file and the dotted key),
@@ -33,6 +51,7 @@ validated :class:`SuiteConfig`, or a WorldFileError naming the file and the dott
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import zlib
 from dataclasses import dataclass, field
@@ -43,8 +62,12 @@ import numpy as np
 
 from aerial_vantage import bounds
 from aerial_vantage.config import (
+    _REQUIRED,
     DETECTORS,
+    MAX_ODOMETRY_SIGMA,
+    MOVER_SHAPES,
     LaserConfig,
+    MoverConfig,
     PlanarConfig,
     WorldConfig,
     _is_number,
@@ -67,6 +90,13 @@ MAX_FAMILY_EPISODES = 10_000
 """Most episodes of one family (every one is drawn and written as a world file)."""
 _EPISODES = f"an integer in [1, {MAX_FAMILY_EPISODES}]"
 _STEPS = f"an integer in [1, {bounds.MAX_STEPS}]"
+MAX_FAMILY_MOVERS = 50
+"""Most movers of one drawn episode (each is a body of the model and a ray-geom test per
+line-of-sight check)."""
+MAX_MOVER_SIZE = 5.0
+"""Largest drawn mover extent (m): a mover much wider than a street could not cross one."""
+SUITE_MOVER_MOTIONS = ("random", "crossing")
+"""Motions of drawn movers (``"waypoints"`` needs a hand-placed path)."""
 CITY_KINDS = ("grid", "jittered", "rooms")
 SUITE_MOTIONS = ("route", "random", "evasive", "waypoints")
 MOBILITIES = ("point", "diffdrive")
@@ -93,17 +123,39 @@ _FAMILY_KEYS = (
     "tracker",
     "sensor",
     "planar",
+    "movers",
     "exposure_slack",
     "safety_margin",
 )
 _STREET_KEYS = ("kind", "blocks", "block_size", "street_width", "height_range", "fill")
 _ROOMS_KEYS = ("kind", "rooms", "room_size", "door_width", "openness", "loops")
 _TARGET_KEYS = ("motion", "corner_clearance", "legs", "speed_ratio", "altitude")
-_TRACKER_KEYS = ("max_speed", "start_distance")
+_TRACKER_KEYS = ("max_speed", "start_distance", "odometry_sigma", "odometry_drift")
+_MOVERS_KEYS = ("count", "size", "speed", "motion", "shape", "target_sized", "altitude")
 _PLANAR_KEYS = ("altitude", "mobility")
 
 Range = tuple[float, float]
 """A value drawn uniformly per episode from [lo, hi] (lo == hi: a fixed value)."""
+
+
+@dataclass(frozen=True)
+class MoversFamily:
+    """A family's ``movers``: how each episode's crowd is drawn. Ranges are (lo, hi) pairs."""
+
+    count: tuple[int, int]
+    """Movers per episode."""
+    size: Range = (0.5, 2.0)
+    """Each extent of a box, or a sphere's diameter (m), drawn per mover."""
+    speed: Range = (0.5, 2.0)
+    """m/s, drawn per mover."""
+    motions: tuple[str, ...] = SUITE_MOVER_MOTIONS
+    """Each mover's motion, drawn among these."""
+    shapes: tuple[str, ...] = MOVER_SHAPES
+    """Each mover's shape (but the target-sized ones'), drawn among these."""
+    target_sized: float = 0.0
+    """Fraction of the movers that are boxes of the target's extents."""
+    altitude: Range | None = None
+    """Altitudes (m) of the random movers (None: the family's target altitudes)."""
 
 
 @dataclass(frozen=True)
@@ -128,6 +180,12 @@ class FamilyConfig:
     max_speed: Range = (3.0, 3.0)
     """Tracker speed bound V (m/s)."""
     start_distance: Range = (6.0, 6.0)
+    odometry_sigma: Range | None = None
+    """Own-pose white noise (m) of the drawn ``[tracker]`` (None: none drawn)."""
+    odometry_drift: Range | None = None
+    """Own-pose random-walk drift (m/s) of the drawn ``[tracker]`` (None: none drawn)."""
+    movers: MoversFamily | None = None
+    """The drawn crowd of moving obstacles (None: none)."""
     sensor: dict[str, Any] = field(default_factory=dict)
     """[sensor] overrides: field -> value or range."""
     planar_altitude: float | None = None
@@ -276,6 +334,72 @@ def _parse_city(raw: Any, source: str, prefix: str) -> dict[str, Any]:
     }
 
 
+def _choices(t: _Table, key: str, default: tuple[str, ...], choices: tuple[str, ...]):
+    """One of ``choices``, or a non-empty list of distinct ones, as a tuple."""
+    value = t.get(key, list(default), "")
+    names = [value] if isinstance(value, str) else value
+    if (
+        not isinstance(names, list)
+        or not names
+        or not all(isinstance(v, str) and v in choices for v in names)
+        or len(set(names)) != len(names)
+    ):
+        listed = ", ".join(map(repr, choices))
+        raise t.error(
+            key, f"expected one of {listed}, or a list of distinct ones, got {_show(value)}"
+        )
+    return tuple(names)
+
+
+def _parse_movers(raw: Any, source: str, prefix: str) -> MoversFamily:
+    """A family's ``movers`` table (see the module docstring)."""
+    from aerial_vantage.world.movers import MAX_STEP_FRACTION, max_mover_speed
+    from aerial_vantage.world.scenarios import TARGET_SIZED
+
+    t = _Table(raw, source, prefix, _MOVERS_KEYS)
+    size_what = f"a size (m) in (0, {MAX_MOVER_SIZE:g}]"
+    movers = MoversFamily(
+        count=_int_range(
+            t,
+            "count",
+            _REQUIRED,
+            what=f"an integer in [1, {MAX_FAMILY_MOVERS}]",
+            check=lambda v: 1 <= v <= MAX_FAMILY_MOVERS,
+        ),
+        size=_range(
+            t,
+            "size",
+            list(MoversFamily.size),
+            what=size_what,
+            check=lambda v: 0 < v <= MAX_MOVER_SIZE,
+        ),
+        speed=_range(
+            t, "speed", list(MoversFamily.speed), what="a speed > 0 (m/s)", check=_positive
+        ),
+        motions=_choices(t, "motion", SUITE_MOVER_MOTIONS, SUITE_MOVER_MOTIONS),
+        shapes=_choices(t, "shape", MOVER_SHAPES, MOVER_SHAPES),
+        target_sized=t.number(
+            "target_sized", 0.0, what="a fraction in [0, 1]", check=lambda v: 0 <= v <= 1
+        ),
+        altitude=_range(t, "altitude", None, what="an altitude > 0 (m)", check=_positive)
+        if "altitude" in t.data
+        else None,
+    )
+    # The speed bound of a world file's movers, for the smallest mover the family can draw.
+    smallest = movers.size[0] if movers.target_sized < 1 else math.inf
+    if movers.target_sized > 0:
+        smallest = min(smallest, *TARGET_SIZED)
+    bound = max_mover_speed(MoverConfig(size=(smallest,) * 3))
+    if movers.speed[1] > bound:
+        raise t.error(
+            "speed",
+            f"expected at most {bound:g} (m/s) for movers as small as {smallest:g} m (a "
+            f"physics step may move a mover by at most {MAX_STEP_FRACTION:g} of its smallest "
+            f"half extent), got {_show(t.data.get('speed', list(movers.speed)))}",
+        )
+    return movers
+
+
 def _parse_family(raw: Any, source: str, i: int, top: SuiteConfig, steps: int, episodes: int):
     prefix = f"family[{i}]"
     t = _Table(raw, source, prefix, _FAMILY_KEYS)
@@ -371,6 +495,23 @@ def _parse_family(raw: Any, source: str, i: int, top: SuiteConfig, steps: int, e
         start_distance=_range(
             trk, "start_distance", 6.0, what="a distance > 0 (m)", check=_positive
         ),
+        odometry_sigma=_range(
+            trk,
+            "odometry_sigma",
+            None,
+            what=f"a noise (m) in [0, {MAX_ODOMETRY_SIGMA:g}]",
+            check=lambda v: 0 <= v <= MAX_ODOMETRY_SIGMA,
+        )
+        if "odometry_sigma" in trk.data
+        else None,
+        odometry_drift=_range(
+            trk, "odometry_drift", None, what="a drift >= 0 (m/s)", check=lambda v: v >= 0
+        )
+        if "odometry_drift" in trk.data
+        else None,
+        movers=_parse_movers(t.data["movers"], source, f"{prefix}.movers")
+        if "movers" in t.data
+        else None,
         sensor=sensor,
         planar_altitude=planar_altitude,
         mobility=pl.string("mobility", "point", choices=MOBILITIES),
@@ -391,6 +532,14 @@ def _parse_family(raw: Any, source: str, i: int, top: SuiteConfig, steps: int, e
                 f"expected at most half the narrowest street ({lo_w / 2} m), "
                 f"got {list(family.corner_clearance)}",
             )
+    # A world file's odometry_drift is at most its tracker's max_speed: so is every draw.
+    drift = family.odometry_drift
+    if has_city and drift is not None and drift[1] > family.max_speed[0]:
+        raise trk.error(
+            "odometry_drift",
+            f"expected at most the tracker's slowest max_speed ({family.max_speed[0]:g} m/s), "
+            f"got {_show(trk.data['odometry_drift'])}",
+        )
     if family.exposure_slack is not None and not family.planar:
         raise t.error("exposure_slack", "expected only in a planar family (a [planar] slice)")
     for world in worlds:
@@ -400,6 +549,12 @@ def _parse_family(raw: Any, source: str, i: int, top: SuiteConfig, steps: int, e
             raise  # names the world file and its key
         except UserError as err:
             raise t.error("worlds", str(err)) from None
+        if drift is not None and drift[1] > loaded.tracker.max_speed:
+            raise trk.error(
+                "odometry_drift",
+                f"expected at most the tracker's max_speed of world {loaded.name!r} "
+                f"({loaded.tracker.max_speed:g} m/s), got {_show(trk.data['odometry_drift'])}",
+            )
         if len(f"{name}-{loaded.name}-{family.episodes - 1:03d}") > bounds.NAME_MAX:
             raise t.error(
                 "name",
@@ -500,6 +655,83 @@ def _sensor(base: LaserConfig, rng: np.random.Generator, draws: dict[str, Any]) 
     return dataclasses.replace(base, **values)
 
 
+def _draw_rounded(rng: np.random.Generator, r: Range, digits: int) -> float:
+    """A draw from ``r`` rounded to ``digits`` decimals, kept within ``r``."""
+    return float(min(max(round(_draw(rng, r), digits), r[0]), r[1]))
+
+
+def _family_index(suite: SuiteConfig, family: FamilyConfig) -> int | str:
+    """The family's index in the suite file, for messages (its name if it is not there)."""
+    return suite.families.index(family) if family in suite.families else repr(family.name)
+
+
+def _pick(rng: np.random.Generator, options: tuple[str, ...]) -> str:
+    """One of ``options``, uniformly (no draw when there is only one)."""
+    return options[0] if len(options) == 1 else options[int(rng.integers(len(options)))]
+
+
+def _with_odometry(
+    world: WorldConfig, family: FamilyConfig, rng: np.random.Generator
+) -> WorldConfig:
+    """``world`` with the family's own-pose noise drawn into its ``[tracker]``."""
+    tracker = world.tracker
+    if family.odometry_sigma is not None:
+        tracker = dataclasses.replace(
+            tracker, odometry_sigma=_draw_rounded(rng, family.odometry_sigma, 4)
+        )
+    if family.odometry_drift is not None:
+        tracker = dataclasses.replace(
+            tracker, odometry_drift=_draw_rounded(rng, family.odometry_drift, 4)
+        )
+    return dataclasses.replace(world, tracker=tracker)
+
+
+def _with_movers(
+    world: WorldConfig,
+    family: FamilyConfig,
+    spec: MoversFamily,
+    rng: np.random.Generator,
+    source: str,
+    key: str,
+) -> WorldConfig:
+    """``world`` with a crowd drawn by ``spec`` after its own movers: per mover its motion,
+    shape, size, speed and (a random one) its placement seed, then the crossings' paths. A
+    crowd that cannot be placed is a WorldFileError naming ``source`` and ``key``."""
+    from aerial_vantage.world.movers import place_movers
+    from aerial_vantage.world.scenarios import TARGET_SIZED, MoverDraw, crowd_movers
+
+    count = _draw_int(rng, spec.count)
+    look_alikes = round(spec.target_sized * count)
+    drawn = []
+    for j in range(count):
+        motion = _pick(rng, spec.motions)
+        if j < look_alikes:
+            shape, size = "box", TARGET_SIZED
+        else:
+            shape = _pick(rng, spec.shapes)
+            if shape == "sphere":
+                size = (_draw_rounded(rng, spec.size, 2),) * 3
+            else:
+                x, y, z = (_draw_rounded(rng, spec.size, 2) for _ in range(3))
+                size = (x, y, z)
+        speed = _draw_rounded(rng, spec.speed, 2)
+        seed = int(rng.integers(2**31)) if motion == "random" else 0
+        drawn.append(MoverDraw(shape, size, speed, motion, seed))
+    if world.planar is not None:
+        altitudes = (world.planar.altitude, world.planar.altitude)
+    else:
+        altitudes = spec.altitude or family.altitude
+    try:
+        crowded = dataclasses.replace(
+            world, movers=world.movers + crowd_movers(rng, world, drawn, altitudes)
+        )
+        place_movers(crowded)  # the random ones, by their seeds
+    except WorldFileError as err:
+        where = world.name if err.key in (None, "movers") else f"{world.name} {err.key}"
+        raise WorldFileError(source, key, f"episode {where}: {err.expected}") from None
+    return crowded
+
+
 def draw_world(
     suite: SuiteConfig, family: FamilyConfig, k: int, world_index: int = 0
 ) -> tuple[WorldConfig, int]:
@@ -509,7 +741,8 @@ def draw_world(
     the suite's output and reruns alone)."""
     from aerial_vantage.world.scenarios import Agents, Rooms, StreetCity, rooms_world, street_world
 
-    draw_ss, sim_ss = episode_seed(suite, family, k).spawn(2)
+    # The first two children as ever; the third and fourth only for the keys that use them.
+    draw_ss, sim_ss, movers_ss, odometry_ss = episode_seed(suite, family, k).spawn(4)
     rng = np.random.default_rng(draw_ss)
     sim_seed = int(sim_ss.generate_state(1)[0])
     description = f"Episode {k} of family {family.name!r} of suite {suite.name!r}."
@@ -594,6 +827,17 @@ def draw_world(
                 description=description,
             )
         world = dataclasses.replace(world, **margin)
+    if family.odometry_sigma is not None or family.odometry_drift is not None:
+        world = _with_odometry(world, family, np.random.default_rng(odometry_ss))
+    if family.movers is not None:
+        world = _with_movers(
+            world,
+            family,
+            family.movers,
+            np.random.default_rng(movers_ss),
+            suite.source,
+            f"family[{_family_index(suite, family)}].movers",
+        )
     # Validated as its world file will be read back (placement, speeds, sensor bounds).
     checked = parse_world(tomllib.loads(world_to_toml(world)), f"{suite.source}: {world.name}")
     return dataclasses.replace(checked, source=suite.source), sim_seed
