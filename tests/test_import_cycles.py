@@ -12,7 +12,6 @@ KNOWN = {
     frozenset(
         {
             "aerial_vantage.config",
-            "aerial_vantage.world.builder",
             "aerial_vantage.world.generator",
             "aerial_vantage.world.geometry",
             "aerial_vantage.world.movers",

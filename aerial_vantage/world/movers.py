@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from aerial_vantage.bounds import PHYSICS_TIMESTEP
 from aerial_vantage.errors import WorldFileError
 from aerial_vantage.world.geometry import segments_hit_boxes, world_boxes
 
@@ -41,8 +42,6 @@ PLACEMENT_TRIES = 1000
 def max_mover_speed(mover: MoverConfig) -> float:
     """The fastest a mover may go (m/s): :data:`MAX_STEP_FRACTION` of its smallest half
     extent per physics step (see the module docstring)."""
-    from aerial_vantage.world.builder import PHYSICS_TIMESTEP
-
     return MAX_STEP_FRACTION * 0.5 * min(mover.size) / PHYSICS_TIMESTEP
 
 
