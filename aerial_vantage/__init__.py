@@ -38,8 +38,8 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "WorldConfig": "aerial_vantage.config",
-    "bundled_worlds": "aerial_vantage.config",
-    "load_world": "aerial_vantage.config",
+    "bundled_worlds": "aerial_vantage.world.world_file",
+    "load_world": "aerial_vantage.world.world_file",
     "EpisodeResult": "aerial_vantage.experiment.episode",
     "EpisodeStepper": "aerial_vantage.experiment.episode",
     "run_episode": "aerial_vantage.experiment.episode",

@@ -214,7 +214,7 @@ WORLD_BOUNDS: dict[str, Bound] = {
     "generator.street_width": Bound(0, 1000.0, "m", lo_open=True),
     "planar.altitude": Bound(0, 1000.0, "m", lo_open=True),
 }
-"""Bounds of world-file keys (dotted), read by :mod:`aerial_vantage.config`."""
+"""Bounds of world-file keys (dotted), read by :mod:`aerial_vantage.world.table_reader`."""
 
 
 def dt_problem(dt: Any) -> str | None:

@@ -85,9 +85,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         from aerial_vantage.recording.video import prepare_video
 
         prepare_video(args.video)
-    from aerial_vantage.config import load_world
     from aerial_vantage.experiment import run_episode
     from aerial_vantage.experiment.metrics import record_columns, record_row
+    from aerial_vantage.world.world_file import load_world
 
     record = output_path(args.record, "--record", (".rrd",))
     metrics_path = output_path(args.metrics, "--metrics", (".json",))
@@ -184,12 +184,12 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     """Place the helicopters, take one sweep, and show what perception made of it."""
     import numpy as np
 
-    from aerial_vantage.config import load_world
     from aerial_vantage.perception import TrackerState
     from aerial_vantage.perception.describe import describe_scene
     from aerial_vantage.perception.pipeline import Perception
     from aerial_vantage.sim import Simulation
     from aerial_vantage.world.geometry import points_in_boxes, world_boxes
+    from aerial_vantage.world.world_file import load_world
 
     json_path = output_path(args.json, "--json", (".json",))
     record = output_path(args.record, "--record", (".rrd",))
@@ -248,7 +248,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_worlds(args: argparse.Namespace) -> int:
-    from aerial_vantage.config import bundled_worlds, load_world
+    from aerial_vantage.world.world_file import bundled_worlds, load_world
 
     for name, path in sorted(bundled_worlds().items()):
         world = load_world(str(path))
@@ -263,8 +263,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     """Write a world's compiled MuJoCo scene as MJCF."""
     import mujoco
 
-    from aerial_vantage.config import load_world
     from aerial_vantage.world.export import export_mjcf
+    from aerial_vantage.world.world_file import load_world
 
     out = output_path(args.mjcf, "--mjcf", (".xml",))
     world = load_world(args.world)

@@ -54,12 +54,13 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from aerial_vantage.config import WorldConfig, load_world
+from aerial_vantage.config import WorldConfig
 from aerial_vantage.errors import UserError
 from aerial_vantage.experiment.episode import EpisodeStepper
 from aerial_vantage.perception.scene import LocalScene
 from aerial_vantage.records import StepRecord
 from aerial_vantage.tracking.base import TrackerOutput
+from aerial_vantage.world.world_file import load_world
 
 ENV_ID = "AerialVantage-v0"
 PLANAR_ENV_ID = "AerialVantagePlanar-v0"

@@ -17,9 +17,9 @@ import time
 import mujoco
 import numpy as np
 
-from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.sim import Simulation
+from aerial_vantage.world.world_file import load_world
 
 
 def median_seconds(fn, repeats: int) -> float:

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from aerial_vantage.config import bundled_worlds, load_world
 from aerial_vantage.experiment import run_episode
+from aerial_vantage.world.world_file import bundled_worlds, load_world
 
 STEPS = 40
 """Control steps per reference episode (enough to cross a few occlusion events, short enough

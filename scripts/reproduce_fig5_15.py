@@ -16,9 +16,9 @@ from pathlib import Path
 
 from _plotting import TRACKER_COLORS, draw_footprints, lost_spans, output_dir, plt, table
 
-from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.world.geometry import world_boxes
+from aerial_vantage.world.world_file import load_world
 
 
 def main() -> None:

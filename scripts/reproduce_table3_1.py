@@ -17,8 +17,8 @@ from pathlib import Path
 from _plotting import output_dir
 from _tables import print_table, top_view
 
-from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
+from aerial_vantage.world.world_file import load_world
 
 TRACKERS = ["vantage2d", "sde2d", "servo2d"]
 WORLDS = [("Maze", "maze"), ("City Blocks", "city_blocks_2d")]

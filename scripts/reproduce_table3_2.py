@@ -18,8 +18,8 @@ from pathlib import Path
 from _plotting import output_dir
 from _tables import print_table, top_view
 
-from aerial_vantage.config import parse_world, resolve_world
 from aerial_vantage.experiment import run_episode
+from aerial_vantage.world.world_file import parse_world, resolve_world
 
 TRACKERS = ["servo2d", "sde2d", "vantage2d"]
 # (tracker start, target start, waypoints); path 1 is the world file's own.

@@ -30,8 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
+from aerial_vantage.world.world_file import load_world
 
 
 @dataclass(frozen=True)

@@ -145,8 +145,8 @@ def plugin_dir(tmp_path, monkeypatch):
 
 
 def test_an_installed_package_adds_a_tracker_by_name(plugin_dir):
-    from aerial_vantage.config import load_world
     from aerial_vantage.experiment.episode import tracker_context
+    from aerial_vantage.world.world_file import load_world
 
     assert plugin_trackers() == {"hover": "hover_plugin:Hover"}
     assert available_trackers()["hover"] == "hover_plugin:Hover"
@@ -167,8 +167,8 @@ def test_a_plugin_cannot_replace_a_built_in_tracker(plugin_dir):
 
 
 def test_unknown_tracker_lists_the_known_ones():
-    from aerial_vantage.config import load_world
     from aerial_vantage.experiment.episode import tracker_context
+    from aerial_vantage.world.world_file import load_world
 
     world = load_world("single_wall")
     with pytest.raises(UserError, match="unknown tracker 'nope'; expected one of .*vantage"):

@@ -307,7 +307,7 @@ def test_the_corpus_world_itself_is_valid() -> None:
     """The cases break a world that loads: each error is the case's, not the base's."""
     import tomllib
 
-    from aerial_vantage.config import parse_world
+    from aerial_vantage.world.world_file import parse_world
 
     assert parse_world(tomllib.loads(WORLD), "corpus.toml").name == "corpus"
 

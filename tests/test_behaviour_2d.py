@@ -24,8 +24,8 @@ from pathlib import Path
 
 import pytest
 
-from aerial_vantage.config import load_world, parse_world, resolve_world
 from aerial_vantage.experiment import run_episode
+from aerial_vantage.world.world_file import load_world, parse_world, resolve_world
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
 TRACKERS = ("vantage2d", "sde2d", "servo2d")

@@ -9,9 +9,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from aerial_vantage.config import parse_world, resolve_world
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.perception.scene import PLANE_HORIZONTAL
+from aerial_vantage.world.world_file import parse_world, resolve_world
 
 
 class Grab:
@@ -176,7 +176,7 @@ def climbing():
 
 
 def _lower_roof():
-    from aerial_vantage.config import load_world
+    from aerial_vantage.world.world_file import load_world
 
     return min(b.size[2] for b in load_world("two_buildings").buildings)
 

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 import shapely
 
-from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.world.geometry import footprint_polygons, world_boxes
+from aerial_vantage.world.world_file import load_world
 
 
 def mean_distance(result) -> float:

@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aerial_vantage.config import BuildingConfig, load_world
+from aerial_vantage.config import BuildingConfig
 from aerial_vantage.experiment.bench import (
     PLANE_COUNTS,
     BenchSettings,
@@ -27,6 +27,7 @@ from aerial_vantage.experiment.bench import (
 from aerial_vantage.experiment.bench_compare import compare, format_comparison, load_baseline
 from aerial_vantage.experiment.bench_scenes import moving_target_scenes, synthetic_scene
 from aerial_vantage.sim.simulation import Simulation, choose_backend
+from aerial_vantage.world.world_file import load_world
 
 
 def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:

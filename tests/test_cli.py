@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from aerial_vantage.config import bundled_worlds
+from aerial_vantage.world.world_file import bundled_worlds
 
 
 def cli(*args: str, cwd=None) -> subprocess.CompletedProcess:

@@ -20,14 +20,11 @@ from aerial_vantage.config import (
     TrackerConfig,
     WallConfig,
     WorldConfig,
-    bundled_worlds,
-    load_world,
-    parse_world,
-    resolve_world,
-    world_to_toml,
 )
 from aerial_vantage.errors import UserError, WorldFileError
 from aerial_vantage.world.geometry import segment_clearance, segments_hit_boxes, world_boxes
+from aerial_vantage.world.world_file import bundled_worlds, load_world, parse_world, resolve_world
+from aerial_vantage.world.world_writer import world_to_toml
 
 SOURCE = "test.toml"
 BUNDLED = ("city_grid", "room_with_exit", "single_wall", "two_buildings", "urban_blocks")

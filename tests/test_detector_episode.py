@@ -10,12 +10,13 @@ import math
 import numpy as np
 import pytest
 
-from aerial_vantage.config import load_world, parse_world, world_to_toml
 from aerial_vantage.experiment.episode import EpisodeStepper
 from aerial_vantage.experiment.metrics import StepRecord, detection_metrics, episode_metrics
 from aerial_vantage.perception import TrackerState
 from aerial_vantage.perception.detector import ClusterDetector, TrackConfirmation
 from aerial_vantage.perception.pipeline import Perception
+from aerial_vantage.world.world_file import load_world, parse_world
+from aerial_vantage.world.world_writer import world_to_toml
 
 FAR_WALL = ((20.0, -15.0, 0.0), (21.0, 15.0, 15.0))
 DECOY = ((9.5, -6.5, 4.5), (10.5, -5.5, 5.5))

@@ -9,7 +9,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from aerial_vantage.config import load_world
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.experiment.episode import tracker_context, tracker_exposure_slack
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
@@ -17,6 +16,7 @@ from aerial_vantage.sim import Simulation, state
 from aerial_vantage.sim.exposure import LocalOccluders, Occluders, exposure_depth
 from aerial_vantage.tracking import make_tracker
 from aerial_vantage.tracking.planar.stealth import DEFAULT_LOOKOUT_TIME
+from aerial_vantage.world.world_file import load_world
 
 
 def test_exposed_is_line_of_sight_deeper_than_the_slack():

@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from aerial_vantage.cli import main
-from aerial_vantage.config import load_world
 from aerial_vantage.experiment.batch import derived_seed, generated_name, generated_worlds
 from aerial_vantage.world.generator import generate_world
+from aerial_vantage.world.world_file import load_world
 
 
 def without_source(world):

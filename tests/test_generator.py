@@ -11,7 +11,7 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aerial_vantage.config import BuildingConfig, parse_world, world_to_toml
+from aerial_vantage.config import BuildingConfig
 from aerial_vantage.errors import UserError
 from aerial_vantage.world.generator import (
     WorldOptions,
@@ -27,6 +27,8 @@ from aerial_vantage.world.geometry import (
     segments_hit_boxes,
     world_boxes,
 )
+from aerial_vantage.world.world_file import parse_world
+from aerial_vantage.world.world_writer import world_to_toml
 
 
 def test_street_lines_and_blocks_hand_computed() -> None:

@@ -1,24 +1,13 @@
-"""The package's modules import each other without cycles (issue 25), but for the one that
-is known and listed here: loading a world file (``config``) expands and checks the world
-with ``world``'s geometry, and ``world`` reads the config's dataclasses."""
+"""The package's modules import each other without cycles (issue 25): no module reaches
+itself through the imports of others, counting imports inside functions and under
+``TYPE_CHECKING``. (The last cycle, config <-> world, went when the config schema was split
+from world-file parsing: ``config`` holds the dataclasses, ``world.world_file`` reads them.)"""
 
 from __future__ import annotations
 
 import grimp
 from scipy.sparse import csr_array
 from scipy.sparse.csgraph import connected_components
-
-KNOWN = {
-    frozenset(
-        {
-            "aerial_vantage.config",
-            "aerial_vantage.world.generator",
-            "aerial_vantage.world.geometry",
-            "aerial_vantage.world.movers",
-        }
-    )
-}
-"""Import cycles that remain until the config schema is split from world-file parsing."""
 
 
 def import_cycles() -> set[frozenset[str]]:
@@ -41,5 +30,5 @@ def import_cycles() -> set[frozenset[str]]:
     return {frozenset(g) for g in groups.values() if len(g) > 1}
 
 
-def test_no_import_cycles_but_the_known_one():
-    assert import_cycles() == KNOWN
+def test_no_import_cycles():
+    assert import_cycles() == set()

@@ -16,8 +16,6 @@ from aerial_vantage.config import (
     TrackerConfig,
     WallConfig,
     WorldConfig,
-    bundled_worlds,
-    load_world,
 )
 from aerial_vantage.world import generate_world
 from aerial_vantage.world.geometry import (
@@ -31,6 +29,7 @@ from aerial_vantage.world.geometry import (
     world_boxes,
 )
 from aerial_vantage.world.mesh import boxes_mesh, footprints, planar_section, static_mesh
+from aerial_vantage.world.world_file import bundled_worlds, load_world
 
 
 def world_of(buildings=(), walls=()) -> WorldConfig:

@@ -9,8 +9,8 @@ import sys
 import mujoco
 import numpy as np
 
-from aerial_vantage.config import load_world
 from aerial_vantage.world.builder import build_world, helicopter_path
+from aerial_vantage.world.world_file import load_world
 
 
 def test_helicopter_scene_compiles_and_steps_onto_its_floor():

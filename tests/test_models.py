@@ -6,10 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from aerial_vantage.config import bundled_worlds, load_world
 from aerial_vantage.sim import Simulation
 from aerial_vantage.world.builder import build_spec, build_world, helicopter_path
 from aerial_vantage.world.movers import place_movers
+from aerial_vantage.world.world_file import bundled_worlds, load_world
 
 WORLDS = sorted(bundled_worlds())
 

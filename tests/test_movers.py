@@ -13,10 +13,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from aerial_vantage.config import parse_world, world_to_toml
 from aerial_vantage.errors import WorldFileError
 from aerial_vantage.sim import Simulation
 from aerial_vantage.world.movers import max_mover_speed, place_movers
+from aerial_vantage.world.world_file import parse_world
+from aerial_vantage.world.world_writer import world_to_toml
 
 BASE = {
     "name": "movers",

@@ -9,10 +9,11 @@ import tomllib
 import numpy as np
 import pytest
 
-from aerial_vantage.config import parse_world, world_to_toml
 from aerial_vantage.errors import WorldFileError
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.sim.odometry import OdometryNoise
+from aerial_vantage.world.world_file import parse_world
+from aerial_vantage.world.world_writer import world_to_toml
 
 BASE = {
     "name": "odometry",

@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from aerial_vantage.config import load_world, parse_world, world_to_toml
 from aerial_vantage.errors import UserError, WorldFileError
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.experiment.batch import plan_batch
@@ -30,6 +29,8 @@ from aerial_vantage.experiment.parameters import (
 from aerial_vantage.tracking.params import tracker_parameters, unit_and_meaning
 from aerial_vantage.tracking.registry import TRACKERS, tracker_class
 from aerial_vantage.tracking.vantage3d import VantageParams
+from aerial_vantage.world.world_file import load_world, parse_world
+from aerial_vantage.world.world_writer import world_to_toml
 
 WORLD = """
 name = "tables"

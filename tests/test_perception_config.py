@@ -8,8 +8,9 @@ from typing import Any
 
 import numpy as np
 
-from aerial_vantage.config import load_world, parse_world, world_to_toml
 from aerial_vantage.experiment import run_episode
+from aerial_vantage.world.world_file import load_world, parse_world
+from aerial_vantage.world.world_writer import world_to_toml
 
 
 class _Estimates:

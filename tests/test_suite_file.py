@@ -13,7 +13,6 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aerial_vantage.config import parse_world, world_to_toml
 from aerial_vantage.errors import UserError, WorldFileError
 from aerial_vantage.experiment.suite import (
     family_reference,
@@ -29,6 +28,8 @@ from aerial_vantage.experiment.suite_file import (
 )
 from aerial_vantage.world.geometry import footprint_polygons, world_boxes
 from aerial_vantage.world.scenarios import hugging_route, street_walk
+from aerial_vantage.world.world_file import parse_world
+from aerial_vantage.world.world_writer import world_to_toml
 
 CITY = (
     'city = { kind = "grid", blocks = [4, 5], block_size = [14.0, 24.0], '

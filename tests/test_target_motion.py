@@ -8,8 +8,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from aerial_vantage.config import load_world
 from aerial_vantage.sim import Simulation
+from aerial_vantage.world.world_file import load_world
 
 
 def fly(world, seed: int, steps: int, dynamics: str = "point"):

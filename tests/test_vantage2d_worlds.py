@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import shapely
 
-from aerial_vantage.config import load_world
 from aerial_vantage.world.geometry import footprint_polygons, world_boxes
+from aerial_vantage.world.world_file import load_world
 
 WORLDS = Path(__file__).resolve().parents[1] / "worlds"
 PLANAR_WORLDS = ("room_with_exit_closed", "maze", "city_blocks_2d", "office")

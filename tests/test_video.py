@@ -206,9 +206,9 @@ def test_a_named_backend_without_its_library_is_one_line(monkeypatch, tmp_path):
 
 def test_the_renderer_checks_the_library_before_mujoco_does(monkeypatch):
     from aerial_vantage import glcheck
-    from aerial_vantage.config import load_world
     from aerial_vantage.sim import Simulation
     from aerial_vantage.sim.render import Renderer
+    from aerial_vantage.world.world_file import load_world
 
     monkeypatch.setattr(glcheck.ctypes.util, "find_library", lambda name: None)
     monkeypatch.setenv("MUJOCO_GL", "egl")

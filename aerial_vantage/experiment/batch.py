@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from aerial_vantage import bounds
-from aerial_vantage.config import WorldConfig, load_world, world_to_toml
+from aerial_vantage.config import WorldConfig
 from aerial_vantage.errors import ParameterError, UserError
 from aerial_vantage.experiment.jobs import (
     DYNAMICS,
@@ -68,6 +68,8 @@ from aerial_vantage.experiment.parameters import (
     with_perception,
 )
 from aerial_vantage.experiment.results_file import ResultsFile, _cell, batch_lock
+from aerial_vantage.world.world_file import load_world
+from aerial_vantage.world.world_writer import world_to_toml
 
 # --------------------------------------------------------------------------------------
 # Planning: arguments -> worlds -> episodes (every check before any work starts)

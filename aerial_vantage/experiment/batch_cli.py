@@ -27,7 +27,6 @@ from aerial_vantage.argtypes import (
     steps_arg,
     timeout_arg,
 )
-from aerial_vantage.config import world_to_toml
 from aerial_vantage.errors import UserError
 from aerial_vantage.experiment.batch import (
     available_cores,
@@ -47,6 +46,7 @@ from aerial_vantage.experiment.parameters import (
     tracker_variants,
 )
 from aerial_vantage.experiment.results_file import batch_lock
+from aerial_vantage.world.world_writer import world_to_toml
 
 # --------------------------------------------------------------------------------------
 # The `batch` sub-command

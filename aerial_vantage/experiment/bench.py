@@ -434,7 +434,7 @@ def run_bench(
     settings: BenchSettings = BenchSettings(), log: Callable[[str], None] | None = None
 ) -> dict[str, Any]:
     """Every measurement of the module docstring; returns the JSON-ready results."""
-    from aerial_vantage.config import load_world
+    from aerial_vantage.world.world_file import load_world
 
     log = log or (lambda _line: None)
     world = load_world(settings.world)

@@ -166,7 +166,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     settings = replace(settings, world=args.world)
     if args.city_blocks is not None:
         settings = replace(settings, city_blocks=args.city_blocks)
-    from aerial_vantage.config import load_world
+    from aerial_vantage.world.world_file import load_world
 
     load_world(settings.world)
     results = run_bench(settings, log=lambda line: print(line, file=sys.stderr, flush=True))

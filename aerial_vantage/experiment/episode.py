@@ -18,7 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from aerial_vantage.config import LaserConfig, WorldConfig, load_world
+from aerial_vantage.config import LaserConfig, WorldConfig
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
 from aerial_vantage.perception import LocalScene, TrackerState
 from aerial_vantage.perception.config import PerceptionConfig
@@ -31,6 +31,7 @@ from aerial_vantage.sim.odometry import OdometryNoise
 from aerial_vantage.tracking import Tracker, TrackerOutput, make_tracker
 from aerial_vantage.tracking.mobility import diffdrive_command
 from aerial_vantage.tracking.registry import TrackerContext
+from aerial_vantage.world.world_file import load_world
 
 MOBILITIES = ("point", "diffdrive")
 """``point``: holonomic (the command is flown as it is); ``diffdrive``: a unicycle base with

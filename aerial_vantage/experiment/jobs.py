@@ -32,9 +32,10 @@ from typing import Any
 
 import numpy as np
 
-from aerial_vantage.config import WorldConfig, world_to_toml
+from aerial_vantage.config import WorldConfig
 from aerial_vantage.experiment.layout import episode_stem
 from aerial_vantage.experiment.results_file import CHECK_COLUMN
+from aerial_vantage.world.world_writer import world_to_toml
 
 RECORD_MODES = ("lost", "failed", "all")
 """``--record``: keep the recordings of the episodes in which the target was out of view at

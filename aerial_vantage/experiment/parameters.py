@@ -152,7 +152,7 @@ def tracker_variants(
 def parse_perception_args(items: Sequence[str] | None) -> dict[str, Any]:
     """``--perception KEY=VALUE`` values -> {key: value}: the world's ``[perception]`` keys
     (:data:`~aerial_vantage.config.PERCEPTION_KEYS`), over every world's own table."""
-    from aerial_vantage.config import perception_value
+    from aerial_vantage.world.world_tables import perception_value
 
     out: dict[str, Any] = {}
     for item in items or []:

@@ -42,19 +42,11 @@ from typing import Any
 import numpy as np
 
 from aerial_vantage import bounds
-from aerial_vantage.config import (
-    DETECTORS,
-    LaserConfig,
-    PlanarConfig,
-    WorldConfig,
-    _is_number,
-    _show,
-    _Table,
-    load_world,
-    parse_world,
-    world_to_toml,
-)
+from aerial_vantage.config import DETECTORS, LaserConfig, PlanarConfig, WorldConfig
 from aerial_vantage.errors import UserError, WorldFileError
+from aerial_vantage.world.table_reader import _is_number, _show, _Table
+from aerial_vantage.world.world_file import load_world, parse_world
+from aerial_vantage.world.world_writer import world_to_toml
 
 _SUITES_DIR = Path(__file__).resolve().parent.parent / "data" / "suites"
 """Bundled suite files (a symlink to the repository's ``suites/`` in a source checkout,

@@ -1,8 +1,15 @@
-"""The static world: world-file geometry, the procedural city generator and the static mesh.
+"""The static world: world files, their geometry, the procedural city generator and the
+static mesh.
 
-``geometry``  box obstacles as arrays; point / segment tests; footprints (numpy, shapely)
-``generator`` ``[generator]`` cities and whole generated worlds (section 5.5.2)
-``mesh``      the trimesh of all obstacles, footprints and planar sections
+``world_file``   finding, reading and validating world files (``load_world``, ``parse_world``)
+``world_tables`` one parser per table of a world file
+``table_reader`` typed values of one TOML table, errors naming file and dotted key
+``world_writer`` ``world_to_toml``, the inverse of ``parse_world``
+``geometry``     box obstacles as arrays; point / segment tests; footprints (numpy, shapely)
+``generator``    ``[generator]`` cities and whole generated worlds (section 5.5.2)
+``mesh``         the trimesh of all obstacles, footprints and planar sections
+
+The schema (the frozen dataclasses) is :mod:`aerial_vantage.config`, below this package.
 
 Names are imported on first use (PEP 562), so that loading a world file does not pay for
 importing trimesh.

@@ -13,7 +13,7 @@ h      : (m,)   float64   heights, m (the box spans 0 <= z <= h)
 psi    : (m,)   float64   yaw about z, rad
 q      : (n, 3) float64   query points, m
 
-These are pure functions over arrays, used by the world-file validation (config), the city
+These are pure functions over arrays, used by the world-file validation (world_file), the city
 generator and the static mesh; none of them knows about MuJoCo.
 """
 

@@ -192,9 +192,9 @@ def test_the_lasers_scans_are_read_only_and_skip_the_checks_only_as_made():
     import copy
     import pickle
 
-    from aerial_vantage.config import load_world
     from aerial_vantage.perception.pipeline import check_scan
     from aerial_vantage.sim import Simulation
+    from aerial_vantage.world.world_file import load_world
 
     scan = Simulation(load_world("single_wall"), seed=0).sweep()
     assert scan.validated and check_scan(scan) is scan
@@ -269,9 +269,9 @@ def test_perceptions_planes_pass_the_trackers_check_they_skip(world):
     """Perception's planes are frozen and marked valid by construction, so the trackers skip
     their check: the check itself, run on an unmarked copy, accepts every one of them
     (noisy scans with dropouts, the tracker climbing and turning)."""
-    from aerial_vantage.config import load_world
     from aerial_vantage.sim import Simulation
     from aerial_vantage.tracking.vantage3d import valid_planes
+    from aerial_vantage.world.world_file import load_world
 
     base = Simulation(load_world(world), seed=1).laser_config
     laser = dataclasses.replace(base, noise_sigma=0.02, dropout=0.01)

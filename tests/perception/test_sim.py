@@ -6,10 +6,10 @@ import dataclasses
 
 import numpy as np
 
-from aerial_vantage.config import load_world
 from aerial_vantage.perception import Perception, TrackerState
 from aerial_vantage.perception.scene import PLANE_HORIZONTAL, PLANE_VERTICAL
 from aerial_vantage.sim import Simulation
+from aerial_vantage.world.world_file import load_world
 
 
 def perceive(scan):

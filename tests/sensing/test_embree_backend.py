@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aerial_vantage.config import bundled_worlds, load_world
 from aerial_vantage.sim import Simulation
+from aerial_vantage.world.world_file import bundled_worlds, load_world
 
 # A small offset off the worlds' round-number coordinates: a ray that passes exactly through
 # a box edge is a measure-zero tie the two backends may break differently.

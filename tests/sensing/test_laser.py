@@ -163,7 +163,7 @@ def test_casting_into_the_laser_buffers_gives_the_scans_of_plain_casts(noise, dr
     every field of every scan exactly as plain casts do."""
     from dataclasses import fields, replace
 
-    from aerial_vantage.config import load_world
+    from aerial_vantage.world.world_file import load_world
 
     sensor = LaserConfig(
         azimuth_resolution_deg=0.7, noise_sigma=noise, dropout=dropout, min_range=min_range
@@ -204,7 +204,7 @@ def test_leaving_the_ground_and_unseen_targets_to_the_laser_changes_no_ray(
     (checked ray by ray)."""
     from dataclasses import fields, replace
 
-    from aerial_vantage.config import load_world
+    from aerial_vantage.world.world_file import load_world
 
     world = load_world("urban_blocks")
     world = replace(world, sensor=replace(world.sensor, noise_sigma=noise))
@@ -241,8 +241,8 @@ def test_the_laser_matches_plain_casts_from_random_poses():
     bit."""
     from dataclasses import replace
 
-    from aerial_vantage.config import load_world
     from aerial_vantage.world.geometry import points_in_boxes, world_boxes
+    from aerial_vantage.world.world_file import load_world
 
     world = load_world("urban_blocks")
     world = replace(world, sensor=replace(world.sensor, noise_sigma=0.02, dropout=0.03))
@@ -290,7 +290,7 @@ def test_skipping_groups_that_cannot_see_the_target_changes_no_ray(target_offset
     """The groups the moving-body bound skips would have found nothing: the scan is the same
     as when every group is cast, target rays included. Right below the tracker the target's
     cone holds the pole, so no group is skipped."""
-    from aerial_vantage.config import load_world
+    from aerial_vantage.world.world_file import load_world
 
     world = load_world("urban_blocks")
     sims = [Simulation(world, seed=0, backend="embree", dynamics="point") for _ in range(2)]

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aerial_vantage.config import LaserConfig, bundled_worlds, load_world
+from aerial_vantage.config import LaserConfig
 from aerial_vantage.experiment.bench import scaling_world
 from aerial_vantage.sensing.casters import GroundPlane
 from aerial_vantage.sensing.laser import Laser
@@ -24,6 +24,7 @@ from aerial_vantage.sensing.prism_caster import (
 )
 from aerial_vantage.sensing.reference import slab_distances
 from aerial_vantage.sim import Simulation
+from aerial_vantage.world.world_file import bundled_worlds, load_world
 
 # Off the worlds' round-number coordinates: a ray exactly through a box edge is a
 # measure-zero tie the two backends may break differently.
