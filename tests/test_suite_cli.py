@@ -9,8 +9,8 @@ import json
 import pytest
 
 from aerial_vantage.cli import main
-from aerial_vantage.config import load_world
 from aerial_vantage.experiment.results_file import parse_cell
+from aerial_vantage.world.world_file import load_world
 
 
 def read_rows(path):
