@@ -46,7 +46,7 @@ _EXPORTS = {
     "StepRecord": "aerial_vantage.experiment.metrics",
     "plan_batch": "aerial_vantage.experiment.batch",
     "run_batch": "aerial_vantage.experiment.batch",
-    "load_suite": "aerial_vantage.experiment.suite_file",
+    "load_suite": "aerial_vantage.experiment.suite_parse",
     "run_suite": "aerial_vantage.experiment.suite",
     "SuiteRun": "aerial_vantage.experiment.suite",
     "Simulation": "aerial_vantage.sim",

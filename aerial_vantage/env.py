@@ -83,8 +83,9 @@ def suite_world(suite: str, family: str | None, k: int) -> tuple[WorldConfig, in
     """Episode ``k`` of ``family`` of the suite ``suite`` (a file or a bundled name; the
     family may be left out in a suite of one): its world and its simulation seed, as
     ``aerial-vantage suite`` draws them
-    (:func:`~aerial_vantage.experiment.suite_file.draw_world`)."""
-    from aerial_vantage.experiment.suite_file import draw_world, load_suite
+    (:func:`~aerial_vantage.experiment.suite_draw.draw_world`)."""
+    from aerial_vantage.experiment.suite_draw import draw_world
+    from aerial_vantage.experiment.suite_parse import load_suite
 
     config = load_suite(suite)
     if family is None:

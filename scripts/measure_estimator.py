@@ -61,7 +61,8 @@ import numpy as np
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.experiment.parameters import parse_value
 from aerial_vantage.experiment.suite import family_trackers
-from aerial_vantage.experiment.suite_file import draw_world, load_suite
+from aerial_vantage.experiment.suite_draw import draw_world
+from aerial_vantage.experiment.suite_parse import load_suite
 from aerial_vantage.perception.target import TargetTracker
 from aerial_vantage.perception.target_filter import (
     KalmanTargetFilter,

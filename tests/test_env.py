@@ -111,7 +111,8 @@ def test_reset_options_world_and_errors(tmp_path):
 
 
 def test_suite_episodes_are_the_suites_draws():
-    from aerial_vantage.experiment.suite_file import draw_world, load_suite
+    from aerial_vantage.experiment.suite_draw import draw_world
+    from aerial_vantage.experiment.suite_parse import load_suite
 
     env = AerialVantageEnv(suite="quick", family="corner_hug", steps=3)
     obs, info = env.reset(seed=2)

@@ -58,7 +58,7 @@ def test_perception_option_goes_over_every_world(tmp_path):
     from aerial_vantage.experiment.batch import plan_batch
     from aerial_vantage.experiment.parameters import parse_perception_args, with_perception
     from aerial_vantage.experiment.suite import plan_suite
-    from aerial_vantage.experiment.suite_file import load_suite
+    from aerial_vantage.experiment.suite_parse import load_suite
 
     items = ["target_filter=kalman", "target_accel_sigma=4", "target_hold_steps=2"]
     values = parse_perception_args(items)

@@ -1,7 +1,7 @@
 """Benchmark suites: every episode of every family drawn, run as a batch, compared in pairs.
 
 ``aerial-vantage suite SUITE --trackers vantage,sde,servo --out DIR`` draws each family's
-episodes (:mod:`~aerial_vantage.experiment.suite_file`), writes them to ``DIR/worlds/`` (any
+episodes (:mod:`~aerial_vantage.experiment.suite_draw`), writes them to ``DIR/worlds/`` (any
 one reruns alone: ``aerial-vantage run DIR/worlds/X.toml --tracker T --seed S``, the seed
 from ``results.csv``), and runs them with the batch machinery (rows written as episodes
 finish, resume, failure isolation, ``--record``, Dask). The summary compares every tracker
@@ -41,12 +41,9 @@ from aerial_vantage.experiment.batch import (
 from aerial_vantage.experiment.identical import identical_rows, identical_worlds
 from aerial_vantage.experiment.jobs import Episode, world_hash
 from aerial_vantage.experiment.results_file import batch_lock
-from aerial_vantage.experiment.suite_file import (
-    FamilyConfig,
-    SuiteConfig,
-    draw_world,
-    load_suite,
-)
+from aerial_vantage.experiment.suite_draw import draw_world
+from aerial_vantage.experiment.suite_file import FamilyConfig, SuiteConfig
+from aerial_vantage.experiment.suite_parse import load_suite
 
 if TYPE_CHECKING:
     from aerial_vantage.experiment.suite_stats import SuiteSummary

@@ -18,7 +18,8 @@ from aerial_vantage.experiment.batch_cli import parse_tracker_classes
 from aerial_vantage.experiment.jobs import RECORD_MODES
 from aerial_vantage.experiment.layout import RECORDINGS_DIR_NAME, RESULTS_NAME
 from aerial_vantage.experiment.suite import DEFAULT_TRACKERS, run_suite
-from aerial_vantage.experiment.suite_file import MAX_FAMILY_EPISODES, load_suite
+from aerial_vantage.experiment.suite_file import MAX_FAMILY_EPISODES
+from aerial_vantage.experiment.suite_parse import load_suite
 
 
 def cmd_suite(args: argparse.Namespace) -> int:

@@ -5,7 +5,7 @@ the file, the dotted key and what was expected.
 :mod:`~aerial_vantage.bounds`, integers, strings from a list of choices, vectors of finite
 coordinates) and rejects unknown keys when the table is opened; :func:`_vector`,
 :func:`_is_number` and :func:`_show` are its pieces, also used by the table parsers of
-:mod:`aerial_vantage.world.world_tables` and :mod:`aerial_vantage.experiment.suite_file`.
+:mod:`aerial_vantage.world.world_tables` and :mod:`aerial_vantage.experiment.suite_parse`.
 """
 
 from __future__ import annotations
