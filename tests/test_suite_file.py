@@ -23,9 +23,10 @@ from aerial_vantage.experiment.suite import (
 from aerial_vantage.experiment.suite_draw import draw_world
 from aerial_vantage.experiment.suite_file import bundled_suites
 from aerial_vantage.experiment.suite_parse import load_suite, parse_suite
+from aerial_vantage.world.crowds import TARGET_SIZED
 from aerial_vantage.world.geometry import footprint_polygons, segments_hit_boxes, world_boxes
 from aerial_vantage.world.movers import START_CLEARANCE, place_movers
-from aerial_vantage.world.scenarios import TARGET_SIZED, hugging_route, street_walk
+from aerial_vantage.world.scenarios import hugging_route, street_walk
 from aerial_vantage.world.world_file import parse_world
 from aerial_vantage.world.world_writer import world_to_toml
 

@@ -28,7 +28,6 @@ sub-commands in :mod:`~aerial_vantage.experiment.batch_cli`.
 from __future__ import annotations
 
 import dataclasses
-import os
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -492,11 +491,3 @@ def _run_batch(
     latest = results.latest()
     report.rows = [latest[ep.key] for ep in plan.episodes if ep.key in latest]
     return report
-
-
-def available_cores() -> int:
-    """Cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return os.cpu_count() or 1

@@ -29,13 +29,13 @@ from aerial_vantage.argtypes import (
 )
 from aerial_vantage.errors import UserError
 from aerial_vantage.experiment.batch import (
-    available_cores,
     check_trackers_build,
     open_results,
     parse_trackers,
     plan_batch,
     run_batch,
 )
+from aerial_vantage.experiment.executors import available_cores
 from aerial_vantage.experiment.identical import identical_rows, seed_free_worlds
 from aerial_vantage.experiment.jobs import DYNAMICS, RECORD_MODES, _one_line
 from aerial_vantage.experiment.layout import RECORDINGS_DIR_NAME, RESULTS_NAME, SUMMARY_NAME

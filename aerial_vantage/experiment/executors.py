@@ -336,3 +336,11 @@ def dask_available() -> bool:
     except ImportError:
         return False
     return True
+
+
+def available_cores() -> int:
+    """Cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1

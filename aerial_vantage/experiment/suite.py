@@ -32,12 +32,12 @@ from aerial_vantage.errors import UserError
 from aerial_vantage.experiment.batch import (
     BatchPlan,
     BatchReport,
-    available_cores,
     check_trackers_build,
     open_results,
     parse_trackers,
     run_batch,
 )
+from aerial_vantage.experiment.executors import available_cores
 from aerial_vantage.experiment.identical import identical_rows, identical_worlds
 from aerial_vantage.experiment.jobs import Episode, world_hash
 from aerial_vantage.experiment.results_file import batch_lock

@@ -102,8 +102,8 @@ def _with_movers(
     """``world`` with a crowd drawn by ``spec`` after its own movers: per mover its motion,
     shape, size, speed and (a random one) its placement seed, then the crossings' paths. A
     crowd that cannot be placed is a WorldFileError naming ``source`` and ``key``."""
+    from aerial_vantage.world.crowds import TARGET_SIZED, MoverDraw, crowd_movers
     from aerial_vantage.world.movers import place_movers
-    from aerial_vantage.world.scenarios import TARGET_SIZED, MoverDraw, crowd_movers
 
     count = _draw_int(rng, spec.count)
     look_alikes = round(spec.target_sized * count)

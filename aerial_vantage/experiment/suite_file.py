@@ -29,11 +29,11 @@ families only).
 
 ``tracker.odometry_sigma`` / ``odometry_drift`` are the drawn world's ``[tracker]`` own-pose
 noise (m, white; m/s, random walk). ``movers`` draws a crowd of moving obstacles per episode
-(:func:`aerial_vantage.world.scenarios.crowd_movers`): ``count`` movers (an integer range),
+(:func:`aerial_vantage.world.crowds.crowd_movers`): ``count`` movers (an integer range),
 each with its own ``motion`` and ``shape`` (one of those listed, uniformly), ``size`` (a box's
 three extents or a sphere's diameter, each drawn from the range, m) and ``speed`` (m/s); the
 first ``round(target_sized * count)`` are boxes of the target helicopter's extents
-(:data:`~aerial_vantage.world.scenarios.TARGET_SIZED`), look-alikes for the detector.
+(:data:`~aerial_vantage.world.crowds.TARGET_SIZED`), look-alikes for the detector.
 ``altitude`` (default: the target's) is the altitude band of the random movers (on a planar
 slice, the slice's). A speed above what the physics step resolves for the smallest mover
 (:func:`aerial_vantage.world.movers.max_mover_speed`) is refused, as in a world file, not

@@ -155,8 +155,8 @@ def _choices(t: _Table, key: str, default: tuple[str, ...], choices: tuple[str, 
 
 def _parse_movers(raw: Any, source: str, prefix: str) -> MoversFamily:
     """A family's ``movers`` table (see the module docstring)."""
+    from aerial_vantage.world.crowds import TARGET_SIZED
     from aerial_vantage.world.movers import MAX_STEP_FRACTION, max_mover_speed
-    from aerial_vantage.world.scenarios import TARGET_SIZED
 
     t = _Table(raw, source, prefix, _MOVERS_KEYS)
     size_what = f"a size (m) in (0, {MAX_MOVER_SIZE:g}]"
