@@ -26,9 +26,9 @@ from aerial_vantage.experiment.suite_stats import _rng, mean_ci, wilcoxon_p
 
 
 def tracker_label(row: dict[str, str]) -> str:
-    """The tracker as the suite's summary names it: with its parameters, if any."""
-    params = row.get("tracker_params") or ""
-    return f"{row['tracker']}[{params}]" if params else row["tracker"]
+    """The tracker as the suite's summary names it: a variant's name carries its parameters
+    (``vantage[heading_accel=0.5]``)."""
+    return row["tracker"]
 
 
 def visible(directory: Path) -> dict[tuple[str, str, str, str], float]:

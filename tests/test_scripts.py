@@ -149,3 +149,17 @@ def test_compare_suite_runs_pairs_the_episodes_of_two_runs(tmp_path):
     assert table["f"][3].startswith("+10.0")
     assert table["g"][:3] == ["1", "100.0", "90.0"] and table["g"][4] == "0/0/1"
     assert table["pooled"][:3] == ["3", "76.7", "80.0"] and table["pooled"][4] == "1/1/1"
+    # A variant is named in results.csv with its parameters, and paired by that name.
+    rows = (tmp_path / "b" / "results.csv").read_text().splitlines()
+    variant = [rows[0]] + [
+        r.replace("vantage,,", 'vantage[newton_steps=0],"{""newton_steps"": 0}",', 1)
+        for r in rows[1:]
+    ]
+    (tmp_path / "b" / "results.csv").write_text("\n".join(variant) + "\n")
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPTS / "compare_suite_runs.py"), str(tmp_path / "a"),
+         str(tmp_path / "b"), "--tracker-b", "vantage[newton_steps=0]"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "| pooled | 3 | 76.7 | 80.0 |" in proc.stdout
