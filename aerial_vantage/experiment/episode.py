@@ -90,6 +90,7 @@ def tracker_context(world: WorldConfig, laser: LaserConfig) -> TrackerContext:
         radius=world.tracker.radius,
         dt=world.dt,
         max_range=laser.max_range,
+        min_range=laser.min_range,
         fov=min(math.radians(laser.fov_deg), 2 * math.pi),
         elevation_min=math.radians(laser.elevation_min_deg),
         elevation_max=math.radians(laser.elevation_max_deg),

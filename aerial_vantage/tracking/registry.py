@@ -26,6 +26,8 @@ class TrackerContext:
     """Control period (s)."""
     max_range: float = 60.0
     """Sensor D_max (m)."""
+    min_range: float = 0.3
+    """Sensor D_min (m): nearer returns are dropouts; the default is LaserConfig's."""
     fov: float = 6.283185307179586
     """Sensor horizontal FoV (rad)."""
     elevation_min: float = -1.0471975511965976

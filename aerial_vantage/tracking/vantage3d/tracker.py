@@ -45,6 +45,12 @@ _BRUTE_FORCE_PAIRS = 40_000
 class VantageParams(EmergencyParams):
     """Parameters of the 3-D vantage tracker (plus the shared emergency parameters)."""
 
+    preset: str = "default"
+    """``"default"``, or ``"thesis"``: the thesis' rules where this project adds its own
+    (:data:`PRESETS`) -- eq. 3.20's weights (``combination = "probability"``), no lateral
+    shift (``lateral_zone = 0``), the plane actions at full speed V (``horizon`` ->
+    :data:`FULL_SPEED_HORIZON`) and D_min the sensor's minimum range (``standoff``); any
+    parameter given beside it still applies over the preset."""
     sigma: float = 0.35
     """Floor σ_min (rad) of the heading's zenith standard deviation (section 5.4)."""
     heading_accel: float = 0.0
@@ -109,6 +115,42 @@ def check_params(
 
 
 COMBINATIONS = ("urgency", "probability")
+
+FULL_SPEED_HORIZON = 1e-3
+"""τ (s) of the thesis preset's plane actions: the least speed that pushes the target out
+of D within 1 ms exceeds any speed bound, so the action moves at V, as the thesis' does
+(sec. 5.3.1; :mod:`~aerial_vantage.tracking.vantage3d.optimise`)."""
+
+SENSOR_MIN_RANGE = "sensor_min_range"
+"""Placeholder of :data:`PRESETS` for the tracker's own sensor D_min
+(:attr:`TrackerContext.min_range`)."""
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "thesis": {
+        "combination": "probability",
+        "lateral_zone": 0.0,
+        "horizon": FULL_SPEED_HORIZON,
+        "standoff": SENSOR_MIN_RANGE,
+    },
+}
+"""The parameter values each ``preset`` stands for (under the parameters given with it)."""
+
+
+def preset_params(name: str, params: dict[str, Any], context: TrackerContext) -> dict[str, Any]:
+    """``params`` with its ``preset`` expanded: the preset's values (:data:`PRESETS`), then
+    every parameter given, the preset's name kept for the record."""
+    preset = params.get("preset", "default")
+    if preset not in PRESETS:
+        raise UserError(
+            f"tracker {name!r}: parameter 'preset' must be one of {', '.join(PRESETS)}, "
+            f"got {preset!r}"
+        )
+    values = {
+        key: context.min_range if value == SENSOR_MIN_RANGE else value
+        for key, value in PRESETS[preset].items()
+    }
+    return {**values, **params}
 
 
 def combination_weights(
@@ -187,7 +229,7 @@ class VantageTracker:
 
     @classmethod
     def from_params(cls, context: TrackerContext, params: dict[str, Any]) -> VantageTracker:
-        p = build_params(VantageParams, cls.name, params)
+        p = build_params(VantageParams, cls.name, preset_params(cls.name, params, context))
         check_params(
             cls.name,
             p,

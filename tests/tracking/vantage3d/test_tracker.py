@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import planes_from_edges
@@ -24,6 +26,7 @@ from aerial_vantage.tracking.vantage3d import (
     plane_geometry,
     to_plane_frame,
 )
+from aerial_vantage.tracking.vantage3d.tracker import FULL_SPEED_HORIZON, VantageParams
 
 CTX = TrackerContext(max_speed=5.0, max_accel=8.0, radius=0.6, dt=0.1, max_range=60.0)
 OMNI = TrackerContext(
@@ -416,3 +419,34 @@ def test_heading_accel_widens_the_heading_over_the_horizon():
     assert wide.diagnostics["sigma"] == pytest.approx(np.arctan2(np.hypot(0.1, 2.0), 2.0))
     with pytest.raises(UserError, match="heading_accel"):
         make_tracker("vantage", OMNI, {"heading_accel": -1.0})
+
+
+def test_the_thesis_preset_stands_for_the_thesis_rules():
+    ctx = TrackerContext(max_speed=5.0, min_range=0.5)
+    thesis = make_tracker("vantage", ctx, {"preset": "thesis"}).params
+    assert (thesis.combination, thesis.lateral_zone) == ("probability", 0.0)
+    assert thesis.horizon == FULL_SPEED_HORIZON
+    assert thesis.standoff == 0.5, "D_min is the tracker's own sensor minimum range"
+    # Everything else, and the default preset itself, is the default.
+    default = VantageParams()
+    assert make_tracker("vantage", ctx, {"preset": "default"}).params == default
+    changed = {k for k in vars(default) if getattr(default, k) != getattr(thesis, k)}
+    assert changed == {"preset", "combination", "lateral_zone", "horizon", "standoff"}
+    # A parameter given beside the preset applies over it.
+    assert make_tracker("vantage", ctx, {"preset": "thesis", "lateral_zone": 1.5}).params == (
+        replace(thesis, lateral_zone=1.5)
+    )
+    with pytest.raises(UserError, match="'preset' must be one of default, thesis, got 'paper'"):
+        make_tracker("vantage", ctx, {"preset": "paper"})
+
+
+def test_the_thesis_preset_moves_a_plane_s_action_at_full_speed():
+    """CASE I (fig. 5.12a): the default pushes the target out of D with the least speed that
+    does it within the horizon; the thesis' action moves at V (sec. 5.3.1)."""
+    scene = wall_scene((0.0, 0.0, 2.0), (0.0, 5.0, 1.5))
+    speeds = {}
+    for preset in ("default", "thesis"):
+        out = make_tracker("vantage", OMNI, {"preset": preset}).act(scene, 0.1)
+        speeds[preset] = float(np.linalg.norm(out.diagnostics["plane_action"][0]))
+    assert speeds["thesis"] == pytest.approx(OMNI.max_speed, rel=1e-9)
+    assert 0.0 < speeds["default"] < 0.5 * OMNI.max_speed
