@@ -124,12 +124,17 @@ def test_case_iii_target_near_one_end_shifts_the_plane_laterally():
     a lateral component v_p towards that end, besides v_n and v_r."""
     scene = wall_scene((0.0, 0.0, 2.0), (14.5, 14.0, 3.6))
     assert plane_geometry(scene.planes, scene.target.position).region[0] == 1
-    out = make_tracker("vantage", OMNI).act(scene, 0.1)
-    comp = plane_components(scene, out.velocity)
-    speed = np.linalg.norm(comp)
-    assert abs(comp[2]) > 0.2 * speed
-    assert comp[2] > 0  # towards the end the target is near: G's far part shifts the other way
-    assert comp[1] > 0.2 * speed
+    # The lateral v_p is the occlusion plane's own action (eq. 5.7's D_L direction), not the
+    # range surface's: with the lateral shift off and no Newton steps it is still there, and
+    # the range action weighs nothing in v*.
+    for params in ({}, {"lateral_zone": 0.0, "newton_steps": 0}, {"preset": "thesis"}):
+        out = make_tracker("vantage", OMNI, params).act(scene, 0.1)
+        plane = plane_components(scene, out.diagnostics["plane_action"][0])
+        speed = np.linalg.norm(plane)
+        assert plane[2] > 0.2 * speed, params  # towards the end the target is near
+        assert plane[1] > 0.2 * speed, params
+        assert out.diagnostics["range_weight"] == 0.0 and out.diagnostics["fov_weight"] == 0.0
+        np.testing.assert_allclose(plane_components(scene, out.velocity), plane, atol=1e-9)
 
 
 def busy_scene():
