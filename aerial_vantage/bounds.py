@@ -273,6 +273,7 @@ TRACKER_PARAM_BOUNDS: dict[str, Bound] = {
     "ground_clearance": Bound(0, 1000.0, _M, "a height kept above the ground"),
     "ceiling": Bound(0, _ANY, _M, "an altitude; inf = none", lo_open=True),
     "recovery_steps": Bound(0, MAX_STEPS, "steps", integer=True),
+    "search_time": Bound(0, 3600.0, _S, "a search time"),
     "sigma": Bound(0, 100.0, "", "a spread", lo_open=True),
     "delta": Bound(0, 100.0, _M),
     "lateral_zone": Bound(0, 1000.0, _M),

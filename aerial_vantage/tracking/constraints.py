@@ -53,6 +53,11 @@ class EmergencyParams:
     recovery_steps: int = 10
     """Control steps of the swing towards the escape plane's occlusion point before flying to
     the last seen position (section 3.6.3)."""
+    search_time: float = 0.0
+    """Seconds of search (s) once the last seen position is reached without the target, or 0
+    to hover there as section 3.6.3 does (:mod:`~aerial_vantage.tracking.recovery`). This
+    project's addition, not the thesis': the tracker looks behind the occlusion plane nearest
+    to where the target would be had it kept its last estimated velocity."""
 
 
 @dataclass(frozen=True, eq=False)

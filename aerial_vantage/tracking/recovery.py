@@ -9,7 +9,15 @@ through (the tracker's dominant plane) and where the target was. Once the target
    (a small r' means swinging does not help, so the tracker heads for O and the edge;
    a large r' means swinging about O uncovers the target);
 2. then straight to the last seen position P, stopping there (the search ends: section
-   3.6.3 stops the algorithm when the target is not found at P).
+   3.6.3 stops the algorithm when the target is not found at P);
+3. with ``search_time`` > 0 (this project's addition, not the thesis'), a search at P
+   instead of stopping, for ``search_time`` seconds: the target is most likely where it would
+   be had it kept its last estimated velocity v_T, capped at V (the thesis' V' <= V),
+   P_hat(t) = P + v_T t for the t seconds since the loss; the occlusion plane now seen whose
+   obstacle edge is nearest to P_hat hides it, and the recovery velocity of step 1 towards
+   that plane's occlusion point, with r' = |O P_hat|, looks behind it (section 3.6.3's
+   "eliminate the gap", applied to the gap the prediction points at). With no plane in sight
+   the tracker flies towards P_hat. It then returns to P and hovers.
 
 When the target is seen again the tracker returns to tracking. In 3-D the occlusion point O
 is the point of the escape plane's obstacle edge B_e nearest to P (for a vertical corner
@@ -19,6 +27,8 @@ Symbols
 -------
 O      occlusion point of the escape plane (nearest point of B_e to P), world frame
 P      last seen position of the target
+v_T    the target's last estimated velocity, its speed capped at V
+P_hat  P + v_T t, the target's dead-reckoned position t seconds after the loss
 r, r̂   distance and unit direction from the tracker to O
 r'     distance O P
 n̂      the escape plane's normal (towards the side that was visible): moving along it
@@ -44,6 +54,8 @@ PHASE_SWING = "swing"
 """Step 1: recovery velocity towards the escape plane's occlusion point."""
 PHASE_LAST_SEEN = "last_seen"
 """Step 2: fly to the last seen position."""
+PHASE_SEARCH = "search"
+"""Step 3 (``search_time`` > 0): look behind the gap nearest to the dead-reckoned target."""
 PHASE_STOPPED = "stopped"
 """At the last seen position without a target: hover (the search is over)."""
 PHASE_UNKNOWN = "unknown"
@@ -133,12 +145,17 @@ class TargetRecovery:
         Number of control steps of step 1 (swing towards O).
     arrive_radius : float
         Distance (m) at which the last seen position counts as reached.
+    search_time : float
+        Seconds of step 3 (the search) once P is reached; 0 hovers at P (section 3.6.3).
     """
 
-    def __init__(self, max_speed: float, steps: int, arrive_radius: float = 0.5) -> None:
+    def __init__(
+        self, max_speed: float, steps: int, arrive_radius: float = 0.5, search_time: float = 0.0
+    ) -> None:
         self.max_speed = float(max_speed)
         self.steps = int(steps)
         self.arrive_radius = float(arrive_radius)
+        self.search_time = float(search_time)
         self.reset()
 
     def reset(self) -> None:
@@ -146,7 +163,10 @@ class TargetRecovery:
         self.occlusion_point: NDArray[np.float64] | None = None
         self.normal: NDArray[np.float64] | None = None
         self.last_seen: NDArray[np.float64] | None = None
+        self.last_velocity = np.zeros(3)
         self.lost_steps = 0
+        self.lost_time = 0.0
+        self.search_started: float | None = None
 
     def observe(self, scene: LocalScene, dominant: int) -> None:
         """Remember the escape plane ``dominant`` (index into ``scene.planes``, -1 = none).
@@ -154,10 +174,18 @@ class TargetRecovery:
         Called by the tracker on every step in which the target is tracked.
         """
         self.lost_steps = 0
+        self.lost_time = 0.0
+        self.search_started = None
         q = np.asarray(scene.target.position, dtype=np.float64)
         if not all_finite(q):
             return
         self.last_seen = q.copy()
+        v = np.asarray(scene.target.velocity, dtype=np.float64)
+        if v.shape == (3,) and all_finite(v):
+            speed = float(np.linalg.norm(v))
+            self.last_velocity = v * min(1.0, self.max_speed / speed) if speed > 0 else v.copy()
+        else:
+            self.last_velocity = np.zeros(3)
         planes = scene.planes
         if 0 <= dominant < len(planes):
             a, b = planes.edge_start[dominant], planes.edge_end[dominant]
@@ -183,6 +211,8 @@ class TargetRecovery:
         )
         step = self.lost_steps
         self.lost_steps += 1
+        lost_time = self.lost_time
+        self.lost_time += dt
         if p is None:
             return RecoveryAction(np.zeros(3), PHASE_UNKNOWN, {"recovery_step": step})
         if self.occlusion_point is not None and self.normal is not None and step < self.steps:
@@ -195,8 +225,41 @@ class TargetRecovery:
             )
         to_p = p - x
         dist = float(np.linalg.norm(to_p))
-        if dist <= self.arrive_radius:
+        if self.search_time > 0 and (self.search_started is not None or dist <= self.arrive_radius):
+            if self.search_started is None:
+                self.search_started = lost_time
+            if lost_time - self.search_started < self.search_time:
+                return self._search(scene, x, p, lost_time, dt, step)
+        if dist <= self.arrive_radius:  # (after the search) back at P: hover
             return RecoveryAction(np.zeros(3), PHASE_STOPPED, {"recovery_step": step})
         # arrive at P instead of overshooting it
         speed = min(self.max_speed, dist / max(dt, TOL.length))
         return RecoveryAction(to_p / dist * speed, PHASE_LAST_SEEN, {"recovery_step": step})
+
+    def _search(
+        self,
+        scene: LocalScene,
+        x: NDArray[np.float64],
+        p: NDArray[np.float64],
+        lost_time: float,
+        dt: float,
+        step: int,
+    ) -> RecoveryAction:
+        """Step 3: the recovery velocity towards the plane nearest to P_hat = P + v_T t."""
+        predicted = p + self.last_velocity * lost_time
+        k = nearest_edge_plane(scene.planes, predicted)
+        info = {"recovery_step": step, "predicted": predicted.copy()}
+        if k >= 0:
+            foot = _edge_points(scene.planes, predicted)[0][k]  # O of that plane
+            normal = scene.planes.n_hat[k]
+            n_len = float(np.linalg.norm(normal))
+            if all_finite(foot) and n_len > TOL.length:
+                r_prime = float(np.linalg.norm(predicted - foot))
+                v = recovery_velocity(x, foot, normal / n_len, r_prime, self.max_speed)
+                return RecoveryAction(v, PHASE_SEARCH, {**info, "occlusion_point": foot})
+        to_q = predicted - x
+        dist = float(np.linalg.norm(to_q))
+        if dist <= self.arrive_radius:
+            return RecoveryAction(np.zeros(3), PHASE_SEARCH, info)
+        speed = min(self.max_speed, dist / max(dt, TOL.length))
+        return RecoveryAction(to_q / dist * speed, PHASE_SEARCH, info)

@@ -112,7 +112,9 @@ class SDETracker:
     def __init__(self, context: TrackerContext, params: SDEParams = SDEParams()) -> None:
         self.context = context
         self.params = params
-        self.recovery = TargetRecovery(context.max_speed, params.recovery_steps)
+        self.recovery = TargetRecovery(
+            context.max_speed, params.recovery_steps, search_time=params.search_time
+        )
 
     @classmethod
     def from_params(cls, context: TrackerContext, params: dict[str, Any]) -> SDETracker:
@@ -121,7 +123,7 @@ class SDETracker:
             cls.name,
             p,
             positive=("gain", "min_sde"),
-            nonnegative=("standoff", "clearance", "recovery_steps"),
+            nonnegative=("standoff", "clearance", "recovery_steps", "search_time"),
         )
         return cls(context, p)
 

@@ -49,13 +49,18 @@ class ServoTracker:
     def __init__(self, context: TrackerContext, params: ServoParams = ServoParams()) -> None:
         self.context = context
         self.params = params
-        self.recovery = TargetRecovery(context.max_speed, params.recovery_steps)
+        self.recovery = TargetRecovery(
+            context.max_speed, params.recovery_steps, search_time=params.search_time
+        )
 
     @classmethod
     def from_params(cls, context: TrackerContext, params: dict[str, Any]) -> ServoTracker:
         p = build_params(ServoParams, cls.name, params)
         check_params(
-            cls.name, p, positive=("gain",), nonnegative=("standoff", "clearance", "recovery_steps")
+            cls.name,
+            p,
+            positive=("gain",),
+            nonnegative=("standoff", "clearance", "recovery_steps", "search_time"),
         )
         return cls(context, p)
 

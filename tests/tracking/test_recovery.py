@@ -17,6 +17,7 @@ from aerial_vantage.perception.scene import (
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK
 from aerial_vantage.tracking.recovery import (
     PHASE_LAST_SEEN,
+    PHASE_SEARCH,
     PHASE_STOPPED,
     PHASE_SWING,
     PHASE_UNKNOWN,
@@ -37,9 +38,9 @@ PLANES = planes_from_edges(
 )
 
 
-def scene(q, tracked=True, x=X, obstacles=None) -> LocalScene:
+def scene(q, tracked=True, x=X, obstacles=None, v=(0.0, 0.0, 0.0)) -> LocalScene:
     q = np.asarray(q, dtype=float)
-    est = TargetEstimate(tracked, tracked, q, np.zeros(3), 0.5, 0 if tracked else 9, q)
+    est = TargetEstimate(tracked, tracked, q, np.asarray(v, float), 0.5, 0 if tracked else 9, q)
     pts = np.zeros((0, 3)) if obstacles is None else np.asarray(obstacles, float)
     return LocalScene(TrackerState(np.asarray(x, float), np.zeros(3)), PLANES, NONE, pts, est)
 
@@ -132,3 +133,62 @@ def test_servo_respects_the_shared_constraints():
     assert out.velocity[0] < 5.0
     with pytest.raises(UserError, match="unknown parameter"):
         make_tracker("servo", CTX, {"stand_off": 3.0})
+
+
+def test_the_search_looks_behind_the_gap_nearest_to_the_dead_reckoned_target():
+    """search_time > 0: at P without the target, the recovery velocity towards the plane
+    whose B_e is nearest to P + v_T t (t since the loss), then hovering after search_time."""
+    q = np.array([-5.0, 20.0, 5.0])  # last seen, heading for the second plane's edge
+    v_t = np.array([-3.0, 3.0, 0.0])
+    rec = TargetRecovery(max_speed=5.0, steps=0, search_time=0.5)
+    rec.observe(scene(q, v=v_t), dominant=-1)
+    at_p = scene(q, tracked=False, x=q)  # the tracker is already at P
+    lost_time = 0.0
+    for _ in range(5):
+        out = rec.act(at_p, 0.1)
+        assert out.phase == PHASE_SEARCH
+        predicted = q + v_t * lost_time
+        np.testing.assert_allclose(out.diagnostics["predicted"], predicted)
+        k = nearest_edge_plane(PLANES, predicted)
+        assert k == 1
+        a, b = PLANES.edge_start[1], PLANES.edge_end[1]
+        s_ = np.clip((predicted - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+        o_point = a + s_ * (b - a)
+        expected = recovery_velocity(
+            q, o_point, PLANES.n_hat[1], np.linalg.norm(predicted - o_point), 5.0
+        )
+        np.testing.assert_allclose(out.velocity, expected, atol=1e-12)
+        lost_time += 0.1
+    assert rec.act(at_p, 0.1).phase == PHASE_STOPPED  # 0.5 s of search, then hover
+
+
+def test_without_a_search_time_the_tracker_hovers_at_the_last_seen_position():
+    q = np.array([-5.0, 20.0, 5.0])
+    rec = TargetRecovery(max_speed=5.0, steps=0)
+    rec.observe(scene(q, v=(-3.0, 3.0, 0.0)), dominant=-1)
+    out = rec.act(scene(q, tracked=False, x=q), 0.1)
+    assert out.phase == PHASE_STOPPED and not np.any(out.velocity)
+
+
+def test_the_search_caps_the_target_speed_at_v_and_flies_to_it_without_planes():
+    rec = TargetRecovery(max_speed=2.0, steps=0, search_time=10.0)
+    q = np.array([0.0, 0.0, 5.0])
+    rec.observe(scene(q, v=(8.0, 0.0, 0.0)), dominant=-1)  # 8 m/s estimated: capped at V
+    empty = LocalScene(
+        TrackerState(q.copy(), np.zeros(3)),
+        OcclusionPlanes.empty(),
+        NONE,
+        np.zeros((0, 3)),
+        TargetEstimate(False, False, q, np.zeros(3), 0.5, 9, q),
+    )
+    rec.act(empty, 0.5)
+    out = rec.act(empty, 0.5)  # 0.5 s after the loss: P_hat = P + (2, 0, 0) * 0.5
+    np.testing.assert_allclose(out.diagnostics["predicted"], [1.0, 0.0, 5.0])
+    np.testing.assert_allclose(out.velocity, [2.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("tracker", ["vantage", "sde", "servo"])
+def test_every_3d_tracker_takes_the_search_time(tracker):
+    assert make_tracker(tracker, CTX, {"search_time": 5.0}).recovery.search_time == 5.0
+    with pytest.raises(UserError, match="search_time"):
+        make_tracker(tracker, CTX, {"search_time": -1.0})

@@ -224,7 +224,9 @@ class VantageTracker:
     def __init__(self, context: TrackerContext, params: VantageParams = VantageParams()) -> None:
         self.context = context
         self.params = params
-        self.recovery = TargetRecovery(context.max_speed, params.recovery_steps)
+        self.recovery = TargetRecovery(
+            context.max_speed, params.recovery_steps, search_time=params.search_time
+        )
         self.reset()
 
     @classmethod
@@ -245,6 +247,7 @@ class VantageTracker:
                 "match_radius",
                 "clearance",
                 "recovery_steps",
+                "search_time",
                 "yaw_gain",
             ),
         )
