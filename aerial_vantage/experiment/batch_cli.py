@@ -1,7 +1,8 @@
 """The ``batch`` and ``generate`` sub-commands: arguments in, a checked
 :func:`~aerial_vantage.experiment.batch.plan_batch`, a
 :func:`~aerial_vantage.experiment.batch.run_batch` under the batch's lock, then the summary
-(and with ``--reference`` the paired statistics, :func:`write_paired`) in ``DIR``.
+(and with ``--reference`` the paired statistics,
+:func:`~aerial_vantage.experiment.reports.write_paired`) in ``DIR``.
 
 Main names: :func:`register` / :func:`cmd_batch` (``batch``), :func:`register_generate` /
 :func:`cmd_generate` (``generate``), :func:`parse_seeds`, :func:`parse_tracker_classes`
@@ -113,42 +114,10 @@ def parse_tracker_classes(items: Sequence[str] | None) -> dict[str, str]:
     return out
 
 
-PAIRED_MD = "paired.md"
-PAIRED_CSV = "paired.csv"
-
-
-def write_paired(
-    rows: Sequence[dict[str, Any]],
-    reference: str,
-    out: Path,
-    *,
-    command: str | None = None,
-    plots: bool = True,
-) -> str:
-    """The suite's paired statistics for a batch (each world a family, every tracker against
-    ``reference``), in ``DIR/paired.md`` and ``DIR/paired.csv``; returns the terminal table."""
-    from aerial_vantage.experiment.reports import write_suite_outputs
-    from aerial_vantage.experiment.suite_stats import format_table, summarise_suite
-
-    by_world = [{**r, "family": r["world"]} for r in rows]
-    summary = summarise_suite(by_world, {str(r["world"]): reference for r in rows})
-    write_suite_outputs(
-        summary,
-        by_world,
-        out,
-        title=f"batch: paired against {reference}",
-        command=command,
-        plots=plots,
-        md_name=PAIRED_MD,
-        csv_name=PAIRED_CSV,
-    )
-    return format_table(summary)
-
-
 def cmd_batch(args: argparse.Namespace) -> int:
     """``aerial-vantage batch``: check everything, run, summarise; 1 if any episode failed."""
     from aerial_vantage.experiment.executors import CLUSTER_INSTALL, dask_available, make_executor
-    from aerial_vantage.experiment.reports import write_outputs
+    from aerial_vantage.experiment.reports import write_outputs, write_paired
     from aerial_vantage.experiment.summary import summarise
 
     out = _out_dir(args.out)

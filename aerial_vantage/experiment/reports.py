@@ -1,7 +1,7 @@
 """Summaries and their plots written into an output directory (:mod:`.layout`): the batch's
-``summary.md`` (:mod:`.summary`) and a suite's ``summary.md`` / ``summary.csv``
-(:mod:`.suite_stats`), with the PNGs of :mod:`.plots`. The statistics modules compute and
-format; this one puts them on disk, so that they need not import the plots."""
+``summary.md`` (:mod:`.summary`) and ``paired.md`` / ``paired.csv``, a suite's ``summary.md`` /
+``summary.csv`` (:mod:`.suite_stats`), with the PNGs of :mod:`.plots`. The statistics modules
+compute and format; this one puts them on disk, so that they need not import the plots."""
 
 from __future__ import annotations
 
@@ -12,6 +12,8 @@ from typing import Any
 
 from aerial_vantage.experiment.layout import (
     FOREST_PNG_NAME,
+    PAIRED_CSV,
+    PAIRED_MD,
     RECORDINGS_DIR_NAME,
     SUMMARY_CSV_NAME,
     SUMMARY_NAME,
@@ -23,7 +25,8 @@ from aerial_vantage.experiment.plots import (
     plot_paired,
     plot_visible,
 )
-from aerial_vantage.experiment.suite_stats import SuiteSummary, csv_text
+from aerial_vantage.experiment.suite_stats import SuiteSummary, csv_text, summarise_suite
+from aerial_vantage.experiment.suite_stats import format_table as suite_table
 from aerial_vantage.experiment.suite_stats import markdown as suite_markdown
 from aerial_vantage.experiment.summary import GroupSummary, format_table
 from aerial_vantage.experiment.summary import markdown as batch_markdown
@@ -93,3 +96,28 @@ def write_suite_outputs(
     (out / md_name).write_text(text, encoding="utf-8")
     (out / csv_name).write_text(csv_text(summary), encoding="utf-8")
     return text
+
+
+def write_paired(
+    rows: Sequence[dict[str, Any]],
+    reference: str,
+    out: Path,
+    *,
+    command: str | None = None,
+    plots: bool = True,
+) -> str:
+    """The suite's paired statistics for a batch (each world a family, every tracker against
+    ``reference``), in ``DIR/paired.md`` and ``DIR/paired.csv``; returns the terminal table."""
+    by_world = [{**r, "family": r["world"]} for r in rows]
+    summary = summarise_suite(by_world, {str(r["world"]): reference for r in rows})
+    write_suite_outputs(
+        summary,
+        by_world,
+        out,
+        title=f"batch: paired against {reference}",
+        command=command,
+        plots=plots,
+        md_name=PAIRED_MD,
+        csv_name=PAIRED_CSV,
+    )
+    return suite_table(summary)
