@@ -16,9 +16,9 @@ from pathlib import Path
 import pytest
 
 from aerial_vantage.cli import main
+from aerial_vantage.cli.batch import parse_seeds
 from aerial_vantage.errors import UserError
 from aerial_vantage.experiment.batch import WORKER_DIED, plan_batch, run_batch
-from aerial_vantage.experiment.batch_cli import parse_seeds
 from aerial_vantage.experiment.executors import LocalExecutor, make_executor
 from aerial_vantage.experiment.jobs import (
     STATUS_ERROR,

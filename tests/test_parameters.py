@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from aerial_vantage.cli.trackers import describe_trackers
 from aerial_vantage.errors import UserError, WorldFileError
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.experiment.batch import plan_batch
@@ -20,7 +21,6 @@ from aerial_vantage.experiment.jobs import run_job
 from aerial_vantage.experiment.parameters import (
     TrackerVariant,
     check_world_params,
-    describe_trackers,
     episode_params,
     parse_param_args,
     parse_sweeps,

@@ -21,8 +21,8 @@ episodes, every check before any work starts), :func:`run_batch` (the episodes w
 on an executor), :func:`open_results`. One episode and its row are in
 :mod:`~aerial_vantage.experiment.jobs` (:class:`~aerial_vantage.experiment.jobs.Episode`,
 :func:`~aerial_vantage.experiment.jobs.run_job`), the append-only CSV and the batch's lock in
-:mod:`~aerial_vantage.experiment.results_file`, and the ``batch`` and ``generate``
-sub-commands in :mod:`~aerial_vantage.experiment.batch_cli`.
+:mod:`~aerial_vantage.experiment.results_file`, and the ``batch`` sub-command in
+:mod:`aerial_vantage.cli.batch`.
 """
 
 from __future__ import annotations

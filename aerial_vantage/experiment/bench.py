@@ -26,7 +26,7 @@ fixed reference workload (:func:`reference_workload`) is timed before and after 
 so that a slow machine can be told from slow code when two runs are compared.
 
 The synthetic tracker scenes are in :mod:`.bench_scenes`, the command line and the table in
-:mod:`.bench_cli`, the comparison with a saved baseline in :mod:`.bench_compare`.
+:mod:`aerial_vantage.cli.bench`, the comparison with a saved baseline in :mod:`.bench_compare`.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ the stealth tracker, whose lookout distance L is then the family's slack; the ``
 metric of every tracker of that family is judged at that one slack.
 
 :func:`run_suite` is the whole of it as a function (the command line's sub-commands are in
-:mod:`~aerial_vantage.experiment.suite_cli`).
+:mod:`aerial_vantage.cli.suite`).
 """
 
 from __future__ import annotations

@@ -1,29 +1,24 @@
-"""The ``batch`` and ``generate`` sub-commands: arguments in, a checked
+"""The ``batch`` sub-command: arguments in, a checked
 :func:`~aerial_vantage.experiment.batch.plan_batch`, a
 :func:`~aerial_vantage.experiment.batch.run_batch` under the batch's lock, then the summary
 (and with ``--reference`` the paired statistics,
 :func:`~aerial_vantage.experiment.reports.write_paired`) in ``DIR``.
 
-Main names: :func:`register` / :func:`cmd_batch` (``batch``), :func:`register_generate` /
-:func:`cmd_generate` (``generate``), :func:`parse_seeds`, :func:`parse_tracker_classes`
-(also the ``suite`` sub-command's).
+Main names: :func:`register` / :func:`cmd_batch` (``batch``), :func:`parse_seeds`,
+:func:`parse_tracker_classes` (also the ``suite`` sub-command's).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import importlib
 import sys
 from collections.abc import Sequence
-from pathlib import Path
-from typing import Any
 
 from aerial_vantage import bounds
 from aerial_vantage.argtypes import (
     _out_dir,
     int_in,
-    probe_directory,
     seed_arg,
     steps_arg,
     timeout_arg,
@@ -47,11 +42,6 @@ from aerial_vantage.experiment.parameters import (
     tracker_variants,
 )
 from aerial_vantage.experiment.results_file import batch_lock
-from aerial_vantage.world.world_writer import world_to_toml
-
-# --------------------------------------------------------------------------------------
-# The `batch` sub-command
-# --------------------------------------------------------------------------------------
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -352,71 +342,4 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_batch)
-    return p
-
-
-# --------------------------------------------------------------------------------------
-# The `generate` sub-command
-# --------------------------------------------------------------------------------------
-
-
-def cmd_generate(args: argparse.Namespace) -> int:
-    """``aerial-vantage generate``: a generated world as a world file (or on stdout)."""
-    from aerial_vantage.world.generator import generate_world
-
-    out = None
-    if args.out is not None:
-        out = Path(args.out)
-        if out.suffix.lower() != ".toml":
-            raise UserError(f"--out: expected a path ending in .toml, got {args.out!r}")
-        if not out.parent.exists():
-            raise UserError(f"--out: directory {str(out.parent)!r} does not exist")
-        if out.exists() and not args.force:
-            raise UserError(f"--out: {args.out!r} exists; pass --force to overwrite it")
-        probe_directory(out.parent, "--out")
-    if args.name is not None:
-        bounds.check_name(args.name, "--name")
-    opts: dict[str, Any] = {}
-    if args.blocks is not None:
-        opts["blocks"] = tuple(args.blocks)
-    if args.legs is not None:
-        opts["legs"] = args.legs
-    world = generate_world(args.seed, **opts)
-    if args.name is not None:
-        world = dataclasses.replace(world, name=args.name)
-    text = f"# aerial-vantage generate --seed {args.seed}\n" + world_to_toml(world)
-    if out is None:
-        sys.stdout.write(text)
-        return 0
-    out.write_text(text, encoding="utf-8")
-    n_b, n_w = len(world.buildings), len(world.target.waypoints)
-    print(f"{out}: {world.name}, {n_b} buildings, {n_w} waypoints, {world.steps} steps")
-    return 0
-
-
-def register_generate(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``generate`` sub-command."""
-    p = subparsers.add_parser(
-        "generate",
-        help="write a procedurally generated world file",
-        description="Generate a city with a target path that turns corners, and write it as a "
-        "world file (it loads back exactly, so runs can be repeated and shared).",
-    )
-    p.add_argument("--seed", type=seed_arg, required=True, help="seed of the world")
-    p.add_argument("--out", metavar="PATH.toml", help="file to write (default: stdout)")
-    p.add_argument("--name", help="world name (default generated_<seed>)")
-    p.add_argument(
-        "--blocks",
-        type=int_in(3, bounds.MAX_GENERATE_BLOCKS, "blocks per side"),
-        nargs=2,
-        metavar=("NX", "NY"),
-        help="blocks along x and y (each >= 3; default 5 5)",
-    )
-    p.add_argument(
-        "--legs",
-        type=int_in(1, bounds.MAX_LEGS, "legs"),
-        help="straight legs of the target path (default 5)",
-    )
-    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
-    p.set_defaults(func=cmd_generate)
     return p

@@ -12,9 +12,9 @@ from pathlib import Path
 
 from aerial_vantage import bounds
 from aerial_vantage.argtypes import int_in, steps_arg, timeout_arg
+from aerial_vantage.cli.batch import parse_tracker_classes
 from aerial_vantage.errors import UserError
 from aerial_vantage.experiment.batch import parse_trackers
-from aerial_vantage.experiment.batch_cli import parse_tracker_classes
 from aerial_vantage.experiment.jobs import RECORD_MODES
 from aerial_vantage.experiment.layout import RECORDINGS_DIR_NAME, RESULTS_NAME
 from aerial_vantage.experiment.suite import DEFAULT_TRACKERS, run_suite

@@ -1,7 +1,10 @@
-"""The ``aerial-vantage`` command line: parse, dispatch, report. Nothing more.
+"""The sub-commands of one episode: ``run`` (fly it, optionally recorded, and print its
+summary), ``inspect`` (one sweep from a pose, and the occlusion planes perception finds) and
+``view`` (open a recording in the rerun viewer).
 
-User mistakes (a bad world file, an unknown tracker, a bad argument) print one line naming
-what was wrong and exit with status 2, without a traceback.
+Main names: :func:`register` (the three sub-commands), :func:`cmd_run`, :func:`cmd_inspect`,
+:func:`cmd_view`; and ``run``'s helpers :func:`run_tracker_name`, :func:`check_tracker_params`,
+:func:`close_all`.
 """
 
 from __future__ import annotations
@@ -9,11 +12,9 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import sys
 from typing import Any
 
-from aerial_vantage import __version__
 from aerial_vantage.argtypes import coordinate, finite_float, output_path, seed_arg, steps_arg
 from aerial_vantage.errors import ParameterError, UserError
 
@@ -244,61 +245,11 @@ def cmd_view(args: argparse.Namespace) -> int:
     return view_recording(args.recording)
 
 
-# ---------------------------------------------------------------------------------- worlds
-
-
-def cmd_worlds(args: argparse.Namespace) -> int:
-    from aerial_vantage.world.world_file import bundled_worlds, load_world
-
-    for name, path in sorted(bundled_worlds().items()):
-        world = load_world(str(path))
-        print(f"{name:<24} {world.description}")
-    return 0
-
-
-# ---------------------------------------------------------------------------------- export
-
-
-def cmd_export(args: argparse.Namespace) -> int:
-    """Write a world's compiled MuJoCo scene as MJCF."""
-    import mujoco
-
-    from aerial_vantage.world.export import export_mjcf
-    from aerial_vantage.world.world_file import load_world
-
-    out = output_path(args.mjcf, "--mjcf", (".xml",))
-    world = load_world(args.world)
-    export_mjcf(world, out)
-    model = mujoco.MjModel.from_xml_path(str(out))
-    print(
-        f"{out}: {world.name} as MJCF, {model.nbody} bodies, {model.ngeom} geoms, "
-        f"{model.njnt} joints (open it with `python -m mujoco.viewer --mjcf {out}`)"
-    )
-    return 0
-
-
 # ---------------------------------------------------------------------------------- parser
 
 
-class OneLineParser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line (the project's rule for bad input):
-    ``aerial-vantage run: error: argument --steps: ...; see aerial-vantage run --help``.
-    Sub-command parsers are of the same class (``add_subparsers`` uses ``type(self)``)."""
-
-    def error(self, message: str):  # noqa: D102 - argparse's hook
-        message = " ".join(message.split())
-        self.exit(2, f"{self.prog}: error: {message}; see {self.prog} --help\n")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(
-        prog="aerial-vantage",
-        description="Map-free, visibility-based aerial target tracking in MuJoCo cities.",
-    )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``run``, ``inspect`` and ``view`` sub-commands."""
     run = sub.add_parser(
         "run",
         help="run one tracking episode",
@@ -412,56 +363,3 @@ def build_parser() -> argparse.ArgumentParser:
         "metrics: its recording properties) instead of opening the viewer",
     )
     view.set_defaults(func=cmd_view)
-
-    export = sub.add_parser(
-        "export",
-        help="write a world's MuJoCo scene as MJCF",
-        description="Build WORLD and write its compiled MuJoCo scene (ground, buildings, "
-        "walls, both helicopters at their start poses) as MJCF that MuJoCo loads back.",
-    )
-    export.add_argument("world", help="bundled world name or path to a .toml file")
-    export.add_argument("--mjcf", required=True, metavar="OUT.xml", help="the MJCF file to write")
-    export.set_defaults(func=cmd_export)
-
-    worlds = sub.add_parser(
-        "worlds",
-        help="list the bundled worlds",
-        description="List the bundled worlds with their descriptions.",
-    )
-    worlds.set_defaults(func=cmd_worlds)
-    from aerial_vantage.experiment import batch_cli, bench_cli, parameters, suite_cli
-
-    parameters.register_trackers(sub)
-    batch_cli.register(sub)
-    suite_cli.register(sub)
-    batch_cli.register_generate(sub)
-    bench_cli.register(sub)
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``aerial-vantage`` console script."""
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as stop:  # --help, --version (0) or a bad argument (2, one line)
-        return stop.code if isinstance(stop.code, int) else 2
-    try:
-        return int(args.func(args) or 0)
-    except UserError as err:
-        print(f"aerial-vantage: error: {err}", file=sys.stderr)
-        return err.exit_code
-    except KeyboardInterrupt:
-        print("aerial-vantage: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # The reader of stdout went away (`aerial-vantage trackers | head`): stop quietly, as
-        # a Unix filter does. stdout is pointed at /dev/null so that the interpreter's own
-        # flush at exit cannot raise again (Python's documentation, "Note on SIGPIPE").
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 141  # 128 + SIGPIPE, the shell's status for a filter stopped this way
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
