@@ -200,3 +200,20 @@ def test_fig5_15_servo_stays_below_the_roof_and_loses_the_target(climbing):
     result = climbing["servo"]
     assert result.metrics["max_tracker_altitude"] < _lower_roof()
     assert result.metrics["times_lost"] >= 1
+
+
+def test_fig5_15_with_the_thesis_rules_the_climb_comes_only_from_the_lateral_shift():
+    """The same scene under the thesis' own rules (``preset = "thesis"``): the tracker stays
+    under the lower roof; the lateral shift (this project's addition) added back to those rules
+    is what lifts it over (README, "What is the thesis and what is ours")."""
+    roof = _lower_roof()
+    thesis = run_episode("two_buildings", "vantage", seed=0, tracker_params={"preset": "thesis"})
+    shifted = run_episode(
+        "two_buildings",
+        "vantage",
+        seed=0,
+        tracker_params={"preset": "thesis", "lateral_zone": 2.0},
+    )
+    assert thesis.metrics["max_tracker_altitude"] < roof
+    assert shifted.metrics["max_tracker_altitude"] > roof + 0.5
+    assert thesis.metrics["collisions"] == shifted.metrics["collisions"] == 0
