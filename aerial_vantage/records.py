@@ -74,6 +74,9 @@ class StepRecord:
     detection_on_target: bool = False
     """Ground truth: ``detected``, and half of the detection's returns or more hit the
     target's geoms (False when nothing was detected)."""
+    mover_collision: bool = False
+    """A contact onset of the tracker with a moving obstacle during the step (one of the
+    ``collision`` onsets, or with a mover while already touching something else)."""
 
     @property
     def step_ms(self) -> float:

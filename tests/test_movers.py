@@ -227,3 +227,29 @@ def test_worlds_without_movers_build_the_same_model():
     assert sim.movers is None and sim.built.mover_body_ids().size == 0
     assert sim.model.nmocap == 0
     assert mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, "mover0") == -1
+
+
+class _Straight:
+    """Flies +x at 3 m/s whatever it sees."""
+
+    name, planar = "straight", False
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, scene, dt):
+        from aerial_vantage.tracking.base import TrackerOutput
+
+        return TrackerOutput(np.array([3.0, 0.0, 0.0]))
+
+
+def test_the_episode_counts_the_collisions_with_movers_apart():
+    from aerial_vantage.experiment.episode import run_episode
+
+    ahead = {**CROSSING, "start": [-9.0, -9.0, 6.0], "waypoints": [[-9.0, -12.0, 6.0]]}
+    ahead["speed"] = 0.1
+    result = run_episode(world(ahead), _Straight(), steps=20)
+    assert result.metrics["collisions"] == 1 and result.metrics["mover_collisions"] == 1
+    assert sum(r.mover_collision for r in result.records) == 1
+    clear = run_episode(world(), _Straight(), steps=20)
+    assert clear.metrics["mover_collisions"] == 0

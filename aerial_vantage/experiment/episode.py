@@ -351,12 +351,14 @@ class EpisodeStepper:
             oracle_detected=oracle_detected,
             detection_on_target=on_target,
         )
-        collisions_before = sim.collisions
+        collisions_before, mover_before = sim.collisions, sim.mover_collisions
         sense_before = sim.laser.sense_seconds
         self.scan = sim.step(command, yaw_rate)
         self.sense_ms = (sim.laser.sense_seconds - sense_before) * 1e3
         if sim.collisions > collisions_before:
             record = replace(record, collision=True)
+        if sim.mover_collisions > mover_before:
+            record = replace(record, mover_collision=True)
         self.records.append(record)
         self.scene = None
         return record

@@ -7,8 +7,10 @@ Episode metrics (all from ground truth, never shown to a tracker):
 * ``times_lost`` — visible -> not-visible transitions;
 * ``loss_lengths`` — length (steps) of each not-visible run that followed a visible step;
 * ``first_loss_step`` — step of the first such transition (None if never lost);
-* ``collisions`` — contact onsets between the tracker and the static world (buildings,
-  walls, ground; the helicopters never touch each other);
+* ``collisions`` — contact onsets between the tracker and anything it can touch (buildings,
+  walls, ground, moving obstacles; the helicopters never touch each other);
+* ``mover_collisions`` — the contact onsets with moving obstacles (``[[movers]]``), counted
+  apart (0 in a world without movers);
 * ``near_misses`` — onsets of ``near_miss``: steps at which the tracker came closer to the
   target than the safety separation (tracker radius + the target's collision radius + the
   world's ``safety_margin``) after a step that was not one (step 0 counts if it is one);
@@ -148,6 +150,7 @@ def episode_metrics(
         "loss_lengths": lengths,
         "first_loss_step": first,
         "collisions": int(sum(r.collision for r in records)),
+        "mover_collisions": int(sum(r.mover_collision for r in records)),
         "near_misses": onsets(np.array([r.near_miss for r in records], dtype=bool)),
         "min_separation": float(sep.min()) if n else float("nan"),
         "mean_separation": float(sep.mean()) if n else float("nan"),
