@@ -129,6 +129,10 @@ def test_a_drawn_episode_reruns_alone_from_its_world_file(suite_run, tmp_path):
         (["suite", "quick", "--families", "nope"], "nope"),
         (["suite", "quick", "--trackers", "warp"], "warp"),
         (["suite", "quick", "--trackers", "vantage2d", "--families", "corner_hug"], "corner_hug"),
+        (["suite", "quick", "--set", "sensor.detector=clusterx"], "sensor.detector"),
+        (["suite", "quick", "--set", "world.x=1"], "'world'"),
+        (["suite", "quick", "--set", "odometry_sigma=1"], "TABLE.KEY=VALUE"),
+        (["suite", "quick", "--set", "tracker.odometry_sigma=-1"], "tracker.odometry_sigma"),
     ],
 )
 def test_suite_bad_arguments_exit_2_in_one_line(argv, needle, tmp_path, capsys):
@@ -178,3 +182,22 @@ def test_batch_warns_when_seeds_change_nothing_and_writes_paired_statistics(tmp_
     paired = (out / "paired.md").read_text(encoding="utf-8")
     assert "reference: servo" in paired and "vantage" in paired
     assert (out / "paired.csv").exists()
+
+
+def test_set_writes_a_key_into_every_drawn_world_and_leaves_the_rest_as_drawn():
+    from dataclasses import replace
+
+    from aerial_vantage.experiment.suite import plan_suite
+    from aerial_vantage.experiment.suite_parse import load_suite
+
+    suite = load_suite("quick")
+    plain = plan_suite(suite, ["servo"], families=["corner_hug"], episodes=2)
+    sets = ["sensor.detector=cluster", "tracker.odometry_sigma=0.05"]
+    changed = plan_suite(suite, ["servo"], families=["corner_hug"], episodes=2, sets=sets)
+    for a, b in zip(plain.batch.worlds, changed.batch.worlds, strict=True):
+        assert (b.sensor.detector, b.tracker.odometry_sigma) == ("cluster", 0.05)
+        assert b.name == a.name and b.source == a.source
+        assert replace(b, sensor=a.sensor, tracker=a.tracker) == a
+        assert replace(b.tracker, odometry_sigma=a.tracker.odometry_sigma) == a.tracker
+    seeds = [(e.world.name, e.seed) for e in plain.batch.episodes]
+    assert seeds == [(e.world.name, e.seed) for e in changed.batch.episodes]

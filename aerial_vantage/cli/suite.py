@@ -45,6 +45,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
         params=args.param,
         sweeps=args.sweep,
         perception=args.perception,
+        sets=args.set,
         record=args.record or "",
         record_detail=args.record_detail or "low",
         episode_timeout=args.episode_timeout,
@@ -152,6 +153,14 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="a [perception] key over the world files' (repeatable): target_filter=kalman for "
         "the Kalman target filter; target_accel_sigma, target_predict_horizon, ...",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="TABLE.KEY=VALUE",
+        help="a [sensor], [tracker] or [perception] key written into every drawn world "
+        "(repeatable; checked as in a world file): sensor.detector=cluster, "
+        "tracker.odometry_sigma=0.05, ... -- the same episodes otherwise, to pair two runs",
     )
     p.add_argument(
         "--sweep",

@@ -173,6 +173,54 @@ def with_perception(world: WorldConfig, perception: dict[str, Any] | None) -> Wo
     return dataclasses.replace(world, perception={**world.perception, **perception})
 
 
+SETTABLE_TABLES = ("sensor", "tracker", "perception")
+"""The world-file tables whose keys ``--set TABLE.KEY=VALUE`` changes in every drawn world."""
+
+
+def parse_world_sets(items: Sequence[str] | None) -> list[tuple[str, str, Any]]:
+    """``--set sensor.detector=cluster`` values -> [(table, key, value)], in order (checked
+    against the world file's own rules when applied, :func:`with_world_sets`)."""
+    out = []
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        table, dot, key = name.strip().partition(".")
+        if not sep or not dot or not key or "." in key:
+            raise UserError(f"--set: expected TABLE.KEY=VALUE, got {item!r}")
+        if table not in SETTABLE_TABLES:
+            raise UserError(
+                f"--set {item}: expected a key of one of the tables {', '.join(SETTABLE_TABLES)}, "
+                f"got {table!r}"
+            )
+        out.append((table, key, parse_value(text.strip())))
+    return out
+
+
+def with_world_sets(world: WorldConfig, sets: Sequence[tuple[str, str, Any]]) -> WorldConfig:
+    """``world`` with the ``--set`` values written into its world file and read back, so that
+    each value meets the same rules (and errors) as in a world file; ``world.source`` kept.
+
+    Raises
+    ------
+    UserError
+        A value the world file would refuse, naming ``--set`` and the key.
+    """
+    if not sets:
+        return world
+    import tomllib
+
+    from aerial_vantage.world.world_file import parse_world
+    from aerial_vantage.world.world_writer import world_to_toml
+
+    data = tomllib.loads(world_to_toml(world))
+    for table, key, value in sets:
+        data.setdefault(table, {})[key] = value
+    try:
+        changed = parse_world(data, "--set")
+    except WorldFileError as err:
+        raise UserError(str(err)) from None
+    return dataclasses.replace(changed, source=world.source)
+
+
 def episode_params(
     world: WorldConfig, tracker: str, overrides: dict[str, Any] | None = None
 ) -> dict[str, Any]:

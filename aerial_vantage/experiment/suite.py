@@ -104,6 +104,7 @@ def plan_suite(
     params: Sequence[str] | None = None,
     sweeps: Sequence[str] | None = None,
     perception: Sequence[str] | None = None,
+    sets: Sequence[str] | None = None,
 ) -> SuitePlan:
     """Draw the episodes and list the jobs, episode-major (episode 0 of every family and
     tracker, then episode 1, ...), so that a suite stopped early covers every family.
@@ -113,14 +114,19 @@ def plan_suite(
     TRACKER.KEY=V1,V2`` items, naming a tracker as it runs in a family (``vantage2d`` in a
     planar one); a swept tracker runs as one variant per value, named by its values
     (``vantage[newton_steps=1]``). The reference tracker cannot be swept. ``perception``
-    items (``--perception KEY=VALUE``) go over every drawn world's ``[perception]``."""
+    items (``--perception KEY=VALUE``) go over every drawn world's ``[perception]``, and
+    ``sets`` items (``--set TABLE.KEY=VALUE``) into every drawn world's ``[sensor]``,
+    ``[tracker]`` or ``[perception]`` table (so that a run of the same episodes with the
+    cluster detector or own-pose noise pairs with one without, episode by episode)."""
     from aerial_vantage.experiment.parameters import (
         TrackerVariant,
         parse_param_args,
         parse_perception_args,
         parse_sweeps,
+        parse_world_sets,
         tracker_variants,
         with_perception,
+        with_world_sets,
     )
 
     chosen = [suite.family(n) for n in families] if families else list(suite.families)
@@ -131,6 +137,7 @@ def plan_suite(
     cli_params = parse_param_args(params, runnable)
     cli_sweeps = parse_sweeps(sweeps, runnable)
     cli_perception = parse_perception_args(perception)
+    cli_sets = parse_world_sets(sets)
     jobs: list[tuple[int, int, Episode]] = []
     worlds: list[WorldConfig] = []
     warnings: list[str] = []
@@ -156,7 +163,7 @@ def plan_suite(
         for k in range(n):
             for wi in range(max(1, len(family.worlds))):
                 world, seed = draw_world(suite, family, k, wi)
-                world = with_perception(world, cli_perception)
+                world = with_world_sets(with_perception(world, cli_perception), cli_sets)
                 family_worlds.append(world)
                 for v in variants:
                     values = {**fixed.get(v.tracker, {}), **v.params_dict()}
@@ -243,6 +250,7 @@ def run_suite(
     params: Sequence[str] | None = None,
     sweeps: Sequence[str] | None = None,
     perception: Sequence[str] | None = None,
+    sets: Sequence[str] | None = None,
     record: str = "",
     record_detail: str = "low",
     episode_timeout: float | None = None,
@@ -274,9 +282,10 @@ def run_suite(
         local cluster).
     extra_trackers : dict, optional
         Trackers of your own, ``{"name": "module:Class"}``.
-    params, sweeps, perception
-        ``"TRACKER.KEY=VALUE"``, ``"TRACKER.KEY=V1,V2"`` and ``"KEY=VALUE"`` items, as
-        ``--param``, ``--sweep`` and ``--perception`` take them.
+    params, sweeps, perception, sets
+        ``"TRACKER.KEY=VALUE"``, ``"TRACKER.KEY=V1,V2"``, ``"KEY=VALUE"`` and
+        ``"TABLE.KEY=VALUE"`` items, as ``--param``, ``--sweep``, ``--perception`` and
+        ``--set`` take them.
     record, record_detail
         Keep rerun recordings (``"lost"``, ``"failed"`` or ``"all"``) at this detail.
     episode_timeout : float, optional
@@ -330,6 +339,7 @@ def run_suite(
         params=params,
         sweeps=sweeps,
         perception=perception,
+        sets=sets,
     )
     for line in plan.warnings:
         say(f"aerial-vantage: WARNING: {line}")
