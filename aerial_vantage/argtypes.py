@@ -139,17 +139,22 @@ def output_path(text: str | None, option: str, suffixes: tuple[str, ...]) -> Pat
 
 
 def _out_dir(text: str) -> Path:
-    """``--out``: an existing directory, or one to create in an existing directory; either
-    way probed for writing now (a file is created and deleted) rather than at the end."""
+    """``--out``: an existing directory, or one to create (with its missing parents, as
+    ``mkdir -p`` does, when the run writes its first file); either way the nearest directory
+    that exists is probed for writing now (a file is created and deleted) rather than at the
+    end."""
     if "\0" in text:
         raise UserError(f"--out: expected a directory path, got {text!r} (a NUL character)")
     out = Path(text)
     try:
         if out.exists() and not out.is_dir():
             raise UserError(f"--out: {text!r} exists and is not a directory")
-        if not out.exists() and not out.parent.is_dir():
-            raise UserError(f"--out: parent directory {str(out.parent)!r} does not exist")
-        probe_directory(out if out.exists() else out.parent, "--out")
+        existing = next((p for p in (out, *out.parents) if p.exists()), Path("."))
+        if not existing.is_dir():
+            raise UserError(
+                f"--out: cannot create {text!r}: {str(existing)!r} exists and is not a directory"
+            )
+        probe_directory(existing, "--out")
     except OSError as err:
         raise UserError(f"--out: cannot use {text!r} ({err.strerror or err})") from None
     return out

@@ -201,3 +201,15 @@ def test_set_writes_a_key_into_every_drawn_world_and_leaves_the_rest_as_drawn():
         assert replace(b.tracker, odometry_sigma=a.tracker.odometry_sigma) == a.tracker
     seeds = [(e.world.name, e.seed) for e in plain.batch.episodes]
     assert seeds == [(e.world.name, e.seed) for e in changed.batch.episodes]
+
+
+def test_out_is_created_with_its_missing_parents_as_the_quickstart_asks(tmp_path, monkeypatch):
+    # The README's Quickstart: `aerial-vantage suite quick --out runs/quick` in a fresh clone,
+    # where runs/ does not exist yet.
+    monkeypatch.chdir(tmp_path)
+    argv = ["suite", "quick", "--trackers", "servo", "--families", "corner_hug",
+            "--episodes", "1", "--steps", "5", "--jobs", "1", "--quiet", "--no-plots",
+            "--out", "runs/quick"]  # fmt: skip
+    assert main(argv) == 0
+    assert (tmp_path / "runs" / "quick" / "results.csv").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs"]
