@@ -193,16 +193,6 @@ WORLD_BOUNDS: dict[str, Bound] = {
         f"each step is a record held in memory; {MAX_STEPS:,} steps of 0.1 s are 28 h",
         integer=True,
     ),
-    "tracker.max_speed": Bound(0, MAX_SPEED, "m/s", "a helicopter", lo_open=True),
-    "target.max_speed": Bound(0, MAX_SPEED, "m/s", "a helicopter", lo_open=True),
-    "tracker.max_accel": Bound(0, 100.0, "m/s^2", "about 10 g", lo_open=True),
-    "target.max_accel": Bound(0, 100.0, "m/s^2", "about 10 g", lo_open=True),
-    "tracker.radius": Bound(0, 10.0, "m", "a helicopter", lo_open=True),
-    "sensor.max_range": Bound(0, 1000.0, "m", "a city-scale laser", lo_open=True),
-    "sensor.azimuth_resolution_deg": Bound(0, 360.0, "deg", lo_open=True),
-    "sensor.elevation_resolution_deg": Bound(0, 180.0, "deg", lo_open=True),
-    "sensor.fov_deg": Bound(1.0, 360.0, "deg", "a narrower field of view holds one column"),
-    "sensor.noise_sigma": Bound(0, 10.0, "m"),
     "generator.blocks": Bound(
         1,
         MAX_BLOCKS,
@@ -212,9 +202,11 @@ WORLD_BOUNDS: dict[str, Bound] = {
     ),
     "generator.block_size": Bound(0, 1000.0, "m", lo_open=True),
     "generator.street_width": Bound(0, 1000.0, "m", lo_open=True),
-    "planar.altitude": Bound(0, 1000.0, "m", lo_open=True),
 }
-"""Bounds of world-file keys (dotted), read by :mod:`aerial_vantage.world.table_reader`."""
+"""Bounds of world-file keys (dotted) not declared on a config field, read by
+:mod:`aerial_vantage.world.table_reader`; the bounds of ``[sensor]``, ``[tracker]``,
+``[target]`` and ``[planar]`` keys are declared on their fields in :mod:`aerial_vantage.config`
+(its :class:`~aerial_vantage.config.Key`)."""
 
 
 def dt_problem(dt: Any) -> str | None:

@@ -18,8 +18,13 @@ D_max = ``max_range``). Keys::
     [[movers]]    shape, size, speed, motion, start, waypoints, count, region, seed
 
 This module holds the schema only: the frozen dataclasses, the key lists and the allowed
-values. It imports nothing of the package, so every layer may read it. Finding, reading,
-validating and writing world files is the ``world`` package's:
+values. A scalar key's facts -- its type, bound or choices, the expected value its error
+message names, its default, whether the writer leaves it out at its default -- are declared
+once, on its dataclass field (``field(metadata=...)``, a :class:`Key`), and read by the
+world file's parser and writer; the TOML key is the field's name. It imports nothing of the
+package but :mod:`~aerial_vantage.bounds` (the limits, which import only the errors), so
+every layer may read it. Finding, reading, validating and writing world files is the
+``world`` package's:
 :mod:`aerial_vantage.world.world_file` (:func:`~aerial_vantage.world.world_file.load_world`,
 :func:`~aerial_vantage.world.world_file.parse_world`, bundled worlds),
 :mod:`aerial_vantage.world.world_tables` (one parser per table),
@@ -33,12 +38,97 @@ Angles are in degrees in files meant for people (``*_deg`` fields) and radians i
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
+
+from aerial_vantage.bounds import MAX_SPEED, Bound
+
+# --------------------------------------------------------------------------------------
+# Declared keys
+# --------------------------------------------------------------------------------------
+
+KEY = "world_key"
+"""The metadata entry of a dataclass field that holds its :class:`Key`."""
+
+
+@dataclass(frozen=True)
+class Key:
+    """How a world file's key is read and written, declared on its dataclass field: the
+    :class:`~aerial_vantage.world.table_reader._Table` reads it by ``kind``, the error names
+    what is expected, and :func:`~aerial_vantage.world.world_writer.world_to_toml` writes it
+    (left out at its default if ``omit_default``). The key is the field's name; the field's
+    default, if any, is the key's (a field without one is a required key). Rules between
+    keys (``min_range < max_range``) are the table parser's."""
+
+    kind: str
+    """``"bounded"`` (a number within ``bound``), ``"number"`` (a number for which ``check``
+    holds), ``"flag"`` (true or false), ``"choice"`` (one of ``choices``), ``"vector"``
+    (``n`` finite numbers) or ``"table"`` (read and written by its table's own code)."""
+    what: str = ""
+    """The expected value as the error message names it (``"number"`` and ``"vector"``)."""
+    bound: Bound | None = None
+    check: Callable[[float], bool] | None = None
+    choices: tuple[str, ...] = ()
+    n: int = 0
+    omit_default: bool = False
+
+
+def bounded(bound: Bound, *, omit_default: bool = False) -> Mapping[str, Key]:
+    """A number within ``bound`` (an int for an integer bound)."""
+    return {KEY: Key("bounded", bound=bound, omit_default=omit_default)}
+
+
+def number(
+    what: str, check: Callable[[float], bool], *, omit_default: bool = False
+) -> Mapping[str, Key]:
+    """A number (as a float) for which ``check`` holds, else ``expected {what}``."""
+    return {KEY: Key("number", what=what, check=check, omit_default=omit_default)}
+
+
+def flag(*, omit_default: bool = False) -> Mapping[str, Key]:
+    """True or false."""
+    return {KEY: Key("flag", omit_default=omit_default)}
+
+
+def choice(choices: tuple[str, ...], *, omit_default: bool = False) -> Mapping[str, Key]:
+    """One of the strings ``choices``."""
+    return {KEY: Key("choice", choices=choices, omit_default=omit_default)}
+
+
+def vector(n: int, what: str) -> Mapping[str, Key]:
+    """A list of ``n`` finite numbers, as a tuple of floats."""
+    return {KEY: Key("vector", what=what, n=n)}
+
+
+def table_key() -> Mapping[str, Key]:
+    """A key its table's own code reads and writes (a list of points)."""
+    return {KEY: Key("table")}
+
+
+def world_keys(cls: type) -> tuple[str, ...]:
+    """The declared keys of the dataclass ``cls``'s table, in field order."""
+    return tuple(f.name for f in dataclasses.fields(cls) if KEY in f.metadata)
+
+
+def world_key(cls: type, name: str) -> Key:
+    """The :class:`Key` declared on the field ``name`` of the dataclass ``cls``."""
+    (key,) = (f.metadata[KEY] for f in dataclasses.fields(cls) if f.name == name)
+    return key
+
+
+_POINT = "a list of 3 numbers [x, y, z] (m)"
+_SPEED = Bound(0, MAX_SPEED, "m/s", "a helicopter", lo_open=True)
+_ACCEL = Bound(0, 100.0, "m/s^2", "about 10 g", lo_open=True)
+_ELEVATION = "a number (deg) in [-90, 90]"
 
 # --------------------------------------------------------------------------------------
 # Sensor
 # --------------------------------------------------------------------------------------
+
+
+DETECTORS = ("oracle", "cluster")
+"""The values of ``[sensor] detector``."""
 
 
 @dataclass(frozen=True)
@@ -51,35 +141,57 @@ class LaserConfig:
     trackers.
     """
 
-    azimuth_resolution_deg: float = 1.0
+    azimuth_resolution_deg: float = field(
+        default=1.0, metadata=bounded(Bound(0, 360.0, "deg", lo_open=True), omit_default=True)
+    )
     """Angular step between columns (deg)."""
-    fov_deg: float = 360.0
+    fov_deg: float = field(
+        default=360.0,
+        metadata=bounded(
+            Bound(1.0, 360.0, "deg", "a narrower field of view holds one column"),
+            omit_default=True,
+        ),
+    )
     """Horizontal field of view (deg), centred on the sensor heading; 360 = omnidirectional."""
-    elevation_min_deg: float = -60.0
+    elevation_min_deg: float = field(
+        default=-60.0, metadata=number(_ELEVATION, lambda v: abs(v) <= 90, omit_default=True)
+    )
     """Lowest elevation row (deg, 0 = horizontal, positive up)."""
-    elevation_max_deg: float = 30.0
+    elevation_max_deg: float = field(
+        default=30.0, metadata=number(_ELEVATION, lambda v: abs(v) <= 90, omit_default=True)
+    )
     """Highest elevation row (deg)."""
-    elevation_resolution_deg: float = 1.0
+    elevation_resolution_deg: float = field(
+        default=1.0, metadata=bounded(Bound(0, 180.0, "deg", lo_open=True), omit_default=True)
+    )
     """Angular step between rows (deg)."""
-    max_range: float = 60.0
+    max_range: float = field(
+        default=60.0,
+        metadata=bounded(
+            Bound(0, 1000.0, "m", "a city-scale laser", lo_open=True), omit_default=True
+        ),
+    )
     """Maximum range (m): farther hits are reported as no return (inf)."""
-    min_range: float = 0.3
+    min_range: float = field(
+        default=0.3, metadata=number("a positive number (m)", lambda v: v > 0, omit_default=True)
+    )
     """Minimum range (m): nearer hits are reported as dropouts (NaN)."""
-    noise_sigma: float = 0.0
+    noise_sigma: float = field(
+        default=0.0, metadata=bounded(Bound(0, 10.0, "m"), omit_default=True)
+    )
     """Standard deviation of additive Gaussian range noise (m)."""
-    dropout: float = 0.0
+    dropout: float = field(
+        default=0.0,
+        metadata=number("a probability in [0, 1)", lambda v: 0 <= v < 1, omit_default=True),
+    )
     """Probability that a ray returns nothing usable (NaN), in [0, 1)."""
-    sweep: bool = True
+    sweep: bool = field(default=True, metadata=flag(omit_default=True))
     """Cast columns in groups from the tracker's pose at each physics sub-step over the sweep
     period (one full sweep per control step); False casts the whole image at once."""
-    detector: str = "oracle"
+    detector: str = field(default="oracle", metadata=choice(DETECTORS, omit_default=True))
     """Who labels the target's rays for perception (one of :data:`DETECTORS`): ``"oracle"``,
     the geoms each ray hit (ground truth); ``"cluster"``, the range-only detector of
     :mod:`aerial_vantage.perception.detector`, which never reads the geom labels."""
-
-
-DETECTORS = ("oracle", "cluster")
-"""The values of ``[sensor] detector``."""
 
 
 # --------------------------------------------------------------------------------------
@@ -138,23 +250,40 @@ class GeneratorConfig:
 # --------------------------------------------------------------------------------------
 
 
+MAX_ODOMETRY_SIGMA = 10.0
+"""Largest ``tracker.odometry_sigma`` (m): a sixth of the laser's default range; beyond it the
+told position says nothing about the scene seen."""
+
+
 @dataclass(frozen=True)
 class TrackerConfig:
     """The tracker helicopter and its planner's parameters (``[tracker]``)."""
 
-    start: tuple[float, float, float]
+    start: tuple[float, float, float] = field(metadata=vector(3, _POINT))
     """Start position (m)."""
-    max_speed: float
+    max_speed: float = field(metadata=bounded(_SPEED))
     """Speed bound V (m/s)."""
-    max_accel: float = 8.0
+    max_accel: float = field(default=8.0, metadata=bounded(_ACCEL))
     """Acceleration bound (m/s^2) of the dynamic mode."""
-    radius: float = 0.6
+    radius: float = field(
+        default=0.6, metadata=bounded(Bound(0, 10.0, "m", "a helicopter", lo_open=True))
+    )
     """Collision radius used by the planner's clearance constraint (m)."""
-    odometry_sigma: float = 0.0
+    odometry_sigma: float = field(
+        default=0.0,
+        metadata=number(
+            f"a number (m) in [0, {MAX_ODOMETRY_SIGMA:g}]",
+            lambda v: 0 <= v <= MAX_ODOMETRY_SIGMA,
+            omit_default=True,
+        ),
+    )
     """White noise (m, standard deviation per axis and control step) on the position the
     tracker is told; at most :data:`MAX_ODOMETRY_SIGMA`
     (:class:`~aerial_vantage.sim.odometry.OdometryNoise`)."""
-    odometry_drift: float = 0.0
+    odometry_drift: float = field(
+        default=0.0,
+        metadata=number("a number (m/s) in [0, max_speed]", lambda v: v >= 0, omit_default=True),
+    )
     """Random-walk drift of the told position (m/s): its standard deviation per axis after t
     seconds is ``odometry_drift * sqrt(t)``; at most ``max_speed`` (an odometry that drifts
     faster than the vehicle flies measures nothing)."""
@@ -166,21 +295,25 @@ class TrackerConfig:
     its parameters, over ``params``."""
 
 
+TARGET_MOTIONS = ("waypoints", "random", "evasive")
+"""Allowed values of ``target.motion``."""
+
+
 @dataclass(frozen=True)
 class TargetConfig:
     """The target helicopter (``[target]``)."""
 
-    start: tuple[float, float, float]
+    start: tuple[float, float, float] = field(metadata=vector(3, _POINT))
     """Start position (m)."""
-    max_speed: float
+    max_speed: float = field(metadata=bounded(_SPEED))
     """Speed bound V' (m/s); must not exceed the tracker's."""
-    motion: str = "waypoints"
+    motion: str = field(default="waypoints", metadata=choice(TARGET_MOTIONS))
     """``"waypoints"`` (flown in order at max_speed), ``"random"`` (seeded random walk) or
     ``"evasive"`` (hides from the tracker, and keeps moving while hidden); on a world
     with ``[planar]`` every motion stays at the planar altitude."""
-    waypoints: tuple[tuple[float, float, float], ...] = ()
+    waypoints: tuple[tuple[float, float, float], ...] = field(default=(), metadata=table_key())
     """Waypoints (m) for ``motion = "waypoints"``."""
-    max_accel: float = 8.0
+    max_accel: float = field(default=8.0, metadata=bounded(_ACCEL))
     """Acceleration bound (m/s^2) of the dynamic mode."""
 
 
@@ -229,7 +362,7 @@ class MoverConfig:
 class PlanarConfig:
     """The planar slice used by the 2-D trackers (``[planar]``)."""
 
-    altitude: float
+    altitude: float = field(metadata=bounded(Bound(0, 1000.0, "m", lo_open=True)))
     """Both robots fly at this altitude (m) and the horizontal ring of the scan is used."""
 
 
@@ -267,8 +400,6 @@ class WorldConfig:
 # World-file keys and allowed values
 # --------------------------------------------------------------------------------------
 
-TARGET_MOTIONS = ("waypoints", "random", "evasive")
-"""Allowed values of ``target.motion``."""
 
 _TOP_KEYS = (
     "name",
@@ -313,10 +444,7 @@ _PERCEPTION_WHAT = {
     "target_hold_steps": "an integer >= 0 (steps)",
     "target_position_sigma": "a number > 0 (m)",
 }
-_TRACKER_KEYS = ("start", "max_speed", "max_accel", "radius", "odometry_sigma", "odometry_drift")
-MAX_ODOMETRY_SIGMA = 10.0
-"""Largest ``tracker.odometry_sigma`` (m): a sixth of the laser's default range; beyond it the
-told position says nothing about the scene seen."""
-_TARGET_KEYS = ("start", "max_speed", "motion", "waypoints", "max_accel")
+_TRACKER_KEYS = world_keys(TrackerConfig)
+_TARGET_KEYS = world_keys(TargetConfig)
 
 _MOVER_KEYS = tuple(f.name for f in dataclasses.fields(MoverConfig))

@@ -3,17 +3,20 @@ the file, the dotted key and what was expected.
 
 :class:`_Table` hands out typed values (numbers within their
 :mod:`~aerial_vantage.bounds`, integers, strings from a list of choices, vectors of finite
-coordinates) and rejects unknown keys when the table is opened; :func:`_vector`,
+coordinates), reads a dataclass's declared keys by their :class:`~aerial_vantage.config.Key`
+(:meth:`_Table.fields`) and rejects unknown keys when the table is opened; :func:`_vector`,
 :func:`_is_number` and :func:`_show` are its pieces, also used by the table parsers of
 :mod:`aerial_vantage.world.world_tables` and :mod:`aerial_vantage.experiment.suite_parse`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
 from aerial_vantage import bounds
+from aerial_vantage.config import KEY
 from aerial_vantage.errors import WorldFileError
 
 _REQUIRED = object()
@@ -64,10 +67,13 @@ class _Table:
             raise self.error(name, f"expected {what}, got {_show(value)}")
         return float(value)
 
-    def bounded(self, name: str, default: Any = _REQUIRED, bound_key: str | None = None) -> Any:
-        """A number within its :data:`~aerial_vantage.bounds.WORLD_BOUNDS` entry (by the
-        dotted key, or ``bound_key``): an int for an integer bound, else a float."""
-        bound = bounds.WORLD_BOUNDS[bound_key or self.key(name)]
+    def bounded(
+        self, name: str, default: Any = _REQUIRED, bound: bounds.Bound | None = None
+    ) -> Any:
+        """A number within ``bound`` (by default the
+        :data:`~aerial_vantage.bounds.WORLD_BOUNDS` entry of the dotted key): an int for an
+        integer bound, else a float."""
+        bound = bound or bounds.WORLD_BOUNDS[self.key(name)]
         value = self.get(name, default, bound.describe())
         problem = bound.problem(value)
         if problem is None and bound.integer and not isinstance(value, int):
@@ -110,12 +116,43 @@ class _Table:
         """A list of ``n`` finite numbers, as a tuple of floats."""
         return _vector(self.get(name, default, what), n, self.source, self.key(name), what)
 
+    def declared(self, cls: type, name: str) -> Any:
+        """The value of ``cls``'s field ``name`` as its :class:`~aerial_vantage.config.Key`
+        declares it (the field's default when the key is absent, if it has one)."""
+        f = _fields(cls)[name]
+        spec = f.metadata[KEY]
+        default = _REQUIRED if f.default is dataclasses.MISSING else f.default
+        if spec.kind == "bounded":
+            return self.bounded(name, default, spec.bound)
+        if spec.kind == "number":
+            return self.number(name, default, what=spec.what, check=spec.check)
+        if spec.kind == "flag":
+            return self.boolean(name, default)
+        if spec.kind == "choice":
+            return self.string(name, default, choices=spec.choices)
+        if spec.kind == "vector":
+            return self.vector(name, spec.n, default, what=spec.what)
+        raise ValueError(f"{cls.__name__}.{name}: read by its table's parser, not declared")
+
+    def fields(self, cls: type, skip: tuple[str, ...] = ()) -> dict[str, Any]:
+        """The values of ``cls``'s declared keys (:func:`declared`), in field order, but
+        those of kind ``"table"`` and those in ``skip``."""
+        return {
+            name: self.declared(cls, name)
+            for name, f in _fields(cls).items()
+            if KEY in f.metadata and f.metadata[KEY].kind != "table" and name not in skip
+        }
+
     def tables(self, name: str) -> list[Any]:
         """The raw entries of an array of tables (``[[name]]``), or [] when absent."""
         value = self.data.get(name, [])
         if not isinstance(value, list):
             raise self.error(name, f"expected an array of tables ([[{name}]]), got {_show(value)}")
         return value
+
+
+def _fields(cls: type) -> dict[str, dataclasses.Field[Any]]:
+    return {f.name: f for f in dataclasses.fields(cls)}
 
 
 def _vector(value: Any, n: int, source: str, key: str, what: str) -> tuple[Any, ...]:

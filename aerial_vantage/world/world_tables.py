@@ -17,7 +17,6 @@ present): the one import above the world layer, listed as such in the import con
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 from aerial_vantage import bounds
@@ -26,12 +25,9 @@ from aerial_vantage.config import (
     _PERCEPTION_WHAT,
     _TARGET_KEYS,
     _TRACKER_KEYS,
-    DETECTORS,
-    MAX_ODOMETRY_SIGMA,
     MOVER_MOTIONS,
     MOVER_SHAPES,
     PERCEPTION_KEYS,
-    TARGET_MOTIONS,
     BuildingConfig,
     GeneratorConfig,
     LaserConfig,
@@ -40,6 +36,8 @@ from aerial_vantage.config import (
     TargetConfig,
     TrackerConfig,
     WallConfig,
+    world_key,
+    world_keys,
 )
 from aerial_vantage.world.table_reader import _REQUIRED, _is_number, _show, _Table, _vector
 
@@ -125,26 +123,11 @@ def _parse_tracker(raw: Any, source: str) -> TrackerConfig:
                 f"expected a planner parameter (number, true/false or string), got {_show(value)}",
             )
         params[key] = value
-    return TrackerConfig(
-        start=t.vector("start", 3, what="a list of 3 numbers [x, y, z] (m)"),
-        max_speed=t.bounded("max_speed"),
-        max_accel=t.bounded("max_accel", TrackerConfig.max_accel),
-        radius=t.bounded("radius", TrackerConfig.radius),
-        odometry_sigma=t.number(
-            "odometry_sigma",
-            0.0,
-            what=f"a number (m) in [0, {MAX_ODOMETRY_SIGMA:g}]",
-            check=lambda v: 0 <= v <= MAX_ODOMETRY_SIGMA,
-        ),
-        odometry_drift=t.number(
-            "odometry_drift",
-            0.0,
-            what="a number (m/s) in [0, max_speed]",
-            check=lambda v: 0 <= v <= t.data.get("max_speed", math.inf),
-        ),
-        params=params,
-        tracker_params=tracker_params,
-    )
+    values = t.fields(TrackerConfig)
+    if values["odometry_drift"] > values["max_speed"]:
+        what = world_key(TrackerConfig, "odometry_drift").what
+        raise t.error("odometry_drift", f"expected {what}, got {_show(t.data['odometry_drift'])}")
+    return TrackerConfig(**values, params=params, tracker_params=tracker_params)
 
 
 def _parse_tracker_tables(t: _Table, raw: Any) -> dict[str, dict[str, Any]]:
@@ -171,7 +154,7 @@ def _parse_tracker_tables(t: _Table, raw: Any) -> dict[str, dict[str, Any]]:
 
 def _parse_target(raw: Any, source: str) -> TargetConfig:
     t = _Table(raw, source, "target", _TARGET_KEYS)
-    motion = t.string("motion", "waypoints", choices=TARGET_MOTIONS)
+    motion = t.declared(TargetConfig, "motion")
     raw_waypoints = t.get("waypoints", [], "a list of [x, y, z] points (m)")
     if not isinstance(raw_waypoints, list):
         raise t.error(
@@ -186,38 +169,13 @@ def _parse_target(raw: Any, source: str) -> TargetConfig:
             "waypoints", 'expected at least one [x, y, z] waypoint for motion = "waypoints"'
         )
     return TargetConfig(
-        start=t.vector("start", 3, what="a list of 3 numbers [x, y, z] (m)"),
-        max_speed=t.bounded("max_speed"),
-        motion=motion,
-        waypoints=waypoints,
-        max_accel=t.bounded("max_accel", TargetConfig.max_accel),
+        **t.fields(TargetConfig, skip=("motion",)), motion=motion, waypoints=waypoints
     )
 
 
 def _parse_sensor(raw: Any, source: str) -> LaserConfig:
-    known = tuple(f.name for f in dataclasses.fields(LaserConfig))
-    t = _Table(raw, source, "sensor", known)
-    d = LaserConfig()
-    elevation = "a number (deg) in [-90, 90]"
-    sensor = LaserConfig(
-        azimuth_resolution_deg=t.bounded("azimuth_resolution_deg", d.azimuth_resolution_deg),
-        fov_deg=t.bounded("fov_deg", d.fov_deg),
-        elevation_min_deg=t.number(
-            "elevation_min_deg", d.elevation_min_deg, what=elevation, check=lambda v: abs(v) <= 90
-        ),
-        elevation_max_deg=t.number(
-            "elevation_max_deg", d.elevation_max_deg, what=elevation, check=lambda v: abs(v) <= 90
-        ),
-        elevation_resolution_deg=t.bounded("elevation_resolution_deg", d.elevation_resolution_deg),
-        max_range=t.bounded("max_range", d.max_range),
-        min_range=t.positive("min_range", d.min_range, " (m)"),
-        noise_sigma=t.bounded("noise_sigma", d.noise_sigma),
-        dropout=t.number(
-            "dropout", d.dropout, what="a probability in [0, 1)", check=lambda v: 0 <= v < 1
-        ),
-        sweep=t.boolean("sweep", d.sweep),
-        detector=t.string("detector", d.detector, choices=DETECTORS),
-    )
+    t = _Table(raw, source, "sensor", world_keys(LaserConfig))
+    sensor = LaserConfig(**t.fields(LaserConfig))
     if sensor.elevation_min_deg > sensor.elevation_max_deg:
         raise t.error(
             "elevation_min_deg",
@@ -298,8 +256,8 @@ def _parse_perception(raw: Any, source: str) -> dict[str, Any]:
 
 
 def _parse_planar(raw: Any, source: str) -> PlanarConfig:
-    t = _Table(raw, source, "planar", ("altitude",))
-    return PlanarConfig(altitude=t.bounded("altitude"))
+    t = _Table(raw, source, "planar", world_keys(PlanarConfig))
+    return PlanarConfig(**t.fields(PlanarConfig))
 
 
 def _parse_movers(raws: list[Any], source: str) -> tuple[MoverConfig, ...]:

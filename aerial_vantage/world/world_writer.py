@@ -12,7 +12,7 @@ import json
 import re
 from typing import Any
 
-from aerial_vantage.config import _TRACKER_KEYS, LaserConfig, MoverConfig, WorldConfig
+from aerial_vantage.config import _TRACKER_KEYS, KEY, MoverConfig, WorldConfig
 from aerial_vantage.world.generator import city_from_config
 
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
@@ -56,7 +56,8 @@ def world_to_toml(world: WorldConfig) -> str:
     w.source) == w``, field for field.
 
     Buildings produced by the ``[generator]`` block are not written (the block re-creates
-    them); sensor fields equal to their defaults are left out.
+    them); keys declared ``omit_default`` (the sensor's, the tracker's odometry) are left out
+    at their defaults.
 
     Raises
     ------
@@ -94,48 +95,18 @@ def world_to_toml(world: WorldConfig) -> str:
         )
     ]
     tr = world.tracker
-    parts.append(
-        _toml_table(
-            "[tracker]",
-            [
-                ("start", tr.start),
-                ("max_speed", tr.max_speed),
-                ("max_accel", tr.max_accel),
-                ("radius", tr.radius),
-                *[
-                    (k, getattr(tr, k))
-                    for k in ("odometry_sigma", "odometry_drift")
-                    if getattr(tr, k)
-                ],
-                *sorted(tr.params.items()),
-            ],
-        )
-    )
+    parts.append(_toml_table("[tracker]", _declared(tr) + sorted(tr.params.items())))
     for name, table in sorted(tr.tracker_params.items()):
         parts.append(_toml_table(f"[tracker.params.{_toml_key(name)}]", sorted(table.items())))
-    ta = world.target
+    # The waypoints last: they are the one multi-line value.
     parts.append(
-        _toml_table(
-            "[target]",
-            [
-                ("start", ta.start),
-                ("max_speed", ta.max_speed),
-                ("motion", ta.motion),
-                ("max_accel", ta.max_accel),
-                ("waypoints", ta.waypoints),
-            ],
-        )
+        _toml_table("[target]", _declared(world.target) + [("waypoints", world.target.waypoints)])
     )
-    default_sensor = LaserConfig()
-    sensor = [
-        (f.name, getattr(world.sensor, f.name))
-        for f in dataclasses.fields(LaserConfig)
-        if getattr(world.sensor, f.name) != getattr(default_sensor, f.name)
-    ]
+    sensor = _declared(world.sensor)
     if sensor:
         parts.append(_toml_table("[sensor]", sensor))
     if world.planar is not None:
-        parts.append(_toml_table("[planar]", [("altitude", world.planar.altitude)]))
+        parts.append(_toml_table("[planar]", _declared(world.planar)))
     if world.perception:
         parts.append(_toml_table("[perception]", sorted(world.perception.items())))
     if world.generator is not None:
@@ -164,6 +135,20 @@ def world_to_toml(world: WorldConfig) -> str:
             )
         )
     return "\n".join(parts)
+
+
+def _declared(config: Any) -> list[tuple[str, Any]]:
+    """The declared keys of the dataclass ``config`` (:class:`~aerial_vantage.config.Key`) and
+    their values, in field order: those of kind ``"table"`` left out, and those declared
+    ``omit_default`` when they equal their default."""
+    items = []
+    for f in dataclasses.fields(config):
+        key = f.metadata.get(KEY)
+        value = getattr(config, f.name)
+        if key is None or key.kind == "table" or key.omit_default and value == f.default:
+            continue
+        items.append((f.name, value))
+    return items
 
 
 def _movers_toml(movers: tuple[MoverConfig, ...]) -> list[str]:
