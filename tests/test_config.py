@@ -20,6 +20,8 @@ from aerial_vantage.config import (
     TrackerConfig,
     WallConfig,
     WorldConfig,
+    world_key,
+    world_keys,
 )
 from aerial_vantage.errors import UserError, WorldFileError
 from aerial_vantage.world.geometry import segment_clearance, segments_hit_boxes, world_boxes
@@ -247,6 +249,41 @@ def test_invalid_world_is_rejected_naming_file_and_key(mutate, key, fragment) ->
     assert str(error).startswith(f"{SOURCE}: {key}: ")
     assert "\n" not in str(error)
     assert isinstance(error, UserError) and error.exit_code == 2
+
+
+DECLARED = [
+    (table, cls, name)
+    for table, cls in (
+        ("sensor", LaserConfig),
+        ("tracker", TrackerConfig),
+        ("target", TargetConfig),
+        ("planar", PlanarConfig),
+    )
+    for name in world_keys(cls)
+    if world_key(cls, name).kind != "table"
+]
+
+
+@pytest.mark.parametrize(
+    ("table", "cls", "name"), DECLARED, ids=[f"{t}.{n}" for t, _, n in DECLARED]
+)
+def test_declared_key_is_refused_as_its_field_declares(table, cls, name) -> None:
+    """A wrong value of a key declared on its field (config.Key) is refused with the
+    expectation that field declares: the parser reads the declaration, not a copy of it."""
+    key = world_key(cls, name)
+    expected = {
+        "bounded": lambda: key.bound.describe(),
+        "number": lambda: key.what,
+        "vector": lambda: key.what,
+        "flag": lambda: "true or false",
+        "choice": lambda: "one of " + ", ".join(map(repr, key.choices)),
+    }[key.kind]()
+    data = copy.deepcopy(base())
+    data["planar"] = {"altitude": 5.0}
+    data.setdefault(table, {})[name] = "x"
+    with pytest.raises(WorldFileError) as info:
+        parse_world(data, SOURCE)
+    assert str(info.value) == f"{SOURCE}: {table}.{name}: expected {expected}, got 'x'"
 
 
 def test_integers_accepted_where_floats_expected() -> None:
