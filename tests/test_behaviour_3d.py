@@ -60,7 +60,7 @@ def single_wall_steps(start, waypoint, steps=12):
         speed = np.linalg.norm(v)
         assert speed > 0.1
         total.append(np.abs(frame @ v) / speed)
-        a = np.asarray(output.diagnostics["plane_action"])[0]
+        a = np.asarray(output.terms.planes.action)[0]
         size = np.linalg.norm(a)
         plane.append(np.abs(frame @ a) / size if size > 0 else np.full(3, np.nan))
     return np.array(total), np.array(plane)

@@ -31,7 +31,8 @@ class LookoutLog:
         self.vertices = []
 
     def step(self, record, scan, scene, output) -> None:
-        self.vertices.append(output.diagnostics.get("lookout_vertices", np.zeros((0, 2))))
+        stealth = output.terms.stealth
+        self.vertices.append(stealth.lookout_vertices if stealth else np.zeros((0, 2)))
 
     def finish(self, result) -> None:
         pass

@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
@@ -17,6 +18,8 @@ from aerial_vantage.experiment import run_episode
 from aerial_vantage.recording import RerunRecorder
 from aerial_vantage.recording.events import DOMINANT_PLANE, EVENT_KINDS
 from aerial_vantage.recording.readback import read_recording
+from aerial_vantage.tracking import TrackerOutput
+from aerial_vantage.tracking.terms import TrackerTerms
 
 SIZE_LIMIT = 50_000_000
 """Bytes: a 500-step urban_blocks recording at the default detail stays below this."""
@@ -30,16 +33,16 @@ def rerun_cli(*args: str) -> subprocess.CompletedProcess:
 
 
 class Spy:
-    """An observer that keeps each step's diagnostics."""
+    """An observer that keeps each step's tracker terms."""
 
     def __init__(self) -> None:
-        self.diagnostics: list[dict] = []
+        self.terms: list[TrackerTerms] = []
 
     def start(self, world, info) -> None:
-        self.diagnostics = []
+        self.terms = []
 
     def step(self, record, scan, scene, output) -> None:
-        self.diagnostics.append(dict(output.diagnostics))
+        self.terms.append(output.terms)
 
     def finish(self, result) -> None:
         pass
@@ -178,7 +181,7 @@ def test_events_at_the_right_steps(long_run):
 
 def test_what_the_3d_tracker_thought(vantage_run):
     result, spy, c = vantage_run
-    dominant = [k for k, d in enumerate(spy.diagnostics) if int(d.get("dominant", -1)) >= 0]
+    dominant = [k for k, t in enumerate(spy.terms) if t.dominant >= 0]
     assert dominant, "the vantage tracker found no dominant plane in 25 steps"
     for part in ("D_N", "D_L", "D_R", "D_V"):
         entity = f"/world/thought/danger_zone/{part}"
@@ -279,3 +282,24 @@ def test_laser_points_are_downsampled(long_run):
     assert len(counts) == 500
     # A 360 x 91 = 32,760-ray scan, voxelised to 1.5 m: a few thousand points at most.
     assert 100 < max(counts) < 32_760 / 8
+
+
+class Plain:
+    """A user's tracker that gives only a velocity (no terms, no diagnostics)."""
+
+    name, planar = "plain", False
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, scene, dt):
+        return TrackerOutput(np.array([0.5, 0.0, 0.0]))
+
+
+def test_a_tracker_without_terms_records_nan_risk_and_no_thought(tmp_path):
+    path = tmp_path / "plain.rrd"
+    result = run_episode(
+        "two_buildings", Plain(), steps=5, dynamics="point", observers=[RerunRecorder(path)]
+    )
+    assert all(np.isnan(r.risk) and np.isnan(r.sde) for r in result.records)
+    assert rerun_cli("rrd", "verify", str(path)).returncode == 0

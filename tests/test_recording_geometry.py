@@ -29,6 +29,7 @@ from aerial_vantage.recording.events import (
     same_obstacle_edge,
 )
 from aerial_vantage.recording.shapes import outlines, triangulate
+from aerial_vantage.tracking.terms import GapTerms, TrackerTerms
 
 TOL = 1e-7
 
@@ -275,12 +276,14 @@ def test_same_obstacle_edge():
 
 
 def test_dominant_index_is_defensive():
-    assert dominant_index({}, 3) == -1
-    assert dominant_index({"dominant": 5}, 3) == -1
-    assert dominant_index({"dominant": 1}, 3) == 1
-    assert dominant_index({"plane_prob": np.array([0.1, 0.7, 0.2])}, 3) == 1
-    assert dominant_index({"plane_prob": np.array([0.1, 0.7])}, 3) == -1
+    assert dominant_index(TrackerTerms(), 3) == -1
+    assert dominant_index(TrackerTerms(dominant=5), 3) == -1
+    assert dominant_index(TrackerTerms(dominant=1), 3) == 1
     kinds = np.array([1, 0, 0])  # a range gap then two occlusion gaps
-    assert dominant_gap({"gap_prob": np.array([0.9, 0.05, 0.05 + 1e-3])}, kinds) == 2
-    assert dominant_gap({"gap_prob": np.array([1.0, 0.0, 0.0])}, kinds) == -1
-    assert dominant_gap({}, kinds) == -1
+
+    def gaps(prob):
+        return TrackerTerms(gaps=GapTerms(kinds, np.zeros(3), np.array(prob), np.zeros((3, 2))))
+
+    assert dominant_gap(gaps([0.9, 0.05, 0.05 + 1e-3]), kinds) == 2
+    assert dominant_gap(gaps([1.0, 0.0, 0.0]), kinds) == -1
+    assert dominant_gap(TrackerTerms(), kinds) == -1

@@ -33,6 +33,7 @@ from aerial_vantage.recording.events import (
 from aerial_vantage.recording.sink_base import ARROW_SECONDS, RecorderBase
 from aerial_vantage.records import StepRecord
 from aerial_vantage.sensing.scan import RangeScan
+from aerial_vantage.tracking.terms import TrackerTerms
 from aerial_vantage.world.geometry import box_corners, world_boxes
 
 EVENT_STYLE: dict[str, tuple[float, Any, Any]] = {
@@ -308,9 +309,9 @@ class EntityLogging(RecorderBase):
         for path, value in series:
             self._columns.log(path, rr.Scalars, scalars=float(value))
 
-    def _log_events(self, record: StepRecord, scene: LocalScene, diag: dict[str, Any]) -> None:
+    def _log_events(self, record: StepRecord, scene: LocalScene, terms: TrackerTerms) -> None:
         rec = self._stream
-        for event in self._detector.update(record, scene, diag):
+        for event in self._detector.update(record, scene, terms):
             self.events.append(event)
             rec.log(
                 P.LOG,
@@ -323,8 +324,8 @@ class EntityLogging(RecorderBase):
             (P.STATE_VISIBILITY, "visible" if record.visible else "lost"),
             (P.STATE_MODE, record.mode),
         ]
-        if isinstance(diag.get("stealth_status"), str):
-            lanes.append((P.STATE_STEALTH, diag["stealth_status"]))
+        if terms.stealth is not None:
+            lanes.append((P.STATE_STEALTH, terms.stealth.status))
         for path, state in lanes:
             if self._state.get(path) != state:
                 rec.log(path, rr.StateChange(state=state))

@@ -8,9 +8,9 @@ An event is a change worth jumping to when reviewing an episode:
   ``"recover"`` (local target recovery, sec. 3.6.3);
 * ``collision`` — a contact onset of the tracker;
 * ``dominant_plane`` — the occlusion plane with the highest escape probability (the
-  ``dominant`` diagnostic of the 3-D trackers) is a different obstacle edge B_e than in the
+  ``dominant`` term of the 3-D trackers) is a different obstacle edge B_e than in the
   previous step, or the first one; for planar trackers the same for the dominant gap edge
-  (highest ``gap_prob``), identified by its obstacle vertex O_v. An edge that was dominant
+  (highest gap probability), identified by its obstacle vertex O_v. An edge that was dominant
   within the last :data:`RECENT_STEPS` steps is not new: two edges of nearly equal
   probability that take turns do not flood the log.
 
@@ -22,13 +22,13 @@ Planes are re-extracted from every scan, so indices mean nothing across steps; a
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aerial_vantage.perception.scene import GAP_OCCLUSION, PLANE_KIND_NAMES, LocalScene
 from aerial_vantage.records import StepRecord
+from aerial_vantage.tracking.terms import TrackerTerms
 
 TARGET_LOST = "target_lost"
 TARGET_REGAINED = "target_regained"
@@ -114,29 +114,19 @@ def same_obstacle_edge(
     return True
 
 
-def dominant_index(diagnostics: dict[str, Any], n: int) -> int:
-    """The dominant plane of a 3-D tracker's diagnostics: ``dominant`` if present and valid,
-    else the argmax of ``plane_prob`` if positive, else -1."""
-    dom = diagnostics.get("dominant")
-    if dom is not None:
-        try:
-            k = int(dom)
-        except (TypeError, ValueError):
-            k = -1
-        return k if 0 <= k < n else -1
-    prob = np.asarray(diagnostics.get("plane_prob", ()), dtype=np.float64).reshape(-1)
-    if prob.shape[0] == n and n and np.nanmax(prob) > 0:
-        return int(np.nanargmax(prob))
-    return -1
+def dominant_index(terms: TrackerTerms, n: int) -> int:
+    """The dominant plane of a 3-D tracker's terms: ``dominant`` if valid, else -1."""
+    k = terms.dominant
+    return k if 0 <= k < n else -1
 
 
-def dominant_gap(diagnostics: dict[str, Any], kinds: ArrayLike) -> int:
-    """The dominant occlusion gap of a planar tracker: the argmax of ``gap_prob`` over the
-    occlusion gaps, or -1."""
+def dominant_gap(terms: TrackerTerms, kinds: ArrayLike) -> int:
+    """The dominant occlusion gap of a planar tracker: the argmax of the gaps' ``prob`` over
+    the occlusion gaps, or -1."""
+    if terms.gaps is None:
+        return -1
     kinds = np.asarray(kinds).reshape(-1)
-    prob = np.asarray(diagnostics.get("gap_prob", ()), dtype=np.float64).reshape(-1)[
-        : kinds.shape[0]
-    ]
+    prob = np.asarray(terms.gaps.prob, dtype=np.float64).reshape(-1)[: kinds.shape[0]]
     if prob.shape[0] != kinds.shape[0]:
         return -1
     occl = np.flatnonzero(kinds == GAP_OCCLUSION)
@@ -162,7 +152,7 @@ class EventDetector:
         self,
         record: StepRecord,
         scene: LocalScene | None = None,
-        diagnostics: dict[str, Any] | None = None,
+        terms: TrackerTerms | None = None,
     ) -> list[Event]:
         """Events of this step, in the order of :data:`EVENT_KINDS`."""
         out: list[Event] = []
@@ -184,7 +174,7 @@ class EventDetector:
         if record.collision:
             pos = ", ".join(f"{c:.1f}" for c in record.tracker_pos)
             add(COLLISION, f"collision of the tracker at ({pos})", "ERROR")
-        edge, label = self._dominant(scene, diagnostics or {})
+        edge, label = self._dominant(scene, terms if terms is not None else TrackerTerms())
         self._recent = [(s, e) for s, e in self._recent if k - s <= RECENT_STEPS]
         if edge is not None:
             known = [j for j, (_, e) in enumerate(self._recent) if same_obstacle_edge(e, edge)]
@@ -196,30 +186,30 @@ class EventDetector:
         return out
 
     @staticmethod
-    def _dominant(
-        scene: LocalScene | None, diagnostics: dict[str, Any]
-    ) -> tuple[EdgeIdentity | None, str]:
+    def _dominant(scene: LocalScene | None, terms: TrackerTerms) -> tuple[EdgeIdentity | None, str]:
         if scene is None:
             return None, ""
-        if scene.planar is not None and "gap_prob" in diagnostics:
+        if scene.planar is not None and terms.gaps is not None:
             gaps = scene.planar.gaps
-            g = dominant_gap(diagnostics, gaps.kind)
+            g = dominant_gap(terms, gaps.kind)
             if g < 0:
                 return None, ""
             o_v = np.asarray(gaps.start[g], dtype=np.float64)
-            p = float(np.asarray(diagnostics["gap_prob"], dtype=np.float64)[g])
+            p = float(np.asarray(terms.gaps.prob, dtype=np.float64)[g])
             return EdgeIdentity(
                 o_v, o_v
             ), f"new dominant gap edge at O_v ({o_v[0]:.1f}, {o_v[1]:.1f}), p = {p:.2f}"
         planes = scene.planes
-        i = dominant_index(diagnostics, len(planes))
+        i = dominant_index(terms, len(planes))
         if i < 0:
             return None, ""
         a, b = planes.edge_start[i], planes.edge_end[i]
         mid = 0.5 * (a + b)
         kind = PLANE_KIND_NAMES.get(int(planes.kind[i]), "?")
-        prob = np.asarray(diagnostics.get("plane_prob", ()), dtype=np.float64).reshape(-1)
-        shown = f", p = {prob[i]:.2f}" if prob.shape[0] == len(planes) else ""
+        plane = terms.planes
+        shown = (
+            f", p = {plane.prob[i]:.2f}" if plane is not None and len(plane) == len(planes) else ""
+        )
         text = (
             f"new dominant plane: {kind} B_e at ({mid[0]:.1f}, {mid[1]:.1f}, {mid[2]:.1f}){shown}"
         )

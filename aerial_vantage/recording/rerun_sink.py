@@ -148,7 +148,7 @@ class RerunRecorder(EntityLogging, Thought3DLogging, PlanarThoughtLogging):
         rec.set_time("step", sequence=record.step)
         rec.set_time("sim_time", duration=record.time)
         self._columns.set_time(record.step, record.time)
-        diagnostics = output.diagnostics if isinstance(output.diagnostics, dict) else {}
+        terms = output.terms
         self._log_agents(record)
         if record.step % self.detail.laser_every == 0:
             self._log_laser(scan)
@@ -157,13 +157,13 @@ class RerunRecorder(EntityLogging, Thought3DLogging, PlanarThoughtLogging):
         self._log_command(record)
         if scene.planar is not None:
             self._clear(P.THOUGHT)
-            self._log_planar(scene.planar, diagnostics, float(record.tracker_pos[2]))
+            self._log_planar(scene.planar, terms, float(record.tracker_pos[2]))
         else:
             self._clear(P.PLANAR)
             self._clear(P.TOP_PLANAR)
-            self._log_thought(record, scene.planes, diagnostics)
+            self._log_thought(record, scene.planes, terms)
         self._log_series(record)
-        self._log_events(record, scene, diagnostics)
+        self._log_events(record, scene, terms)
         self._unsent += 1
         if self._unsent >= SEND_EVERY:
             self._columns.flush()

@@ -26,6 +26,7 @@ from aerial_vantage.recording.sink_base import (
     _vec,
 )
 from aerial_vantage.records import StepRecord
+from aerial_vantage.tracking.terms import TrackerTerms
 
 
 def _vectors(value: Any, n: int, d: int = 3) -> NDArray[np.float64] | None:
@@ -42,12 +43,13 @@ class Thought3DLogging(RecorderBase):
     # -------------------------------------------------------------- tracker's thoughts (3-D)
 
     def _log_thought(
-        self, record: StepRecord, planes: OcclusionPlanes, diag: dict[str, Any]
+        self, record: StepRecord, planes: OcclusionPlanes, terms: TrackerTerms
     ) -> None:
         n = len(planes)
-        dom = dominant_index(diag, n)
+        dom = dominant_index(terms, n)
         x = np.asarray(record.tracker_pos, dtype=np.float64)
-        v_star = _vec(diag.get("v_star", diag.get("unconstrained")), 3)
+        request = terms.constraint.request if terms.constraint is not None else None
+        v_star = _vec(terms.v_star if terms.v_star is not None else request, 3)
         if v_star is not None and np.all(np.isfinite(v_star)):
             self._log(
                 P.V_STAR,
@@ -64,7 +66,7 @@ class Thought3DLogging(RecorderBase):
             for path in (P.DANGER_ZONE, P.DOMINANT_EDGE, P.COMPONENTS, P.PLANE_ACTIONS):
                 self._clear(path)
             return
-        prob = _vec(diag.get("plane_prob"), n)
+        prob = _vec(terms.planes.prob, n) if terms.planes is not None else None
         if self.detail.all_zones and prob is not None:
             likely = np.argsort(-np.nan_to_num(prob, nan=0.0))[:ZONES_MAX]
             sel = np.union1d(likely[prob[likely] >= PROB_MIN], [dom]).astype(np.int64)
@@ -104,7 +106,7 @@ class Thought3DLogging(RecorderBase):
             radii=0.3,
             labels=["dominant B_e"],
         )
-        comp = _vec(diag.get("components"), 3)
+        comp = _vec(terms.components, 3)
         if comp is not None and np.all(np.isfinite(comp)):
             axes = np.stack([planes.r_hat[dom], planes.n_hat[dom], planes.p_hat[dom]])
             vectors = comp[:, None] * axes * ARROW_SECONDS
@@ -120,7 +122,7 @@ class Thought3DLogging(RecorderBase):
             )
         else:
             self._clear(P.COMPONENTS)
-        actions = _vectors(diag.get("plane_action"), n)
+        actions = _vectors(terms.planes.action, n) if terms.planes is not None else None
         if self.detail.plane_actions and actions is not None and prob is not None:
             mid = 0.5 * (planes.edge_start + planes.edge_end)
             colors = [P.PLANE_COLORS.get(int(k), (200, 200, 200)) for k in planes.kind]

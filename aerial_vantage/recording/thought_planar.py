@@ -21,6 +21,7 @@ from aerial_vantage.recording import shapes
 from aerial_vantage.recording.danger_zone_2d import danger_zone_2d
 from aerial_vantage.recording.events import dominant_gap
 from aerial_vantage.recording.sink_base import PROB_MIN, RecorderBase, _vec
+from aerial_vantage.tracking.terms import StealthTerms, TrackerTerms
 
 
 class PlanarThoughtLogging(RecorderBase):
@@ -28,7 +29,7 @@ class PlanarThoughtLogging(RecorderBase):
 
     # -------------------------------------------------------------- tracker's thoughts (planar)
 
-    def _log_planar(self, planar: PlanarScene, diag: dict[str, Any], z: float) -> None:
+    def _log_planar(self, planar: PlanarScene, terms: TrackerTerms, z: float) -> None:
         origin = np.asarray(planar.origin, dtype=np.float64)[:2]
         polygon = np.asarray(planar.polygon, dtype=np.float64).reshape(-1, 2)
         if polygon.shape[0] >= 3:
@@ -48,8 +49,9 @@ class PlanarThoughtLogging(RecorderBase):
         else:
             self._clear_both("gaps")
         occl = np.flatnonzero(kinds == GAP_OCCLUSION)
-        prob = _vec(diag.get("gap_prob"), len(gaps)) if "gap_prob" in diag else None
-        dom = dominant_gap(diag, kinds)
+        gap = terms.gaps
+        prob = _vec(gap.prob, len(gaps)) if gap is not None else None
+        dom = dominant_gap(terms, kinds)
         if prob is not None:
             occl = occl[(prob[occl] >= PROB_MIN) | (occl == dom)]
         if occl.shape[0] and polygon.shape[0] >= 3:
@@ -67,12 +69,12 @@ class PlanarThoughtLogging(RecorderBase):
                 )
         else:
             self._clear_both("danger_zone")
-        seg = diag.get("prob_segments")
-        if seg is None and prob is not None:
-            seg = self._probability_segments(planar, prob)
+        seg = gap.prob_segments if gap is not None else None
         if seg is not None and np.size(seg) and np.asarray(seg).shape[-2:] == (2, 2):
             seg = np.asarray(seg, dtype=np.float64).reshape(-1, 2, 2)
-            kind_all = np.asarray(diag.get("gap_kind", kinds), dtype=np.int64).reshape(-1)
+            kind_all = np.asarray(gap.kind if gap is not None else kinds, dtype=np.int64).reshape(
+                -1
+            )
             colors = [
                 P.GAP_COLORS.get(int(kind_all[i]) if i < kind_all.shape[0] else 3, (200, 200, 200))
                 for i in range(seg.shape[0])
@@ -80,23 +82,13 @@ class PlanarThoughtLogging(RecorderBase):
             self._both("heading_probability", list(seg), z, colors, radius=0.2)
         else:
             self._clear_both("heading_probability")
-        self._log_stealth(diag, z)
+        self._log_stealth(terms.stealth, z)
 
-    @staticmethod
-    def _probability_segments(
-        planar: PlanarScene, prob: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
-        """Fig. 3.16 segments of a planar tracker that reports ``gap_prob`` but not
-        ``prob_segments``: towards each gap edge's nearest point, length p · 5 m."""
-        from aerial_vantage.tracking.planar.gaps import gap_geometries, probability_segments
-
-        return probability_segments(planar.origin, gap_geometries(planar)[: prob.shape[0]], prob)
-
-    def _log_stealth(self, diag: dict[str, Any], z: float) -> None:
-        if "v_prime" not in diag and "feasible_region" not in diag:
+    def _log_stealth(self, stealth: StealthTerms | None, z: float) -> None:
+        if stealth is None or (stealth.v_prime is None and not stealth.feasible_region):
             self._clear_both("stealth")
             return
-        v_prime = diag.get("v_prime")
+        v_prime = stealth.v_prime
         if v_prime is not None and np.size(v_prime) >= 6:
             ring = self._simplified(np.asarray(v_prime, dtype=np.float64).reshape(-1, 2))
             self._both(
@@ -106,8 +98,11 @@ class PlanarThoughtLogging(RecorderBase):
                 [P.STEALTH_COLORS["v_prime"]],
                 radius=0.08,
             )
-        for key, name in (("lookout_regions", "lookout"), ("feasible_region", "feasible")):
-            rings = [np.asarray(r, dtype=np.float64).reshape(-1, 2) for r in diag.get(key) or []]
+        for regions, name in (
+            (stealth.lookout_regions, "lookout"),
+            (stealth.feasible_region, "feasible"),
+        ):
+            rings = [np.asarray(r, dtype=np.float64).reshape(-1, 2) for r in regions]
             rings = [self._simplified(np.vstack([r, r[:1]])) for r in rings if r.shape[0] >= 3]
             if rings:
                 fill = (
@@ -121,7 +116,7 @@ class PlanarThoughtLogging(RecorderBase):
                 )
             else:
                 self._clear_both(f"stealth/{name}")
-        edges = diag.get("stealth_edges")
+        edges = stealth.edges
         if edges is not None and np.size(edges):
             self._both(
                 "stealth/stealth_edges",

@@ -2,8 +2,9 @@
 
 A tracker reads only the :class:`~aerial_vantage.perception.scene.LocalScene` and returns a
 :class:`TrackerOutput`: the commanded velocity plus an explicit breakdown of how it was
-chosen (per escape surface risk, probability and action), so recordings and tests can see
-what the tracker thought. Trackers never receive ground truth.
+chosen, typed (:class:`~aerial_vantage.tracking.terms.TrackerTerms`: per escape surface risk,
+probability and action, the constraints, the recovery), so recordings and tests can see what
+the tracker thought. Trackers never receive ground truth.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aerial_vantage.perception.scene import LocalScene
+from aerial_vantage.tracking.terms import TrackerTerms
 
 MODE_TRACK = "track"
 MODE_RECOVER = "recover"
@@ -34,15 +36,19 @@ class TrackerOutput:
     mode : str
         ``"track"``, ``"recover"`` (local target recovery, section 3.6.3) or ``"idle"``.
     diagnostics : dict
-        Named per-step terms for recordings and plots, e.g. ``risk`` (total Φ), ``sde``,
-        ``plane_risk`` (n,), ``plane_prob`` (n,), ``plane_action`` (n, 3), ``dominant``
-        (index or -1), ``components`` (v_r, v_n, v_p) of the dominant plane.
+        A custom tracker's own extra values, free-form; the package neither writes nor reads
+        them (the built-in trackers report through ``terms``).
+    terms : TrackerTerms
+        The tracker's explanation of the step: total risk Φ and SDE (into the episode's
+        records), per-plane / per-gap terms, surfaces, constraints, recovery (into the
+        recording). ``TrackerTerms()`` (NaN risk and SDE, no parts) when not given.
     """
 
     velocity: NDArray[np.float64]
     yaw_rate: float = 0.0
     mode: str = MODE_TRACK
     diagnostics: dict[str, Any] = field(default_factory=dict)
+    terms: TrackerTerms = field(default_factory=TrackerTerms)
 
 
 @runtime_checkable

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aerial_vantage.numerics import TOL, all_finite, dot
+from aerial_vantage.tracking.terms import ConstraintReport
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,10 @@ class ConstrainedAction:
     def constrained(self) -> bool:
         """True when a constraint changed the requested velocity."""
         return bool(self.active)
+
+    def report(self) -> ConstraintReport:
+        """The tracker's :class:`~aerial_vantage.tracking.terms.ConstraintReport` of it."""
+        return ConstraintReport(self.unconstrained, self.active)
 
 
 def _vec3(name: str, value: ArrayLike) -> NDArray[np.float64]:
@@ -382,7 +387,9 @@ def choose_action(
     return ConstrainedAction(cand[pick].copy(), request.copy(), tuple(active))
 
 
-def constrain_for(v_star: ArrayLike, scene: Any, context: Any, params: Any, dt: float) -> Any:
+def constrain_for(
+    v_star: ArrayLike, scene: Any, context: Any, params: Any, dt: float
+) -> ConstrainedAction:
     """:func:`choose_action` for a tracker: its platform (``context``: max_speed, max_accel,
     radius), its emergency ``params`` and the scene's tracker position and obstacle points.
     The one call through which vantage, SDE and servo share their emergency actions."""

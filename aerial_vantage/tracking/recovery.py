@@ -41,13 +41,14 @@ Symbols of this module: :func:`nearest_edge_plane`, :func:`recovery_velocity`,
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aerial_vantage.numerics import TOL, all_finite, dot
 from aerial_vantage.perception.scene import LocalScene, OcclusionPlanes
+from aerial_vantage.tracking.terms import RecoveryTerms
 
 PHASE_TRACK = "track"
 PHASE_SWING = "swing"
@@ -127,11 +128,15 @@ def recovery_velocity(
 
 @dataclass(frozen=True, eq=False)
 class RecoveryAction:
-    """One recovery decision: the velocity (3,) m/s, the phase and diagnostics."""
+    """One recovery decision: the velocity (3,) m/s and its terms (the phase among them)."""
 
     velocity: NDArray[np.float64]
-    phase: str
-    diagnostics: dict = field(default_factory=dict)
+    terms: RecoveryTerms
+
+    @property
+    def phase(self) -> str:
+        """``PHASE_*`` of this step."""
+        return self.terms.phase
 
 
 class TargetRecovery:
@@ -214,14 +219,12 @@ class TargetRecovery:
         lost_time = self.lost_time
         self.lost_time += dt
         if p is None:
-            return RecoveryAction(np.zeros(3), PHASE_UNKNOWN, {"recovery_step": step})
+            return RecoveryAction(np.zeros(3), RecoveryTerms(PHASE_UNKNOWN, step))
         if self.occlusion_point is not None and self.normal is not None and step < self.steps:
             r_prime = float(np.linalg.norm(p - self.occlusion_point))
             v = recovery_velocity(x, self.occlusion_point, self.normal, r_prime, self.max_speed)
             return RecoveryAction(
-                v,
-                PHASE_SWING,
-                {"recovery_step": step, "occlusion_point": self.occlusion_point.copy()},
+                v, RecoveryTerms(PHASE_SWING, step, occlusion_point=self.occlusion_point.copy())
             )
         to_p = p - x
         dist = float(np.linalg.norm(to_p))
@@ -231,10 +234,10 @@ class TargetRecovery:
             if lost_time - self.search_started < self.search_time:
                 return self._search(scene, x, p, lost_time, dt, step)
         if dist <= self.arrive_radius:  # (after the search) back at P: hover
-            return RecoveryAction(np.zeros(3), PHASE_STOPPED, {"recovery_step": step})
+            return RecoveryAction(np.zeros(3), RecoveryTerms(PHASE_STOPPED, step))
         # arrive at P instead of overshooting it
         speed = min(self.max_speed, dist / max(dt, TOL.length))
-        return RecoveryAction(to_p / dist * speed, PHASE_LAST_SEEN, {"recovery_step": step})
+        return RecoveryAction(to_p / dist * speed, RecoveryTerms(PHASE_LAST_SEEN, step))
 
     def _search(
         self,
@@ -248,7 +251,7 @@ class TargetRecovery:
         """Step 3: the recovery velocity towards the plane nearest to P_hat = P + v_T t."""
         predicted = p + self.last_velocity * lost_time
         k = nearest_edge_plane(scene.planes, predicted)
-        info = {"recovery_step": step, "predicted": predicted.copy()}
+        info = RecoveryTerms(PHASE_SEARCH, step, predicted=predicted.copy())
         if k >= 0:
             foot = _edge_points(scene.planes, predicted)[0][k]  # O of that plane
             normal = scene.planes.n_hat[k]
@@ -256,10 +259,10 @@ class TargetRecovery:
             if all_finite(foot) and n_len > TOL.length:
                 r_prime = float(np.linalg.norm(predicted - foot))
                 v = recovery_velocity(x, foot, normal / n_len, r_prime, self.max_speed)
-                return RecoveryAction(v, PHASE_SEARCH, {**info, "occlusion_point": foot})
+                return RecoveryAction(v, replace(info, occlusion_point=foot))
         to_q = predicted - x
         dist = float(np.linalg.norm(to_q))
         if dist <= self.arrive_radius:
-            return RecoveryAction(np.zeros(3), PHASE_SEARCH, info)
+            return RecoveryAction(np.zeros(3), info)
         speed = min(self.max_speed, dist / max(dt, TOL.length))
-        return RecoveryAction(to_q / dist * speed, PHASE_SEARCH, info)
+        return RecoveryAction(to_q / dist * speed, info)

@@ -35,6 +35,7 @@ from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, Tr
 from aerial_vantage.tracking.constraints import EmergencyParams, constrain_for
 from aerial_vantage.tracking.recovery import PHASE_UNKNOWN, TargetRecovery
 from aerial_vantage.tracking.registry import TrackerContext, build_params
+from aerial_vantage.tracking.terms import PlaneTerms, SurfaceTerms, TrackerTerms
 from aerial_vantage.tracking.vantage3d import (
     REGION_L,
     REGION_N,
@@ -44,7 +45,7 @@ from aerial_vantage.tracking.vantage3d import (
     plane_geometry,
     valid_planes,
 )
-from aerial_vantage.tracking.vantage3d.tracker import _empty_diagnostics
+from aerial_vantage.tracking.vantage3d.tracker import recovery_terms
 
 
 def sde_gradients(
@@ -143,16 +144,8 @@ class SDETracker:
         if not scene.target.tracked or not np.all(np.isfinite(q)):
             rec = self.recovery.act(scene, dt)
             out = self._constrain(rec.velocity, scene, dt)
-            diag = _empty_diagnostics(n) | rec.diagnostics
-            diag |= {
-                "recovery_phase": rec.phase,
-                "unconstrained": out.unconstrained,
-                "constraints": out.active,
-                "constrained": out.constrained,
-            }
-            return TrackerOutput(
-                out.velocity, yaw, MODE_IDLE if rec.phase == PHASE_UNKNOWN else MODE_RECOVER, diag
-            )
+            mode = MODE_IDLE if rec.phase == PHASE_UNKNOWN else MODE_RECOVER
+            return TrackerOutput(out.velocity, yaw, mode, terms=recovery_terms(n, rec.terms, out))
 
         ok = valid_planes(scene.planes)
         index = np.flatnonzero(ok)
@@ -173,21 +166,21 @@ class SDETracker:
         self.recovery.observe(scene, dominant)
         out = self._constrain(v_star, scene, dt)
 
-        diag = _empty_diagnostics(n)
-        diag["plane_risk"][index] = phi
-        diag["plane_prob"][index] = w
-        diag["plane_action"][index] = action
-        diag["plane_region"][index] = geom.region
+        plane_terms = PlaneTerms.empty(n)
+        plane_terms.risk[index] = phi
+        plane_terms.prob[index] = w
+        plane_terms.action[index] = action
+        plane_terms.region[index] = geom.region
         sde_all = max(scene.max_range - float(np.linalg.norm(q - scene.tracker.position)), 0.0)
         if len(geom):
             sde_all = min(sde_all, float(geom.sde.min()))
-        diag |= {
-            "range_risk": phi_r,
-            "range_prob": w_r,
-            "range_action": action_r,
-            "risk": float(w @ phi + w_r * phi_r),
-            "dominant": dominant,
-            "components": np.array(
+        terms = TrackerTerms(
+            risk=float(w @ phi + w_r * phi_r),
+            sde=sde_all,
+            planes=plane_terms,
+            range=SurfaceTerms(risk=phi_r, prob=w_r, action=action_r),
+            fov=SurfaceTerms(),
+            components=np.array(
                 [
                     action[nearest] @ geom.r_hat[nearest],
                     action[nearest] @ geom.n_hat[nearest],
@@ -196,9 +189,7 @@ class SDETracker:
             )
             if nearest >= 0
             else np.zeros(3),
-            "sde": sde_all,
-            "unconstrained": out.unconstrained,
-            "constraints": out.active,
-            "constrained": out.constrained,
-        }
-        return TrackerOutput(out.velocity, yaw, MODE_TRACK, diag)
+            dominant=dominant,
+            constraint=out.report(),
+        )
+        return TrackerOutput(out.velocity, yaw, MODE_TRACK, terms=terms)

@@ -23,6 +23,7 @@ from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, Tr
 from aerial_vantage.tracking.constraints import EmergencyParams, constrain_for
 from aerial_vantage.tracking.recovery import PHASE_UNKNOWN, TargetRecovery, nearest_edge_plane
 from aerial_vantage.tracking.registry import TrackerContext, build_params
+from aerial_vantage.tracking.terms import TrackerTerms
 from aerial_vantage.tracking.vantage3d import (
     check_params,
     fov_yaw_rate,
@@ -73,7 +74,7 @@ class ServoTracker:
         ctx = self.context
         yaw = fov_yaw_rate(scene, ctx.fov, 1.5)
         q = np.asarray(scene.target.position, dtype=np.float64)
-        diagnostics: dict[str, Any] = {}
+        recovery, sde = None, float("nan")
         if scene.target.tracked and np.all(np.isfinite(q)):
             self.recovery.observe(scene, nearest_edge_plane(scene.planes, q))
             offset = q - scene.tracker.position
@@ -81,18 +82,13 @@ class ServoTracker:
             speed = min(ctx.max_speed, self.params.gain * max(dist - self.params.standoff, 0.0))
             v = offset / dist * speed if dist > TOL.length else np.zeros(3)
             mode = MODE_TRACK
-            diagnostics["sde"] = shortest_distance_to_escape(
+            sde = shortest_distance_to_escape(
                 scene.planes, scene.tracker.position, q, scene.max_range
             )
         else:
             rec = self.recovery.act(scene, dt)
-            v = rec.velocity
+            v, recovery = rec.velocity, rec.terms
             mode = MODE_IDLE if rec.phase == PHASE_UNKNOWN else MODE_RECOVER
-            diagnostics |= rec.diagnostics | {"recovery_phase": rec.phase, "sde": float("nan")}
         out = constrain_for(v, scene, ctx, self.params, dt)
-        diagnostics |= {
-            "unconstrained": out.unconstrained,
-            "constraints": out.active,
-            "constrained": out.constrained,
-        }
-        return TrackerOutput(out.velocity, yaw, mode, diagnostics)
+        terms = TrackerTerms(sde=sde, constraint=out.report(), recovery=recovery)
+        return TrackerOutput(out.velocity, yaw, mode, terms=terms)

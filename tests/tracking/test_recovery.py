@@ -108,16 +108,16 @@ def test_servo_pursues_with_standoff_and_recovers():
     out = servo.act(scene((20.0, 0.0, 5.0)), 0.1)
     assert out.mode == MODE_TRACK
     np.testing.assert_allclose(out.velocity, [5.0, 0.0, 0.0])
-    assert np.isfinite(out.diagnostics["sde"])
+    assert np.isfinite(out.terms.sde)
     assert np.linalg.norm(servo.act(scene((3.0, 0.0, 5.0)), 0.1).velocity) == 0.0
     q = np.array([14.0, 1.0, 7.0])
     servo.act(scene(q), 0.1)
     out = servo.act(scene(q, tracked=False), 0.1)
-    assert out.mode == MODE_RECOVER and out.diagnostics["recovery_phase"] == PHASE_SWING
+    assert out.mode == MODE_RECOVER and out.terms.recovery.phase == PHASE_SWING
     o_point = np.array([10.0, 1.0, 5.0])
     expected = recovery_velocity(X, o_point, PLANES.n_hat[0], np.linalg.norm(q - o_point), 5.0)
     np.testing.assert_allclose(out.velocity, expected)
-    assert servo.act(scene(q, tracked=False), 0.1).diagnostics["recovery_phase"] == PHASE_LAST_SEEN
+    assert servo.act(scene(q, tracked=False), 0.1).terms.recovery.phase == PHASE_LAST_SEEN
     servo.reset()
     never = LocalScene(
         TrackerState(X, np.zeros(3)), PLANES, NONE, np.zeros((0, 3)), TargetEstimate.unknown()
@@ -129,7 +129,7 @@ def test_servo_respects_the_shared_constraints():
     servo = make_tracker("servo", CTX)
     wall = np.array([[1.5, y, z] for y in np.linspace(-2, 2, 9) for z in np.linspace(3, 7, 9)])
     out = servo.act(scene((20.0, 0.0, 5.0), obstacles=wall), 0.1)
-    assert out.diagnostics["constrained"] and "clearance" in out.diagnostics["constraints"]
+    assert out.terms.constraint.constrained and "clearance" in out.terms.constraint.active
     assert out.velocity[0] < 5.0
     with pytest.raises(UserError, match="unknown parameter"):
         make_tracker("servo", CTX, {"stand_off": 3.0})
@@ -148,7 +148,7 @@ def test_the_search_looks_behind_the_gap_nearest_to_the_dead_reckoned_target():
         out = rec.act(at_p, 0.1)
         assert out.phase == PHASE_SEARCH
         predicted = q + v_t * lost_time
-        np.testing.assert_allclose(out.diagnostics["predicted"], predicted)
+        np.testing.assert_allclose(out.terms.predicted, predicted)
         k = nearest_edge_plane(PLANES, predicted)
         assert k == 1
         a, b = PLANES.edge_start[1], PLANES.edge_end[1]
@@ -183,7 +183,7 @@ def test_the_search_caps_the_target_speed_at_v_and_flies_to_it_without_planes():
     )
     rec.act(empty, 0.5)
     out = rec.act(empty, 0.5)  # 0.5 s after the loss: P_hat = P + (2, 0, 0) * 0.5
-    np.testing.assert_allclose(out.diagnostics["predicted"], [1.0, 0.0, 5.0])
+    np.testing.assert_allclose(out.terms.predicted, [1.0, 0.0, 5.0])
     np.testing.assert_allclose(out.velocity, [2.0, 0.0, 0.0])
 
 

@@ -60,22 +60,16 @@ def test_ignores_r_prime_unlike_vantage():
     """Two targets at the same e = 2 but levers r' = 1 and 30: same SDE action."""
     near = make_tracker("sde", CTX).act(scene((11.0, 0.0, 2.0)), 0.1)
     far = make_tracker("sde", CTX).act(scene((40.0, 0.0, 2.0)), 0.1)
-    np.testing.assert_allclose(near.diagnostics["plane_action"], far.diagnostics["plane_action"])
-    v_near = (
-        make_tracker("vantage", CTX).act(scene((11.0, 0.0, 2.0)), 0.1).diagnostics["plane_action"]
-    )
-    v_far = (
-        make_tracker("vantage", CTX).act(scene((40.0, 0.0, 2.0)), 0.1).diagnostics["plane_action"]
-    )
+    np.testing.assert_allclose(near.terms.planes.action, far.terms.planes.action)
+    v_near = make_tracker("vantage", CTX).act(scene((11.0, 0.0, 2.0)), 0.1).terms.planes.action
+    v_far = make_tracker("vantage", CTX).act(scene((40.0, 0.0, 2.0)), 0.1).terms.planes.action
     assert not np.allclose(v_near / np.linalg.norm(v_near), v_far / np.linalg.norm(v_far))
 
 
 def test_swings_harder_when_the_target_is_close_to_g():
     """Section 3.4.3: small e gives a motion more towards v_n (v_n / v_r = r / E)."""
     for e in (0.5, 2.0, 8.0):
-        action = (
-            make_tracker("sde", CTX).act(scene((14.0, 0.0, e)), 0.1).diagnostics["plane_action"][0]
-        )
+        action = make_tracker("sde", CTX).act(scene((14.0, 0.0, e)), 0.1).terms.planes.action[0]
         assert action[2] / action[0] == pytest.approx(10.0 / e)
 
 
@@ -86,14 +80,14 @@ def test_weights_are_proportional_to_sde_and_no_velocity_prediction():
     both = OcclusionPlanes.concatenate(PLANE_H, second)
     q = np.array([6.0, 4.0, 1.0])
     out = make_tracker("sde", CTX).act(scene(q, planes=both), 0.1)
-    d = out.diagnostics
+    d = out.terms
     e = plane_geometry(both, q).sde
     e_range = 60.0 - np.linalg.norm(q)
-    np.testing.assert_allclose(d["plane_prob"], e / (e.sum() + e_range))
-    assert d["range_prob"] == pytest.approx(e_range / (e.sum() + e_range))
+    np.testing.assert_allclose(d.planes.prob, e / (e.sum() + e_range))
+    assert d.range.prob == pytest.approx(e_range / (e.sum() + e_range))
     np.testing.assert_allclose(
-        d["unconstrained"],
-        d["plane_prob"] @ d["plane_action"] + d["range_prob"] * d["range_action"],
+        d.constraint.request,
+        d.planes.prob @ d.planes.action + d.range.prob * d.range.action,
     )
     moving = make_tracker("sde", CTX).act(scene(q, v=(3.0, -2.0, 1.0), planes=both), 0.1)
     np.testing.assert_array_equal(moving.velocity, out.velocity)
@@ -104,7 +98,7 @@ def test_shares_the_emergency_actions():
     q = np.array([14.0, 0.0, 2.0])
     assert tracker.act(scene(q), 0.1).mode == MODE_TRACK
     lost = tracker.act(scene(q, tracked=False), 0.1)
-    assert lost.mode == MODE_RECOVER and lost.diagnostics["recovery_phase"] == "swing"
+    assert lost.mode == MODE_RECOVER and lost.terms.recovery.phase == "swing"
     x = np.array([0.0, 0.0, 2.1])
     low = make_tracker("sde", CTX).act(scene((14.0, 0.0, -10.0), x=x), 0.1)
     assert 2.1 + 0.1 * low.velocity[2] >= 2.0 - 1e-9
@@ -134,6 +128,4 @@ def test_degenerate_scenes_are_finite(edges, q, coincident):
     q = x if coincident else np.array(q, float)
     out = make_tracker("sde", CTX, {"ground_clearance": 0.0}).act(scene(q, planes=planes, x=x), 0.1)
     assert np.all(np.isfinite(out.velocity)) and np.linalg.norm(out.velocity) <= 5.0 + 1e-9
-    assert np.all(np.isfinite(out.diagnostics["plane_action"])) and np.isfinite(
-        out.diagnostics["risk"]
-    )
+    assert np.all(np.isfinite(out.terms.planes.action)) and np.isfinite(out.terms.risk)

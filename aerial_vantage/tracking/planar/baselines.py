@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from aerial_vantage.numerics import TOL
 from aerial_vantage.perception.scene import GAP_OCCLUSION, GAP_RANGE, LocalScene
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, TrackerOutput
+from aerial_vantage.tracking.planar.gaps import probability_segments
 from aerial_vantage.tracking.planar.tracker import (
     RECOVER_DONE,
     TWO_PI,
@@ -57,6 +58,7 @@ from aerial_vantage.tracking.planar.tracker import (
     shortest_escape_distance,
 )
 from aerial_vantage.tracking.registry import TrackerContext, build_params
+from aerial_vantage.tracking.terms import GapTerms, RecoveryTerms, TrackerTerms
 
 SDE_EPS = 0.05
 """Floor (m) on e in the SDE risk, so a target on the edge gives a large but finite action."""
@@ -166,7 +168,6 @@ class Servo2DTracker:
         origin = np.asarray(planar.origin, dtype=np.float64)[:2]
         est = scene.target
         target = np.asarray(est.position, dtype=np.float64)[:2]
-        diagnostics: dict[str, Any] = {"risk": 0.0, "sde": math.nan}
         if est.tracked and np.all(np.isfinite(target)):
             if est.detected:
                 self.recovery.observe(planar, target)
@@ -178,19 +179,21 @@ class Servo2DTracker:
             v_request = offset / dist * speed if dist > TOL.length else np.zeros(2)
             edges = gap_geometries(planar)
             sde = shortest_escape_distance(edges, target)
-            diagnostics.update(
-                v_star=v_request.copy(), sde=float(sde.min()) if sde.shape[0] else math.inf
+            thought = TrackerTerms(
+                risk=0.0,
+                sde=float(sde.min()) if sde.shape[0] else math.inf,
+                v_star=v_request.copy(),
             )
             aim, mode = target, MODE_TRACK
         else:
             v_request, phase = self.recovery.velocity(origin, self.context.max_speed)
-            diagnostics["recovery_phase"] = phase
+            thought = TrackerTerms(risk=0.0, recovery=RecoveryTerms(phase))
             aim = self.recovery.last_seen if self.recovery.last_seen is not None else origin
             mode = MODE_IDLE if phase == RECOVER_DONE else MODE_RECOVER
         yaw_rate = 0.0
         if planar.fov < TWO_PI - TOL.full_turn:
             yaw_rate = bearing_yaw_rate(origin, planar.heading, aim, self.params.max_yaw_rate, dt)
-        return constrained_output(self, planar, scene, v_request, yaw_rate, mode, diagnostics, dt)
+        return constrained_output(self, planar, scene, v_request, yaw_rate, mode, thought, dt)
 
 
 @dataclass(frozen=True)
@@ -261,21 +264,18 @@ class SDE2DTracker:
         heading = float(planar.heading)
         est = scene.target
         target = np.asarray(est.position, dtype=np.float64)[:2]
-        diagnostics: dict[str, Any] = {"risk": 0.0, "sde": math.nan}
         V = self.context.max_speed
         target_velocity, _ = self.history.update(scene)
 
         if not (est.tracked and np.all(np.isfinite(target))):
             v_request, phase = self.recovery.velocity(origin, V)
-            diagnostics["recovery_phase"] = phase
+            thought = TrackerTerms(risk=0.0, recovery=RecoveryTerms(phase))
             aim = self.recovery.last_seen if self.recovery.last_seen is not None else origin
             yaw_rate = 0.0
             if planar.fov < TWO_PI - TOL.full_turn:
                 yaw_rate = bearing_yaw_rate(origin, heading, aim, self.params.max_yaw_rate, dt)
             mode = MODE_IDLE if phase == RECOVER_DONE else MODE_RECOVER
-            return constrained_output(
-                self, planar, scene, v_request, yaw_rate, mode, diagnostics, dt
-            )
+            return constrained_output(self, planar, scene, v_request, yaw_rate, mode, thought, dt)
 
         edges = gap_geometries(planar)
         if est.detected:
@@ -332,15 +332,17 @@ class SDE2DTracker:
                     np.clip(np.nan_to_num(omega, posinf=w_max, neginf=-w_max), -w_max, w_max)
                 )
 
-        diagnostics.update(
-            gap_risk=risk,
-            gap_prob=p,
-            gap_action=action,
-            gap_kind=kind.astype(np.int8),
-            v_star=v_star,
+        gap_terms = GapTerms(
+            kind=kind.astype(np.int8),
+            risk=risk,
+            prob=p,
+            action=action,
+            prob_segments=probability_segments(origin, edges[:g], p),
+        )
+        thought = TrackerTerms(
             risk=float(p @ np.where(kind == GAP_OCCLUSION, risk, 0.0)) if g else 0.0,
             sde=float(e_all.min()) if g else math.inf,
+            v_star=v_star,
+            gaps=gap_terms,
         )
-        return constrained_output(
-            self, planar, scene, v_request, yaw_rate, MODE_TRACK, diagnostics, dt
-        )
+        return constrained_output(self, planar, scene, v_request, yaw_rate, MODE_TRACK, thought, dt)

@@ -45,7 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 from aerial_vantage.numerics import TOL
 from aerial_vantage.tracking.planar.shared import vec2
 
-# Per-edge modes (diagnostics "gap_mode").
+# Per-edge modes (GapTerms.mode).
 EDGE_SAFE = 0
 """Target outside D and not closing on G (or the edge does not threaten it): no action."""
 EDGE_VANTAGE = 1

@@ -4,6 +4,7 @@ planar slice of the scene, and the constraints of section 3.6 applied to a reque
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -16,7 +17,8 @@ from aerial_vantage.perception.scene import (
     PlanarScene,
 )
 from aerial_vantage.tracking.base import TrackerOutput
-from aerial_vantage.tracking.planar.constraints import constrain_action, fov_cone
+from aerial_vantage.tracking.planar.constraints import STATUS_FREE, constrain_action, fov_cone
+from aerial_vantage.tracking.terms import ConstraintReport, TrackerTerms
 
 TWO_PI = 2.0 * math.pi
 
@@ -37,10 +39,11 @@ def constrained_output(
     v_request: NDArray,
     yaw_rate: float,
     mode: str,
-    diagnostics: dict[str, Any],
+    terms: TrackerTerms,
     dt: float,
 ) -> TrackerOutput:
-    """Apply the constraints of section 3.6 and package the TrackerOutput (z = 0).
+    """Apply the constraints of section 3.6 and package the TrackerOutput (z = 0) with
+    ``terms`` and the constraints' report.
 
     With a limited FoV and a tracked target the request is first kept within
     fov/2 - ``tracker.params.fov_margin`` of the target's bearing (:func:`fov_cone`), then
@@ -66,10 +69,13 @@ def constrained_output(
     )
     v = np.zeros(3)
     v[:2] = constrained.velocity
-    diagnostics.update(
-        v_request=np.asarray(v_request, dtype=np.float64), constraint=constrained.status
+    report = ConstraintReport(
+        np.asarray(v_request, dtype=np.float64),
+        () if constrained.status == STATUS_FREE else (constrained.status,),
     )
-    return TrackerOutput(v, yaw_rate=float(yaw_rate), mode=mode, diagnostics=diagnostics)
+    return TrackerOutput(
+        v, yaw_rate=float(yaw_rate), mode=mode, terms=replace(terms, constraint=report)
+    )
 
 
 def vec2(value: ArrayLike, name: str) -> NDArray[np.float64]:

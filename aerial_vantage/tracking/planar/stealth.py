@@ -43,7 +43,7 @@ v*         the unconstrained action of the chosen risk (its direction is -∇Φ)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -74,6 +74,7 @@ from aerial_vantage.tracking.planar.lookout import (
 from aerial_vantage.tracking.planar.tracker import Vantage2DParams, Vantage2DTracker, require_planar
 from aerial_vantage.tracking.planar.visibility import StealthEdges, target_visibility
 from aerial_vantage.tracking.registry import TrackerContext, build_params
+from aerial_vantage.tracking.terms import StealthTerms
 
 RISKS = ("sde", "vantage")
 """Selectable risk functions Φ."""
@@ -192,12 +193,11 @@ class StealthPlan:
 class StealthTracker:
     """Track the target on ``scene.planar`` from inside the lookout regions (chapter 4).
 
-    Besides the chapter-3 tracker's, the diagnostics of :meth:`act` hold ``stealth_status``
-    (``STATUS_*``), ``lookout`` (L, m), ``v_prime`` ((m, 2) V′), ``stealth_edges``
-    ((g, 2, 2) G′ from O_v to the far end), ``lookout_regions`` / ``feasible_region`` /
-    ``feasible_pieces`` (rings, for recordings), ``in_lookout`` (the tracker stands in a
-    lookout band) and ``lookout_vertices`` ((j, 2) the O_v of every band it stands in: which
-    lookout region it uses, so a switch between regions shows as a change of O_v).
+    Besides the chapter-3 tracker's, the terms of :meth:`act` hold its plan,
+    :class:`~aerial_vantage.tracking.terms.StealthTerms`: the status (``STATUS_*``), L, V′,
+    G′, the lookout regions and 𝓛 (rings, for recordings), whether the tracker stands in a
+    lookout band and the O_v of every band it stands in (which lookout region it uses, so a
+    switch between regions shows as a change of O_v).
     """
 
     name: ClassVar[str] = "stealth2d"
@@ -292,12 +292,15 @@ class StealthTracker:
         # The chapter-3 tracker of the chosen risk: its request is v* of eq. 4.1 unconstrained,
         # its own constrained action and recovery are the emergencies.
         inner = self.risk_tracker.act(scene, dt)
-        diagnostics = dict(inner.diagnostics)
-        diagnostics.pop("constraint", None)
         if inner.mode != MODE_TRACK:
-            diagnostics["stealth_status"] = STATUS_RECOVER
-            return TrackerOutput(inner.velocity, inner.yaw_rate, inner.mode, diagnostics)
-        request = np.asarray(diagnostics.get("v_request", np.zeros(2)), dtype=np.float64)[:2]
+            terms = replace(inner.terms, stealth=StealthTerms(STATUS_RECOVER))
+            return TrackerOutput(inner.velocity, inner.yaw_rate, inner.mode, terms=terms)
+        constraint = inner.terms.constraint
+        request = (
+            np.asarray(constraint.request, dtype=np.float64)[:2]
+            if constraint is not None
+            else np.zeros(2)
+        )
 
         x = np.asarray(planar.origin, dtype=np.float64)[:2]
         v_now = np.nan_to_num(np.asarray(scene.tracker.velocity, dtype=np.float64)[:2])
@@ -332,20 +335,24 @@ class StealthTracker:
 
         here = shapely.Point(x).buffer(TOL.cover)
         inside = np.array([not s.is_empty and s.intersects(here) for s in plan.lookouts], bool)
-        diagnostics.update(
-            stealth_status=status,
+        stealth = StealthTerms(
+            status=status,
+            request=request,
             lookout=plan.lookout,
             v_prime=plan.v_prime,
-            stealth_edges=np.stack([plan.edges.start, plan.edges.end], axis=1),
+            edges=np.stack([plan.edges.start, plan.edges.end], axis=1),
             lookout_regions=[r for s in plan.lookouts for r in geometry_rings(s)],
             feasible_region=geometry_rings(plan.feasible.region),
             feasible_pieces=plan.feasible.pieces,
             in_lookout=bool(inside.any()),
             lookout_vertices=plan.edges.start[inside].reshape(-1, 2),
         )
+        # the chapter-3 tracker's constraints did not choose this step: its request is the
+        # stealth plan's
+        terms = replace(inner.terms, constraint=None, stealth=stealth)
         out = np.zeros(3)
         out[:2] = velocity
-        return TrackerOutput(out, yaw_rate=inner.yaw_rate, mode=MODE_TRACK, diagnostics=diagnostics)
+        return TrackerOutput(out, yaw_rate=inner.yaw_rate, mode=MODE_TRACK, terms=terms)
 
     # -- helpers -------------------------------------------------------------------------
 

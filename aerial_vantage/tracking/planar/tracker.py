@@ -60,6 +60,7 @@ from aerial_vantage.tracking.planar.shared import (
 )
 from aerial_vantage.tracking.planar.surfaces import centring_yaw_rate, fov_risk, range_risk
 from aerial_vantage.tracking.registry import TrackerContext, build_params
+from aerial_vantage.tracking.terms import GapTerms, RecoveryTerms, TrackerTerms
 
 KIND_MIN_RANGE = 3
 """Kind code of the D_min pseudo-edge appended to the scene's gaps (not a GapEdges kind)."""
@@ -259,7 +260,6 @@ class Vantage2DTracker:
         est = scene.target
         target = np.asarray(est.position, dtype=np.float64)[:2]
         edges = gap_geometries(planar, self.params.min_range)
-        diagnostics: dict[str, Any] = {"sde": math.nan, "risk": 0.0}
         target_velocity, velocity_sigma = self.history.update(scene)  # section 3.5.1
 
         if est.tracked and np.all(np.isfinite(target)):
@@ -276,26 +276,29 @@ class Vantage2DTracker:
                 terms["mode"][occl] == EDGE_VANTAGE, np.maximum(terms["risk"][occl], 0.0), 0.0
             )
             sde = shortest_escape_distance(edges, target)
-            diagnostics.update(
-                gap_risk=terms["risk"],
-                gap_t_esc=terms["t_esc"],
-                gap_mode=terms["mode"],
-                gap_kind=_edge_kinds(planar, len(edges)),
-                gap_prob=p,
-                gap_action=terms["action"],
-                gap_yaw=terms["yaw"],
+            gaps = GapTerms(
+                kind=_edge_kinds(planar, len(edges)),
+                risk=terms["risk"],
+                prob=p,
+                action=terms["action"],
+                t_esc=terms["t_esc"],
+                mode=terms["mode"],
+                yaw=terms["yaw"],
                 prob_segments=probability_segments(origin, edges, p),
                 heading_pieces=probs.pieces,
                 heading_mass=probs.mass,
-                v_star=v_star,
-                target_velocity=target_velocity,
+            )
+            thought = TrackerTerms(
                 risk=float(p[occl] @ vantage_risk) if occl.shape[0] else 0.0,
                 sde=float(sde.min()) if sde.shape[0] else math.inf,
+                v_star=v_star,
+                target_velocity=target_velocity,
+                gaps=gaps,
             )
             mode = MODE_TRACK
         else:
             v_request, phase = self.recovery.velocity(origin, self.context.max_speed)
-            diagnostics["recovery_phase"] = phase
+            thought = TrackerTerms(risk=0.0, recovery=RecoveryTerms(phase))
             aim = self.recovery.last_seen if self.recovery.last_seen is not None else origin
             yaw_rate = 0.0
             if planar.fov < TWO_PI - TOL.full_turn:
@@ -304,7 +307,7 @@ class Vantage2DTracker:
                 )
             mode = MODE_IDLE if phase == RECOVER_DONE else MODE_RECOVER
 
-        return constrained_output(self, planar, scene, v_request, yaw_rate, mode, diagnostics, dt)
+        return constrained_output(self, planar, scene, v_request, yaw_rate, mode, thought, dt)
 
     def _fov_yaw_rate(
         self, planar: PlanarScene, terms: dict[str, Any], p: NDArray, dt: float

@@ -28,10 +28,16 @@ from aerial_vantage.errors import UserError
 from aerial_vantage.numerics import TOL, all_finite, as_float, norm
 from aerial_vantage.perception.scene import LocalScene, OcclusionPlanes
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, TrackerOutput
-from aerial_vantage.tracking.constraints import EmergencyParams, constrain_for
+from aerial_vantage.tracking.constraints import ConstrainedAction, EmergencyParams, constrain_for
 from aerial_vantage.tracking.prediction import AZIMUTH_MODELS, escape_probabilities
 from aerial_vantage.tracking.recovery import PHASE_UNKNOWN, TargetRecovery
 from aerial_vantage.tracking.registry import TrackerContext, build_params
+from aerial_vantage.tracking.terms import (
+    PlaneTerms,
+    RecoveryTerms,
+    SurfaceTerms,
+    TrackerTerms,
+)
 from aerial_vantage.tracking.vantage3d.geometry import REGION_L, plane_geometry, valid_planes
 from aerial_vantage.tracking.vantage3d.optimise import lateral_shift, plane_actions
 from aerial_vantage.tracking.vantage3d.surfaces import fov_action, fov_yaw_rate, range_action
@@ -188,29 +194,6 @@ def combination_weights(
     return score / total if total > 0 else np.zeros_like(p)
 
 
-def _empty_diagnostics(n: int) -> dict[str, Any]:
-    return {
-        "plane_risk": np.zeros(n),
-        "plane_prob": np.zeros(n),
-        "plane_weight": np.zeros(n),
-        "plane_action": np.zeros((n, 3)),
-        "plane_region": np.full(n, -1, dtype=np.int8),
-        "plane_escape_mode": np.zeros(n, dtype=bool),
-        "range_risk": float("nan"),
-        "range_prob": 0.0,
-        "range_weight": 0.0,
-        "range_action": np.zeros(3),
-        "fov_risk": float("nan"),
-        "fov_prob": 0.0,
-        "fov_weight": 0.0,
-        "fov_action": np.zeros(3),
-        "risk": float("nan"),
-        "components": np.zeros(3),
-        "dominant": -1,
-        "sde": float("nan"),
-    }
-
-
 class VantageTracker:
     """The 3-D vantage tracker of chapter 5 behind the Tracker interface.
 
@@ -300,20 +283,13 @@ class VantageTracker:
         if not target.tracked or not all_finite(q):
             rec = self.recovery.act(scene, dt)
             out = self._constrain(rec.velocity, scene, dt)
-            diag = _empty_diagnostics(n) | rec.diagnostics
-            diag |= {
-                "recovery_phase": rec.phase,
-                "unconstrained": out.unconstrained,
-                "constraints": out.active,
-                "constrained": out.constrained,
-            }
             mode = MODE_IDLE if rec.phase == PHASE_UNKNOWN else MODE_RECOVER
-            return TrackerOutput(out.velocity, yaw, mode, diag)
+            return TrackerOutput(out.velocity, yaw, mode, terms=recovery_terms(n, rec.terms, out))
 
         ok = valid_planes(scene.planes)
         all_ok = np.count_nonzero(ok) == ok.size
         planes = scene.planes if all_ok else scene.planes.subset(ok)
-        # where the valid planes' values go in the per-plane diagnostics (n,)
+        # where the valid planes' values go in the per-plane terms (n,)
         index: NDArray[np.intp] = ok.nonzero()[0]
         vt = finite_velocity(target.velocity)
         geom = plane_geometry(planes, q, p.eta)
@@ -404,26 +380,28 @@ class VantageTracker:
         sde = max(scene.max_range - float(np.linalg.norm(q - scene.tracker.position)), 0.0)
         if len(geom):
             sde = min(sde, float(geom.sde.min()))
-        plane: dict[str, Any]
-        if all_ok:  # the per-plane diagnostics are the arrays at hand
-            plane = {
-                "plane_risk": acts.risk.copy() if acts.risk is acts.t_rv else acts.risk,
-                "plane_prob": probs.plane,
-                "plane_weight": w_plane,
-                "plane_action": acts.action,
-                "plane_region": geom.region,
-                "plane_escape_mode": acts.escape_mode,
-            }
-            t_rv, t_esc = acts.t_rv, acts.t_esc
-        else:  # invalid planes keep the values of _empty_diagnostics
-            plane = _empty_diagnostics(n)
-            plane["plane_risk"][index] = acts.risk
-            plane["plane_prob"][index] = probs.plane
-            plane["plane_weight"][index] = w_plane
-            plane["plane_action"][index] = acts.action
-            plane["plane_region"][index] = geom.region
-            plane["plane_escape_mode"][index] = acts.escape_mode
-            t_rv, t_esc = _scatter(n, index, acts.t_rv), _scatter(n, index, acts.t_esc)
+        if all_ok:  # the per-plane terms are the arrays at hand
+            planes_terms = PlaneTerms(
+                risk=acts.risk.copy() if acts.risk is acts.t_rv else acts.risk,
+                prob=probs.plane,
+                weight=w_plane,
+                action=acts.action,
+                region=geom.region,
+                escape_mode=acts.escape_mode,
+                t_rv=acts.t_rv,
+                t_esc=acts.t_esc,
+            )
+        else:  # invalid planes keep the values of PlaneTerms.empty
+            empty = PlaneTerms.empty(n)
+            empty.risk[index] = acts.risk
+            empty.prob[index] = probs.plane
+            empty.weight[index] = w_plane
+            empty.action[index] = acts.action
+            empty.region[index] = geom.region
+            empty.escape_mode[index] = acts.escape_mode
+            planes_terms = replace(
+                empty, t_rv=_scatter(n, index, acts.t_rv), t_esc=_scatter(n, index, acts.t_esc)
+            )
         if dominant_sub >= 0:
             act_dom = acts.action[dominant_sub]
             components = np.array(
@@ -435,34 +413,31 @@ class VantageTracker:
             )
         else:
             components = np.zeros(3)
-        # the keys in the order of _empty_diagnostics, then the step's own
-        diag = {
-            "plane_risk": plane["plane_risk"],
-            "plane_prob": plane["plane_prob"],
-            "plane_weight": plane["plane_weight"],
-            "plane_action": plane["plane_action"],
-            "plane_region": plane["plane_region"],
-            "plane_escape_mode": plane["plane_escape_mode"],
-            "range_risk": rng.t_esc,
-            "range_prob": probs.range,
-            "range_weight": float(weight[-2]),
-            "range_action": rng.action,
-            "fov_risk": fov.t_esc,
-            "fov_prob": probs.fov,
-            "fov_weight": float(weight[-1]),
-            "fov_action": fov.action,
-            "risk": risk,
-            "components": components,
-            "dominant": dominant,
-            "sde": sde,
-            "plane_t_rv": t_rv,
-            "plane_t_esc": t_esc,
-            "sigma": probs.model.sigma,
-            "unconstrained": out.unconstrained,
-            "constraints": out.active,
-            "constrained": out.constrained,
-        }
-        return TrackerOutput(out.velocity, yaw, MODE_TRACK, diag)
+        terms = TrackerTerms(
+            risk=risk,
+            sde=sde,
+            planes=planes_terms,
+            range=SurfaceTerms(rng.t_esc, probs.range, float(weight[-2]), rng.action),
+            fov=SurfaceTerms(fov.t_esc, probs.fov, float(weight[-1]), fov.action),
+            components=components,
+            dominant=dominant,
+            sigma=probs.model.sigma,
+            constraint=out.report(),
+        )
+        return TrackerOutput(out.velocity, yaw, MODE_TRACK, terms=terms)
+
+
+def recovery_terms(n: int, recovery: RecoveryTerms, out: ConstrainedAction) -> TrackerTerms:
+    """The terms of a 3-D tracker's recovery step over n planes: the planes unused, the
+    surfaces not computed, the recovery and the constraints on its velocity."""
+    return TrackerTerms(
+        planes=PlaneTerms.empty(n),
+        range=SurfaceTerms(),
+        fov=SurfaceTerms(),
+        components=np.zeros(3),
+        recovery=recovery,
+        constraint=out.report(),
+    )
 
 
 def _scatter(n: int, index: NDArray, values: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -62,13 +62,13 @@ def test_sde_moves_in_the_open_room(planar_scene_from_segments):
     )
     scene = planar_scene_from_segments(segs, (-2.0, -4.0), target=(0.5, 5.0), max_range=30.0)
     out = make_tracker("sde2d", CTX, {}).act(scene, 0.1)
-    d = out.diagnostics
+    d = out.terms
     assert np.all(np.isfinite(out.velocity)) and np.linalg.norm(out.velocity) > 0.1
-    np.testing.assert_allclose(d["gap_prob"].sum(), 1.0)
-    np.testing.assert_array_equal(d["v_star"], d["gap_prob"] @ d["gap_action"])
+    np.testing.assert_allclose(d.gaps.prob.sum(), 1.0)
+    np.testing.assert_array_equal(d.v_star, d.gaps.prob @ d.gaps.action)
     # The SDE is the target's distance to the nearest escape edge: here its nearer jamb O_v.
     starts = scene.planar.gaps.start[scene.planar.gaps.kind == 0]
-    assert d["sde"] == pytest.approx(np.min(np.linalg.norm(starts - [0.5, 5.0], axis=1)))
+    assert d.sde == pytest.approx(np.min(np.linalg.norm(starts - [0.5, 5.0], axis=1)))
 
 
 def test_bad_parameters_are_user_errors():

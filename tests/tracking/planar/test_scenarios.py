@@ -100,13 +100,13 @@ def test_fig_3_11_open_exit_vantage_heads_for_the_exit(room):
 
 
 def test_combined_action_is_the_weighted_sum(room):
-    d = act("vantage2d", room(open_exit=True)).diagnostics
-    np.testing.assert_array_equal(d["v_star"], d["gap_prob"] @ d["gap_action"])
-    np.testing.assert_array_equal(d["v_star"], combine_actions(d["gap_prob"], d["gap_action"]))
-    assert d["risk"] > 0
-    assert d["prob_segments"].shape == (len(d["gap_prob"]), 2, 2)
-    lengths = np.linalg.norm(d["prob_segments"][:, 1] - d["prob_segments"][:, 0], axis=1)
-    np.testing.assert_allclose(lengths, 5.0 * d["gap_prob"])
+    d = act("vantage2d", room(open_exit=True)).terms
+    np.testing.assert_array_equal(d.v_star, d.gaps.prob @ d.gaps.action)
+    np.testing.assert_array_equal(d.v_star, combine_actions(d.gaps.prob, d.gaps.action))
+    assert d.risk > 0
+    assert d.gaps.prob_segments.shape == (len(d.gaps.prob), 2, 2)
+    lengths = np.linalg.norm(d.gaps.prob_segments[:, 1] - d.gaps.prob_segments[:, 0], axis=1)
+    np.testing.assert_allclose(lengths, 5.0 * d.gaps.prob)
 
 
 @pytest.fixture
@@ -153,8 +153,8 @@ def test_fig_3_14_heading_raises_the_farther_edge(planar_scene_from_segments, bo
     left = 1 - right
     target = np.array([13.0, 13.5])
     assert np.linalg.norm(gaps.start[left] - target) < np.linalg.norm(gaps.start[right] - target)
-    p_vantage = act("vantage2d", scene).diagnostics["gap_prob"]
-    p_sde = act("sde2d", scene).diagnostics["gap_prob"]
+    p_vantage = act("vantage2d", scene).terms.gaps.prob
+    p_sde = act("sde2d", scene).terms.gaps.prob
     assert p_vantage[right] > p_vantage[left]
     assert p_sde[left] > p_sde[right]  # SDE weighs the closer edge (fig. 3.14 a)
 
@@ -217,14 +217,14 @@ def test_obstacle_avoidance_keeps_clearance(planar_scene_from_segments, box_side
     tip = int(np.argmax(scene.planar.gaps.start[:, 1]))
     ctx = TrackerContext(max_speed=1.5, radius=0.9, dt=DT)
     out = make_tracker("vantage2d", ctx, {}).act(scene, DT)
-    d = out.diagnostics
-    assert d["gap_mode"][tip] == 1 and d["gap_prob"][tip] > 0.5
-    assert d["constraint"] == "vertex"
-    assert np.linalg.norm(d["v_request"]) == pytest.approx(1.5)
+    d = out.terms
+    assert d.gaps.mode[tip] == 1 and d.gaps.prob[tip] > 0.5
+    assert d.constraint.active == ("vertex",)
+    assert np.linalg.norm(d.constraint.request) == pytest.approx(1.5)
     step = out.velocity[:2] * DT
     clearance = np.min(np.linalg.norm(scene.planar.obstacle_points - (origin + step), axis=1))
     assert clearance >= 0.9 - sagitta(1.5 * DT, 0.9)
-    assert out.velocity[:2] @ d["v_request"] > 0  # still lowers the linearised risk
+    assert out.velocity[:2] @ d.constraint.request > 0  # still lowers the linearised risk
 
 
 def test_lost_target_recovery_sequence(single_edge):
@@ -235,11 +235,11 @@ def test_lost_target_recovery_sequence(single_edge):
         tracker.act(seen, DT)
         first = tracker.act(lost, DT)
         assert first.mode == MODE_RECOVER
-        assert first.diagnostics["recovery_phase"] == ("swing" if swing else "last_seen")
+        assert first.terms.recovery.phase == ("swing" if swing else "last_seen")
         assert np.linalg.norm(first.velocity) == pytest.approx(1.5)
         if swing:
             tracker.act(lost, DT)
-            assert tracker.act(lost, DT).diagnostics["recovery_phase"] == "last_seen"
+            assert tracker.act(lost, DT).terms.recovery.phase == "last_seen"
         tracker.reset()
         assert tracker.act(lost, DT).mode == MODE_IDLE
 
@@ -365,5 +365,5 @@ def test_cast_scenes_give_bounded_actions(planar_scene_from_segments, segs, targ
         assert np.all(np.isfinite(out.velocity))
         assert np.linalg.norm(out.velocity) <= CTX.max_speed * (1 + 1e-9)
         if name == "vantage2d":
-            d = out.diagnostics
-            assert np.all(d["gap_prob"] >= 0) and d["gap_prob"].sum() <= 1 + 1e-9
+            d = out.terms
+            assert np.all(d.gaps.prob >= 0) and d.gaps.prob.sum() <= 1 + 1e-9

@@ -105,7 +105,7 @@ def test_stealth_action_keeps_the_tracker_in_the_lookout_region(
         )
         out = tracker.act(scene, DT)
         assert np.linalg.norm(out.velocity) <= V + 1e-9 and out.velocity[2] == 0.0
-        statuses.append(out.diagnostics["stealth_status"])
+        statuses.append(out.terms.stealth.status)
         x, x_t = x + out.velocity[:2] * DT, x_t + v_t * DT
         assert exposed(x, x_t, obstacles, 30.0)  # the target is still in view
         assert -1e-3 <= shadow_offset(x, x_t) <= band + 0.05  # ... from inside the band
@@ -115,23 +115,23 @@ def test_stealth_action_keeps_the_tracker_in_the_lookout_region(
     assert statuses.count(STATUS_STEALTH) >= 10
 
 
-def test_diagnostics_carry_the_geometry_for_recordings(corridor, planar_scene_from_segments):
+def test_terms_carry_the_geometry_for_recordings(corridor, planar_scene_from_segments):
     segments, _ = corridor
     scene = planar_scene_from_segments(
         segments, (9.32, -3.55), target=(13.5, 0.5), target_velocity=(0, 1)
     )
-    d = StealthTracker(CTX, StealthParams(risk="vantage")).act(scene, DT).diagnostics
-    v_prime = d["v_prime"]
+    d = StealthTracker(CTX, StealthParams(risk="vantage")).act(scene, DT).terms
+    v_prime = d.stealth.v_prime
     assert v_prime.ndim == 2 and v_prime.shape[1] == 2 and np.all(np.isfinite(v_prime))
     assert Polygon(v_prime).contains(Point(13.5, 0.5))
-    edges = d["stealth_edges"]
+    edges = d.stealth.edges
     assert edges.shape[1:] == (2, 2) and len(edges) >= 1
     # one stealth edge starts at the south-east corner (to the laser's ray spacing)
     assert np.min(np.linalg.norm(edges[:, 0] - SE_CORNER, axis=1)) < 0.05
-    assert all(r.ndim == 2 and r.shape[1] == 2 for r in d["lookout_regions"])
-    assert all(r.ndim == 2 and r.shape[1] == 2 for r in d["feasible_region"])
-    assert all(p.shape == (3, 2) for p in d["feasible_pieces"])
-    assert d["lookout"] == pytest.approx(V * DEFAULT_LOOKOUT_TIME)
+    assert all(r.ndim == 2 and r.shape[1] == 2 for r in d.stealth.lookout_regions)
+    assert all(r.ndim == 2 and r.shape[1] == 2 for r in d.stealth.feasible_region)
+    assert all(p.shape == (3, 2) for p in d.stealth.feasible_pieces)
+    assert d.stealth.lookout == pytest.approx(V * DEFAULT_LOOKOUT_TIME)
 
 
 def test_best_vertex_maximises_the_request_over_the_feasible_vertices(
@@ -146,10 +146,10 @@ def test_best_vertex_maximises_the_request_over_the_feasible_vertices(
     )  # 3 m down the line of sight past the corner, 0.7 m to its seen side
     scene = planar_scene_from_segments(segments, x, target=(13.5, 0.5), target_velocity=(0.0, 1.0))
     out = tracker.act(scene, DT)
-    d = out.diagnostics
-    assert d["stealth_status"] == STATUS_STEALTH
-    verts = np.vstack(d["feasible_region"]) - x
-    request = np.asarray(d["v_request"])
+    d = out.terms
+    assert d.stealth.status == STATUS_STEALTH
+    verts = np.vstack(d.stealth.feasible_region) - x
+    request = np.asarray(d.stealth.request)
     best = max(float((verts @ request).max()), 0.0)
     assert float(out.velocity[:2] * DT @ request) == pytest.approx(best, rel=1e-9, abs=1e-12)
 
@@ -162,8 +162,8 @@ def test_no_stealth_edge_falls_back_to_chapter_3(planar_scene_from_segments, box
         room, (-3.0, -2.0), target=(4.0, 5.0), target_velocity=(0.5, 0.5)
     )
     out = StealthTracker(CTX, StealthParams(risk="vantage")).act(scene, DT)
-    assert out.diagnostics["stealth_status"] == STATUS_NO_COVER
-    assert len(out.diagnostics["stealth_edges"]) == 0
+    assert out.terms.stealth.status == STATUS_NO_COVER
+    assert len(out.terms.stealth.edges) == 0
     ref = Vantage2DTracker(CTX, Vantage2DParams()).act(scene, DT)
     np.testing.assert_allclose(out.velocity, ref.velocity)
 
@@ -177,7 +177,7 @@ def test_lost_target_runs_the_recovery(corridor, planar_scene_from_segments):
     tracker.act(seen, DT)
     lost = planar_scene_from_segments(segments, (12.0, -5.0), target=(13.5, 0.5), tracked=False)
     out = tracker.act(lost, DT)
-    assert out.diagnostics["stealth_status"] == STATUS_RECOVER
+    assert out.terms.stealth.status == STATUS_RECOVER
     assert out.mode != "track" and np.all(np.isfinite(out.velocity))
 
 
@@ -195,7 +195,7 @@ def test_degenerate_scenes_give_finite_bounded_actions(planar_scene_from_segment
         for risk in ("sde", "vantage"):
             out = StealthTracker(CTX, StealthParams(risk=risk)).act(scene, DT)
             assert np.all(np.isfinite(out.velocity)) and np.linalg.norm(out.velocity) <= V + 1e-9
-            assert np.all(np.isfinite(out.diagnostics["v_prime"]))
+            assert np.all(np.isfinite(out.terms.stealth.v_prime))
 
 
 def test_scene_without_planar_slice_is_rejected(corridor, planar_scene_from_segments):
@@ -240,6 +240,6 @@ def test_target_estimate_unknown_is_idle_or_recovery(corridor, planar_scene_from
     scene = planar_scene_from_segments(segments, (12.0, -5.0))
     assert scene.target.tracked is False
     out = StealthTracker(CTX).act(scene, DT)
-    assert out.diagnostics["stealth_status"] == STATUS_RECOVER
+    assert out.terms.stealth.status == STATUS_RECOVER
     np.testing.assert_array_equal(out.velocity, np.zeros(3))
     assert isinstance(scene.target, TargetEstimate)

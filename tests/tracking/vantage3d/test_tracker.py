@@ -1,4 +1,4 @@
-"""The 3-D vantage tracker on hand-made LocalScenes: fig. 5.12 cases, diagnostics, safety."""
+"""The 3-D vantage tracker on hand-made LocalScenes: fig. 5.12 cases, terms, safety."""
 
 from __future__ import annotations
 
@@ -129,11 +129,11 @@ def test_case_iii_target_near_one_end_shifts_the_plane_laterally():
     # the range action weighs nothing in v*.
     for params in ({}, {"lateral_zone": 0.0, "newton_steps": 0}, {"preset": "thesis"}):
         out = make_tracker("vantage", OMNI, params).act(scene, 0.1)
-        plane = plane_components(scene, out.diagnostics["plane_action"][0])
+        plane = plane_components(scene, out.terms.planes.action[0])
         speed = np.linalg.norm(plane)
         assert plane[2] > 0.2 * speed, params  # towards the end the target is near
         assert plane[1] > 0.2 * speed, params
-        assert out.diagnostics["range_weight"] == 0.0 and out.diagnostics["fov_weight"] == 0.0
+        assert out.terms.range.weight == 0.0 and out.terms.fov.weight == 0.0
         np.testing.assert_allclose(plane_components(scene, out.velocity), plane, atol=1e-9)
 
 
@@ -158,10 +158,10 @@ def busy_scene():
 
 def surface_terms(d):
     """(k,) probabilities, (k,) weights, (k, 3) actions, (k,) risks of planes, range, FoV."""
-    prob = np.concatenate([d["plane_prob"], [d["range_prob"], d["fov_prob"]]])
-    weight = np.concatenate([d["plane_weight"], [d["range_weight"], d["fov_weight"]]])
-    actions = np.concatenate([d["plane_action"], d["range_action"][None], d["fov_action"][None]])
-    risk = np.concatenate([d["plane_risk"], [d["range_risk"], d["fov_risk"]]])
+    prob = np.concatenate([d.planes.prob, [d.range.prob, d.fov.prob]])
+    weight = np.concatenate([d.planes.weight, [d.range.weight, d.fov.weight]])
+    actions = np.concatenate([d.planes.action, d.range.action[None], d.fov.action[None]])
+    risk = np.concatenate([d.planes.risk, [d.range.risk, d.fov.risk]])
     return prob, weight, actions, risk
 
 
@@ -169,31 +169,31 @@ def surface_terms(d):
 def test_combined_action_is_exactly_the_weighted_sum(combination):
     scene = busy_scene()
     out = make_tracker("vantage", CTX, {"combination": combination}).act(scene, 0.1)
-    d = out.diagnostics
+    d = out.terms
     prob, weight, actions, risk = surface_terms(d)
-    np.testing.assert_allclose(d["unconstrained"], weight @ actions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(d.constraint.request, weight @ actions, rtol=0, atol=1e-12)
     assert prob.sum() == pytest.approx(1.0)
-    assert d["fov_prob"] > 0 and d["range_prob"] > 0
+    assert d.fov.prob > 0 and d.range.prob > 0
     speed = np.linalg.norm(actions, axis=1)
     if combination == "probability":
         np.testing.assert_array_equal(weight, prob)  # eq. 3.20 as printed
     else:
         np.testing.assert_allclose(weight, prob * speed / (prob @ speed), rtol=1e-12)
-    assert d["risk"] == pytest.approx(prob @ risk)  # Φ = Σ p_i φ_i
+    assert d.risk == pytest.approx(prob @ risk)  # Φ = Σ p_i φ_i
     x, q, planes = scene.tracker.position, scene.target.position, scene.planes
-    rank = d["plane_weight"] if d["plane_weight"].max() > 0 else d["plane_prob"]
-    assert d["dominant"] == int(np.argmax(rank))
+    rank = d.planes.weight if d.planes.weight.max() > 0 else d.planes.prob
+    assert d.dominant == int(np.argmax(rank))
     g = plane_geometry(planes, q)
-    k = d["dominant"]
+    k = d.dominant
     comp = [
-        d["plane_action"][k] @ g.r_hat[k],
-        d["plane_action"][k] @ g.n_hat[k],
-        d["plane_action"][k] @ g.p_hat[k],
+        d.planes.action[k] @ g.r_hat[k],
+        d.planes.action[k] @ g.n_hat[k],
+        d.planes.action[k] @ g.p_hat[k],
     ]
-    np.testing.assert_allclose(d["components"], comp)
-    assert d["sde"] == pytest.approx(min(g.sde.min(), 60.0 - np.linalg.norm(q - x)))
-    if not d["constrained"]:
-        np.testing.assert_allclose(out.velocity, d["unconstrained"])
+    np.testing.assert_allclose(d.components, comp)
+    assert d.sde == pytest.approx(min(g.sde.min(), 60.0 - np.linalg.norm(q - x)))
+    if not d.constraint.constrained:
+        np.testing.assert_allclose(out.velocity, d.constraint.request)
 
 
 def test_surfaces_asking_for_no_action_do_not_dilute_the_others():
@@ -217,16 +217,16 @@ def test_constraints_are_reported_when_they_change_the_action():
     """A wall of obstacle points right in front of the tracker, in the direction of v*."""
     x = np.array([0.0, 0.0, 2.0])
     free = make_tracker("vantage", CTX).act(wall_scene(x, (0.0, 14.0, 5.0)), 0.1)
-    assert not free.diagnostics["constrained"] and free.diagnostics["constraints"] == ()
+    assert not free.terms.constraint.constrained and free.terms.constraint.active == ()
     direction = free.velocity / np.linalg.norm(free.velocity)
     ys, zs = np.meshgrid(np.linspace(-3, 3, 13), np.linspace(-3, 3, 13))
     basis = np.linalg.svd(direction[None])[2][1:]
     wall = x + 1.8 * direction + ys.reshape(-1, 1) * basis[0] + zs.reshape(-1, 1) * basis[1]
     out = make_tracker("vantage", CTX).act(wall_scene(x, (0.0, 14.0, 5.0), obstacles=wall), 0.1)
-    d = out.diagnostics
-    assert d["constrained"] and "clearance" in d["constraints"]
-    np.testing.assert_allclose(d["unconstrained"], free.velocity)
-    assert not np.allclose(out.velocity, d["unconstrained"])
+    d = out.terms
+    assert d.constraint.constrained and "clearance" in d.constraint.active
+    np.testing.assert_allclose(d.constraint.request, free.velocity)
+    assert not np.allclose(out.velocity, d.constraint.request)
     assert out.velocity @ direction < free.velocity @ direction
 
 
@@ -285,11 +285,11 @@ def test_fov_surface_keeps_a_climbing_target_in_the_scanned_band():
     )
     # The tracker is at z = 0 and climbs: a zero ground clearance leaves the move free.
     out = make_tracker("vantage", CTX, {"ground_clearance": 0.0}).act(scene, 0.1)
-    d = out.diagnostics
-    assert d["fov_prob"] == pytest.approx(1.0)  # the only escape surface left
+    d = out.terms
+    assert d.fov.prob == pytest.approx(1.0)  # the only escape surface left
     e_hat = np.array([-5.0, 0.0, 10.0]) / np.sqrt(125.0)
-    np.testing.assert_allclose(d["fov_action"] / np.linalg.norm(d["fov_action"]), e_hat, atol=1e-12)
-    np.testing.assert_allclose(out.velocity, d["fov_action"])
+    np.testing.assert_allclose(d.fov.action / np.linalg.norm(d.fov.action), e_hat, atol=1e-12)
+    np.testing.assert_allclose(out.velocity, d.fov.action)
     assert out.velocity[2] > 0
 
 
@@ -308,7 +308,7 @@ def test_recovery_after_loss_and_back_to_tracking():
     )
     outs = [tracker.act(lost, 0.1) for _ in range(3)]
     assert all(o.mode == MODE_RECOVER for o in outs)
-    assert [o.diagnostics["recovery_phase"] for o in outs] == ["swing", "swing", "last_seen"]
+    assert [o.terms.recovery.phase for o in outs] == ["swing", "swing", "last_seen"]
     o_point = np.array([0.0, 10.0, 3.0])  # nearest point of B_e to the last seen position
     expected = recovery_velocity(
         x, o_point, seen.planes.n_hat[0], np.linalg.norm(q - o_point), CTX.max_speed
@@ -368,7 +368,7 @@ def test_hundreds_of_planes():
     assert (
         np.all(np.isfinite(out.velocity)) and np.linalg.norm(out.velocity) <= CTX.max_speed + 1e-9
     )
-    assert out.diagnostics["plane_prob"].shape == (400,)
+    assert out.terms.planes.prob.shape == (400,)
 
 
 coord = st.floats(-30, 30, allow_nan=False)
@@ -406,12 +406,18 @@ def test_degenerate_scenes_give_finite_bounded_outputs(edges, q, v, sigma, on_pl
     out = make_tracker("vantage", CTX, {"ground_clearance": 0.0}).act(scene, 0.1)
     assert np.all(np.isfinite(out.velocity))
     assert np.linalg.norm(out.velocity) <= CTX.max_speed + 1e-9
-    d = out.diagnostics
-    for key in ("plane_risk", "plane_prob", "plane_action", "unconstrained", "components"):
-        assert np.all(np.isfinite(d[key])), key
-    assert np.all((d["plane_prob"] >= 0) & (d["plane_prob"] <= 1))
-    assert np.all(np.abs(d["plane_risk"]) <= 100.0)
-    assert np.isfinite(d["risk"]) and np.isfinite(d["sde"])
+    d = out.terms
+    for name, value in (
+        ("risk", d.planes.risk),
+        ("prob", d.planes.prob),
+        ("action", d.planes.action),
+        ("request", d.constraint.request),
+        ("components", d.components),
+    ):
+        assert np.all(np.isfinite(value)), name
+    assert np.all((d.planes.prob >= 0) & (d.planes.prob <= 1))
+    assert np.all(np.abs(d.planes.risk) <= 100.0)
+    assert np.isfinite(d.risk) and np.isfinite(d.sde)
 
 
 def test_heading_accel_widens_the_heading_over_the_horizon():
@@ -419,9 +425,9 @@ def test_heading_accel_widens_the_heading_over_the_horizon():
     atan2(hypot(velocity_sigma, a_h tau), |v'|); 0 (the default) leaves eq. 5.11's sigma."""
     scene = wall_scene((0.0, 0.0, 2.0), (0.0, 14.0, 5.0), v=(2.0, 0.0, 0.0), sigma=0.1)
     plain = make_tracker("vantage", OMNI).act(scene, 0.1)
-    assert plain.diagnostics["sigma"] == pytest.approx(0.35)  # the floor sigma_min
+    assert plain.terms.sigma == pytest.approx(0.35)  # the floor sigma_min
     wide = make_tracker("vantage", OMNI, {"heading_accel": 1.0, "horizon": 2.0}).act(scene, 0.1)
-    assert wide.diagnostics["sigma"] == pytest.approx(np.arctan2(np.hypot(0.1, 2.0), 2.0))
+    assert wide.terms.sigma == pytest.approx(np.arctan2(np.hypot(0.1, 2.0), 2.0))
     with pytest.raises(UserError, match="heading_accel"):
         make_tracker("vantage", OMNI, {"heading_accel": -1.0})
 
@@ -452,6 +458,6 @@ def test_the_thesis_preset_moves_a_plane_s_action_at_full_speed():
     speeds = {}
     for preset in ("default", "thesis"):
         out = make_tracker("vantage", OMNI, {"preset": preset}).act(scene, 0.1)
-        speeds[preset] = float(np.linalg.norm(out.diagnostics["plane_action"][0]))
+        speeds[preset] = float(np.linalg.norm(out.terms.planes.action[0]))
     assert speeds["thesis"] == pytest.approx(OMNI.max_speed, rel=1e-9)
     assert 0.0 < speeds["default"] < 0.5 * OMNI.max_speed
