@@ -20,8 +20,8 @@ light)::
   metrics), :class:`EpisodeStepper` (the same loop one step at a time);
 - the stages: :class:`Simulation`, :class:`RangeScan`, :class:`Perception` ->
   :class:`LocalScene` (:class:`TrackerState`), and a tracker (:class:`Tracker` protocol,
-  :class:`TrackerOutput`, :class:`TrackerContext`, :func:`make_tracker`,
-  :func:`available_trackers`, :data:`TRACKERS`);
+  :class:`TrackerOutput` and its :class:`TrackerTerms`, :class:`TrackerContext`,
+  :func:`make_tracker`, :func:`available_trackers`, :data:`TRACKERS`);
 - batches: :func:`plan_batch`, :func:`run_batch`; suites: :func:`load_suite`,
   :func:`run_suite` -> :class:`SuiteRun` (its rows and paired summary); Gymnasium:
   :class:`AerialVantageEnv` (registered as ``AerialVantage-v0`` and
@@ -56,6 +56,7 @@ _EXPORTS = {
     "TrackerState": "aerial_vantage.perception.scene",
     "Tracker": "aerial_vantage.tracking.base",
     "TrackerOutput": "aerial_vantage.tracking.base",
+    "TrackerTerms": "aerial_vantage.tracking.terms",
     "TRACKERS": "aerial_vantage.tracking.registry",
     "TrackerContext": "aerial_vantage.tracking.registry",
     "available_trackers": "aerial_vantage.tracking.registry",
