@@ -32,7 +32,10 @@ Gaps are ordered by the angle of their ray (the first ray of a range gap).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from aerial_vantage.numerics import TOL
@@ -181,3 +184,49 @@ def planar_scene(rays: Rays, config: PerceptionConfig = DEFAULT_CONFIG) -> Plana
         max_range=D,
         fov=float(scan.fov),
     )
+
+
+# --------------------------------------------------------------------------------------
+# Range gaps as arcs (the slice's geometry, for the planar trackers and the recording)
+# --------------------------------------------------------------------------------------
+
+ARC_STEP = math.radians(2.0)
+"""Angular step (rad) of the polyline that stands for a range gap's arc."""
+_TWO_PI = 2.0 * math.pi
+
+
+def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Angles wrapped to (-π, π] (the arithmetic of tracking.mobility.wrap_angle)."""
+    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+
+
+def range_arc(scene: PlanarScene, i: int) -> shapely.Geometry:
+    """The arc at D_max of the range gap ``i`` of the slice (m, world frame), sampled every
+    :data:`ARC_STEP`, running the way round that the scene reports as free (no return): the
+    range gap as the planar trackers and the recording draw it."""
+    gaps = scene.gaps
+    return _range_arc(
+        scene,
+        np.asarray(scene.origin, dtype=np.float64)[:2],
+        np.asarray(gaps.start[i], dtype=np.float64),
+        np.asarray(gaps.end[i], dtype=np.float64),
+    )
+
+
+def _range_arc(scene: PlanarScene, o: NDArray, a: NDArray, b: NDArray) -> shapely.Geometry:
+    rho = float(scene.max_range)
+    t0 = math.atan2(a[1] - o[1], a[0] - o[0])
+    sweep = float(np.mod(math.atan2(b[1] - o[1], b[0] - o[0]) - t0, _TWO_PI))
+    if sweep <= TOL.length:
+        return shapely.Point(a)
+    angles = np.asarray(scene.angles, dtype=np.float64)
+    ranges = np.asarray(scene.ranges, dtype=np.float64)
+    if angles.shape[0] and ranges.shape == angles.shape:
+        # The counter-clockwise arc unless its middle has a return (then the arc runs clockwise).
+        mid = t0 + 0.5 * sweep
+        nearest = int(np.argmin(np.abs(_wrap(angles - mid))))
+        if ranges[nearest] < 0.99 * rho:
+            sweep -= _TWO_PI
+    n = max(int(math.ceil(abs(sweep) / ARC_STEP)), 1)
+    t = t0 + np.linspace(0.0, sweep, n + 1)
+    return shapely.LineString(np.stack([o[0] + rho * np.cos(t), o[1] + rho * np.sin(t)], axis=1))

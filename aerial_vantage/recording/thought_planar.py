@@ -145,7 +145,7 @@ class PlanarThoughtLogging(RecorderBase):
         ]
         range_gaps = np.flatnonzero(np.asarray(gaps.kind) == GAP_RANGE)
         if range_gaps.size:
-            from aerial_vantage.tracking.planar.gaps import range_arc
+            from aerial_vantage.perception.planar import range_arc
 
             for i in range_gaps:
                 geom = range_arc(planar, int(i))

@@ -12,6 +12,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from aerial_vantage.numerics import TOL
+from aerial_vantage.perception.planar import range_arc
 from aerial_vantage.perception.scene import (
     GAP_FOV,
     GAP_OCCLUSION,
@@ -19,10 +20,8 @@ from aerial_vantage.perception.scene import (
     PlanarScene,
 )
 from aerial_vantage.tracking.mobility import wrap_angle
-from aerial_vantage.tracking.planar.shared import TWO_PI, vec2
+from aerial_vantage.tracking.planar.shared import vec2
 
-ARC_STEP = math.radians(2.0)
-"""Angular step (rad) of the polyline that stands for a range gap's arc."""
 PROB_SEGMENT_LENGTH = 5.0
 """Length (m) of a heading-probability segment of probability 1 (fig. 3.16 recordings)."""
 
@@ -44,7 +43,7 @@ def gap_geometries(scene: PlanarScene, min_range: float = 0.0) -> list[shapely.G
         b = np.asarray(gaps.end[i], dtype=np.float64)
         kind = int(gaps.kind[i])
         if kind == GAP_RANGE:
-            out.append(_range_arc(scene, o, a, b))
+            out.append(range_arc(scene, i))
             continue
         if kind == GAP_OCCLUSION:
             b = _far_end(scene, o, a, b)
@@ -54,18 +53,6 @@ def gap_geometries(scene: PlanarScene, min_range: float = 0.0) -> list[shapely.G
     if min_range > 0:
         out.append(shapely.Point(o).buffer(min_range, quad_segs=16).exterior)
     return out
-
-
-def range_arc(scene: PlanarScene, i: int) -> shapely.Geometry:
-    """The arc at D_max of the range gap ``i`` of the slice, as :func:`gap_geometries` gives
-    it (for a caller that needs only the range gaps' geometry)."""
-    gaps = scene.gaps
-    return _range_arc(
-        scene,
-        np.asarray(scene.origin, dtype=np.float64)[:2],
-        np.asarray(gaps.start[i], dtype=np.float64),
-        np.asarray(gaps.end[i], dtype=np.float64),
-    )
 
 
 def _far_end(scene: PlanarScene, o: NDArray, a: NDArray, b: NDArray) -> NDArray:
@@ -83,25 +70,6 @@ def _far_end(scene: PlanarScene, o: NDArray, a: NDArray, b: NDArray) -> NDArray:
     if not np.isfinite(rho_far) or rho_far <= rho_near:
         return b
     return o + d * (min(rho_far, float(np.linalg.norm(b - o))) / rho_near)
-
-
-def _range_arc(scene: PlanarScene, o: NDArray, a: NDArray, b: NDArray) -> shapely.Geometry:
-    rho = float(scene.max_range)
-    t0 = math.atan2(a[1] - o[1], a[0] - o[0])
-    sweep = float(np.mod(math.atan2(b[1] - o[1], b[0] - o[0]) - t0, TWO_PI))
-    if sweep <= TOL.length:
-        return shapely.Point(a)
-    angles = np.asarray(scene.angles, dtype=np.float64)
-    ranges = np.asarray(scene.ranges, dtype=np.float64)
-    if angles.shape[0] and ranges.shape == angles.shape:
-        # The counter-clockwise arc unless its middle has a return (then the arc runs clockwise).
-        mid = t0 + 0.5 * sweep
-        nearest = int(np.argmin(np.abs(wrap_angle(angles - mid))))
-        if ranges[nearest] < 0.99 * rho:
-            sweep -= TWO_PI
-    n = max(int(math.ceil(abs(sweep) / ARC_STEP)), 1)
-    t = t0 + np.linspace(0.0, sweep, n + 1)
-    return shapely.LineString(np.stack([o[0] + rho * np.cos(t), o[1] + rho * np.sin(t)], axis=1))
 
 
 def gap_zones(
