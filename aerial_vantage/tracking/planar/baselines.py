@@ -137,10 +137,14 @@ class Servo2DParams:
     """Swing steps of the local recovery (with ``local_recovery``)."""
     arrive_tolerance: float = 0.5
     """Distance (m) to the last seen position at which a recovery gives up."""
+    search_time: float = 0.0
+    """Seconds (s) of search at the last seen position before giving up, or 0 to stop there
+    as section 3.6.3 does (:class:`~aerial_vantage.tracking.planar.recovery.PlanarRecovery`;
+    this project's addition)."""
 
     def __post_init__(self) -> None:
         check_positive(self, ("gain", "max_yaw_rate", "arrive_tolerance"))
-        check_non_negative(self, ("standoff", "recovery_steps", "fov_margin"))
+        check_non_negative(self, ("standoff", "recovery_steps", "fov_margin", "search_time"))
 
 
 class Servo2DTracker:
@@ -153,7 +157,7 @@ class Servo2DTracker:
         self.context = context
         self.params = params = Servo2DParams() if params is None else params
         swing = params.recovery_steps if params.local_recovery else 0
-        self.recovery = PlanarRecovery(swing, params.arrive_tolerance)
+        self.recovery = PlanarRecovery(swing, params.arrive_tolerance, params.search_time)
 
     @classmethod
     def from_params(cls, context: TrackerContext, params: dict[str, Any]) -> Servo2DTracker:
@@ -170,7 +174,7 @@ class Servo2DTracker:
         target = np.asarray(est.position, dtype=np.float64)[:2]
         if est.tracked and np.all(np.isfinite(target)):
             if est.detected:
-                self.recovery.observe(planar, target)
+                self.recovery.observe(planar, target, velocity=est.velocity)
             offset = target - origin
             dist = float(np.linalg.norm(offset))
             speed = min(
@@ -186,9 +190,9 @@ class Servo2DTracker:
             )
             aim, mode = target, MODE_TRACK
         else:
-            v_request, phase = self.recovery.velocity(origin, self.context.max_speed)
+            v_request, phase = self.recovery.velocity(origin, self.context.max_speed, planar, dt)
             thought = TrackerTerms(risk=0.0, recovery=RecoveryTerms(phase))
-            aim = self.recovery.last_seen if self.recovery.last_seen is not None else origin
+            aim = self.recovery.aim if self.recovery.aim is not None else origin
             mode = MODE_IDLE if phase == RECOVER_DONE else MODE_RECOVER
         yaw_rate = 0.0
         if planar.fov < TWO_PI - TOL.full_turn:
@@ -225,13 +229,25 @@ class SDE2DParams:
     """Swing steps of the local recovery of section 3.6.3."""
     arrive_tolerance: float = 0.5
     """Distance (m) to the last seen position at which recovery gives up."""
+    search_time: float = 0.0
+    """Seconds (s) of search at the last seen position before giving up, or 0 to stop there
+    as section 3.6.3 does (:class:`~aerial_vantage.tracking.planar.recovery.PlanarRecovery`;
+    this project's addition)."""
 
     def __post_init__(self) -> None:
         check_positive(
             self, ("max_yaw_rate", "escape_horizon", "arrive_tolerance", "position_sigma")
         )
         check_non_negative(
-            self, ("gain", "recovery_steps", "fov_margin", "fov_centring", "velocity_window")
+            self,
+            (
+                "gain",
+                "recovery_steps",
+                "fov_margin",
+                "fov_centring",
+                "velocity_window",
+                "search_time",
+            ),
         )
 
 
@@ -245,7 +261,9 @@ class SDE2DTracker:
     def __init__(self, context: TrackerContext, params: SDE2DParams | None = None) -> None:
         self.context = context
         self.params = params = SDE2DParams() if params is None else params
-        self.recovery = PlanarRecovery(params.recovery_steps, params.arrive_tolerance)
+        self.recovery = PlanarRecovery(
+            params.recovery_steps, params.arrive_tolerance, params.search_time
+        )
         self.history = TargetHistory(params.velocity_window, params.position_sigma)
         self.reset()
 
@@ -268,9 +286,9 @@ class SDE2DTracker:
         target_velocity, _ = self.history.update(scene)
 
         if not (est.tracked and np.all(np.isfinite(target))):
-            v_request, phase = self.recovery.velocity(origin, V)
+            v_request, phase = self.recovery.velocity(origin, V, planar, dt)
             thought = TrackerTerms(risk=0.0, recovery=RecoveryTerms(phase))
-            aim = self.recovery.last_seen if self.recovery.last_seen is not None else origin
+            aim = self.recovery.aim if self.recovery.aim is not None else origin
             yaw_rate = 0.0
             if planar.fov < TWO_PI - TOL.full_turn:
                 yaw_rate = bearing_yaw_rate(origin, heading, aim, self.params.max_yaw_rate, dt)
@@ -279,7 +297,7 @@ class SDE2DTracker:
 
         edges = gap_geometries(planar)
         if est.detected:
-            self.recovery.observe(planar, target, edges)
+            self.recovery.observe(planar, target, edges, velocity=est.velocity)
         gaps = planar.gaps
         kind = np.asarray(gaps.kind)
         g = len(gaps)

@@ -19,6 +19,7 @@ from aerial_vantage.tracking.planar.shared import vec2
 
 RECOVER_SWING = "swing"
 RECOVER_LAST_SEEN = "last_seen"
+RECOVER_SEARCH = "search"
 RECOVER_DONE = "done"
 
 
@@ -60,25 +61,48 @@ class PlanarRecovery:
     Once the target is lost, :meth:`velocity` runs the recovery velocity of section 3.6.3 for
     ``swing_steps`` steps, then heads for P ("the tracker moves to eliminate the gap") and
     stops there: beyond that the problem is a search.
+
+    With ``search_time`` > 0 (this project's addition, not the thesis'; the planar form of
+    :mod:`aerial_vantage.tracking.recovery`'s search) the tracker searches at P for that long
+    instead of stopping: the target dead-reckoned from its last estimated velocity v_T
+    (capped at V), P_hat = P + v_T t for the t seconds since the loss, is most likely behind
+    the occlusion gap of the current slice nearest to it, and the recovery velocity about
+    that gap's vertex, with P_hat as the escape position, sweeps the gap over it; with no
+    occlusion gap in sight the tracker heads for P_hat. Then it returns to P and stops.
     """
 
-    def __init__(self, swing_steps: int, arrive_tolerance: float) -> None:
+    def __init__(self, swing_steps: int, arrive_tolerance: float, search_time: float = 0.0) -> None:
         self.swing_steps = int(swing_steps)
         self.arrive_tolerance = float(arrive_tolerance)
+        self.search_time = float(search_time)
         self.reset()
 
     def reset(self) -> None:
         self.vertex: NDArray[np.float64] | None = None
         self.last_seen: NDArray[np.float64] | None = None
+        self.last_velocity = np.zeros(2)
+        self.predicted: NDArray[np.float64] | None = None
         self.steps = 0
+        self.lost_time = 0.0
+        self.search_started: float | None = None
 
     def observe(
-        self, scene: PlanarScene, target: ArrayLike, edges: list[shapely.Geometry] | None = None
+        self,
+        scene: PlanarScene,
+        target: ArrayLike,
+        edges: list[shapely.Geometry] | None = None,
+        velocity: ArrayLike | None = None,
     ) -> None:
-        """Remember the target's position and the occlusion vertex of the gap nearest to it."""
+        """Remember the target's position (and its estimated ``velocity``, for the search)
+        and the occlusion vertex of the gap nearest to it."""
         p = vec2(target, "target")
         self.last_seen = p.copy()
         self.steps = 0
+        self.lost_time = 0.0
+        self.search_started = None
+        self.predicted = None
+        v = np.zeros(2) if velocity is None else np.asarray(velocity, dtype=np.float64)[:2]
+        self.last_velocity = v.copy() if v.shape == (2,) and np.all(np.isfinite(v)) else np.zeros(2)
         occl = np.flatnonzero(np.asarray(scene.gaps.kind) == GAP_OCCLUSION)
         if occl.shape[0] == 0:
             # A scan without occlusion gaps (the edge flickered out of perception) keeps the
@@ -95,20 +119,69 @@ class PlanarRecovery:
             else None
         )
 
-    def velocity(self, origin: ArrayLike, max_speed: float) -> tuple[NDArray[np.float64], str]:
-        """The recovery velocity (m/s) and the phase: RECOVER_SWING, RECOVER_LAST_SEEN or
-        RECOVER_DONE."""
+    @property
+    def aim(self) -> NDArray[np.float64] | None:
+        """Where the recovery looks: the dead-reckoned target while searching, else P."""
+        return self.predicted if self.predicted is not None else self.last_seen
+
+    def velocity(
+        self,
+        origin: ArrayLike,
+        max_speed: float,
+        scene: PlanarScene | None = None,
+        dt: float = 0.0,
+    ) -> tuple[NDArray[np.float64], str]:
+        """The recovery velocity (m/s) and the phase: RECOVER_SWING, RECOVER_LAST_SEEN,
+        RECOVER_SEARCH (with ``search_time`` > 0, the current ``scene`` and the control
+        period ``dt``) or RECOVER_DONE."""
         x = vec2(origin, "origin")
         if self.last_seen is None:
             return np.zeros(2), RECOVER_DONE
         self.steps += 1
+        lost_time = self.lost_time
+        self.lost_time += dt
+        self.predicted = None
         if self.vertex is not None and self.steps <= self.swing_steps:
             return recovery_velocity(x, self.vertex, self.last_seen, max_speed), RECOVER_SWING
         to_p = self.last_seen - x
         dist = float(np.linalg.norm(to_p))
-        if dist <= self.arrive_tolerance:
+        arrived = dist <= self.arrive_tolerance
+        if (
+            self.search_time > 0
+            and scene is not None
+            and (self.search_started is not None or arrived)
+        ):
+            if self.search_started is None:
+                self.search_started = lost_time
+            if lost_time - self.search_started < self.search_time:
+                return self._search(x, scene, lost_time, max_speed)
+        if arrived:
             return np.zeros(2), RECOVER_DONE
         return to_p / dist * max_speed, RECOVER_LAST_SEEN
+
+    def _search(
+        self, x: NDArray[np.float64], scene: PlanarScene, lost_time: float, max_speed: float
+    ) -> tuple[NDArray[np.float64], str]:
+        """The search step: sweep the occlusion gap nearest to P_hat = P + v_T t over it."""
+        assert self.last_seen is not None
+        v = self.last_velocity
+        speed = float(np.linalg.norm(v))
+        if speed > max_speed > 0:
+            v = v * (max_speed / speed)
+        predicted = self.last_seen + v * lost_time
+        self.predicted = predicted
+        occl = np.flatnonzero(np.asarray(scene.gaps.kind) == GAP_OCCLUSION)
+        if occl.shape[0]:
+            edges = gap_geometries(scene)
+            dist = shortest_escape_distance([edges[i] for i in occl], predicted)
+            k = int(occl[int(np.argmin(dist))])
+            vertex = np.asarray(scene.gaps.start[k], dtype=np.float64)[:2]
+            return recovery_velocity(x, vertex, predicted, max_speed), RECOVER_SEARCH
+        to_q = predicted - x
+        d = float(np.linalg.norm(to_q))
+        if d <= self.arrive_tolerance:
+            return np.zeros(2), RECOVER_SEARCH
+        return to_q / d * max_speed, RECOVER_SEARCH
 
 
 def bearing_yaw_rate(

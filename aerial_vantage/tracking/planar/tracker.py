@@ -94,6 +94,10 @@ class Vantage2DParams:
     """Steps of the swing of section 3.6.3 before heading for the last seen position."""
     arrive_tolerance: float = 0.5
     """Distance (m) to the last seen position at which recovery gives up."""
+    search_time: float = 0.0
+    """Seconds (s) of search at the last seen position before giving up, or 0 to stop there
+    as section 3.6.3 does (:class:`~aerial_vantage.tracking.planar.recovery.PlanarRecovery`;
+    this project's addition)."""
     fov_margin: float = math.radians(45.0)
     """Margin (rad) inside each FoV limit of the cone the velocity is kept in for a limited
     FoV (:func:`~aerial_vantage.tracking.planar.constraints.fov_cone`)."""
@@ -128,6 +132,7 @@ class Vantage2DParams:
                 "gain",
                 "min_range",
                 "recovery_steps",
+                "search_time",
                 "velocity_window",
                 "fov_margin",
                 "fov_centring",
@@ -150,7 +155,9 @@ class Vantage2DTracker:
     def __init__(self, context: TrackerContext, params: Vantage2DParams | None = None) -> None:
         self.context = context
         self.params = params = Vantage2DParams() if params is None else params
-        self.recovery = PlanarRecovery(params.recovery_steps, params.arrive_tolerance)
+        self.recovery = PlanarRecovery(
+            params.recovery_steps, params.arrive_tolerance, params.search_time
+        )
         self.history = TargetHistory(params.velocity_window, params.position_sigma)
         self.reset()
 
@@ -264,7 +271,7 @@ class Vantage2DTracker:
 
         if est.tracked and np.all(np.isfinite(target)):
             if est.detected:
-                self.recovery.observe(planar, target, edges)
+                self.recovery.observe(planar, target, edges, velocity=est.velocity)
             terms = self.edge_actions(planar, target, target_velocity, dt)
             probs = self.edge_weights(planar, edges, target, target_velocity, velocity_sigma, dt)
             p = probs.p
@@ -297,9 +304,9 @@ class Vantage2DTracker:
             )
             mode = MODE_TRACK
         else:
-            v_request, phase = self.recovery.velocity(origin, self.context.max_speed)
+            v_request, phase = self.recovery.velocity(origin, self.context.max_speed, planar, dt)
             thought = TrackerTerms(risk=0.0, recovery=RecoveryTerms(phase))
-            aim = self.recovery.last_seen if self.recovery.last_seen is not None else origin
+            aim = self.recovery.aim if self.recovery.aim is not None else origin
             yaw_rate = 0.0
             if planar.fov < TWO_PI - TOL.full_turn:
                 yaw_rate = bearing_yaw_rate(

@@ -57,3 +57,53 @@ def test_bearing_yaw_rate_by_hand():
     assert bearing_yaw_rate([0, 0], 0.0, point, 1.5, 0.1) == pytest.approx(0.5)
     assert bearing_yaw_rate([0, 0], 0.0, [-1.0, -0.1], 1.5, 0.1) == pytest.approx(-1.5)
     assert bearing_yaw_rate([0, 0], 0.0, [0.0, 0.0], 1.5, 0.1) == 0.0
+
+
+def test_planar_search_sweeps_the_gap_nearest_to_the_dead_reckoned_target(
+    planar_scene_from_segments,
+):
+    """search_time > 0: at P without the target, the recovery velocity about the vertex of
+    the occlusion gap nearest to P + v_T t (v_T capped at V), then back to stopping at P."""
+    segs = np.array([[[20.0, 0.0], [20.0, 15.0]]])
+    scene = planar_scene_from_segments(segs, (15.0, 10.0), target=(21.0, 17.0), max_range=40)
+    rec = PlanarRecovery(swing_steps=0, arrive_tolerance=0.5, search_time=0.3)
+    rec.observe(scene.planar, [21.0, 17.0], velocity=[4.0, 0.0])  # 4 m/s: capped at V = 1
+    p = np.array([21.0, 17.0])
+    vertex = scene.planar.gaps.start[0]
+    t = 0.0
+    for _ in range(3):
+        v, phase = rec.velocity(p, 1.0, scene.planar, 0.1)
+        assert phase == "search"
+        predicted = p + np.array([1.0, 0.0]) * t
+        np.testing.assert_allclose(rec.aim, predicted)
+        np.testing.assert_allclose(v, recovery_velocity(p, vertex, predicted, 1.0))
+        t += 0.1
+    assert rec.velocity(p, 1.0, scene.planar, 0.1)[1] == "done"  # 0.3 s of search, then stop
+    assert np.array_equal(rec.aim, p)
+
+
+def test_planar_search_without_gaps_heads_for_the_dead_reckoned_target(
+    planar_scene_from_segments,
+):
+    bare = planar_scene_from_segments(np.zeros((0, 2, 2)), (0.0, 0.0), max_range=40)
+    rec = PlanarRecovery(swing_steps=0, arrive_tolerance=0.5, search_time=5.0)
+    rec.observe(bare.planar, [0.0, 0.0], velocity=[0.0, 1.0])
+    rec.velocity([0.0, 0.0], 2.0, bare.planar, 1.0)  # t = 0: P_hat = P, at hand
+    v, phase = rec.velocity([0.0, 0.0], 2.0, bare.planar, 1.0)  # t = 1 s: P_hat = (0, 1)
+    assert phase == "search"
+    np.testing.assert_allclose(v, [0.0, 2.0])
+    # Without a search time the tracker stops at P (section 3.6.3).
+    plain = PlanarRecovery(swing_steps=0, arrive_tolerance=0.5)
+    plain.observe(bare.planar, [0.0, 0.0], velocity=[0.0, 1.0])
+    assert plain.velocity([0.0, 0.0], 2.0, bare.planar, 1.0)[1] == "done"
+
+
+@pytest.mark.parametrize("tracker", ["vantage2d", "sde2d", "servo2d"])
+def test_every_planar_tracker_takes_the_search_time(tracker):
+    from aerial_vantage.errors import UserError
+    from aerial_vantage.tracking.registry import TrackerContext, make_tracker
+
+    ctx = TrackerContext(max_speed=1.5)
+    assert make_tracker(tracker, ctx, {"search_time": 5.0}).recovery.search_time == 5.0
+    with pytest.raises(UserError, match="search_time"):
+        make_tracker(tracker, ctx, {"search_time": -1.0})
