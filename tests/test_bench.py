@@ -57,6 +57,8 @@ def test_bench_quick_runs_and_writes_json(tmp_path: Path) -> None:
     for backend in ("prism", "mujoco"):
         assert r["laser"][backend]["rays"] == 360 * 91 and r["laser"][backend]["mrays_per_s"] > 0
     assert r["perception"]["ms_per_scan"] > 0
+    assert r["perception"]["detector_ms_per_scan"] > 0
+    assert "cluster detector ms per scan" in proc.stdout
     assert set(r["trackers"]["servo"]) == {str(n) for n in PLANE_COUNTS}
     assert all(ms > 0 for ms in r["trackers"]["servo"].values())
     servo = r["control"]["servo"]

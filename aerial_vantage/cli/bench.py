@@ -50,6 +50,14 @@ def format_results(r: dict[str, Any]) -> str:
             _fmt(p["ms_per_scan"]),
         )
     )
+    if "detector_ms_per_scan" in p:
+        rows.append(
+            (
+                "perception",
+                "cluster detector ms per scan (same scans)",
+                _fmt(p["detector_ms_per_scan"]),
+            )
+        )
     for name, per_n in r["trackers"].items():
         if isinstance(per_n, str):
             rows.append(("tracker", name, per_n))

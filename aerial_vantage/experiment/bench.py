@@ -205,8 +205,11 @@ def bench_laser(world, s: BenchSettings) -> dict[str, Any]:
 
 def bench_perception(world, s: BenchSettings) -> dict[str, Any]:
     """Perception ms per scan over the scans of a short flight (tracker hovering, target
-    flying its path), each timed once, in order (the target estimate is stateful)."""
+    flying its path), each timed once, in order (the target estimate is stateful); and, on
+    the same scans, the range-only target detector's (``[sensor] detector = "cluster"``,
+    which runs before perception), timed alternately with it."""
     from aerial_vantage.perception import TrackerState
+    from aerial_vantage.perception.detector import ClusterDetector
     from aerial_vantage.perception.pipeline import Perception
     from aerial_vantage.sim.simulation import Simulation
 
@@ -225,14 +228,21 @@ def bench_perception(world, s: BenchSettings) -> dict[str, Any]:
         scans.append(sim.step(np.zeros(3)))
     perception = Perception()
     perception(scans[0], states[0])
-    times, planes = [], []
+    detector = ClusterDetector(world.target.start, world.tracker.max_speed)
+    times, detector_times, planes = [], [], []
+    estimate = None
     for scan, state in zip(scans[:-1], states, strict=True):
         t0 = perf_counter()
+        detector(scan, estimate, state.time)
+        t1 = perf_counter()
         scene = perception(scan, state)
-        times.append(perf_counter() - t0)
+        times.append(perf_counter() - t1)
+        detector_times.append(t1 - t0)
         planes.append(len(scene.planes))
+        estimate = scene.target
     return {
         "ms_per_scan": 1e3 * statistics.median(times),
+        "detector_ms_per_scan": 1e3 * statistics.median(detector_times),
         "scans": len(times),
         "planes_median": float(np.median(planes)),
     }

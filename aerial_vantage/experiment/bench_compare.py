@@ -47,6 +47,8 @@ def stage_times(results: Mapping[str, Any]) -> dict[str, float]:
     p = results.get("perception")
     if isinstance(p, dict) and "ms_per_scan" in p:
         out["perception per scan"] = float(p["ms_per_scan"])
+        if "detector_ms_per_scan" in p:
+            out["detector per scan"] = float(p["detector_ms_per_scan"])
     for name, per_n in results.get("trackers", {}).items():
         if isinstance(per_n, dict):
             for n, ms in per_n.items():
