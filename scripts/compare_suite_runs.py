@@ -22,57 +22,52 @@ from typing import Any
 
 import numpy as np
 
-from aerial_vantage.experiment.suite_stats import _rng, mean_ci, wilcoxon_p
+from aerial_vantage.experiment.suite_stats import labelled_rng, pair_rows
+
+Key = tuple[str, str, str, str]
+"""(tracker as results.csv names it -- a variant with its parameters --, family, world, seed)."""
 
 
-def tracker_label(row: dict[str, str]) -> str:
-    """The tracker as the suite's summary names it: a variant's name carries its parameters
-    (``vantage[heading_accel=0.5]``)."""
-    return row["tracker"]
-
-
-def visible(directory: Path) -> dict[tuple[str, str, str, str], float]:
-    """Visible % by (tracker label, family, world, seed) of a run's ok episodes."""
-    out: dict[tuple[str, str, str, str], float] = {}
+def ok_rows(directory: Path) -> dict[Key, dict[str, str]]:
+    """A run's ok episodes by :data:`Key`."""
     with open(directory / "results.csv", newline="") as f:
-        for row in csv.DictReader(f):
-            if row["status"] == "ok":
-                key = (tracker_label(row), row["family"], row["world"], row["seed"])
-                out[key] = 100.0 * float(row["visible_fraction"])
-    return out
+        return {
+            (row["tracker"], row["family"], row["world"], row["seed"]): row
+            for row in csv.DictReader(f)
+            if row["status"] == "ok"
+        }
 
 
 def compare(
-    a: dict[tuple[str, str, str, str], float],
-    b: dict[tuple[str, str, str, str], float],
+    a: dict[Key, dict[str, str]],
+    b: dict[Key, dict[str, str]],
     tracker_a: str,
     tracker_b: str,
 ) -> list[dict[str, Any]]:
-    """Per family (and ``"pooled"``): n, mean visible % of A and B, the mean of B - A with
-    its CI, W/T/L and p."""
-    by_family: dict[str, list[tuple[float, float]]] = defaultdict(list)
-    for (tracker, family, world, seed), va in sorted(a.items()):
-        vb = b.get((tracker_b, family, world, seed))
-        if tracker == tracker_a and vb is not None:
-            by_family[family].append((va, vb))
-    rows = []
+    """Per family (and ``"pooled"``): n, mean visible % of A and B, and B paired against A
+    (:func:`~aerial_vantage.experiment.suite_stats.pair_rows`, as the suite's summary pairs a
+    tracker with its reference)."""
+    by_family: dict[str, list[tuple[dict[str, str], dict[str, str]]]] = defaultdict(list)
+    for (tracker, family, world, seed), row_a in sorted(a.items()):
+        row_b = b.get((tracker_b, family, world, seed))
+        if tracker == tracker_a and row_b is not None:
+            by_family[family].append((row_b, row_a))
     groups = dict(by_family)
     groups["pooled"] = [p for ps in by_family.values() for p in ps]
+    rows = []
     for family, pairs in groups.items():
         if not pairs:
             continue
-        va_, vb_ = np.array(pairs).T
-        d = vb_ - va_
-        ci = mean_ci(d, _rng(0, family, tracker_a, tracker_b), 0.95, 9999)
+        paired = pair_rows(pairs, tracker_a, labelled_rng(0, family, tracker_a, tracker_b))
         rows.append(
             {
                 "family": family,
                 "n": len(pairs),
-                "a": float(va_.mean()),
-                "b": float(vb_.mean()),
-                "delta": ci,
-                "wtl": (int((d > 1e-9).sum()), int((abs(d) <= 1e-9).sum()), int((d < -1e-9).sum())),
-                "p": wilcoxon_p(d),
+                "a": float(np.mean(paired.reference_pct)),
+                "b": float(np.mean(paired.tracker_pct)),
+                "delta": paired.diff_pp,
+                "wtl": (paired.wins, paired.ties, paired.losses),
+                "p": paired.p,
             }
         )
     return rows
@@ -105,7 +100,7 @@ def main() -> None:
     )
     parser.add_argument("--labels", nargs=2, default=["A", "B"], help="names of the two runs")
     args = parser.parse_args()
-    a, b = visible(args.a), visible(args.b)
+    a, b = ok_rows(args.a), ok_rows(args.b)
     for tracker in args.trackers:
         rows = compare(a, b, tracker, args.tracker_b or tracker)
         print(markdown(rows, *args.labels, tracker))

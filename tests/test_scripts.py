@@ -121,7 +121,10 @@ def test_measure_estimator_reports_both_estimators():
 
 def test_compare_suite_runs_pairs_the_episodes_of_two_runs(tmp_path):
     """scripts/compare_suite_runs.py: B - A per family and pooled, on hand-made results."""
-    columns = ["tracker", "tracker_params", "family", "world", "seed", "status", "visible_fraction"]
+    columns = [
+        "tracker", "tracker_params", "family", "world", "seed", "status", "visible_fraction",
+        "visible_steps",
+    ]  # fmt: skip
     runs = {
         "a": [("f", "w0", "0.50"), ("f", "w1", "0.80"), ("g", "w2", "1.00")],
         "b": [("f", "w0", "0.70"), ("f", "w1", "0.80"), ("g", "w2", "0.90")],
@@ -132,8 +135,9 @@ def test_compare_suite_runs_pairs_the_episodes_of_two_runs(tmp_path):
             writer = csv.writer(fh)
             writer.writerow(columns)
             for family, world, visible in rows:
-                writer.writerow(["vantage", "", family, world, "7", "ok", visible])
-            writer.writerow(["vantage", "", "f", "w9", "7", "error", ""])  # left out
+                steps = str(round(100 * float(visible)))  # of 100
+                writer.writerow(["vantage", "", family, world, "7", "ok", visible, steps])
+            writer.writerow(["vantage", "", "f", "w9", "7", "error", "", ""])  # left out
     proc = subprocess.run(
         [sys.executable, str(SCRIPTS / "compare_suite_runs.py"), str(tmp_path / "a"),
          str(tmp_path / "b"), "--labels", "old", "new"],

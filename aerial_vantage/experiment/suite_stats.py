@@ -132,7 +132,9 @@ class SuiteSummary:
         raise KeyError((family, tracker))
 
 
-def _rng(seed: int, *labels: str) -> np.random.Generator:
+def labelled_rng(seed: int, *labels: str) -> np.random.Generator:
+    """The bootstrap's generator for one estimate: the seed and its labels (family, tracker,
+    what), so that each estimate's interval is independent of the others and reproducible."""
     return np.random.default_rng([seed, zlib.crc32("\0".join(labels).encode())])
 
 
@@ -189,8 +191,32 @@ def _agg(fn: Any, values: list[float]) -> float:
     return float(fn(values)) if values else math.nan
 
 
-def _pct(r: dict[str, Any]) -> float:
+def _pct(r: Mapping[str, Any]) -> float:
     return 100.0 * float(r["visible_fraction"])
+
+
+def pair_rows(
+    pairs: Sequence[tuple[Mapping[str, Any], Mapping[str, Any]]],
+    reference: str,
+    rng: np.random.Generator,
+    confidence: float = 0.95,
+    n_resamples: int = 9999,
+) -> Paired:
+    """The paired comparison of (tracker row, reference row) pairs of one episode each (rows
+    of ``results.csv``, parsed or as text): the mean difference of visible % with its
+    bootstrap CI, the wins / ties / losses by visible steps, the Wilcoxon p."""
+    d = [_pct(t) - _pct(r) for t, r in pairs]
+    sign = [int(np.sign(int(t["visible_steps"]) - int(r["visible_steps"]))) for t, r in pairs]
+    return Paired(
+        reference=reference,
+        diff_pp=mean_ci(d, rng, confidence, n_resamples),
+        wins=sign.count(1),
+        ties=sign.count(0),
+        losses=sign.count(-1),
+        p=wilcoxon_p(d),
+        tracker_pct=tuple(_pct(t) for t, _ in pairs),
+        reference_pct=tuple(_pct(r) for _, r in pairs),
+    )
 
 
 def _group(
@@ -206,18 +232,8 @@ def _group(
 ) -> FamilyTrackerStats:
     paired = None
     if reference is not None and pairs:
-        d = [_pct(t) - _pct(r) for t, r in pairs]
-        sign = [int(np.sign(int(t["visible_steps"]) - int(r["visible_steps"]))) for t, r in pairs]
-        paired = Paired(
-            reference=reference,
-            diff_pp=mean_ci(d, _rng(seed, family, tracker, "diff"), confidence, n_resamples),
-            wins=sign.count(1),
-            ties=sign.count(0),
-            losses=sign.count(-1),
-            p=wilcoxon_p(d),
-            tracker_pct=tuple(_pct(t) for t, _ in pairs),
-            reference_pct=tuple(_pct(r) for _, r in pairs),
-        )
+        rng = labelled_rng(seed, family, tracker, "diff")
+        paired = pair_rows(pairs, reference, rng, confidence, n_resamples)
     reasons = ("lost_blocked_steps", "lost_range_steps", "lost_fov_steps")
     told = [r for r in ok if all(r.get(k) is not None for k in reasons)]
     not_visible = sum(int(r["steps"]) - int(r["visible_steps"]) for r in told)
@@ -233,7 +249,10 @@ def _group(
         n_ok=len(ok),
         n_failed=n_failed,
         visible_pct=mean_ci(
-            [_pct(r) for r in ok], _rng(seed, family, tracker, "visible"), confidence, n_resamples
+            [_pct(r) for r in ok],
+            labelled_rng(seed, family, tracker, "visible"),
+            confidence,
+            n_resamples,
         ),
         paired=paired,
         lost_blocked_pct=shares[0],
