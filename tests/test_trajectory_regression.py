@@ -35,7 +35,10 @@ def reference():
 def flown(tmp_path_factory):
     """Every reference episode flown now, by the recording script on the pinned platform."""
     if not record.platform_available():
-        pytest.skip("the reference trajectories are flown on x86-64-v3 (AVX2 and FMA)")
+        pytest.skip(
+            "this CPU lacks x86-64-v3 (AVX2 and FMA), the pinned floating-point platform the "
+            "reference trajectories are flown on bit for bit; no other comparison would be exact"
+        )
     out = tmp_path_factory.mktemp("trajectories") / "flown.npz"
     subprocess.run([sys.executable, str(SCRIPT), "--out", str(out)], check=True, cwd=ROOT)
     with np.load(out) as data:
