@@ -16,6 +16,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import pytest
+from hypothesis import settings
 from numpy.typing import ArrayLike
 
 from aerial_vantage.numerics import as_float, cross, dot, unit
@@ -26,6 +27,11 @@ from aerial_vantage.perception.scene import (
     OcclusionPlanes,
 )
 from aerial_vantage.sensing.scan import RangeScan
+
+# Property tests draw their examples from a fixed seed, like every other random source of
+# the project: a test run is the same run on every machine and every time.
+settings.register_profile("deterministic", derandomize=True, database=None)
+settings.load_profile("deterministic")
 
 
 def planes_from_edges(

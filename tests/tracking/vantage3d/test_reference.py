@@ -29,7 +29,11 @@ def test_t_dl_is_the_lowest_positive_root_of_eq_5_7(t_x, e, v_x, v_z, r, v_r, et
     assume(t_x * t_x + e * e < 0.99 * (eta * r) ** 2)  # inside the zone: eq. 5.7 itself
     a = v_x**2 + v_z**2 - (eta * v_r) ** 2
     b = -t_x * v_x + e * v_z + eta**2 * r * v_r
-    assume(abs(a) > 1e-3 and b * b > 1e-6)  # away from a linear and a double root
+    # away from a linear and a double root (B² = A C: a perturbation in the last bit makes
+    # the two roots or none)
+    assume(
+        abs(a) > 1e-3 and b * b > 1e-6 and abs(b * b - a * (t_x**2 + e**2 - (eta * r) ** 2)) > 1e-6
+    )
     cap = 1e3
     want = min(t_dl_reference(t_x, e, v_x, v_z, r, v_r, eta), cap)
     got = float(t_dl(t_x, e, v_x, v_z, r, v_r, eta, cap))
