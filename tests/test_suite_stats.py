@@ -14,15 +14,8 @@ import numpy as np
 import pytest
 
 from aerial_vantage.experiment.reports import write_suite_outputs
-from aerial_vantage.experiment.suite_stats import (
-    POOLED,
-    csv_text,
-    format_table,
-    markdown,
-    mean_ci,
-    summarise_suite,
-    wilcoxon_p,
-)
+from aerial_vantage.experiment.suite_stats import POOLED, mean_ci, summarise_suite, wilcoxon_p
+from aerial_vantage.experiment.suite_tables import csv_text, format_table, markdown
 
 STEPS = 100
 

@@ -24,7 +24,7 @@ from aerial_vantage.experiment.suite_parse import load_suite
 
 def cmd_suite(args: argparse.Namespace) -> int:
     """``aerial-vantage suite``: draw, check, run, compare; 1 if any episode failed."""
-    from aerial_vantage.experiment.suite_stats import format_table
+    from aerial_vantage.experiment.suite_tables import format_table
 
     extra = parse_tracker_classes(args.tracker_class)
     trackers = parse_trackers(args.trackers, extra)

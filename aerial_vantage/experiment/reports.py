@@ -25,9 +25,10 @@ from aerial_vantage.experiment.plots import (
     plot_paired,
     plot_visible,
 )
-from aerial_vantage.experiment.suite_stats import SuiteSummary, csv_text, summarise_suite
-from aerial_vantage.experiment.suite_stats import format_table as suite_table
-from aerial_vantage.experiment.suite_stats import markdown as suite_markdown
+from aerial_vantage.experiment.suite_stats import SuiteSummary, summarise_suite
+from aerial_vantage.experiment.suite_tables import csv_text
+from aerial_vantage.experiment.suite_tables import format_table as suite_table
+from aerial_vantage.experiment.suite_tables import markdown as suite_markdown
 from aerial_vantage.experiment.summary import GroupSummary, format_table
 from aerial_vantage.experiment.summary import markdown as batch_markdown
 
