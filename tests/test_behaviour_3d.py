@@ -35,7 +35,7 @@ def wall_top_only(scene):
     return replace(scene, planes=scene.planes.subset(scene.planes.kind == PLANE_HORIZONTAL))
 
 
-def single_wall_steps(start, waypoint, steps=12):
+def single_wall_steps(start, waypoint, steps=12, params=None):
     """Per step of the last 4: frame components (v_r, v_n, v_p) / |v| of the vantage action,
     and those of the wall plane's own eq. 5.3 action (NaN when that action is zero)."""
     raw = tomllib.loads(resolve_world("single_wall").read_text())
@@ -48,6 +48,7 @@ def single_wall_steps(start, waypoint, steps=12):
         steps=steps,
         seed=0,
         dynamics="point",
+        tracker_params=params,
         scene_filter=wall_top_only,
         observers=[grab],
     )
@@ -82,10 +83,22 @@ def test_fig5_12_case_i_target_in_front_of_the_wall_gives_pure_v_r():
     assert np.all(acting[:, 1:] < 0.05)
     # The whole action also carries the range and field-of-view actions, which follow the
     # target's three-point velocity estimate (about 5 m/s of noise here, from a 15-ray
-    # centroid): v_r still leads and nothing goes sideways.
+    # centroid): with the FoV surface's action combined as eq. 3.20 combines it, v_r still
+    # leads and nothing goes sideways.
+    total, plane = single_wall_steps(
+        (2.0, 6.0, 4.0), (2.0, 9.0, 6.5), params={"fov_constraint": False}
+    )
     v_r, v_n, v_p = np.median(total, axis=0)
     assert v_r > 0.8 and v_r > 2 * v_n
     assert v_p < 0.2
+    # The default keeps v* within the FoV surface's interval along ê (this project's
+    # constraint, VantageParams.fov_constraint), which on that noisy velocity adds motion
+    # along ê -- in the (r̂, n̂) plane of the wall, never sideways -- and the plane's own
+    # action stays pure v_r.
+    total, plane = single_wall_steps((2.0, 6.0, 4.0), (2.0, 9.0, 6.5))
+    acting = plane[np.isfinite(plane[:, 0])]
+    assert np.all(acting[:, 0] > 0.99)
+    assert np.median(total, axis=0)[2] < 0.2
 
 
 def test_fig5_12_case_ii_target_over_the_middle_gives_v_n_and_v_r():

@@ -54,6 +54,11 @@ class EmergencyParams:
     recovery_steps: int = 10
     """Control steps of the swing towards the escape plane's occlusion point before flying to
     the last seen position (section 3.6.3)."""
+    fov_margin: float = 0.1
+    """How far inside the scanned elevation band (rad) the band recovery brings the target's
+    dead-reckoned position after a loss, or 0 for none (:mod:`~aerial_vantage.tracking.
+    recovery`). This project's addition, not the thesis': a target that left through a FoV
+    surface is looked for by turning the band back over it, not by a swing about a plane."""
     search_time: float = 0.0
     """Seconds of search (s) once the last seen position is reached without the target, or 0
     to hover there as section 3.6.3 does (:mod:`~aerial_vantage.tracking.recovery`). This

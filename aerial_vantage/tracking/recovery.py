@@ -19,6 +19,15 @@ through (the tracker's dominant plane) and where the target was. Once the target
    "eliminate the gap", applied to the gap the prediction points at). With no plane in sight
    the tracker flies towards P_hat. It then returns to P and hovers.
 
+Before these, on every lost step (``fov_margin`` > 0 and an elevation band given; this
+project's addition, not the thesis'): when the target's dead-reckoned position
+P_hat = P + v_T min(t, t_dr), t_dr the swing's duration, lies outside the scanned
+elevation band shrunk by ``fov_margin``, the target has left through a FoV surface rather
+than behind a plane -- a gap no swing about an occlusion point uncovers. The tracker then
+moves at V perpendicular to its line of sight to P_hat, in its vertical plane (along ∓ê of
+the FoV action, :func:`band_recovery_velocity`), which turns the band's limit back past
+P_hat: the FoV surface's "eliminate the gap" (sections 3.4.2, 3.6.3).
+
 When the target is seen again the tracker returns to tracking. In 3-D the occlusion point O
 is the point of the escape plane's obstacle edge B_e nearest to P (for a vertical corner
 that is the occlusion vertex O_v).
@@ -57,6 +66,8 @@ PHASE_LAST_SEEN = "last_seen"
 """Step 2: fly to the last seen position."""
 PHASE_SEARCH = "search"
 """Step 3 (``search_time`` > 0): look behind the gap nearest to the dead-reckoned target."""
+PHASE_BAND = "band"
+"""Before the others: bring the dead-reckoned target back inside the elevation band."""
 PHASE_STOPPED = "stopped"
 """At the last seen position without a target: hover (the search is over)."""
 PHASE_UNKNOWN = "unknown"
@@ -126,6 +137,52 @@ def recovery_velocity(
     return v / norm * max_speed if norm > TOL.length else np.zeros(3)
 
 
+def band_recovery_velocity(
+    position: ArrayLike,
+    predicted: ArrayLike,
+    elevation_min: float,
+    elevation_max: float,
+    margin: float,
+    max_speed: float,
+) -> NDArray[np.float64] | None:
+    """The velocity that brings ``predicted`` back inside the elevation band, or None.
+
+    With L the line of sight from the tracker x to P_hat, ε its elevation and
+    ê = (ρ ẑ - r_z ĥ) / L its upward normal in the vertical plane (as in
+    :func:`~aerial_vantage.tracking.vantage3d.surfaces.fov_action`, where moving along ê
+    lowers ε): below ε_min + margin the tracker moves along -ê at V (down and away), above
+    ε_max - margin along +ê (up and towards). Inside the shrunk band there is nothing to
+    do (None), as there is for a limit at or beyond ±π/2.
+
+    Parameters
+    ----------
+    position, predicted : (3,) float64
+        Tracker x and the target's dead-reckoned position P_hat (m).
+    elevation_min, elevation_max : float
+        The scanned band (rad).
+    margin : float
+        How far inside the band (rad) P_hat has to be brought.
+    max_speed : float
+        V (m/s).
+    """
+    rel = np.asarray(predicted, dtype=np.float64) - np.asarray(position, dtype=np.float64)
+    rx, ry, rz = rel.tolist()
+    rho = float(np.hypot(rx, ry))
+    length = float(np.hypot(rho, rz))
+    if not np.isfinite(length) or length <= TOL.length:
+        return None
+    elevation = float(np.arctan2(rz, rho))
+    if elevation_min > -np.pi / 2 and elevation < elevation_min + margin:
+        sign = -1.0
+    elif elevation_max < np.pi / 2 and elevation > elevation_max - margin:
+        sign = 1.0
+    else:
+        return None
+    h_hat = np.array([rx / rho, ry / rho, 0.0]) if rho > TOL.length else np.zeros(3)
+    e_hat = (rho * np.array([0.0, 0.0, 1.0]) - rz * h_hat) / length
+    return sign * max_speed * e_hat
+
+
 @dataclass(frozen=True, eq=False)
 class RecoveryAction:
     """One recovery decision: the velocity (3,) m/s and its terms (the phase among them)."""
@@ -152,15 +209,27 @@ class TargetRecovery:
         Distance (m) at which the last seen position counts as reached.
     search_time : float
         Seconds of step 3 (the search) once P is reached; 0 hovers at P (section 3.6.3).
+    elevation_limits : (float, float), optional
+        The sensor's scanned elevation band (rad), for the band recovery.
+    fov_margin : float
+        How far inside the band (rad) the band recovery brings P_hat; 0 turns it off.
     """
 
     def __init__(
-        self, max_speed: float, steps: int, arrive_radius: float = 0.5, search_time: float = 0.0
+        self,
+        max_speed: float,
+        steps: int,
+        arrive_radius: float = 0.5,
+        search_time: float = 0.0,
+        elevation_limits: tuple[float, float] | None = None,
+        fov_margin: float = 0.0,
     ) -> None:
         self.max_speed = float(max_speed)
         self.steps = int(steps)
         self.arrive_radius = float(arrive_radius)
         self.search_time = float(search_time)
+        self.elevation_limits = elevation_limits
+        self.fov_margin = float(fov_margin)
         self.reset()
 
     def reset(self) -> None:
@@ -220,6 +289,16 @@ class TargetRecovery:
         self.lost_time += dt
         if p is None:
             return RecoveryAction(np.zeros(3), RecoveryTerms(PHASE_UNKNOWN, step))
+        if self.elevation_limits is not None and self.fov_margin > 0:
+            # dead-reckoned over at most the swing's duration
+            predicted = p + self.last_velocity * min(lost_time, self.steps * dt)
+            v_band = band_recovery_velocity(
+                x, predicted, *self.elevation_limits, self.fov_margin, self.max_speed
+            )
+            if v_band is not None:
+                return RecoveryAction(
+                    v_band, RecoveryTerms(PHASE_BAND, step, predicted=predicted.copy())
+                )
         if self.occlusion_point is not None and self.normal is not None and step < self.steps:
             r_prime = float(np.linalg.norm(p - self.occlusion_point))
             v = recovery_velocity(x, self.occlusion_point, self.normal, r_prime, self.max_speed)

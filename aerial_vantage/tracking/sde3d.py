@@ -114,7 +114,11 @@ class SDETracker:
         self.context = context
         self.params = params
         self.recovery = TargetRecovery(
-            context.max_speed, params.recovery_steps, search_time=params.search_time
+            context.max_speed,
+            params.recovery_steps,
+            search_time=params.search_time,
+            elevation_limits=(context.elevation_min, context.elevation_max),
+            fov_margin=params.fov_margin,
         )
 
     @classmethod
@@ -124,7 +128,7 @@ class SDETracker:
             cls.name,
             p,
             positive=("gain", "min_sde"),
-            nonnegative=("standoff", "clearance", "recovery_steps", "search_time"),
+            nonnegative=("standoff", "clearance", "recovery_steps", "search_time", "fov_margin"),
         )
         return cls(context, p)
 

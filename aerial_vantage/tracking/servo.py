@@ -51,7 +51,11 @@ class ServoTracker:
         self.context = context
         self.params = params
         self.recovery = TargetRecovery(
-            context.max_speed, params.recovery_steps, search_time=params.search_time
+            context.max_speed,
+            params.recovery_steps,
+            search_time=params.search_time,
+            elevation_limits=(context.elevation_min, context.elevation_max),
+            fov_margin=params.fov_margin,
         )
 
     @classmethod
@@ -61,7 +65,7 @@ class ServoTracker:
             cls.name,
             p,
             positive=("gain",),
-            nonnegative=("standoff", "clearance", "recovery_steps", "search_time"),
+            nonnegative=("standoff", "clearance", "recovery_steps", "search_time", "fov_margin"),
         )
         return cls(context, p)
 

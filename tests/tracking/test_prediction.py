@@ -16,6 +16,7 @@ from aerial_vantage.tracking.prediction import (
     azimuth_mass,
     box_probability,
     escape_probabilities,
+    fov_exit_probability,
     fov_probability,
     heading_density,
     heading_model,
@@ -195,6 +196,72 @@ def test_fov_probability_is_the_zenith_mass_outside_the_band():
         WALL, none, climbing, sigma_min=0.2, delta=0.5, elevation_limits=(lo, hi)
     )
     assert probs.fov > 0.9 and probs.plane.sum() + probs.fov == pytest.approx(1.0)
+
+
+def _exits_through_the_band_by_marching(rel, u, max_range, lo, hi, step=0.01):
+    """Walk each ray from rel along u: does it leave the band before the range sphere?"""
+    s = np.arange(step, 2 * max_range, step)
+    p = rel[None, None, :] + s[None, :, None] * u[:, None, :]
+    el = np.arctan2(p[..., 2], np.hypot(p[..., 0], p[..., 1]))
+    out_band = (el < lo) | (el > hi)
+    out_range = np.linalg.norm(p, axis=-1) > max_range
+    first_band = np.where(out_band.any(1), out_band.argmax(1), s.size)
+    first_range = np.where(out_range.any(1), out_range.argmax(1), s.size)
+    return first_band < first_range
+
+
+@pytest.mark.parametrize("elevation_deg", [-40.0, -10.0, 15.0])
+def test_fov_exit_probability_is_the_mass_of_the_rays_that_leave_through_the_band(
+    elevation_deg,
+):
+    """Sec. 3.5.1: p_g is the heading mass whose ray from the target meets the FoV surface.
+    Checked against the same mass from rays walked step by step, on a (θ, φ) grid."""
+    lo, hi, max_range = np.radians(-60.0), np.radians(30.0), 12.0
+    e = np.radians(elevation_deg)
+    rel = 5.0 * np.array([np.cos(e), 0.0, np.sin(e)])
+    model = heading_model(np.array([0.0, 1.5, -0.8]), 0.3, 0.35, "gaussian")
+    n_phi, n_theta = 36, 72
+    phi = (np.arange(n_phi) + 0.5) * np.pi / n_phi
+    theta = (np.arange(n_theta) + 0.5) * 2 * np.pi / n_theta
+    t, p = (a.ravel() for a in np.meshgrid(theta, phi))
+    u = np.stack([np.sin(p) * np.cos(t), np.sin(p) * np.sin(t), np.cos(p)], axis=1)
+    through = _exits_through_the_band_by_marching(rel, u, max_range, lo, hi)
+    cell = (np.pi / n_phi) * (2 * np.pi / n_theta)
+    walked = float(heading_density(t[through], p[through], model).sum() * cell)
+    got = fov_exit_probability(model, rel, max_range, lo, hi, delta=0.0)
+    assert 0.02 < walked < 0.98, "the case must split the headings"
+    assert got == pytest.approx(walked, abs=0.03)
+
+
+def test_fov_exit_probability_gap_zone_outside_and_no_band():
+    lo, hi = np.radians(-60.0), np.radians(30.0)
+    model = heading_model(np.array([1.0, 0.0, 0.0]), 0.1, 0.35)
+    near_bottom = 10.0 * np.array([np.cos(lo + 0.05), 0.0, np.sin(lo + 0.05)])  # 0.5 m off it
+    assert fov_exit_probability(model, near_bottom, 60.0, lo, hi, delta=1.0) == 1.0
+    assert fov_exit_probability(model, near_bottom, 60.0, lo, hi, delta=0.1) < 1.0
+    below = np.array([1.0, 0.0, -5.0])  # at -79 deg: out of the band already
+    assert fov_exit_probability(model, below, 60.0, lo, hi, delta=0.0) == 1.0
+    middle = np.array([10.0, 0.0, -2.0])
+    assert fov_exit_probability(model, middle, 60.0, -np.pi / 2, np.pi / 2, 1.0) == 0.0
+    # a target beside a limit weighs more than one in the band's middle (the tracker view
+    # cannot tell them apart)
+    beside = fov_exit_probability(model, near_bottom, 60.0, lo, hi, delta=0.1)
+    assert beside > fov_exit_probability(model, middle, 60.0, lo, hi, delta=0.1)
+
+
+def test_escape_probabilities_see_the_band_from_the_target_by_default():
+    lo, hi = np.radians(-60.0), np.radians(30.0)
+    none = RangeSurface(np.zeros((2, 2), bool), np.zeros((0, 3)), 0.0, 60.0)
+    sensor = np.array([0.0, 0.0, 9.6])
+    est = estimate((1.5, 0.0, 7.0), (1.0, 0.0, 0.0), 0.1)  # at -60 + 0.5 deg below the sensor
+    kw = dict(sigma_min=0.2, delta=0.5, elevation_limits=(lo, hi), max_range=60.0)
+    seen = escape_probabilities(WALL, none, est, sensor_position=sensor, **kw)
+    assert seen.raw_fov == 1.0  # inside the gap zone of the lower cone
+    old = escape_probabilities(WALL, none, est, sensor_position=sensor, fov_view="tracker", **kw)
+    assert old.raw_fov == pytest.approx(fov_probability(seen.model, lo, hi))
+    assert old.raw_fov < 0.01
+    with pytest.raises(ValueError, match="fov_view"):
+        escape_probabilities(WALL, none, est, sensor_position=sensor, fov_view="sky", **kw)
 
 
 def test_no_surfaces_and_unknown_target():

@@ -16,12 +16,14 @@ from aerial_vantage.perception.scene import (
 )
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK
 from aerial_vantage.tracking.recovery import (
+    PHASE_BAND,
     PHASE_LAST_SEEN,
     PHASE_SEARCH,
     PHASE_STOPPED,
     PHASE_SWING,
     PHASE_UNKNOWN,
     TargetRecovery,
+    band_recovery_velocity,
     nearest_edge_plane,
     recovery_velocity,
 )
@@ -192,3 +194,68 @@ def test_every_3d_tracker_takes_the_search_time(tracker):
     assert make_tracker(tracker, CTX, {"search_time": 5.0}).recovery.search_time == 5.0
     with pytest.raises(UserError, match="search_time"):
         make_tracker(tracker, CTX, {"search_time": -1.0})
+
+
+def _elevation(x, q):
+    rel = np.asarray(q, float) - np.asarray(x, float)
+    return np.arctan2(rel[2], np.hypot(rel[0], rel[1]))
+
+
+BAND = (np.radians(-60.0), np.radians(30.0))
+
+
+@pytest.mark.parametrize(
+    "q, sign", [((2.0, 0.0, -3.0), +1.0), ((4.0, 1.0, 3.0), -1.0), ((8.0, 0.0, -1.0), 0.0)]
+)
+def test_band_recovery_turns_the_band_back_over_the_predicted_target(q, sign):
+    """Below the band (shrunk by the margin) the tracker moves down and away along -ê, above
+    it up and towards along +ê, at V and perpendicular to the line of sight; inside it, no
+    band recovery."""
+    x = np.zeros(3)
+    v = band_recovery_velocity(x, q, *BAND, 0.1, 3.0)
+    if sign == 0.0:
+        assert v is None
+        return
+    assert np.linalg.norm(v) == pytest.approx(3.0)
+    assert float(v @ np.asarray(q)) == pytest.approx(0.0, abs=1e-9)  # perpendicular to L
+    after = _elevation(x + 0.1 * v, q)
+    assert np.sign(after - _elevation(x, q)) == sign  # the elevation moves back to the band
+    assert band_recovery_velocity(x, q, -np.pi / 2, np.pi / 2, 0.1, 3.0) is None
+
+
+def test_a_target_lost_below_the_band_is_looked_for_by_the_band_recovery():
+    """The target was last seen at the band's lower limit going down: no swing about the
+    escape plane, the band recovery (its dead reckoning capped at the swing's duration);
+    without a band, or with fov_margin 0, the two steps of sec. 3.6.3 as before."""
+    x = np.array([0.0, 0.0, 10.0])
+    q = np.array([3.0, 0.0, 10.0 - 3.0 * np.tan(np.radians(58.0))])  # at -58 deg
+    v_t = np.array([0.0, 0.0, -1.0])
+
+    def lost_after_seeing(rec):
+        rec.observe(scene(q, x=x, v=v_t), dominant=0)
+        return [rec.act(scene(q, tracked=False, x=x), 0.1) for _ in range(30)]
+
+    band = lost_after_seeing(TargetRecovery(3.0, 10, elevation_limits=BAND, fov_margin=0.1))
+    assert band[0].phase == PHASE_BAND and band[0].velocity[2] < 0  # down (and away)
+    predicted = [a.terms.predicted for a in band]
+    np.testing.assert_allclose(predicted[0], q)
+    np.testing.assert_allclose(predicted[15], q + v_t * 1.0)  # 10 steps of 0.1 s at most
+    assert [a.phase for a in lost_after_seeing(TargetRecovery(3.0, 10))][0] == PHASE_SWING
+    off = TargetRecovery(3.0, 10, elevation_limits=BAND, fov_margin=0.0)
+    assert lost_after_seeing(off)[0].phase == PHASE_SWING
+
+
+def test_every_3d_tracker_shares_the_band_recovery():
+    ctx = TrackerContext(max_speed=3.0, elevation_min=BAND[0], elevation_max=BAND[1])
+    x = np.array([0.0, 0.0, 10.0])
+    q = np.array([1.0, 0.0, 4.0])  # at -80 deg
+    for name in ("vantage", "sde", "servo"):
+        tracker = make_tracker(name, ctx)
+        tracker.act(scene(q, x=x), 0.1)
+        out = tracker.act(scene(q, tracked=False, x=x), 0.1)
+        assert out.terms.recovery.phase == PHASE_BAND, name
+        off = make_tracker(name, ctx, {"fov_margin": 0.0})
+        off.act(scene(q, x=x), 0.1)
+        assert off.act(scene(q, tracked=False, x=x), 0.1).terms.recovery.phase != PHASE_BAND
+    with pytest.raises(UserError, match="fov_margin"):
+        make_tracker("servo", ctx, {"fov_margin": -0.1})

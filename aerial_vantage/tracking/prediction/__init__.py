@@ -6,9 +6,11 @@
 """
 
 from aerial_vantage.tracking.prediction.escape import (
+    FOV_VIEWS,
     RANGE_SAMPLES,
     EscapeProbabilities,
     escape_probabilities,
+    fov_exit_probability,
     fov_probability,
     range_probability,
 )
@@ -37,6 +39,8 @@ __all__ = [
     "azimuth_mass",
     "box_probability",
     "escape_probabilities",
+    "FOV_VIEWS",
+    "fov_exit_probability",
     "fov_probability",
     "heading_density",
     "heading_model",

@@ -4,6 +4,7 @@
 :mod:`.times`     vantage and escape times, eqs. 5.2-5.10 (sections 3.3, 5.2, 5.3.1)
 :mod:`.optimise`  each plane's action: Newton-Raphson (eq. 5.8), conservative switch (eq. 3.7)
 :mod:`.surfaces`  the range (eq. 5.10) and FoV (eqs. 3.16-3.17) surfaces' actions
+:mod:`.params`    its parameters and presets
 :mod:`.tracker`   the combination (eq. 3.20, section 5.3.3) and the Tracker
 :mod:`.reference` eq. 5.7 as printed, the check of :func:`.times.t_dl`
 """
@@ -28,6 +29,14 @@ from aerial_vantage.tracking.vantage3d.optimise import (
     newton_directions,
     plane_actions,
 )
+from aerial_vantage.tracking.vantage3d.params import (
+    COMBINATIONS,
+    COMBINED_SPEEDS,
+    FULL_SPEED_HORIZON,
+    PRESETS,
+    VantageParams,
+    check_params,
+)
 from aerial_vantage.tracking.vantage3d.surfaces import (
     FovAction,
     RangeAction,
@@ -49,16 +58,13 @@ from aerial_vantage.tracking.vantage3d.times import (
     vantage_time,
     vantage_time_and_gradient,
 )
-from aerial_vantage.tracking.vantage3d.tracker import (
-    COMBINATIONS,
-    VantageParams,
-    VantageTracker,
-    check_params,
-    combination_weights,
-)
+from aerial_vantage.tracking.vantage3d.tracker import VantageTracker, combination_weights
 
 __all__ = [
     "COMBINATIONS",
+    "COMBINED_SPEEDS",
+    "FULL_SPEED_HORIZON",
+    "PRESETS",
     "REGION_L",
     "REGION_N",
     "REGION_NAMES",

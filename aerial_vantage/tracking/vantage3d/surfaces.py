@@ -6,7 +6,7 @@ limited horizontal FoV on the target.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,11 +30,25 @@ class RangeAction:
         Velocity (m/s) along r̂_T, the direction from the tracker to the target.
     distance : float
         D_max - e: the target's distance to the range surface along r̂_T (m).
+    r_hat : (3,) float64
+        r̂_T (zero when the target is at the sensor).
+    bounds : (2,) float64
+        [lo, hi] (m/s): the radial velocities under which the tracker does not lose ground on
+        a target beyond D_min -- [v'_r, inf) there, under which the escape time of eq. 5.10
+        does not fall; (-inf, inf) inside D_min or with the target at the sensor.
     """
 
     t_esc: float
     action: NDArray[np.float64]
     distance: float
+    r_hat: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
+    bounds: NDArray[np.float64] = field(default_factory=lambda: np.array([-np.inf, np.inf]))
+
+    def constrain(self, velocity: ArrayLike) -> NDArray[np.float64]:
+        """``velocity`` with its component along r̂_T moved into [lo, hi], the rest
+        unchanged: beyond the stand-off, a velocity under which the tracker does not fall
+        behind the target."""
+        return _clip_component(velocity, self.r_hat, self.bounds)
 
 
 def range_action(
@@ -85,7 +99,9 @@ def range_action(
     v_r = v_rt + (e - standoff) / max(horizon, TOL.speed)
     v_r = min(max(v_r, -max_speed), max_speed)
     t = float(t_esc_range(max_range, e, v_r, v_rt, cap))
-    return RangeAction(t, v_r * r_hat_t, float(max_range - e))
+    # beyond D_min: v_r >= v'_r, under which t_esc of eq. 5.10 does not fall
+    bounds = np.array([v_rt if e > standoff else -np.inf, np.inf])
+    return RangeAction(t, v_r * r_hat_t, float(max_range - e), r_hat_t, bounds)
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,11 +116,34 @@ class FovAction:
         Velocity (m/s) along ê, the upward normal to the line of sight in its vertical plane.
     margin : float
         Angular distance (rad) of the target from the nearer elevation limit.
+    e_hat : (3,) float64
+        ê (zero when the target is at the sensor).
+    bounds : (2,) float64
+        [lo, hi] (m/s): the velocities along ê that keep both escape times at least τ
+        (lo > hi when none does); (-inf, inf) when the target is at the sensor.
     """
 
     t_esc: float
     action: NDArray[np.float64]
     margin: float
+    e_hat: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
+    bounds: NDArray[np.float64] = field(default_factory=lambda: np.array([-np.inf, np.inf]))
+
+    def constrain(self, velocity: ArrayLike) -> NDArray[np.float64]:
+        """``velocity`` with its component along ê moved into [lo, hi] (the midpoint when
+        the interval is empty), the rest unchanged: a velocity under which the target stays
+        in the band for τ, as far as the motion along ê decides it."""
+        return _clip_component(velocity, self.e_hat, self.bounds)
+
+
+def _clip_component(velocity: ArrayLike, axis: NDArray, bounds: NDArray) -> NDArray[np.float64]:
+    """``velocity`` with its component along the unit ``axis`` moved into ``bounds`` [lo, hi]
+    (their midpoint when lo > hi), the rest unchanged."""
+    v = as_float(velocity)
+    lo, hi = (float(b) for b in bounds)
+    v_a = float(v @ axis)
+    target = min(max(v_a, lo), hi) if lo <= hi else 0.5 * (lo + hi)
+    return v + (target - v_a) * axis if target != v_a else v
 
 
 def fov_action(
@@ -168,7 +207,7 @@ def fov_action(
     t_bottom = bottom / -omega if omega < -TOL.angle else cap
     # a target outside the band (a lagging estimate) has already escaped
     t = 0.0 if min(top, bottom) < 0 else max(min(t_top, t_bottom, cap), 0.0)
-    return FovAction(t, v_e * e_hat, float(min(top, bottom)))
+    return FovAction(t, v_e * e_hat, float(min(top, bottom)), e_hat, np.array([lo, hi]))
 
 
 def fov_yaw_rate(scene: LocalScene, fov: float, gain: float) -> float:

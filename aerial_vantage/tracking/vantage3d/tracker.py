@@ -17,7 +17,7 @@ within ``match_radius``, and the recovery memory.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -28,8 +28,8 @@ from aerial_vantage.errors import UserError
 from aerial_vantage.numerics import TOL, all_finite, as_float, norm
 from aerial_vantage.perception.scene import LocalScene, OcclusionPlanes
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, TrackerOutput
-from aerial_vantage.tracking.constraints import ConstrainedAction, EmergencyParams, constrain_for
-from aerial_vantage.tracking.prediction import AZIMUTH_MODELS, escape_probabilities
+from aerial_vantage.tracking.constraints import ConstrainedAction, constrain_for
+from aerial_vantage.tracking.prediction import AZIMUTH_MODELS, FOV_VIEWS, escape_probabilities
 from aerial_vantage.tracking.recovery import PHASE_UNKNOWN, TargetRecovery
 from aerial_vantage.tracking.registry import TrackerContext, build_params
 from aerial_vantage.tracking.terms import (
@@ -40,123 +40,18 @@ from aerial_vantage.tracking.terms import (
 )
 from aerial_vantage.tracking.vantage3d.geometry import REGION_L, plane_geometry, valid_planes
 from aerial_vantage.tracking.vantage3d.optimise import lateral_shift, plane_actions
+from aerial_vantage.tracking.vantage3d.params import (
+    COMBINATIONS,
+    COMBINED_SPEEDS,
+    VantageParams,
+    check_params,
+    preset_params,
+)
 from aerial_vantage.tracking.vantage3d.surfaces import fov_action, fov_yaw_rate, range_action
 from aerial_vantage.tracking.vantage3d.times import finite_velocity
 
 _BRUTE_FORCE_PAIRS = 40_000
 """Warm-start matching compares all pairs of B_e midpoints below this many pairs."""
-
-
-@dataclass(frozen=True)
-class VantageParams(EmergencyParams):
-    """Parameters of the 3-D vantage tracker (plus the shared emergency parameters)."""
-
-    preset: str = "default"
-    """``"default"``, or ``"thesis"``: the thesis' rules where this project adds its own
-    (:data:`PRESETS`) -- eq. 3.20's weights (``combination = "probability"``), no lateral
-    shift (``lateral_zone = 0``), the plane actions at full speed V (``horizon`` ->
-    :data:`FULL_SPEED_HORIZON`) and D_min the sensor's minimum range (``standoff``); any
-    parameter given beside it still applies over the preset."""
-    sigma: float = 0.35
-    """Floor σ_min (rad) of the heading's zenith standard deviation (section 5.4)."""
-    heading_accel: float = 0.0
-    """a_h (m/s^2), or 0 for none: the heading distribution is that of the target's velocity
-    over the horizon τ, not now: its uncertainty ``velocity_sigma`` is widened to
-    ``hypot(velocity_sigma, a_h τ)`` (an acceleration a_h held for τ changes the velocity by
-    a_h τ) before σ = max(σ_min, atan2(., |v'|)). This project's addition, not the thesis'
-    (sec. 5.4 takes the estimate's own uncertainty): a confident estimator (the Kalman
-    filter's) would otherwise claim the heading of the next τ seconds to within σ_min."""
-    azimuth: str = "uniform"
-    """Azimuth model of the heading: ``"uniform"`` (eq. 5.12) or ``"gaussian"``."""
-    delta: float = 1.0
-    """Gap-zone half-width δ (m), eq. 3.21."""
-    lateral_zone: float = 2.0
-    """Band (m) inside each lateral edge O_e where a target over G near its end is answered by
-    shifting G from under it along p̂ (see :func:`lateral_shift`); 0 disables the shift."""
-    lateral_margin: float = 1.0
-    """Distance (m) by which the lateral shift carries O_e past the target."""
-    eta: float = 1.0
-    """η = V'/V assumed for the danger zone (D_safe = η r), section 3.3."""
-    horizon: float = 2.0
-    """τ (s): a plane's action is the least speed that pushes the target out of D within τ."""
-    range_horizon: float = 2.0
-    """τ (s) in which the range surface's action closes the distance to the stand-off."""
-    standoff: float = 6.0
-    """D_min (m): the inner range limit the range surface keeps the target beyond."""
-    combination: str = "urgency"
-    """How the surfaces' actions are combined: ``"probability"``, v* = Σ p_i v_i* (eq. 3.20),
-    or ``"urgency"``, weights p_i |v_i*| normalised (the magnitude of an action weighs it,
-    section 3.4.1 after eq. 3.8), so surfaces that ask for no action do not dilute the rest."""
-    fov_horizon: float = 3.0
-    """τ (s): the elevation FoV action keeps the target from leaving the band within τ."""
-    newton_steps: int = 3
-    """Newton-Raphson steps per control step for D_L planes (eq. 5.8)."""
-    newton_min_prob: float = 1e-3
-    """Escape probability below which a plane's D_L direction is not refined by Newton steps
-    (its action weighs at most this much in v*)."""
-    match_radius: float = 2.0
-    """Distance (m) within which B_e midpoints match a previous step's plane (warm start)."""
-    time_cap: float = 100.0
-    """Bound (s) on all vantage and escape times."""
-    yaw_gain: float = 1.5
-    """Gain (1/s) of the yaw rate towards the target for a limited FoV (eqs. 3.16-3.17)."""
-
-
-def check_params(
-    name: str, params: Any, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = ()
-) -> None:
-    """Raise UserError naming the tracker and key for out-of-range parameters."""
-    for key in positive:
-        if not getattr(params, key) > 0:
-            raise UserError(
-                f"tracker {name!r}: parameter {key!r} must be > 0, got {getattr(params, key)!r}"
-            )
-    for key in nonnegative:
-        if not getattr(params, key) >= 0:
-            raise UserError(
-                f"tracker {name!r}: parameter {key!r} must be >= 0, got {getattr(params, key)!r}"
-            )
-    if not params.ground_clearance < params.ceiling:
-        raise UserError(f"tracker {name!r}: parameter 'ground_clearance' must be below 'ceiling'")
-
-
-COMBINATIONS = ("urgency", "probability")
-
-FULL_SPEED_HORIZON = 1e-3
-"""τ (s) of the thesis preset's plane actions: the least speed that pushes the target out
-of D within 1 ms exceeds any speed bound, so the action moves at V, as the thesis' does
-(sec. 5.3.1; :mod:`~aerial_vantage.tracking.vantage3d.optimise`)."""
-
-SENSOR_MIN_RANGE = "sensor_min_range"
-"""Placeholder of :data:`PRESETS` for the tracker's own sensor D_min
-(:attr:`TrackerContext.min_range`)."""
-
-PRESETS: dict[str, dict[str, Any]] = {
-    "default": {},
-    "thesis": {
-        "combination": "probability",
-        "lateral_zone": 0.0,
-        "horizon": FULL_SPEED_HORIZON,
-        "standoff": SENSOR_MIN_RANGE,
-    },
-}
-"""The parameter values each ``preset`` stands for (under the parameters given with it)."""
-
-
-def preset_params(name: str, params: dict[str, Any], context: TrackerContext) -> dict[str, Any]:
-    """``params`` with its ``preset`` expanded: the preset's values (:data:`PRESETS`), then
-    every parameter given, the preset's name kept for the record."""
-    preset = params.get("preset", "default")
-    if preset not in PRESETS:
-        raise UserError(
-            f"tracker {name!r}: parameter 'preset' must be one of {', '.join(PRESETS)}, "
-            f"got {preset!r}"
-        )
-    values = {
-        key: context.min_range if value == SENSOR_MIN_RANGE else value
-        for key, value in PRESETS[preset].items()
-    }
-    return {**values, **params}
 
 
 def combination_weights(
@@ -208,7 +103,11 @@ class VantageTracker:
         self.context = context
         self.params = params
         self.recovery = TargetRecovery(
-            context.max_speed, params.recovery_steps, search_time=params.search_time
+            context.max_speed,
+            params.recovery_steps,
+            search_time=params.search_time,
+            elevation_limits=(context.elevation_min, context.elevation_max),
+            fov_margin=params.fov_margin,
         )
         self.reset()
 
@@ -231,6 +130,7 @@ class VantageTracker:
                 "clearance",
                 "recovery_steps",
                 "search_time",
+                "fov_margin",
                 "yaw_gain",
             ),
         )
@@ -238,6 +138,16 @@ class VantageTracker:
             raise UserError(
                 f"tracker {cls.name!r}: parameter 'combination' must be one of "
                 f"{', '.join(COMBINATIONS)}, got {p.combination!r}"
+            )
+        if p.combined_speed not in COMBINED_SPEEDS:
+            raise UserError(
+                f"tracker {cls.name!r}: parameter 'combined_speed' must be one of "
+                f"{', '.join(COMBINED_SPEEDS)}, got {p.combined_speed!r}"
+            )
+        if p.fov_view not in FOV_VIEWS:
+            raise UserError(
+                f"tracker {cls.name!r}: parameter 'fov_view' must be one of "
+                f"{', '.join(FOV_VIEWS)}, got {p.fov_view!r}"
             )
         if p.azimuth not in AZIMUTH_MODELS:
             raise UserError(
@@ -308,6 +218,9 @@ class VantageTracker:
             azimuth=p.azimuth,
             distances=geom.sde,
             elevation_limits=(ctx.elevation_min, ctx.elevation_max),
+            sensor_position=scene.tracker.position,
+            max_range=scene.max_range,
+            fov_view=p.fov_view,
         )
         lateral: NDArray[np.intp] = (
             ((geom.region == REGION_L) & (geom.dist > 0.0)).nonzero()[0]
@@ -366,6 +279,17 @@ class VantageTracker:
         prob = np.concatenate([probs.plane, [probs.range, probs.fov]])
         weight = combination_weights(prob, actions, p.combination)
         v_star = weight @ actions
+        if p.combined_speed == "weighted":
+            # the direction of Σ w_i v_i*, the speed Σ w_i |v_i*| (VantageParams.combined_speed)
+            v_norm = float(np.linalg.norm(v_star))
+            if v_norm > TOL.speed:
+                v_star = v_star * (float(weight @ np.linalg.norm(actions, axis=1)) / v_norm)
+        if p.range_constraint:
+            # the range surface's radial interval as a constraint on v*
+            v_star = rng.constrain(v_star)
+        if p.fov_constraint:
+            # the FoV surface's band of velocities along ê as a constraint on v*
+            v_star = fov.constrain(v_star)
         risk = float(prob @ np.concatenate([acts.risk, [rng.t_esc, fov.t_esc]]))  # Φ = Σ p_i φ_i
         w_plane = weight[: len(planes)]
         dominant_sub = -1

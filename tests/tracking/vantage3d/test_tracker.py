@@ -26,7 +26,8 @@ from aerial_vantage.tracking.vantage3d import (
     plane_geometry,
     to_plane_frame,
 )
-from aerial_vantage.tracking.vantage3d.tracker import FULL_SPEED_HORIZON, VantageParams
+from aerial_vantage.tracking.vantage3d.params import FULL_SPEED_HORIZON, VantageParams
+from aerial_vantage.tracking.vantage3d.surfaces import fov_action, range_action
 
 CTX = TrackerContext(max_speed=5.0, max_accel=8.0, radius=0.6, dt=0.1, max_range=60.0)
 OMNI = TrackerContext(
@@ -168,7 +169,13 @@ def surface_terms(d):
 @pytest.mark.parametrize("combination", ["urgency", "probability"])
 def test_combined_action_is_exactly_the_weighted_sum(combination):
     scene = busy_scene()
-    out = make_tracker("vantage", CTX, {"combination": combination}).act(scene, 0.1)
+    params = {
+        "combination": combination,
+        "combined_speed": "norm",
+        "fov_constraint": False,
+        "range_constraint": False,
+    }
+    out = make_tracker("vantage", CTX, params).act(scene, 0.1)
     d = out.terms
     prob, weight, actions, risk = surface_terms(d)
     np.testing.assert_allclose(d.constraint.request, weight @ actions, rtol=0, atol=1e-12)
@@ -283,8 +290,10 @@ def test_fov_surface_keeps_a_climbing_target_in_the_scanned_band():
     scene = LocalScene(
         TrackerState(x, np.zeros(3)), empty, NO_SKY, np.zeros((0, 3)), target(q, (0, 0, 2.0), 0.2)
     )
-    # The tracker is at z = 0 and climbs: a zero ground clearance leaves the move free.
-    out = make_tracker("vantage", CTX, {"ground_clearance": 0.0}).act(scene, 0.1)
+    # The tracker is at z = 0 and climbs: a zero ground clearance leaves the move free. (The
+    # range constraint, off here, would add the target's radial speed along r̂.)
+    params = {"ground_clearance": 0.0, "range_constraint": False}
+    out = make_tracker("vantage", CTX, params).act(scene, 0.1)
     d = out.terms
     assert d.fov.prob == pytest.approx(1.0)  # the only escape surface left
     e_hat = np.array([-5.0, 0.0, 10.0]) / np.sqrt(125.0)
@@ -438,11 +447,26 @@ def test_the_thesis_preset_stands_for_the_thesis_rules():
     assert (thesis.combination, thesis.lateral_zone) == ("probability", 0.0)
     assert thesis.horizon == FULL_SPEED_HORIZON
     assert thesis.standoff == 0.5, "D_min is the tracker's own sensor minimum range"
+    # v* as the combination gives it, no band recovery; the FoV surfaces seen from the
+    # target as sec. 3.5.1 says (the default's too)
+    assert (thesis.combined_speed, thesis.fov_constraint) == ("norm", False)
+    assert not thesis.range_constraint
+    assert thesis.fov_margin == 0.0 and thesis.fov_view == "target"
     # Everything else, and the default preset itself, is the default.
     default = VantageParams()
     assert make_tracker("vantage", ctx, {"preset": "default"}).params == default
     changed = {k for k in vars(default) if getattr(default, k) != getattr(thesis, k)}
-    assert changed == {"preset", "combination", "lateral_zone", "horizon", "standoff"}
+    assert changed == {
+        "preset",
+        "combination",
+        "lateral_zone",
+        "horizon",
+        "standoff",
+        "combined_speed",
+        "fov_constraint",
+        "fov_margin",
+        "range_constraint",
+    }
     # A parameter given beside the preset applies over it.
     assert make_tracker("vantage", ctx, {"preset": "thesis", "lateral_zone": 1.5}).params == (
         replace(thesis, lateral_zone=1.5)
@@ -461,3 +485,95 @@ def test_the_thesis_preset_moves_a_plane_s_action_at_full_speed():
         speeds[preset] = float(np.linalg.norm(out.terms.planes.action[0]))
     assert speeds["thesis"] == pytest.approx(OMNI.max_speed, rel=1e-9)
     assert 0.0 < speeds["default"] < 0.5 * OMNI.max_speed
+
+
+def test_the_default_combined_speed_is_the_weighted_speed_along_the_combination():
+    """combined_speed = "weighted": v* points along Σ w_i v_i* with the speed Σ w_i |v_i*|,
+    so actions pulling apart keep the speed they each ask for; "norm" is the sum itself."""
+    scene = busy_scene()
+    base = {"fov_constraint": False}
+    norm = make_tracker("vantage", CTX, {**base, "combined_speed": "norm"}).act(scene, 0.1)
+    out = make_tracker("vantage", CTX, base).act(scene, 0.1)
+    _, weight, actions, _ = surface_terms(out.terms)
+    summed = weight @ actions
+    request = out.terms.constraint.request
+    np.testing.assert_allclose(norm.terms.constraint.request, summed, atol=1e-12)
+    speed = float(weight @ np.linalg.norm(actions, axis=1))
+    assert np.linalg.norm(request) == pytest.approx(speed)
+    assert speed > np.linalg.norm(summed) + 0.01, "the case must have actions pulling apart"
+    np.testing.assert_allclose(request / speed, summed / np.linalg.norm(summed), atol=1e-12)
+    with pytest.raises(UserError, match="'combined_speed' must be one of weighted, norm"):
+        make_tracker("vantage", CTX, {"combined_speed": "max"})
+
+
+def test_the_fov_constraint_keeps_other_terms_from_pushing_the_target_out_of_the_band():
+    """A still target 1 deg above the band's lower limit, under the tracker beside a wall:
+    the FoV term asks for nothing (the target does not move), the plane term moves along ê.
+    With the FoV constraint v*'s component along ê stays in the FoV action's interval
+    [lo, hi], so the target is kept in the band for the FoV horizon; without it, v* is the
+    combination and takes the target out of the band."""
+    x = np.array([0.0, 4.0, 12.0])
+    drop = 6.0
+    q = x + np.array([0.0, drop / np.tan(np.radians(59.0)), -drop])  # at -59 deg
+    scene = wall_scene(x, q)
+    fov = fov_action(
+        x,
+        q,
+        np.zeros(3),
+        elevation_min=CTX.elevation_min,
+        elevation_max=CTX.elevation_max,
+        max_speed=CTX.max_speed,
+        horizon=VantageParams().fov_horizon,
+    )
+    lo, hi = fov.bounds
+    free = make_tracker("vantage", CTX, {"fov_constraint": False}).act(scene, 0.1)
+    kept = make_tracker("vantage", CTX).act(scene, 0.1)
+    assert np.linalg.norm(fov.action) == 0.0, "the FoV term itself asks for nothing"
+    assert not lo <= free.terms.constraint.request @ fov.e_hat <= hi
+    v_e = kept.terms.constraint.request @ fov.e_hat
+    assert lo - 1e-9 <= v_e <= hi + 1e-9
+    # only the component along ê changed
+    removed = free.terms.constraint.request - kept.terms.constraint.request
+    np.testing.assert_allclose(removed - (removed @ fov.e_hat) * fov.e_hat, 0.0, atol=1e-9)
+
+
+def test_the_range_constraint_keeps_the_tracker_from_falling_behind_beyond_the_standoff():
+    """Beyond the stand-off v*'s radial component is at least the target's radial speed
+    (eq. 5.10's t_esc does not fall); the other components are left as they were; inside
+    the stand-off nothing is held."""
+    x = np.array([0.0, 0.0, 8.0])
+    v_t = np.array([2.0, 1.5, 0.0])  # moving away and sideways
+    kw = dict(max_range=60.0, standoff=6.0, max_speed=5.0, horizon=2.0)
+    far = range_action(x, x + np.array([12.0, 0.0, 0.0]), v_t, **kw)
+    assert tuple(far.bounds) == (2.0, np.inf)
+    slow = np.array([0.5, -1.0, 0.3])  # radial 0.5 < 2: lifted to 2
+    fast = np.array([4.0, -1.0, 0.3])  # radial 4 >= 2: untouched
+    np.testing.assert_allclose(far.constrain(slow), [2.0, -1.0, 0.3])
+    np.testing.assert_array_equal(far.constrain(fast), fast)
+    near = range_action(x, x + np.array([3.0, 0.0, 0.0]), v_t, **kw)
+    assert tuple(near.bounds) == (-np.inf, np.inf)
+    np.testing.assert_array_equal(near.constrain(slow), slow)
+    # In the tracker: twelve random planes pull the combination apart and the target, 9 m
+    # off, runs away at about the tracker's speed bound (3 m/s): without the constraint the
+    # request falls behind; with it its radial component is v'_r, and only that changed.
+    rng = np.random.default_rng(1)
+    centres = x + rng.uniform(-20, 20, size=(12, 3))
+    along = rng.normal(size=(12, 3))
+    planes = planes_from_edges(
+        x, centres - 4 * along, centres + 4 * along, hidden=centres + rng.normal(size=(12, 3))
+    )
+    q = x + rng.uniform(-12, 12, 3)
+    q[2] = x[2] + rng.uniform(-2, 2)
+    r_hat = (q - x) / np.linalg.norm(q - x)
+    v_t = 2.8 * r_hat + rng.normal(size=3) * 0.8
+    scene = LocalScene(
+        TrackerState(x, np.zeros(3)), planes, sky(), np.zeros((0, 3)), target(q, v_t, 0.3)
+    )
+    ctx = replace(CTX, max_speed=3.0)
+    free = make_tracker("vantage", ctx, {"range_constraint": False}).act(scene, 0.1)
+    held = make_tracker("vantage", ctx).act(scene, 0.1)
+    before, after = free.terms.constraint.request, held.terms.constraint.request
+    assert before @ r_hat < v_t @ r_hat - 1.0, "the case must fall behind without it"
+    assert after @ r_hat == pytest.approx(v_t @ r_hat)
+    moved = after - before
+    np.testing.assert_allclose(moved - (moved @ r_hat) * r_hat, 0.0, atol=1e-9)
