@@ -35,6 +35,70 @@ def test_the_track_is_confirmed_after_n_scans_and_only_then_handed_out(raycast):
     np.testing.assert_array_equal(masks[2], scan.target_mask)
 
 
+def test_the_finer_pass_runs_only_when_the_first_leaves_the_gate_empty(raycast, monkeypatch):
+    """Coarse to fine: a target in the open is found by the first segmentation pass alone;
+    one 0.2 m in front of a wall (linked to it at link_rel) only by the finer second pass,
+    which the detector then runs -- and finds it."""
+    import aerial_vantage.perception.detector as detector_module
+
+    passes = []
+    real = detector_module.detect_clusters
+
+    def counted(scan, config=None, *, fine=True):
+        passes.append(fine)
+        return real(scan, config, fine=fine)
+
+    monkeypatch.setattr(detector_module, "detect_clusters", counted)
+    open_scan = raycast((0.0, 0.0, 5.0), [FAR_WALL], target=((10.0, 3.0, 5.0), 0.5))
+    det = ClusterDetector((10.0, 3.0, 5.0), 3.0, confirmation=TrackConfirmation(confirm_scans=1))
+    assert det(open_scan, None, 0.0).mask.any() and passes == [False]
+    wall = ((10.7, -15.0, 0.0), (11.7, 15.0, 15.0))
+    near_wall = raycast((0.0, 0.0, 5.0), [wall], target=((10.0, 3.0, 5.0), 0.5))
+    passes.clear()
+    det = ClusterDetector((10.0, 3.0, 5.0), 3.0, confirmation=TrackConfirmation(confirm_scans=1))
+    found = det(near_wall, None, 0.0)
+    assert passes == [False, True]
+    np.testing.assert_array_equal(found.mask, near_wall.target_mask)
+
+
+def test_a_helicopter_hovering_against_a_wall_is_found_at_the_finer_constant_link():
+    """The helicopter model 0.4 m (centre to wall) in front of a building, 5 m from the
+    laser -- an evasive target hiding against it: with the first pass's constant link part
+    in the second pass its rotor's rays tie it to the wall; at fine_link_abs = 0.15 m it is
+    a candidate of its own, with its rays."""
+    import tomllib
+
+    from aerial_vantage.perception.candidates import detect_clusters
+    from aerial_vantage.perception.connected import DetectorConfig
+    from aerial_vantage.sim.simulation import Simulation
+
+    raw = tomllib.loads(
+        """
+name = "against_a_wall"
+[[buildings]]
+center = [10.0, 0.0]
+size = [4.0, 20.0, 20.0]
+[tracker]
+start = [2.6, 0.0, 5.0]
+max_speed = 3.0
+[target]
+start = [7.6, 0.0, 5.0]
+max_speed = 2.0
+motion = "waypoints"
+waypoints = [[7.6, 0.0, 5.0]]
+"""
+    )
+    scan = Simulation(parse_world(raw, "against_a_wall"), seed=0).sweep()
+    target = scan.target_mask
+
+    def found(config):
+        d = detect_clusters(scan, config)
+        return any(np.count_nonzero(d.mask(i) & target) > 0.8 * target.sum() for i in range(len(d)))
+
+    assert not found(DetectorConfig(fine_link_abs=0.3))
+    assert found(DetectorConfig())
+
+
 def test_the_gate_follows_the_estimate_and_grows_with_the_time_since_the_detection(raycast):
     scan = raycast((0.0, 0.0, 5.0), [FAR_WALL], target=((10.0, 3.0, 5.0), 0.5))
     det = ClusterDetector((10.0, 3.0, 5.0), 2.0, confirmation=TrackConfirmation(confirm_scans=1))

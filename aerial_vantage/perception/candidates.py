@@ -1,11 +1,11 @@
 """The range-only detector's step 2: the target candidates of a scan (sec. 3.8, in 3-D).
 
 :func:`detect_clusters` takes the components of :func:`~.connected.connected_returns`
-(labelled again at the finer ``fine_link_rel`` where they are too large for a target),
-merges the small ones whose boxes come within ``merge_gap`` (one object's fragments), and
-keeps a group as a candidate when it is target-sized, clear of the ground and in front of
-what surrounds it; :class:`Detections` holds the candidates. The detector as a whole is
-described in :mod:`.detector`.
+(labelled again at the finer ``fine_link_rel`` and ``fine_link_abs`` where they are too
+large for a target), merges the small ones whose boxes come within ``merge_gap`` (one
+object's fragments), and keeps a group as a candidate when it is target-sized, clear of the
+ground and in front of what surrounds it; :class:`Detections` holds the candidates. The
+detector as a whole is described in :mod:`.detector`.
 """
 
 from __future__ import annotations
@@ -73,9 +73,13 @@ def _merge_fragments(lo, hi, gap: float) -> NDArray[np.int64]:
     return np.unique(least, return_inverse=True)[1].astype(np.int64)
 
 
-def detect_clusters(scan: RangeScan, config: DetectorConfig | None = None) -> Detections:
+def detect_clusters(
+    scan: RangeScan, config: DetectorConfig | None = None, *, fine: bool = True
+) -> Detections:
     """Target candidates of ``scan`` from its ranges alone (steps 1 and 2 of the module
-    docstring); ``scan.target_mask`` and ``scan.geom_ids`` are not read.
+    docstring); ``scan.target_mask`` and ``scan.geom_ids`` are not read. ``fine = False``
+    leaves out the second, finer segmentation of the large components (the first pass
+    alone).
 
     Components with too many rays for a target-sized object at their nearest range
     (:func:`_max_rays`) are dropped before any hit point is computed; of the rest, those
@@ -86,11 +90,12 @@ def detect_clusters(scan: RangeScan, config: DetectorConfig | None = None) -> De
     labels, n = connected_returns(scan, cfg)
     r = np.asarray(scan.ranges, dtype=np.float64).ravel()
     few = _few_rays(scan, labels, n, r, cfg)
-    if cfg.fine_link_rel < cfg.link_rel:
+    if fine and (cfg.fine_link_rel < cfg.link_rel or cfg.fine_link_abs < cfg.link_abs):
         # The rays of the large components, segmented again at the finer link: a target
         # within d_link of a surface behind it separates from that surface.
-        fine, m = connected_returns(scan, dataclasses.replace(cfg, link_rel=cfg.fine_link_rel))
-        labels = np.where(few[labels] | (fine == 0), labels, fine + n).astype(np.int32)
+        finer = dataclasses.replace(cfg, link_rel=cfg.fine_link_rel, link_abs=cfg.fine_link_abs)
+        relabelled, m = connected_returns(scan, finer)
+        labels = np.where(few[labels] | (relabelled == 0), labels, relabelled + n).astype(np.int32)
         n += m
         few = _few_rays(scan, labels, n, r, cfg)
     flat = labels.ravel()

@@ -39,8 +39,12 @@ class DetectorConfig:
     fine_link_rel: float = 0.02
     """link_rel of a second pass over the rays of the components too large for a target
     (per m of range): a target within d_link of a wall or roof behind it joins that
-    surface's component, and separates from it at this finer link (``link_rel`` or more: no
-    second pass)."""
+    surface's component, and separates from it at this finer link (``link_rel`` or more, and
+    ``fine_link_abs`` at ``link_abs`` or more: no second pass)."""
+    fine_link_abs: float = 0.15
+    """link_abs of that second pass (m): half the first pass's, so that a target hovering
+    0.15-0.3 m in front of a wall (an evasive target hiding against it) stands apart from it
+    too; the wall seen obliquely falls into patches, which the border test leaves out."""
     max_height: float = 1.0
     """Largest vertical side of a candidate's bounding box (m): the helicopter stands 0.62 m
     from skids to rotor, and its 1.5 m rotor tilted by 15 deg adds 0.4 m; a person, a
@@ -59,6 +63,7 @@ class DetectorConfig:
             "link_abs",
             "link_rel",
             "fine_link_rel",
+            "fine_link_abs",
             "min_extent",
             "max_extent",
             "max_height",

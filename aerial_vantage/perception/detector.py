@@ -11,7 +11,8 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    returns of one surface grows with range and obliquity, the step from an object to what
    lies behind it does not. The components (``scipy.ndimage.label``) are the objects in
    view; a building and the ground it stands on form one large component. The rays of the
-   components too large for a target are labelled again at the finer ``fine_link_rel``: a
+   components too large for a target are labelled again at the finer ``fine_link_rel`` and
+   ``fine_link_abs``: a
    target hovering just in front of a wall or a roof, linked to it by its rim rays, then
    stands apart (the surface falls into patches that the tests below leave out). Small components
    whose boxes come within ``merge_gap`` are one object's fragments (the rotor and the
@@ -29,7 +30,10 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    target's detection, and the track is confirmed after ``confirm_scans`` consecutive scans
    with one, dropped after ``drop_scans`` without.
 
-4. **The stage** (:class:`ClusterDetector`): each scan, the gate is centred on perception's
+4. **The stage** (:class:`ClusterDetector`): coarse to fine, the candidates of the first
+   segmentation pass alone are gated first, and the finer second pass of step 1 is run only
+   when none of them lies in the gate (the target against a wall is the case it is for).
+   Each scan, the gate is centred on perception's
    previous target estimate (its position, the centroid of the last detection handed out)
    with a spread ``s = spread + V * dt`` per axis, V the tracker's speed bound (which bounds
    the target's, V' <= V) and dt the time since that detection; before any detection, on
@@ -108,6 +112,24 @@ class TrackConfirmation:
         self.misses = 0
         self.confirmed = False
 
+    def gated(
+        self,
+        detections: Detections,
+        predicted: NDArray[np.float64],
+        covariance: NDArray[np.float64],
+        measurement_sigma: float = 0.3,
+        eligible: NDArray[np.bool_] | None = None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Each candidate's squared Mahalanobis distance d^2 (k,) from the prediction and
+        whether it is in the gate (and ``eligible``) (k,) bool; the track is not touched."""
+        s = np.asarray(covariance, dtype=np.float64) + measurement_sigma**2 * np.eye(3)
+        v = detections.centroid - np.asarray(predicted, dtype=np.float64)
+        d2 = np.einsum("ki,ki->k", v, np.linalg.solve(s, v.T).T) if len(detections) else np.zeros(0)
+        ok = d2 <= self.gate
+        if eligible is not None:
+            ok &= np.asarray(eligible, dtype=bool)
+        return d2, ok
+
     def update(
         self,
         detections: Detections,
@@ -120,12 +142,7 @@ class TrackConfirmation:
         ``covariance`` (3, 3) (m^2) plus a centroid noise of ``measurement_sigma`` (m) per
         axis, take the nearest consistent candidate (of the ``eligible`` ones (k,) bool, if
         given) and update the confirmation."""
-        s = np.asarray(covariance, dtype=np.float64) + measurement_sigma**2 * np.eye(3)
-        v = detections.centroid - np.asarray(predicted, dtype=np.float64)
-        d2 = np.einsum("ki,ki->k", v, np.linalg.solve(s, v.T).T) if len(detections) else np.zeros(0)
-        ok = d2 <= self.gate
-        if eligible is not None:
-            ok &= np.asarray(eligible, dtype=bool)
+        d2, ok = self.gated(detections, predicted, covariance, measurement_sigma, eligible)
         inside = np.flatnonzero(ok)
         index = int(inside[np.argmin(d2[inside])]) if inside.size else -1
         if index >= 0:
@@ -224,9 +241,14 @@ class ClusterDetector:
         previous target ``estimate`` (None before the first scan); the scan's labels are not
         read."""
         centre, s = self.predict(estimate, time)
-        candidates = detect_clusters(scan, self.config)
+        covariance = s**2 * np.eye(3)
+        # coarse to fine: the first segmentation pass alone, unless it leaves the gate empty
+        candidates = detect_clusters(scan, self.config, fine=False)
         eligible = self._unexplained(candidates.centroid, centre, s, float(time))
-        a = self.confirmation.update(candidates, centre, s**2 * np.eye(3), eligible=eligible)
+        if not self.confirmation.gated(candidates, centre, covariance, eligible=eligible)[1].any():
+            candidates = detect_clusters(scan, self.config)
+            eligible = self._unexplained(candidates.centroid, centre, s, float(time))
+        a = self.confirmation.update(candidates, centre, covariance, eligible=eligible)
         if a.index >= 0:  # the others are known not to be the target only beside it
             c = candidates.centroid
             apart = np.linalg.norm(c - c[a.index], axis=1) > 0.5 * self.config.max_extent

@@ -72,7 +72,8 @@ def test_a_target_just_in_front_of_a_wall_separates_at_the_finer_link(raycast):
     second pass over the wall's component, at fine_link_rel, separates them."""
     wall = ((10.7, -15.0, 0.0), (11.7, 15.0, 15.0))
     scan = raycast((0.0, 0.0, 5.0), [wall], target=((10.0, 3.0, 5.0), 0.5))
-    assert len(detect_clusters(scan, DetectorConfig(fine_link_rel=0.06))) == 0  # one pass
+    one_pass = DetectorConfig(fine_link_rel=0.06, fine_link_abs=0.3)
+    assert len(detect_clusters(scan, one_pass)) == 0
     d = detect_clusters(scan)
     assert len(d) == 1 and np.array_equal(d.mask(0), scan.target_mask)
 
