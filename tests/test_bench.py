@@ -104,6 +104,10 @@ def test_compare_normalises_by_the_reference_workload() -> None:
     assert "settings differ: quick False -> True" in format_comparison(
         rows_list, quick, _run(3.0, 1.0), "base.json"
     )
+    # a saved baseline's tuples come back from JSON as lists: the same settings
+    blocks_now = {**_run(6.0, 1.0), "settings": {"quick": False, "city_blocks": (10, 32)}}
+    blocks_saved = {**_run(3.0, 1.0), "settings": {"quick": False, "city_blocks": [10, 32]}}
+    assert "differ" not in format_comparison(rows_list, blocks_now, blocks_saved, "base.json")
 
 
 @pytest.mark.parametrize(

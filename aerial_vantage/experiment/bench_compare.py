@@ -120,8 +120,12 @@ def settings_differ(now: Mapping[str, Any], baseline: Mapping[str, Any]) -> list
     """The settings of the two runs that differ (their stages are then not comparable one
     for one: a ``--quick`` run against a full one, another world)."""
     a, b = now.get("settings", {}), baseline.get("settings", {})
+
+    def plain(value: Any) -> Any:  # a saved run's tuples come back from JSON as lists
+        return list(value) if isinstance(value, tuple) else value
+
     keys = sorted(set(a) | set(b))
-    out = [f"{k} {b.get(k)!r} -> {a.get(k)!r}" for k in keys if a.get(k) != b.get(k)]
+    out = [f"{k} {b.get(k)!r} -> {a.get(k)!r}" for k in keys if plain(a.get(k)) != plain(b.get(k))]
     if now.get("world") != baseline.get("world"):
         out.append(f"world {baseline.get('world')!r} -> {now.get('world')!r}")
     return out
