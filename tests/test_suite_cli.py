@@ -203,6 +203,23 @@ def test_set_writes_a_key_into_every_drawn_world_and_leaves_the_rest_as_drawn():
     assert seeds == [(e.world.name, e.seed) for e in changed.batch.episodes]
 
 
+def test_a_bare_param_is_the_one_tracker_s_and_an_error_with_several():
+    """`suite S --trackers vantage --param KEY=VALUE`, as `batch` takes it; with several
+    trackers run a bare key is ambiguous and refused, naming the form expected."""
+    from aerial_vantage import UserError
+    from aerial_vantage.experiment.suite import plan_suite
+    from aerial_vantage.experiment.suite_parse import load_suite
+
+    suite = load_suite("quick")
+    one = plan_suite(suite, ["vantage"], families=["corner_hug"], episodes=1, params=["horizon=1"])
+    prefixed = plan_suite(
+        suite, ["vantage"], families=["corner_hug"], episodes=1, params=["vantage.horizon=1"]
+    )
+    assert one.batch.trackers == prefixed.batch.trackers == ("vantage[horizon=1]",)
+    with pytest.raises(UserError, match=r"expected TRACKER\.KEY=VALUE \(with several trackers\)"):
+        plan_suite(suite, ["vantage", "servo"], families=["corner_hug"], params=["horizon=1"])
+
+
 def test_out_is_created_with_its_missing_parents_as_the_quickstart_asks(tmp_path, monkeypatch):
     # The README's Quickstart: `aerial-vantage suite quick --out runs/quick` in a fresh clone,
     # where runs/ does not exist yet.

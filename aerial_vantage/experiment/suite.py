@@ -134,7 +134,10 @@ def plan_suite(
         raise UserError("--families: expected at least one family name")
     extra = dict(extra_trackers or {})
     runnable = sorted({t for f in chosen for t in family_trackers(f, trackers)})
-    cli_params = parse_param_args(params, runnable)
+    # one tracker run: a bare KEY=VALUE is its parameter, as for `batch`
+    cli_params = parse_param_args(
+        params, runnable, bare_to=runnable[0] if len(runnable) == 1 else None
+    )
     cli_sweeps = parse_sweeps(sweeps, runnable)
     cli_perception = parse_perception_args(perception)
     cli_sets = parse_world_sets(sets)
