@@ -20,7 +20,8 @@ L        feasible set R - C (eq. 3.22)
 Φ        risk, linearised as Φ(x + Δx) ≈ Φ(x) + ∇Φ · Δx (eq. 3.23)
 
 Symbols of this module: :class:`EmergencyParams`, :func:`speed_limit`,
-:func:`braking_distance`, :func:`obstacle_feasible`, :func:`altitude_feasible`,
+:func:`braking_distance`, :func:`obstacle_feasible`, :func:`target_feasible`,
+:func:`altitude_feasible`,
 :func:`candidate_velocities`, :func:`choose_action`, :class:`ConstrainedAction`.
 """
 
@@ -54,6 +55,12 @@ class EmergencyParams:
     recovery_steps: int = 10
     """Control steps of the swing towards the escape plane's occlusion point before flying to
     the last seen position (section 3.6.3)."""
+    target_clearance: float = 2.0
+    """Distance (m) kept between the tracker's centre and the target estimate's, or 0 for
+    none: the clearance region of eq. 3.24 around the target, in the target's moving frame
+    (:func:`target_feasible`) -- sec. 3.6's operational constraints ("keeping a minimum
+    distance from people walking around"). This project's addition: the thesis keeps the
+    target at D_min through the range risk, which a combination of actions can override."""
     fov_margin: float = 0.1
     """How far inside the scanned elevation band (rad) the band recovery brings the target's
     dead-reckoned position after a loss, or 0 for none (:mod:`~aerial_vantage.tracking.
@@ -78,7 +85,7 @@ class ConstrainedAction:
         The requested velocity v* before any constraint (m/s).
     active : tuple of str
         Constraints that changed the request: ``"speed"``, ``"clearance"``, ``"ground"``,
-        ``"ceiling"``; empty when v* was used as requested.
+        ``"ceiling"``, ``"target"``; empty when v* was used as requested.
     """
 
     velocity: NDArray[np.float64]
@@ -227,6 +234,44 @@ def obstacle_feasible(
     return feasible
 
 
+def target_feasible(
+    candidates: ArrayLike,
+    position: ArrayLike,
+    target: ArrayLike,
+    target_velocity: ArrayLike,
+    clearance: float,
+    max_accel: float,
+    dt: float,
+) -> NDArray[np.bool_]:
+    """Which candidates keep the tracker ``clearance`` from the moving target (eq. 3.24).
+
+    :func:`obstacle_feasible` in the target's frame: the target is one obstacle point and the
+    candidates are taken relative to its velocity v_T (its step and the approach speed that
+    needs braking are those of v - v_T). A tracker already closer may not get closer still.
+
+    Parameters
+    ----------
+    candidates : (k, 3) float64
+        Velocities (m/s).
+    position, target, target_velocity : (3,) float64
+        Tracker x (m), the target estimate q (m) and its velocity v_T (m/s).
+    clearance : float
+        Centre-to-centre distance (m) to keep.
+    max_accel, dt : float
+        a_max (m/s^2) and the control period (s).
+
+    Returns
+    -------
+    (k,) bool
+    """
+    c = np.asarray(candidates, dtype=np.float64)
+    v_t = np.asarray(target_velocity, dtype=np.float64)
+    if not all_finite(v_t):
+        v_t = np.zeros(3)
+    q = np.asarray(target, dtype=np.float64).reshape(1, 3)
+    return obstacle_feasible(c - v_t, position, q, clearance, max_accel, dt)
+
+
 def altitude_feasible(
     candidates: ArrayLike,
     altitude: float,
@@ -326,6 +371,7 @@ def choose_action(
     params: EmergencyParams,
     dt: float,
     risk_gradient: ArrayLike | None = None,
+    target: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> ConstrainedAction:
     """The best feasible action (eqs. 3.1, 3.22), by the linearised risk of section 3.6.1.
 
@@ -349,6 +395,9 @@ def choose_action(
         Control period (s), > 0.
     risk_gradient : (3,) float64, optional
         ∇Φ with respect to the step; default -v* (the request points down the risk slope).
+    target : ((3,), (3,)) float64, optional
+        The target estimate's position and velocity, kept ``params.target_clearance`` away
+        (:func:`target_feasible`); None (or a clearance of 0) for none.
 
     Returns
     -------
@@ -368,22 +417,38 @@ def choose_action(
         active.append("speed")
     safe_radius = radius + params.clearance
 
-    def feasibility(c: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
+    keep_off = (
+        target is not None
+        and params.target_clearance > 0
+        and all_finite(np.asarray(target[0], dtype=np.float64))
+    )
+
+    def feasibility(c: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         obs = obstacle_feasible(c, x, obstacle_points, safe_radius, max_accel, dt)
         ground, ceiling = altitude_feasible(
             c, float(x[2]), params.ground_clearance, params.ceiling, max_accel, dt
         )
-        return obs, ground, ceiling
+        if keep_off and target is not None:
+            off = target_feasible(
+                c, x, target[0], target[1], params.target_clearance, max_accel, dt
+            )
+        else:
+            off = np.ones(c.shape[0], dtype=bool)
+        return obs, ground, ceiling, off
 
-    obs, ground, ceiling = feasibility(v[None, :])
-    if obs[0] and ground[0] and ceiling[0]:
+    obs, ground, ceiling, off = feasibility(v[None, :])
+    if obs[0] and ground[0] and ceiling[0] and off[0]:
         return ConstrainedAction(v, request.copy(), tuple(active))
-    for name, ok in (("clearance", obs[0]), ("ground", ground[0]), ("ceiling", ceiling[0])):
+    checks = (("clearance", obs[0]), ("ground", ground[0]), ("ceiling", ceiling[0]))
+    for name, ok in (*checks, ("target", off[0])):
         if not ok:
             active.append(name)
     cand = candidate_velocities(v)
-    obs, ground, ceiling = feasibility(cand)
-    feasible = obs & ground & ceiling
+    if not off[0]:
+        # a target coming at the tracker is backed away from at up to V, whatever was asked
+        cand = np.concatenate([cand, max_speed * CANDIDATE_DIRECTIONS])
+    obs, ground, ceiling, off = feasibility(cand)
+    feasible = obs & ground & ceiling & off
     grad = -v if risk_gradient is None else _vec3("risk_gradient", risk_gradient)
     # eq. 3.23: the change of risk over the step is ∇Φ · v dt; dt > 0 does not change the order.
     score = np.where(feasible, cand @ grad, np.inf)
@@ -397,7 +462,10 @@ def constrain_for(
 ) -> ConstrainedAction:
     """:func:`choose_action` for a tracker: its platform (``context``: max_speed, max_accel,
     radius), its emergency ``params`` and the scene's tracker position and obstacle points.
-    The one call through which vantage, SDE and servo share their emergency actions."""
+    The one call through which vantage, SDE and servo share their emergency actions; the
+    scene's target estimate, while tracked, is kept ``params.target_clearance`` away."""
+    est = scene.target
+    target = (est.position, est.velocity) if est.tracked else None
     return choose_action(
         v_star,
         scene.tracker.position,
@@ -407,4 +475,5 @@ def constrain_for(
         radius=context.radius,
         params=params,
         dt=dt,
+        target=target,
     )

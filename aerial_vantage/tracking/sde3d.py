@@ -128,7 +128,14 @@ class SDETracker:
             cls.name,
             p,
             positive=("gain", "min_sde"),
-            nonnegative=("standoff", "clearance", "recovery_steps", "search_time", "fov_margin"),
+            nonnegative=(
+                "standoff",
+                "clearance",
+                "recovery_steps",
+                "search_time",
+                "fov_margin",
+                "target_clearance",
+            ),
         )
         return cls(context, p)
 

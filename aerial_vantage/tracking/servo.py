@@ -65,7 +65,14 @@ class ServoTracker:
             cls.name,
             p,
             positive=("gain",),
-            nonnegative=("standoff", "clearance", "recovery_steps", "search_time", "fov_margin"),
+            nonnegative=(
+                "standoff",
+                "clearance",
+                "recovery_steps",
+                "search_time",
+                "fov_margin",
+                "target_clearance",
+            ),
         )
         return cls(context, p)
 

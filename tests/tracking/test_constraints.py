@@ -16,6 +16,7 @@ from aerial_vantage.tracking.constraints import (
     choose_action,
     obstacle_feasible,
     speed_limit,
+    target_feasible,
 )
 
 PARAMS = EmergencyParams(clearance=1.0, ground_clearance=2.0, ceiling=50.0)
@@ -130,3 +131,45 @@ def test_chosen_action_is_always_feasible(pts, x, v):
     ground, ceiling = altitude_feasible(out.velocity[None], float(x[2]), 2.0, 50.0, 8.0, 0.1)
     assert ground[0] and ceiling[0]
     assert obstacle_feasible(np.zeros((1, 3)), x, pts, 1.6, 8.0, 0.1)[0]  # hovering always is
+
+
+def test_target_clearance_is_the_obstacle_region_in_the_target_s_moving_frame():
+    """Eq. 3.24 around the target, in its frame: the step of v - v_T and the braking of the
+    approach speed relative to it decide. Following a target at its own velocity keeps the
+    distance; closing in on a still target inside the clearance does not."""
+    x, q = np.zeros(3), np.array([2.3, 0.0, 0.0])
+    v_t = np.array([2.0, 0.0, 0.0])
+    follow = np.array([[2.0, 0.0, 0.0]])  # at the target's velocity: relative zero
+    assert target_feasible(follow, x, q, v_t, 2.0, 8.0, 0.1)[0]
+    # towards a still target: 2.1 m after the step, under 2 m + s_b(2 m/s) = 2.25 m
+    assert not target_feasible(follow, x, q, np.zeros(3), 2.0, 8.0, 0.1)[0]
+    np.testing.assert_array_equal(
+        target_feasible(follow, x, q, v_t, 2.0, 8.0, 0.1),
+        obstacle_feasible(follow - v_t, x, q[None], 2.0, 8.0, 0.1),
+    )
+
+
+def test_a_target_coming_at_the_tracker_is_backed_away_from_at_full_speed():
+    """The target 2.5 m off comes at 2.5 m/s while the tracker asks for 0.5 m/s towards it:
+    the request is refused ("target") and the tracker gets out of the way at up to V, faster
+    than it asked (here it dodges sideways, the feasible move nearest to the request); without
+    a clearance, the request."""
+    x = np.array([0.0, 0.0, 10.0])
+    q, v_t = np.array([2.5, 0.0, 10.0]), np.array([-2.5, 0.0, 0.0])
+    request = np.array([0.5, 0.0, 0.0])
+    out = choose(request, x, np.zeros((0, 3)), target=(q, v_t))
+    assert "target" in out.active
+    assert target_feasible(out.velocity[None], x, q, v_t, 2.0, 8.0, 0.1)[0]
+    assert np.linalg.norm(out.velocity) > 2.0 > np.linalg.norm(request)
+    # the moves within the request's speed that keep the clearance all back away (eq. 3.23
+    # scores them lower than the dodge at full speed)
+    slow = candidate_velocities(request)
+    kept = slow[target_feasible(slow, x, q, v_t, 2.0, 8.0, 0.1)]
+    assert len(kept) and np.all(kept @ request < out.velocity @ request)
+    assert np.linalg.norm(out.velocity) <= 5.0 + 1e-9
+    off = EmergencyParams(clearance=1.0, ground_clearance=2.0, ceiling=50.0, target_clearance=0)
+    plain = choose(request, x, np.zeros((0, 3)), params=off, target=(q, v_t))
+    np.testing.assert_array_equal(plain.velocity, request)
+    # a target estimate not known (NaN) constrains nothing
+    unknown = choose(request, x, np.zeros((0, 3)), target=(np.full(3, np.nan), v_t))
+    np.testing.assert_array_equal(unknown.velocity, request)

@@ -131,6 +131,7 @@ class VantageTracker:
                 "recovery_steps",
                 "search_time",
                 "fov_margin",
+                "target_clearance",
                 "yaw_gain",
             ),
         )
