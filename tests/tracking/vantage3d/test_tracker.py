@@ -452,6 +452,7 @@ def test_the_thesis_preset_stands_for_the_thesis_rules():
     assert (thesis.combined_speed, thesis.fov_constraint) == ("norm", False)
     assert not thesis.range_constraint
     assert thesis.fov_margin == 0.0 and thesis.fov_view == "target"
+    assert thesis.target_clearance == 0.0
     # Everything else, and the default preset itself, is the default.
     default = VantageParams()
     assert make_tracker("vantage", ctx, {"preset": "default"}).params == default
@@ -466,6 +467,7 @@ def test_the_thesis_preset_stands_for_the_thesis_rules():
         "fov_constraint",
         "fov_margin",
         "range_constraint",
+        "target_clearance",
     }
     # A parameter given beside the preset applies over it.
     assert make_tracker("vantage", ctx, {"preset": "thesis", "lateral_zone": 1.5}).params == (
