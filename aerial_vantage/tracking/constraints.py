@@ -73,6 +73,16 @@ class EmergencyParams:
     to where the target would be had it kept its last estimated velocity."""
 
 
+EMERGENCY_NONNEGATIVE = (
+    "clearance",
+    "recovery_steps",
+    "search_time",
+    "fov_margin",
+    "target_clearance",
+)
+"""The :class:`EmergencyParams` fields that must be >= 0 (every 3-D tracker checks them)."""
+
+
 @dataclass(frozen=True, eq=False)
 class ConstrainedAction:
     """The outcome of :func:`choose_action`.
@@ -439,8 +449,12 @@ def choose_action(
     obs, ground, ceiling, off = feasibility(v[None, :])
     if obs[0] and ground[0] and ceiling[0] and off[0]:
         return ConstrainedAction(v, request.copy(), tuple(active))
-    checks = (("clearance", obs[0]), ("ground", ground[0]), ("ceiling", ceiling[0]))
-    for name, ok in (*checks, ("target", off[0])):
+    for name, ok in (
+        ("clearance", obs[0]),
+        ("ground", ground[0]),
+        ("ceiling", ceiling[0]),
+        ("target", off[0]),
+    ):
         if not ok:
             active.append(name)
     cand = candidate_velocities(v)

@@ -128,14 +128,7 @@ class SDETracker:
             cls.name,
             p,
             positive=("gain", "min_sde"),
-            nonnegative=(
-                "standoff",
-                "clearance",
-                "recovery_steps",
-                "search_time",
-                "fov_margin",
-                "target_clearance",
-            ),
+            nonnegative=("standoff",),
         )
         return cls(context, p)
 

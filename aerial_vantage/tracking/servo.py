@@ -65,14 +65,7 @@ class ServoTracker:
             cls.name,
             p,
             positive=("gain",),
-            nonnegative=(
-                "standoff",
-                "clearance",
-                "recovery_steps",
-                "search_time",
-                "fov_margin",
-                "target_clearance",
-            ),
+            nonnegative=("standoff",),
         )
         return cls(context, p)
 

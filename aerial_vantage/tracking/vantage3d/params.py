@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from aerial_vantage.errors import UserError
-from aerial_vantage.tracking.constraints import EmergencyParams
+from aerial_vantage.tracking.constraints import EMERGENCY_NONNEGATIVE, EmergencyParams
 from aerial_vantage.tracking.registry import TrackerContext
 
 
@@ -99,7 +99,10 @@ class VantageParams(EmergencyParams):
 def check_params(
     name: str, params: Any, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = ()
 ) -> None:
-    """Raise UserError naming the tracker and key for out-of-range parameters."""
+    """Raise UserError naming the tracker and key for out-of-range parameters: ``positive``
+    and ``nonnegative`` ones, then the shared emergency parameters (``EMERGENCY_NONNEGATIVE``
+    and the altitude band)."""
+    nonnegative = (*nonnegative, *(k for k in EMERGENCY_NONNEGATIVE if k not in nonnegative))
     for key in positive:
         if not getattr(params, key) > 0:
             raise UserError(

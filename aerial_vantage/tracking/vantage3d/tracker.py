@@ -127,11 +127,6 @@ class VantageTracker:
                 "newton_steps",
                 "newton_min_prob",
                 "match_radius",
-                "clearance",
-                "recovery_steps",
-                "search_time",
-                "fov_margin",
-                "target_clearance",
                 "yaw_gain",
             ),
         )
