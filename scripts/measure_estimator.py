@@ -1,19 +1,22 @@
-"""Measure the target estimators (centroid vs Kalman) against ground truth on suite episodes.
+"""Measure the target estimators (centroid, Kalman, IMM) against ground truth on suite episodes.
 
 Episodes of a suite's families (``suites/quick.toml`` by default) are flown by one tracker
 (servo by default) with the episode's own perception. Every scan that perception saw is fed
-again to both target estimators, built from the episode's ``PerceptionConfig``:
+again to the three target estimators, built from the episode's ``PerceptionConfig``:
 
 - ``centroid``: :class:`~aerial_vantage.perception.target.TargetTracker`, the hits' centroid
   and the quadratic-fit velocity of thesis sec. 3.1.2 (the default);
 - ``kalman``: :class:`~aerial_vantage.perception.target_filter.KalmanTargetFilter`, the
-  constant-velocity Kalman filter on the bias-corrected centroid.
+  constant-velocity Kalman filter on the bias-corrected centroid;
+- ``imm``: :class:`~aerial_vantage.perception.target_imm.ImmTargetFilter`, the interacting
+  multiple model filter of a quiet and a manoeuvring constant-velocity model on the same
+  measurement.
 
 Each estimate is scored against the target's true position and velocity at the scan's time
 (ground truth, read here and never by perception or a tracker):
 
 - ``pos``: position error (m) on the steps the target was detected;
-- ``vel``: velocity error (m/s) on the detected steps where both estimators have a velocity
+- ``vel``: velocity error (m/s) on the detected steps where every estimator has a velocity
   estimate (finite sigma: the centroid's from the second detection of a track on);
 - ``held``: position error (m) on the steps missed but still tracked (the centroid freezes
   there, the filter predicts);
@@ -31,7 +34,7 @@ The filter's noise model is checked on its own (``consistency`` lines):
   the true velocity), split along the line of sight u and across it: the RMS errors (m) and
   the mean of each squared error over its variance in R (:func:`measurement_noise`; 1 when R
   is calibrated: ``e_u^2 / R_uu`` along, ``|e_perp|^2 / tr((I - uu^T) R)`` across);
-- the normalised innovation squared ``y^T S^-1 y`` of the filter's updates
+- the normalised innovation squared ``y^T S^-1 y`` of each filter's updates
   (``KalmanTargetFilter.innovation``; no ground truth): mean 3 and median 2.37 (chi-square,
   3 degrees of freedom) when the filter is consistent.
 
@@ -39,9 +42,9 @@ The filter's noise model is checked on its own (``consistency`` lines):
 velocity, the number of hits n, the distance r, the ray grid step delta) and the normalised
 innovations, to fit the noise model.
 
-With ``--closed-loop`` every episode is flown a second time with ``[perception]
-target_filter = "kalman"`` driving the tracker, and the visible fractions and times lost are
-compared, episode by episode.
+With ``--closed-loop`` every episode is flown again with ``[perception] target_filter =
+"kalman"`` and ``"imm"`` driving the tracker, and the visible fractions and times lost are
+compared, episode by episode (``--kalman`` applies to both filters).
 
     python scripts/measure_estimator.py [--suite quick] [--families corner_hug random_walk]
         [--episodes 2] [--steps 40] [--tracker servo] [--closed-loop]
@@ -71,13 +74,14 @@ from aerial_vantage.perception.target_filter import (
     measurement_noise,
     target_hits,
 )
+from aerial_vantage.perception.target_imm import ImmTargetFilter
 
-ESTIMATORS = ("centroid", "kalman")
+ESTIMATORS = ("centroid", "kalman", "imm")
 """The estimators compared, in table order."""
 
 
 class _Errors:
-    """Feeds each perceived scan to both estimators and keeps their errors."""
+    """Feeds each perceived scan to every estimator and keeps their errors."""
 
     def __init__(self, kalman: dict[str, Any] | None = None) -> None:
         self.kalman = dict(kalman or {})
@@ -86,7 +90,19 @@ class _Errors:
         }
         # the measurement errors of the filter's z and its normalised innovations
         self.measured: dict[str, list[float]] = {
-            k: [] for k in ("e_u", "e_perp", "e_v", "n", "r", "delta", "q_u", "q_perp", "nis")
+            k: []
+            for k in (
+                "e_u",
+                "e_perp",
+                "e_v",
+                "n",
+                "r",
+                "delta",
+                "q_u",
+                "q_perp",
+                "nis_kalman",
+                "nis_imm",
+            )
         }
 
     def start(self, world, info: dict[str, Any]) -> None:
@@ -95,6 +111,7 @@ class _Errors:
         self.estimators = {
             "centroid": TargetTracker(config),
             "kalman": KalmanTargetFilter(self.kalman_config),
+            "imm": ImmTargetFilter(self.kalman_config),
         }
 
     def _measurement(self, record, scan) -> None:
@@ -133,11 +150,12 @@ class _Errors:
         u /= max(float(np.linalg.norm(u)), 1e-9)
         estimates = {n: e.update(scan, record.time) for n, e in self.estimators.items()}
         self._measurement(record, scan)
-        innovation = self.estimators["kalman"].innovation
-        if innovation is not None:
-            y, S = innovation
-            self.measured["nis"].append(float(y @ np.linalg.solve(S, y)))
-        # Velocities are compared where both estimators have one (the centroid's needs two
+        for name in ESTIMATORS[1:]:
+            innovation = self.estimators[name].innovation
+            if innovation is not None:
+                y, S = innovation
+                self.measured[f"nis_{name}"].append(float(y @ np.linalg.solve(S, y)))
+        # Velocities are compared where every estimator has one (the centroid's needs two
         # detections).
         both = all(np.isfinite(e.velocity_sigma) for e in estimates.values())
         for name, est in estimates.items():
@@ -180,7 +198,7 @@ def measure(
     """The errors of the module docstring, pooled over the episodes, and (``closed_loop``)
     the visible fraction of each episode flown with each estimator driving; ``kalman``
     overrides the filter's PerceptionConfig fields (``{"target_accel_sigma": 4.0}``), ``params``
-    the tracker's parameters (both runs)."""
+    the tracker's parameters (every run)."""
     errors = _Errors(kalman)
     visible: dict[str, list[float]] = {e: [] for e in ESTIMATORS}
     lost: dict[str, list[float]] = {e: [] for e in ESTIMATORS}
@@ -190,17 +208,16 @@ def measure(
             world, name, steps=steps, seed=seed, observers=[errors], tracker_params=params
         )
         count += 1
-        if closed_loop:
-            kalman_world = dataclasses.replace(
+        visible["centroid"].append(errors_run.metrics["visible_fraction"])
+        lost["centroid"].append(errors_run.metrics["times_lost"])
+        for filter_name in ESTIMATORS[1:] if closed_loop else ():
+            filter_world = dataclasses.replace(
                 world,
-                perception={**world.perception, **(kalman or {}), "target_filter": "kalman"},
+                perception={**world.perception, **(kalman or {}), "target_filter": filter_name},
             )
-            kalman_run = run_episode(
-                kalman_world, name, steps=steps, seed=seed, tracker_params=params
-            )
-            for name, run in (("centroid", errors_run), ("kalman", kalman_run)):
-                visible[name].append(run.metrics["visible_fraction"])
-                lost[name].append(run.metrics["times_lost"])
+            run = run_episode(filter_world, name, steps=steps, seed=seed, tracker_params=params)
+            visible[filter_name].append(run.metrics["visible_fraction"])
+            lost[filter_name].append(run.metrics["times_lost"])
     return {
         "episodes": count,
         "errors": errors.errors,
@@ -243,23 +260,27 @@ def table(result: dict[str, Any]) -> list[str]:
             f"mean e^2/R along {np.mean(m['q_u']):.3f}, across {np.mean(m['q_perp']):.3f} "
             "(1 if calibrated)"
         )
-    if m["nis"].size:
-        lines.append(
-            f"consistency: filter, {m['nis'].size} updates: normalised innovation squared "
-            f"mean {np.mean(m['nis']):.2f} (3 if consistent), median {np.median(m['nis']):.2f} "
-            "(2.37)"
-        )
-    if any(result["visible"].values()):
-        v = result["visible"]
-        diff = np.asarray(v["kalman"]) - np.asarray(v["centroid"])
+    for name in ESTIMATORS[1:]:
+        nis = m[f"nis_{name}"]
+        if nis.size:
+            lines.append(
+                f"consistency: {name}, {nis.size} updates: normalised innovation squared "
+                f"mean {np.mean(nis):.2f} (3 if consistent), median {np.median(nis):.2f} (2.37)"
+            )
+    v = result["visible"]
+    if all(v[name] for name in ESTIMATORS):
         lines.append(
             "closed loop, mean visible fraction: "
             + ", ".join(f"{n} {np.mean(v[n]):.3f}" for n in ESTIMATORS)
             + "; mean times lost: "
             + ", ".join(f"{n} {np.mean(result['lost'][n]):.2f}" for n in ESTIMATORS)
-            + f"; kalman better in {int((diff > 0).sum())}, worse in {int((diff < 0).sum())} "
-            f"of {diff.size} episodes"
         )
+        for name in ESTIMATORS[1:]:
+            diff = np.asarray(v[name]) - np.asarray(v["centroid"])
+            lines.append(
+                f"closed loop, {name} against centroid: better in {int((diff > 0).sum())}, "
+                f"worse in {int((diff < 0).sum())} of {diff.size} episodes"
+            )
     return lines
 
 

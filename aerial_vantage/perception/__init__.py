@@ -24,10 +24,12 @@ from aerial_vantage.perception.scene import (
 from aerial_vantage.perception.surface import obstacle_points, range_surface, voxel_downsample
 from aerial_vantage.perception.target import TargetTracker, quadratic_velocity
 from aerial_vantage.perception.target_filter import KalmanTargetFilter
+from aerial_vantage.perception.target_imm import ImmTargetFilter
 
 __all__ = [
     "Discontinuities",
     "GapEdges",
+    "ImmTargetFilter",
     "KalmanTargetFilter",
     "LocalScene",
     "OcclusionPlanes",

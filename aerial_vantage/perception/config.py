@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-TARGET_FILTERS = ("centroid", "kalman")
+TARGET_FILTERS = ("centroid", "kalman", "imm")
 """Allowed values of :attr:`PerceptionConfig.target_filter`."""
 
 
@@ -80,8 +80,11 @@ class PerceptionConfig:
     centroid and the quadratic-fit velocity of sec. 3.1.2
     (:class:`~aerial_vantage.perception.target.TargetTracker`), or ``"kalman"``, this
     project's constant-velocity Kalman filter on the bias-corrected centroid
-    (:class:`~aerial_vantage.perception.target_filter.KalmanTargetFilter`). The keys below
-    up to ``target_initial_speed_sigma`` are the filter's only."""
+    (:class:`~aerial_vantage.perception.target_filter.KalmanTargetFilter`), or ``"imm"``,
+    this project's interacting multiple model filter of a quiet and a manoeuvring
+    constant-velocity model on the same measurement
+    (:class:`~aerial_vantage.perception.target_imm.ImmTargetFilter`). The keys below up to
+    ``target_imm_maneuver_time`` are the filters' only."""
     target_accel_sigma: float = 0.5
     """Process noise of the Kalman filter: standard deviation (m/s^2, per axis) of the
     target's piecewise-constant white acceleration between manoeuvres. Calibrated with
@@ -99,6 +102,12 @@ class PerceptionConfig:
     target_maneuver_nis: float = 6.25
     """The threshold of the normalised innovation squared above which an update counts as a
     manoeuvre: 6.25 is the 90th percentile of a chi-square with 3 degrees of freedom."""
+    target_imm_quiet_time: float = 5.0
+    """The IMM's mean sojourn (s) in its quiet model (``target_accel_sigma``): over a scan
+    of dt it switches to the manoeuvre with probability ``1 - exp(-dt / tau)``."""
+    target_imm_maneuver_time: float = 1.0
+    """The IMM's mean sojourn (s) in its manoeuvring model (``target_maneuver_accel_sigma``,
+    which must be positive for ``target_filter = "imm"``)."""
     target_predict_horizon: float = 1.0
     """Longest prediction (s) past the last detection through missed scans; beyond it the
     estimate stays at the prediction at this horizon."""
@@ -135,6 +144,8 @@ class PerceptionConfig:
             "target_accel_sigma": self.target_accel_sigma,
             "target_radius": self.target_radius,
             "target_initial_speed_sigma": self.target_initial_speed_sigma,
+            "target_imm_quiet_time": self.target_imm_quiet_time,
+            "target_imm_maneuver_time": self.target_imm_maneuver_time,
         }
         if self.target_filter not in TARGET_FILTERS:
             raise ValueError(
@@ -144,6 +155,12 @@ class PerceptionConfig:
         for name, value in positive.items():
             if not value > 0:
                 raise ValueError(f"PerceptionConfig.{name} must be > 0, got {value!r}")
+        if self.target_filter == "imm" and not self.target_maneuver_accel_sigma > 0:
+            raise ValueError(
+                "PerceptionConfig.target_maneuver_accel_sigma must be > 0 for "
+                f"target_filter = 'imm' (its manoeuvring model), got "
+                f"{self.target_maneuver_accel_sigma!r}"
+            )
         non_negative = {
             "jump_rel_tol": self.jump_rel_tol,
             "line_tol_along_rel": self.line_tol_along_rel,

@@ -40,6 +40,7 @@ from aerial_vantage.perception.scene import (
 from aerial_vantage.perception.surface import obstacle_points, range_surface
 from aerial_vantage.perception.target import TargetTracker
 from aerial_vantage.perception.target_filter import KalmanTargetFilter
+from aerial_vantage.perception.target_imm import ImmTargetFilter
 from aerial_vantage.sensing.scan import RangeScan
 
 _DEFAULT_PIXEL = np.deg2rad(1.0)
@@ -101,7 +102,9 @@ class Perception:
     def __init__(self, config: PerceptionConfig = DEFAULT_CONFIG) -> None:
         self.config = config
         self.target: TargetTracker | KalmanTargetFilter
-        if config.target_filter == "kalman":
+        if config.target_filter == "imm":
+            self.target = ImmTargetFilter(config)
+        elif config.target_filter == "kalman":
             self.target = KalmanTargetFilter(config)
         else:
             self.target = TargetTracker(config)

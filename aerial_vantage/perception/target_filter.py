@@ -249,33 +249,17 @@ class KalmanTargetFilter:
             distance = float(np.linalg.norm(points.mean(axis=0) - origins.mean(axis=0)))
             R = measurement_noise(u, len(points), distance, _pixel(scan), config)
             if self._x is None:
-                x = np.concatenate([z, np.zeros(3)])
-                P = np.zeros((6, 6))
-                P[:3, :3] = R
-                P[3:, 3:] = config.target_initial_speed_sigma**2 * _I3
-                self._x, self._P = x, P
+                self._start(z, R)
             else:
-                dt = t_z - self._t_update
-                x, P = predict(self._x, self._P, dt, config.target_accel_sigma)
-                y, S = z - _H @ x, _H @ P @ _H.T + R
-                if (
-                    config.target_maneuver_accel_sigma > 0
-                    and float(y @ np.linalg.solve(S, y)) > config.target_maneuver_nis
-                ):
-                    # A manoeuvre: the same prediction with its larger process noise.
-                    x, P = predict(self._x, self._P, dt, config.target_maneuver_accel_sigma)
-                    S = _H @ P @ _H.T + R
-                self._innovation = (y, S)
-                self._x, self._P = update(x, P, z, R)
+                self._innovation = self._correct(z, R, t_z - self._t_update)
             self._t_update, self._missed = t_z, 0
-            x, P = predict(self._x, self._P, time - t_z, config.target_accel_sigma)
+            x, P = self._predicted(time - t_z)
             return self._estimate(True, True, x, P, 0)
         if self._x is None:
             return TargetEstimate.unknown()
         self._missed += 1
         tracked = self._missed <= config.target_hold_steps
-        dt = min(time - self._t_update, config.target_predict_horizon)
-        x, P = predict(self._x, self._P, dt, config.target_accel_sigma)
+        x, P = self._predicted(min(time - self._t_update, config.target_predict_horizon))
         estimate = self._estimate(False, tracked, x, P, self._missed)
         if not tracked:
             # Lost: the next detection starts a new track.
@@ -290,6 +274,39 @@ class KalmanTargetFilter:
                 estimate.last_seen_position,
             )
         return estimate
+
+    def _start(self, z: NDArray[np.float64], R: NDArray[np.float64]) -> None:
+        """Start a track on the measurement ``z`` (3,) of covariance ``R`` (3, 3): x' = z,
+        v' = 0, P = blockdiag(R, target_initial_speed_sigma^2 I)."""
+        P = np.zeros((6, 6))
+        P[:3, :3] = R
+        P[3:, 3:] = self.config.target_initial_speed_sigma**2 * _I3
+        self._x, self._P = np.concatenate([z, np.zeros(3)]), P
+
+    def _correct(
+        self, z: NDArray[np.float64], R: NDArray[np.float64], dt: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Predict the track ``dt`` (s) on and update it with ``z`` (3,) of covariance ``R``
+        (3, 3), the manoeuvre's process noise if the innovation calls for it; the innovation
+        y (3,) and its covariance S (3, 3)."""
+        assert self._x is not None
+        config = self.config
+        x, P = predict(self._x, self._P, dt, config.target_accel_sigma)
+        y, S = z - _H @ x, _H @ P @ _H.T + R
+        if (
+            config.target_maneuver_accel_sigma > 0
+            and float(y @ np.linalg.solve(S, y)) > config.target_maneuver_nis
+        ):
+            # A manoeuvre: the same prediction with its larger process noise.
+            x, P = predict(self._x, self._P, dt, config.target_maneuver_accel_sigma)
+            S = _H @ P @ _H.T + R
+        self._x, self._P = update(x, P, z, R)
+        return y, S
+
+    def _predicted(self, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The track predicted ``dt`` (s) past its last update: mean (6,), covariance (6, 6)."""
+        assert self._x is not None
+        return predict(self._x, self._P, dt, self.config.target_accel_sigma)
 
     def _estimate(
         self,
