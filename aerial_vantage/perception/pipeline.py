@@ -157,6 +157,7 @@ class Perception:
                 lambda: self.volumetric(rays, origin),
                 planar=planar_scene(rays, self.config),
                 max_range=float(scan.max_range),
+                target_radius=self.config.target_radius,
             )
         planes, surface, points = self.volumetric(rays, origin)
         return LocalScene(
@@ -166,6 +167,7 @@ class Perception:
             obstacle_points=points,
             target=target,
             max_range=float(scan.max_range),
+            target_radius=self.config.target_radius,
         )
 
     def volumetric(

@@ -347,6 +347,10 @@ class LocalScene:
         The horizontal slice, when perception was asked for it.
     max_range : float
         D_max (m).
+    target_radius : float
+        The radius (m) perception takes the target to have (its model's hull sphere,
+        ``PerceptionConfig.target_radius``; 0 for a point target): a prior of the
+        estimator, not an observation.
 
     A scene made by :meth:`deferred` computes ``planes``, ``range_surface`` and
     ``obstacle_points`` when one of them is first read, and keeps them: a planar tracker,
@@ -361,6 +365,7 @@ class LocalScene:
     target: TargetEstimate
     planar: PlanarScene | None = None
     max_range: float = 60.0
+    target_radius: float = 0.0
 
     @classmethod
     def deferred(
@@ -370,6 +375,7 @@ class LocalScene:
         volumetric: Callable[[], tuple[OcclusionPlanes, RangeSurface, NDArray[np.float64]]],
         planar: PlanarScene | None = None,
         max_range: float = 60.0,
+        target_radius: float = 0.0,
     ) -> LocalScene:
         """A scene whose ``planes``, ``range_surface`` and ``obstacle_points`` are
         ``volumetric()``, called once, when one of them is first read."""
@@ -379,6 +385,7 @@ class LocalScene:
             ("target", target),
             ("planar", planar),
             ("max_range", max_range),
+            ("target_radius", target_radius),
             ("_volumetric", volumetric),
         ):
             object.__setattr__(scene, name, value)

@@ -123,8 +123,11 @@ def test_perception_builds_the_imm_and_checks_its_keys(raycast):
     state = TrackerState(np.array([0.0, 0.0, 5.0]), np.zeros(3))
     perception = Perception(IMM)
     assert isinstance(perception.target, ImmTargetFilter)
-    est = perception(scan, state).target
+    scene = perception(scan, state)
+    est = scene.target
     assert est.covariance is not None and est.covariance.shape == (6, 6)
+    # the target's size perception assumes travels with the scene (fov_whole_target)
+    assert scene.target_radius == IMM.target_radius > 0
     with pytest.raises(ValueError, match="target_maneuver_accel_sigma"):
         PerceptionConfig(target_filter="imm", target_maneuver_accel_sigma=0.0)
     with pytest.raises(ValueError, match="target_imm_quiet_time"):

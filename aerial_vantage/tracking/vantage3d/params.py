@@ -83,6 +83,15 @@ class VantageParams(EmergencyParams):
     addition."""
     fov_horizon: float = 3.0
     """τ (s): the elevation FoV action keeps the target from leaving the band within τ."""
+    fov_whole_target: bool = True
+    """The elevation FoV surfaces (risk, action and ``fov_constraint``) keep the whole
+    target in the band, not only its centre: each limit is moved inwards by the target's
+    angular radius asin(a / L), a the radius perception assumes (``scene.target_radius``)
+    and L its distance. A target astride a limit is seen only in part -- the hits inside the
+    band, whose centroid lies inside it while the centre does not -- so a band kept for the
+    estimate's centre holds the true centre outside (measured: a tracker 2.8 m above a
+    target estimated at -59.5 deg, truly at -72 deg, for 7 s). The thesis' surfaces are for a
+    point target. This project's addition."""
     newton_steps: int = 3
     """Newton-Raphson steps per control step for D_L planes (eq. 5.8)."""
     newton_min_prob: float = 1e-3
@@ -140,6 +149,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "fov_constraint": False,
         "range_constraint": False,
         "fov_margin": 0.0,
+        "fov_whole_target": False,
         "target_clearance": 0.0,
     },
 }

@@ -156,6 +156,7 @@ def fov_action(
     max_speed: float,
     horizon: float,
     cap: float = TIME_CAP,
+    target_radius: float = 0.0,
 ) -> FovAction:
     """Eqs. 3.16-3.17 for the scanner's elevation limits, with translation for rotation.
 
@@ -179,6 +180,10 @@ def fov_action(
         V (m/s).
     horizon : float
         τ (s), > 0.
+    target_radius : float
+        a (m): the band is kept for the whole target, each limit moved inwards by its
+        angular radius asin(a / L) (both at the band's middle when that leaves none); 0 for
+        the thesis' point target (``VantageParams.fov_whole_target``).
 
     Returns
     -------
@@ -195,6 +200,11 @@ def fov_action(
     h_hat = np.array([rx / rho, ry / rho, 0.0]) if rho > TOL.length else np.array([1.0, 0, 0])
     e_hat = (rho * _Z - rz * h_hat) / length  # ê = (ρ ẑ - r_z ĥ) / L
     elevation = float(np.arctan2(rz, rho))
+    if target_radius > 0:
+        inset = min(
+            math.asin(min(target_radius / length, 1.0)), 0.5 * (elevation_max - elevation_min)
+        )
+        elevation_min, elevation_max = elevation_min + inset, elevation_max - inset
     top, bottom = elevation_max - elevation, elevation - elevation_min
     tau = max(horizon, TOL.speed)
     vt_e = float(vt @ e_hat)

@@ -269,6 +269,7 @@ class VantageTracker:
             max_speed=ctx.max_speed,
             horizon=p.fov_horizon,
             cap=p.time_cap,
+            target_radius=scene.target_radius if p.fov_whole_target else 0.0,
         )
         # eq. 3.20 / section 5.3.3 over the planes, the range and the FoV surfaces
         actions = np.concatenate([acts.action, rng.action[None], fov.action[None]])

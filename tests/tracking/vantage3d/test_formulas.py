@@ -171,6 +171,30 @@ def test_fov_action_hand_values():
     assert fast.t_esc == pytest.approx(np.pi / 6 / 0.7)
 
 
+def test_fov_action_keeps_the_whole_target_in_the_band():
+    """A target of radius a = 0.5 m at L = 2.8 m subtends asin(a / L) = 10.3 deg: with its
+    centre at -55 deg, inside the band [-60, 30] but its body astride the lower limit, the
+    point target needs no action and the whole target has escaped (t = 0) and is moved
+    down the band by v·ê < 0 (moving along -ê raises the target's elevation); the limits
+    are moved in by exactly the angular radius."""
+    lo, hi = np.radians(-60.0), np.radians(30.0)
+    band = {"elevation_min": lo, "elevation_max": hi, "horizon": 2.0, "max_speed": 5.0}
+    el = np.radians(-55.0)
+    q = 2.8 * np.array([np.cos(el), 0.0, np.sin(el)])
+    point = fov_action(ORIGIN, q, (0, 0, 0), **band)
+    whole = fov_action(ORIGIN, q, (0, 0, 0), target_radius=0.5, **band)
+    inset = np.arcsin(0.5 / 2.8)
+    np.testing.assert_allclose(point.action, 0.0)
+    assert point.t_esc > 2.0
+    assert whole.margin == pytest.approx(el - (lo + inset))
+    assert whole.t_esc == 0.0
+    assert whole.action @ whole.e_hat == pytest.approx(-(lo + inset - el) * 2.8 / 2.0)
+    assert whole.bounds[1] < 0 < point.bounds[1]
+    # nearer than a radius: both limits meet at the band's middle
+    mid = fov_action(ORIGIN, (0.3, 0.0, 0.0), (0, 0, 0), target_radius=0.5, **band)
+    assert mid.margin == pytest.approx(-abs(0.0 - 0.5 * (lo + hi)))
+
+
 def test_time_from_rate_signs_and_bounds():
     np.testing.assert_allclose(
         time_from_rate([4.0, 4.0, -4.0, -4.0], [2.0, -1.0, 2.0, 0.0], cap=30.0),

@@ -302,6 +302,32 @@ def test_fov_surface_keeps_a_climbing_target_in_the_scanned_band():
     assert out.velocity[2] > 0
 
 
+def test_the_fov_surface_keeps_the_whole_target_in_the_band():
+    """A still target 2.8 m from the tracker with its centre at -55 deg: a point inside the
+    band [-60, +30] deg, but a body of radius 0.5 m (the scene's target_radius) astride its
+    lower limit. With fov_whole_target the FoV term moves the tracker along -ê (raising the
+    target's elevation) until the whole body is inside; as a point target, nothing."""
+    x = np.array([0.0, 0.0, 10.0])
+    el = np.radians(-55.0)
+    q = x + 2.8 * np.array([np.cos(el), 0.0, np.sin(el)])
+    scene = LocalScene(
+        TrackerState(x, np.zeros(3)),
+        OcclusionPlanes.empty(x),
+        NO_SKY,
+        np.zeros((0, 3)),
+        target(q, (0, 0, 0), 0.2),
+        target_radius=0.5,
+    )
+    params = {"range_constraint": False, "target_clearance": 0.0}
+    whole = make_tracker("vantage", CTX, params).act(scene, 0.1).terms.fov
+    point = make_tracker("vantage", CTX, {**params, "fov_whole_target": False}).act(scene, 0.1)
+    e_hat = np.array([-np.sin(el), 0.0, np.cos(el)])  # the line of sight's upward normal
+    below = CTX.elevation_min + np.arcsin(0.5 / 2.8) - el  # how far the body is outside
+    assert below > 0
+    assert whole.action @ e_hat == pytest.approx(-below * 2.8 / VantageParams().fov_horizon)
+    np.testing.assert_allclose(point.terms.fov.action, 0.0)
+
+
 def test_recovery_after_loss_and_back_to_tracking():
     tracker = make_tracker("vantage", CTX, {"recovery_steps": 2})
     x = np.array([0.0, 0.0, 2.0])
@@ -452,7 +478,7 @@ def test_the_thesis_preset_stands_for_the_thesis_rules():
     assert (thesis.combined_speed, thesis.fov_constraint) == ("norm", False)
     assert not thesis.range_constraint
     assert thesis.fov_margin == 0.0 and thesis.fov_view == "target"
-    assert thesis.target_clearance == 0.0
+    assert thesis.target_clearance == 0.0 and not thesis.fov_whole_target
     # Everything else, and the default preset itself, is the default.
     default = VantageParams()
     assert make_tracker("vantage", ctx, {"preset": "default"}).params == default
@@ -466,6 +492,7 @@ def test_the_thesis_preset_stands_for_the_thesis_rules():
         "combined_speed",
         "fov_constraint",
         "fov_margin",
+        "fov_whole_target",
         "range_constraint",
         "target_clearance",
     }
