@@ -428,12 +428,14 @@ PERCEPTION_KEYS = (
     "target_initial_speed_sigma",
     "target_hold_steps",
     "target_position_sigma",
+    "target_imm_quiet_time",
+    "target_imm_maneuver_time",
 )
 """Keys of a world file's ``[perception]`` table: the target estimator's
 :class:`~aerial_vantage.perception.config.PerceptionConfig` fields (the target's radius and the
 laser's noise come from the model and ``[sensor]``)."""
 _PERCEPTION_WHAT = {
-    "target_filter": "one of 'centroid', 'kalman'",
+    "target_filter": "one of 'centroid', 'kalman', 'imm'",
     "target_accel_sigma": "a number > 0 (m/s^2)",
     "target_maneuver_accel_sigma": "a number >= 0 (m/s^2; 0 for none)",
     "target_maneuver_nis": "a number >= 0",
@@ -443,6 +445,8 @@ _PERCEPTION_WHAT = {
     "target_initial_speed_sigma": "a number > 0 (m/s)",
     "target_hold_steps": "an integer >= 0 (steps)",
     "target_position_sigma": "a number > 0 (m)",
+    "target_imm_quiet_time": "a number > 0 (s)",
+    "target_imm_maneuver_time": "a number > 0 (s)",
 }
 _TRACKER_KEYS = world_keys(TrackerConfig)
 _TARGET_KEYS = world_keys(TargetConfig)

@@ -76,3 +76,20 @@ def test_perception_option_goes_over_every_world(tmp_path):
     argv = ["run", "single_wall", "--steps", "3", "--perception", "target_filter=kalman"]
     assert main([*argv, "--metrics", str(metrics)]) == 0
     assert metrics.exists()
+
+
+def test_the_imm_and_its_keys_are_world_keys():
+    """[perception] target_filter = "imm" and its sojourns load; a sojourn of 0 is refused
+    by name with what was expected."""
+    import pytest
+
+    from aerial_vantage.errors import WorldFileError
+
+    base = world_to_toml(load_world("single_wall"))
+    table = '\n[perception]\ntarget_filter = "imm"\ntarget_imm_quiet_time = 3.0\n'
+    world = parse_world(tomllib.loads(base + table), "imm.toml")
+    assert world.perception == {"target_filter": "imm", "target_imm_quiet_time": 3.0}
+    bad = "\n[perception]\ntarget_imm_maneuver_time = 0\n"
+    expected = r"bad.toml: perception.target_imm_maneuver_time: expected a number > 0 \(s\)"
+    with pytest.raises(WorldFileError, match=expected):
+        parse_world(tomllib.loads(base + bad), "bad.toml")
