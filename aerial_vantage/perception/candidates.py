@@ -34,9 +34,24 @@ class Detections:
     """(h, w) int32: the candidate of each ray, -1 for none."""
     n_components: int
     """Components of the whole scan (candidates or not)."""
+    area: NDArray[np.float64] | None = None
+    """(k,) float64: each candidate's apparent area (m^2), the solid angle of its rays
+    times their range squared, sum of r^2 cos(e) da de: how much of the view it fills at
+    unit distance (independent of range); None for hand-made candidates."""
+    lower: NDArray[np.float64] | None = None
+    """(k, 3) float64: low corner of each candidate's bounding box (m); None for
+    hand-made candidates, whose boxes are then centred on their centroids
+    (:attr:`box_lower`)."""
 
     def __len__(self) -> int:
         return self.centroid.shape[0]
+
+    @property
+    def box_lower(self) -> NDArray[np.float64]:
+        """(k, 3) float64: :attr:`lower`, or ``centroid - extent / 2`` without it."""
+        if self.lower is not None:
+            return self.lower
+        return np.asarray(self.centroid) - 0.5 * np.asarray(self.extent)
 
     def mask(self, k: int | None = None) -> NDArray[np.bool_]:
         """(h, w) bool: the rays of candidate ``k``, or of every candidate."""
@@ -112,8 +127,10 @@ def detect_clusters(
         lo = np.minimum.reduceat(pts, starts, axis=0)
         hi = np.maximum.reduceat(pts, starts, axis=0)
         total = np.add.reduceat(pts, starts, axis=0)
+        area = np.add.reduceat(_ray_areas(scan, rays), starts)
     else:
         lo = hi = total = np.zeros((0, 3))
+        area = np.zeros(0)
     small_count = count[small_labels]
     diag = np.linalg.norm(hi - lo, axis=1)
     small = np.flatnonzero(diag <= cfg.max_extent)
@@ -126,6 +143,8 @@ def detect_clusters(
     np.maximum.at(g_hi, group, hi[small])
     g_sum = np.zeros((g, 3))
     np.add.at(g_sum, group, total[small])
+    g_area = np.zeros(g)
+    np.add.at(g_area, group, area[small])
     g_diag = np.linalg.norm(g_hi - g_lo, axis=1)
     keep = (g_count >= cfg.min_rays) & (g_diag >= cfg.min_extent) & (g_diag <= cfg.max_extent)
     keep &= g_hi[:, 2] - g_lo[:, 2] <= cfg.max_height
@@ -143,6 +162,8 @@ def detect_clusters(
         n_rays=g_count[keep].astype(np.int64),
         labels=cand[labels].astype(np.int32),
         n_components=n,
+        area=g_area[keep],
+        lower=g_lo[keep].reshape(-1, 3),
     )
 
 
@@ -166,6 +187,17 @@ def _points_of(scan: RangeScan, rays: NDArray[np.int64]) -> NDArray[np.float64]:
     r = np.asarray(scan.ranges, dtype=np.float64).ravel()[rays]
     d = np.asarray(scan.directions, dtype=np.float64).reshape(-1, 3)[rays]
     return np.asarray(scan.origins, dtype=np.float64)[rays % w] + r[:, None] * d
+
+
+def _ray_areas(scan: RangeScan, rays: NDArray[np.int64]) -> NDArray[np.float64]:
+    """(k,) float64: the area (m^2) each ray of the flat indices ``rays`` covers at its
+    range, r^2 cos(e) da de (da, de the grid's azimuth and elevation steps)."""
+    w = scan.shape[1]
+    de = float(np.min(np.diff(scan.elevations))) if len(scan.elevations) > 1 else np.pi
+    da = float(np.min(np.abs(np.diff(scan.azimuths)))) if len(scan.azimuths) > 1 else np.pi
+    r = np.asarray(scan.ranges, dtype=np.float64).ravel()[rays]
+    e = np.asarray(scan.elevations, dtype=np.float64)[rays // w]
+    return r * r * np.cos(e) * da * de
 
 
 def _in_front(scan, labels, of_label, g: int, max_occluded: float) -> NDArray[np.bool_]:

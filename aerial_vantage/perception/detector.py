@@ -69,6 +69,7 @@ from scipy.stats import chi2
 from aerial_vantage.perception.candidates import Detections, detect_clusters
 from aerial_vantage.perception.connected import DetectorConfig
 from aerial_vantage.perception.scene import TargetEstimate
+from aerial_vantage.perception.tracks import ObjectTrackConfig, ObjectTracks, TrackStep
 from aerial_vantage.sensing.scan import RangeScan
 
 
@@ -171,6 +172,8 @@ class Detection:
     """(3,) float64: the centre of the gate (m)."""
     spread: float
     """Standard deviation of the gate per axis (m)."""
+    tracks: TrackStep | None = None
+    """The track of each candidate (:class:`~.tracks.ObjectTracks`), and which were shared."""
 
 
 class ClusterDetector:
@@ -190,6 +193,11 @@ class ClusterDetector:
     spread : float
         The gate's standard deviation per axis at dt = 0 (m): the centroid's offset from the
         target's centre (up to its radius) and the noise of the estimate.
+    tracks : ObjectTrackConfig, optional
+        The parameters of every object's track (:class:`~.tracks.ObjectTracks`).
+    reacquire_scans : int
+        Scans a track must have had a candidate before it can be taken for the hidden
+        target: enough for its own velocity, to be tested against the target's.
     """
 
     def __init__(
@@ -199,24 +207,39 @@ class ClusterDetector:
         config: DetectorConfig | None = None,
         confirmation: TrackConfirmation | None = None,
         spread: float = 0.3,
+        tracks: ObjectTrackConfig | None = None,
+        reacquire_scans: int = 3,
     ) -> None:
         c = np.asarray(cue, dtype=np.float64)
         if c.shape != (3,) or not np.isfinite(c).all():
             raise ValueError(f"ClusterDetector: cue must be a finite (3,) vector, got {cue!r}")
         if not speed_bound >= 0 or not spread > 0:
             raise ValueError("ClusterDetector: speed_bound >= 0 and spread > 0")
+        if reacquire_scans < 1:
+            raise ValueError("ClusterDetector: reacquire_scans >= 1")
         self.cue, self.speed_bound, self.spread = c, float(speed_bound), float(spread)
         self.config = config or DetectorConfig()
         self.confirmation = confirmation or TrackConfirmation()
+        self.tracks = ObjectTracks(self.speed_bound, tracks)
+        self.reacquire_scans = int(reacquire_scans)
+        self.motion_gate = float(chi2.ppf(self.tracks.config.gate_probability, df=6))
+        """The 6-dof chi-square quantile a track's (position, velocity) must fall within of
+        the hidden target's to be taken for it."""
         self.reset()
 
     def reset(self) -> None:
         """Forget the track (a new episode): the next scan is gated on the cue."""
         self.confirmation.reset()
+        self.tracks.reset()
         self._start: float | None = None  # time of the first scan (the cue's)
         self._seen: float | None = None  # time of the last detection handed out
-        self._others = np.zeros((0, 3))  # the candidates beside the last one taken (m)
-        self._last: float | None = None  # the time of their scan
+        self._target: int | None = None  # the id of the target's track
+        self._beside: set[int] = set()  # tracks seen in a scan beside the target's candidate
+
+    @property
+    def target_track(self) -> int | None:
+        """The id of the track taken for the target's (None before the first)."""
+        return self._target
 
     def predict(
         self, estimate: TargetEstimate | None, time: float
@@ -237,42 +260,81 @@ class ClusterDetector:
         return centre, self.spread + self.speed_bound * dt
 
     def __call__(self, scan: RangeScan, estimate: TargetEstimate | None, time: float) -> Detection:
-        """Detect, gate and confirm on ``scan`` taken at ``time`` (s), with perception's
-        previous target ``estimate`` (None before the first scan); the scan's labels are not
-        read."""
-        centre, s = self.predict(estimate, time)
+        """Detect, track, gate and confirm on ``scan`` taken at ``time`` (s), with
+        perception's previous target ``estimate`` (None before the first scan); the scan's
+        labels are not read."""
+        t = float(time)
+        centre, s = self.predict(estimate, t)
         covariance = s**2 * np.eye(3)
         # coarse to fine: the first segmentation pass alone, unless it leaves the gate empty
         candidates = detect_clusters(scan, self.config, fine=False)
-        eligible = self._unexplained(candidates.centroid, centre, s, float(time))
-        if not self.confirmation.gated(candidates, centre, covariance, eligible=eligible)[1].any():
+        if not self.confirmation.gated(candidates, centre, covariance)[1].any():
             candidates = detect_clusters(scan, self.config)
-            eligible = self._unexplained(candidates.centroid, centre, s, float(time))
+        tracks, target = self.tracks, self._target
+        row = tracks.index(target) if target is not None else -1
+        hidden = row >= 0 and int(tracks.misses[row]) > tracks.config.coast_scans
+        kept = () if target is None else (target,)
+        step = tracks.step(candidates, t, exclude=kept if hidden else (), keep=kept)
+        eligible = self._eligible(step, hidden)
         a = self.confirmation.update(candidates, centre, covariance, eligible=eligible)
-        if a.index >= 0:  # the others are known not to be the target only beside it
+        if a.index >= 0:
+            taken = int(step.track[a.index])
+            if taken != self._target:  # (re)acquired: the target's identity passes to it
+                if self._target is not None:
+                    tracks.drop(self._target)
+                self._target = taken
+                # the track's own scans count towards the confirmation
+                hits = int(tracks.hits[tracks.index(taken)])
+                conf = self.confirmation
+                conf.hits = max(conf.hits, hits)
+                conf.confirmed = conf.confirmed or conf.hits >= conf.confirm_scans
+                a = Association(a.index, conf.confirmed, a.d2)
+            # the other objects of this scan are known not to be the target; the tracks of
+            # its own fragments are duplicates of its track
             c = candidates.centroid
-            apart = np.linalg.norm(c - c[a.index], axis=1) > 0.5 * self.config.max_extent
-            self._others = c[apart]
-            self._last = float(time)
+            near = np.linalg.norm(c - c[a.index], axis=1) <= tracks.config.fragment_radius
+            for i, fragment in zip(step.track, near, strict=True):
+                if i < 0 or i == taken:
+                    continue
+                if fragment:
+                    tracks.drop(int(i))
+                else:
+                    self._beside.add(int(i))
+        self._beside &= set(tracks.ids.tolist())
         if a.index >= 0 and a.confirmed:
             mask = candidates.mask(a.index)
-            self._seen = float(time)
+            self._seen = t
         else:
             mask = np.zeros(scan.shape, dtype=bool)
-        return Detection(mask, candidates, a, centre, s)
+        return Detection(mask, candidates, a, centre, s, step)
 
-    def _unexplained(
-        self, centroid: NDArray[np.float64], centre: NDArray[np.float64], s: float, time: float
-    ) -> NDArray[np.bool_]:
-        """(k,) bool: the candidates nearer the gate's ``centre`` (spread ``s``) than any of
-        the other candidates of the last scan with an association (each spread ``spread + V
-        dt``, dt since that scan) in Mahalanobis distance -- those not explained as another
-        object moving on."""
-        k = centroid.shape[0]
-        if not k or not self._others.shape[0] or self._last is None:
-            return np.ones(k, dtype=bool)
-        s_other = self.spread + self.speed_bound * max(time - self._last, 0.0)
-        to_target = np.sum((centroid - centre) ** 2, axis=1) / s**2
-        gap = centroid[:, None, :] - self._others[None, :, :]
-        to_other = np.min(np.sum(gap * gap, axis=2), axis=1) / s_other**2
-        return to_target <= to_other
+    def _eligible(self, step: TrackStep, hidden: bool) -> NDArray[np.bool_]:
+        """(k,) bool: the candidates that may be taken for the target this scan.
+
+        Before any: every candidate with a track (the cue's gate decides). While the
+        target's track is followed: its own candidate, unless shared with another object.
+        Once it is hidden (or gone): a candidate whose track was never seen beside the
+        target, has had ``reacquire_scans`` candidates, whose position and velocity are
+        consistent with the hidden target's prediction (6-dof gate), and whose apparent area
+        is not more than ``area_ratio`` times the target's signature."""
+        tracks, target = self.tracks, self._target
+        ok = (step.track >= 0) & ~step.shared
+        if target is None:
+            return ok
+        if not hidden:
+            return ok & (step.track == target)
+        t_row = tracks.index(target)
+        grown = np.log(tracks.config.area_ratio)
+        areas = step.log_area
+        for k in np.flatnonzero(ok):
+            tid = int(step.track[k])
+            row = tracks.index(tid)
+            ok[k] = (
+                tid != target
+                and tid not in self._beside
+                and int(tracks.hits[row]) >= self.reacquire_scans
+                and (t_row < 0 or tracks.motion_d2(tid, target) <= self.motion_gate)
+                # larger than the target's signature: not it (NaN, unknown: no test)
+                and not (t_row >= 0 and areas[k] > tracks.signature[t_row] + grown)
+            )
+        return ok
