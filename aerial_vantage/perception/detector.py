@@ -289,17 +289,11 @@ class ClusterDetector:
                 conf.hits = max(conf.hits, hits)
                 conf.confirmed = conf.confirmed or conf.hits >= conf.confirm_scans
                 a = Association(a.index, conf.confirmed, a.d2)
-            # the other objects of this scan are known not to be the target; the tracks of
-            # its own fragments are duplicates of its track
+            # the other objects of this scan are known not to be the target, but for its own
+            # fragments
             c = candidates.centroid
-            near = np.linalg.norm(c - c[a.index], axis=1) <= tracks.config.fragment_radius
-            for i, fragment in zip(step.track, near, strict=True):
-                if i < 0 or i == taken:
-                    continue
-                if fragment:
-                    tracks.drop(int(i))
-                else:
-                    self._beside.add(int(i))
+            apart = np.linalg.norm(c - c[a.index], axis=1) > tracks.config.fragment_radius
+            self._beside.update(int(i) for i in step.track[apart] if i >= 0)
         self._beside &= set(tracks.ids.tolist())
         if a.index >= 0 and a.confirmed:
             mask = candidates.mask(a.index)

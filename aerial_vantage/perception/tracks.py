@@ -25,7 +25,7 @@ ch. 6): each object has its own constant-velocity Kalman filter, and each scan:
    candidates, forgetting at ``signature_decay``); a candidate more than ``area_ratio``
    times that is the object with another merged into it (a mover never tracked on its
    own, come out beside the target), shared as well.
-5. **Update** the other assigned tracks (one that had coasted for more than ``coast_scans``
+5. **Update** the other assigned tracks (one that went unseen for more than ``coast_scans``
    scans takes a new identity: it may be another object come out where it was predicted);
    an unassigned candidate starts a track unless it lies within ``fragment_radius`` of a
    candidate with one (another fragment of that object).
@@ -66,10 +66,12 @@ class ObjectTrackConfig:
     """A candidate may be assigned to a track when its d^2 is below the chi-square (3 dof)
     quantile of this probability."""
     coast_scans: int = 2
-    """Scans a track may go without a candidate and keep its identity: one that takes a
-    candidate after more has coasted too long to be sure it is the same object (another
-    may have come out where it was predicted), and starts a new identity (a new id, its
-    scans counted afresh) with its state."""
+    """Scans a track may go unseen and keep its identity: one that takes a candidate after
+    more has coasted too long to be sure it is the same object (another may have come out
+    where it was predicted), and starts a new identity (a new id, its scans counted afresh)
+    with its state. A track merged into another's candidate is seen (it keeps its
+    identity) but not on its own: the detector's hidden target is one without a candidate
+    of its own for more than this."""
     timeout: float = 1.5
     """A track without a candidate for this long is dropped (s)."""
     fragment_radius: float = 1.5
@@ -160,6 +162,8 @@ class ObjectTracks:
         self.misses = np.zeros(0, dtype=np.int64)
         """(n,) int64: consecutive scans without a candidate of its own (none, or shared),
         up to the last."""
+        self.unseen = np.zeros(0, dtype=np.int64)
+        """(n,) int64: consecutive scans without any candidate (not even a shared one)."""
         self.signature = np.zeros(0)
         """(n,) float64: each track's log apparent area (ln m^2), NaN when unknown."""
         self._signed = np.zeros(0)  # time of each signature
@@ -222,8 +226,8 @@ class ObjectTracks:
             rows, cols = linear_sum_assignment(cost)
             ok = feasible[rows, cols]
             rows, cols = rows[ok], cols[ok]
-            # a track back after coasting too long is a new identity
-            for r in rows[self.misses[rows] > cfg.coast_scans]:
+            # a track back after going unseen too long is a new identity
+            for r in rows[self.unseen[rows] > cfg.coast_scans]:
                 self.ids[r], self._next_id = self._next_id, self._next_id + 1
                 self.hits[r], self.first_seen[r] = 0, float(time)
             track[cols] = self.ids[rows]
@@ -266,6 +270,8 @@ class ObjectTracks:
         self.hits[alone] += 1
         self.misses[alone] = 0
         self.misses[~alone] += 1
+        self.unseen[seen] = 0
+        self.unseen[~seen] += 1
         # new tracks: the unassigned candidates that are not another's fragments, largest first
         claimed = list(c[track >= 0])
         for col in np.argsort(-np.asarray(detections.n_rays), kind="stable"):
@@ -317,6 +323,7 @@ class ObjectTracks:
         self.last_seen = np.append(self.last_seen, time)
         self.hits = np.append(self.hits, 1)
         self.misses = np.append(self.misses, 0)
+        self.unseen = np.append(self.unseen, 0)
         self.signature = np.append(self.signature, log_area)
         self._signed = np.append(self._signed, time)
         return tid
@@ -330,6 +337,7 @@ class ObjectTracks:
         self.last_seen = self.last_seen[keep]
         self.hits = self.hits[keep]
         self.misses = self.misses[keep]
+        self.unseen = self.unseen[keep]
         self.signature = self.signature[keep]
         self._signed = self._signed[keep]
 
