@@ -309,8 +309,9 @@ class ClusterDetector:
         target's track is followed: its own candidate, unless shared with another object.
         Once it is hidden (or gone): a candidate whose track was never seen beside the
         target, has had ``reacquire_scans`` candidates, whose position and velocity are
-        consistent with the hidden target's prediction (6-dof gate), and whose apparent area
-        is not more than ``area_ratio`` times the target's signature."""
+        consistent with the hidden target's prediction (6-dof gate), and whose mean apparent
+        area is not more than ``area_ratio`` times the target's signature; of several, the
+        one whose motion fits the target's best (least 6-dof d^2)."""
         tracks, target = self.tracks, self._target
         ok = (step.track >= 0) & ~step.shared
         if target is None:
@@ -319,16 +320,21 @@ class ClusterDetector:
             return ok & (step.track == target)
         t_row = tracks.index(target)
         grown = np.log(tracks.config.area_ratio)
-        areas = step.log_area
+        fit = np.full(ok.shape, np.inf)
         for k in np.flatnonzero(ok):
             tid = int(step.track[k])
             row = tracks.index(tid)
+            d2 = tracks.motion_d2(tid, target) if t_row >= 0 else 0.0
             ok[k] = (
                 tid != target
                 and tid not in self._beside
                 and int(tracks.hits[row]) >= self.reacquire_scans
-                and (t_row < 0 or tracks.motion_d2(tid, target) <= self.motion_gate)
+                and d2 <= self.motion_gate
                 # larger than the target's signature: not it (NaN, unknown: no test)
-                and not (t_row >= 0 and areas[k] > tracks.signature[t_row] + grown)
+                and not (t_row >= 0 and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
             )
+            fit[k] = d2
+        # of several, the one whose motion fits the hidden target's best
+        if ok.sum() > 1:
+            ok &= fit == np.min(fit[ok])
         return ok

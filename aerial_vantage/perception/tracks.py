@@ -26,7 +26,8 @@ ch. 6): each object has its own constant-velocity Kalman filter, and each scan:
    times that is the object with another merged into it (a mover never tracked on its
    own, come out beside the target), shared as well.
 5. **Update** the other assigned tracks (one that went unseen for more than ``coast_scans``
-   scans takes a new identity: it may be another object come out where it was predicted);
+   scans, back on a candidate that an excluded track could explain as well, takes a new
+   identity: it may be that other object come out where it was predicted);
    an unassigned candidate starts a track unless it lies within ``fragment_radius`` of a
    candidate with one (another fragment of that object).
    A track without a candidate for ``timeout`` seconds is dropped, but for those the caller
@@ -66,12 +67,12 @@ class ObjectTrackConfig:
     """A candidate may be assigned to a track when its d^2 is below the chi-square (3 dof)
     quantile of this probability."""
     coast_scans: int = 2
-    """Scans a track may go unseen and keep its identity: one that takes a candidate after
-    more has coasted too long to be sure it is the same object (another may have come out
-    where it was predicted), and starts a new identity (a new id, its scans counted afresh)
-    with its state. A track merged into another's candidate is seen (it keeps its
-    identity) but not on its own: the detector's hidden target is one without a candidate
-    of its own for more than this."""
+    """Scans a track may go unseen and keep its identity for sure: one that takes a
+    candidate after more, on a candidate that an excluded track (the detector's hidden
+    target) could explain as well, may be that other object come out where it was
+    predicted, and starts a new identity (a new id, its scans counted afresh) with its
+    state. A track merged into another's candidate is seen but not on its own: the
+    detector's hidden target is one without a candidate of its own for more than this."""
     timeout: float = 1.5
     """A track without a candidate for this long is dropped (s)."""
     fragment_radius: float = 1.5
@@ -167,6 +168,8 @@ class ObjectTracks:
         self.signature = np.zeros(0)
         """(n,) float64: each track's log apparent area (ln m^2), NaN when unknown."""
         self._signed = np.zeros(0)  # time of each signature
+        self._area_sum = np.zeros(0)  # sum of the log areas of each track's own candidates
+        self._area_n = np.zeros(0)  # and their number
         self._next_id = 0
         self._time: float | None = None
 
@@ -181,6 +184,13 @@ class ObjectTracks:
     def drop(self, track_id: int) -> None:
         """Forget track ``track_id`` (e.g. when its identity passed to another)."""
         self._keep_rows(self.ids != track_id)
+
+    def mean_log_area(self, track_id: int) -> float:
+        """Mean log apparent area (ln m^2) of track ``track_id``'s own candidates, NaN when
+        none had one: the object's typical size, steadier than one scan's."""
+        i = self.index(track_id)
+        n = self._area_n[i]
+        return float(self._area_sum[i] / n) if n > 0 else float("nan")
 
     def motion_d2(self, a: int, b: int) -> float:
         """Squared Mahalanobis distance (6 dof) between the states (position, velocity) of
@@ -226,10 +236,14 @@ class ObjectTracks:
             rows, cols = linear_sum_assignment(cost)
             ok = feasible[rows, cols]
             rows, cols = rows[ok], cols[ok]
-            # a track back after going unseen too long is a new identity
-            for r in rows[self.unseen[rows] > cfg.coast_scans]:
+            # a track back after going unseen too long, on a candidate an excluded track
+            # (the hidden target) could explain as well, is a new identity
+            held = np.isin(self.ids, list(exclude))
+            ambiguous = (d2[held] <= self.gate).any(axis=0) if held.any() else np.zeros(k, bool)
+            for r in rows[(self.unseen[rows] > cfg.coast_scans) & ambiguous[cols]]:
                 self.ids[r], self._next_id = self._next_id, self._next_id + 1
                 self.hits[r], self.first_seen[r] = 0, float(time)
+                self._area_sum[r] = self._area_n[r] = 0.0
             track[cols] = self.ids[rows]
             # merges: an unassigned, recently seen track inside an assigned candidate's box
             free = np.ones(n, dtype=bool)
@@ -257,6 +271,8 @@ class ObjectTracks:
             if np.isfinite(la) and not shared[col]:
                 self.signature[r] = np.fmax(sig, la)
                 self._signed[r] = float(time)
+                self._area_sum[r] += la
+                self._area_n[r] += 1
         # update: the tracks of unshared candidates; a merged track coasts, seen
         seen = np.zeros(n, dtype=bool)
         for r, col in zip(rows, cols, strict=True):
@@ -326,6 +342,8 @@ class ObjectTracks:
         self.unseen = np.append(self.unseen, 0)
         self.signature = np.append(self.signature, log_area)
         self._signed = np.append(self._signed, time)
+        self._area_sum = np.append(self._area_sum, log_area if np.isfinite(log_area) else 0.0)
+        self._area_n = np.append(self._area_n, float(np.isfinite(log_area)))
         return tid
 
     def _keep_rows(self, keep: NDArray[np.bool_]) -> None:
@@ -340,6 +358,8 @@ class ObjectTracks:
         self.unseen = self.unseen[keep]
         self.signature = self.signature[keep]
         self._signed = self._signed[keep]
+        self._area_sum = self._area_sum[keep]
+        self._area_n = self._area_n[keep]
 
 
 def _log_areas(detections: Detections) -> NDArray[np.float64]:
