@@ -241,3 +241,78 @@ def test_the_detector_key_round_trips_through_the_world_file():
     assert 'detector = "cluster"' in text
     assert parse_world(__import__("tomllib").loads(text), w.source).sensor.detector == "cluster"
     assert "detector" not in world_to_toml(_world("oracle"))
+
+
+def _fly(raycast, scenes, det):
+    """Run ``det`` and perception over ``scenes`` [(time, boxes, target or None)]; the
+    masks handed out and the scans."""
+    perception, estimate, out = Perception(), None, []
+    for t, boxes, target in scenes:
+        scan = raycast((0.0, 0.0, 5.0), [FAR_WALL, *boxes], target=target, time=t)
+        found = det(scan, estimate, t)
+        estimate = perception(scan.relabelled(found.mask), _state(t)).target
+        out.append((t, found, scan))
+    return out
+
+
+def _box(centre, size):
+    c, h = np.asarray(centre, dtype=np.float64), 0.5 * np.asarray(size, dtype=np.float64)
+    return (tuple(c - h), tuple(c + h))
+
+
+def _flight(k: int) -> np.ndarray:
+    """The target's centre at scan k: 2 m/s along +y, 10 m in front of the laser."""
+    return np.array([10.0, -3.0 + 0.2 * k, 5.0])
+
+
+@pytest.mark.parametrize(
+    ("size", "velocity", "first", "offset"),
+    [
+        # target-sized, at rest on the target's path, in view beside it from the start
+        ((0.6, 1.8, 0.6), (0.0, 0.0, 0.0), 0, 0.0),
+        # never seen before, moving as the target would 2 m above its path, twice its area
+        ((0.6, 1.8, 1.0), (0.0, 2.0, 0.0), 14, 2.0),
+    ],
+)
+def test_a_look_alike_in_the_hidden_targets_gate_is_not_taken(
+    raycast, size, velocity, first, offset
+):
+    """The target flies 1 s in view, then hides; a look-alike lies on its predicted path
+    when the gate has grown over it. It is not taken for the target -- seen beside the
+    target before (another object), or never seen but twice its apparent area (signature)
+    -- and the target, back on its path, is."""
+    det = ClusterDetector(_flight(0), 3.0, confirmation=TrackConfirmation(confirm_scans=3))
+    appear = 14  # where the target would be at scan 14; it hides from scan 11
+    decoy0 = _flight(appear) + [0.0, 0.0, offset]
+    scenes = []
+    for k in range(30):
+        decoy = decoy0 + (k - appear) * 0.1 * np.asarray(velocity)
+        boxes = [_box(decoy, size)] if k >= first else []
+        target = (tuple(_flight(k)), 0.5) if k <= 10 or k >= 26 else None
+        scenes.append((0.1 * k, boxes, target))
+    runs = _fly(raycast, scenes, det)
+    for k, (_, found, scan) in enumerate(runs):
+        taken = found.mask.any()
+        if k <= 10:
+            assert not taken or np.array_equal(found.mask, scan.target_mask)
+        elif k < 26:
+            assert not taken, f"scan {k}: the look-alike was taken"
+    assert any(np.array_equal(f.mask, s.target_mask) and f.mask.any() for _, f, s in runs[26:])
+
+
+def test_a_passer_by_merging_with_the_target_is_not_followed(raycast):
+    """A target-sized box, seen beside the target, comes across it (one candidate with it
+    for a few scans) and flies on: while they are one, nothing is handed out as the
+    target's; after, the target is -- never the box."""
+    det = ClusterDetector(_flight(0), 3.0, confirmation=TrackConfirmation(confirm_scans=3))
+    scenes = []
+    for k in range(36):
+        # from y = +4 towards -y at 2 m/s, 1 m nearer the laser: over the target at k ~ 17
+        box = _box((9.0, 4.0 - 0.2 * k, 5.0), (0.6, 1.8, 0.6))
+        scenes.append((0.1 * k, [box], (tuple(_flight(k)), 0.5)))
+    runs = _fly(raycast, scenes, det)
+    for k, (_, found, scan) in enumerate(runs):
+        if found.mask.any():
+            on = np.count_nonzero(found.mask & scan.target_mask)
+            assert 2 * on >= found.mask.sum(), f"scan {k}: the box was taken"
+    assert all(np.array_equal(f.mask, s.target_mask) for _, f, s in runs[-5:])

@@ -26,9 +26,9 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    the air lies in front of it).
 3. **Association** (:class:`TrackConfirmation`): the caller's prediction of the target
    (position and covariance, e.g. the target filter's) gates the candidates by Mahalanobis
-   distance (chi-square quantile, ``scipy.stats.chi2``); the nearest in the gate is the
-   target's detection, and the track is confirmed after ``confirm_scans`` consecutive scans
-   with one, dropped after ``drop_scans`` without.
+   distance (chi-square quantile, ``scipy.stats.chi2``); the nearest eligible one in the
+   gate (step 5) is the target's detection, and the track is confirmed after
+   ``confirm_scans`` consecutive scans with one, dropped after ``drop_scans`` without.
 
 4. **The stage** (:class:`ClusterDetector`): coarse to fine, the candidates of the first
    segmentation pass alone are gated first, and the finer second pass of step 1 is run only
@@ -37,16 +37,23 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    previous target estimate (its position, the centroid of the last detection handed out)
    with a spread ``s = spread + V * dt`` per axis, V the tracker's speed bound (which bounds
    the target's, V' <= V) and dt the time since that detection; before any detection, on
-   the cue (the target's designated start). The rays of the associated candidate are the
+   the cue (the target's designated start). The centre moves on by the estimate's velocity
+   (clipped to V) when it has one. The rays of the associated candidate are the
    target's -- for perception's target estimate and for the rays its discontinuity search
    treats as transparent -- once the track is confirmed; the other candidates stay
-   obstacles. The centre moves on by the estimate's velocity (clipped to V) when it has
-   one. A candidate that the previous scan's other candidates explain better than the
-   prediction does (nearer, in the same metric, to one of them than to the gate's centre)
-   is that other object moving on, not the target, and is not eligible: a passer-by that
-   hides the target is not taken for it when the gate grows. The other candidates are
-   those of the last scan in which one was taken (only then are they known not to be it),
-   but for those within half the largest target extent of it (its fragments).
+   obstacles.
+5. **Identities** (:mod:`.tracks`): every candidate, not only the target's, has a track of
+   its own (:class:`~.tracks.ObjectTracks`, one constant-velocity filter per object,
+   assigned jointly each scan), and the target is the track the cue was taken on: a
+   look-alike keeps its own track as long as it is seen, and a candidate is the target's
+   only when it is assigned to the target's track, on its own (not shared with another
+   object: another track's prediction in its box, or grown past the target's apparent
+   area). A target without a candidate of its own for more than ``coast_scans`` scans is
+   hidden: its track coasts and takes no candidate, and the target is found again only in
+   a track that was never seen in a scan beside it (those are other objects), has had
+   ``reacquire_scans`` candidates, moves as the hidden target is predicted to (position
+   and velocity in a 6-dof chi-square gate) and is not larger than it (``area_ratio``): a
+   passer-by that hides the target, or comes out where it was, is not taken for it.
 
 The episode stepper (:class:`~aerial_vantage.experiment.episode.EpisodeStepper`) runs the
 stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands perception
@@ -54,8 +61,8 @@ stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands percepti
 
 Steps 1 and 2 are in :mod:`.connected` (:func:`~.connected.connected_returns`,
 :class:`~.connected.DetectorConfig`) and :mod:`.candidates`
-(:func:`~.candidates.detect_clusters`, :class:`~.candidates.Detections`); this module holds
-steps 3 and 4.
+(:func:`~.candidates.detect_clusters`, :class:`~.candidates.Detections`), the tracks of
+step 5 in :mod:`.tracks`; this module holds steps 3 to 5.
 """
 
 from __future__ import annotations
@@ -197,7 +204,9 @@ class ClusterDetector:
         The parameters of every object's track (:class:`~.tracks.ObjectTracks`).
     reacquire_scans : int
         Scans a track must have had a candidate before it can be taken for the hidden
-        target: enough for its own velocity, to be tested against the target's.
+        target (step 5 of the module docstring): enough for its own velocity, to be tested
+        against the target's. The hidden target is one without a candidate of its own for
+        more than ``tracks.coast_scans`` scans.
     """
 
     def __init__(
@@ -281,7 +290,7 @@ class ClusterDetector:
             taken = int(step.track[a.index])
             if taken != self._target:  # (re)acquired: the target's identity passes to it
                 if self._target is not None:
-                    tracks.drop(self._target)
+                    tracks.inherit(taken, self._target)
                 self._target = taken
                 # the track's own scans count towards the confirmation
                 hits = int(tracks.hits[tracks.index(taken)])

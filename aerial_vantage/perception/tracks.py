@@ -181,6 +181,22 @@ class ObjectTracks:
         rows = np.flatnonzero(self.ids == track_id)
         return int(rows[0]) if rows.size else -1
 
+    def inherit(self, heir: int, track_id: int) -> None:
+        """Track ``heir`` takes over track ``track_id``'s identity (the object found again
+        in another track): it keeps its own state, takes the larger signature of the two,
+        and ``track_id`` is dropped."""
+        i, j = self.index(heir), self.index(track_id)
+        if i >= 0 and j >= 0:
+            sig_i = self.signature[i] - self.config.signature_decay * (self._time_of(i))
+            sig_j = self.signature[j] - self.config.signature_decay * (self._time_of(j))
+            if sig_j > sig_i:
+                self.signature[i], self._signed[i] = self.signature[j], self._signed[j]
+        self.drop(track_id)
+
+    def _time_of(self, row: int) -> float:
+        """Seconds since track ``row``'s signature was last taught (to the last scan)."""
+        return (self._time or 0.0) - float(self._signed[row])
+
     def drop(self, track_id: int) -> None:
         """Forget track ``track_id`` (e.g. when its identity passed to another)."""
         self._keep_rows(self.ids != track_id)

@@ -1,0 +1,150 @@
+"""Every candidate's own track (perception/tracks.py): identities kept through a crossing, a
+merge and a growth past the signature, fragments that start no track, and a new identity for
+a track that comes back where a hidden (excluded) track could be."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from aerial_vantage.perception.candidates import Detections
+from aerial_vantage.perception.tracks import ObjectTrackConfig, ObjectTracks
+
+DT = 0.1
+
+
+def _detections(*objects) -> Detections:
+    """Candidates from ``(centroid, side, area)``: a cube of that side around each centroid."""
+    c = np.asarray([o[0] for o in objects], dtype=np.float64).reshape(-1, 3)
+    side = np.asarray([o[1] for o in objects], dtype=np.float64)
+    return Detections(
+        centroid=c,
+        extent=np.repeat(side[:, None], 3, axis=1).reshape(-1, 3),
+        n_rays=np.full(len(c), 10),
+        labels=np.full((2, 2), -1, dtype=np.int32),
+        n_components=len(c),
+        area=np.asarray([o[2] for o in objects], dtype=np.float64),
+        lower=c - 0.5 * side[:, None],
+    )
+
+
+def _at(t: float, start, velocity) -> np.ndarray:
+    return np.asarray(start, dtype=np.float64) + t * np.asarray(velocity, dtype=np.float64)
+
+
+def test_two_objects_crossing_keep_their_identities():
+    """Two look-alikes cross 1 m apart at right angles: the joint assignment on their
+    predictions keeps each on its own track (nearest-to-the-last-position would not tell)."""
+    tracks = ObjectTracks(3.0)
+    a0, va = (0.0, -3.0, 5.0), (0.0, 2.0, 0.0)
+    b0, vb = (-3.0, 1.0, 5.0), (2.0, 0.0, 0.0)
+    ids = []
+    for k in range(31):
+        t = k * DT
+        step = tracks.step(_detections((_at(t, a0, va), 1.0, 0.4), (_at(t, b0, vb), 1.0, 0.4)), t)
+        ids.append(tuple(step.track))
+    assert set(ids) == {ids[0]} and ids[0][0] != ids[0][1]
+    row = tracks.index(ids[0][0])
+    np.testing.assert_allclose(tracks.velocity[row], va, atol=0.3)
+
+
+def test_a_merged_candidate_updates_neither_track_and_both_come_out_themselves():
+    """A and B meet and are seen as one candidate for half a second (its box holds both
+    predictions): it is shared, neither track takes its centroid, and when they part each
+    candidate goes back to its own track."""
+    tracks = ObjectTracks(3.0)
+    a0, va = (0.0, -2.0, 5.0), (0.0, 1.0, 0.0)  # A along +y
+    b0, vb = (0.0, 2.0, 5.0), (0.0, -1.0, 0.0)  # B along -y, meeting at t = 2
+    first = None
+    for k in range(41):
+        t = k * DT
+        pa, pb = _at(t, a0, va), _at(t, b0, vb)
+        if np.linalg.norm(pa - pb) < 1.0:  # one candidate over both
+            step = tracks.step(_detections((0.5 * (pa + pb), 1.8, 0.8)), t)
+            assert step.shared.tolist() == [True] and set(step.merged) == set(first)
+            assert (tracks.misses[[tracks.index(i) for i in first]] > 0).all()
+        else:
+            step = tracks.step(_detections((pa, 0.8, 0.4), (pb, 0.8, 0.4)), t)
+            assert not step.shared.any()
+            if first is None:
+                first = tuple(int(i) for i in step.track)
+            assert tuple(step.track) == first
+
+
+def test_a_candidate_grown_past_its_tracks_signature_is_shared():
+    """An object's apparent area is learnt; a candidate of more than area_ratio times it
+    (another object merged into it, never tracked on its own) is shared and teaches
+    nothing; one within the ratio is its own."""
+    cfg = ObjectTrackConfig(area_ratio=2.0)
+    tracks = ObjectTracks(3.0, cfg)
+    p0, v = (0.0, 0.0, 5.0), (1.0, 0.0, 0.0)
+    for k in range(10):
+        step = tracks.step(_detections((_at(k * DT, p0, v), 1.0, 0.4)), k * DT)
+    tid = int(step.track[0])
+    signature = tracks.signature[0]
+    assert np.exp(signature) == pytest.approx(0.4, rel=0.05)
+    step = tracks.step(_detections((_at(1.0, p0, v), 1.0, 0.9)), 1.0)
+    assert step.shared.tolist() == [True] and tid in step.merged
+    assert tracks.signature[0] == signature  # a merge teaches nothing
+    step = tracks.step(_detections((_at(1.1, p0, v), 1.0, 0.7)), 1.1)
+    assert not step.shared.any() and step.track[0] == tid
+
+
+def test_a_fragment_beside_a_tracked_candidate_starts_no_track():
+    tracks = ObjectTracks(3.0)
+    tracks.step(_detections(((0.0, 0.0, 5.0), 1.0, 0.4)), 0.0)
+    step = tracks.step(_detections(((0.0, 0.0, 5.0), 1.0, 0.4), ((0.8, 0.0, 5.0), 0.3, 0.1)), DT)
+    assert step.track[1] == -1 and len(tracks) == 1
+    far = tracks.step(_detections(((0.0, 0.0, 5.0), 1.0, 0.4), ((4.0, 0.0, 5.0), 1.0, 0.4)), 0.2)
+    assert far.track[1] >= 0 and len(tracks) == 2
+
+
+def test_a_track_back_where_a_hidden_track_could_be_is_a_new_identity():
+    """A mover unseen for longer than coast_scans comes back on a candidate: with the target
+    hidden (excluded) and able to explain it, it may be the target -- a new identity; with
+    nothing hidden there, the same one."""
+    for hidden, same in ((False, True), (True, False)):
+        tracks = ObjectTracks(3.0)
+        step = tracks.step(_detections(((0.0, 0.0, 5.0), 1.0, 0.4), ((3.0, 0, 5.0), 1.0, 0.4)), 0)
+        mover, target = (int(i) for i in step.track)
+        exclude = (target,) if hidden else ()
+        for k in range(1, 5):  # both unseen
+            tracks.step(_detections(), k * DT, exclude=exclude, keep=(target,))
+        back = tracks.step(_detections(((0.5, 0.0, 5.0), 1.0, 0.4)), 0.5, exclude=exclude)
+        assert bool(back.track[0] == mover) is same
+
+
+def test_tracks_unseen_past_the_timeout_are_dropped_but_for_those_kept():
+    tracks = ObjectTracks(3.0, ObjectTrackConfig(timeout=0.5))
+    step = tracks.step(_detections(((0.0, 0.0, 5.0), 1.0, 0.4), ((5.0, 0.0, 5.0), 1.0, 0.4)), 0)
+    kept = int(step.track[0])
+    tracks.step(_detections(), 1.0, keep=(kept,))
+    assert tracks.ids.tolist() == [kept]
+
+
+def test_motion_d2_tells_a_mover_from_the_object_it_was():
+    tracks = ObjectTracks(3.0)
+    for k in range(20):
+        t = k * DT
+        tracks.step(
+            _detections(
+                (_at(t, (0.0, 0.0, 5.0), (2.0, 0.0, 0.0)), 1.0, 0.4),
+                (_at(t, (0.0, 3.0, 5.0), (2.0, 0.0, 0.0)), 1.0, 0.4),
+                (_at(t, (0.0, 6.0, 5.0), (-2.0, 0.0, 0.0)), 1.0, 0.4),
+            ),
+            t,
+        )
+    a, b, c = tracks.ids.tolist()
+    assert tracks.motion_d2(a, a) == 0.0
+    assert tracks.motion_d2(a, c) > tracks.motion_d2(a, b)
+
+
+def test_bad_config_is_refused():
+    with pytest.raises(ValueError, match="timeout"):
+        ObjectTrackConfig(timeout=-1.0)
+    with pytest.raises(ValueError, match="area_ratio"):
+        ObjectTrackConfig(area_ratio=0.5)
+    with pytest.raises(ValueError, match="coast_scans"):
+        ObjectTrackConfig(coast_scans=0)
+    with pytest.raises(ValueError, match="speed_bound"):
+        ObjectTracks(-1.0)
