@@ -26,9 +26,9 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    the air lies in front of it).
 3. **Association** (:class:`TrackConfirmation`): the caller's prediction of the target
    (position and covariance, e.g. the target filter's) gates the candidates by Mahalanobis
-   distance (chi-square quantile, ``scipy.stats.chi2``); the nearest in the gate is the
-   target's detection, and the track is confirmed after ``confirm_scans`` consecutive scans
-   with one, dropped after ``drop_scans`` without.
+   distance (chi-square quantile, ``scipy.stats.chi2``); the nearest eligible one in the
+   gate (step 5) is the target's detection, and the track is confirmed after
+   ``confirm_scans`` consecutive scans with one, dropped after ``drop_scans`` without.
 
 4. **The stage** (:class:`ClusterDetector`): coarse to fine, the candidates of the first
    segmentation pass alone are gated first, and the finer second pass of step 1 is run only
@@ -37,16 +37,23 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    previous target estimate (its position, the centroid of the last detection handed out)
    with a spread ``s = spread + V * dt`` per axis, V the tracker's speed bound (which bounds
    the target's, V' <= V) and dt the time since that detection; before any detection, on
-   the cue (the target's designated start). The rays of the associated candidate are the
+   the cue (the target's designated start). The centre moves on by the estimate's velocity
+   (clipped to V) when it has one. The rays of the associated candidate are the
    target's -- for perception's target estimate and for the rays its discontinuity search
    treats as transparent -- once the track is confirmed; the other candidates stay
-   obstacles. The centre moves on by the estimate's velocity (clipped to V) when it has
-   one. A candidate that the previous scan's other candidates explain better than the
-   prediction does (nearer, in the same metric, to one of them than to the gate's centre)
-   is that other object moving on, not the target, and is not eligible: a passer-by that
-   hides the target is not taken for it when the gate grows. The other candidates are
-   those of the last scan in which one was taken (only then are they known not to be it),
-   but for those within half the largest target extent of it (its fragments).
+   obstacles.
+5. **Identities** (:mod:`.tracks`): every candidate, not only the target's, has a track of
+   its own (:class:`~.tracks.ObjectTracks`, one constant-velocity filter per object,
+   assigned jointly each scan), and the target is the track the cue was taken on: a
+   look-alike keeps its own track as long as it is seen, and a candidate is the target's
+   only when it is assigned to the target's track, on its own (not shared with another
+   object: another track's prediction in its box, or grown past the target's apparent
+   area). A target without a candidate of its own for more than ``coast_scans`` scans is
+   hidden: its track coasts and takes no candidate, and the target is found again only in
+   a track that was never seen in a scan beside it (those are other objects), has had
+   ``reacquire_scans`` candidates, moves as the hidden target is predicted to (position
+   and velocity in a 6-dof chi-square gate) and is not larger than it (``area_ratio``): a
+   passer-by that hides the target, or comes out where it was, is not taken for it.
 
 The episode stepper (:class:`~aerial_vantage.experiment.episode.EpisodeStepper`) runs the
 stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands perception
@@ -54,8 +61,8 @@ stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands percepti
 
 Steps 1 and 2 are in :mod:`.connected` (:func:`~.connected.connected_returns`,
 :class:`~.connected.DetectorConfig`) and :mod:`.candidates`
-(:func:`~.candidates.detect_clusters`, :class:`~.candidates.Detections`); this module holds
-steps 3 and 4.
+(:func:`~.candidates.detect_clusters`, :class:`~.candidates.Detections`), the tracks of
+step 5 in :mod:`.tracks`; this module holds steps 3 to 5.
 """
 
 from __future__ import annotations
@@ -69,6 +76,7 @@ from scipy.stats import chi2
 from aerial_vantage.perception.candidates import Detections, detect_clusters
 from aerial_vantage.perception.connected import DetectorConfig
 from aerial_vantage.perception.scene import TargetEstimate
+from aerial_vantage.perception.tracks import ObjectTrackConfig, ObjectTracks, TrackStep
 from aerial_vantage.sensing.scan import RangeScan
 
 
@@ -171,6 +179,8 @@ class Detection:
     """(3,) float64: the centre of the gate (m)."""
     spread: float
     """Standard deviation of the gate per axis (m)."""
+    tracks: TrackStep | None = None
+    """The track of each candidate (:class:`~.tracks.ObjectTracks`), and which were shared."""
 
 
 class ClusterDetector:
@@ -190,6 +200,13 @@ class ClusterDetector:
     spread : float
         The gate's standard deviation per axis at dt = 0 (m): the centroid's offset from the
         target's centre (up to its radius) and the noise of the estimate.
+    tracks : ObjectTrackConfig, optional
+        The parameters of every object's track (:class:`~.tracks.ObjectTracks`).
+    reacquire_scans : int
+        Scans a track must have had a candidate before it can be taken for the hidden
+        target (step 5 of the module docstring): enough for its own velocity, to be tested
+        against the target's. The hidden target is one without a candidate of its own for
+        more than ``tracks.coast_scans`` scans.
     """
 
     def __init__(
@@ -199,24 +216,39 @@ class ClusterDetector:
         config: DetectorConfig | None = None,
         confirmation: TrackConfirmation | None = None,
         spread: float = 0.3,
+        tracks: ObjectTrackConfig | None = None,
+        reacquire_scans: int = 3,
     ) -> None:
         c = np.asarray(cue, dtype=np.float64)
         if c.shape != (3,) or not np.isfinite(c).all():
             raise ValueError(f"ClusterDetector: cue must be a finite (3,) vector, got {cue!r}")
         if not speed_bound >= 0 or not spread > 0:
             raise ValueError("ClusterDetector: speed_bound >= 0 and spread > 0")
+        if reacquire_scans < 1:
+            raise ValueError("ClusterDetector: reacquire_scans >= 1")
         self.cue, self.speed_bound, self.spread = c, float(speed_bound), float(spread)
         self.config = config or DetectorConfig()
         self.confirmation = confirmation or TrackConfirmation()
+        self.tracks = ObjectTracks(self.speed_bound, tracks)
+        self.reacquire_scans = int(reacquire_scans)
+        self.motion_gate = float(chi2.ppf(self.tracks.config.gate_probability, df=6))
+        """The 6-dof chi-square quantile a track's (position, velocity) must fall within of
+        the hidden target's to be taken for it."""
         self.reset()
 
     def reset(self) -> None:
         """Forget the track (a new episode): the next scan is gated on the cue."""
         self.confirmation.reset()
+        self.tracks.reset()
         self._start: float | None = None  # time of the first scan (the cue's)
         self._seen: float | None = None  # time of the last detection handed out
-        self._others = np.zeros((0, 3))  # the candidates beside the last one taken (m)
-        self._last: float | None = None  # the time of their scan
+        self._target: int | None = None  # the id of the target's track
+        self._beside: set[int] = set()  # tracks seen in a scan beside the target's candidate
+
+    @property
+    def target_track(self) -> int | None:
+        """The id of the track taken for the target's (None before the first)."""
+        return self._target
 
     def predict(
         self, estimate: TargetEstimate | None, time: float
@@ -237,42 +269,81 @@ class ClusterDetector:
         return centre, self.spread + self.speed_bound * dt
 
     def __call__(self, scan: RangeScan, estimate: TargetEstimate | None, time: float) -> Detection:
-        """Detect, gate and confirm on ``scan`` taken at ``time`` (s), with perception's
-        previous target ``estimate`` (None before the first scan); the scan's labels are not
-        read."""
-        centre, s = self.predict(estimate, time)
+        """Detect, track, gate and confirm on ``scan`` taken at ``time`` (s), with
+        perception's previous target ``estimate`` (None before the first scan); the scan's
+        labels are not read."""
+        t = float(time)
+        centre, s = self.predict(estimate, t)
         covariance = s**2 * np.eye(3)
         # coarse to fine: the first segmentation pass alone, unless it leaves the gate empty
         candidates = detect_clusters(scan, self.config, fine=False)
-        eligible = self._unexplained(candidates.centroid, centre, s, float(time))
-        if not self.confirmation.gated(candidates, centre, covariance, eligible=eligible)[1].any():
+        if not self.confirmation.gated(candidates, centre, covariance)[1].any():
             candidates = detect_clusters(scan, self.config)
-            eligible = self._unexplained(candidates.centroid, centre, s, float(time))
+        tracks, target = self.tracks, self._target
+        row = tracks.index(target) if target is not None else -1
+        hidden = row >= 0 and int(tracks.misses[row]) > tracks.config.coast_scans
+        kept = () if target is None else (target,)
+        step = tracks.step(candidates, t, exclude=kept if hidden else (), keep=kept)
+        eligible = self._eligible(step, hidden)
         a = self.confirmation.update(candidates, centre, covariance, eligible=eligible)
-        if a.index >= 0:  # the others are known not to be the target only beside it
+        if a.index >= 0:
+            taken = int(step.track[a.index])
+            if taken != self._target:  # (re)acquired: the target's identity passes to it
+                if self._target is not None:
+                    tracks.inherit(taken, self._target)
+                self._target = taken
+                # the track's own scans count towards the confirmation
+                hits = int(tracks.hits[tracks.index(taken)])
+                conf = self.confirmation
+                conf.hits = max(conf.hits, hits)
+                conf.confirmed = conf.confirmed or conf.hits >= conf.confirm_scans
+                a = Association(a.index, conf.confirmed, a.d2)
+            # the other objects of this scan are known not to be the target, but for its own
+            # fragments
             c = candidates.centroid
-            apart = np.linalg.norm(c - c[a.index], axis=1) > 0.5 * self.config.max_extent
-            self._others = c[apart]
-            self._last = float(time)
+            apart = np.linalg.norm(c - c[a.index], axis=1) > tracks.config.fragment_radius
+            self._beside.update(int(i) for i in step.track[apart] if i >= 0)
+        self._beside &= set(tracks.ids.tolist())
         if a.index >= 0 and a.confirmed:
             mask = candidates.mask(a.index)
-            self._seen = float(time)
+            self._seen = t
         else:
             mask = np.zeros(scan.shape, dtype=bool)
-        return Detection(mask, candidates, a, centre, s)
+        return Detection(mask, candidates, a, centre, s, step)
 
-    def _unexplained(
-        self, centroid: NDArray[np.float64], centre: NDArray[np.float64], s: float, time: float
-    ) -> NDArray[np.bool_]:
-        """(k,) bool: the candidates nearer the gate's ``centre`` (spread ``s``) than any of
-        the other candidates of the last scan with an association (each spread ``spread + V
-        dt``, dt since that scan) in Mahalanobis distance -- those not explained as another
-        object moving on."""
-        k = centroid.shape[0]
-        if not k or not self._others.shape[0] or self._last is None:
-            return np.ones(k, dtype=bool)
-        s_other = self.spread + self.speed_bound * max(time - self._last, 0.0)
-        to_target = np.sum((centroid - centre) ** 2, axis=1) / s**2
-        gap = centroid[:, None, :] - self._others[None, :, :]
-        to_other = np.min(np.sum(gap * gap, axis=2), axis=1) / s_other**2
-        return to_target <= to_other
+    def _eligible(self, step: TrackStep, hidden: bool) -> NDArray[np.bool_]:
+        """(k,) bool: the candidates that may be taken for the target this scan.
+
+        Before any: every candidate with a track (the cue's gate decides). While the
+        target's track is followed: its own candidate, unless shared with another object.
+        Once it is hidden (or gone): a candidate whose track was never seen beside the
+        target, has had ``reacquire_scans`` candidates, whose position and velocity are
+        consistent with the hidden target's prediction (6-dof gate), and whose mean apparent
+        area is not more than ``area_ratio`` times the target's signature; of several, the
+        one whose motion fits the target's best (least 6-dof d^2)."""
+        tracks, target = self.tracks, self._target
+        ok = (step.track >= 0) & ~step.shared
+        if target is None:
+            return ok
+        if not hidden:
+            return ok & (step.track == target)
+        t_row = tracks.index(target)
+        grown = np.log(tracks.config.area_ratio)
+        fit = np.full(ok.shape, np.inf)
+        for k in np.flatnonzero(ok):
+            tid = int(step.track[k])
+            row = tracks.index(tid)
+            d2 = tracks.motion_d2(tid, target) if t_row >= 0 else 0.0
+            ok[k] = (
+                tid != target
+                and tid not in self._beside
+                and int(tracks.hits[row]) >= self.reacquire_scans
+                and d2 <= self.motion_gate
+                # larger than the target's signature: not it (NaN, unknown: no test)
+                and not (t_row >= 0 and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
+            )
+            fit[k] = d2
+        # of several, the one whose motion fits the hidden target's best
+        if ok.sum() > 1:
+            ok &= fit == np.min(fit[ok])
+        return ok
