@@ -20,6 +20,9 @@ Each estimate is scored against the target's true position and velocity at the s
   estimate (finite sigma: the centroid's from the second detection of a track on);
 - ``held``: position error (m) on the steps missed but still tracked (the centroid freezes
   there, the filter predicts);
+- ``steady`` (a line below the table): the velocity errors of the steps in straight flight,
+  where the target's true acceleration stayed at most 2 m/s^2 over the last 0.5 s, apart
+  from those in a manoeuvre (a corner, the random walk's turns), where every estimator lags;
 - ``vel/sigma``: median velocity error over its claimed standard deviation (``sqrt(3)
   velocity_sigma``, the three axes): about 0.9 for a calibrated estimate (the median of a
   chi distribution with 3 degrees of freedom over sqrt(3)), far below it for an
@@ -60,6 +63,7 @@ import time
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.experiment.parameters import parse_value
@@ -79,6 +83,13 @@ from aerial_vantage.perception.target_imm import ImmTargetFilter
 ESTIMATORS = ("centroid", "kalman", "imm")
 """The estimators compared, in table order."""
 
+STEADY_ACCEL = 2.0
+"""The ``steady`` velocity errors are those of the steps after STEADY_WINDOW seconds in which
+the target's true acceleration stayed at most this (m/s^2): straight flight, no corner or
+turn of the random walk in the window."""
+STEADY_WINDOW = 0.5
+"""(s)"""
+
 
 class _Errors:
     """Feeds each perceived scan to every estimator and keeps their errors."""
@@ -86,7 +97,8 @@ class _Errors:
     def __init__(self, kalman: dict[str, Any] | None = None) -> None:
         self.kalman = dict(kalman or {})
         self.errors: dict[str, dict[str, list[float]]] = {
-            e: {"pos": [], "vel": [], "held": [], "los": [], "z": []} for e in ESTIMATORS
+            e: {"pos": [], "vel": [], "held": [], "los": [], "z": [], "steady": []}
+            for e in ESTIMATORS
         }
         # the measurement errors of the filter's z and its normalised innovations
         self.measured: dict[str, list[float]] = {
@@ -106,6 +118,8 @@ class _Errors:
         }
 
     def start(self, world, info: dict[str, Any]) -> None:
+        # the target's true velocities and times over the last STEADY_WINDOW seconds
+        self.history: list[tuple[float, NDArray[np.float64]]] = []
         config = info["perception"]
         self.kalman_config = dataclasses.replace(config, **self.kalman)
         self.estimators = {
@@ -158,6 +172,7 @@ class _Errors:
         # Velocities are compared where every estimator has one (the centroid's needs two
         # detections).
         both = all(np.isfinite(e.velocity_sigma) for e in estimates.values())
+        steady = self._steady(float(record.time), v_true)
         for name, est in estimates.items():
             err = self.errors[name]
             if est.detected:
@@ -167,8 +182,22 @@ class _Errors:
                     e_v = float(np.linalg.norm(est.velocity - v_true))
                     err["vel"].append(e_v)
                     err["z"].append(e_v / (math.sqrt(3.0) * est.velocity_sigma))
+                    if steady:
+                        err["steady"].append(e_v)
             elif est.tracked:
                 err["held"].append(float(np.linalg.norm(est.position - x_true)))
+
+    def _steady(self, time: float, v_true: NDArray[np.float64]) -> bool:
+        """Whether the target's true acceleration stayed at most STEADY_ACCEL over the last
+        STEADY_WINDOW seconds (velocity differences between consecutive steps)."""
+        self.history = [(t, v) for t, v in self.history if time - t <= STEADY_WINDOW]
+        self.history.append((time, v_true.copy()))
+        if len(self.history) < 2:
+            return False
+        return all(
+            float(np.linalg.norm(v1 - v0)) <= STEADY_ACCEL * max(t1 - t0, 1e-9)
+            for (t0, v0), (t1, v1) in zip(self.history, self.history[1:], strict=False)
+        )
 
     def finish(self, result) -> None:
         pass
@@ -243,6 +272,7 @@ def table(result: dict[str, Any]) -> list[str]:
         f"{'los bias':>8} {'vel/sigma':>9}"
     )
     lines = [head]
+    steady_parts = []
     for name in ESTIMATORS:
         e = result["errors"][name]
         bias = f"{np.median(e['los']):8.3f}" if e["los"] else f"{'-':>8}"
@@ -250,6 +280,18 @@ def table(result: dict[str, Any]) -> list[str]:
         lines.append(
             f"{name:<9} {len(e['pos']):6d} {_stats(e['pos']):>22}   {len(e['vel']):6d} "
             f"{_stats(e['vel']):>22}   {len(e['held']):6d} {_stats(e['held']):>22}   {bias}"
+        )
+        if e["steady"]:
+            a = np.asarray(e["steady"])
+            steady_parts.append(f"{name} {np.median(a):.3f} / {np.percentile(a, 95):.3f}")
+    if steady_parts:
+        share = len(result["errors"][ESTIMATORS[0]]["steady"]) / max(
+            len(result["errors"][ESTIMATORS[0]]["vel"]), 1
+        )
+        lines.append(
+            f"steady flight (true acceleration <= {STEADY_ACCEL:g} m/s^2 over the last "
+            f"{STEADY_WINDOW:g} s, {100 * share:.0f} % of the velocity steps): velocity error "
+            "median / 95th percentile " + ", ".join(steady_parts)
         )
     m = {k: np.asarray(v) for k, v in result["measured"].items()}
     if m["e_u"].size:

@@ -302,8 +302,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--perception",
         action="append",
         metavar="KEY=VALUE",
-        help="a [perception] key over the world files' (repeatable): target_filter=kalman for "
-        "the Kalman target filter; target_accel_sigma, target_predict_horizon, ...",
+        help="a [perception] key over the world files' (repeatable): target_filter=imm or "
+        "kalman for a target filter; target_accel_sigma, target_predict_horizon, ...",
     )
     run.add_argument("--record", metavar="PATH.rrd", help="write a rerun recording")
     run.add_argument(

@@ -151,8 +151,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--perception",
         action="append",
         metavar="KEY=VALUE",
-        help="a [perception] key over the world files' (repeatable): target_filter=kalman for "
-        "the Kalman target filter; target_accel_sigma, target_predict_horizon, ...",
+        help="a [perception] key over the world files' (repeatable): target_filter=imm or "
+        "kalman for a target filter; target_accel_sigma, target_predict_horizon, ...",
     )
     p.add_argument(
         "--set",

@@ -76,13 +76,13 @@ class PerceptionConfig:
     ground_tol: float = 0.05
     """Distance (m) from the ground plane within which a hit counts as on the ground."""
     target_filter: str = "centroid"
-    """The target estimator (one of :data:`TARGET_FILTERS`): ``"centroid"``, the hits'
-    centroid and the quadratic-fit velocity of sec. 3.1.2
-    (:class:`~aerial_vantage.perception.target.TargetTracker`), or ``"kalman"``, this
-    project's constant-velocity Kalman filter on the bias-corrected centroid
-    (:class:`~aerial_vantage.perception.target_filter.KalmanTargetFilter`), or ``"imm"``,
-    this project's interacting multiple model filter of a quiet and a manoeuvring
-    constant-velocity model on the same measurement
+    """The target estimator (one of :data:`TARGET_FILTERS`): ``"centroid"`` (the default),
+    the thesis' estimate: the hits' centroid and the quadratic-fit velocity of sec. 3.1.2
+    (:class:`~aerial_vantage.perception.target.TargetTracker`); ``"kalman"``, this project's
+    constant-velocity Kalman filter on the bias-corrected centroid, with a larger process
+    noise on manoeuvres (:class:`~aerial_vantage.perception.target_filter.KalmanTargetFilter`);
+    or ``"imm"``, this project's interacting multiple model filter of a quiet and a
+    manoeuvring constant-velocity model on the same measurement
     (:class:`~aerial_vantage.perception.target_imm.ImmTargetFilter`). The keys below up to
     ``target_imm_maneuver_time`` are the filters' only."""
     target_accel_sigma: float = 0.5

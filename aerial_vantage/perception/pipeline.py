@@ -14,8 +14,9 @@ typed result to the next and never going back to the scan:
    (:mod:`~aerial_vantage.perception.surface`) and, on request, the planar slice
    (:mod:`~aerial_vantage.perception.planar`);
 5. the target estimate, the only state: :mod:`~aerial_vantage.perception.target` (the
-   centroid, by default) or :mod:`~aerial_vantage.perception.target_filter` (the Kalman
-   filter), by ``PerceptionConfig.target_filter``.
+   thesis' centroid, by default), :mod:`~aerial_vantage.perception.target_filter` (the
+   Kalman filter) or :mod:`~aerial_vantage.perception.target_imm` (the IMM filter), by
+   ``PerceptionConfig.target_filter``.
 
 Perception never imports MuJoCo and never sees ground truth.
 """

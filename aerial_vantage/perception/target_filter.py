@@ -7,6 +7,9 @@ keeps as the default (``PerceptionConfig.target_filter = "centroid"``). Here, wi
 (Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to Tracking and Navigation*,
 2001, sec. 6.3: the discrete white-noise acceleration model).
 
+Its measurement, noise and motion models are also those of the IMM of
+:mod:`~aerial_vantage.perception.target_imm` (``target_filter = "imm"``).
+
 Symbols: state x = (x', v') (6,) -- the target position (m) and velocity (m/s), world frame;
 P (6, 6) its covariance; F the motion model over dt; Q the process noise; z (3,) the measured
 position; H = [I 0] the measurement matrix; R (3, 3) the measurement noise; K the gain.
