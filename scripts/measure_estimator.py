@@ -52,6 +52,7 @@ compared, episode by episode (``--kalman`` applies to both filters).
     python scripts/measure_estimator.py [--suite quick] [--families corner_hug random_walk]
         [--episodes 2] [--steps 40] [--tracker servo] [--closed-loop]
         [--kalman target_accel_sigma=4 ...] [--param sigma=0.9 ...] [--dump FILE.npz]
+        [--by-family]
 """
 
 from __future__ import annotations
@@ -100,6 +101,8 @@ class _Errors:
             e: {"pos": [], "vel": [], "held": [], "los": [], "z": [], "steady": []}
             for e in ESTIMATORS
         }
+        self.vel_family: dict[str, list[str]] = {e: [] for e in ESTIMATORS}
+        """The family of each entry of ``errors[e]["vel"]``."""
         # the measurement errors of the filter's z and its normalised innovations
         self.measured: dict[str, list[float]] = {
             k: []
@@ -116,6 +119,9 @@ class _Errors:
                 "nis_imm",
             )
         }
+
+    family = ""
+    """The family of the episode being flown (set by :func:`measure`)."""
 
     def start(self, world, info: dict[str, Any]) -> None:
         # the target's true velocities and times over the last STEADY_WINDOW seconds
@@ -181,6 +187,7 @@ class _Errors:
                 if both:
                     e_v = float(np.linalg.norm(est.velocity - v_true))
                     err["vel"].append(e_v)
+                    self.vel_family[name].append(self.family)
                     err["z"].append(e_v / (math.sqrt(3.0) * est.velocity_sigma))
                     if steady:
                         err["steady"].append(e_v)
@@ -204,14 +211,14 @@ class _Errors:
 
 
 def episodes(suite_name: str, families: list[str] | None, n: int, tracker: str):
-    """(world, seed, tracker) of the first ``n`` episodes of each chosen family."""
+    """(world, seed, tracker, family) of the first ``n`` episodes of each chosen family."""
     suite = load_suite(suite_name)
     chosen = [suite.family(f) for f in families] if families else list(suite.families)
     for family in chosen:
         name = family_trackers(family, [tracker])[0]
         for k in range(min(n, family.episodes)):
             world, seed = draw_world(suite, family, k)
-            yield world, seed, name
+            yield world, seed, name, family.name
 
 
 def measure(
@@ -232,7 +239,8 @@ def measure(
     visible: dict[str, list[float]] = {e: [] for e in ESTIMATORS}
     lost: dict[str, list[float]] = {e: [] for e in ESTIMATORS}
     count = 0
-    for world, seed, name in episodes(suite, families, n_episodes, tracker):
+    for world, seed, name, family in episodes(suite, families, n_episodes, tracker):
+        errors.family = family
         errors_run = run_episode(
             world, name, steps=steps, seed=seed, observers=[errors], tracker_params=params
         )
@@ -250,6 +258,7 @@ def measure(
     return {
         "episodes": count,
         "errors": errors.errors,
+        "vel_family": errors.vel_family,
         "measured": errors.measured,
         "visible": visible,
         "lost": lost,
@@ -261,6 +270,22 @@ def _stats(values: list[float]) -> str:
         return f"{'-':>6} {'-':>6} {'-':>6}"
     a = np.asarray(values)
     return f"{np.median(a):6.3f} {np.percentile(a, 95):6.3f} {a.max():6.3f}"
+
+
+def family_lines(result: dict[str, Any]) -> list[str]:
+    """Per family, each estimator's velocity error median / 95th percentile (m/s)."""
+    first = result["vel_family"][ESTIMATORS[0]]
+    lines = []
+    for family in dict.fromkeys(first):
+        parts = []
+        for name in ESTIMATORS:
+            of = np.asarray(result["vel_family"][name]) == family
+            v = np.asarray(result["errors"][name]["vel"])[of]
+            parts.append(f"{name} {np.median(v):.3f} / {np.percentile(v, 95):.3f}")
+        lines.append(
+            f"velocity error median / p95, {family} ({int(of.sum())}): " + ", ".join(parts)
+        )
+    return lines
 
 
 def table(result: dict[str, Any]) -> list[str]:
@@ -334,7 +359,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, help="control steps (default: the family's)")
     parser.add_argument("--tracker", default="servo", help="the tracker flying the episodes")
     parser.add_argument(
-        "--closed-loop", action="store_true", help="also fly each episode with the Kalman filter"
+        "--closed-loop", action="store_true", help="also fly each episode with each filter"
+    )
+    parser.add_argument(
+        "--by-family", action="store_true", help="also the velocity errors family by family"
     )
     parser.add_argument(
         "--kalman",
@@ -370,7 +398,7 @@ def main() -> None:
         f"{result['episodes']} episodes "
         f"({time.process_time() - t0:.0f} s CPU); errors in m and m/s"
     )
-    for line in table(result):
+    for line in table(result) + (family_lines(result) if args.by_family else []):
         print(line)
     if args.dump:
         np.savez(args.dump, **{k: np.asarray(v) for k, v in result["measured"].items()})

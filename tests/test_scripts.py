@@ -91,9 +91,10 @@ def test_env_example_runs_both_policies():
     assert lines[1].endswith("collisions 0  steps 8")  # vantage flies the whole episode
 
 
-def test_measure_estimator_reports_both_estimators():
+def test_measure_estimator_reports_the_three_estimators():
     """scripts/measure_estimator.py on one short episode: a row per estimator, with the
-    position and velocity errors counted on the same steps."""
+    position and velocity errors counted on the same steps; both filters flown in the
+    closed loop; the velocity errors of the family on their own line."""
     proc = subprocess.run(
         [
             sys.executable,
@@ -105,18 +106,20 @@ def test_measure_estimator_reports_both_estimators():
             "--steps",
             "12",
             "--closed-loop",
+            "--by-family",
         ],
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
-    rows = {line.split()[0]: line.split() for line in proc.stdout.splitlines()[2:4]}
-    assert sorted(rows) == ["centroid", "kalman"]
-    assert rows["centroid"][1] == rows["kalman"][1] and int(rows["kalman"][1]) > 0
-    assert rows["centroid"][5] == rows["kalman"][5]
+    rows = {line.split()[0]: line.split() for line in proc.stdout.splitlines()[2:5]}
+    assert sorted(rows) == ["centroid", "imm", "kalman"]
+    assert rows["centroid"][1] == rows["kalman"][1] == rows["imm"][1] and int(rows["imm"][1]) > 0
+    assert rows["centroid"][5] == rows["kalman"][5] == rows["imm"][5]
     assert "closed loop, mean visible fraction: centroid" in proc.stdout
-    assert "of 1 episodes" in proc.stdout
+    assert "closed loop, imm against centroid" in proc.stdout and "of 1 episodes" in proc.stdout
+    assert f"velocity error median / p95, corner_hug ({rows['imm'][5]}): centroid" in proc.stdout
 
 
 def test_compare_suite_runs_pairs_the_episodes_of_two_runs(tmp_path):
