@@ -118,7 +118,9 @@ class ImmTargetFilter(KalmanTargetFilter):
         c = self._mu @ Pi
         xs, Ps = np.empty_like(self._xs), np.empty_like(self._Ps)
         for j, sigma in enumerate(self.sigmas):
-            w = Pi[:, j] * self._mu / c[j]
+            # mu_i|j; a mode of no probability (c_j = 0: dt = 0 and mu_j underflowed) starts
+            # from the mixture of all
+            w = Pi[:, j] * self._mu / c[j] if c[j] > 0 else self._mu
             x0, P0 = mix(self._xs, self._Ps, w)
             xs[j], Ps[j] = predict(x0, P0, dt, sigma)
         return xs, Ps, c

@@ -132,3 +132,14 @@ def test_perception_builds_the_imm_and_checks_its_keys(raycast):
         PerceptionConfig(target_filter="imm", target_maneuver_accel_sigma=0.0)
     with pytest.raises(ValueError, match="target_imm_quiet_time"):
         PerceptionConfig(target_imm_quiet_time=0.0)
+
+
+def test_a_mode_of_no_probability_does_not_break_the_prediction():
+    """mu = (1, 0) and no time to the scan (dt = 0, Pi = I, c_1 = 0): the prediction is the
+    quiet model's, finite."""
+    imm = ImmTargetFilter(IMM)
+    imm._start(np.array([1.0, 2.0, 3.0]), 0.01 * np.eye(3))
+    imm._mu = np.array([1.0, 0.0])
+    x, P = imm._predicted(0.0)
+    assert np.all(np.isfinite(x)) and np.all(np.isfinite(P))
+    np.testing.assert_allclose(x[:3], [1.0, 2.0, 3.0])
