@@ -18,6 +18,7 @@ from aerial_vantage.experiment.suite_stats import (
     FamilyTrackerStats,
     SuiteSummary,
 )
+from aerial_vantage.experiment.summary import fixed_width
 
 
 def _num(x: float | None, fmt: str = "{:.1f}") -> str:
@@ -52,17 +53,7 @@ def format_table(summary: SuiteSummary) -> str:
     """A compact fixed-width table for the terminal: n, visible % [CI], Δ vs ref, W/T/L, p."""
     pct = f"{100 * summary.confidence:g} %"
     head = ["family", "tracker", "n", f"visible % [{pct} CI]", "Δ vs ref pp", "W/T/L", "p"]
-    table = [head] + [_compact(g) for g in summary.groups]
-    widths = [max(len(r[k]) for r in table) for k in range(len(head))]
-    lines = [
-        "  ".join(
-            c.ljust(w) if k < 2 else c.rjust(w)
-            for k, (c, w) in enumerate(zip(r, widths, strict=True))
-        )
-        for r in table
-    ]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+    return fixed_width([head] + [_compact(g) for g in summary.groups])
 
 
 MD_HEADERS = (

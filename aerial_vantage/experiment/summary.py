@@ -112,9 +112,9 @@ def _headers() -> list[str]:
     return ["world", "tracker", "ok"] + [f"{title} (mean ± sd)" for _, title, _ in SUMMARY_METRICS]
 
 
-def format_table(groups: Sequence[GroupSummary]) -> str:
-    """A fixed-width text table for the terminal."""
-    rows = [_headers()] + [_cells(g) for g in groups]
+def fixed_width(rows: Sequence[Sequence[str]]) -> str:
+    """``rows`` (the header first) as a fixed-width text table: the first two columns (the
+    names) left-aligned, the rest right-aligned, a rule under the header."""
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     lines = [
         "  ".join(
@@ -125,6 +125,11 @@ def format_table(groups: Sequence[GroupSummary]) -> str:
     ]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
+
+
+def format_table(groups: Sequence[GroupSummary]) -> str:
+    """A fixed-width text table for the terminal."""
+    return fixed_width([_headers()] + [_cells(g) for g in groups])
 
 
 def markdown(

@@ -93,7 +93,11 @@ class ImmTargetFilter(KalmanTargetFilter):
         super().reset()
         self._xs = np.zeros((2, 6))
         self._Ps = np.zeros((2, 6, 6))
-        self._mu = np.asarray(self.sojourns) / sum(self.sojourns)
+        self._mu = self._stationary()
+
+    def _stationary(self) -> NDArray[np.float64]:
+        """The chain's stationary mode probabilities, tau_j / sum tau: the start's."""
+        return np.asarray(self.sojourns, dtype=np.float64) / sum(self.sojourns)
 
     @property
     def mode_probabilities(self) -> NDArray[np.float64]:
@@ -106,8 +110,7 @@ class ImmTargetFilter(KalmanTargetFilter):
         assert self._x is not None
         self._xs[:] = self._x
         self._Ps[:] = self._P
-        # the chain's stationary probabilities: tau_j / sum tau
-        self._mu = np.asarray(self.sojourns) / sum(self.sojourns)
+        self._mu = self._stationary()
 
     def _mixed_prediction(
         self, dt: float

@@ -363,19 +363,16 @@ class ObjectTracks:
         return tid
 
     def _keep_rows(self, keep: NDArray[np.bool_]) -> None:
-        self.ids = self.ids[keep]
-        self.position = self.position[keep]
-        self.velocity = self.velocity[keep]
-        self.covariance = self.covariance[keep]
-        self.first_seen = self.first_seen[keep]
-        self.last_seen = self.last_seen[keep]
-        self.hits = self.hits[keep]
-        self.misses = self.misses[keep]
-        self.unseen = self.unseen[keep]
-        self.signature = self.signature[keep]
-        self._signed = self._signed[keep]
-        self._area_sum = self._area_sum[keep]
-        self._area_n = self._area_n[keep]
+        """Keep the tracks of the rows ``keep`` (n,) bool, in every per-track array."""
+        for name in _TRACK_COLUMNS:
+            setattr(self, name, getattr(self, name)[keep])
+
+
+_TRACK_COLUMNS = (
+    "ids", "position", "velocity", "covariance", "first_seen", "last_seen", "hits", "misses",
+    "unseen", "signature", "_signed", "_area_sum", "_area_n",
+)  # fmt: skip
+"""The per-track arrays of :class:`ObjectTracks`, one row per track, in lockstep."""
 
 
 def _log_areas(detections: Detections) -> NDArray[np.float64]:
