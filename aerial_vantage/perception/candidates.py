@@ -104,7 +104,7 @@ def detect_clusters(
     cfg = config or DetectorConfig()
     labels, n = connected_returns(scan, cfg)
     r = np.asarray(scan.ranges, dtype=np.float64).ravel()
-    few = _few_rays(scan, labels, n, r, cfg)
+    few, count, rays = _few_rays(scan, labels, n, r, cfg)
     if fine and (cfg.fine_link_rel < cfg.link_rel or cfg.fine_link_abs < cfg.link_abs):
         # The rays of the large components, segmented again at the finer link: a target
         # within d_link of a surface behind it separates from that surface.
@@ -112,11 +112,9 @@ def detect_clusters(
         relabelled, m = connected_returns(scan, finer)
         labels = np.where(few[labels] | (relabelled == 0), labels, relabelled + n).astype(np.int32)
         n += m
-        few = _few_rays(scan, labels, n, r, cfg)
+        few, count, rays = _few_rays(scan, labels, n, r, cfg)
     flat = labels.ravel()
-    count = np.bincount(flat, minlength=n + 1)
     small_labels = np.flatnonzero(few)
-    rays = np.flatnonzero(few[flat])
     ray_label = flat[rays]
     order = np.argsort(ray_label, kind="stable")
     rays, ray_label = rays[order], ray_label[order]
@@ -152,7 +150,7 @@ def detect_clusters(
     of_label = np.full(n + 1, -1, dtype=np.int64)  # the group of each component, or -1
     of_label[small_labels[small]] = group
     if keep.any():
-        keep &= _in_front(scan, labels, of_label, g, cfg.max_occluded_border)
+        keep &= _in_front(scan, labels, of_label, g, cfg.max_occluded_border, rays)
     lookup = np.full(g + 1, -1, dtype=np.int32)
     lookup[np.flatnonzero(keep)] = np.arange(int(keep.sum()), dtype=np.int32)
     cand = lookup[of_label]  # of_label -1 indexes lookup[g] = -1
@@ -169,16 +167,26 @@ def detect_clusters(
 
 def _few_rays(
     scan: RangeScan, labels: NDArray[np.int32], n: int, r: NDArray[np.float64], cfg: DetectorConfig
-) -> NDArray[np.bool_]:
-    """(n + 1,) bool: the components with no more rays than a target-sized object at their
-    nearest range can return (:func:`_max_rays`); label 0 (no return) never."""
+) -> tuple[NDArray[np.bool_], NDArray[np.int64], NDArray[np.int64]]:
+    """few (n + 1,) bool: the components with no more rays than a target-sized object at
+    their nearest range can return (:func:`_max_rays`), label 0 (no return) never; count
+    (n + 1,) int64, the rays of each component; and rays (m,) int64, the flat indices of
+    the rays of the ``few`` components, ascending.
+
+    The nearest range is looked up only for the components within the bound at the scan's
+    nearest return, the most rays any component can have (with one ray of slack for the
+    rounding of :func:`_max_rays`): the rays of the ground and of large walls, most of the
+    scan, are not visited."""
     flat = labels.ravel()
     count = np.bincount(flat, minlength=n + 1)
+    r_near = np.min(r, where=flat > 0, initial=np.inf)
+    maybe = count <= _max_rays(scan, cfg.max_extent, np.array([r_near]))[0] + 1.0
+    maybe[0] = False
+    on = np.flatnonzero(maybe[flat])
     r_min = np.full(n + 1, np.inf)
-    np.minimum.at(r_min, flat, np.where(flat > 0, r, np.inf))
-    few = (count >= 1) & (count <= _max_rays(scan, cfg.max_extent, r_min))
-    few[0] = False
-    return few
+    np.minimum.at(r_min, flat[on], r[on])
+    few = maybe & (count >= 1) & (count <= _max_rays(scan, cfg.max_extent, r_min))
+    return few, count, on[few[flat[on]]]
 
 
 def _points_of(scan: RangeScan, rays: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -200,30 +208,33 @@ def _ray_areas(scan: RangeScan, rays: NDArray[np.int64]) -> NDArray[np.float64]:
     return r * r * np.cos(e) * da * de
 
 
-def _in_front(scan, labels, of_label, g: int, max_occluded: float) -> NDArray[np.bool_]:
+def _in_front(
+    scan, labels, of_label, g: int, max_occluded: float, rays: NDArray[np.int64] | None = None
+) -> NDArray[np.bool_]:
     """(g,) bool: whether at most ``max_occluded`` of each group's border pairs (a ray of the
     group beside a ray of something else, or of no return; dropouts left out) have the
-    outside ray nearer."""
-    grp_all = of_label[labels]  # (h, w): the group of each ray, -1 for none
-    rows = np.flatnonzero((grp_all >= 0).any(axis=1))
-    i0, i1 = max(int(rows[0]) - 1, 0), int(rows[-1]) + 2  # the rows of groups and beside
-    grp = grp_all[i0:i1]
-    far = np.asarray(scan.ranges, dtype=np.float64)[i0:i1]
-    occluded = np.zeros(g)
-    border = np.zeros(g)
-    # (this side, that side) of each pair of neighbouring cells
-    pairs: list[tuple[tuple[slice, slice], tuple[slice, slice]]] = [
-        (np.s_[:, :-1], np.s_[:, 1:]),
-        (np.s_[:-1, :], np.s_[1:, :]),
-    ]
+    outside ray nearer. Only the four neighbours of the groups' rays are looked at:
+    ``rays`` (flat indices), when given, holds every ray of every group (the others among
+    them are ignored); without it the groups' rays are found in ``labels``."""
+    h, w = scan.shape
+    flat = labels.ravel()
+    if rays is None:
+        rays = np.flatnonzero(of_label[flat] >= 0)
+    far = np.asarray(scan.ranges, dtype=np.float64).ravel()
+    mine = of_label[flat[rays]]
+    rays, mine = rays[mine >= 0], mine[mine >= 0]
+    i, j = np.divmod(rays, w)
+    # above, below, left, right (the azimuth wraps for a 360 deg laser)
+    beside = np.stack([rays - w, rays + w, rays - 1, rays + 1])
+    inside = np.stack([i > 0, i < h - 1, j > 0, j < w - 1])
     if _wraps(scan):
-        pairs.append((np.s_[:, -1:], np.s_[:, :1]))
-    for sa, sb in pairs:
-        ga, gb = grp[sa], grp[sb]
-        ra, rb = far[sa], far[sb]
-        usable = (ga != gb) & ~np.isnan(ra) & ~np.isnan(rb)
-        for mine, ours, theirs in ((ga, ra, rb), (gb, rb, ra)):
-            on = usable & (mine >= 0)
-            border += np.bincount(mine[on], minlength=g)
-            occluded += np.bincount(mine[on], weights=theirs[on] < ours[on], minlength=g)
+        beside[2, j == 0] += w
+        beside[3, j == w - 1] -= w
+        inside[2:] = True
+    beside = np.where(inside, beside, rays)  # none: the ray itself, no border of its group
+    theirs = far[beside]
+    usable = (of_label[flat[beside]] != mine) & ~np.isnan(theirs)  # the group's rays return
+    on = np.broadcast_to(mine, beside.shape)[usable]
+    border = np.bincount(on, minlength=g)
+    occluded = np.bincount(on, weights=(theirs < far[rays])[usable], minlength=g)
     return occluded <= max_occluded * np.maximum(border, 1.0)
