@@ -316,3 +316,25 @@ def test_a_passer_by_merging_with_the_target_is_not_followed(raycast):
             on = np.count_nonzero(found.mask & scan.target_mask)
             assert 2 * on >= found.mask.sum(), f"scan {k}: the box was taken"
     assert all(np.array_equal(f.mask, s.target_mask) for _, f, s in runs[-5:])
+
+
+def test_the_targets_own_fragments_are_not_taken_for_other_objects(raycast):
+    """The target, seen whole for three scans, is seen next as its two ends (the tail and
+    the rotor's tip, background between them): two candidates 1.8 m apart, within one
+    target-sized box. The end not taken is the target's fragment, not another object seen
+    beside it -- while a box 3.5 m away, seen in the same scan, is."""
+    det = ClusterDetector(_flight(0), 3.0, confirmation=TrackConfirmation(confirm_scans=3))
+    whole = [(0.1 * k, [_box(_flight(k), (0.6, 1.8, 0.6))], None) for k in range(3)]
+    c = _flight(3)
+    ends = [_box(c + [0.0, -0.9, 0.0], (0.3, 0.3, 0.3)), _box(c + [0.0, 0.9, 0.0], (0.3, 0.3, 0.3))]
+    far = _box(c + [0.0, 3.5, 0.0], (0.6, 0.6, 0.6))
+    runs = _fly(raycast, [*whole, (0.3, [*ends, far], None)], det)
+    found = runs[-1][1]
+    assert len(found.candidates) == 3 and found.association.index >= 0
+    tracks = {int(t) for t in found.tracks.track}
+    end_tracks = {
+        int(found.tracks.track[k]) for k in range(3) if found.candidates.centroid[k, 1] < c[1] + 2.0
+    }
+    far_track = (tracks - end_tracks).pop()
+    assert far_track in det.others
+    assert not (end_tracks & det.others)

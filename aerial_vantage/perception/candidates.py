@@ -53,6 +53,12 @@ class Detections:
             return self.lower
         return np.asarray(self.centroid) - 0.5 * np.asarray(self.extent)
 
+    def joint_diagonal(self, k: int) -> NDArray[np.float64]:
+        """(n,) float64: the diagonal (m) of the bounding box holding both candidate ``k``
+        and each candidate: whether the two can be fragments of one object of that size."""
+        lo, hi = self.box_lower, self.box_lower + np.asarray(self.extent)
+        return np.linalg.norm(np.maximum(hi, hi[k]) - np.minimum(lo, lo[k]), axis=1)
+
     def mask(self, k: int | None = None) -> NDArray[np.bool_]:
         """(h, w) bool: the rays of candidate ``k``, or of every candidate."""
         return self.labels >= 0 if k is None else self.labels == k

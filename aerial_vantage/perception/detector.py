@@ -50,7 +50,9 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    object: another track's prediction in its box, or grown past the target's apparent
    area). A target without a candidate of its own for more than ``coast_scans`` scans is
    hidden: its track coasts and takes no candidate, and the target is found again only in
-   a track that was never seen in a scan beside it (those are other objects), has had
+   a track that was never seen in a scan beside it (those are other objects; beside: not
+   within one box of the target's size, ``max_extent``, with its candidate, as the target's
+   own fragments are -- its tail and its rotor's tip can lie 2 m apart), has had
    ``reacquire_scans`` candidates, moves as the hidden target is predicted to (position
    and velocity in a 6-dof chi-square gate) and is not larger than it (``area_ratio``): a
    passer-by that hides the target, or comes out where it was, is not taken for it.
@@ -250,6 +252,12 @@ class ClusterDetector:
         """The id of the track taken for the target's (None before the first)."""
         return self._target
 
+    @property
+    def others(self) -> frozenset[int]:
+        """The ids of the tracks seen in a scan beside the target's candidate, not its
+        fragments: other objects, never taken for the target."""
+        return frozenset(self._beside)
+
     def predict(
         self, estimate: TargetEstimate | None, time: float
     ) -> tuple[NDArray[np.float64], float]:
@@ -299,9 +307,8 @@ class ClusterDetector:
                 conf.confirmed = conf.confirmed or conf.hits >= conf.confirm_scans
                 a = Association(a.index, conf.confirmed, a.d2)
             # the other objects of this scan are known not to be the target, but for its own
-            # fragments
-            c = candidates.centroid
-            apart = np.linalg.norm(c - c[a.index], axis=1) > tracks.config.fragment_radius
+            # fragments: those that fit in one target-sized box with its candidate
+            apart = candidates.joint_diagonal(a.index) > self.config.max_extent
             self._beside.update(int(i) for i in step.track[apart] if i >= 0)
         self._beside &= set(tracks.ids.tolist())
         if a.index >= 0 and a.confirmed:
