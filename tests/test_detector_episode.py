@@ -338,3 +338,76 @@ def test_the_targets_own_fragments_are_not_taken_for_other_objects(raycast):
     far_track = (tracks - end_tracks).pop()
     assert far_track in det.others
     assert not (end_tracks & det.others)
+
+
+def _against_a_wall(target_x: float, laser=(4.0, -4.0)):
+    """A scan of the helicopter model at (``target_x``, 0, 5) before a building's wall at
+    x = 8, from a laser at ``laser`` (x, y) and 5 m up (the wall seen obliquely)."""
+    import tomllib
+
+    from aerial_vantage.sim.simulation import Simulation
+
+    raw = tomllib.loads(
+        f"""
+name = "against_a_wall"
+[[buildings]]
+center = [10.0, 0.0]
+size = [4.0, 20.0, 20.0]
+[tracker]
+start = [{laser[0]}, {laser[1]}, 5.0]
+max_speed = 3.0
+[target]
+start = [{target_x}, 0.0, 5.0]
+max_speed = 2.0
+motion = "waypoints"
+waypoints = [[{target_x}, 0.0, 5.0]]
+"""
+    )
+    return Simulation(parse_world(raw, "against_a_wall"), seed=0).sweep()
+
+
+def _best_cover(d, target) -> float:
+    """The largest share of the target's rays one candidate of ``d`` holds."""
+    return max([np.count_nonzero(d.mask(i) & target) for i in range(len(d))] + [0]) / target.sum()
+
+
+def test_a_target_hugging_a_wall_seen_obliquely_stands_out_of_the_walls_plane():
+    """The helicopter 0.25 m (centre to wall) before a wall seen at 45 deg: the returns of
+    its rim graze the wall, and the range links tie it to the wall at both passes. In front
+    of the wall's plane it stands apart: one candidate with (nearly) all its rays and no
+    ray of the wall's. Centred on the wall alone, the search finds nothing."""
+    from aerial_vantage.perception.candidates import detect_against_surface, detect_clusters
+
+    scan = _against_a_wall(7.75)
+    target = scan.target_mask
+    assert _best_cover(detect_clusters(scan), target) < 0.5
+    found = detect_against_surface(scan, np.array([7.75, 0.0, 5.0]), 2.5)
+    assert len(found) == 1 and np.count_nonzero(found.mask(0) & target) >= 0.9 * target.sum()
+    assert not (found.mask() & ~target).any()
+    wall_only = detect_against_surface(scan, np.array([7.75, 5.0, 5.0]), 2.5)
+    assert len(wall_only) == 0
+
+
+def test_the_detector_follows_a_target_onto_a_wall_by_the_surface_search():
+    """The target, found in the open 1.5 m before the wall, moves against it: at the wall
+    only a fragment of it stands apart from the wall (the candidate in the gate touches a
+    surface), and the detector searches in front of the wall's plane in its gate and hands
+    out (nearly) all the target's rays, none of the wall's; with the search off
+    (``surface_max_radius = 0``) the fragment alone."""
+    from aerial_vantage.perception.connected import DetectorConfig
+
+    scans = [(0.0, _against_a_wall(6.5)), (0.2, _against_a_wall(7.0)), (0.4, _against_a_wall(7.75))]
+    cover = {}
+    for name, config in (("on", DetectorConfig()), ("off", DetectorConfig(surface_max_radius=0.0))):
+        det = ClusterDetector(
+            (6.5, 0.0, 5.0), 3.0, config=config, confirmation=TrackConfirmation(confirm_scans=1)
+        )
+        perception, estimate = Perception(), None
+        for t, scan in scans:
+            found = det(scan, estimate, t)
+            laser = TrackerState(np.array([4.0, -4.0, 5.0]), np.zeros(3), 0.0, t)
+            estimate = perception(scan.relabelled(found.mask), laser).target
+            assert not (found.mask & ~scan.target_mask).any()
+        target = scans[-1][1].target_mask
+        cover[name] = np.count_nonzero(found.mask & target) / target.sum()
+    assert cover["on"] >= 0.9 and 0.0 < cover["off"] < 0.5

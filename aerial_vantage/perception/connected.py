@@ -57,6 +57,20 @@ class DetectorConfig:
     """Largest fraction of a candidate's border pairs where the outside ray is nearer."""
     merge_gap: float = 0.5
     """Small components whose bounding boxes come this close (m) are one object's fragments."""
+    surface_offset: float = 0.1
+    """The search against a surface (:func:`~.candidates.detect_against_surface`): a return
+    this far (m) in front of the plane of the surface around the gate is the object's, not
+    the surface's."""
+    surface_inlier: float = 0.05
+    """Largest distance (m) of a return of that plane from it: a wall's returns, with the
+    laser's noise."""
+    surface_touch: float = 1.0
+    """The search also runs when a ray within two rows or columns of the candidate in the
+    gate returns within this distance (m) of its ranges: something just behind or beside it
+    in depth -- a surface, or the rest of a target whose fragment alone stood apart."""
+    surface_max_radius: float = 5.0
+    """The search runs only while the ball it searches (the gate and the target's half
+    extent) is no larger than this (m): a few metres of a wall or a roof are one plane."""
 
     def __post_init__(self) -> None:
         names = (
@@ -69,6 +83,10 @@ class DetectorConfig:
             "max_height",
             "ground_clearance",
             "merge_gap",
+            "surface_offset",
+            "surface_inlier",
+            "surface_touch",
+            "surface_max_radius",
         )
         for name in names:
             if not getattr(self, name) >= 0:

@@ -18,6 +18,8 @@ from aerial_vantage.perception.connected import DetectorConfig, connected_return
 from aerial_vantage.perception.detector import TrackConfirmation
 
 FAR_WALL = ((20.0, -15.0, 0.0), (21.0, 15.0, 15.0))
+DECOY = ((9.5, -6.5, 4.5), (10.5, -5.5, 5.5))
+"""A target-sized box in the air, away from the target."""
 
 
 def test_a_target_in_the_open_is_one_candidate_with_exactly_its_rays(raycast):
@@ -149,6 +151,9 @@ def test_gate_is_the_chi_square_quantile_of_the_mahalanobis_distance():
     a = tc.update(_detections([0.0, 5.0, 0.0], [0.0, 0.0, 2.0]), np.zeros(3), cov, 0.0)
     np.testing.assert_allclose(a.d2, [25.0 / 4.0, 4.0 / 0.25])
     assert a.index == 0  # 6.25 < 11.34 < 16
+    # a candidate at the gate's radius (isotropic spread 0.4, centroid noise 0.3) is on it
+    edge = tc.update(_detections([tc.radius(0.4), 0.0, 0.0]), np.zeros(3), 0.16 * np.eye(3))
+    assert edge.d2[0] == pytest.approx(tc.gate)
 
 
 def test_nearest_consistent_candidate_is_taken_and_the_track_confirmed_after_n_scans():
@@ -215,3 +220,29 @@ def test_measurement_script_compares_the_detectors_in_episodes():
     assert header.startswith("| world | tracker | visible % oracle") and rule.startswith("|---")
     cells = [c.strip() for c in line.strip("|").split("|")]
     assert cells[:2] == ["two_buildings", "servo"] and float(cells[5]) > 0.5
+
+
+def test_a_candidate_is_crowded_by_a_surface_just_behind_it_not_by_one_far_behind(raycast):
+    """The search against a surface runs for a candidate with a return of something else
+    within ``surface_touch`` of its box: a target 0.2 m before a wall is crowded by it; the
+    same target 10 m before the far wall is not."""
+    from aerial_vantage.perception.candidates import crowded
+
+    near_wall = ((10.7, -15.0, 0.0), (11.7, 15.0, 15.0))
+    for boxes, near in (([near_wall], True), ([FAR_WALL], False)):
+        scan = raycast((0.0, 0.0, 5.0), boxes, target=((10.0, 3.0, 5.0), 0.5))
+        d = detect_clusters(scan)
+        assert len(d) == 1
+        assert crowded(scan, d, 0, DetectorConfig().surface_touch) == near
+
+
+def test_joined_and_subset_renumber_the_candidates_and_their_rays(raycast):
+    scan = raycast((0.0, 0.0, 5.0), [FAR_WALL, DECOY], target=((10.0, 3.0, 5.0), 0.5))
+    d = detect_clusters(scan)
+    assert len(d) == 2
+    first, second = d.subset(np.array([True, False])), d.subset(np.array([False, True]))
+    assert len(first) == 1 and np.array_equal(first.mask(0), d.mask(0))
+    both = second.joined(first)
+    np.testing.assert_array_equal(both.centroid, d.centroid[::-1])
+    assert np.array_equal(both.mask(0), d.mask(1)) and np.array_equal(both.mask(1), d.mask(0))
+    np.testing.assert_array_equal(both.area, d.area[::-1])
