@@ -30,6 +30,12 @@ Each estimate is scored against the target's true position and velocity at the s
 - ``los bias``: median signed position error along the true line of sight (m; negative is
   towards the sensor, the centroid's near-side bias).
 
+Two references (a line below the table) put the velocity errors in scale, on the same steps
+(but a track's first two): an estimator that knew the target's true velocity exactly, one
+scan late (``late``: what no estimate from the scans can beat when the target's next change
+cannot be foreseen, as in the random walk's turns), and the same extrapolated by its last
+true acceleration (``late + accel``: a steady turn foreseen). Ground truth, for scale only.
+
 The filter's noise model is checked on its own (``consistency`` lines):
 
 - the measurement z (the bias-corrected centroid, :func:`corrected_centroid`) against the
@@ -90,6 +96,9 @@ the target's true acceleration stayed at most this (m/s^2): straight flight, no 
 turn of the random walk in the window."""
 STEADY_WINDOW = 0.5
 """(s)"""
+REFERENCES = ("late", "late + accel")
+"""The references of the module docstring: the true velocity one scan late, and the same
+extrapolated by its last true acceleration."""
 
 
 class _Errors:
@@ -103,6 +112,10 @@ class _Errors:
         }
         self.vel_family: dict[str, list[str]] = {e: [] for e in ESTIMATORS}
         """The family of each entry of ``errors[e]["vel"]``."""
+        self.reference: dict[str, list[float]] = {r: [] for r in REFERENCES}
+        """The velocity errors of the references of the module docstring."""
+        self.reference_family: list[str] = []
+        """The family of each entry of ``reference[r]``."""
         # the measurement errors of the filter's z and its normalised innovations
         self.measured: dict[str, list[float]] = {
             k: []
@@ -126,6 +139,7 @@ class _Errors:
     def start(self, world, info: dict[str, Any]) -> None:
         # the target's true velocities and times over the last STEADY_WINDOW seconds
         self.history: list[tuple[float, NDArray[np.float64]]] = []
+        self.truth: list[tuple[float, NDArray[np.float64]]] = []  # the last two scans'
         config = info["perception"]
         self.kalman_config = dataclasses.replace(config, **self.kalman)
         self.estimators = {
@@ -179,6 +193,14 @@ class _Errors:
         # detections).
         both = all(np.isfinite(e.velocity_sigma) for e in estimates.values())
         steady = self._steady(float(record.time), v_true)
+        if both and estimates[ESTIMATORS[0]].detected and len(self.truth) == 2:
+            (t0, v0), (t1, v1) = self.truth
+            accel = (v1 - v0) / max(t1 - t0, 1e-9)
+            late = {"late": v1, "late + accel": v1 + accel * (float(record.time) - t1)}
+            for name, v in late.items():
+                self.reference[name].append(float(np.linalg.norm(v - v_true)))
+            self.reference_family.append(self.family)
+        self.truth = [*self.truth[-1:], (float(record.time), v_true.copy())]
         for name, est in estimates.items():
             err = self.errors[name]
             if est.detected:
@@ -259,6 +281,8 @@ def measure(
         "episodes": count,
         "errors": errors.errors,
         "vel_family": errors.vel_family,
+        "reference": errors.reference,
+        "reference_family": errors.reference_family,
         "measured": errors.measured,
         "visible": visible,
         "lost": lost,
@@ -272,6 +296,11 @@ def _stats(values: list[float]) -> str:
     return f"{np.median(a):6.3f} {np.percentile(a, 95):6.3f} {a.max():6.3f}"
 
 
+def _median_p95(values: list[float] | NDArray[np.float64]) -> str:
+    a = np.asarray(values)
+    return f"{np.median(a):.3f} / {np.percentile(a, 95):.3f}"
+
+
 def family_lines(result: dict[str, Any]) -> list[str]:
     """Per family, each estimator's velocity error median / 95th percentile (m/s)."""
     first = result["vel_family"][ESTIMATORS[0]]
@@ -281,7 +310,10 @@ def family_lines(result: dict[str, Any]) -> list[str]:
         for name in ESTIMATORS:
             of = np.asarray(result["vel_family"][name]) == family
             v = np.asarray(result["errors"][name]["vel"])[of]
-            parts.append(f"{name} {np.median(v):.3f} / {np.percentile(v, 95):.3f}")
+            parts.append(f"{name} {_median_p95(v)}")
+        of_ref = np.asarray(result.get("reference_family", [])) == family
+        for name in REFERENCES if of_ref.any() else ():
+            parts.append(f"{name} {_median_p95(np.asarray(result['reference'][name])[of_ref])}")
         lines.append(
             f"velocity error median / p95, {family} ({int(of.sum())}): " + ", ".join(parts)
         )
@@ -317,6 +349,13 @@ def table(result: dict[str, Any]) -> list[str]:
             f"steady flight (true acceleration <= {STEADY_ACCEL:g} m/s^2 over the last "
             f"{STEADY_WINDOW:g} s, {100 * share:.0f} % of the velocity steps): velocity error "
             "median / 95th percentile " + ", ".join(steady_parts)
+        )
+    ref = result.get("reference", {})
+    if ref and all(ref[name] for name in REFERENCES):
+        lines.append(
+            "references (ground truth, for scale; the same steps): velocity error median / "
+            "95th percentile "
+            + ", ".join(f"{name} {_median_p95(ref[name])}" for name in REFERENCES)
         )
     m = {k: np.asarray(v) for k, v in result["measured"].items()}
     if m["e_u"].size:

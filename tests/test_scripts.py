@@ -120,6 +120,10 @@ def test_measure_estimator_reports_the_three_estimators():
     assert "closed loop, mean visible fraction: centroid" in proc.stdout
     assert "closed loop, imm against centroid" in proc.stdout and "of 1 episodes" in proc.stdout
     assert f"velocity error median / p95, corner_hug ({rows['imm'][5]}): centroid" in proc.stdout
+    # the references: the true velocity one scan late, and extrapolated by its acceleration
+    (ref,) = [line for line in proc.stdout.splitlines() if line.startswith("references")]
+    late = ref.split("late ")[1].split(",")[0].split(" / ")
+    assert 0.0 <= float(late[0]) <= float(late[1]) and "late + accel " in ref
 
 
 def test_compare_suite_runs_pairs_the_episodes_of_two_runs(tmp_path):
