@@ -411,3 +411,26 @@ def test_the_detector_follows_a_target_onto_a_wall_by_the_surface_search():
         target = scans[-1][1].target_mask
         cover[name] = np.count_nonzero(found.mask & target) / target.sum()
     assert cover["on"] >= 0.9 and 0.0 < cover["off"] < 0.5
+
+
+def test_a_stale_size_signature_does_not_bar_the_target_seen_anew_for_ever(raycast):
+    """The target, seen small for 1 s (its signature learnt from that view), hides and comes
+    back on its path seen whole, six times the area. While the signature is fresh the larger
+    object is not taken for the hidden target; once it is older than ``signature_memory``
+    it no longer bars it, and the target is taken back."""
+    det = ClusterDetector(_flight(0), 3.0, confirmation=TrackConfirmation(confirm_scans=3))
+    memory = det.tracks.config.signature_memory
+    scenes = []
+    for k in range(45):
+        if k <= 10:
+            boxes = [_box(_flight(k), (0.3, 0.6, 0.3))]
+        elif k >= 14:
+            boxes = [_box(_flight(k), (0.6, 1.8, 0.6))]
+        else:
+            boxes = []
+        scenes.append((0.1 * k, boxes, None))
+    runs = _fly(raycast, scenes, det)
+    taken = [k for k, (_, found, _) in enumerate(runs) if k > 10 and found.mask.any()]
+    assert taken, "the target seen anew was never taken back"
+    assert 0.1 * taken[0] > 1.0 + memory - 0.05  # not before the signature went stale
+    assert 0.1 * taken[0] <= 1.0 + memory + 0.5

@@ -62,8 +62,10 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    within one box of the target's size, ``max_extent``, with its candidate, as the target's
    own fragments are -- its tail and its rotor's tip can lie 2 m apart), has had
    ``reacquire_scans`` candidates, moves as the hidden target is predicted to (position
-   and velocity in a 6-dof chi-square gate) and is not larger than it (``area_ratio``): a
-   passer-by that hides the target, or comes out where it was, is not taken for it.
+   and velocity in a 6-dof chi-square gate) and is not larger than it (``area_ratio``;
+   only while its size signature is fresh, ``signature_memory``: a stale one, learnt from
+   another view, would bar the target itself for ever): a passer-by that hides the
+   target, or comes out where it was, is not taken for it.
 
 The episode stepper (:class:`~aerial_vantage.experiment.episode.EpisodeStepper`) runs the
 stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands perception
@@ -394,6 +396,7 @@ class ClusterDetector:
             return ok & (step.track == target)
         t_row = tracks.index(target)
         grown = np.log(tracks.config.area_ratio)
+        fresh = t_row >= 0 and tracks.signature_age(target) <= tracks.config.signature_memory
         fit = np.full(ok.shape, np.inf)
         for k in np.flatnonzero(ok):
             tid = int(step.track[k])
@@ -404,8 +407,9 @@ class ClusterDetector:
                 and tid not in self._beside
                 and int(tracks.hits[row]) >= self.reacquire_scans
                 and d2 <= self.motion_gate
-                # larger than the target's signature: not it (NaN, unknown: no test)
-                and not (t_row >= 0 and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
+                # larger than the target's signature, while it is fresh: not it (NaN,
+                # unknown: no test)
+                and not (fresh and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
             )
             fit[k] = d2
         # of several, the one whose motion fits the hidden target's best

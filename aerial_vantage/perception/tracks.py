@@ -96,9 +96,18 @@ class ObjectTrackConfig:
     signature_scans: int = 3
     """A track's candidates are tested against its signature only after this many scans
     (an object coming out from behind an edge grows into view)."""
+    signature_memory: float = 2.0
+    """How long (s) after it was last taught a hidden track's signature still bars a larger
+    track from being taken for it (:class:`~.detector.ClusterDetector`): the apparent area
+    of a helicopter changes some fourfold with the view, and a stale signature, learnt from
+    another view, would bar the object itself for ever."""
 
     def __post_init__(self) -> None:
-        for name in ("accel_sigma", "timeout", "fragment_radius", "merge_margin", "merge_time"):
+        names = (
+            "accel_sigma", "timeout", "fragment_radius", "merge_margin", "merge_time",
+            "signature_memory",
+        )  # fmt: skip
+        for name in names:
             if not getattr(self, name) >= 0:
                 value = getattr(self, name)
                 raise ValueError(f"ObjectTrackConfig.{name} must be >= 0, got {value}")
@@ -192,6 +201,10 @@ class ObjectTracks:
             if sig_j > sig_i:
                 self.signature[i], self._signed[i] = self.signature[j], self._signed[j]
         self.drop(track_id)
+
+    def signature_age(self, track_id: int) -> float:
+        """Seconds since track ``track_id``'s signature was last taught (to the last scan)."""
+        return self._time_of(self.index(track_id))
 
     def _time_of(self, row: int) -> float:
         """Seconds since track ``row``'s signature was last taught (to the last scan)."""
