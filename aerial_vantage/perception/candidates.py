@@ -111,23 +111,43 @@ def _max_rays(scan: RangeScan, extent: float, r_min: NDArray[np.float64]) -> NDA
     return (ang / (da * cos_e) + 2.0) * (ang / de + 2.0)
 
 
-def _merge_fragments(lo, hi, gap: float) -> NDArray[np.int64]:
+def _merge_fragments(
+    lo, hi, gap: float, max_extent: float = np.inf, max_height: float = np.inf
+) -> NDArray[np.int64]:
     """Group candidates whose bounding boxes come within ``gap`` (m) of each other (a
     helicopter's rotor and fuselage, split by the background seen between them); the group
-    of each candidate, 0..g-1."""
+    of each candidate, 0..g-1. The pairs are joined nearest first, and only while the
+    joined box stays within ``max_extent`` (its diagonal, m) and ``max_height`` (its
+    vertical side, m): the fragments of one object of the target's size, not the target
+    and the sliver of a wall beside it."""
     k = lo.shape[0]
     if k < 2:
         return np.zeros(k, dtype=np.int64)
     apart = np.maximum(lo[:, None] - hi[None], lo[None] - hi[:, None]).clip(min=0.0)
-    near = np.linalg.norm(apart, axis=2) <= gap
-    # Each candidate takes the smallest index it reaches (at most k rounds, a few in practice).
-    least = np.arange(k)
-    while True:
-        step = np.where(near, least[None, :], k).min(axis=1)
-        if np.array_equal(step, least):
-            break
-        least = step
-    return np.unique(least, return_inverse=True)[1].astype(np.int64)
+    dist = np.linalg.norm(apart, axis=2)
+    a, b = np.nonzero(np.triu(dist <= gap, 1))
+    root = np.arange(k)
+    box_lo, box_hi = np.array(lo, dtype=np.float64), np.array(hi, dtype=np.float64)
+
+    def find(x: int) -> int:
+        while root[x] != x:
+            x = int(root[x])
+        return x
+
+    for n in np.argsort(dist[a, b], kind="stable"):
+        ra, rb = find(int(a[n])), find(int(b[n]))
+        if ra == rb:
+            continue
+        joined_lo = np.minimum(box_lo[ra], box_lo[rb])
+        joined_hi = np.maximum(box_hi[ra], box_hi[rb])
+        size = joined_hi - joined_lo
+        if np.linalg.norm(size) > max_extent or size[2] > max_height:
+            continue
+        keep, gone = min(ra, rb), max(ra, rb)
+        root[gone] = keep
+        box_lo[keep], box_hi[keep] = joined_lo, joined_hi
+    groups = np.array([find(x) for x in range(k)])
+    return np.unique(groups, return_inverse=True)[1].astype(np.int64)
 
 
 def detect_clusters(
@@ -174,7 +194,7 @@ def detect_clusters(
     small_count = count[small_labels]
     diag = np.linalg.norm(hi - lo, axis=1)
     small = np.flatnonzero(diag <= cfg.max_extent)
-    group = _merge_fragments(lo[small], hi[small], cfg.merge_gap)
+    group = _merge_fragments(lo[small], hi[small], cfg.merge_gap, cfg.max_extent, cfg.max_height)
     g = int(group.max()) + 1 if group.size else 0
     g_count = np.bincount(group, weights=small_count[small], minlength=g)
     g_lo = np.full((g, 3), np.inf)
@@ -359,7 +379,7 @@ def detect_against_surface(
     np.maximum.at(hi, part, p)
     # the parts within merge_gap of each other are one object's (its rim, nearer the
     # surface than surface_offset, left out between them)
-    merged = _merge_fragments(lo, hi, cfg.merge_gap)
+    merged = _merge_fragments(lo, hi, cfg.merge_gap, cfg.max_extent, cfg.max_height)
     group = merged[part]
     g = int(merged.max()) + 1
     lo = np.stack([lo[merged == j].min(axis=0) for j in range(g)])

@@ -45,10 +45,11 @@ class DetectorConfig:
     """link_abs of that second pass (m): half the first pass's, so that a target hovering
     0.15-0.3 m in front of a wall (an evasive target hiding against it) stands apart from it
     too; the wall seen obliquely falls into patches, which the border test leaves out."""
-    max_height: float = 1.0
+    max_height: float = 1.5
     """Largest vertical side of a candidate's bounding box (m): the helicopter stands 0.62 m
-    from skids to rotor, and its 1.5 m rotor tilted by 15 deg adds 0.4 m; a person, a
-    lamp post or a box of a crowd stands taller."""
+    from skids to rotor level, but banks hard when it manoeuvres (the evasive target's tilt
+    reaches 53 deg in 5 % of the steps of an episode, 86 deg at most), its 1.5 m rotor then
+    standing 1.2 m and more; a person, a lamp post or a box of a crowd stands taller."""
     ground_z: float = 0.0
     """Height of the ground (m, world frame)."""
     ground_clearance: float = 0.3

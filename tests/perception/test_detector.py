@@ -246,3 +246,29 @@ def test_joined_and_subset_renumber_the_candidates_and_their_rays(raycast):
     np.testing.assert_array_equal(both.centroid, d.centroid[::-1])
     assert np.array_equal(both.mask(0), d.mask(1)) and np.array_equal(both.mask(1), d.mask(0))
     np.testing.assert_array_equal(both.area, d.area[::-1])
+
+
+def test_fragments_merge_only_while_they_stay_target_sized():
+    """Boxes within merge_gap are joined nearest first, and only while the joined box stays
+    within max_extent and max_height: a rotor and a fuselage 0.3 m apart are one object; a
+    target-sized object and a wall's 1.2 m sliver 0.2 m beside it stay two (joined, they
+    would stand 1.4 m tall); three boxes in a row join the nearer pair only when all three
+    together would be too long."""
+    from aerial_vantage.perception.candidates import _merge_fragments
+
+    def groups(boxes, **limits):
+        lo = np.array([b[0] for b in boxes], dtype=float)
+        hi = np.array([b[1] for b in boxes], dtype=float)
+        return _merge_fragments(lo, hi, 0.5, **limits).tolist()
+
+    rotor, fuselage = ((0.0, 0.0, 1.0), (1.5, 1.5, 1.1)), ((0.5, 0.5, 0.3), (1.0, 1.9, 0.7))
+    assert groups([rotor, fuselage], max_extent=3.0, max_height=1.0) == [0, 0]
+    target, sliver = ((0.0, 0.0, 0.0), (1.8, 0.6, 0.6)), ((2.0, 0.0, -0.2), (2.05, 0.05, 1.2))
+    assert groups([target, sliver], max_extent=3.0, max_height=1.0) == [0, 1]
+    assert groups([target, sliver]) == [0, 0]  # without the limits, one group
+    row = [
+        ((0.0, 0, 0), (1.0, 0.2, 0.2)),
+        ((1.2, 0, 0), (2.2, 0.2, 0.2)),
+        ((2.6, 0, 0), (3.6, 0.2, 0.2)),
+    ]
+    assert groups(row, max_extent=3.0, max_height=1.0) == [0, 0, 1]
