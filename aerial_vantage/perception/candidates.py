@@ -205,10 +205,7 @@ def detect_clusters(
     np.add.at(g_sum, group, total[small])
     g_area = np.zeros(g)
     np.add.at(g_area, group, area[small])
-    g_diag = np.linalg.norm(g_hi - g_lo, axis=1)
-    keep = (g_count >= cfg.min_rays) & (g_diag >= cfg.min_extent) & (g_diag <= cfg.max_extent)
-    keep &= g_hi[:, 2] - g_lo[:, 2] <= cfg.max_height
-    keep &= g_lo[:, 2] > cfg.ground_z + cfg.ground_clearance
+    keep = _target_sized(g_count, g_lo, g_hi, cfg)
     of_label = np.full(n + 1, -1, dtype=np.int64)  # the group of each component, or -1
     of_label[small_labels[small]] = group
     if keep.any():
@@ -225,6 +222,23 @@ def detect_clusters(
         area=g_area[keep],
         lower=g_lo[keep].reshape(-1, 3),
     )
+
+
+def _target_sized(
+    count: NDArray[np.integer] | NDArray[np.floating],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    cfg: DetectorConfig,
+) -> NDArray[np.bool_]:
+    """(g,) bool: the groups of ``count`` (g,) returns in the boxes ``lo`` .. ``hi`` (g, 3)
+    (m) that pass the candidate tests of size (``min_rays``, the diagonal within
+    ``[min_extent, max_extent]``, the height at most ``max_height``) and of the ground
+    (the lowest point above ``ground_z + ground_clearance``)."""
+    diag = np.linalg.norm(hi - lo, axis=1)
+    keep = (count >= cfg.min_rays) & (diag >= cfg.min_extent) & (diag <= cfg.max_extent)
+    keep &= hi[:, 2] - lo[:, 2] <= cfg.max_height
+    keep &= lo[:, 2] > cfg.ground_z + cfg.ground_clearance
+    return keep
 
 
 def _few_rays(
@@ -388,10 +402,7 @@ def detect_against_surface(
     total = np.zeros((g, 3))
     np.add.at(total, group, p)
     area = np.bincount(group, weights=_ray_areas(scan, rays[inside]), minlength=g)
-    diag = np.linalg.norm(hi - lo, axis=1)
-    keep = (count >= cfg.min_rays) & (diag >= cfg.min_extent) & (diag <= cfg.max_extent)
-    keep &= hi[:, 2] - lo[:, 2] <= cfg.max_height
-    keep &= lo[:, 2] > cfg.ground_z + cfg.ground_clearance
+    keep = _target_sized(count, lo, hi, cfg)
     of_label = np.full(m + 1, -1, dtype=np.int64)
     of_label[ids] = merged
     ray_group = np.zeros(h * w, dtype=np.int32)
@@ -407,7 +418,7 @@ def detect_against_surface(
         n_rays=count[keep].astype(np.int64),
         labels=lookup[of_label[grouped]].astype(np.int32),
         n_components=g,
-        area=area[keep],
+        area=area[keep].astype(np.float64),  # (bincount with weights: float already)
         lower=lo[keep].reshape(-1, 3),
     )
 

@@ -305,9 +305,10 @@ class ClusterDetector:
         covariance = s**2 * np.eye(3)
         # coarse to fine: the first segmentation pass alone, unless it leaves the gate empty
         candidates = detect_clusters(scan, self.config, fine=False)
-        if not self.confirmation.gated(candidates, centre, covariance)[1].any():
-            candidates = detect_clusters(scan, self.config)
         d2, gated = self.confirmation.gated(candidates, centre, covariance)
+        if not gated.any():
+            candidates = detect_clusters(scan, self.config)
+            d2, gated = self.confirmation.gated(candidates, centre, covariance)
         nearest = int(np.argmin(np.where(gated, d2, np.inf))) if gated.any() else -1
         if self._seen is not None and (
             nearest < 0 or crowded(scan, candidates, nearest, self.config.surface_touch)
