@@ -28,11 +28,55 @@ def _state(t: float = 0.0) -> TrackerState:
 
 
 def test_the_track_is_confirmed_after_n_scans_and_only_then_handed_out(raycast):
+    """A target first seen after the first scan is handed out on its ``confirm_scans``-th
+    consecutive candidate; one seen at the cue on the first scan at once (the cue, the
+    target's designation, confirms it)."""
+    empty = raycast((0.0, 0.0, 5.0), [FAR_WALL])
     scan = raycast((0.0, 0.0, 5.0), [FAR_WALL], target=((10.0, 3.0, 5.0), 0.5))
     det = ClusterDetector((10.0, 3.0, 5.0), 3.0, confirmation=TrackConfirmation(confirm_scans=3))
-    masks = [det(scan, None, 0.1 * k).mask for k in range(4)]
-    assert [m.any() for m in masks] == [False, False, True, True]
-    np.testing.assert_array_equal(masks[2], scan.target_mask)
+    masks = [det(empty if k == 0 else scan, None, 0.1 * k).mask for k in range(5)]
+    assert [m.any() for m in masks] == [False, False, False, True, True]
+    np.testing.assert_array_equal(masks[3], scan.target_mask)
+    det = ClusterDetector((10.0, 3.0, 5.0), 3.0, confirmation=TrackConfirmation(confirm_scans=3))
+    masks = [det(scan, None, 0.1 * k).mask for k in range(3)]
+    assert [m.any() for m in masks] == [True, True, True]
+    np.testing.assert_array_equal(masks[0], scan.target_mask)
+
+
+def test_the_targets_own_fragments_are_handed_out_with_its_candidate(raycast):
+    """The target seen as two fragments 0.6 m apart (more than merge_gap: two candidates):
+    the one in the gate is the detection, and the other, which fits in one target-sized box
+    with it and starts no track of its own, is handed out with it (else it would stand as an
+    obstacle beside the target); a look-alike 5 m away is not."""
+    a, b, c = _box((10.0, 0.0, 5.0), 0.4), _box((10.0, 1.0, 5.0), 0.4), _box((10.0, 5.0, 5.0), 0.4)
+    scan = raycast((0.0, 0.0, 5.0), [FAR_WALL, a, b, c])
+    det = ClusterDetector((10.0, 0.0, 5.0), 3.0)
+    found = det(scan, None, 0.0)
+    cand = found.candidates
+    assert len(cand) == 3 and found.association.confirmed
+    part = [int(cand.labels[scan.geom_ids == g][0]) for g in (1, 2, 3)]  # the boxes' candidates
+    assert found.association.index == part[0] and found.tracks.track[part[1]] == -1
+    np.testing.assert_array_equal(found.mask, cand.mask(part[0]) | cand.mask(part[1]))
+    assert not (found.mask & cand.mask(part[2])).any()
+
+
+def test_a_candidate_seen_in_part_is_not_taken_while_searching(raycast):
+    """Searching (the cue's first scan empty): a target-sized candidate at the edge of a
+    180 deg laser's view, in the gate, is not taken, since what lies past the edge is not
+    seen; the same object in full view is."""
+    empty = raycast((0.0, 0.0, 5.0), fov_deg=180.0)
+
+    def handed_out(heading):
+        scan = raycast(
+            (0.0, 0.0, 5.0), target=((0.0, 10.0, 5.0), 0.5), fov_deg=180.0, heading=heading
+        )
+        det = ClusterDetector(
+            (0.0, 10.0, 5.0), 3.0, confirmation=TrackConfirmation(confirm_scans=2)
+        )
+        return [det(empty if k == 0 else scan, None, 0.1 * k).mask.any() for k in range(6)]
+
+    assert handed_out(0.0) == [False] * 6  # the target's rays reach the view's last column
+    assert handed_out(0.5) == [False, False, True, True, True, True]
 
 
 def test_the_finer_pass_runs_only_when_the_first_leaves_the_gate_empty(raycast, monkeypatch):
@@ -208,17 +252,15 @@ def test_a_cluster_episode_finds_the_target_from_the_ranges_alone():
         return found
 
     stepper.detector = spy  # type: ignore[assignment]
-    differs = 0
     while not stepper.done:
         scene = stepper.perceive()
         seen = stepper.perceived_scan
         assert seen is not None and seen is not stepper.scan
         np.testing.assert_array_equal(seen.target_mask, masks[-1])
         assert (seen.geom_ids == -1).all()
-        differs += not np.array_equal(seen.target_mask, stepper.scan.target_mask)
         stepper.advance(*stepper.plan(scene))
     m = stepper.result().metrics
-    assert len(masks) == 40 and differs >= 2  # at least the scans before the confirmation
+    assert len(masks) == 40
     assert m["detection_recall"] >= 0.9
     assert m["detection_precision"] == 1.0
     assert m["false_track_steps"] == 0 and m["wrong_object_s"] == 0.0

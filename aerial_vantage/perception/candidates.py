@@ -4,9 +4,12 @@
 (labelled again at the finer ``fine_link_rel`` and ``fine_link_abs`` where they are too
 large for a target), merges the small ones whose boxes come within ``merge_gap`` (one
 object's fragments), and keeps a group as a candidate when it is target-sized, clear of the
-ground and in front of what surrounds it; :func:`detect_against_surface` finds the objects
+ground and in front of what surrounds it (a lone return counts as target-sized only as far
+away as a whole target may return no more, ``min_side``); :func:`detect_against_surface`
+finds the objects
 standing in front of the plane of a wall or roof around a point (a target tied to the
-surface it hugs); :class:`Detections` holds the candidates. The
+surface it hugs); :func:`clipped` tells the candidates that may run on out of sight;
+:class:`Detections` holds the candidates. The
 detector as a whole is described in :mod:`.detector`.
 """
 
@@ -188,9 +191,10 @@ def detect_clusters(
         hi = np.maximum.reduceat(pts, starts, axis=0)
         total = np.add.reduceat(pts, starts, axis=0)
         area = np.add.reduceat(_ray_areas(scan, rays), starts)
+        near = np.minimum.reduceat(r[rays], starts)
     else:
         lo = hi = total = np.zeros((0, 3))
-        area = np.zeros(0)
+        area = near = np.zeros(0)
     small_count = count[small_labels]
     diag = np.linalg.norm(hi - lo, axis=1)
     small = np.flatnonzero(diag <= cfg.max_extent)
@@ -205,7 +209,9 @@ def detect_clusters(
     np.add.at(g_sum, group, total[small])
     g_area = np.zeros(g)
     np.add.at(g_area, group, area[small])
-    keep = _target_sized(g_count, g_lo, g_hi, cfg)
+    g_near = np.full(g, np.inf)
+    np.minimum.at(g_near, group, near[small])
+    keep = _target_sized(g_count, g_lo, g_hi, cfg, _lone_far(scan, g_count, g_near, cfg))
     of_label = np.full(n + 1, -1, dtype=np.int64)  # the group of each component, or -1
     of_label[small_labels[small]] = group
     if keep.any():
@@ -229,16 +235,39 @@ def _target_sized(
     lo: NDArray[np.float64],
     hi: NDArray[np.float64],
     cfg: DetectorConfig,
+    lone: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.bool_]:
     """(g,) bool: the groups of ``count`` (g,) returns in the boxes ``lo`` .. ``hi`` (g, 3)
     (m) that pass the candidate tests of size (``min_rays``, the diagonal within
     ``[min_extent, max_extent]``, the height at most ``max_height``) and of the ground
-    (the lowest point above ``ground_z + ground_clearance``)."""
+    (the lowest point above ``ground_z + ground_clearance``). The groups ``lone`` (g,)
+    bool, single returns as far as a whole target may return (:func:`_lone_far`), need not
+    pass the first two."""
     diag = np.linalg.norm(hi - lo, axis=1)
-    keep = (count >= cfg.min_rays) & (diag >= cfg.min_extent) & (diag <= cfg.max_extent)
+    keep = (count >= cfg.min_rays) & (diag >= cfg.min_extent)
+    if lone is not None:
+        keep |= lone
+    keep &= diag <= cfg.max_extent
     keep &= hi[:, 2] - lo[:, 2] <= cfg.max_height
     keep &= lo[:, 2] > cfg.ground_z + cfg.ground_clearance
     return keep
+
+
+def _lone_far(
+    scan: RangeScan,
+    count: NDArray[np.integer] | NDArray[np.floating],
+    r_near: NDArray[np.float64],
+    cfg: DetectorConfig,
+) -> NDArray[np.bool_]:
+    """(g,) bool: the groups of a single return (``count`` (g,)) whose range ``r_near`` (g,)
+    (m) puts the grid's neighbouring rays more than the target's smallest side
+    (``min_side``) apart in both directions, so that the whole target may return no more.
+    A single-row laser has no rows to fall between: never there."""
+    if len(scan.elevations) < 2 or len(scan.azimuths) < 2:
+        return np.zeros(count.shape, dtype=bool)
+    de = float(np.min(np.diff(scan.elevations)))
+    da = float(np.min(np.abs(np.diff(scan.azimuths))))
+    return (count == 1) & (r_near * min(de, da) >= cfg.min_side)
 
 
 def _few_rays(
@@ -282,6 +311,40 @@ def _ray_areas(scan: RangeScan, rays: NDArray[np.int64]) -> NDArray[np.float64]:
     r = np.asarray(scan.ranges, dtype=np.float64).ravel()[rays]
     e = np.asarray(scan.elevations, dtype=np.float64)[rays // w]
     return r * r * np.cos(e) * da * de
+
+
+def clipped(scan: RangeScan, candidates: Detections, config: DetectorConfig) -> NDArray[np.bool_]:
+    """(k,) bool: the candidates that may run on out of sight, so that their size and
+    centre are those of a visible part only (a wall entering the view of a 180 deg laser,
+    or reaching beyond its range, is a short line):
+
+    * off the side of the view: a ray of theirs in the image's first or last column (none
+      where the azimuth wraps round, a 360 deg laser). Not its first or last row: a target
+      flying close above or below the laser runs off them, and is the one object there;
+    * past the range: a ray of theirs beside a ray with no return, within the link distance
+      ``link_abs + link_rel * r`` of ``max_range`` (the surface may go on just beyond it).
+    """
+    labels = candidates.labels
+    out = np.zeros(len(candidates), dtype=bool)
+    if not len(candidates):
+        return out
+    edge = [] if _wraps(scan) else [labels[:, 0], labels[:, -1]]
+    for line in edge:
+        out[line[line >= 0]] = True
+    r = np.asarray(scan.ranges, dtype=np.float64)
+    near_limit = (labels >= 0) & (r + config.link_abs + config.link_rel * r >= scan.max_range)
+    if near_limit.any():
+        none = np.isposinf(r)
+        beside = np.zeros_like(none)
+        beside[1:] |= none[:-1]
+        beside[:-1] |= none[1:]
+        beside[:, 1:] |= none[:, :-1]
+        beside[:, :-1] |= none[:, 1:]
+        if _wraps(scan):
+            beside[:, 0] |= none[:, -1]
+            beside[:, -1] |= none[:, 0]
+        out[labels[near_limit & beside]] = True
+    return out
 
 
 def _in_front(
@@ -402,7 +465,9 @@ def detect_against_surface(
     total = np.zeros((g, 3))
     np.add.at(total, group, p)
     area = np.bincount(group, weights=_ray_areas(scan, rays[inside]), minlength=g)
-    keep = _target_sized(count, lo, hi, cfg)
+    near = np.full(g, np.inf)
+    np.minimum.at(near, group, np.asarray(scan.ranges, dtype=np.float64).ravel()[rays[inside]])
+    keep = _target_sized(count, lo, hi, cfg, _lone_far(scan, count, near, cfg))
     of_label = np.full(m + 1, -1, dtype=np.int64)
     of_label[ids] = merged
     ray_group = np.zeros(h * w, dtype=np.int32)

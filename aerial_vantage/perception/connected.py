@@ -33,6 +33,12 @@ class DetectorConfig:
     """Fewest returns of a candidate."""
     min_extent: float = 0.1
     """Smallest bounding-box diagonal of a candidate (m)."""
+    min_side: float = 0.6
+    """The target's smallest side (m; the helicopter stands 0.62 m from skids to rotor).
+    Where the grid's spacing at a return's range exceeds it in both directions, the whole
+    target may fall between rows and columns but one, and a lone return there is a
+    candidate, ``min_rays`` and ``min_extent`` notwithstanding (a 1 deg laser: beyond
+    34 m)."""
     max_extent: float = 3.0
     """Largest bounding-box diagonal of a candidate (m): the helicopter is 1.9 m long with a
     1.5 m rotor."""
@@ -80,6 +86,7 @@ class DetectorConfig:
             "fine_link_rel",
             "fine_link_abs",
             "min_extent",
+            "min_side",
             "max_extent",
             "max_height",
             "ground_clearance",

@@ -19,16 +19,22 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    fuselage, with background seen between them) and are merged.
 2. **Candidates.** A component is kept when it is target-sized (``min_rays`` returns, its
    bounding box diagonal within ``[min_extent, max_extent]``, its height at most
-   ``max_height``), clear of the ground (its lowest
-   point above ``ground_z + ground_clearance``) and in front of what surrounds it: of the
-   neighbour pairs across its border, at most ``max_occluded_border`` may have the outside ray
-   nearer (a sliver of background seen past an edge lies behind its border; a helicopter in
-   the air lies in front of it).
+   ``max_height``; a lone return where the grid's rays lie more than the target's smallest
+   side ``min_side`` apart, as a whole target far away may return no more), clear of the
+   ground (its lowest point above ``ground_z + ground_clearance``) and in front of what
+   surrounds it: of the neighbour pairs across its border, at most ``max_occluded_border``
+   may have the outside ray nearer (a sliver of background seen past an edge lies behind
+   its border; a helicopter in the air lies in front of it).
 3. **Association** (:class:`TrackConfirmation`): the caller's prediction of the target
    (position and covariance, e.g. the target filter's) gates the candidates by Mahalanobis
    distance (chi-square quantile, ``scipy.stats.chi2``); the nearest eligible one in the
    gate (step 5) is the target's detection, and the track is confirmed after
-   ``confirm_scans`` consecutive scans with one, dropped after ``drop_scans`` without.
+   ``confirm_scans`` consecutive scans with one, dropped after ``drop_scans`` without --
+   but on the first scan, where the cue (the target's designation: "we start with a known
+   target", sec. 3.8) confirms the candidate in its gate at once. While searching (the
+   target hidden, or not found on the first scan), a candidate that may run on out of
+   sight (:func:`~.candidates.clipped`: off the edge of a laser's limited view, or past
+   its range) is not taken: its size and centre are its visible part's.
 
 4. **The stage** (:class:`ClusterDetector`): coarse to fine, the candidates of the first
    segmentation pass alone are gated first, and the finer second pass of step 1 is run only
@@ -46,10 +52,11 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    with a spread ``s = spread + V * dt`` per axis, V the tracker's speed bound (which bounds
    the target's, V' <= V) and dt the time since that detection; before any detection, on
    the cue (the target's designated start). The centre moves on by the estimate's velocity
-   (clipped to V) when it has one. The rays of the associated candidate are the
-   target's -- for perception's target estimate and for the rays its discontinuity search
-   treats as transparent -- once the track is confirmed; the other candidates stay
-   obstacles.
+   (clipped to V) when it has one. The rays of the associated candidate, and of the
+   target's own fragments beside it (candidates of no track that fit in one target-sized
+   box with it), are the target's -- for perception's target estimate and for the rays its
+   discontinuity search treats as transparent -- once the track is confirmed; the other
+   candidates stay obstacles.
 5. **Identities** (:mod:`.tracks`): every candidate, not only the target's, has a track of
    its own (:class:`~.tracks.ObjectTracks`, one constant-velocity filter per object,
    assigned jointly each scan), and the target is the track the cue was taken on: a
@@ -87,6 +94,7 @@ from scipy.stats import chi2
 
 from aerial_vantage.perception.candidates import (
     Detections,
+    clipped,
     crowded,
     detect_against_surface,
     detect_clusters,
@@ -320,16 +328,24 @@ class ClusterDetector:
         kept = () if target is None else (target,)
         step = tracks.step(candidates, t, exclude=kept if hidden else (), keep=kept)
         eligible = self._eligible(step, hidden)
+        searching = target is None and self._start is not None and t > self._start
+        if hidden or searching:
+            # searching: a candidate seen in part only is not compared with the target
+            eligible &= ~clipped(scan, candidates, self.config)
         a = self.confirmation.update(candidates, centre, covariance, eligible=eligible)
         if a.index >= 0:
             taken = int(step.track[a.index])
             if taken != self._target:  # (re)acquired: the target's identity passes to it
                 if self._target is not None:
                     tracks.inherit(taken, self._target)
-                self._target = taken
-                # the track's own scans count towards the confirmation
-                hits = int(tracks.hits[tracks.index(taken)])
+                # the track's own scans count towards the confirmation, and on the first
+                # scan the cue is the confirmation: the target is designated there ("we
+                # start with a known target", sec. 3.8)
                 conf = self.confirmation
+                hits = int(tracks.hits[tracks.index(taken)])
+                if self._target is None and t == self._start:
+                    hits = max(hits, conf.confirm_scans)
+                self._target = taken
                 conf.hits = max(conf.hits, hits)
                 conf.confirmed = conf.confirmed or conf.hits >= conf.confirm_scans
                 a = Association(a.index, conf.confirmed, a.d2)
@@ -339,7 +355,12 @@ class ClusterDetector:
             self._beside.update(int(i) for i in step.track[apart] if i >= 0)
         self._beside &= set(tracks.ids.tolist())
         if a.index >= 0 and a.confirmed:
-            mask = candidates.mask(a.index)
+            # the target's rays: its candidate's, and those of its own fragments (candidates
+            # of no track that fit in one target-sized box with it), which would otherwise
+            # stand as obstacles beside it and edge occlusion planes of their own
+            own = (step.track < 0) & (candidates.joint_diagonal(a.index) <= self.config.max_extent)
+            own[a.index] = True
+            mask = np.isin(candidates.labels, np.flatnonzero(own))
             self._seen = t
         else:
             mask = np.zeros(scan.shape, dtype=bool)

@@ -265,6 +265,15 @@ class ObjectTracks:
             rows, cols = linear_sum_assignment(cost)
             ok = feasible[rows, cols]
             rows, cols = rows[ok], cols[ok]
+            # a track back after going unseen too long, on a fragment of an object in view
+            # (within fragment_radius of the candidate of a track seen until now), is not
+            # back: the fragment is that object's, and takes no track
+            back = self.unseen[rows] > cfg.coast_scans
+            if back.any() and (~back).any():
+                apart = np.linalg.norm(c[cols[back]][:, None] - c[cols[~back]][None], axis=2)
+                fragment = np.zeros(rows.shape, dtype=bool)
+                fragment[back] = apart.min(axis=1) <= cfg.fragment_radius
+                rows, cols = rows[~fragment], cols[~fragment]
             # a track back after going unseen too long, on a candidate an excluded track
             # (the hidden target) could explain as well, is a new identity
             held = np.isin(self.ids, list(exclude))

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from aerial_vantage.perception.candidates import Detections, detect_clusters
+from aerial_vantage.perception.candidates import Detections, clipped, detect_clusters
 from aerial_vantage.perception.connected import DetectorConfig, connected_returns
 from aerial_vantage.perception.detector import TrackConfirmation
 
@@ -272,3 +272,40 @@ def test_fragments_merge_only_while_they_stay_target_sized():
         ((2.6, 0, 0), (3.6, 0.2, 0.2)),
     ]
     assert groups(row, max_extent=3.0, max_height=1.0) == [0, 0, 1]
+
+
+def test_a_lone_return_is_a_candidate_only_where_a_whole_target_may_return_no_more(raycast):
+    """A 1 deg laser: a target-sized object 50 m away may fall between rows and columns but
+    one (0.87 m apart there, more than ``min_side``), so its lone return is a candidate; a
+    lone return 20 m away (0.35 m apart) is a fragment of something, not a target."""
+    far = raycast((0.0, 0.0, 5.0), target=((50.0, 0.0, 5.0), 0.2))
+    near = raycast((0.0, 0.0, 5.0), target=((20.0, 0.0, 5.0), 0.2))
+    assert far.target_mask.sum() == 1 and near.target_mask.sum() == 1
+    found = detect_clusters(far)
+    assert len(found) == 1
+    np.testing.assert_array_equal(found.mask(0), far.target_mask)
+    assert len(detect_clusters(near)) == 0
+    # the target's smallest side decides: one larger than the spacing at 50 m keeps it out
+    assert len(detect_clusters(far, DetectorConfig(min_side=1.0))) == 0
+
+
+def test_a_candidate_running_off_the_view_or_past_the_range_is_clipped(raycast):
+    """``clipped``: a candidate at the edge of a 180 deg laser's view, or beside rays with no
+    return within the link distance of the range limit, may go on out of sight; one in full
+    view, or across the seam of a 360 deg laser, does not."""
+    cfg = DetectorConfig()
+
+    def clip(scan):
+        found = detect_clusters(scan, cfg)
+        assert len(found) == 1
+        return bool(clipped(scan, found, cfg)[0])
+
+    at_edge = raycast((0.0, 0.0, 5.0), target=((0.0, 10.0, 5.0), 0.5), fov_deg=180.0)
+    inside = raycast((0.0, 0.0, 5.0), target=((0.0, 10.0, 5.0), 0.5), fov_deg=180.0, heading=0.5)
+    seam = raycast((0.0, 0.0, 5.0), target=((10.0, 0.0, 5.0), 0.5))
+    assert at_edge.target_mask[:, -1].any() and not inside.target_mask[:, [0, -1]].any()
+    assert seam.target_mask[:, 0].any() and seam.target_mask[:, -1].any()
+    assert clip(at_edge) and not clip(inside) and not clip(seam)
+    patch = ((9.8, -0.5, 4.5), (11.0, 0.5, 5.5))  # an object's face 9.8 m away
+    assert not clip(raycast((0.0, 0.0, 5.0), [patch], ground=False))
+    assert clip(raycast((0.0, 0.0, 5.0), [patch], ground=False, max_range=10.3))

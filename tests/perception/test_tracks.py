@@ -99,6 +99,24 @@ def test_a_fragment_beside_a_tracked_candidate_starts_no_track():
     assert far.track[1] >= 0 and len(tracks) == 2
 
 
+def test_a_track_back_on_a_fragment_of_an_object_in_view_does_not_take_it():
+    """An object seen once 2 m from the target goes unseen; 0.5 s later the target is seen
+    in two fragments, one where that object's loose prediction reaches. The fragment within
+    fragment_radius of the target's candidate is the target's: the coasting track does not
+    take it (and so cannot take the whole target's candidate next); with fragment_radius
+    0, it does."""
+    for radius, taken in ((1.5, False), (0.0, True)):
+        tracks = ObjectTracks(3.0, ObjectTrackConfig(fragment_radius=radius))
+        objects = (((0.0, 0.0, 5.0), 1.0, 0.4), ((0.0, 2.0, 5.0), 0.5, 0.1))
+        target, other = (int(i) for i in tracks.step(_detections(*objects), 0).track)
+        for k in range(1, 5):  # the target seen, the other object not
+            tracks.step(_detections(objects[0]), k * DT)
+        parts = (((0.0, 0.0, 5.0), 0.8, 0.3), ((0.0, 1.0, 5.0), 0.4, 0.1))
+        step = tracks.step(_detections(*parts), 0.5)
+        assert step.track[0] == target
+        assert bool(step.track[1] == other) is taken
+
+
 def test_a_track_back_where_a_hidden_track_could_be_is_a_new_identity():
     """A mover unseen for longer than coast_scans comes back on a candidate: with the target
     hidden (excluded) and able to explain it, it may be the target -- a new identity; with
