@@ -188,10 +188,11 @@ class LaserConfig:
     sweep: bool = field(default=True, metadata=flag(omit_default=True))
     """Cast columns in groups from the tracker's pose at each physics sub-step over the sweep
     period (one full sweep per control step); False casts the whole image at once."""
-    detector: str = field(default="oracle", metadata=choice(DETECTORS, omit_default=True))
-    """Who labels the target's rays for perception (one of :data:`DETECTORS`): ``"oracle"``,
-    the geoms each ray hit (ground truth); ``"cluster"``, the range-only detector of
-    :mod:`aerial_vantage.perception.detector`, which never reads the geom labels."""
+    detector: str = field(default="cluster", metadata=choice(DETECTORS, omit_default=True))
+    """Who labels the target's rays for perception (one of :data:`DETECTORS`): ``"cluster"``
+    (the default), the range-only detector of :mod:`aerial_vantage.perception.detector`,
+    which never reads the geom labels; ``"oracle"``, the geoms each ray hit (ground truth),
+    for ablation."""
 
 
 # --------------------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from _plotting import TRACKER_COLORS, draw_footprints, plt
@@ -12,6 +13,14 @@ TRACKER_COLORS = {
     "sde2d": "tab:purple",
     "servo2d": "tab:orange",
 }
+
+
+def as_the_thesis_ran(world):
+    """``world`` with the target known exactly (``[sensor] detector = "oracle"``), as in the
+    thesis' chapter-3 simulations: "the problem of reliable target identification is
+    bypassed as the simulator can be queried for the exact position of the target" (sec.
+    3.8). The range-only detector, the default, is measured on the suites."""
+    return dataclasses.replace(world, sensor=dataclasses.replace(world.sensor, detector="oracle"))
 
 
 def cell(result) -> str:

@@ -15,7 +15,7 @@ import argparse
 from pathlib import Path
 
 from _plotting import output_dir
-from _tables import print_table, top_view
+from _tables import as_the_thesis_ran, print_table, top_view
 
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.world.world_file import load_world
@@ -34,7 +34,7 @@ def main() -> None:
     args = parser.parse_args()
     rows = []
     for label, name in WORLDS:
-        world = load_world(name)
+        world = as_the_thesis_ran(load_world(name))
         results = {
             t: run_episode(world, t, steps=args.steps, seed=args.seed, dynamics="point")
             for t in TRACKERS

@@ -16,7 +16,7 @@ import tomllib
 from pathlib import Path
 
 from _plotting import output_dir
-from _tables import print_table, top_view
+from _tables import as_the_thesis_ran, print_table, top_view
 
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.world.world_file import parse_world, resolve_world
@@ -69,7 +69,7 @@ def office_path(k: int):
             "start": [*target, z],
             "waypoints": [[*w, z] for w in waypoints],
         }
-    return parse_world(raw, f"office path {k}")
+    return as_the_thesis_ran(parse_world(raw, f"office path {k}"))
 
 
 def main() -> None:

@@ -337,7 +337,7 @@ def test_batch_keeps_the_recordings_of_lost_and_failed_episodes(tmp_path: Path) 
         "--seeds",
         "0",
         "--steps",
-        "60",  # servo loses the target behind single_wall at step 58
+        "62",  # servo loses the target behind single_wall at step 60, vantage at 64
         "--jobs",
         "2",
         "--record",
@@ -363,7 +363,7 @@ def test_batch_keeps_the_recordings_of_lost_and_failed_episodes(tmp_path: Path) 
     assert lost_ok and len(wanted) < len(rows)  # some kept, some dropped
     for r in lost_ok:
         steps = read_recording(out / "recordings" / f"{r['world']}__{r['tracker']}__0.rrd").steps
-        assert steps["/world/tracker"] == list(range(60))
+        assert steps["/world/tracker"] == list(range(62))
     # A failed episode's recording holds the steps before the error (boom raises in step 2).
     failed = read_recording(out / "recordings" / "single_wall__boom__0.rrd")
     assert failed.steps["/world/tracker"] == [0, 1]

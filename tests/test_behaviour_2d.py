@@ -14,7 +14,12 @@ sharp turn, from the same start for every tracker:
   ``scripts/reproduce_table3_2.py``, as they are.
 
 The full episodes (``scripts/reproduce_table3_1.py``, ``scripts/reproduce_table3_2.py``)
-agree with these stretches.
+agree with these stretches. Like the thesis' simulations, they know the target exactly
+(``[sensor] detector = "oracle"``: "the problem of reliable target identification is
+bypassed", sec. 3.8); with the range-only detector, the default, these scenes are
+knife-edges (the maze turn is lost for 0.6 s when the tracker is 0.3 m off the oracle's path,
+and in office path 1 the target, passing 0.1 m from the tracker, comes back only at the edge
+of its view), which the planar suite families measure instead.
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ from aerial_vantage.world.world_file import load_world, parse_world, resolve_wor
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
 TRACKERS = ("vantage2d", "sde2d", "servo2d")
+ORACLE = {"detector": "oracle"}
+"""The thesis' sensing in these tables: the target known exactly."""
 
 
 def stretch(name: str, target_start: tuple[float, float], steps: int):
@@ -37,6 +44,7 @@ def stretch(name: str, target_start: tuple[float, float], steps: int):
     raw = tomllib.loads(resolve_world(name).read_text())
     z = raw["planar"]["altitude"]
     raw["target"] = {**raw["target"], "start": [*target_start, z]}
+    raw["sensor"] = {**raw.get("sensor", {}), **ORACLE}
     raw["steps"] = steps
     world = parse_world(raw, f"{name} (stretch)")
     first = load_world(name)
@@ -58,6 +66,7 @@ def pillar_stretch(steps: int):
     assert waypoints[leg - 1][:2] == [22.0, 3.0]  # (30, 3) lies on the leg (22, 3) -> (36, 3)
     raw["target"] = {**raw["target"], "start": [30.0, 3.0, z], "waypoints": waypoints[leg:]}
     raw["tracker"] = {**raw["tracker"], "start": [27.0, 3.7, z]}
+    raw["sensor"] = {**raw.get("sensor", {}), **ORACLE}
     raw["steps"] = steps
     return parse_world(raw, "maze (southern hall)")
 

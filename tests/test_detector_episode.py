@@ -266,8 +266,10 @@ def test_a_cluster_episode_finds_the_target_from_the_ranges_alone():
     assert m["false_track_steps"] == 0 and m["wrong_object_s"] == 0.0
 
 
-def test_the_oracle_is_the_default_and_scores_perfectly():
-    stepper = EpisodeStepper("two_buildings", "servo", steps=10, seed=0)
+def test_the_detector_is_the_default_and_the_oracle_scores_perfectly():
+    assert load_world("two_buildings").sensor.detector == "cluster"
+    assert EpisodeStepper("two_buildings", "servo", steps=10, seed=0).detector is not None
+    stepper = EpisodeStepper(_world("oracle"), "servo", steps=10, seed=0)
     assert stepper.detector is None and stepper.world.sensor.detector == "oracle"
     while not stepper.done:
         scene = stepper.perceive()
@@ -278,11 +280,11 @@ def test_the_oracle_is_the_default_and_scores_perfectly():
 
 
 def test_the_detector_key_round_trips_through_the_world_file():
-    w = _world("cluster")
+    w = _world("oracle")
     text = world_to_toml(w)
-    assert 'detector = "cluster"' in text
-    assert parse_world(__import__("tomllib").loads(text), w.source).sensor.detector == "cluster"
-    assert "detector" not in world_to_toml(_world("oracle"))
+    assert 'detector = "oracle"' in text
+    assert parse_world(__import__("tomllib").loads(text), w.source).sensor.detector == "oracle"
+    assert "detector" not in world_to_toml(_world("cluster"))  # the default
 
 
 def _fly(raycast, scenes, det):

@@ -195,18 +195,19 @@ def test_drawn_world_reads_back_exactly_and_keeps_the_drawn_ranges(tracker_extra
 
 
 def test_a_family_chooses_the_detector_and_draws_the_same_worlds_otherwise():
-    """``sensor = { detector = "cluster" }`` sets the key in every drawn world, reads back,
-    and consumes no draw: the worlds are those of the family without it, but for the key."""
+    """``sensor = { detector = "oracle" }`` sets the key in every drawn world, reads back,
+    and consumes no draw: the worlds are those of the family without it (the default
+    detector, ``"cluster"``), but for the key."""
     plain = parse(suite_text(CITY + "\nsensor = { noise_sigma = [0.01, 0.03] }"))
-    cluster = parse(
-        suite_text(CITY + '\nsensor = { detector = "cluster", noise_sigma = [0.01, 0.03] }')
+    oracle = parse(
+        suite_text(CITY + '\nsensor = { detector = "oracle", noise_sigma = [0.01, 0.03] }')
     )
     for k in range(3):
-        world, seed = draw_world(cluster, cluster.families[0], k)
-        assert world.sensor.detector == "cluster"
+        world, seed = draw_world(oracle, oracle.families[0], k)
+        assert world.sensor.detector == "oracle"
         assert parse_world(tomllib.loads(world_to_toml(world)), world.source) == world
         other, other_seed = draw_world(plain, plain.families[0], k)
-        assert seed == other_seed and other.sensor.detector == "oracle"
+        assert seed == other_seed and other.sensor.detector == "cluster"
         assert dataclasses.replace(world, sensor=other.sensor) == other
 
 
