@@ -26,8 +26,10 @@ ch. 6): each object has its own constant-velocity Kalman filter, and each scan:
    times that is the object with another merged into it (a mover never tracked on its
    own, come out beside the target), shared as well.
 5. **Update** the other assigned tracks (one that went unseen for more than ``coast_scans``
-   scans, back on a candidate that an excluded track could explain as well, takes a new
-   identity: it may be that other object come out where it was predicted);
+   scans is not back on a candidate within ``fragment_radius`` of the candidate of a track
+   seen until then, a fragment of that object in view; back on a candidate that an
+   excluded track could explain as well, it takes a new identity: it may be that other
+   object come out where it was predicted);
    an unassigned candidate starts a track unless it lies within ``fragment_radius`` of a
    candidate with one (another fragment of that object).
    A track without a candidate for ``timeout`` seconds is dropped, but for those the caller
