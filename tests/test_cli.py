@@ -107,6 +107,33 @@ def test_module_and_console_script_agree():
     assert proc.returncode == 0 and "aerial-vantage" in proc.stdout
 
 
+def test_inspect_hands_perception_the_worlds_detector_labels(tmp_path, monkeypatch, capsys):
+    """With the default detector the sweep's target rays are the range-only detector's, cued
+    where ``--target`` places the target; with ``detector = "oracle"`` the simulator's."""
+    import aerial_vantage.perception.detector as detector_module
+    from aerial_vantage.cli import main
+    from aerial_vantage.world.world_file import resolve_world
+
+    calls = []
+    real = detector_module.ClusterDetector.__call__
+
+    def spy(self, scan, estimate, time):
+        found = real(self, scan, estimate, time)
+        calls.append((tuple(self.cue), bool(found.mask.any())))
+        return found
+
+    monkeypatch.setattr(detector_module.ClusterDetector, "__call__", spy)
+    oracle = tmp_path / "oracle.toml"
+    text = resolve_world("single_wall").read_text()
+    assert "[sensor]" not in text
+    oracle.write_text(text + '\n[sensor]\ndetector = "oracle"\n')
+    pose = ["--pose", "0", "0", "4", "--target", "0", "6", "5"]
+    assert main(["inspect", "single_wall", *pose]) == 0
+    assert calls == [((0.0, 6.0, 5.0), True)] and "target detected" in capsys.readouterr().out
+    assert main(["inspect", str(oracle), *pose]) == 0
+    assert len(calls) == 1 and "target detected" in capsys.readouterr().out
+
+
 def test_inspect_prints_planes_and_writes_json_and_recording(tmp_path):
     j = tmp_path / "scene.json"
     rec = tmp_path / "scene.rrd"

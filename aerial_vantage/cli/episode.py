@@ -187,6 +187,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
     from aerial_vantage.perception import TrackerState
     from aerial_vantage.perception.describe import describe_scene
+    from aerial_vantage.perception.detector import ClusterDetector
     from aerial_vantage.perception.pipeline import Perception
     from aerial_vantage.sim import Simulation
     from aerial_vantage.world.geometry import points_in_boxes, world_boxes
@@ -205,6 +206,12 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     far = np.asarray(args.pose) + np.array([0.0, 0.0, 1e4])  # out of sight unless given
     sim.place(tracker=args.pose, target=args.target if args.target is not None else far)
     scan = sim.sweep()
+    if world.sensor.detector == "cluster":
+        # the range-only detector, cued where the target was placed: its labels, not the
+        # simulator's, are what perception is handed (as in an episode's first scan)
+        cue = args.target if args.target is not None else far
+        found = ClusterDetector(cue, world.tracker.max_speed)(scan, None, sim.time)
+        scan = scan.relabelled(found.mask)
     state = TrackerState(
         sim.body_position("tracker"), np.zeros(3), sim.heading("tracker"), sim.time
     )

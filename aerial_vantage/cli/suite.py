@@ -159,7 +159,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         action="append",
         metavar="TABLE.KEY=VALUE",
         help="a [sensor], [tracker] or [perception] key written into every drawn world "
-        "(repeatable; checked as in a world file): sensor.detector=cluster, "
+        "(repeatable; checked as in a world file): sensor.detector=oracle, "
         "tracker.odometry_sigma=0.05, ... -- the same episodes otherwise, to pair two runs",
     )
     p.add_argument(
