@@ -23,6 +23,7 @@ import scipy.ndimage as ndi
 from numpy.typing import NDArray
 
 from aerial_vantage.perception.connected import DetectorConfig, _wraps, connected_returns
+from aerial_vantage.perception.neighbours import neighbour_grid
 from aerial_vantage.sensing.scan import RangeScan
 
 
@@ -331,19 +332,16 @@ def clipped(scan: RangeScan, candidates: Detections, config: DetectorConfig) -> 
     edge = [] if _wraps(scan) else [labels[:, 0], labels[:, -1]]
     for line in edge:
         out[line[line >= 0]] = True
-    r = np.asarray(scan.ranges, dtype=np.float64)
-    near_limit = (labels >= 0) & (r + config.link_abs + config.link_rel * r >= scan.max_range)
-    if near_limit.any():
-        none = np.isposinf(r)
-        beside = np.zeros_like(none)
-        beside[1:] |= none[:-1]
-        beside[:-1] |= none[1:]
-        beside[:, 1:] |= none[:, :-1]
-        beside[:, :-1] |= none[:, 1:]
-        if _wraps(scan):
-            beside[:, 0] |= none[:, -1]
-            beside[:, -1] |= none[:, 0]
-        out[labels[near_limit & beside]] = True
+    r = np.asarray(scan.ranges, dtype=np.float64).ravel()
+    flat = labels.ravel()
+    near_limit = r + config.link_abs + config.link_rel * r >= scan.max_range
+    rays = np.flatnonzero((flat >= 0) & near_limit)
+    if rays.size:
+        h, w = scan.shape
+        grid = neighbour_grid(h, w, _wraps(scan))
+        steps = grid.offset[:, None] + rays[None]  # the four neighbours of each such ray
+        none = np.isposinf(r[grid.ray[steps]]) & grid.inside[steps]
+        out[flat[rays[none.any(axis=0)]]] = True
     return out
 
 
@@ -362,15 +360,10 @@ def _in_front(
     far = np.asarray(scan.ranges, dtype=np.float64).ravel()
     mine = of_label[flat[rays]]
     rays, mine = rays[mine >= 0], mine[mine >= 0]
-    i, j = np.divmod(rays, w)
-    # above, below, left, right (the azimuth wraps for a 360 deg laser)
-    beside = np.stack([rays - w, rays + w, rays - 1, rays + 1])
-    inside = np.stack([i > 0, i < h - 1, j > 0, j < w - 1])
-    if _wraps(scan):
-        beside[2, j == 0] += w
-        beside[3, j == w - 1] -= w
-        inside[2:] = True
-    beside = np.where(inside, beside, rays)  # none: the ray itself, no border of its group
+    # the four neighbours (across the azimuth seam of a 360 deg laser)
+    grid = neighbour_grid(h, w, _wraps(scan))
+    steps = grid.offset[:, None] + rays[None]
+    beside = np.where(grid.inside[steps], grid.ray[steps], rays)  # none: the ray itself
     theirs = far[beside]
     usable = (of_label[flat[beside]] != mine) & ~np.isnan(theirs)  # the group's rays return
     on = np.broadcast_to(mine, beside.shape)[usable]
