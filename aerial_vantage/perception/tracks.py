@@ -122,6 +122,58 @@ class ObjectTrackConfig:
 
 
 @dataclass(frozen=True, eq=False)
+class TrackState:
+    """One track's state at a time: what :meth:`ObjectTracks.state` copies out, to be
+    predicted on by itself (the hidden target as it was when another track was taken for
+    it)."""
+
+    position: NDArray[np.float64]
+    """(3,) float64 (m)."""
+    velocity: NDArray[np.float64]
+    """(3,) float64 (m/s)."""
+    covariance: NDArray[np.float64]
+    """(2, 2) float64: the (position, velocity) covariance per axis."""
+    time: float
+    """(s)."""
+
+    def predicted(self, time: float, accel_sigma: float) -> TrackState:
+        """The state at ``time`` (s): constant velocity, white acceleration ``accel_sigma``
+        (m/s^2), as the tracks predict."""
+        dt = max(float(time) - self.time, 0.0)
+        f, q = _transition(dt, accel_sigma)
+        return TrackState(
+            self.position + dt * self.velocity, self.velocity, f @ self.covariance @ f.T + q,
+            float(time),
+        )  # fmt: skip
+
+
+def motion_d2(a: TrackState, b: TrackState) -> float:
+    """Squared Mahalanobis distance (6 dof) between two states (position, velocity) of one
+    time, on the sum of their covariances: whether they can be one object."""
+    s = a.covariance + b.covariance
+    e = np.stack([a.position - b.position, a.velocity - b.velocity], axis=0)  # (2, 3)
+    return float(np.einsum("ia,ij,ja->", e, np.linalg.inv(s), e))
+
+
+def motion_cost(a: TrackState, b: TrackState) -> float:
+    """Twice the negative log-likelihood (up to a constant) of two states of one time being
+    one object: :func:`motion_d2` plus the log-determinant of the 6-dof covariance. Of two
+    states, the one with the lower cost is the likelier to be ``b``'s object: a vaguer state
+    fits a distant prediction more easily, and pays for it in the determinant (the tracks'
+    assignment cost, d^2 + 3 ln S, in 6 dof)."""
+    s = a.covariance + b.covariance
+    return motion_d2(a, b) + 3.0 * float(np.log(np.linalg.det(s)))
+
+
+def _transition(dt: float, accel_sigma: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The constant-velocity model's (2, 2) transition F and process noise Q (white
+    acceleration ``accel_sigma``) over ``dt`` (s), per axis."""
+    f = np.array([[1.0, dt], [0.0, 1.0]])
+    q = accel_sigma**2 * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
+    return f, q
+
+
+@dataclass(frozen=True, eq=False)
 class TrackStep:
     """What :meth:`ObjectTracks.step` made of one scan's k candidates."""
 
@@ -223,16 +275,19 @@ class ObjectTracks:
         n = self._area_n[i]
         return float(self._area_sum[i] / n) if n > 0 else float("nan")
 
+    def state(self, track_id: int) -> TrackState:
+        """A copy of track ``track_id``'s state, predicted to the last scan."""
+        i = self.index(track_id)
+        return TrackState(
+            self.position[i].copy(), self.velocity[i].copy(), self.covariance[i].copy(),
+            float(self._time or 0.0),
+        )  # fmt: skip
+
     def motion_d2(self, a: int, b: int) -> float:
         """Squared Mahalanobis distance (6 dof) between the states (position, velocity) of
         tracks ``a`` and ``b`` (ids), on the sum of their covariances: whether they can be
-        one object."""
-        i, j = self.index(a), self.index(b)
-        s = self.covariance[i] + self.covariance[j]
-        e = np.stack(
-            [self.position[i] - self.position[j], self.velocity[i] - self.velocity[j]], axis=0
-        )  # (2, 3): (position, velocity) per axis
-        return float(np.einsum("ia,ij,ja->", e, np.linalg.inv(s), e))
+        one object (:func:`motion_d2`)."""
+        return motion_d2(self.state(a), self.state(b))
 
     def step(
         self,
@@ -347,10 +402,7 @@ class ObjectTracks:
         """Every track to ``time`` (constant velocity, white acceleration)."""
         if self._time is not None and len(self):
             dt = max(time - self._time, 0.0)
-            f = np.array([[1.0, dt], [0.0, 1.0]])
-            q = self.config.accel_sigma**2 * np.array(
-                [[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]]
-            )
+            f, q = _transition(dt, self.config.accel_sigma)
             self.position = self.position + dt * self.velocity
             self.covariance = f @ self.covariance @ f.T + q
         self._time = time

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from aerial_vantage.perception.candidates import Detections
-from aerial_vantage.perception.tracks import ObjectTrackConfig, ObjectTracks
+from aerial_vantage.perception.tracks import (
+    ObjectTrackConfig,
+    ObjectTracks,
+    TrackState,
+    motion_cost,
+    motion_d2,
+)
 
 DT = 0.1
 
@@ -157,6 +163,23 @@ def test_motion_d2_tells_a_mover_from_the_object_it_was():
     assert tracks.motion_d2(a, c) > tracks.motion_d2(a, b)
 
 
+def test_a_state_copied_out_predicts_on_as_its_track_does():
+    """:meth:`ObjectTracks.state` copies a track out; predicted on by itself it is where the
+    track, unseen, is predicted to be -- position, velocity and covariance."""
+    tracks = ObjectTracks(3.0)
+    for k in range(10):
+        tracks.step(_detections((_at(k * DT, (0.0, 0.0, 5.0), (2.0, 1.0, 0.0)), 1.0, 0.4)), k * DT)
+    (tid,) = tracks.ids.tolist()
+    copied = tracks.state(tid)
+    tracks.step(_detections(), 1.6, keep=(tid,))  # unseen: the track is only predicted
+    later, predicted = tracks.state(tid), copied.predicted(1.6, tracks.config.accel_sigma)
+    assert predicted.time == later.time == 1.6
+    np.testing.assert_allclose(predicted.position, later.position, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(predicted.velocity, later.velocity, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(predicted.covariance, later.covariance, rtol=0, atol=1e-12)
+    assert later.covariance[0, 0] > copied.covariance[0, 0]
+
+
 def test_bad_config_is_refused():
     with pytest.raises(ValueError, match="timeout"):
         ObjectTrackConfig(timeout=-1.0)
@@ -166,3 +189,19 @@ def test_bad_config_is_refused():
         ObjectTrackConfig(coast_scans=0)
     with pytest.raises(ValueError, match="speed_bound"):
         ObjectTracks(-1.0)
+
+
+def test_motion_cost_is_d2_plus_the_log_determinant_and_charges_a_vague_state():
+    """Of two states as far from a prediction, the vaguer fits it more easily (smaller d^2)
+    but is the less likely: :func:`motion_cost` is d^2 plus the 6-dof covariance's
+    log-determinant, twice the negative log-likelihood up to a constant."""
+    prior = TrackState(np.zeros(3), np.zeros(3), np.diag([1.0, 1.0]), 0.0)
+    sharp = TrackState(np.array([1.0, 0.0, 0.0]), np.zeros(3), np.diag([0.01, 0.01]), 0.0)
+    vague = TrackState(np.array([1.0, 0.0, 0.0]), np.zeros(3), np.diag([30.0, 30.0]), 0.0)
+    for s in (sharp, vague):
+        cov = prior.covariance + s.covariance
+        expected = motion_d2(s, prior) + 3.0 * np.log(np.linalg.det(cov))
+        assert motion_cost(s, prior) == pytest.approx(expected)
+    assert motion_d2(vague, prior) < motion_d2(sharp, prior)
+    assert motion_cost(vague, prior) > motion_cost(sharp, prior)
+    assert motion_d2(sharp, prior) == pytest.approx(1.0 / 1.01)
