@@ -478,3 +478,47 @@ def test_a_stale_size_signature_does_not_bar_the_target_seen_anew_for_ever(rayca
     assert taken, "the target seen anew was never taken back"
     assert 0.1 * taken[0] > 1.0 + memory - 0.05  # not before the signature went stale
     assert 0.1 * taken[0] <= 1.0 + memory + 0.5
+
+
+@pytest.mark.parametrize(
+    ("review_time", "side", "gives_way"),
+    [
+        (1.0, 0.8, True),
+        (0.0, 0.8, False),  # the choice final
+        (1.0, 0.4, False),  # the target over twice the look-alike's area: never handed to it
+    ],
+)
+def test_a_look_alike_taken_for_the_hidden_target_gives_way_when_the_target_comes_out(
+    raycast, review_time, side, gives_way
+):
+    """The target flies in view for 1 s, then hides for 0.5 s; while it is hidden a
+    look-alike (a box of ``side``) never seen before comes out 2 m behind it on its path, at
+    its speed, and is taken for it once it has had ``reacquire_scans`` candidates. Then the
+    target comes out where its course leads. Its young track could not be tested when the
+    choice was made; within ``review_time`` it fits the hidden target's prediction better,
+    and the target's identity passes to it (the look-alike is then another object) -- but
+    with the choice final (``review_time = 0``), or to an object larger than the chosen one
+    (by more than ``area_ratio``), it does not."""
+    det = ClusterDetector(
+        _flight(0), 3.0, confirmation=TrackConfirmation(confirm_scans=3), review_time=review_time
+    )
+    behind = np.array([0.0, -2.0, 0.0])
+    scenes = []
+    for k in range(30):
+        boxes = [_box(_flight(k) + behind, (side, side, side))] if k >= 12 else []
+        target = (tuple(_flight(k)), 0.5) if k <= 10 or k >= 16 else None
+        scenes.append((0.1 * k, boxes, target))
+    runs = _fly(raycast, scenes, det)
+
+    def on_target(found, scan) -> bool:
+        n = np.count_nonzero(found.mask)
+        return bool(n) and 2 * np.count_nonzero(found.mask & scan.target_mask) >= n
+
+    hidden = [k for k, (_, f, s) in enumerate(runs) if 11 <= k < 16 and f.mask.any()]
+    assert hidden, "the look-alike was never taken for the hidden target: nothing to review"
+    back = [on_target(f, s) for _, f, s in runs[20:]]
+    if gives_way:
+        assert all(back), back
+        assert any(t in det.others for t in {int(i) for i in runs[-1][1].tracks.track})
+    else:
+        assert not any(back), back

@@ -73,6 +73,18 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    only while its size signature is fresh, ``signature_memory``: a stale one, learnt from
    another view, would bar the target itself for ever): a passer-by that hides the
    target, or comes out where it was, is not taken for it.
+6. **The choice stays open** (``review_time``): a look-alike that moves as the hidden target
+   is predicted to may be taken for it a few scans before the target itself comes out,
+   whose young track cannot yet be tested (``reacquire_scans``). For ``review_time`` after
+   a track was taken for the hidden target, the hidden target's state at that moment is
+   kept and predicted on; a track not seen beside the target before the choice that comes
+   to pass the same tests, is no larger than the chosen track (``area_ratio``: the
+   identity never passes to a larger object) and whose state is likelier under that
+   prediction than the chosen track's (the Gaussian density of the 6-dof difference, d^2
+   and the determinant) is the target, and the chosen track another object. A
+   deferred decision, as
+   in multiple hypothesis tracking (Reid, "An algorithm for tracking multiple targets",
+   IEEE TAC 1979), with two hypotheses and a window of a second.
 
 The episode stepper (:class:`~aerial_vantage.experiment.episode.EpisodeStepper`) runs the
 stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands perception
@@ -81,7 +93,7 @@ stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands percepti
 Steps 1 and 2 are in :mod:`.connected` (:func:`~.connected.connected_returns`,
 :class:`~.connected.DetectorConfig`) and :mod:`.candidates`
 (:func:`~.candidates.detect_clusters`, :class:`~.candidates.Detections`), the tracks of
-step 5 in :mod:`.tracks`; this module holds steps 3 to 5.
+step 5 in :mod:`.tracks`; this module holds steps 3 to 6.
 """
 
 from __future__ import annotations
@@ -101,7 +113,14 @@ from aerial_vantage.perception.candidates import (
 )
 from aerial_vantage.perception.connected import DetectorConfig
 from aerial_vantage.perception.scene import TargetEstimate
-from aerial_vantage.perception.tracks import ObjectTrackConfig, ObjectTracks, TrackStep
+from aerial_vantage.perception.tracks import (
+    ObjectTrackConfig,
+    ObjectTracks,
+    TrackState,
+    TrackStep,
+    motion_cost,
+    motion_d2,
+)
 from aerial_vantage.sensing.scan import RangeScan
 
 
@@ -237,6 +256,11 @@ class ClusterDetector:
         target (step 5 of the module docstring): enough for its own velocity, to be tested
         against the target's. The hidden target is one without a candidate of its own for
         more than ``tracks.coast_scans`` scans.
+    review_time : float
+        How long (s) after a track was taken for the hidden target the choice stays open
+        (step 6 of the module docstring): a track that comes to fit the hidden target's
+        prediction better within it -- one too young to be tested when the choice was made
+        -- is the target instead. 0: the choice is final.
     """
 
     def __init__(
@@ -248,19 +272,21 @@ class ClusterDetector:
         spread: float = 0.3,
         tracks: ObjectTrackConfig | None = None,
         reacquire_scans: int = 3,
+        review_time: float = 1.0,
     ) -> None:
         c = np.asarray(cue, dtype=np.float64)
         if c.shape != (3,) or not np.isfinite(c).all():
             raise ValueError(f"ClusterDetector: cue must be a finite (3,) vector, got {cue!r}")
         if not speed_bound >= 0 or not spread > 0:
             raise ValueError("ClusterDetector: speed_bound >= 0 and spread > 0")
-        if reacquire_scans < 1:
-            raise ValueError("ClusterDetector: reacquire_scans >= 1")
+        if reacquire_scans < 1 or not review_time >= 0:
+            raise ValueError("ClusterDetector: reacquire_scans >= 1 and review_time >= 0")
         self.cue, self.speed_bound, self.spread = c, float(speed_bound), float(spread)
         self.config = config or DetectorConfig()
         self.confirmation = confirmation or TrackConfirmation()
         self.tracks = ObjectTracks(self.speed_bound, tracks)
         self.reacquire_scans = int(reacquire_scans)
+        self.review_time = float(review_time)
         self.motion_gate = float(chi2.ppf(self.tracks.config.gate_probability, df=6))
         """The 6-dof chi-square quantile a track's (position, velocity) must fall within of
         the hidden target's to be taken for it."""
@@ -274,6 +300,7 @@ class ClusterDetector:
         self._seen: float | None = None  # time of the last detection handed out
         self._target: int | None = None  # the id of the target's track
         self._beside: set[int] = set()  # tracks seen in a scan beside the target's candidate
+        self._review: _Review | None = None  # the open choice of the last reacquisition
 
     @property
     def target_track(self) -> int | None:
@@ -333,10 +360,24 @@ class ClusterDetector:
             # searching: a candidate seen in part only is not compared with the target
             eligible &= ~clipped(scan, candidates, self.config)
         a = self.confirmation.update(candidates, centre, covariance, eligible=eligible)
+        if hidden:
+            self._review = None
+        elif self._review is not None:
+            rival = self._rival(scan, candidates, step, t)
+            if rival >= 0:  # the target is the rival; the track taken for it, another object
+                assert self._target is not None
+                self._beside.add(self._target)
+                self._target = None  # the rival takes the identity below, a new acquisition
+                a = Association(rival, a.confirmed, a.d2)
         if a.index >= 0:
             taken = int(step.track[a.index])
             if taken != self._target:  # (re)acquired: the target's identity passes to it
                 if self._target is not None:
+                    if hidden and self.review_time > 0:  # the choice stays open a while
+                        self._review = _Review(
+                            tracks.state(self._target), t + self.review_time,
+                            frozenset(self._beside),
+                        )  # fmt: skip
                     tracks.inherit(taken, self._target)
                 # the track's own scans count towards the confirmation, and on the first
                 # scan the cue is the confirmation: the target is designated there ("we
@@ -400,6 +441,52 @@ class ClusterDetector:
             return candidates
         return candidates.subset(~replaced).joined(found.subset(keep))
 
+    def _rival(self, scan: RangeScan, candidates: Detections, step: TrackStep, time: float) -> int:
+        """The candidate (index) of a rival of the track last taken for the hidden target,
+        -1 for none (step 6 of the module docstring): within ``review_time`` of the choice,
+        a track not seen beside the target before it, that now passes the tests the choice
+        was made by (``reacquire_scans`` candidates, its candidate of this scan its own and
+        seen whole, not larger than the target's fresh signature), is not larger than the
+        chosen track (its mean apparent area within ``area_ratio`` of the chosen track's),
+        whose position and velocity are in the 6-dof gate of the hidden target's prediction
+        and are likelier under it than the chosen track's (:func:`~.tracks.motion_cost`:
+        a young track's vague state fits a vague prediction as well as any, and pays for it);
+        of several, the likeliest."""
+        review, tracks, target = self._review, self.tracks, self._target
+        assert review is not None and target is not None
+        if time > review.until:
+            self._review = None
+            return -1
+        t_row = tracks.index(target)
+        if t_row < 0:
+            return -1
+        chosen = tracks.state(target)
+        prior = review.prior.predicted(chosen.time, tracks.config.accel_sigma)
+        best, best_cost = -1, motion_cost(chosen, prior)
+        grown = np.log(tracks.config.area_ratio)
+        fresh = tracks.signature_age(target) <= tracks.config.signature_memory
+        whole = ~clipped(scan, candidates, self.config)
+        for k in np.flatnonzero((step.track >= 0) & ~step.shared & whole):
+            tid = int(step.track[k])
+            row = tracks.index(tid)
+            if (
+                tid == target
+                or tid in review.known
+                or int(tracks.hits[row]) < self.reacquire_scans
+                or (fresh and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
+                # nor larger than the chosen track: the identity never passes to a larger
+                # object (a surface's piece seen again where the hidden one stood)
+                or tracks.mean_log_area(tid) > tracks.mean_log_area(target) + grown
+            ):
+                continue
+            state = tracks.state(tid)
+            if motion_d2(state, prior) > self.motion_gate:
+                continue
+            cost = motion_cost(state, prior)
+            if cost < best_cost:
+                best, best_cost = int(k), cost
+        return best
+
     def _eligible(self, step: TrackStep, hidden: bool) -> NDArray[np.bool_]:
         """(k,) bool: the candidates that may be taken for the target this scan.
 
@@ -438,3 +525,15 @@ class ClusterDetector:
         if ok.sum() > 1:
             ok &= fit == np.min(fit[ok])
         return ok
+
+
+@dataclass(frozen=True)
+class _Review:
+    """The open choice of a track for the hidden target (:meth:`ClusterDetector._rival`)."""
+
+    prior: TrackState
+    """The hidden target's state when the track was taken for it."""
+    until: float
+    """Until when (s) a rival may replace the track."""
+    known: frozenset[int]
+    """The tracks seen beside the target before the choice: other objects."""
