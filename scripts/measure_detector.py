@@ -34,7 +34,7 @@ import numpy as np
 from aerial_vantage.experiment import run_episode
 from aerial_vantage.perception import TrackerState
 from aerial_vantage.perception.candidates import detect_clusters
-from aerial_vantage.perception.detector import TrackConfirmation
+from aerial_vantage.perception.confirmation import TrackConfirmation
 from aerial_vantage.perception.pipeline import Perception
 from aerial_vantage.world.world_file import load_world
 

@@ -13,7 +13,8 @@ import pytest
 from aerial_vantage.experiment.episode import EpisodeStepper
 from aerial_vantage.experiment.metrics import StepRecord, detection_metrics, episode_metrics
 from aerial_vantage.perception import TrackerState
-from aerial_vantage.perception.detector import ClusterDetector, TrackConfirmation
+from aerial_vantage.perception.confirmation import TrackConfirmation
+from aerial_vantage.perception.detector import ClusterDetector
 from aerial_vantage.perception.pipeline import Perception
 from aerial_vantage.world.world_file import load_world, parse_world
 from aerial_vantage.world.world_writer import world_to_toml

@@ -92,12 +92,14 @@ stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands percepti
 
 Steps 1 and 2 are in :mod:`.connected` (:func:`~.connected.connected_returns`,
 :class:`~.connected.DetectorConfig`) and :mod:`.candidates`
-(:func:`~.candidates.detect_clusters`, :class:`~.candidates.Detections`), the tracks of
-step 5 in :mod:`.tracks`; this module holds steps 3 to 6.
+(:func:`~.candidates.detect_clusters`, :class:`~.candidates.Detections`), the gate and the
+confirmation of step 3 in :mod:`.confirmation` (:class:`~.confirmation.TrackConfirmation`),
+the tracks of step 5 in :mod:`.tracks`; this module holds steps 4 to 6.
 """
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,6 +113,7 @@ from aerial_vantage.perception.candidates import (
     detect_against_surface,
     detect_clusters,
 )
+from aerial_vantage.perception.confirmation import Association, TrackConfirmation
 from aerial_vantage.perception.connected import DetectorConfig
 from aerial_vantage.perception.scene import TargetEstimate
 from aerial_vantage.perception.tracks import (
@@ -122,95 +125,6 @@ from aerial_vantage.perception.tracks import (
     motion_d2,
 )
 from aerial_vantage.sensing.scan import RangeScan
-
-
-@dataclass(frozen=True)
-class Association:
-    """What :meth:`TrackConfirmation.update` made of one scan."""
-
-    index: int
-    """The candidate taken for the target, -1 for none in the gate."""
-    confirmed: bool
-    """Whether the track is confirmed after this scan."""
-    d2: NDArray[np.float64]
-    """(k,) float64: each candidate's squared Mahalanobis distance from the prediction."""
-
-
-class TrackConfirmation:
-    """Gate candidates against a predicted target position and confirm a track.
-
-    Parameters
-    ----------
-    gate_probability : float
-        The gate is the chi-square (3 dof) quantile of this probability: a candidate is
-        consistent when d^2 = (c - x)^T S^-1 (c - x) is below it.
-    confirm_scans : int
-        Consecutive scans with a consistent candidate before the track is confirmed.
-    drop_scans : int
-        Consecutive scans without one before a confirmed track is dropped.
-    """
-
-    def __init__(
-        self, gate_probability: float = 0.99, confirm_scans: int = 3, drop_scans: int = 5
-    ) -> None:
-        if not 0 < gate_probability < 1 or confirm_scans < 1 or drop_scans < 1:
-            raise ValueError("TrackConfirmation: gate_probability in (0, 1), scans >= 1")
-        self.gate = float(chi2.ppf(gate_probability, df=3))
-        self.confirm_scans, self.drop_scans = int(confirm_scans), int(drop_scans)
-        self.reset()
-
-    def reset(self) -> None:
-        self.hits = 0
-        self.misses = 0
-        self.confirmed = False
-
-    def radius(self, spread: float, measurement_sigma: float = 0.3) -> float:
-        """The gate's radius (m) around the prediction for an isotropic ``spread`` (m per
-        axis) and centroid noise: sqrt(gate * (spread^2 + measurement_sigma^2))."""
-        return float(np.sqrt(self.gate * (spread**2 + measurement_sigma**2)))
-
-    def gated(
-        self,
-        detections: Detections,
-        predicted: NDArray[np.float64],
-        covariance: NDArray[np.float64],
-        measurement_sigma: float = 0.3,
-        eligible: NDArray[np.bool_] | None = None,
-    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """Each candidate's squared Mahalanobis distance d^2 (k,) from the prediction and
-        whether it is in the gate (and ``eligible``) (k,) bool; the track is not touched."""
-        s = np.asarray(covariance, dtype=np.float64) + measurement_sigma**2 * np.eye(3)
-        v = detections.centroid - np.asarray(predicted, dtype=np.float64)
-        d2 = np.einsum("ki,ki->k", v, np.linalg.solve(s, v.T).T) if len(detections) else np.zeros(0)
-        ok = d2 <= self.gate
-        if eligible is not None:
-            ok &= np.asarray(eligible, dtype=bool)
-        return d2, ok
-
-    def update(
-        self,
-        detections: Detections,
-        predicted: NDArray[np.float64],
-        covariance: NDArray[np.float64],
-        measurement_sigma: float = 0.3,
-        eligible: NDArray[np.bool_] | None = None,
-    ) -> Association:
-        """Gate ``detections`` against ``predicted`` (3,) (m) with the prediction's
-        ``covariance`` (3, 3) (m^2) plus a centroid noise of ``measurement_sigma`` (m) per
-        axis, take the nearest consistent candidate (of the ``eligible`` ones (k,) bool, if
-        given) and update the confirmation."""
-        d2, ok = self.gated(detections, predicted, covariance, measurement_sigma, eligible)
-        inside = np.flatnonzero(ok)
-        index = int(inside[np.argmin(d2[inside])]) if inside.size else -1
-        if index >= 0:
-            self.hits, self.misses = self.hits + 1, 0
-            if self.hits >= self.confirm_scans:
-                self.confirmed = True
-        else:
-            self.hits, self.misses = 0, self.misses + 1
-            if self.misses >= self.drop_scans:
-                self.confirmed = False
-        return Association(index, self.confirmed, d2)
 
 
 @dataclass(frozen=True, eq=False)
@@ -464,19 +378,13 @@ class ClusterDetector:
         prior = review.prior.predicted(chosen.time, tracks.config.accel_sigma)
         best, best_cost = -1, motion_cost(chosen, prior)
         grown = np.log(tracks.config.area_ratio)
-        fresh = tracks.signature_age(target) <= tracks.config.signature_memory
         whole = ~clipped(scan, candidates, self.config)
         for k in np.flatnonzero((step.track >= 0) & ~step.shared & whole):
             tid = int(step.track[k])
-            row = tracks.index(tid)
-            if (
-                tid == target
-                or tid in review.known
-                or int(tracks.hits[row]) < self.reacquire_scans
-                or (fresh and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
+            if not self._may_be_target(tid, review.known) or (
                 # nor larger than the chosen track: the identity never passes to a larger
                 # object (a surface's piece seen again where the hidden one stood)
-                or tracks.mean_log_area(tid) > tracks.mean_log_area(target) + grown
+                tracks.mean_log_area(tid) > tracks.mean_log_area(target) + grown
             ):
                 continue
             state = tracks.state(tid)
@@ -504,27 +412,35 @@ class ClusterDetector:
         if not hidden:
             return ok & (step.track == target)
         t_row = tracks.index(target)
-        grown = np.log(tracks.config.area_ratio)
-        fresh = t_row >= 0 and tracks.signature_age(target) <= tracks.config.signature_memory
         fit = np.full(ok.shape, np.inf)
         for k in np.flatnonzero(ok):
             tid = int(step.track[k])
-            row = tracks.index(tid)
             d2 = tracks.motion_d2(tid, target) if t_row >= 0 else 0.0
-            ok[k] = (
-                tid != target
-                and tid not in self._beside
-                and int(tracks.hits[row]) >= self.reacquire_scans
-                and d2 <= self.motion_gate
-                # larger than the target's signature, while it is fresh: not it (NaN,
-                # unknown: no test)
-                and not (fresh and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
-            )
+            ok[k] = d2 <= self.motion_gate and self._may_be_target(tid, self._beside)
             fit[k] = d2
         # of several, the one whose motion fits the hidden target's best
         if ok.sum() > 1:
             ok &= fit == np.min(fit[ok])
         return ok
+
+    def _may_be_target(self, tid: int, others: Collection[int]) -> bool:
+        """Whether track ``tid`` passes the tests by which a track is taken for the hidden
+        target, but its motion: not the target's own, not among ``others`` (seen beside
+        it), has had ``reacquire_scans`` candidates, and its mean apparent area not more
+        than ``area_ratio`` times the target's signature while that is fresh (NaN, unknown:
+        no test)."""
+        tracks, target = self.tracks, self._target
+        assert target is not None
+        t_row = tracks.index(target)
+        fresh = t_row >= 0 and tracks.signature_age(target) <= tracks.config.signature_memory
+        grown = np.log(tracks.config.area_ratio)
+        return (
+            tid != target
+            and tid not in others
+            and int(tracks.hits[tracks.index(tid)]) >= self.reacquire_scans
+            # larger than the target's signature, while it is fresh: not it
+            and not (fresh and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
+        )
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,8 @@ import pytest
 from scipy.stats import chi2
 
 from aerial_vantage.perception.candidates import Detections, clipped, detect_clusters
+from aerial_vantage.perception.confirmation import TrackConfirmation
 from aerial_vantage.perception.connected import DetectorConfig, connected_returns
-from aerial_vantage.perception.detector import TrackConfirmation
 
 FAR_WALL = ((20.0, -15.0, 0.0), (21.0, 15.0, 15.0))
 DECOY = ((9.5, -6.5, 4.5), (10.5, -5.5, 5.5))
