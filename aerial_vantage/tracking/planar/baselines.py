@@ -38,12 +38,12 @@ from aerial_vantage.numerics import TOL
 from aerial_vantage.perception.scene import GAP_OCCLUSION, GAP_RANGE, LocalScene
 from aerial_vantage.tracking.base import MODE_IDLE, MODE_RECOVER, MODE_TRACK, TrackerOutput
 from aerial_vantage.tracking.planar.gaps import probability_segments
+from aerial_vantage.tracking.planar.recovery import bearing_yaw_rate
 from aerial_vantage.tracking.planar.tracker import (
     RECOVER_DONE,
     TWO_PI,
     PlanarRecovery,
     TargetHistory,
-    bearing_yaw_rate,
     centring_yaw_rate,
     check_non_negative,
     check_positive,
@@ -141,6 +141,12 @@ class Servo2DParams:
     """Seconds (s) of search at the last seen position before giving up, or 0 to stop there
     as section 3.6.3 does (:class:`~aerial_vantage.tracking.planar.recovery.PlanarRecovery`;
     this project's addition)."""
+    sweep: bool = True
+    """With a limited FoV and nothing left to fly to while the target is lost (at the last
+    seen position P, the search over, or the target never seen), turn at the yaw bound,
+    starting the short way towards P, until it is found
+    (:meth:`~aerial_vantage.tracking.planar.recovery.PlanarRecovery.yaw_rate`; this
+    project's addition); False: hold still, facing P."""
 
     def __post_init__(self) -> None:
         check_positive(self, ("gain", "max_yaw_rate", "arrive_tolerance"))
@@ -157,7 +163,9 @@ class Servo2DTracker:
         self.context = context
         self.params = params = Servo2DParams() if params is None else params
         swing = params.recovery_steps if params.local_recovery else 0
-        self.recovery = PlanarRecovery(swing, params.arrive_tolerance, params.search_time)
+        self.recovery = PlanarRecovery(
+            swing, params.arrive_tolerance, params.search_time, params.sweep
+        )
 
     @classmethod
     def from_params(cls, context: TrackerContext, params: dict[str, Any]) -> Servo2DTracker:
@@ -188,15 +196,19 @@ class Servo2DTracker:
                 sde=float(sde.min()) if sde.shape[0] else math.inf,
                 v_star=v_request.copy(),
             )
-            aim, mode = target, MODE_TRACK
+            mode = MODE_TRACK
+            yaw_rate = 0.0
+            if planar.fov < TWO_PI - TOL.full_turn:
+                yaw_rate = bearing_yaw_rate(
+                    origin, planar.heading, target, self.params.max_yaw_rate, dt
+                )
         else:
             v_request, phase = self.recovery.velocity(origin, self.context.max_speed, planar, dt)
             thought = TrackerTerms(risk=0.0, recovery=RecoveryTerms(phase))
-            aim = self.recovery.aim if self.recovery.aim is not None else origin
             mode = MODE_IDLE if phase == RECOVER_DONE else MODE_RECOVER
-        yaw_rate = 0.0
-        if planar.fov < TWO_PI - TOL.full_turn:
-            yaw_rate = bearing_yaw_rate(origin, planar.heading, aim, self.params.max_yaw_rate, dt)
+            yaw_rate = self.recovery.yaw_rate(
+                origin, planar.heading, planar.fov, phase, self.params.max_yaw_rate, dt
+            )
         return constrained_output(self, planar, scene, v_request, yaw_rate, mode, thought, dt)
 
 
@@ -233,6 +245,12 @@ class SDE2DParams:
     """Seconds (s) of search at the last seen position before giving up, or 0 to stop there
     as section 3.6.3 does (:class:`~aerial_vantage.tracking.planar.recovery.PlanarRecovery`;
     this project's addition)."""
+    sweep: bool = True
+    """With a limited FoV and nothing left to fly to while the target is lost (at the last
+    seen position P, the search over, or the target never seen), turn at the yaw bound,
+    starting the short way towards P, until it is found
+    (:meth:`~aerial_vantage.tracking.planar.recovery.PlanarRecovery.yaw_rate`; this
+    project's addition); False: hold still, facing P."""
 
     def __post_init__(self) -> None:
         check_positive(
@@ -262,7 +280,10 @@ class SDE2DTracker:
         self.context = context
         self.params = params = SDE2DParams() if params is None else params
         self.recovery = PlanarRecovery(
-            params.recovery_steps, params.arrive_tolerance, params.search_time
+            params.recovery_steps,
+            params.arrive_tolerance,
+            params.search_time,
+            params.sweep,
         )
         self.history = TargetHistory(params.velocity_window, params.position_sigma)
         self.reset()
@@ -288,10 +309,9 @@ class SDE2DTracker:
         if not (est.tracked and np.all(np.isfinite(target))):
             v_request, phase = self.recovery.velocity(origin, V, planar, dt)
             thought = TrackerTerms(risk=0.0, recovery=RecoveryTerms(phase))
-            aim = self.recovery.aim if self.recovery.aim is not None else origin
-            yaw_rate = 0.0
-            if planar.fov < TWO_PI - TOL.full_turn:
-                yaw_rate = bearing_yaw_rate(origin, heading, aim, self.params.max_yaw_rate, dt)
+            yaw_rate = self.recovery.yaw_rate(
+                origin, heading, planar.fov, phase, self.params.max_yaw_rate, dt
+            )
             mode = MODE_IDLE if phase == RECOVER_DONE else MODE_RECOVER
             return constrained_output(self, planar, scene, v_request, yaw_rate, mode, thought, dt)
 

@@ -15,7 +15,7 @@ from aerial_vantage.perception.scene import (
 )
 from aerial_vantage.tracking.mobility import wrap_angle
 from aerial_vantage.tracking.planar.gaps import gap_geometries, shortest_escape_distance
-from aerial_vantage.tracking.planar.shared import vec2
+from aerial_vantage.tracking.planar.shared import TWO_PI, vec2
 
 RECOVER_SWING = "swing"
 RECOVER_LAST_SEEN = "last_seen"
@@ -71,10 +71,17 @@ class PlanarRecovery:
     occlusion gap in sight the tracker heads for P_hat. Then it returns to P and stops.
     """
 
-    def __init__(self, swing_steps: int, arrive_tolerance: float, search_time: float = 0.0) -> None:
+    def __init__(
+        self,
+        swing_steps: int,
+        arrive_tolerance: float,
+        search_time: float = 0.0,
+        sweep: bool = False,
+    ) -> None:
         self.swing_steps = int(swing_steps)
         self.arrive_tolerance = float(arrive_tolerance)
         self.search_time = float(search_time)
+        self.sweep = bool(sweep)
         self.reset()
 
     def reset(self) -> None:
@@ -82,6 +89,7 @@ class PlanarRecovery:
         self.last_seen: NDArray[np.float64] | None = None
         self.last_velocity = np.zeros(2)
         self.predicted: NDArray[np.float64] | None = None
+        self.sweep_sign: float | None = None
         self.steps = 0
         self.lost_time = 0.0
         self.search_started: float | None = None
@@ -101,6 +109,7 @@ class PlanarRecovery:
         self.lost_time = 0.0
         self.search_started = None
         self.predicted = None
+        self.sweep_sign = None
         v = np.zeros(2) if velocity is None else np.asarray(velocity, dtype=np.float64)[:2]
         self.last_velocity = v.copy() if v.shape == (2,) and np.all(np.isfinite(v)) else np.zeros(2)
         occl = np.flatnonzero(np.asarray(scene.gaps.kind) == GAP_OCCLUSION)
@@ -158,6 +167,36 @@ class PlanarRecovery:
         if arrived:
             return np.zeros(2), RECOVER_DONE
         return to_p / dist * max_speed, RECOVER_LAST_SEEN
+
+    def yaw_rate(
+        self,
+        origin: ArrayLike,
+        heading: float,
+        fov: float,
+        phase: str,
+        max_yaw_rate: float,
+        dt: float,
+    ) -> float:
+        """The yaw rate (rad/s) of a limited FoV while the target is lost (this project's).
+
+        While the recovery flies (swing, last seen, search) the FoV turns towards :attr:`aim`
+        (:func:`bearing_yaw_rate`). With nothing left to fly to (``phase`` RECOVER_DONE: at P,
+        the search over, or the target never seen) it holds on :attr:`aim`, or, with
+        ``sweep``, turns at ``max_yaw_rate`` for as long as the target stays lost, starting the
+        short way round towards :attr:`aim` (counter-clockwise without one): a FoV narrower
+        than the full turn is swept over every bearing, as a full-turn laser sees them at
+        once. A full-turn FoV does not turn.
+        """
+        if fov >= TWO_PI - TOL.full_turn:
+            return 0.0
+        x = vec2(origin, "origin")
+        aim = self.aim
+        if phase != RECOVER_DONE or not self.sweep:
+            return bearing_yaw_rate(x, heading, x if aim is None else aim, max_yaw_rate, dt)
+        if self.sweep_sign is None:
+            towards = bearing_yaw_rate(x, heading, aim, max_yaw_rate, dt) if aim is not None else 0
+            self.sweep_sign = -1.0 if towards < 0 else 1.0
+        return self.sweep_sign * max_yaw_rate
 
     def _search(
         self, x: NDArray[np.float64], scene: PlanarScene, lost_time: float, max_speed: float

@@ -50,7 +50,7 @@ from aerial_vantage.tracking.planar.occlusion import (
     occlusion_geometry,
     occlusion_risk,
 )
-from aerial_vantage.tracking.planar.recovery import RECOVER_DONE, PlanarRecovery, bearing_yaw_rate
+from aerial_vantage.tracking.planar.recovery import RECOVER_DONE, PlanarRecovery
 from aerial_vantage.tracking.planar.shared import (
     TWO_PI,
     check_non_negative,
@@ -98,6 +98,12 @@ class Vantage2DParams:
     """Seconds (s) of search at the last seen position before giving up, or 0 to stop there
     as section 3.6.3 does (:class:`~aerial_vantage.tracking.planar.recovery.PlanarRecovery`;
     this project's addition)."""
+    sweep: bool = True
+    """With a limited FoV and nothing left to fly to while the target is lost (at the last
+    seen position P, the search over, or the target never seen), turn at the yaw bound,
+    starting the short way towards P, until it is found
+    (:meth:`~aerial_vantage.tracking.planar.recovery.PlanarRecovery.yaw_rate`; this
+    project's addition); False: hold still, facing P."""
     fov_margin: float = math.radians(45.0)
     """Margin (rad) inside each FoV limit of the cone the velocity is kept in for a limited
     FoV (:func:`~aerial_vantage.tracking.planar.constraints.fov_cone`)."""
@@ -156,7 +162,10 @@ class Vantage2DTracker:
         self.context = context
         self.params = params = Vantage2DParams() if params is None else params
         self.recovery = PlanarRecovery(
-            params.recovery_steps, params.arrive_tolerance, params.search_time
+            params.recovery_steps,
+            params.arrive_tolerance,
+            params.search_time,
+            params.sweep,
         )
         self.history = TargetHistory(params.velocity_window, params.position_sigma)
         self.reset()
@@ -306,12 +315,9 @@ class Vantage2DTracker:
         else:
             v_request, phase = self.recovery.velocity(origin, self.context.max_speed, planar, dt)
             thought = TrackerTerms(risk=0.0, recovery=RecoveryTerms(phase))
-            aim = self.recovery.aim if self.recovery.aim is not None else origin
-            yaw_rate = 0.0
-            if planar.fov < TWO_PI - TOL.full_turn:
-                yaw_rate = bearing_yaw_rate(
-                    origin, planar.heading, aim, self.params.max_yaw_rate, dt
-                )
+            yaw_rate = self.recovery.yaw_rate(
+                origin, planar.heading, planar.fov, phase, self.params.max_yaw_rate, dt
+            )
             mode = MODE_IDLE if phase == RECOVER_DONE else MODE_RECOVER
 
         return constrained_output(self, planar, scene, v_request, yaw_rate, mode, thought, dt)

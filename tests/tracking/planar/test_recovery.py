@@ -107,3 +107,54 @@ def test_every_planar_tracker_takes_the_search_time(tracker):
     assert make_tracker(tracker, ctx, {"search_time": 5.0}).recovery.search_time == 5.0
     with pytest.raises(UserError, match="search_time"):
         make_tracker(tracker, ctx, {"search_time": -1.0})
+
+
+def test_a_limited_fov_with_nowhere_to_go_sweeps_round_starting_towards_the_target(
+    planar_scene_from_segments,
+):
+    """sweep: at P with the target lost (phase "done"), a FoV narrower than the full turn
+    turns at the yaw bound, the short way towards the aim first, and keeps that direction
+    past it; while flying, and without ``sweep``, it turns towards the aim and holds there;
+    a full-turn FoV does not turn; never seen, it sweeps counter-clockwise."""
+    bare = planar_scene_from_segments(np.zeros((0, 2, 2)), (0.0, 0.0), max_range=40)
+    half = math.pi
+    rec = PlanarRecovery(swing_steps=0, arrive_tolerance=0.5, sweep=True)
+    rec.observe(bare.planar, [0.1, -0.2], velocity=[0.0, 0.0])  # P at hand, clockwise of x
+    v, phase = rec.velocity([0.0, 0.0], 1.5, bare.planar, 0.1)
+    assert phase == "done" and not v.any()
+    assert rec.yaw_rate([0.0, 0.0], 0.0, half, phase, 1.5, 0.1) == -1.5
+    # Past the aim (now counter-clockwise of the heading) it keeps turning clockwise.
+    assert rec.yaw_rate([0.0, 0.0], -2.0, half, phase, 1.5, 0.1) == -1.5
+    assert rec.yaw_rate([0.0, 0.0], 0.0, 2 * math.pi, phase, 1.5, 0.1) == 0.0
+    # Without the sweep it holds on the aim: half the bearing error a step.
+    hold = PlanarRecovery(swing_steps=0, arrive_tolerance=0.5)
+    hold.observe(bare.planar, [0.1, -0.2], velocity=[0.0, 0.0])
+    hold.velocity([0.0, 0.0], 1.5, bare.planar, 0.1)
+    error = math.atan2(-0.2, 0.1) + 1.2
+    assert hold.yaw_rate([0.0, 0.0], -1.2, half, "done", 1.5, 0.1) == pytest.approx(5 * error)
+    # Flying (the swing, the way to P), it turns towards the aim, sweep or not.
+    far = PlanarRecovery(swing_steps=0, arrive_tolerance=0.5, sweep=True)
+    far.observe(bare.planar, [10.0, 0.1], velocity=[0.0, 0.0])
+    phase = far.velocity([0.0, 0.0], 1.5, bare.planar, 0.1)[1]
+    assert phase == "last_seen"
+    assert far.yaw_rate([0.0, 0.0], 0.0, half, phase, 1.5, 0.1) == pytest.approx(0.05, rel=1e-3)
+    # Never seen: nothing to aim at, a counter-clockwise sweep.
+    blind = PlanarRecovery(swing_steps=0, arrive_tolerance=0.5, sweep=True)
+    phase = blind.velocity([0.0, 0.0], 1.5, bare.planar, 0.1)[1]
+    assert blind.yaw_rate([0.0, 0.0], 0.3, half, phase, 1.5, 0.1) == 1.5
+    # A new sighting forgets the direction of the last sweep.
+    rec.observe(bare.planar, [0.1, 0.2], velocity=[0.0, 0.0])
+    phase = rec.velocity([0.0, 0.0], 1.5, bare.planar, 0.1)[1]
+    assert rec.yaw_rate([0.0, 0.0], 0.0, half, phase, 1.5, 0.1) == 1.5
+
+
+@pytest.mark.parametrize("tracker", ["vantage2d", "sde2d", "servo2d"])
+def test_every_planar_tracker_sweeps_by_default_and_takes_the_switch(tracker):
+    from aerial_vantage.errors import UserError
+    from aerial_vantage.tracking.registry import TrackerContext, make_tracker
+
+    ctx = TrackerContext(max_speed=1.5)
+    assert make_tracker(tracker, ctx, {}).recovery.sweep is True
+    assert make_tracker(tracker, ctx, {"sweep": False}).recovery.sweep is False
+    with pytest.raises(UserError, match="sweep"):
+        make_tracker(tracker, ctx, {"sweep": "sometimes"})
