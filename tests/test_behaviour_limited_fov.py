@@ -20,7 +20,10 @@ def hall(target_start: tuple[float, float], target_end: tuple[float, float], spe
     """A 30 m x 12 m hall, the tracker at (15, 6) facing +x (the start heading), the target
     walking from ``target_start`` to ``target_end`` at ``speed``; the range-only detector."""
     corners = [(0.0, 0.0), (30.0, 0.0), (30.0, 12.0), (0.0, 12.0)]
-    walls = [{"start": list(a), "end": list(b)} for a, b in zip(corners, corners[1:] + corners[:1])]
+    walls = [
+        {"start": list(a), "end": list(b)}
+        for a, b in zip(corners, corners[1:] + corners[:1], strict=True)
+    ]
     raw = {
         "name": "hall",
         "dt": 0.1,
