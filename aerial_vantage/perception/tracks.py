@@ -13,9 +13,10 @@ ch. 6): each object has its own constant-velocity Kalman filter, and each scan:
    the pairs' negative log-likelihoods, d^2 + 3 ln S (d^2 the squared Mahalanobis distance
    of the candidate's centroid from the track's prediction, S the innovation variance per
    axis), over the pairs with d^2 in the chi-square gate (``scipy.optimize.
-   linear_sum_assignment``). A mover keeps its track as long as it is seen, and a candidate
-   is explained by the object that best predicts it, not by whether it is nearest to the
-   target.
+   linear_sum_assignment``); a track may go without a candidate and a candidate without a
+   track, each at gate/2, so that no far pair is made to complete a match. A mover keeps
+   its track as long as it is seen, and a candidate is explained by the object that best
+   predicts it, not by whether it is nearest to the target.
 3. **Merges.** A candidate whose bounding box (grown by ``merge_margin``) holds the
    prediction of a second track, seen within ``merge_time`` and left without a candidate,
    is two objects seen as one (the target and a mover side by side): it is *shared*, and
@@ -318,10 +319,7 @@ class ObjectTracks:
             gap = c[None, :, :] - self.position[:, None, :]  # (n, k, 3)
             d2 = np.sum(gap * gap, axis=2) / s[:, None]
             feasible = (d2 <= self.gate) & ~np.isin(self.ids, list(exclude))[:, None]
-            cost = np.where(feasible, d2 + 3.0 * np.log(s)[:, None], _INFEASIBLE)
-            rows, cols = linear_sum_assignment(cost)
-            ok = feasible[rows, cols]
-            rows, cols = rows[ok], cols[ok]
+            rows, cols = _assign(np.where(feasible, d2, np.inf), 3.0 * np.log(s), self.gate)
             # a track back after going unseen too long, on a fragment of an object in view
             # (within fragment_radius of the candidate of a track seen until now), is not
             # back: the fragment is that object's, and takes no track
@@ -449,6 +447,36 @@ _TRACK_COLUMNS = (
     "unseen", "signature", "_signed", "_area_sum", "_area_n",
 )  # fmt: skip
 """The per-track arrays of :class:`ObjectTracks`, one row per track, in lockstep."""
+
+
+def _assign(
+    d2: NDArray[np.float64], log_det: NDArray[np.float64], gate: float
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The joint assignment of step 2: (rows, cols) of the pairs kept.
+
+    ``d2`` (n, k) holds each track-candidate pair's squared Mahalanobis distance (inf
+    outside the gate), ``log_det`` (n,) each track's 3 ln S, and a pair's cost is their
+    sum, twice its negative log-likelihood. Every track may also go without a candidate
+    and every candidate without a track: the assignment is over the matrix padded with
+    those choices (Blackman and Popoli, "Design and Analysis of Modern Tracking Systems",
+    sec. 6.5), each costing gate/2, so that a pair is made only when it is likelier than
+    leaving both alone, d^2 + 3 ln S < gate, and the assignment never has to take a far
+    pair to complete a match: a young track beside a new candidate (a wall's piece turned
+    into view next to the target) is not handed to it because another, looser track could
+    take the young track's own candidate from afar.
+    """
+    n, k = d2.shape
+    half = 0.5 * gate
+    padded = np.full((n + k, k + n), _INFEASIBLE)
+    padded[:n, :k] = np.where(np.isfinite(d2), d2 + log_det[:, None], _INFEASIBLE)
+    padded[np.arange(n), k + np.arange(n)] = half  # the track goes without
+    padded[n + np.arange(k), np.arange(k)] = half  # the candidate goes without
+    padded[n:, k:] = 0.0
+    rows, cols = linear_sum_assignment(padded)
+    pair = (rows < n) & (cols < k)
+    rows, cols = rows[pair], cols[pair]
+    ok = np.isfinite(d2[rows, cols])
+    return rows[ok].astype(np.int64), cols[ok].astype(np.int64)
 
 
 def _log_areas(detections: Detections) -> NDArray[np.float64]:

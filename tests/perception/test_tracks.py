@@ -205,3 +205,38 @@ def test_motion_cost_is_d2_plus_the_log_determinant_and_charges_a_vague_state():
     assert motion_d2(vague, prior) < motion_d2(sharp, prior)
     assert motion_cost(vague, prior) > motion_cost(sharp, prior)
     assert motion_d2(sharp, prior) == pytest.approx(1.0 / 1.01)
+
+
+def test_the_assignment_leaves_a_far_pair_unmade_rather_than_complete_the_match():
+    """The joint assignment may leave a track and a candidate apart (tracks._assign), each
+    at the cost gate/2: a young track next to its own candidate keeps it, though a new
+    candidate (a wall's piece turned into view) lies in its gate too and an older, looser
+    track could take the first one from afar. A square match of the two candidates to the
+    two tracks, which linear_sum_assignment alone makes, handed the young track to the new
+    candidate (planar_diffdrive-010: the target's track on a wall piece). The numbers are
+    that scan's: d^2 and 3 ln S of three tracks, the oldest out of reach."""
+    from scipy.optimize import linear_sum_assignment
+
+    from aerial_vantage.perception.tracks import _assign
+
+    gate = 11.34
+    d2 = np.array([[np.inf, np.inf], [8.42, np.inf], [1.49, 9.84]])
+    log_det = np.array([5.8, -1.16, -5.84])
+    rows, cols = _assign(d2, log_det, gate)
+    assert list(zip(rows, cols, strict=True)) == [(2, 0)]
+    # the square match it replaces: both candidates taken, the young track on the far one
+    square = np.where(np.isfinite(d2), d2 + log_det[:, None], 1e9)
+    r, c = linear_sum_assignment(square)
+    assert sorted(zip(r, c, strict=True)) == [(1, 0), (2, 1)]
+    # near pairs are made when nothing competes; none outside the gate (inf) ever is
+    rows, cols = _assign(np.array([[0.5, np.inf], [np.inf, 2.0]]), np.array([-3.0, -3.0]), gate)
+    assert list(zip(rows, cols, strict=True)) == [(0, 0), (1, 1)]
+    assert _assign(np.array([[np.inf]]), np.array([-9.0]), gate)[0].size == 0
+    # a loose track (3 ln S = 8.7, a 4 m spread) does not take the candidate of a tight
+    # one (corner_hug-011: the target's candidate, seen in part, and an old track 2.5 m
+    # off), and alone takes a candidate only when that is likelier than leaving both
+    # alone, d^2 + 3 ln S < gate
+    rows, cols = _assign(np.array([[1.44], [0.34]]), np.array([-6.03, 8.7]), gate)
+    assert list(zip(rows, cols, strict=True)) == [(0, 0)]
+    assert _assign(np.array([[0.34]]), np.array([8.7]), gate)[0].size == 1
+    assert _assign(np.array([[3.0]]), np.array([8.7]), gate)[0].size == 0
