@@ -44,7 +44,10 @@ class Detections:
     area: NDArray[np.float64] | None = None
     """(k,) float64: each candidate's apparent area (m^2), the solid angle of its rays
     times their range squared, sum of r^2 cos(e) da de: how much of the view it fills at
-    unit distance (independent of range); None for hand-made candidates."""
+    unit distance (independent of range). A scan of one row has no elevation step and
+    takes de = pi, so there the sum, pi r times the width, grows with the range (a width
+    instead was tried on the planar families and not kept: README, Sensing). None for
+    hand-made candidates."""
     lower: NDArray[np.float64] | None = None
     """(k, 3) float64: low corner of each candidate's bounding box (m); None for
     hand-made candidates, whose boxes are then centred on their centroids
@@ -305,7 +308,8 @@ def _points_of(scan: RangeScan, rays: NDArray[np.int64]) -> NDArray[np.float64]:
 
 def _ray_areas(scan: RangeScan, rays: NDArray[np.int64]) -> NDArray[np.float64]:
     """(k,) float64: the area (m^2) each ray of the flat indices ``rays`` covers at its
-    range, r^2 cos(e) da de (da, de the grid's azimuth and elevation steps)."""
+    range, r^2 cos(e) da de (da, de the grid's azimuth and elevation steps; pi for a grid of
+    one row or column)."""
     w = scan.shape[1]
     de = float(np.min(np.diff(scan.elevations))) if len(scan.elevations) > 1 else np.pi
     da = float(np.min(np.abs(np.diff(scan.azimuths)))) if len(scan.azimuths) > 1 else np.pi
