@@ -473,10 +473,9 @@ def _assign(
     padded[n + np.arange(k), np.arange(k)] = half  # the candidate goes without
     padded[n:, k:] = 0.0
     rows, cols = linear_sum_assignment(padded)
+    # a pair out of the gate is never kept: leaving both alone costs gate < _INFEASIBLE
     pair = (rows < n) & (cols < k)
-    rows, cols = rows[pair], cols[pair]
-    ok = np.isfinite(d2[rows, cols])
-    return rows[ok].astype(np.int64), cols[ok].astype(np.int64)
+    return rows[pair].astype(np.int64), cols[pair].astype(np.int64)
 
 
 def _log_areas(detections: Detections) -> NDArray[np.float64]:
