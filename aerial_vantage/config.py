@@ -270,6 +270,19 @@ class TrackerConfig:
         default=0.6, metadata=bounded(Bound(0, 10.0, "m", "a helicopter", lo_open=True))
     )
     """Collision radius used by the planner's clearance constraint (m)."""
+    forward_guard: bool = field(default=True, metadata=flag(omit_default=True))
+    """With ``mobility = "diffdrive"``: the base's forward speed is bounded so that it can come
+    to rest with every return of its laser's horizontal ring outside ``guard_radius``
+    (:func:`~aerial_vantage.tracking.mobility.guarded_speed`; this project's, not the
+    thesis'). False drives at |v*| cos α whatever lies ahead, as section 3.8's controller."""
+    guard_radius: float = field(
+        default=0.55,
+        metadata=bounded(Bound(0, 10.0, "m", "a helicopter", lo_open=True), omit_default=True),
+    )
+    """The disc (m) the forward guard keeps clear: between the hull's 0.5 m and the planner's
+    ``radius``, so that the guard holds the base only once the planner's own clearance is
+    lost. At ``radius`` itself it held a base the planner had let slide 1 cm inside its
+    clearance along a wall, facing the way it was to go, for seconds."""
     odometry_sigma: float = field(
         default=0.0,
         metadata=number(

@@ -24,12 +24,13 @@ from aerial_vantage.perception import LocalScene, TrackerState
 from aerial_vantage.perception.config import PerceptionConfig
 from aerial_vantage.perception.detector import ClusterDetector
 from aerial_vantage.perception.pipeline import Perception
+from aerial_vantage.perception.planar import ring_row
 from aerial_vantage.perception.scene import GAP_OCCLUSION, TargetEstimate
 from aerial_vantage.sensing.scan import RangeScan
 from aerial_vantage.sim import Simulation
 from aerial_vantage.sim.odometry import OdometryNoise
 from aerial_vantage.tracking import Tracker, TrackerOutput, make_tracker
-from aerial_vantage.tracking.mobility import diffdrive_command
+from aerial_vantage.tracking.mobility import diffdrive_command, guarded_speed
 from aerial_vantage.tracking.registry import TrackerContext
 from aerial_vantage.world.world_file import load_world
 
@@ -287,11 +288,33 @@ class EpisodeStepper:
         t3 = perf_counter()
         return output, (t3 - t2) * 1e3
 
+    def _forward_bound(self, scan: RangeScan, state: TrackerState) -> float:
+        """The diff-drive base's forward-speed guard (``[tracker] forward_guard``,
+        :func:`~aerial_vantage.tracking.mobility.guarded_speed`), inf without it: from every
+        return of the laser's horizontal ring relative to the laser (whatever perception made
+        of it -- the target's returns, or what the detector took for them, are as solid as a
+        wall's), and the base's own heading and velocity."""
+        if not self.world.tracker.forward_guard:
+            return math.inf
+        tracker = self.world.tracker
+        ring = scan.hit_points()[ring_row(scan.elevations)]
+        gain = math.inf if self.sim.dynamics == "point" else self.sim.controllers["tracker"].kp
+        return guarded_speed(
+            ring[:, :2] - scan.origin[:2],
+            float(state.heading),
+            np.asarray(state.velocity, dtype=np.float64)[:2],
+            tracker.guard_radius,
+            gain,
+            tracker.max_accel,
+            tracker.max_speed,
+            self.sim.dt,
+        )
+
     def advance(self, output: TrackerOutput, plan_ms: float = 0.0) -> StepRecord:
         """Fly ``output`` for one control period after :meth:`perceive`: the base's command
         (diff drive, planar altitude), the step's ground truth, the physics and the next
         sweep. Returns the step's record."""
-        if self.scene is None or self.state is None:
+        if self.scene is None or self.state is None or self.perceived_scan is None:
             raise ValueError("EpisodeStepper.advance: call perceive() first")
         sim, world, state, scene = self.sim, self.world, self.state, self.scene
         # Ground truth in the record and for the base's altitude hold; the plan saw the told
@@ -309,6 +332,7 @@ class EpisodeStepper:
                 sim.dt,
                 fov_yaw_rate=yaw_rate,
                 heading_setpoint=self.heading_setpoint,
+                max_forward=self._forward_bound(self.perceived_scan, state),
             )
             yaw_rate = float(turn)
             self.heading_setpoint = float(self.heading_setpoint + yaw_rate * sim.dt)

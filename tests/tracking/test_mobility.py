@@ -9,7 +9,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from aerial_vantage.tracking.mobility import diffdrive_command, unicycle_step, wrap_angle
+from aerial_vantage.tracking.mobility import (
+    diffdrive_command,
+    free_run,
+    guarded_speed,
+    stopping_offset,
+    unicycle_step,
+    wrap_angle,
+)
 
 
 def test_wrap_angle():
@@ -161,3 +168,53 @@ def test_a_lagging_heading_does_not_wind_the_setpoint_up():
     # set-point runs ahead and the heading overshoots; from the set-point it does not.
     assert _overshoot(use_setpoint=False) > 0.1  # 0.14 rad
     assert _overshoot(use_setpoint=True) < 1e-9
+
+
+def test_max_forward_bounds_the_speed_and_leaves_the_turn():
+    v_star = 1.0 * np.array([math.cos(0.4), math.sin(0.4)])
+    free = diffdrive_command(v_star, 0.0, 1.2, 1.5, 0.1)
+    speed, yaw = diffdrive_command(v_star, 0.0, 1.2, 1.5, 0.1, max_forward=0.2)
+    assert speed == pytest.approx(0.2) and yaw == pytest.approx(free[1])
+    assert diffdrive_command(v_star, 0.0, 1.2, 1.5, 0.1, max_forward=5.0) == free
+
+
+def test_the_base_comes_to_rest_where_its_velocity_loop_takes_it():
+    # Below a_max / gain = 1.6 m/s the loop decays with time constant 1 / gain: u / gain.
+    np.testing.assert_allclose(stopping_offset([1.0, 0.0], 5.0, 8.0), [0.2, 0.0])
+    # Above it, braking at a_max down to 1.6 m/s first: (4 - 2.56) / 16 + 1.6 / 5 = 0.41 m.
+    np.testing.assert_allclose(stopping_offset([0.0, -2.0], 5.0, 8.0), [0.0, -0.41])
+    # The point dynamics fly the command: at rest at once.
+    np.testing.assert_array_equal(stopping_offset([1.0, 1.0], math.inf, 8.0), [0.0, 0.0])
+
+
+def test_the_free_run_is_the_distance_to_the_first_point_in_the_swept_corridor():
+    heading = math.pi / 2  # along +y
+    # Straight ahead at 2 m: the disc of 0.6 m touches it after 1.4 m.
+    assert free_run([[0.0, 2.0]], heading, 0.6) == pytest.approx(1.4)
+    # 0.36 m beside the path at 2 m ahead: touched after 2 - sqrt(0.36 - 0.1296) = 1.52 m.
+    assert free_run([[0.36, 2.0]], heading, 0.6) == pytest.approx(2.0 - math.sqrt(0.2304))
+    # Beside the corridor, behind the centre, or not finite: never reached.
+    assert free_run([[0.7, 1.0], [0.0, -0.3], [np.nan, 1.0]], heading, 0.6) == math.inf
+    # Already within the disc ahead of the centre: no run at all.
+    assert free_run([[0.1, 0.3]], heading, 0.6) == 0.0
+    # Grazing the corridor's edge by less than ``graze``: not in it.
+    assert free_run([[0.02, 0.599]], 0.0, 0.6) == 0.0
+    assert free_run([[0.02, 0.599]], 0.0, 0.6, graze=0.01) == math.inf
+    # From a start 0.5 m on along the path, 0.5 m less.
+    assert free_run([[0.0, 2.0]], heading, 0.6, start=[0.0, 0.5]) == pytest.approx(0.9)
+
+
+def test_the_guarded_speed_lets_the_base_come_to_rest_clear_of_the_points():
+    # At 1 m/s along +x towards a point 2 m ahead: at rest 0.2 m on, 1.2 m left, over 0.1 s.
+    v = guarded_speed([[2.0, 0.0]], 0.0, [1.0, 0.0], 0.6, 5.0, 8.0, 2.0, 0.1)
+    assert v == pytest.approx(12.0)
+    # Moving towards it so fast that even stopping now would not keep it clear: 0.
+    assert guarded_speed([[1.0, 0.0]], 0.0, [2.0, 0.0], 0.6, 5.0, 8.0, 2.0, 0.1) == 0.0
+    # Drifting sideways past the point (the velocity lags the heading): the rest point lies
+    # beside the corridor's start and the point is reached sooner.
+    drift = guarded_speed([[2.0, 0.5]], 0.0, [0.0, 1.0], 0.6, 5.0, 8.0, 2.0, 0.1)
+    still = guarded_speed([[2.0, 0.5]], 0.0, [0.0, 0.0], 0.6, 5.0, 8.0, 2.0, 0.1)
+    assert drift < still
+    assert guarded_speed(np.zeros((0, 2)), 0.0, [1.0, 0.0], 0.6, 5.0, 8.0, 2.0, 0.1) == math.inf
+    with pytest.raises(ValueError, match="positive"):
+        guarded_speed([[2.0, 0.0]], 0.0, [1.0, 0.0], 0.6, 5.0, 8.0, 2.0, 0.0)
