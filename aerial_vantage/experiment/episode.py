@@ -297,7 +297,9 @@ class EpisodeStepper:
         if not self.world.tracker.forward_guard:
             return math.inf
         tracker = self.world.tracker
-        ring = scan.hit_points()[ring_row(scan.elevations)]
+        row = ring_row(scan.elevations)
+        r = np.where(np.isfinite(scan.ranges[row]), scan.ranges[row], np.nan)
+        ring = scan.origins + r[:, None] * scan.directions[row]  # the ring of hit_points()
         gain = math.inf if self.sim.dynamics == "point" else self.sim.controllers["tracker"].kp
         return guarded_speed(
             ring[:, :2] - scan.origin[:2],
