@@ -179,6 +179,49 @@ def test_an_object_seen_beside_the_target_is_not_taken_for_it_when_the_target_hi
     np.testing.assert_array_equal(back.mask, both.target_mask)
 
 
+def test_a_wall_end_once_seen_running_on_into_its_wall_is_never_the_hidden_target(raycast):
+    """In the ring of section 3.8's laser (one row, 180 deg, 0.5 deg, 8 m), the target stands
+    at (3, -1) and is gone after the first scan. A wall seen end-on 1.7 m from it is a
+    target-sized candidate: its end face and the first 1.9 m of its side, the rest of the
+    side beyond a grazing step. Seen so for 2 s, and then without the rest of its side (as
+    when that has turned out of view), it is never taken for the hidden target: its track
+    was seen running on into a surface (``grazing_ends``). The same piece never seen so is
+    taken within half a second."""
+    ring = dict(
+        elevation_min_deg=0.0,
+        elevation_max_deg=0.0,
+        azimuth_resolution_deg=0.5,
+        max_range=8.0,
+        fov_deg=180.0,
+        ground=False,
+    )
+    origin, target = (0.0, 0.0, 1.0), (3.0, -1.0, 1.0)
+    far = ((7.5, -8.0, -1.0), (7.8, 8.0, 3.0))
+    wall = ((1.0, 0.15, -1.0), (20.0, 0.45, 3.0))
+    piece = ((1.0, 0.15, -1.0), (2.9, 0.45, 3.0))  # the part of the wall seen as one object
+
+    def first_detection(boxes_at):
+        det = ClusterDetector(target, 2.0, confirmation=TrackConfirmation(confirm_scans=1))
+        perception = Perception()
+
+        def state(t):
+            return TrackerState(np.array(origin), np.zeros(3), 0.0, t)
+
+        scan = raycast(origin, [far], target=(target, 0.5), **ring)
+        found = det(scan, None, 0.0)
+        estimate = perception(scan.relabelled(found.mask), state(0.0)).target
+        for k in range(1, 60):
+            scan = raycast(origin, [far, boxes_at(k)], time=0.1 * k, **ring)
+            found = det(scan, estimate, 0.1 * k)
+            if found.mask.any():
+                return 0.1 * k
+            estimate = perception(scan.relabelled(found.mask), state(0.1 * k)).target
+        return None
+
+    assert first_detection(lambda k: wall if k < 20 else piece) is None
+    assert first_detection(lambda k: piece) == pytest.approx(0.4)
+
+
 def test_perception_takes_the_detectors_labels_not_the_oracles(raycast):
     """Cued on the decoy, the detector labels the decoy; the oracle labels the target. The
     scan handed to perception carries the detector's mask and no geom labels, and the

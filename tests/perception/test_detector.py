@@ -309,3 +309,35 @@ def test_a_candidate_running_off_the_view_or_past_the_range_is_clipped(raycast):
     patch = ((9.8, -0.5, 4.5), (11.0, 0.5, 5.5))  # an object's face 9.8 m away
     assert not clip(raycast((0.0, 0.0, 5.0), [patch], ground=False))
     assert clip(raycast((0.0, 0.0, 5.0), [patch], ground=False, max_range=10.3))
+
+
+def test_a_wall_end_whose_side_runs_on_at_grazing_incidence_is_clipped(raycast):
+    """In a scan of one row (the ring of section 3.8's laser), a wall seen end-on is its end
+    face and the first metres of its side, receding at grazing incidence until the range
+    step exceeds the link distance: 1.9 m by 0.3 m, target-sized. The returns beyond lie on
+    the side's line, so the candidate runs on (``clipped``); a box ending where that
+    candidate ends, with a far wall behind it, does not, nor a target with a wall behind."""
+    cfg = DetectorConfig()
+    ring = dict(
+        elevation_min_deg=0.0,
+        elevation_max_deg=0.0,
+        azimuth_resolution_deg=0.5,
+        max_range=8.0,
+        fov_deg=180.0,
+        ground=False,
+    )
+
+    def candidates(boxes, target=None):
+        scan = raycast((0.0, 0.0, 1.0), boxes, target=target, **ring)
+        found = detect_clusters(scan, cfg)
+        assert len(found) == 1
+        return found, clipped(scan, found, cfg)
+
+    found, clip = candidates([((1.0, 0.15, -1.0), (20.0, 0.45, 3.0))])  # the wall's end
+    assert found.extent[0][0] == pytest.approx(1.86, abs=0.01) and clip[0]
+    far_wall = ((7.0, -5.0, -1.0), (7.3, 5.0, 3.0))
+    short, clip = candidates([((1.0, 0.15, -1.0), (2.9, 0.45, 3.0)), far_wall])
+    assert short.extent[0][0] == pytest.approx(1.86, abs=0.05) and not clip[0]
+    for centre in ((4.0, 1.0, 1.0), (3.0, -0.5, 1.0)):
+        _, clip = candidates([far_wall], target=(centre, 0.5))
+        assert not clip[0]
