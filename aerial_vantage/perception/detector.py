@@ -68,14 +68,15 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    hidden: its track coasts and takes no candidate, and the target is found again only in
    a track that was never seen in a scan beside it (those are other objects; beside: not
    within one box of the target's size, ``max_extent``, with its candidate, as the target's
-   own fragments are -- its tail and its rotor's tip can lie 2 m apart), was never seen
-   running on into a surface at grazing incidence (:func:`~.candidates.grazing_ends`: a
-   wall's end face and the first metres of its side, target-sized in a scan of one row),
-   has had ``reacquire_scans`` candidates, moves as the hidden target is predicted to (position
-   and velocity in a 6-dof chi-square gate) and is not larger than it (``area_ratio``;
-   only while its size signature is fresh, ``signature_memory``: a stale one, learnt from
-   another view, would bar the target itself for ever): a passer-by that hides the
-   target, or comes out where it was, is not taken for it.
+   own fragments are -- its tail and its rotor's tip can lie 2 m apart), was not seen
+   running on into a surface at grazing incidence in ``reacquire_scans`` scans
+   (:func:`~.candidates.grazing_ends`: a wall's end face and the first metres of its side,
+   target-sized in a scan of one row), has had ``reacquire_scans`` candidates, moves as
+   the hidden target is predicted to (position and velocity in a 6-dof chi-square gate)
+   and is not larger than it (``area_ratio``; only while its size signature is fresh,
+   ``signature_memory``: a stale one, learnt from another view, would bar the target
+   itself for ever): a passer-by that hides the target, or comes out where it was, is not
+   taken for it.
 6. **The choice stays open** (``review_time``): a look-alike that moves as the hidden target
    is predicted to may be taken for it a few scans before the target itself comes out,
    whose young track cannot yet be tested (``reacquire_scans``). For ``review_time`` after
@@ -218,7 +219,7 @@ class ClusterDetector:
         self._seen: float | None = None  # time of the last detection handed out
         self._target: int | None = None  # the id of the target's track
         self._beside: set[int] = set()  # tracks seen in a scan beside the target's candidate
-        self._surfaces: set[int] = set()  # tracks seen running on into a surface (grazing)
+        self._grazing: dict[int, int] = {}  # scans each track was seen running on (grazing)
         self._review: _Review | None = None  # the open choice of the last reacquisition
 
     @property
@@ -273,12 +274,15 @@ class ClusterDetector:
         hidden = row >= 0 and int(tracks.misses[row]) > tracks.config.coast_scans
         kept = () if target is None else (target,)
         step = tracks.step(candidates, t, exclude=kept if hidden else (), keep=kept)
-        # a track once seen running on into a surface at grazing incidence is that surface's
-        # piece: never taken for the hidden target
-        self._surfaces.update(
-            int(i) for i in step.track[grazing_ends(scan, candidates, self.config)] if i >= 0
-        )
-        self._surfaces &= set(tracks.ids.tolist())
+        # a track seen running on into a surface at grazing incidence in as many scans as a
+        # track needs to be taken for the target is that surface's piece: never taken for
+        # the hidden target (a target's edge in line with a wall behind it, now and then,
+        # is not)
+        for i in step.track[grazing_ends(scan, candidates, self.config)]:
+            if i >= 0:
+                self._grazing[int(i)] = self._grazing.get(int(i), 0) + 1
+        live = set(tracks.ids.tolist())
+        self._grazing = {i: n for i, n in self._grazing.items() if i in live}
         eligible = self._eligible(step, hidden)
         searching = target is None and self._start is not None and t > self._start
         if hidden or searching:
@@ -437,10 +441,10 @@ class ClusterDetector:
     def _may_be_target(self, tid: int, others: Collection[int]) -> bool:
         """Whether track ``tid`` passes the tests by which a track is taken for the hidden
         target, but its motion: not the target's own, not among ``others`` (seen beside
-        it), never seen running on into a surface (:func:`~.candidates.grazing_ends`), has
-        had ``reacquire_scans`` candidates, and its mean apparent area not more than
-        ``area_ratio`` times the target's signature while that is fresh (NaN, unknown: no
-        test)."""
+        it), not seen running on into a surface (:func:`~.candidates.grazing_ends`) in
+        ``reacquire_scans`` scans, has had ``reacquire_scans`` candidates, and its mean
+        apparent area not more than ``area_ratio`` times the target's signature while that is
+        fresh (NaN, unknown: no test)."""
         tracks, target = self.tracks, self._target
         assert target is not None
         t_row = tracks.index(target)
@@ -449,7 +453,7 @@ class ClusterDetector:
         return (
             tid != target
             and tid not in others
-            and tid not in self._surfaces
+            and self._grazing.get(tid, 0) < self.reacquire_scans
             and int(tracks.hits[tracks.index(tid)]) >= self.reacquire_scans
             # larger than the target's signature, while it is fresh: not it
             and not (fresh and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
