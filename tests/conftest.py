@@ -218,6 +218,20 @@ def raycast() -> Callable[..., RangeScan]:
     return cast_scan
 
 
+@pytest.fixture(scope="session")
+def ring_laser() -> dict:
+    """:func:`cast_scan` keywords of the laser of section 3.8 as a planar ring: one row, a
+    180 deg view at 0.5 deg, 8 m, and no ground."""
+    return dict(
+        elevation_min_deg=0.0,
+        elevation_max_deg=0.0,
+        azimuth_resolution_deg=0.5,
+        max_range=8.0,
+        fov_deg=180.0,
+        ground=False,
+    )
+
+
 def wall_box(
     start: Sequence[float], end: Sequence[float], height: float, thickness: float = 0.3
 ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:

@@ -179,7 +179,9 @@ def test_an_object_seen_beside_the_target_is_not_taken_for_it_when_the_target_hi
     np.testing.assert_array_equal(back.mask, both.target_mask)
 
 
-def test_a_wall_end_once_seen_running_on_into_its_wall_is_never_the_hidden_target(raycast):
+def test_a_wall_end_once_seen_running_on_into_its_wall_is_never_the_hidden_target(
+    raycast, ring_laser
+):
     """In the ring of section 3.8's laser (one row, 180 deg, 0.5 deg, 8 m), the target stands
     at (3, -1) and is gone after the first scan. A wall seen end-on 1.7 m from it is a
     target-sized candidate: its end face and the first 1.9 m of its side, the rest of the
@@ -187,14 +189,6 @@ def test_a_wall_end_once_seen_running_on_into_its_wall_is_never_the_hidden_targe
     when that has turned out of view), it is never taken for the hidden target: its track
     was seen running on into a surface (``grazing_ends``). The same piece never seen so is
     taken within half a second."""
-    ring = dict(
-        elevation_min_deg=0.0,
-        elevation_max_deg=0.0,
-        azimuth_resolution_deg=0.5,
-        max_range=8.0,
-        fov_deg=180.0,
-        ground=False,
-    )
     origin, target = (0.0, 0.0, 1.0), (3.0, -1.0, 1.0)
     far = ((7.5, -8.0, -1.0), (7.8, 8.0, 3.0))
     wall = ((1.0, 0.15, -1.0), (20.0, 0.45, 3.0))
@@ -207,11 +201,11 @@ def test_a_wall_end_once_seen_running_on_into_its_wall_is_never_the_hidden_targe
         def state(t):
             return TrackerState(np.array(origin), np.zeros(3), 0.0, t)
 
-        scan = raycast(origin, [far], target=(target, 0.5), **ring)
+        scan = raycast(origin, [far], target=(target, 0.5), **ring_laser)
         found = det(scan, None, 0.0)
         estimate = perception(scan.relabelled(found.mask), state(0.0)).target
         for k in range(1, 60):
-            scan = raycast(origin, [far, boxes_at(k)], time=0.1 * k, **ring)
+            scan = raycast(origin, [far, boxes_at(k)], time=0.1 * k, **ring_laser)
             found = det(scan, estimate, 0.1 * k)
             if found.mask.any():
                 return 0.1 * k

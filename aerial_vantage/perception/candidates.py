@@ -23,6 +23,7 @@ import scipy.ndimage as ndi
 from numpy.typing import NDArray
 
 from aerial_vantage.perception.connected import DetectorConfig, _wraps, connected_returns
+from aerial_vantage.perception.grazing import grazing_end_labels
 from aerial_vantage.perception.neighbours import neighbour_grid
 from aerial_vantage.sensing.scan import RangeScan
 
@@ -328,7 +329,7 @@ def clipped(scan: RangeScan, candidates: Detections, config: DetectorConfig) -> 
       flying close above or below the laser runs off them, and is the one object there;
     * past the range: a ray of theirs beside a ray with no return, within the link distance
       ``link_abs + link_rel * r`` of ``max_range`` (the surface may go on just beyond it);
-    * past a grazing step (:func:`_grazing_ends`): at an end of one of their rows, the
+    * past a grazing step (:func:`grazing_ends`): at an end of one of their rows, the
       surface recedes along the row and the return beyond the end lies on its line, so
       that only the range step of a surface seen at grazing incidence parted them (a
       wall's end face and the first metres of its side, the rest of that side beyond).
@@ -358,74 +359,13 @@ def grazing_ends(
     scan: RangeScan, candidates: Detections, config: DetectorConfig
 ) -> NDArray[np.bool_]:
     """(k,) bool: the candidates seen in one row whose surface runs on past an end at
-    grazing incidence (:func:`_grazing_ends`): the piece of a larger surface, such as a
-    wall's end with the first metres of its side."""
+    grazing incidence, within ``fine_link_abs`` of its line
+    (:func:`~.grazing.grazing_end_labels`): the piece of a larger surface, such as a wall's
+    end with the first metres of its side."""
     out = np.zeros(len(candidates), dtype=bool)
     if len(candidates):
-        out[_grazing_ends(scan, candidates.labels, config)] = True
+        out[grazing_end_labels(scan, candidates.labels, config.fine_link_abs)] = True
     return out
-
-
-def _grazing_ends(
-    scan: RangeScan, labels: NDArray[np.int32], config: DetectorConfig
-) -> NDArray[np.int64]:
-    """The labels of the candidates seen in one row only (their height unmeasured, as in the
-    ring of a planar scan) with an end past which their surface runs on at grazing incidence.
-
-    At the end ray b of the row, with the ray a before it (the same candidate's) and the ray
-    o after it (not the candidate's), the ranges recede, r_a < r_b < r_o, and o's hit point
-    lies beyond b within ``fine_link_abs`` of the line through the hit points of a and b:
-    the return beyond the end lies where the surface's line runs to, and only the range
-    step, which grows without bound as the incidence grazes, parted them (a wall's end face
-    and the first metres of its side, the rest of that side beyond). Past a helicopter's
-    silhouette, which recedes too, lies what is behind it, not the line of its edge.
-    """
-    h, w = scan.shape
-    none = np.zeros(0, dtype=np.int64)
-    if w < 3 or not (labels >= 0).any():
-        return none
-    in_row = np.zeros((h, int(labels.max()) + 1), dtype=bool)
-    at_row, at_col = np.nonzero(labels >= 0)
-    in_row[at_row, labels[at_row, at_col]] = True
-    one_row = in_row.sum(axis=0) == 1
-    if not one_row.any():
-        return none
-    r = np.asarray(scan.ranges, dtype=np.float64)
-    d = np.asarray(scan.directions, dtype=np.float64)
-    origins = np.asarray(scan.origins, dtype=np.float64)
-    cols = np.arange(w) if _wraps(scan) else np.arange(1, w - 1)
-    found = []
-    for step in (1, -1):  # the ends towards increasing, then decreasing, columns
-        b, a, o = cols, (cols - step) % w, (cols + step) % w
-        with np.errstate(invalid="ignore"):
-            end = (
-                (labels[:, b] >= 0)
-                & (labels[:, a] == labels[:, b])
-                & (labels[:, o] != labels[:, b])
-            )
-            end &= (r[:, a] < r[:, b]) & (r[:, b] < r[:, o]) & np.isfinite(r[:, o])
-        end &= one_row[np.maximum(labels[:, b], 0)]
-        row, k = np.nonzero(end)
-        if not row.size:
-            continue
-        cb, ca, co = b[k], a[k], o[k]
-        runs_on = _continues_line(origins, r, d, row, ca, cb, co, config.fine_link_abs)
-        found.append(labels[row[runs_on], cb[runs_on]])
-    return np.unique(np.concatenate(found)).astype(np.int64) if found else none
-
-
-def _continues_line(origins, r, d, row, ca, cb, co, tol: float) -> NDArray[np.bool_]:
-    """Whether the line through the hit points of rays (row, ca) and (row, cb) runs on, past
-    b, to the hit point of (row, co): within ``tol`` (m) of it, beyond b (see
-    :func:`_grazing_ends`)."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        pb = origins[cb] + r[row, cb, None] * d[row, cb]
-        pa = origins[ca] + r[row, ca, None] * d[row, ca]
-        po = origins[co] + r[row, co, None] * d[row, co]
-        u = (pb - pa) / np.linalg.norm(pb - pa, axis=1, keepdims=True)
-        ahead = np.sum((po - pb) * u, axis=1)
-        off = np.linalg.norm(po - pb - ahead[:, None] * u, axis=1)
-        return (ahead > 0) & (off <= tol)
 
 
 def _in_front(

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aerial_vantage.numerics import TOL
+from aerial_vantage.tracking.planar.constraints import sagitta
 
 
 def _scalar_or_array(x: NDArray[np.float64]) -> float | NDArray[np.float64]:
@@ -245,7 +246,7 @@ def guarded_speed(
     transient, so the bound keeps that rest point s_r from every point ahead; 0 when even
     stopping now would not. A point that only grazes the corridor, by no more than the
     sagitta (V Δt)² / (8 s_r) by which the constraints let a tracker sliding along the
-    boundary of C dip into it (:func:`~aerial_vantage.tracking.planar.constraints.sagitta`),
+    boundary of C dip into it (:func:`~.planar.constraints.sagitta`),
     does not stop it.
 
     This project's guard, not the thesis': the constraint of eq. 3.24 keeps v* clear of the
@@ -277,7 +278,7 @@ def guarded_speed(
             f"got {radius}, {gain}, {max_accel}, {max_speed}, {dt}"
         )
     rest = stopping_offset(velocity, gain, max_accel)
-    graze = (max_speed * dt) ** 2 / (8.0 * radius)
+    graze = float(sagitta(max_speed * dt, radius))
     return free_run(points, heading, radius, start=rest, graze=graze) / dt
 
 

@@ -311,24 +311,16 @@ def test_a_candidate_running_off_the_view_or_past_the_range_is_clipped(raycast):
     assert clip(raycast((0.0, 0.0, 5.0), [patch], ground=False, max_range=10.3))
 
 
-def test_a_wall_end_whose_side_runs_on_at_grazing_incidence_is_clipped(raycast):
+def test_a_wall_end_whose_side_runs_on_at_grazing_incidence_is_clipped(raycast, ring_laser):
     """In a scan of one row (the ring of section 3.8's laser), a wall seen end-on is its end
     face and the first metres of its side, receding at grazing incidence until the range
     step exceeds the link distance: 1.9 m by 0.3 m, target-sized. The returns beyond lie on
     the side's line, so the candidate runs on (``clipped``); a box ending where that
     candidate ends, with a far wall behind it, does not, nor a target with a wall behind."""
     cfg = DetectorConfig()
-    ring = dict(
-        elevation_min_deg=0.0,
-        elevation_max_deg=0.0,
-        azimuth_resolution_deg=0.5,
-        max_range=8.0,
-        fov_deg=180.0,
-        ground=False,
-    )
 
     def candidates(boxes, target=None):
-        scan = raycast((0.0, 0.0, 1.0), boxes, target=target, **ring)
+        scan = raycast((0.0, 0.0, 1.0), boxes, target=target, **ring_laser)
         found = detect_clusters(scan, cfg)
         assert len(found) == 1
         return found, clipped(scan, found, cfg)
