@@ -77,6 +77,29 @@ def test_a_merged_candidate_updates_neither_track_and_both_come_out_themselves()
             assert tuple(step.track) == first
 
 
+@pytest.mark.parametrize(("merge_time", "shared"), [(1.0, True), (0.5, False)])
+def test_an_object_unseen_a_while_that_comes_out_merged_with_another_is_shared(merge_time, shared):
+    """B, seen for 1 s, goes unseen for 0.8 s (behind A, say) and comes out as one candidate
+    with A, its prediction inside the candidate's box: within ``merge_time`` of its last
+    candidate it is merged (the candidate shared, A not updated with it); past it, A takes
+    the candidate as its own."""
+    tracks = ObjectTracks(3.0, ObjectTrackConfig(merge_time=merge_time))
+    a0, va = (-2.0, 0.0, 5.0), (2.0, 0.0, 0.0)  # A along +x
+    b0, vb = (0.0, 3.0, 5.0), (0.0, -1.6, 0.0)  # B along -y, towards A's course
+    for k in range(11):
+        t = k * DT
+        step = tracks.step(_detections((_at(t, a0, va), 0.8, 0.4), (_at(t, b0, vb), 0.8, 0.4)), t)
+    a, b = (int(i) for i in step.track)
+    for k in range(11, 18):  # B unseen
+        step = tracks.step(_detections((_at(k * DT, a0, va), 0.8, 0.4)), k * DT)
+    t = 1.8
+    pa, pb = _at(t, a0, va), _at(t, b0, vb)
+    step = tracks.step(_detections((0.5 * (pa + pb), 1.6, 0.6)), t)
+    assert step.track[0] == a
+    assert bool(step.shared[0]) is shared
+    assert (b in step.merged) is shared
+
+
 def test_a_candidate_grown_past_its_tracks_signature_is_shared():
     """An object's apparent area is learnt; a candidate of more than area_ratio times it
     (another object merged into it, never tracked on its own) is shared and teaches
