@@ -560,3 +560,34 @@ def test_a_look_alike_taken_for_the_hidden_target_gives_way_when_the_target_come
         assert any(t in det.others for t in {int(i) for i in runs[-1][1].tracks.track})
     else:
         assert not any(back), back
+
+
+@pytest.mark.parametrize(("size_sigma", "gives_way"), [(0.69, True), (math.inf, False)])
+def test_the_review_weighs_size_once_the_signature_is_stale(raycast, size_sigma, gives_way):
+    """The target (a sphere of 0.5 m) flies in view for 1 s and hides for 2.5 s, longer than
+    ``signature_memory``: its signature no longer bars a larger object. A box of 1.2 m, never
+    seen before and nearly twice its apparent area, comes out on its predicted course and is
+    taken for it; then the target comes out 2 m off that course. By motion alone the box fits
+    the hidden target's prediction better, and keeps the identity (``size_sigma = inf``);
+    weighing size as well, the review hands the identity back to the target."""
+    det = ClusterDetector(
+        _flight(0), 3.0, confirmation=TrackConfirmation(confirm_scans=3), size_sigma=size_sigma
+    )
+    scenes = []
+    for k in range(50):
+        boxes = [_box(_flight(k), (1.2, 1.2, 1.2))] if k >= 33 else []
+        target = (tuple(_flight(k) + [0.0, 0.0, 2.0]), 0.5) if k >= 37 else None
+        if k <= 10:
+            target = (tuple(_flight(k)), 0.5)
+        scenes.append((0.1 * k, boxes, target))
+    runs = _fly(raycast, scenes, det)
+
+    def on_target(found, scan) -> bool:
+        n = np.count_nonzero(found.mask)
+        return bool(n) and 2 * np.count_nonzero(found.mask & scan.target_mask) >= n
+
+    taken = [k for k, (_, f, s) in enumerate(runs) if 33 <= k < 37 and f.mask.any()]
+    assert taken, "the box was never taken for the hidden target: nothing to review"
+    assert all(not on_target(f, s) for _, f, s in runs[taken[0] : 37])
+    back = [on_target(f, s) for _, f, s in runs[45:]]
+    assert all(back) if gives_way else not any(back), back

@@ -85,10 +85,13 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    to pass the same tests, is no larger than the chosen track (``area_ratio``: the
    identity never passes to a larger object) and whose state is likelier under that
    prediction than the chosen track's (the Gaussian density of the 6-dof difference, d^2
-   and the determinant) is the target, and the chosen track another object. A
-   deferred decision, as
-   in multiple hypothesis tracking (Reid, "An algorithm for tracking multiple targets",
-   IEEE TAC 1979), with two hypotheses and a window of a second.
+   and the determinant, times a likelihood of its size: a track whose typical apparent area
+   exceeds the hidden target's pays ``((ln a - ln a_T) / size_sigma)^2``; one smaller pays
+   nothing, as an object coming out from behind an edge is seen in part; not in a scan of
+   one row, where the area grows with the range) is the target,
+   and the chosen track another object. A deferred decision, as in multiple hypothesis
+   tracking (Reid, "An algorithm for tracking multiple targets", IEEE TAC 1979), with two
+   hypotheses and a window of a second.
 
 The episode stepper (:class:`~aerial_vantage.experiment.episode.EpisodeStepper`) runs the
 stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands perception
@@ -180,6 +183,14 @@ class ClusterDetector:
         (step 6 of the module docstring): a track that comes to fit the hidden target's
         prediction better within it -- one too young to be tested when the choice was made
         -- is the target instead. 0: the choice is final.
+    size_sigma : float
+        The spread (ln units) of the target's typical apparent area, in the review (step 6
+        of the module docstring): a track whose mean log area exceeds the hidden target's
+        by ``size_sigma`` counts one standard deviation against it (a smaller one nothing:
+        seen in part). A helicopter's apparent area changes some fourfold with the view,
+        ln 4 = 2 ``size_sigma``. Where the hard test of the signature has lapsed
+        (``signature_memory``), this soft one still holds. inf: size is not weighed; nor is
+        it in a scan of one row, whose areas grow with the range.
     """
 
     def __init__(
@@ -192,20 +203,24 @@ class ClusterDetector:
         tracks: ObjectTrackConfig | None = None,
         reacquire_scans: int = 3,
         review_time: float = 1.0,
+        size_sigma: float = 0.69,
     ) -> None:
         c = np.asarray(cue, dtype=np.float64)
         if c.shape != (3,) or not np.isfinite(c).all():
             raise ValueError(f"ClusterDetector: cue must be a finite (3,) vector, got {cue!r}")
         if not speed_bound >= 0 or not spread > 0:
             raise ValueError("ClusterDetector: speed_bound >= 0 and spread > 0")
-        if reacquire_scans < 1 or not review_time >= 0:
-            raise ValueError("ClusterDetector: reacquire_scans >= 1 and review_time >= 0")
+        if reacquire_scans < 1 or not review_time >= 0 or not size_sigma > 0:
+            raise ValueError(
+                "ClusterDetector: reacquire_scans >= 1, review_time >= 0 and size_sigma > 0"
+            )
         self.cue, self.speed_bound, self.spread = c, float(speed_bound), float(spread)
         self.config = config or DetectorConfig()
         self.confirmation = confirmation or TrackConfirmation()
         self.tracks = ObjectTracks(self.speed_bound, tracks)
         self.reacquire_scans = int(reacquire_scans)
         self.review_time = float(review_time)
+        self.size_sigma = float(size_sigma)
         self.motion_gate = float(chi2.ppf(self.tracks.config.gate_probability, df=6))
         """The 6-dof chi-square quantile a track's (position, velocity) must fall within of
         the hidden target's to be taken for it."""
@@ -305,7 +320,7 @@ class ClusterDetector:
                     if hidden and self.review_time > 0:  # the choice stays open a while
                         self._review = _Review(
                             tracks.state(self._target), t + self.review_time,
-                            frozenset(self._beside),
+                            frozenset(self._beside), tracks.mean_log_area(self._target),
                         )  # fmt: skip
                     tracks.inherit(taken, self._target)
                 # the track's own scans count towards the confirmation, and on the first
@@ -379,8 +394,9 @@ class ClusterDetector:
         chosen track (its mean apparent area within ``area_ratio`` of the chosen track's),
         whose position and velocity are in the 6-dof gate of the hidden target's prediction
         and are likelier under it than the chosen track's (:func:`~.tracks.motion_cost`:
-        a young track's vague state fits a vague prediction as well as any, and pays for it);
-        of several, the likeliest."""
+        a young track's vague state fits a vague prediction as well as any, and pays for it;
+        plus :meth:`_size_cost` against the hidden target's typical size, but in a scan of
+        one row); of several, the likeliest."""
         review, tracks, target = self._review, self.tracks, self._target
         assert review is not None and target is not None
         if time > review.until:
@@ -391,7 +407,10 @@ class ClusterDetector:
             return -1
         chosen = tracks.state(target)
         prior = review.prior.predicted(chosen.time, tracks.config.accel_sigma)
-        best, best_cost = -1, motion_cost(chosen, prior)
+        # a scan of one row has no elevation: its candidates' areas grow with the range
+        # (Detections.area) and tell no size
+        size = review.size if scan.shape[0] > 1 else float("nan")
+        best, best_cost = -1, motion_cost(chosen, prior) + self._size_cost(target, size)
         grown = np.log(tracks.config.area_ratio)
         whole = ~clipped(scan, candidates, self.config)
         for k in np.flatnonzero((step.track >= 0) & ~step.shared & whole):
@@ -405,10 +424,18 @@ class ClusterDetector:
             state = tracks.state(tid)
             if motion_d2(state, prior) > self.motion_gate:
                 continue
-            cost = motion_cost(state, prior)
+            cost = motion_cost(state, prior) + self._size_cost(tid, size)
             if cost < best_cost:
                 best, best_cost = int(k), cost
         return best
+
+    def _size_cost(self, tid: int, size: float) -> float:
+        """The size's term of twice the negative log-likelihood of track ``tid`` being
+        the object of typical log apparent area ``size`` (ln m^2): the squared excess of
+        its mean log area over ``size``, in ``size_sigma``; 0 for a track no larger (an
+        object is seen in part more often than whole) or when either is unknown."""
+        gap = (self.tracks.mean_log_area(tid) - size) / self.size_sigma
+        return float(gap * gap) if np.isfinite(gap) and gap > 0 else 0.0
 
     def _eligible(self, step: TrackStep, hidden: bool) -> NDArray[np.bool_]:
         """(k,) bool: the candidates that may be taken for the target this scan.
@@ -470,3 +497,5 @@ class _Review:
     """Until when (s) a rival may replace the track."""
     known: frozenset[int]
     """The tracks seen beside the target before the choice: other objects."""
+    size: float
+    """The hidden target's mean log apparent area (ln m^2, NaN unknown) at the choice."""
