@@ -84,9 +84,11 @@ class ObjectTrackConfig:
     merge_margin: float = 0.3
     """A candidate's bounding box grown by this (m) holds the predictions of the objects
     merged into it."""
-    merge_time: float = 0.5
+    merge_time: float = 0.8
     """Only a track seen this recently (s) can be merged into another's candidate: a track
-    coasting longer has too loose a prediction to say where it is."""
+    coasting longer has too loose a prediction to say where it is. A track seen steadily
+    (``accel_sigma`` = 2) has spread to 1.3 m per axis 0.8 s after its last candidate,
+    under half the largest target's extent (``max_extent`` = 3 m), and to 1.6 m at 1 s."""
 
     area_ratio: float = 2.0
     """A candidate of more than this times its track's apparent area (its signature, from
