@@ -5,6 +5,7 @@ detection metrics, and a short episode on a bundled world."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -591,3 +592,26 @@ def test_the_review_weighs_size_once_the_signature_is_stale(raycast, size_sigma,
     assert all(not on_target(f, s) for _, f, s in runs[taken[0] : 37])
     back = [on_target(f, s) for _, f, s in runs[45:]]
     assert all(back) if gives_way else not any(back), back
+
+
+def test_the_review_does_not_weigh_size_in_a_scan_of_one_row(raycast):
+    """The same flight seen by a laser of one row: a wall-like box 2.4 m wide comes out on
+    the hidden target's course and is taken for it, and the target comes out 3 m behind it.
+    In one row an area is pi r times the width and grows with the range, so it tells no
+    size: the review weighs motion alone, and the box keeps the identity (weighing its
+    area, 2.4 times the target's, would hand the identity back to the target)."""
+    ring = functools.partial(raycast, elevation_min_deg=0.0, elevation_max_deg=0.0, ground=False)
+    det = ClusterDetector(
+        _flight(0), 3.0, confirmation=TrackConfirmation(confirm_scans=3), size_sigma=0.69
+    )
+    scenes = []
+    for k in range(50):
+        boxes = [_box(_flight(k), (0.3, 2.4, 0.3))] if k >= 33 else []
+        target = (tuple(_flight(k) + [0.0, -3.0, 0.0]), 0.5) if k >= 37 else None
+        if k <= 10:
+            target = (tuple(_flight(k)), 0.5)
+        scenes.append((0.1 * k, boxes, target))
+    runs = _fly(ring, scenes, det)
+    assert runs[0][2].shape[0] == 1
+    assert all(f.mask.any() and not (f.mask & s.target_mask).any() for _, f, s in runs[45:])
+    assert len(runs[-1][1].candidates) == 2  # the target in view, beside the box
