@@ -343,6 +343,12 @@ def _box(centre, size):
     return (tuple(c - h), tuple(c + h))
 
 
+def _on_target(found, scan) -> bool:
+    """Whether ``found`` handed out rays, at least half of them the target's."""
+    n = np.count_nonzero(found.mask)
+    return bool(n) and 2 * np.count_nonzero(found.mask & scan.target_mask) >= n
+
+
 def _flight(k: int) -> np.ndarray:
     """The target's centre at scan k: 2 m/s along +y, 10 m in front of the laser."""
     return np.array([10.0, -3.0 + 0.2 * k, 5.0])
@@ -549,13 +555,9 @@ def test_a_look_alike_taken_for_the_hidden_target_gives_way_when_the_target_come
         scenes.append((0.1 * k, boxes, target))
     runs = _fly(raycast, scenes, det)
 
-    def on_target(found, scan) -> bool:
-        n = np.count_nonzero(found.mask)
-        return bool(n) and 2 * np.count_nonzero(found.mask & scan.target_mask) >= n
-
     hidden = [k for k, (_, f, s) in enumerate(runs) if 11 <= k < 16 and f.mask.any()]
     assert hidden, "the look-alike was never taken for the hidden target: nothing to review"
-    back = [on_target(f, s) for _, f, s in runs[20:]]
+    back = [_on_target(f, s) for _, f, s in runs[20:]]
     if gives_way:
         assert all(back), back
         assert any(t in det.others for t in {int(i) for i in runs[-1][1].tracks.track})
@@ -583,14 +585,10 @@ def test_the_review_weighs_size_once_the_signature_is_stale(raycast, size_sigma,
         scenes.append((0.1 * k, boxes, target))
     runs = _fly(raycast, scenes, det)
 
-    def on_target(found, scan) -> bool:
-        n = np.count_nonzero(found.mask)
-        return bool(n) and 2 * np.count_nonzero(found.mask & scan.target_mask) >= n
-
     taken = [k for k, (_, f, s) in enumerate(runs) if 33 <= k < 37 and f.mask.any()]
     assert taken, "the box was never taken for the hidden target: nothing to review"
-    assert all(not on_target(f, s) for _, f, s in runs[taken[0] : 37])
-    back = [on_target(f, s) for _, f, s in runs[45:]]
+    assert all(not _on_target(f, s) for _, f, s in runs[taken[0] : 37])
+    back = [_on_target(f, s) for _, f, s in runs[45:]]
     assert all(back) if gives_way else not any(back), back
 
 
