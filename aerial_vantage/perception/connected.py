@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.ndimage as ndi
 from numpy.typing import NDArray
 
 from aerial_vantage.sensing.scan import RangeScan
@@ -120,28 +119,19 @@ def connected_returns(scan: RangeScan, config: DetectorConfig) -> tuple[NDArray[
     n : int
         Largest label (components joined across the seam leave their larger labels unused).
 
-    The graph is labelled by ``scipy.ndimage.label`` on the image of nodes and links
-    interleaved, (2h - 1, 2w - 1): rays at even (row, column), the link to the right or above
-    between them, 4-connected -- one C pass instead of a sparse graph of 65,000 edges. The
-    seam of a 360 deg laser (last column to first) is joined afterwards on the labels.
+    The link graph's components are labelled in one compiled raster pass
+    (:func:`~.link_kernel.link_labels`; :func:`~aerial_vantage.perception.reference.
+    link_labels` is the same labelling by ``scipy.ndimage.label``). The seam of a 360 deg
+    laser (last column to first) is joined afterwards on the labels.
     """
+    from aerial_vantage.perception.link_kernel import link_labels  # numba, loaded on use
+
     h, w = scan.shape
-    r = np.asarray(scan.ranges, dtype=np.float64)
+    r = np.ascontiguousarray(scan.ranges, dtype=np.float64)
     a, b = config.link_abs, config.link_rel
-
-    def linked(r0, r1):
-        with np.errstate(invalid="ignore"):
-            d = np.abs(r0 - r1)  # finite exactly when both rays return
-            return (d <= a + b * np.fmax(r0, r1)) & np.isfinite(d)
-
-    big = np.zeros((2 * h - 1, 2 * w - 1), dtype=bool)
-    big[::2, ::2] = np.isfinite(r)
-    big[::2, 1::2] = linked(r[:, :-1], r[:, 1:])
-    big[1::2, ::2] = linked(r[:-1], r[1:])
-    lab, n = ndi.label(big)
-    labels = lab[::2, ::2].astype(np.int32)
+    labels, n = link_labels(r, a, b)
     if w > 2 and _wraps(scan):
-        seam = linked(r[:, -1], r[:, 0])
+        seam = linked(r[:, -1], r[:, 0], a, b)
         pairs = {(int(u), int(v)) for u, v in zip(labels[seam, -1], labels[seam, 0], strict=True)}
         pairs = {p for p in pairs if p[0] != p[1]}
         if pairs:  # a few dozen at most (one per row): a union-find over them
@@ -159,6 +149,16 @@ def connected_returns(scan: RangeScan, config: DetectorConfig) -> tuple[NDArray[
                 root[x] = find(x)
             labels = root[labels]  # labels with gaps (the merged ones' numbers unused)
     return labels, int(n)
+
+
+def linked(
+    r0: NDArray[np.float64], r1: NDArray[np.float64], link_abs: float, link_rel: float
+) -> NDArray[np.bool_]:
+    """Whether the rays of ranges ``r0`` and ``r1`` (same shape; inf or NaN: no return) are
+    linked: both return and ``|r0 - r1| <= link_abs + link_rel * max(r0, r1)``."""
+    with np.errstate(invalid="ignore"):
+        d = np.abs(r0 - r1)  # finite exactly when both rays return
+        return (d <= link_abs + link_rel * np.fmax(r0, r1)) & np.isfinite(d)
 
 
 def _wraps(scan: RangeScan) -> bool:

@@ -9,10 +9,12 @@ reading and testing, never called by the pipeline.
 from __future__ import annotations
 
 import numpy as np
+import scipy.ndimage as ndi
 from numpy.typing import NDArray
 
 from aerial_vantage.numerics import cross
 from aerial_vantage.perception.config import DEFAULT_CONFIG, PerceptionConfig
+from aerial_vantage.perception.connected import linked
 from aerial_vantage.perception.discontinuities import range_jump
 from aerial_vantage.perception.neighbours import FAR_CCW, FAR_UP
 from aerial_vantage.perception.rays import Rays
@@ -80,3 +82,24 @@ def cross_rows(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.flo
     """a x b row by row: (a_y b_z - a_z b_y, a_z b_x - a_x b_z, a_x b_y - a_y b_x);
     reference of :func:`~aerial_vantage.perception.fast.cross_rows`."""
     return cross(a, b)
+
+
+def link_labels(
+    r: NDArray[np.float64], link_abs: float, link_rel: float
+) -> tuple[NDArray[np.int32], int]:
+    """The components of the range image's link graph (step 1 of
+    :mod:`~aerial_vantage.perception.detector`, no seam), labelled by ``scipy.ndimage.label``;
+    reference of :func:`~aerial_vantage.perception.link_kernel.link_labels`.
+
+    The graph is drawn as an image of rays and links interleaved, (2h - 1, 2w - 1): the rays
+    that return at even (row, column), the link to the right or below between two of them
+    where :func:`~aerial_vantage.perception.connected.linked`; its 4-connected components
+    are the graph's, numbered in raster order.
+    """
+    h, w = r.shape
+    big = np.zeros((2 * h - 1, 2 * w - 1), dtype=bool)
+    big[::2, ::2] = np.isfinite(r)
+    big[::2, 1::2] = linked(r[:, :-1], r[:, 1:], link_abs, link_rel)
+    big[1::2, ::2] = linked(r[:-1], r[1:], link_abs, link_rel)
+    lab, n = ndi.label(big)
+    return lab[::2, ::2].astype(np.int32), int(n)

@@ -12,6 +12,7 @@ from aerial_vantage.perception import reference
 from aerial_vantage.perception.config import PerceptionConfig
 from aerial_vantage.perception.discontinuities import _jump_pairs
 from aerial_vantage.perception.fast import cross_rows
+from aerial_vantage.perception.link_kernel import link_labels
 from aerial_vantage.perception.neighbours import target_bridges
 from aerial_vantage.perception.rays import classify
 from aerial_vantage.sensing.scan import RangeScan
@@ -82,3 +83,17 @@ def test_cross_rows_is_numpys_cross_bit_for_bit(n, seed, scale):
     fast = cross_rows(a, b)
     np.testing.assert_array_equal(fast.view(np.uint64), reference.cross_rows(a, b).view(np.uint64))
     np.testing.assert_array_equal(fast, cross(a, b))
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    scan=range_images(),
+    link_abs=st.sampled_from([0.0, 0.3, 1.0]),
+    link_rel=st.sampled_from([0.0, 0.06, 0.3]),
+)
+def test_link_labels_are_ndimage_labels_of_the_interleaved_image(scan, link_abs, link_rel):
+    r = np.ascontiguousarray(scan.ranges)
+    labels, n = link_labels(r, link_abs, link_rel)
+    expected, m = reference.link_labels(r, link_abs, link_rel)
+    assert labels.dtype == np.int32 and n == m
+    np.testing.assert_array_equal(labels, expected)
