@@ -97,3 +97,20 @@ def test_link_labels_are_ndimage_labels_of_the_interleaved_image(scan, link_abs,
     expected, m = reference.link_labels(r, link_abs, link_rel)
     assert labels.dtype == np.int32 and n == m
     np.testing.assert_array_equal(labels, expected)
+
+
+def test_link_labels_match_on_an_image_of_a_whole_sweep():
+    # 91 x 360 like the default laser: smooth surfaces (a random walk of range along each
+    # row and down the columns), steps between them, and holes without a return
+    rng = np.random.default_rng(7)
+    r = (
+        10.0
+        + np.cumsum(rng.normal(0.0, 0.2, (91, 360)), axis=1)
+        + np.cumsum(rng.normal(0.0, 0.2, (91, 1)), axis=0)
+    )
+    r = np.abs(r) + 5.0 * (rng.random((91, 360)) < 0.05)
+    r[rng.random((91, 360)) < 0.1] = np.inf
+    labels, n = link_labels(r, 0.3, 0.06)
+    expected, m = reference.link_labels(r, 0.3, 0.06)
+    assert n == m > 100
+    np.testing.assert_array_equal(labels, expected)
