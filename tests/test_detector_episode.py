@@ -613,3 +613,44 @@ def test_the_review_does_not_weigh_size_in_a_scan_of_one_row(raycast):
     assert runs[0][2].shape[0] == 1
     assert all(f.mask.any() and not (f.mask & s.target_mask).any() for _, f, s in runs[45:])
     assert len(runs[-1][1].candidates) == 2  # the target in view, beside the box
+
+
+def test_the_choice_waits_while_the_best_fit_for_the_hidden_target_is_seen_in_part(raycast):
+    """The target flies in view for 1 s, hides, and comes out on its course 0.6 m farther
+    from the laser, at the edge of its 11 m range: seen in part (clipped: it may run on past
+    the range), so not taken. A box of its size then appears at rest 2 m nearer and 1.5 m
+    lower than its course, seen whole. The target fits the hidden target's
+    prediction best, and the choice waits for it: the box, a worse fit, is not taken while
+    the target is seen in part, and the target is taken once it comes back within range
+    whole. (Choosing the best fit among the candidates seen whole alone would hand the
+    identity to the box.)"""
+    from aerial_vantage.perception.candidates import clipped
+
+    laser = functools.partial(raycast, max_range=11.0)
+    det = ClusterDetector(_flight(0), 3.0, confirmation=TrackConfirmation(confirm_scans=3))
+    box = _box(_flight(22) - [2.0, 0.0, 1.5], (0.6, 0.6, 0.6))
+    perception, estimate, fits = Perception(), None, {}
+    for k in range(32):
+        target = (tuple(_flight(k)), 0.5) if k <= 10 or k >= 24 else None
+        if 16 <= k < 24:
+            target = (tuple(_flight(k) + [0.6, 0.0, 0.0]), 0.5)
+        scan = laser((0.0, 0.0, 5.0), [FAR_WALL, *([box] if k >= 18 else [])], target=target)
+        found = det(scan, estimate, 0.1 * k)
+        estimate = perception(scan.relabelled(found.mask), _state(0.1 * k)).target
+        if k == 21:  # both tracks have had reacquire_scans candidates: both may be taken
+            hidden = det.target_track
+            assert hidden is not None and int(det.tracks.misses[det.tracks.index(hidden)]) > 2
+            c, track = found.candidates, found.tracks.track
+            seen_whole = ~clipped(scan, c, det.config)
+            for i in range(len(c)):
+                on = bool((c.mask(i) & scan.target_mask).any())
+                fits[on] = (det.tracks.motion_d2(int(track[i]), hidden), bool(seen_whole[i]))
+        if 11 <= k < 24:
+            assert not found.mask.any(), f"scan {k}: taken while the best fit is seen in part"
+        elif k >= 26:
+            assert _on_target(found, scan), f"scan {k}: the target was not taken back"
+    # the scene does what it says: the target, seen in part, fitted the hidden target's
+    # prediction better than the box, seen whole, and both within the motion gate
+    (box_d2, box_whole), (target_d2, target_whole) = fits[False], fits[True]
+    assert box_whole and not target_whole
+    assert target_d2 < box_d2 <= det.motion_gate, fits

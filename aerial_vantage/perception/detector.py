@@ -35,7 +35,8 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    target hidden, or not found on the first scan), a candidate that may run on out of
    sight (:func:`~.candidates.clipped`: off the edge of a laser's limited view, past its
    range, or past a grazing step of its surface) is not taken: its size and centre are its
-   visible part's.
+   visible part's. While it fits the hidden target best of the candidates that pass step
+   5's tests, no other is taken either: the choice waits for it to be seen whole.
 
 4. **The stage** (:class:`ClusterDetector`): coarse to fine, the candidates of the first
    segmentation pass alone are gated first, and the finer second pass of step 1 is run only
@@ -446,7 +447,10 @@ class ClusterDetector:
         target, has had ``reacquire_scans`` candidates, whose position and velocity are
         consistent with the hidden target's prediction (6-dof gate), and whose mean apparent
         area is not more than ``area_ratio`` times the target's signature; of several, the
-        one whose motion fits the target's best (least 6-dof d^2)."""
+        one whose motion fits the target's best (least 6-dof d^2) -- even one seen in part,
+        which the caller then does not take (:func:`~.candidates.clipped`): the choice waits
+        until the best fit is seen whole, as the target coming out seen in part often is
+        it, and a worse fit seen whole is not taken meanwhile."""
         tracks, target = self.tracks, self._target
         ok = (step.track >= 0) & ~step.shared
         if target is None:
