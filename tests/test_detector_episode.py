@@ -14,6 +14,7 @@ import pytest
 from aerial_vantage.experiment.episode import EpisodeStepper
 from aerial_vantage.experiment.metrics import StepRecord, detection_metrics, episode_metrics
 from aerial_vantage.perception import TrackerState
+from aerial_vantage.perception.candidates import clipped
 from aerial_vantage.perception.confirmation import TrackConfirmation
 from aerial_vantage.perception.detector import ClusterDetector
 from aerial_vantage.perception.pipeline import Perception
@@ -624,8 +625,6 @@ def test_the_choice_waits_while_the_best_fit_for_the_hidden_target_is_seen_in_pa
     the target is seen in part, and the target is taken once it comes back within range
     whole. (Choosing the best fit among the candidates seen whole alone would hand the
     identity to the box.)"""
-    from aerial_vantage.perception.candidates import clipped
-
     laser = functools.partial(raycast, max_range=11.0)
     det = ClusterDetector(_flight(0), 3.0, confirmation=TrackConfirmation(confirm_scans=3))
     box = _box(_flight(22) - [2.0, 0.0, 1.5], (0.6, 0.6, 0.6))

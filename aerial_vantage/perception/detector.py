@@ -35,8 +35,7 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    target hidden, or not found on the first scan), a candidate that may run on out of
    sight (:func:`~.candidates.clipped`: off the edge of a laser's limited view, past its
    range, or past a grazing step of its surface) is not taken: its size and centre are its
-   visible part's. While it fits the hidden target best of the candidates that pass step
-   5's tests, no other is taken either: the choice waits for it to be seen whole.
+   visible part's; while it is the best fit of step 5, no other is taken: the choice waits.
 
 4. **The stage** (:class:`ClusterDetector`): coarse to fine, the candidates of the first
    segmentation pass alone are gated first, and the finer second pass of step 1 is run only
@@ -89,10 +88,9 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    and the determinant, times a likelihood of its size: a track whose typical apparent area
    exceeds the hidden target's pays ``((ln a - ln a_T) / size_sigma)^2``; one smaller pays
    nothing, as an object coming out from behind an edge is seen in part; not in a scan of
-   one row, where the area grows with the range) is the target,
-   and the chosen track another object. A deferred decision, as in multiple hypothesis
-   tracking (Reid, "An algorithm for tracking multiple targets", IEEE TAC 1979), with two
-   hypotheses and a window of a second.
+   one row, where the area grows with the range) is the target, the chosen track another
+   object. A deferred decision, as in multiple hypothesis tracking (Reid, "An algorithm
+   for tracking multiple targets", IEEE TAC 1979): two hypotheses, a window of a second.
 
 The episode stepper (:class:`~aerial_vantage.experiment.episode.EpisodeStepper`) runs the
 stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands perception
@@ -189,9 +187,8 @@ class ClusterDetector:
         of the module docstring): a track whose mean log area exceeds the hidden target's
         by ``size_sigma`` counts one standard deviation against it (a smaller one nothing:
         seen in part). A helicopter's apparent area changes some fourfold with the view,
-        ln 4 = 2 ``size_sigma``. Where the hard test of the signature has lapsed
-        (``signature_memory``), this soft one still holds. inf: size is not weighed; nor is
-        it in a scan of one row, whose areas grow with the range.
+        ln 4 = 2 ``size_sigma``. It holds where the signature's test has lapsed
+        (``signature_memory``). inf: not weighed; nor in a scan of one row (step 6).
     """
 
     def __init__(
@@ -447,10 +444,8 @@ class ClusterDetector:
         target, has had ``reacquire_scans`` candidates, whose position and velocity are
         consistent with the hidden target's prediction (6-dof gate), and whose mean apparent
         area is not more than ``area_ratio`` times the target's signature; of several, the
-        one whose motion fits the target's best (least 6-dof d^2) -- even one seen in part,
-        which the caller then does not take (:func:`~.candidates.clipped`): the choice waits
-        until the best fit is seen whole, as the target coming out seen in part often is
-        it, and a worse fit seen whole is not taken meanwhile."""
+        one whose motion fits the target's best (least 6-dof d^2), even one seen in part,
+        which is then not taken: the choice waits (step 3 of the module docstring)."""
         tracks, target = self.tracks, self._target
         ok = (step.track >= 0) & ~step.shared
         if target is None:

@@ -9,7 +9,8 @@ first pixel of a component is always a ray (a link's left or upper ray precedes 
 labels are the same array: :func:`aerial_vantage.perception.reference.link_labels` is that
 labelling, and a property test ties the two. On the bench's scans (32,760 rays) the
 interleaved image and its ``ndimage.label`` cost 0.55 ms of the detector's 1.44 ms a scan;
-this pass, 0.07 ms.
+on one of them, this pass takes 0.19 ms against the reference's 0.59 ms. The link test is
+:func:`~aerial_vantage.perception.connected.linked`'s, written out per ray pair.
 
 Imported at the first detection: numba and the cached machine code take about 0.3 s (less
 when the laser's kernel has loaded numba already), the first compilation on a machine about
