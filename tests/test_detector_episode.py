@@ -653,3 +653,34 @@ def test_the_choice_waits_while_the_best_fit_for_the_hidden_target_is_seen_in_pa
     (box_d2, box_whole), (target_d2, target_whole) = fits[False], fits[True]
     assert box_whole and not target_whole
     assert target_d2 < box_d2 <= det.motion_gate, fits
+
+
+@pytest.mark.parametrize(("ahead", "taken"), [(8.0, True), (12.0, False)])
+def test_the_hidden_target_is_found_again_only_where_it_can_have_flown(raycast, ahead, taken):
+    """The target flies in view for 1 s at 2 m/s and hides. 2.5 s later a box of its size,
+    never seen before, comes into view ``ahead`` m along its course from where it was last
+    seen, flying on as it did: in the 6-dof gate of the hidden target's prediction either
+    way (its covariance has grown past the distance). The target cannot have flown farther
+    than V dt (V = 3 m/s, the speed bound; V' <= V), plus a target's extent for the
+    centroids of what was seen of it: 10.5 m. The box 8 m on is taken for the target, the
+    box 12 m on is not."""
+    det = ClusterDetector(_flight(0), 3.0, confirmation=TrackConfirmation(confirm_scans=3))
+    appear = 35  # t = 3.5 s, 2.5 s after the last detection at scan 10
+    last = _flight(10)
+    scenes = []
+    for k in range(42):
+        boxes = []
+        if k >= appear:
+            centre = last + [0.0, ahead + 0.2 * (k - appear), 0.0]
+            boxes = [_box(centre, (0.6, 1.8, 0.6))]
+        target = (tuple(_flight(k)), 0.5) if k <= 10 else None
+        scenes.append((0.1 * k, boxes, target))
+    runs = _fly(raycast, scenes, det)
+    assert all(np.array_equal(f.mask, s.target_mask) for _, f, s in runs[:11])
+    assert not any(f.mask.any() for _, f, _ in runs[11:appear])
+    # the premise: the box's track moves as the hidden target is predicted to
+    hidden = det.target_track if not taken else None
+    if hidden is not None:
+        box = int(runs[-1][1].tracks.track[0])
+        assert det.tracks.motion_d2(box, hidden) <= det.motion_gate
+    assert any(f.mask.any() for _, f, _ in runs[appear:]) == taken

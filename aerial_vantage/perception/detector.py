@@ -72,8 +72,10 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    running on into a surface at grazing incidence in ``reacquire_scans`` scans
    (:func:`~.candidates.grazing_ends`: a wall's end face and the first metres of its side,
    target-sized in a scan of one row), has had ``reacquire_scans`` candidates, moves as
-   the hidden target is predicted to (position and velocity in a 6-dof chi-square gate)
-   and is not larger than it (``area_ratio``; only while its size signature is fresh,
+   the hidden target is predicted to (position and velocity in a 6-dof chi-square gate),
+   lies where it can have flown since it was last seen (within ``V * dt + max_extent`` of
+   that detection's centroid: the gate's Gaussian grows past any speed) and is not larger
+   than it (``area_ratio``; only while its size signature is fresh,
    ``signature_memory``: a stale one, learnt from another view, would bar the target
    itself for ever): a passer-by that hides the target, or comes out where it was, is not
    taken for it.
@@ -122,11 +124,11 @@ from aerial_vantage.perception.candidates import (
 )
 from aerial_vantage.perception.confirmation import Association, TrackConfirmation
 from aerial_vantage.perception.connected import DetectorConfig
+from aerial_vantage.perception.hidden import LastSeen, Review
 from aerial_vantage.perception.scene import TargetEstimate
 from aerial_vantage.perception.tracks import (
     ObjectTrackConfig,
     ObjectTracks,
-    TrackState,
     TrackStep,
     motion_cost,
     motion_d2,
@@ -229,11 +231,11 @@ class ClusterDetector:
         self.confirmation.reset()
         self.tracks.reset()
         self._start: float | None = None  # time of the first scan (the cue's)
-        self._seen: float | None = None  # time of the last detection handed out
+        self._last: LastSeen | None = None  # the last detection handed out
         self._target: int | None = None  # the id of the target's track
         self._beside: set[int] = set()  # tracks seen in a scan beside the target's candidate
         self._grazing: dict[int, int] = {}  # scans each track was seen running on (grazing)
-        self._review: _Review | None = None  # the open choice of the last reacquisition
+        self._review: Review | None = None  # the open choice of the last reacquisition
 
     @property
     def target_track(self) -> int | None:
@@ -254,9 +256,9 @@ class ClusterDetector:
         if self._start is None:
             self._start = float(time)
         known = estimate is not None and bool(np.isfinite(estimate.position).all())
-        if not (known and estimate is not None and self._seen is not None):
+        if not (known and estimate is not None and self._last is not None):
             return self.cue, self.spread + self.speed_bound * max(float(time) - self._start, 0.0)
-        dt = max(float(time) - self._seen, 0.0)
+        dt = max(float(time) - self._last.time, 0.0)
         centre = np.asarray(estimate.position, dtype=np.float64)
         v = np.asarray(estimate.velocity, dtype=np.float64)
         speed = float(np.linalg.norm(v))
@@ -278,7 +280,7 @@ class ClusterDetector:
             candidates = detect_clusters(scan, self.config)
             d2, gated = self.confirmation.gated(candidates, centre, covariance)
         nearest = int(np.argmin(np.where(gated, d2, np.inf))) if gated.any() else -1
-        if self._seen is not None and (
+        if self._last is not None and (
             nearest < 0 or crowded(scan, candidates, nearest, self.config.surface_touch)
         ):
             candidates = self._against_surface(scan, candidates, gated, centre, s)
@@ -296,7 +298,7 @@ class ClusterDetector:
                 self._grazing[int(i)] = self._grazing.get(int(i), 0) + 1
         live = set(tracks.ids.tolist())
         self._grazing = {i: n for i, n in self._grazing.items() if i in live}
-        eligible = self._eligible(step, hidden)
+        eligible = self._eligible(step, hidden, t)
         searching = target is None and self._start is not None and t > self._start
         if hidden or searching:
             # searching: a candidate seen in part only is not compared with the target
@@ -316,9 +318,10 @@ class ClusterDetector:
             if taken != self._target:  # (re)acquired: the target's identity passes to it
                 if self._target is not None:
                     if hidden and self.review_time > 0:  # the choice stays open a while
-                        self._review = _Review(
+                        self._review = Review(
                             tracks.state(self._target), t + self.review_time,
                             frozenset(self._beside), tracks.mean_log_area(self._target),
+                            self._last,
                         )  # fmt: skip
                     tracks.inherit(taken, self._target)
                 # the track's own scans count towards the confirmation, and on the first
@@ -344,7 +347,7 @@ class ClusterDetector:
             own = (step.track < 0) & (candidates.joint_diagonal(a.index) <= self.config.max_extent)
             own[a.index] = True
             mask = np.isin(candidates.labels, np.flatnonzero(own))
-            self._seen = t
+            self._last = LastSeen(t, candidates.centroid[a.index])
         else:
             mask = np.zeros(scan.shape, dtype=bool)
         return Detection(mask, candidates, a, centre, s, step)
@@ -413,7 +416,7 @@ class ClusterDetector:
         whole = ~clipped(scan, candidates, self.config)
         for k in np.flatnonzero((step.track >= 0) & ~step.shared & whole):
             tid = int(step.track[k])
-            if not self._may_be_target(tid, review.known) or (
+            if not self._may_be_target(tid, review.known, review.seen, time) or (
                 # nor larger than the chosen track: the identity never passes to a larger
                 # object (a surface's piece seen again where the hidden one stood)
                 tracks.mean_log_area(tid) > tracks.mean_log_area(target) + grown
@@ -435,7 +438,7 @@ class ClusterDetector:
         gap = (self.tracks.mean_log_area(tid) - size) / self.size_sigma
         return float(gap * gap) if np.isfinite(gap) and gap > 0 else 0.0
 
-    def _eligible(self, step: TrackStep, hidden: bool) -> NDArray[np.bool_]:
+    def _eligible(self, step: TrackStep, hidden: bool, time: float) -> NDArray[np.bool_]:
         """(k,) bool: the candidates that may be taken for the target this scan.
 
         Before any: every candidate with a track (the cue's gate decides). While the
@@ -457,44 +460,37 @@ class ClusterDetector:
         for k in np.flatnonzero(ok):
             tid = int(step.track[k])
             d2 = tracks.motion_d2(tid, target) if t_row >= 0 else 0.0
-            ok[k] = d2 <= self.motion_gate and self._may_be_target(tid, self._beside)
+            ok[k] = d2 <= self.motion_gate and self._may_be_target(
+                tid, self._beside, self._last, time
+            )
             fit[k] = d2
         # of several, the one whose motion fits the hidden target's best
         if ok.sum() > 1:
             ok &= fit == np.min(fit[ok])
         return ok
 
-    def _may_be_target(self, tid: int, others: Collection[int]) -> bool:
+    def _may_be_target(
+        self, tid: int, others: Collection[int], seen: LastSeen | None, time: float
+    ) -> bool:
         """Whether track ``tid`` passes the tests by which a track is taken for the hidden
         target, but its motion: not the target's own, not among ``others`` (seen beside
         it), not seen running on into a surface (:func:`~.candidates.grazing_ends`) in
         ``reacquire_scans`` scans, has had ``reacquire_scans`` candidates, and its mean
         apparent area not more than ``area_ratio`` times the target's signature while that is
-        fresh (NaN, unknown: no test)."""
+        fresh (NaN, unknown: no test), and where the target can have flown at ``time`` since
+        it was last ``seen`` (:meth:`~.hidden.LastSeen.reaches`)."""
         tracks, target = self.tracks, self._target
         assert target is not None
-        t_row = tracks.index(target)
+        t_row, row = tracks.index(target), tracks.index(tid)
         fresh = t_row >= 0 and tracks.signature_age(target) <= tracks.config.signature_memory
         grown = np.log(tracks.config.area_ratio)
+        v, cfg = self.speed_bound, self.config
         return (
             tid != target
             and tid not in others
             and self._grazing.get(tid, 0) < self.reacquire_scans
-            and int(tracks.hits[tracks.index(tid)]) >= self.reacquire_scans
+            and int(tracks.hits[row]) >= self.reacquire_scans
             # larger than the target's signature, while it is fresh: not it
             and not (fresh and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
+            and (seen is None or seen.reaches(tracks.position[row], time, v, cfg.max_extent))
         )
-
-
-@dataclass(frozen=True)
-class _Review:
-    """The open choice of a track for the hidden target (:meth:`ClusterDetector._rival`)."""
-
-    prior: TrackState
-    """The hidden target's state when the track was taken for it."""
-    until: float
-    """Until when (s) a rival may replace the track."""
-    known: frozenset[int]
-    """The tracks seen beside the target before the choice: other objects."""
-    size: float
-    """The hidden target's mean log apparent area (ln m^2, NaN unknown) at the choice."""
