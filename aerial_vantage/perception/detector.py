@@ -73,12 +73,12 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    (:func:`~.candidates.grazing_ends`: a wall's end face and the first metres of its side,
    target-sized in a scan of one row), has had ``reacquire_scans`` candidates, moves as
    the hidden target is predicted to (position and velocity in a 6-dof chi-square gate),
-   lies where it can have flown since it was last seen (within ``V * dt + max_extent`` of
-   that detection's centroid: the gate's Gaussian grows past any speed) and is not larger
-   than it (``area_ratio``; only while its size signature is fresh,
-   ``signature_memory``: a stale one, learnt from another view, would bar the target
-   itself for ever): a passer-by that hides the target, or comes out where it was, is not
-   taken for it.
+   lies where it can have flown since it was last seen (sec. 3.8's bound V'dt, here
+   ``V * dt + max_extent`` from that detection's centroid: the gate's Gaussian grows past
+   any speed) and is not larger than it (``area_ratio``; only while its size signature is
+   fresh, ``signature_memory``: a stale one, learnt from another view, would bar the
+   target itself for ever): a passer-by that hides the target, or comes out where it
+   was, is not taken for it.
 6. **The choice stays open** (``review_time``): a look-alike that moves as the hidden target
    is predicted to may be taken for it a few scans before the target itself comes out,
    whose young track cannot yet be tested (``reacquire_scans``). For ``review_time`` after

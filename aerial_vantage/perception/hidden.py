@@ -23,9 +23,11 @@ class LastSeen:
         self, position: NDArray[np.float64], time: float, speed: float, size: float
     ) -> bool:
         """Whether the target, seen here, can be at ``position`` (3,) (m) at ``time`` (s):
-        within ``speed * dt + size`` of the centroid. ``speed`` bounds the target's (V' <= V,
-        the tracker's speed bound), and ``size`` is the largest target's extent: each of two
-        centroids lies within half of it of the target's centre, whatever part was seen."""
+        within ``speed * dt + size`` of the centroid (the thesis' bound on the target's
+        position, V'dt, sec. 3.8; the ``size`` term is this project's). ``speed`` bounds the
+        target's (V' <= V, the tracker's speed bound), and ``size`` is the largest target's
+        extent: each of two centroids lies within half of it of the target's centre, whatever
+        part was seen."""
         reach = speed * max(float(time) - self.time, 0.0) + size
         return bool(np.linalg.norm(np.asarray(position) - self.centroid) <= reach)
 
