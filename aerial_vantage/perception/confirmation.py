@@ -3,7 +3,8 @@
 The caller's prediction of the target (position and covariance) gates the candidates by
 Mahalanobis distance (chi-square quantile, ``scipy.stats.chi2``); the nearest eligible one in
 the gate is the target's detection, and the track is confirmed after ``confirm_scans``
-consecutive scans with one, dropped after ``drop_scans`` without.
+consecutive scans with one, dropped after ``drop_scans`` without. :class:`Detection` is the
+detector's whole verdict on a scan.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from numpy.typing import NDArray
 from scipy.stats import chi2
 
 from aerial_vantage.perception.candidates import Detections
+from aerial_vantage.perception.tracks import TrackStep
 
 
 @dataclass(frozen=True)
@@ -27,6 +29,25 @@ class Association:
     """Whether the track is confirmed after this scan."""
     d2: NDArray[np.float64]
     """(k,) float64: each candidate's squared Mahalanobis distance from the prediction."""
+
+
+@dataclass(frozen=True, eq=False)
+class Detection:
+    """What :class:`~.detector.ClusterDetector` made of one scan."""
+
+    mask: NDArray[np.bool_]
+    """(h, w) bool: the rays handed to perception as the target's (none unless the track is
+    confirmed and a candidate lay in the gate)."""
+    candidates: Detections
+    """Every candidate of the scan."""
+    association: Association
+    """The gate's verdict (the candidate taken, the confirmation)."""
+    predicted: NDArray[np.float64]
+    """(3,) float64: the centre of the gate (m)."""
+    spread: float
+    """Standard deviation of the gate per axis (m)."""
+    tracks: TrackStep | None = None
+    """The track of each candidate (:class:`~.tracks.ObjectTracks`), and which were shared."""
 
 
 class TrackConfirmation:

@@ -108,7 +108,6 @@ the tracks of step 5 in :mod:`.tracks`; this module holds steps 4 to 6.
 from __future__ import annotations
 
 from collections.abc import Collection
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -122,7 +121,7 @@ from aerial_vantage.perception.candidates import (
     detect_clusters,
     grazing_ends,
 )
-from aerial_vantage.perception.confirmation import Association, TrackConfirmation
+from aerial_vantage.perception.confirmation import Association, Detection, TrackConfirmation
 from aerial_vantage.perception.connected import DetectorConfig
 from aerial_vantage.perception.hidden import LastSeen, Review
 from aerial_vantage.perception.scene import TargetEstimate
@@ -134,25 +133,6 @@ from aerial_vantage.perception.tracks import (
     motion_d2,
 )
 from aerial_vantage.sensing.scan import RangeScan
-
-
-@dataclass(frozen=True, eq=False)
-class Detection:
-    """What :class:`ClusterDetector` made of one scan."""
-
-    mask: NDArray[np.bool_]
-    """(h, w) bool: the rays handed to perception as the target's (none unless the track is
-    confirmed and a candidate lay in the gate)."""
-    candidates: Detections
-    """Every candidate of the scan."""
-    association: Association
-    """The gate's verdict (the candidate taken, the confirmation)."""
-    predicted: NDArray[np.float64]
-    """(3,) float64: the centre of the gate (m)."""
-    spread: float
-    """Standard deviation of the gate per axis (m)."""
-    tracks: TrackStep | None = None
-    """The track of each candidate (:class:`~.tracks.ObjectTracks`), and which were shared."""
 
 
 class ClusterDetector:
