@@ -253,3 +253,57 @@ def test_the_episode_counts_the_collisions_with_movers_apart():
     assert sum(r.mover_collision for r in result.records) == 1
     clear = run_episode(world(), _Straight(), steps=20)
     assert clear.metrics["mover_collisions"] == 0
+
+
+class _Hover:
+    """Asks to hover wherever it is, through the emergency actions every 3-D tracker shares
+    (:func:`~aerial_vantage.tracking.constraints.constrain_for`)."""
+
+    name, planar = "hover", False
+
+    def __init__(self, **params) -> None:
+        from types import SimpleNamespace
+
+        from aerial_vantage.tracking.constraints import EmergencyParams
+
+        self.params = EmergencyParams(**params)
+        self.context = SimpleNamespace(max_speed=3.0, max_accel=8.0, radius=0.6)
+        self.movers: list = []
+
+    def reset(self) -> None:
+        self.movers.clear()
+
+    def act(self, scene, dt):
+        from aerial_vantage.tracking.base import TrackerOutput
+        from aerial_vantage.tracking.constraints import constrain_for
+
+        self.movers.append(scene.movers)
+        out = constrain_for(np.zeros(3), scene, self.context, self.params, dt)
+        return TrackerOutput(out.velocity)
+
+
+def test_a_tracker_in_a_mover_s_path_keeps_clear_of_it_in_its_moving_frame():
+    """A target-sized box crosses at 1.5 m/s right through where the tracker hovers. The
+    range-only detector tracks it (``LocalScene.movers``: its velocity, its returns), and the
+    emergency action keeps eq. 3.24's clearance in its moving frame: the tracker moves off and
+    is not hit. With ``mover_clearance = 0`` (its returns kept off as they stand, the
+    thesis' rule) hovering stays feasible, and the box runs into the tracker."""
+    from aerial_vantage.experiment.episode import run_episode
+
+    path = {**CROSSING, "size": [1.0, 1.0, 1.0], "speed": 1.5}
+    path |= {"start": [-12.0, -1.0, 6.0], "waypoints": [[-12.0, -17.0, 6.0]]}
+    w = world(path)
+    assert w.sensor.detector == "cluster"
+    moved = _Hover()
+    result = run_episode(w, moved, steps=80)
+    assert result.metrics["mover_collisions"] == 0 and result.metrics["collisions"] == 0
+    # the detector handed the box on with its velocity before it came near
+    seen = [m for m in moved.movers if len(m)]
+    assert len(seen) >= 20
+    v = np.array([m.velocity[0] for m in seen[5:]])
+    np.testing.assert_allclose(np.median(v, axis=0), [0.0, -1.5, 0.0], atol=0.3)
+    assert all(len(m.points) and np.isfinite(m.points).all() for m in seen)
+    start = np.array(BASE["tracker"]["start"])
+    assert max(np.linalg.norm(np.array(r.tracker_pos) - start) for r in result.records) > 1.0
+    still = run_episode(w, _Hover(mover_clearance=0.0), steps=80)
+    assert still.metrics["mover_collisions"] >= 1

@@ -266,11 +266,12 @@ class EpisodeStepper:
             self.odometry.told(tracker_pos), tracker_vel, sim.heading("tracker"), sim.time
         )
         t1 = perf_counter()
-        scan = self.scan
+        scan, movers = self.scan, None
         if self.detector is not None:
-            scan = scan.relabelled(self.detector(scan, self._estimate, sim.time).mask)
+            detection = self.detector(scan, self._estimate, sim.time)
+            scan, movers = scan.relabelled(detection.mask), detection.movers
         self.perceived_scan = scan
-        scene = self.perception(scan, self.state, planar=self.planar)
+        scene = self.perception(scan, self.state, planar=self.planar, movers=movers)
         self._estimate = scene.target
         if self.scene_filter is not None:
             scene = self.scene_filter(scene)

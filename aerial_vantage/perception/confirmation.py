@@ -9,13 +9,14 @@ detector's whole verdict on a scan.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import chi2
 
 from aerial_vantage.perception.candidates import Detections
+from aerial_vantage.perception.scene import MovingObstacles
 from aerial_vantage.perception.tracks import TrackStep
 
 
@@ -48,6 +49,8 @@ class Detection:
     """Standard deviation of the gate per axis (m)."""
     tracks: TrackStep | None = None
     """The track of each candidate (:class:`~.tracks.ObjectTracks`), and which were shared."""
+    movers: MovingObstacles = field(default_factory=MovingObstacles.empty)
+    """The other objects tracked, with their velocities (:func:`~.movers.moving_obstacles`)."""
 
 
 class TrackConfirmation:

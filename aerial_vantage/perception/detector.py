@@ -94,6 +94,10 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    object. A deferred decision, as in multiple hypothesis tracking (Reid, "An algorithm
    for tracking multiple targets", IEEE TAC 1979): two hypotheses, a window of a second.
 
+7. **The others' motion** (:mod:`.movers`): the tracks of this scan's other objects, with
+   their velocities, are handed on (:attr:`Detection.movers`, then
+   ``LocalScene.movers``): the trackers keep their clearance in each one's moving frame.
+
 The episode stepper (:class:`~aerial_vantage.experiment.episode.EpisodeStepper`) runs the
 stage when the world's ``[sensor] detector`` is ``"cluster"`` and hands perception
 ``scan.relabelled(mask)``: a scan without geom labels.
@@ -102,7 +106,8 @@ Steps 1 and 2 are in :mod:`.connected` (:func:`~.connected.connected_returns`,
 :class:`~.connected.DetectorConfig`) and :mod:`.candidates`
 (:func:`~.candidates.detect_clusters`, :class:`~.candidates.Detections`), the gate and the
 confirmation of step 3 in :mod:`.confirmation` (:class:`~.confirmation.TrackConfirmation`),
-the tracks of step 5 in :mod:`.tracks`; this module holds steps 4 to 6.
+the tracks of step 5 in :mod:`.tracks`, step 7 in :mod:`.movers`; this module holds steps 4
+to 6.
 """
 
 from __future__ import annotations
@@ -124,6 +129,7 @@ from aerial_vantage.perception.candidates import (
 from aerial_vantage.perception.confirmation import Association, Detection, TrackConfirmation
 from aerial_vantage.perception.connected import DetectorConfig
 from aerial_vantage.perception.hidden import LastSeen, Review
+from aerial_vantage.perception.movers import moving_obstacles
 from aerial_vantage.perception.scene import TargetEstimate
 from aerial_vantage.perception.tracks import (
     ObjectTrackConfig,
@@ -330,7 +336,11 @@ class ClusterDetector:
             self._last = LastSeen(t, candidates.centroid[a.index])
         else:
             mask = np.zeros(scan.shape, dtype=bool)
-        return Detection(mask, candidates, a, centre, s, step)
+        movers = moving_obstacles(
+            scan, tracks, step, candidates, target=self._target, taken=a.index,
+            max_extent=self.config.max_extent, min_hits=self.reacquire_scans,
+        )  # fmt: skip
+        return Detection(mask, candidates, a, centre, s, step, movers)
 
     def _against_surface(
         self,

@@ -34,6 +34,7 @@ from aerial_vantage.perception.planes import occlusion_planes
 from aerial_vantage.perception.rays import Rays, classify
 from aerial_vantage.perception.scene import (
     LocalScene,
+    MovingObstacles,
     OcclusionPlanes,
     RangeSurface,
     TrackerState,
@@ -115,7 +116,12 @@ class Perception:
         self.target.reset()
 
     def __call__(
-        self, scan: RangeScan, tracker: TrackerState, *, planar: bool = False
+        self,
+        scan: RangeScan,
+        tracker: TrackerState,
+        *,
+        planar: bool = False,
+        movers: MovingObstacles | None = None,
     ) -> LocalScene:
         """Perceive one scan.
 
@@ -129,6 +135,9 @@ class Perception:
             Also build the planar slice (for the 2-D trackers). The occlusion planes, range
             surface and obstacle points are then computed when first read
             (:meth:`LocalScene.deferred`): a planar tracker reads none of them.
+        movers : MovingObstacles, optional
+            The other objects the target detector tracks this scan
+            (:func:`~.movers.moving_obstacles`), handed on in the scene; none by default.
 
         Returns
         -------
@@ -159,6 +168,7 @@ class Perception:
                 planar=planar_scene(rays, self.config),
                 max_range=float(scan.max_range),
                 target_radius=self.config.target_radius,
+                movers=movers,
             )
         planes, surface, points = self.volumetric(rays, origin)
         return LocalScene(
@@ -169,6 +179,7 @@ class Perception:
             target=target,
             max_range=float(scan.max_range),
             target_radius=self.config.target_radius,
+            movers=MovingObstacles.empty() if movers is None else movers,
         )
 
     def volumetric(

@@ -241,6 +241,50 @@ class TargetEstimate:
 
 
 @dataclass(frozen=True, eq=False)
+class MovingObstacles:
+    """m obstacles the detector tracks (vectorised): the tracks of sec. 3.8's clusters that
+    are not the target's (:func:`~.movers.moving_obstacles`), moving or at rest.
+
+    Their returns are obstacle points as well; these say where each one is going, for the
+    clearance of eq. 3.24 in its moving frame
+    (:func:`~aerial_vantage.tracking.clearance.movers_feasible`).
+
+    Attributes
+    ----------
+    position : (m, 3) float64
+        Each obstacle's track position (m): the centroid of its returns, filtered.
+    velocity : (m, 3) float64
+        Its track velocity (m/s).
+    points : (n, 3) float64
+        Returns of this scan on the obstacles (m), at most :data:`MOVER_POINTS` each.
+    owner : (n,) int64
+        The obstacle (row of ``position``) each of ``points`` lies on.
+    """
+
+    position: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    points: NDArray[np.float64]
+    owner: NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return int(self.position.shape[0])
+
+    def points_of(self, j: int) -> NDArray[np.float64]:
+        """(k, 3) float64: the returns on obstacle ``j``."""
+        return self.points[self.owner == j]
+
+    @staticmethod
+    def empty() -> MovingObstacles:
+        """None (the oracle detector tracks no other object)."""
+        return MovingObstacles(_empty(0, 3), _empty(0, 3), _empty(0, 3), np.zeros(0, np.int64))
+
+
+MOVER_POINTS = 64
+"""The most returns (:attr:`MovingObstacles.points`) kept per obstacle, evenly spaced in the
+scan's order: enough to outline a body of a few metres at the tracker's clearance."""
+
+
+@dataclass(frozen=True, eq=False)
 class TrackerState:
     """The tracker's knowledge of itself (odometry), not ground truth about the target."""
 
@@ -351,6 +395,9 @@ class LocalScene:
         The radius (m) perception takes the target to have (its model's hull sphere,
         ``PerceptionConfig.target_radius``; 0 for a point target): a prior of the
         estimator, not an observation.
+    movers : MovingObstacles
+        The objects the detector tracks, other than the target, with their velocities (none
+        under the oracle detector).
 
     A scene made by :meth:`deferred` computes ``planes``, ``range_surface`` and
     ``obstacle_points`` when one of them is first read, and keeps them: a planar tracker,
@@ -366,6 +413,7 @@ class LocalScene:
     planar: PlanarScene | None = None
     max_range: float = 60.0
     target_radius: float = 0.0
+    movers: MovingObstacles = field(default_factory=MovingObstacles.empty)
 
     @classmethod
     def deferred(
@@ -376,6 +424,7 @@ class LocalScene:
         planar: PlanarScene | None = None,
         max_range: float = 60.0,
         target_radius: float = 0.0,
+        movers: MovingObstacles | None = None,
     ) -> LocalScene:
         """A scene whose ``planes``, ``range_surface`` and ``obstacle_points`` are
         ``volumetric()``, called once, when one of them is first read."""
@@ -386,6 +435,7 @@ class LocalScene:
             ("planar", planar),
             ("max_range", max_range),
             ("target_radius", target_radius),
+            ("movers", MovingObstacles.empty() if movers is None else movers),
             ("_volumetric", volumetric),
         ):
             object.__setattr__(scene, name, value)

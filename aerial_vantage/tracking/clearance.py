@@ -5,14 +5,15 @@ A candidate velocity v is kept out of C when its step x + v dt ends at least ``s
 from every obstacle point, s_b the braking distance v_b^2 / (2 a_max) for the approach speed
 v_b towards it (:func:`obstacle_feasible`). For an obstacle that moves, the step and the
 approach are those of v - v_o, its velocity v_o subtracted (:func:`target_feasible` for the
-target): hovering in its path is no longer feasible once it is near, and the tracker moves
-off in time.
+target, :func:`movers_feasible` for the other objects the detector tracks): hovering in its
+path is no longer feasible once it is near, and the tracker moves off in time.
 
 :mod:`~aerial_vantage.tracking.constraints` combines these with the speed bound and the
 altitude band into the emergency action of section 3.6.1.
 
 Symbols of this module: :func:`braking_distance`, :func:`obstacle_feasible`,
-:func:`target_feasible`, :func:`as_vec3`.
+:func:`target_feasible`, :func:`movers_feasible`, :func:`nearest_after_step`,
+:func:`as_vec3`.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aerial_vantage.numerics import TOL, all_finite, dot
+from aerial_vantage.perception.scene import MovingObstacles
 
 
 def as_vec3(name: str, value: ArrayLike) -> NDArray[np.float64]:
@@ -164,3 +166,105 @@ def target_feasible(
         v_t = np.zeros(3)
     q = np.asarray(target, dtype=np.float64).reshape(1, 3)
     return obstacle_feasible(c - v_t, position, q, clearance, max_accel, dt)
+
+
+def movers_feasible(
+    candidates: ArrayLike,
+    position: ArrayLike,
+    movers: MovingObstacles,
+    safe_radius: float,
+    max_accel: float,
+    dt: float,
+) -> NDArray[np.bool_]:
+    """Which candidates keep the tracker clear of every moving obstacle, each in its own
+    moving frame (eq. 3.24).
+
+    :func:`obstacle_feasible` on each obstacle's returns with the candidates taken relative
+    to its velocity v_j: the step of v - v_j must end at least ``s_r + s_b`` from every
+    return, s_b the braking distance of the approach speed of v - v_j. A tracker already
+    closer may not get closer still. The same returns are obstacle points as they stand
+    too (the clearance of ``obstacle_feasible``): this adds where they are going.
+
+    Parameters
+    ----------
+    candidates : (k, 3) float64
+        Velocities (m/s).
+    position : (3,) float64
+        Tracker x (m).
+    movers : MovingObstacles
+        The obstacles' velocities (m/s) and returns (m); an obstacle with a non-finite
+        velocity is ignored.
+    safe_radius : float
+        s_r: the tracker's radius plus the clearance to keep from a mover (m).
+    max_accel, dt : float
+        a_max (m/s^2) and the control period (s).
+
+    Returns
+    -------
+    (k,) bool
+    """
+    c = np.asarray(candidates, dtype=np.float64)
+    ok = np.ones(c.shape[0], dtype=bool)
+    for j, v_j in enumerate(movers.velocity):
+        if all_finite(v_j):
+            ok &= obstacle_feasible(
+                c - v_j, position, movers.points_of(j), safe_radius, max_accel, dt
+            )
+    return ok
+
+
+def nearest_after_step(
+    candidates: ArrayLike,
+    position: ArrayLike,
+    obstacle_points: ArrayLike,
+    movers: MovingObstacles,
+    reach: float,
+    max_accel: float,
+    dt: float,
+) -> NDArray[np.float64]:
+    """The least distance (m) from each candidate's step end x + v dt to the returns within
+    ``reach`` (m) of the tracker, less the braking distance s_b of the approach towards
+    each (section 3.6.2): the obstacle points as they stand, the movers' returns moved on
+    by their velocities (o + v_j dt), their approach that of v - v_j; inf where none is
+    that near.
+
+    When no candidate keeps clear of everything (a tracker caught between a mover and a
+    wall, where :func:`obstacle_feasible` leaves only hovering and the mover comes on), the
+    candidate with the largest of these is the relaxation of eq. 3.24: the step that ends
+    farthest from everything, braking included, sliding out of the gap.
+
+    Parameters
+    ----------
+    candidates : (k, 3) float64
+        Velocities (m/s).
+    position : (3,) float64
+        Tracker x (m).
+    obstacle_points : (m, 3) float64
+        Obstacle returns (m); non-finite rows are ignored.
+    movers : MovingObstacles
+        The obstacles' velocities (m/s) and returns (m).
+    reach : float
+        Only returns this near count (m).
+    max_accel, dt : float
+        a_max (m/s^2) and the control period (s).
+
+    Returns
+    -------
+    (k,) float64
+    """
+    c = np.asarray(candidates, dtype=np.float64)
+    x = as_vec3("position", position)
+    parts = [(np.asarray(obstacle_points, dtype=np.float64).reshape(-1, 3), np.zeros(3))]
+    parts += [(movers.points_of(j), v) for j, v in enumerate(movers.velocity) if all_finite(v)]
+    nearest = np.full(c.shape[0], np.inf)
+    for points, v_o in parts:
+        rel = points - x
+        rel = rel[np.isfinite(rel).all(axis=1)]
+        rel = rel[dot(rel, rel) < reach * reach]
+        if rel.shape[0]:
+            end = rel[None, :, :] + (v_o - c)[:, None, :] * dt  # o + v_o dt - (x + v dt)
+            dist = np.sqrt(dot(end, end))
+            towards = rel / np.maximum(np.sqrt(dot(rel, rel)), TOL.length)[:, None]
+            braking = braking_distance((c - v_o) @ towards.T, max_accel)  # (k, m)
+            nearest = np.minimum(nearest, (dist - braking).min(axis=1))
+    return nearest

@@ -22,7 +22,7 @@ L        feasible set R - C (eq. 3.22)
 Symbols of this module: :class:`EmergencyParams`, :func:`speed_limit`,
 :func:`altitude_feasible`, :func:`candidate_velocities`, :func:`choose_action`,
 :class:`ConstrainedAction`; the clearance region C itself, :func:`braking_distance`,
-:func:`obstacle_feasible` and :func:`target_feasible`, is in
+:func:`obstacle_feasible`, :func:`target_feasible` and :func:`movers_feasible`, is in
 :mod:`~aerial_vantage.tracking.clearance` (imported here).
 """
 
@@ -36,9 +36,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aerial_vantage.numerics import TOL, all_finite
+from aerial_vantage.perception.scene import MovingObstacles
 from aerial_vantage.tracking.clearance import (
     as_vec3,
     braking_distance,
+    movers_feasible,
+    nearest_after_step,
     obstacle_feasible,
     target_feasible,
 )
@@ -78,6 +81,12 @@ class EmergencyParams:
     to hover there as section 3.6.3 does (:mod:`~aerial_vantage.tracking.recovery`). This
     project's addition, not the thesis': the tracker looks behind the occlusion plane nearest
     to where the target would be had it kept its last estimated velocity."""
+    mover_clearance: float = 1.0
+    """Safety distance (m) kept beyond the tracker's radius from the returns of an obstacle
+    the detector tracks, in its moving frame (eq. 3.24 as for the target,
+    :func:`~aerial_vantage.tracking.clearance.movers_feasible`; ``LocalScene.movers``), or 0
+    for none: a mover's returns are then kept off as they stand, like a wall's, and a
+    tracker hovering in its path stays there. This project's addition, not the thesis'."""
 
 
 EMERGENCY_NONNEGATIVE = (
@@ -86,6 +95,7 @@ EMERGENCY_NONNEGATIVE = (
     "search_time",
     "fov_margin",
     "target_clearance",
+    "mover_clearance",
 )
 """The :class:`EmergencyParams` fields that must be >= 0 (every 3-D tracker checks them)."""
 
@@ -102,7 +112,7 @@ class ConstrainedAction:
         The requested velocity v* before any constraint (m/s).
     active : tuple of str
         Constraints that changed the request: ``"speed"``, ``"clearance"``, ``"ground"``,
-        ``"ceiling"``, ``"target"``; empty when v* was used as requested.
+        ``"ceiling"``, ``"target"``, ``"mover"``; empty when v* was used as requested.
     """
 
     velocity: NDArray[np.float64]
@@ -249,6 +259,7 @@ def choose_action(
     dt: float,
     risk_gradient: ArrayLike | None = None,
     target: tuple[ArrayLike, ArrayLike] | None = None,
+    movers: MovingObstacles | None = None,
 ) -> ConstrainedAction:
     """The best feasible action (eqs. 3.1, 3.22), by the linearised risk of section 3.6.1.
 
@@ -275,6 +286,12 @@ def choose_action(
     target : ((3,), (3,)) float64, optional
         The target estimate's position and velocity, kept ``params.target_clearance`` away
         (:func:`target_feasible`); None (or a clearance of 0) for none.
+    movers : MovingObstacles, optional
+        Obstacles the detector tracks, whose returns are kept ``radius +
+        params.mover_clearance`` away in their moving frames (:func:`movers_feasible`);
+        None (or a clearance of 0) for none. When no candidate keeps clear of them and of
+        the rest (caught between a mover and a wall), the one whose step ends farthest
+        from every return is taken, the movers' moved on (:func:`nearest_after_step`).
 
     Returns
     -------
@@ -299,28 +316,34 @@ def choose_action(
         and params.target_clearance > 0
         and all_finite(np.asarray(target[0], dtype=np.float64))
     )
+    keep_clear = movers is not None and len(movers) > 0 and params.mover_clearance > 0
+    mover_radius = radius + params.mover_clearance
 
-    def feasibility(c: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    def feasibility(c: NDArray[np.float64]) -> tuple[NDArray, ...]:
+        k = c.shape[0]
         obs = obstacle_feasible(c, x, obstacle_points, safe_radius, max_accel, dt)
         ground, ceiling = altitude_feasible(
             c, float(x[2]), params.ground_clearance, params.ceiling, max_accel, dt
         )
+        off = np.ones(k, dtype=bool)
         if keep_off and target is not None:
             off = target_feasible(
                 c, x, target[0], target[1], params.target_clearance, max_accel, dt
             )
-        else:
-            off = np.ones(c.shape[0], dtype=bool)
-        return obs, ground, ceiling, off
+        clear = np.ones(k, dtype=bool)
+        if keep_clear and movers is not None:
+            clear = movers_feasible(c, x, movers, mover_radius, max_accel, dt)
+        return obs, ground, ceiling, off, clear
 
-    obs, ground, ceiling, off = feasibility(v[None, :])
-    if obs[0] and ground[0] and ceiling[0] and off[0]:
+    obs, ground, ceiling, off, clear = feasibility(v[None, :])
+    if obs[0] and ground[0] and ceiling[0] and off[0] and clear[0]:
         return ConstrainedAction(v, request.copy(), tuple(active))
     for name, ok in (
         ("clearance", obs[0]),
         ("ground", ground[0]),
         ("ceiling", ceiling[0]),
         ("target", off[0]),
+        ("mover", clear[0]),
     ):
         if not ok:
             active.append(name)
@@ -328,8 +351,24 @@ def choose_action(
     if not off[0]:
         # a target coming at the tracker is backed away from at up to V, whatever was asked
         cand = np.concatenate([cand, max_speed * CANDIDATE_DIRECTIONS])
-    obs, ground, ceiling, off = feasibility(cand)
+    if not clear[0]:
+        # so is a mover, at the least of 1/3, 2/3 and all of V that keeps clear of it
+        flee = CANDIDATE_FRACTIONS[:, None, None] * max_speed * CANDIDATE_DIRECTIONS[None]
+        cand = np.concatenate([cand, flee.reshape(-1, 3)])
+    obs, ground, ceiling, off, clear = feasibility(cand)
     feasible = obs & ground & ceiling & off
+    if (feasible & clear).any():
+        feasible &= clear
+    elif keep_clear and movers is not None:
+        # caught (between a mover and a wall, say): of the candidates the altitude band and
+        # the target allow, those whose step ends farthest from every return, braking
+        # included, the movers' moved on -- eq. 3.24 relaxed, never "hover and be hit"
+        reach = mover_radius + max_speed * dt + braking_distance(2.0 * max_speed, max_accel)
+        gap = nearest_after_step(cand, x, obstacle_points, movers, float(reach), max_accel, dt)
+        feasible = ground & ceiling & off
+        if feasible.any():
+            gap = np.where(feasible, gap, -np.inf)
+            feasible &= gap >= np.max(gap) - TOL.length
     grad = -v if risk_gradient is None else as_vec3("risk_gradient", risk_gradient)
     # eq. 3.23: the change of risk over the step is ∇Φ · v dt; dt > 0 does not change the order.
     score = np.where(feasible, cand @ grad, np.inf)
@@ -344,7 +383,9 @@ def constrain_for(
     """:func:`choose_action` for a tracker: its platform (``context``: max_speed, max_accel,
     radius), its emergency ``params`` and the scene's tracker position and obstacle points.
     The one call through which vantage, SDE and servo share their emergency actions; the
-    scene's target estimate, while tracked, is kept ``params.target_clearance`` away."""
+    scene's target estimate, while tracked, is kept ``params.target_clearance`` away, and
+    the returns of the obstacles it tracks (``scene.movers``), moving with them,
+    ``params.mover_clearance``."""
     est = scene.target
     target = (est.position, est.velocity) if est.tracked else None
     return choose_action(
@@ -357,4 +398,5 @@ def constrain_for(
         params=params,
         dt=dt,
         target=target,
+        movers=scene.movers,
     )

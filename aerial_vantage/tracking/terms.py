@@ -183,8 +183,8 @@ class ConstraintReport:
         The velocity asked for before the constraints (m/s).
     active : tuple of str
         The constraints that changed it (3-D: ``"speed"``, ``"clearance"``, ``"ground"``,
-        ``"ceiling"``; planar: the one ``STATUS_*`` other than ``"free"``); empty when the
-        request was used as it was.
+        ``"ceiling"``, ``"target"``, ``"mover"``; planar: the one ``STATUS_*`` other than
+        ``"free"``); empty when the request was used as it was.
     """
 
     request: NDArray[np.float64]

@@ -23,9 +23,10 @@ class VantageParams(EmergencyParams):
     shift (``lateral_zone = 0``), the plane actions at full speed V (``horizon`` ->
     :data:`FULL_SPEED_HORIZON`), D_min the sensor's minimum range (``standoff``), v* as the
     combination gives it (``combined_speed = "norm"``, ``fov_constraint = false``,
-    ``range_constraint = false``), no band recovery (``fov_margin = 0``) and no target
-    clearance (``target_clearance = 0``); any parameter given beside it still applies over
-    the preset."""
+    ``range_constraint = false``), no band recovery (``fov_margin = 0``), no target
+    clearance (``target_clearance = 0``) and movers' returns kept off as they stand
+    (``mover_clearance = 0``); any parameter given beside it still applies over the
+    preset."""
     sigma: float = 0.35
     """Floor σ_min (rad) of the heading's zenith standard deviation (section 5.4)."""
     heading_accel: float = 0.0
@@ -151,6 +152,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "fov_margin": 0.0,
         "fov_whole_target": False,
         "target_clearance": 0.0,
+        "mover_clearance": 0.0,
     },
 }
 """The parameter values each ``preset`` stands for (under the parameters given with it)."""

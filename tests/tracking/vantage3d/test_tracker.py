@@ -479,6 +479,7 @@ def test_the_thesis_preset_stands_for_the_thesis_rules():
     assert not thesis.range_constraint
     assert thesis.fov_margin == 0.0 and thesis.fov_view == "target"
     assert thesis.target_clearance == 0.0 and not thesis.fov_whole_target
+    assert thesis.mover_clearance == 0.0, "eq. 3.24 in a mover's moving frame is ours"
     # Everything else, and the default preset itself, is the default.
     default = VantageParams()
     assert make_tracker("vantage", ctx, {"preset": "default"}).params == default
@@ -495,6 +496,7 @@ def test_the_thesis_preset_stands_for_the_thesis_rules():
         "fov_whole_target",
         "range_constraint",
         "target_clearance",
+        "mover_clearance",
     }
     # A parameter given beside the preset applies over it.
     assert make_tracker("vantage", ctx, {"preset": "thesis", "lateral_zone": 1.5}).params == (
