@@ -3,7 +3,8 @@
 The risk-minimising action v* of a tracker (eq. 3.20) has to stay in the feasible region
 L = R - ∪ C_i (eq. 3.22). Here R is the ball of velocities up to the speed bound and the
 C_i are the velocities that would bring the tracker too close to an obstacle point
-(eq. 3.24, lifted to 3-D), below a ground clearance or above a ceiling. When v* is not
+(eq. 3.24, lifted to 3-D; for the target and the other objects the detector tracks, in
+their moving frames), below a ground clearance or above a ceiling. When v* is not
 feasible, the feasible candidate with the lowest linearised risk (eq. 3.23, section 3.6.1) is
 taken: with ∇Φ ≈ -v*, that is the candidate with the largest progress along v*.
 
