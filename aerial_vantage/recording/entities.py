@@ -269,6 +269,20 @@ class EntityLogging(RecorderBase):
         else:
             self._clear(P.TARGET_ESTIMATE)
 
+    def _log_movers(self, scene: LocalScene) -> None:
+        movers = scene.movers
+        if len(movers):
+            self._log(
+                P.MOVERS,
+                rr.Arrows3D,
+                origins=movers.position,
+                vectors=movers.velocity * ARROW_SECONDS,
+                colors=[P.COLOR_MOVER],
+                radii=0.06,
+            )
+        else:
+            self._clear(P.MOVERS)
+
     def _log_command(self, record: StepRecord) -> None:
         p = np.asarray(record.tracker_pos)
         v = np.asarray(record.command) * ARROW_SECONDS

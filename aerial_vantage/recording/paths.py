@@ -22,6 +22,9 @@ LASER = "world/tracker/laser"
 COMMAND = "world/tracker/command"
 PLANES = "world/perception/planes"
 PLANE_EDGES = "world/perception/obstacle_edges"
+MOVERS = "world/perception/movers"
+"""The objects the detector tracks besides the target (``LocalScene.movers``): their
+velocities as arrows from their track positions, the clearance's moving frames."""
 
 THOUGHT = "world/thought"
 DOMINANT_EDGE = "world/thought/dominant_edge"
@@ -83,6 +86,7 @@ LOG = "log"
 COLOR_TRACKER = (40, 190, 80)
 COLOR_TARGET = (50, 100, 240)
 COLOR_ESTIMATE = (250, 200, 40)
+COLOR_MOVER = (230, 90, 200)
 COLOR_BUILDING = (185, 185, 200)
 COLOR_WALL = (160, 115, 100)
 COLOR_LASER = (230, 230, 230)

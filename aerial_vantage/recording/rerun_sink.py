@@ -154,6 +154,7 @@ class RerunRecorder(EntityLogging, Thought3DLogging, PlanarThoughtLogging):
             self._log_laser(scan)
         self._log_planes(scene.planes)
         self._log_estimate(scene)
+        self._log_movers(scene)
         self._log_command(record)
         if scene.planar is not None:
             self._clear(P.THOUGHT)
