@@ -29,6 +29,8 @@ failed it in every scan up to the collision; README.)
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -93,7 +95,7 @@ def moving_obstacles(
             continue
         hits = scan.points_at(candidates.labels == c)
         hits = hits[np.isfinite(hits).all(axis=1)]
-        hits = hits[:: -(-len(hits) // MOVER_POINTS) or 1]  # evenly, at most MOVER_POINTS
+        hits = hits[:: max(1, math.ceil(len(hits) / MOVER_POINTS))]  # evenly, at most that
         owner.append(np.full(len(hits), len(rows), dtype=np.int64))
         points.append(hits)
         rows.append(row)

@@ -260,11 +260,13 @@ def nearest_after_step(
     for points, v_o in parts:
         rel = points - x
         rel = rel[np.isfinite(rel).all(axis=1)]
-        rel = rel[dot(rel, rel) < reach * reach]
-        if rel.shape[0]:
+        d2 = dot(rel, rel)
+        near = d2 < reach * reach
+        if near.any():
+            rel = rel[near]
             end = rel[None, :, :] + (v_o - c)[:, None, :] * dt  # o + v_o dt - (x + v dt)
             dist = np.sqrt(dot(end, end))
-            towards = rel / np.maximum(np.sqrt(dot(rel, rel)), TOL.length)[:, None]
+            towards = rel / np.maximum(np.sqrt(d2[near]), TOL.length)[:, None]
             braking = braking_distance((c - v_o) @ towards.T, max_accel)  # (k, m)
             nearest = np.minimum(nearest, (dist - braking).min(axis=1))
     return nearest

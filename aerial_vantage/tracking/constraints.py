@@ -21,10 +21,10 @@ L        feasible set R - C (eq. 3.22)
 Φ        risk, linearised as Φ(x + Δx) ≈ Φ(x) + ∇Φ · Δx (eq. 3.23)
 
 Symbols of this module: :class:`EmergencyParams`, :func:`speed_limit`,
-:func:`altitude_feasible`, :func:`candidate_velocities`, :func:`choose_action`,
-:class:`ConstrainedAction`; the clearance region C itself, :func:`braking_distance`,
-:func:`obstacle_feasible`, :func:`target_feasible` and :func:`movers_feasible`, is in
-:mod:`~aerial_vantage.tracking.clearance` (imported here).
+:func:`altitude_feasible`, :func:`candidate_velocities`, :func:`candidate_ring`,
+:func:`choose_action`, :class:`ConstrainedAction`; the clearance region C itself,
+:func:`braking_distance`, :func:`obstacle_feasible`, :func:`target_feasible` and
+:func:`movers_feasible`, is in :mod:`~aerial_vantage.tracking.clearance` (imported here).
 """
 
 from __future__ import annotations
@@ -244,8 +244,13 @@ def candidate_velocities(v_star: ArrayLike) -> NDArray[np.float64]:
     v = as_vec3("v_star", v_star)
     speed = float(np.linalg.norm(v))
     scaled = v[None, :] * np.array([0.75, 0.5, 0.25])[:, None]
-    ring = (CANDIDATE_FRACTIONS[:, None, None] * speed * CANDIDATE_DIRECTIONS[None]).reshape(-1, 3)
-    return np.concatenate([v[None, :], scaled, ring, np.zeros((1, 3))], axis=0)
+    return np.concatenate([v[None, :], scaled, candidate_ring(speed), np.zeros((1, 3))], axis=0)
+
+
+def candidate_ring(speed: float) -> NDArray[np.float64]:
+    """(300, 3) float64: the fixed candidate directions at 1/3, 2/3 and 1 times ``speed``
+    (m/s), the ring of :func:`candidate_velocities` (section 3.6.1)."""
+    return (CANDIDATE_FRACTIONS[:, None, None] * speed * CANDIDATE_DIRECTIONS[None]).reshape(-1, 3)
 
 
 def choose_action(
@@ -354,8 +359,7 @@ def choose_action(
         cand = np.concatenate([cand, max_speed * CANDIDATE_DIRECTIONS])
     if not clear[0]:
         # so is a mover, at the least of 1/3, 2/3 and all of V that keeps clear of it
-        flee = CANDIDATE_FRACTIONS[:, None, None] * max_speed * CANDIDATE_DIRECTIONS[None]
-        cand = np.concatenate([cand, flee.reshape(-1, 3)])
+        cand = np.concatenate([cand, candidate_ring(max_speed)])
     obs, ground, ceiling, off, clear = feasibility(cand)
     feasible = obs & ground & ceiling & off
     if (feasible & clear).any():
