@@ -466,7 +466,8 @@ def test_a_target_hugging_a_wall_seen_obliquely_stands_out_of_the_walls_plane():
     its rim graze the wall, and the range links tie it to the wall at both passes. In front
     of the wall's plane it stands apart: one candidate with (nearly) all its rays and no
     ray of the wall's. Centred on the wall alone, the search finds nothing."""
-    from aerial_vantage.perception.candidates import detect_against_surface, detect_clusters
+    from aerial_vantage.perception.against_surface import detect_against_surface
+    from aerial_vantage.perception.candidates import detect_clusters
 
     scan = _against_a_wall(7.75)
     target = scan.target_mask

@@ -64,7 +64,7 @@ class DetectorConfig:
     merge_gap: float = 0.5
     """Small components whose bounding boxes come this close (m) are one object's fragments."""
     surface_offset: float = 0.1
-    """The search against a surface (:func:`~.candidates.detect_against_surface`): a return
+    """The search against a surface (:func:`~.against_surface.detect_against_surface`): a return
     this far (m) in front of the plane of the surface around the gate is the object's, not
     the surface's."""
     surface_inlier: float = 0.05

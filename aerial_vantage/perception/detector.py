@@ -41,10 +41,10 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    segmentation pass alone are gated first, and the finer second pass of step 1 is run only
    when none of them lies in the gate (the target against a wall is the case it is for).
    When the gate is still empty, or its candidate has returns of something else just
-   beside it in depth (:func:`~.candidates.crowded`, ``surface_touch``: it may be a
+   beside it in depth (:func:`~.against_surface.crowded`, ``surface_touch``: it may be a
    fragment, the rest of the target tied to a surface), and the gate is small
    (``surface_max_radius``), the target is searched for in front of the plane of the
-   surface around the gate (:func:`~.candidates.detect_against_surface`: a target hugging
+   surface around the gate (:func:`~.against_surface.detect_against_surface`: a target hugging
    a wall seen obliquely, its rim's returns grazing the wall, is tied to it at either
    link); a candidate found there replaces the one it overlaps when it holds more rays
    (one overlapping two is dropped: it would join objects the segmentation told apart).
@@ -118,11 +118,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import chi2
 
+from aerial_vantage.perception.against_surface import crowded, search_against_surface
 from aerial_vantage.perception.candidates import (
     Detections,
     clipped,
-    crowded,
-    detect_against_surface,
     detect_clusters,
     grazing_ends,
 )
@@ -269,7 +268,10 @@ class ClusterDetector:
         if self._last is not None and (
             nearest < 0 or crowded(scan, candidates, nearest, self.config.surface_touch)
         ):
-            candidates = self._against_surface(scan, candidates, gated, centre, s)
+            radius = self.confirmation.radius(s) + 0.5 * self.config.max_extent
+            candidates = search_against_surface(
+                scan, candidates, gated, centre, radius, self.config
+            )
         tracks, target = self.tracks, self._target
         row = tracks.index(target) if target is not None else -1
         hidden = row >= 0 and int(tracks.misses[row]) > tracks.config.coast_scans
@@ -341,40 +343,6 @@ class ClusterDetector:
             max_extent=self.config.max_extent, min_hits=self.reacquire_scans,
         )  # fmt: skip
         return Detection(mask, candidates, a, centre, s, step, movers)
-
-    def _against_surface(
-        self,
-        scan: RangeScan,
-        candidates: Detections,
-        gated: NDArray[np.bool_],
-        centre: NDArray[np.float64],
-        s: float,
-    ) -> Detections:
-        """The candidates with those of :func:`~.candidates.detect_against_surface` in the
-        ball of the gate (:meth:`TrackConfirmation.radius` at the spread ``s``, and half the
-        target's extent) around ``centre``, on the rays of no candidate but those ``gated``
-        (k,) bool. A candidate found there that shares rays
-        with one of the segmentation's and holds more rays replaces it (the whole target
-        where only a fragment stood apart from the surface behind it); one that shares rays
-        with two or more is dropped (it would join objects the segmentation told apart)."""
-        cfg = self.config
-        radius = self.confirmation.radius(s) + 0.5 * cfg.max_extent
-        if radius > cfg.surface_max_radius:
-            return candidates
-        others = np.isin(candidates.labels, np.flatnonzero(~gated))
-        found = detect_against_surface(scan, centre, radius, cfg, taken=others)
-        keep = np.ones(len(found), dtype=bool)
-        replaced = np.zeros(len(candidates), dtype=bool)
-        for j in range(len(found)):
-            held = np.unique(candidates.labels[found.labels == j])
-            held = held[held >= 0]
-            if held.size > 1 or (held.size == 1 and found.n_rays[j] <= candidates.n_rays[held[0]]):
-                keep[j] = False
-            else:
-                replaced[held] = True
-        if not keep.any():
-            return candidates
-        return candidates.subset(~replaced).joined(found.subset(keep))
 
     def _rival(self, scan: RangeScan, candidates: Detections, step: TrackStep, time: float) -> int:
         """The candidate (index) of a rival of the track last taken for the hidden target,

@@ -226,7 +226,7 @@ def test_a_candidate_is_crowded_by_a_surface_just_behind_it_not_by_one_far_behin
     """The search against a surface runs for a candidate with a return of something else
     within ``surface_touch`` of its box: a target 0.2 m before a wall is crowded by it; the
     same target 10 m before the far wall is not."""
-    from aerial_vantage.perception.candidates import crowded
+    from aerial_vantage.perception.against_surface import crowded
 
     near_wall = ((10.7, -15.0, 0.0), (11.7, 15.0, 15.0))
     for boxes, near in (([near_wall], True), ([FAR_WALL], False)):
