@@ -16,6 +16,7 @@ from aerial_vantage.experiment.metrics import StepRecord, detection_metrics, epi
 from aerial_vantage.perception import TrackerState
 from aerial_vantage.perception.candidates import clipped
 from aerial_vantage.perception.confirmation import TrackConfirmation
+from aerial_vantage.perception.connected import DetectorConfig
 from aerial_vantage.perception.detector import ClusterDetector
 from aerial_vantage.perception.pipeline import Perception
 from aerial_vantage.world.world_file import load_world, parse_world
@@ -216,6 +217,43 @@ def test_a_wall_end_once_seen_running_on_into_its_wall_is_never_the_hidden_targe
 
     assert first_detection(lambda k: wall if k < 20 else piece) is None
     assert first_detection(lambda k: piece) == pytest.approx(0.4)
+
+
+@pytest.mark.parametrize(("min_slice_width", "taken"), [(0.3, False), (0.0, True)])
+def test_a_wall_end_face_seen_from_a_doorway_is_never_the_hidden_target(
+    raycast, ring_laser, min_slice_width, taken
+):
+    """The ring of section 3.8's laser stands on the line of a 0.2 m wall running away from
+    it, as in a doorway; the target stands at (3, -1.8) and is gone after the first scan, and
+    the wall comes into view then. Its end face, 2.5 m away and 1.9 m from where the target
+    was, is its only part seen: a target-sized candidate at rest, seen whole, 0.2 m wide. It
+    is never taken for the hidden target, since no slice of the target seen whole is that
+    thin (``too_slim``); with the test off (``min_slice_width = 0``) it is taken within half
+    a second."""
+    origin, target = (0.0, 0.0, 1.0), (3.0, -1.8, 1.0)
+    far = ((7.5, -8.0, -1.0), (7.8, 8.0, 3.0))
+    jamb = ((2.5, -0.1, -1.0), (7.5, 0.1, 3.0))
+    config = DetectorConfig(min_slice_width=min_slice_width)
+    det = ClusterDetector(
+        target, 2.0, config=config, confirmation=TrackConfirmation(confirm_scans=1)
+    )
+    perception = Perception()
+
+    def state(t):
+        return TrackerState(np.array(origin), np.zeros(3), 0.0, t)
+
+    scan = raycast(origin, [far], target=(target, 0.5), **ring_laser)
+    found = det(scan, None, 0.0)
+    estimate = perception(scan.relabelled(found.mask), state(0.0)).target
+    first = None
+    for k in range(1, 40):
+        scan = raycast(origin, [far, jamb], time=0.1 * k, **ring_laser)
+        found = det(scan, estimate, 0.1 * k)
+        if found.mask.any() and first is None:
+            first = 0.1 * k
+            assert (found.mask == (scan.geom_ids == 1)).all()  # the face's rays, all of them
+        estimate = perception(scan.relabelled(found.mask), state(0.1 * k)).target
+    assert (first is not None) == taken and (first is None or first <= 0.5)
 
 
 def test_perception_takes_the_detectors_labels_not_the_oracles(raycast):
@@ -654,6 +692,48 @@ def test_the_choice_waits_while_the_best_fit_for_the_hidden_target_is_seen_in_pa
     (box_d2, box_whole), (target_d2, target_whole) = fits[False], fits[True]
     assert box_whole and not target_whole
     assert target_d2 < box_d2 <= det.motion_gate, fits
+
+
+@pytest.mark.parametrize(("wait_time", "taken"), [(1.0, True), (math.inf, False)])
+def test_a_piece_seen_in_part_for_longer_than_wait_time_holds_the_choice_no_more(
+    raycast, ring_laser, wait_time, taken
+):
+    """In the ring of a 180 deg laser, the target stands at (3, 1) and is gone after the
+    first scan; a wall's piece then stands at the edge of the view, 3.3 m from where the
+    target was, seen in part (clipped) for as long as the view stays. The target comes back
+    at rest 4 m from where it was, seen whole, at 1.5 s. The piece fits the hidden target's
+    prediction better (both at rest, the piece nearer), so while it holds the choice the
+    target is not taken; it holds it only for ``wait_time`` after its track began: the
+    target is taken 0.2 s after it came back (its track's ``reacquire_scans``), and with
+    an unbounded wait never."""
+    origin, target = (0.0, 0.0, 1.0), (3.0, 1.0, 1.0)
+    far = ((7.5, -8.0, -1.0), (7.8, 8.0, 3.0))
+    piece = ((-0.5, 2.9, -1.0), (0.5, 3.1, 3.0))  # across the view's edge, the +y axis
+    det = ClusterDetector(
+        target, 2.0, confirmation=TrackConfirmation(confirm_scans=1), wait_time=wait_time
+    )
+    perception = Perception()
+
+    def state(t):
+        return TrackerState(np.array(origin), np.zeros(3), 0.0, t)
+
+    scan = raycast(origin, [far], target=(target, 0.5), **ring_laser)
+    found = det(scan, None, 0.0)
+    estimate = perception(scan.relabelled(found.mask), state(0.0)).target
+    handed_out = []
+    for k in range(1, 30):
+        back = ((3.0, -3.0, 1.0), 0.5) if k >= 15 else None
+        scan = raycast(origin, [far, piece], target=back, time=0.1 * k, **ring_laser)
+        found = det(scan, estimate, 0.1 * k)
+        handed_out.append(_on_target(found, scan))
+        assert not (found.mask & (scan.geom_ids == 1)).any()  # the piece is never taken
+        if k == 20 and not taken:  # the scene does what it says: the piece fits better
+            c, track, hidden = found.candidates, found.tracks.track, det.target_track
+            part = clipped(scan, c, det.config)
+            d2 = {bool(part[i]): det.tracks.motion_d2(int(track[i]), hidden) for i in range(2)}
+            assert d2[True] < d2[False] <= det.motion_gate, d2
+        estimate = perception(scan.relabelled(found.mask), state(0.1 * k)).target
+    assert handed_out == ([False] * 16 + [True] * 13 if taken else [False] * 29)
 
 
 @pytest.mark.parametrize(("ahead", "taken"), [(8.0, True), (12.0, False)])

@@ -50,6 +50,10 @@ class DetectorConfig:
     """link_abs of that second pass (m): half the first pass's, so that a target hovering
     0.15-0.3 m in front of a wall (an evasive target hiding against it) stands apart from it
     too; the wall seen obliquely falls into patches, which the border test leaves out."""
+    min_slice_width: float = 0.3
+    """The least width (m) of the target where a scan of one row cuts it and sees it whole
+    (:mod:`~.slices`): its fuselage, 0.44 m wide nose-on, cut up to 0.14 m off its centre.
+    A track seen narrower is never taken for the hidden target."""
     max_height: float = 1.5
     """Largest vertical side of a candidate's bounding box (m): the helicopter stands 0.62 m
     from skids to rotor level, but banks hard when it manoeuvres (the evasive target's tilt
@@ -87,6 +91,7 @@ class DetectorConfig:
             "min_extent",
             "min_side",
             "max_extent",
+            "min_slice_width",
             "max_height",
             "ground_clearance",
             "merge_gap",

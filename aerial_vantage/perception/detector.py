@@ -35,7 +35,8 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    target hidden, or not found on the first scan), a candidate that may run on out of
    sight (:func:`~.candidates.clipped`: off the edge of a laser's limited view, past its
    range, or past a grazing step of its surface) is not taken: its size and centre are its
-   visible part's; while it is the best fit of step 5, no other is taken: the choice waits.
+   visible part's; while it is the best fit of step 5, no other is taken: the choice waits,
+   for a track younger than ``wait_time``.
 
 4. **The stage** (:class:`ClusterDetector`): coarse to fine, the candidates of the first
    segmentation pass alone are gated first, and the finer second pass of step 1 is run only
@@ -71,7 +72,9 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    own fragments are -- its tail and its rotor's tip can lie 2 m apart), was not seen
    running on into a surface at grazing incidence in ``reacquire_scans`` scans
    (:func:`~.candidates.grazing_ends`: a wall's end face and the first metres of its side,
-   target-sized in a scan of one row), has had ``reacquire_scans`` candidates, moves as
+   target-sized in a scan of one row) nor seen whole and slimmer than the target there in
+   any (:func:`~.slices.too_slim`: the end face alone, seen end-on from a doorway), has had
+   ``reacquire_scans`` candidates, moves as
    the hidden target is predicted to (position and velocity in a 6-dof chi-square gate),
    lies where it can have flown since it was last seen (sec. 3.8's bound V'dt, here
    ``V * dt + max_extent`` from that detection's centroid: the gate's Gaussian grows past
@@ -130,6 +133,7 @@ from aerial_vantage.perception.connected import DetectorConfig
 from aerial_vantage.perception.hidden import LastSeen, Review
 from aerial_vantage.perception.movers import moving_obstacles
 from aerial_vantage.perception.scene import TargetEstimate
+from aerial_vantage.perception.slices import too_slim
 from aerial_vantage.perception.tracks import (
     ObjectTrackConfig,
     ObjectTracks,
@@ -176,6 +180,12 @@ class ClusterDetector:
         seen in part). A helicopter's apparent area changes some fourfold with the view,
         ln 4 = 2 ``size_sigma``. It holds where the signature's test has lapsed
         (``signature_memory``). inf: not weighed; nor in a scan of one row (step 6).
+    wait_time : float
+        How long (s) a track seen in part may hold the choice of the hidden target while it
+        is the best fit (step 3 of the module docstring): the target coming out from behind
+        an edge is seen whole within it; a wall's piece at the edge of the view, seen in part
+        for as long as the view stays, holds it no longer. inf: as long as it is the best
+        fit.
     """
 
     def __init__(
@@ -189,6 +199,7 @@ class ClusterDetector:
         reacquire_scans: int = 3,
         review_time: float = 1.0,
         size_sigma: float = 0.69,
+        wait_time: float = 1.0,
     ) -> None:
         c = np.asarray(cue, dtype=np.float64)
         if c.shape != (3,) or not np.isfinite(c).all():
@@ -199,6 +210,8 @@ class ClusterDetector:
             raise ValueError(
                 "ClusterDetector: reacquire_scans >= 1, review_time >= 0 and size_sigma > 0"
             )
+        if not wait_time >= 0:
+            raise ValueError(f"ClusterDetector: wait_time must be >= 0, got {wait_time}")
         self.cue, self.speed_bound, self.spread = c, float(speed_bound), float(spread)
         self.config = config or DetectorConfig()
         self.confirmation = confirmation or TrackConfirmation()
@@ -206,6 +219,7 @@ class ClusterDetector:
         self.reacquire_scans = int(reacquire_scans)
         self.review_time = float(review_time)
         self.size_sigma = float(size_sigma)
+        self.wait_time = float(wait_time)
         self.motion_gate = float(chi2.ppf(self.tracks.config.gate_probability, df=6))
         """The 6-dof chi-square quantile a track's (position, velocity) must fall within of
         the hidden target's to be taken for it."""
@@ -220,6 +234,7 @@ class ClusterDetector:
         self._target: int | None = None  # the id of the target's track
         self._beside: set[int] = set()  # tracks seen in a scan beside the target's candidate
         self._grazing: dict[int, int] = {}  # scans each track was seen running on (grazing)
+        self._slim: set[int] = set()  # tracks seen whole and slimmer than the target
         self._review: Review | None = None  # the open choice of the last reacquisition
 
     @property
@@ -278,19 +293,23 @@ class ClusterDetector:
         kept = () if target is None else (target,)
         step = tracks.step(candidates, t, exclude=kept if hidden else (), keep=kept)
         # a track seen running on into a surface at grazing incidence in as many scans as a
-        # track needs to be taken for the target is that surface's piece: never taken for
-        # the hidden target (a target's edge in line with a wall behind it, now and then,
-        # is not)
+        # track needs to be taken for the target is that surface's piece (a target's edge in
+        # line with a wall behind it, now and then, is not), and one seen whole and slimmer
+        # than the target once is another object: neither is taken for the hidden target
         for i in step.track[grazing_ends(scan, candidates, self.config)]:
             if i >= 0:
                 self._grazing[int(i)] = self._grazing.get(int(i), 0) + 1
+        self._slim.update(int(i) for i in step.track[too_slim(scan, candidates, self.config)])
         live = set(tracks.ids.tolist())
         self._grazing = {i: n for i, n in self._grazing.items() if i in live}
-        eligible = self._eligible(step, hidden, t)
+        self._slim &= live
         searching = target is None and self._start is not None and t > self._start
-        if hidden or searching:
-            # searching: a candidate seen in part only is not compared with the target
-            eligible &= ~clipped(scan, candidates, self.config)
+        # searching: a candidate seen in part only is not compared with the target, and it
+        # holds the choice of another only while its track is young (``wait_time``)
+        part = clipped(scan, candidates, self.config) if hidden or searching else None
+        eligible = self._eligible(step, hidden, t, part)
+        if part is not None:
+            eligible &= ~part
         a = self.confirmation.update(candidates, centre, covariance, eligible=eligible)
         if hidden:
             self._review = None
@@ -396,8 +415,15 @@ class ClusterDetector:
         gap = (self.tracks.mean_log_area(tid) - size) / self.size_sigma
         return float(gap * gap) if np.isfinite(gap) and gap > 0 else 0.0
 
-    def _eligible(self, step: TrackStep, hidden: bool, time: float) -> NDArray[np.bool_]:
-        """(k,) bool: the candidates that may be taken for the target this scan.
+    def _eligible(
+        self,
+        step: TrackStep,
+        hidden: bool,
+        time: float,
+        part: NDArray[np.bool_] | None = None,
+    ) -> NDArray[np.bool_]:
+        """(k,) bool: the candidates that may be taken for the target this scan (``part``
+        (k,) bool: those seen in part, or None).
 
         Before any: every candidate with a track (the cue's gate decides). While the
         target's track is followed: its own candidate, unless shared with another object.
@@ -406,13 +432,20 @@ class ClusterDetector:
         consistent with the hidden target's prediction (6-dof gate), and whose mean apparent
         area is not more than ``area_ratio`` times the target's signature; of several, the
         one whose motion fits the target's best (least 6-dof d^2), even one seen in part,
-        which is then not taken: the choice waits (step 3 of the module docstring)."""
+        which is then not taken: the choice waits (step 3 of the module docstring) -- but
+        only for a track younger than ``wait_time``: the target coming out from behind an
+        edge is seen whole within a second, while a surface's piece at the edge of the view
+        is seen in part for as long as the view stays, and would hold the choice for ever."""
         tracks, target = self.tracks, self._target
         ok = (step.track >= 0) & ~step.shared
         if target is None:
             return ok
         if not hidden:
             return ok & (step.track == target)
+        if part is not None:
+            rows = np.array([tracks.index(int(i)) for i in step.track.tolist()], dtype=np.int64)
+            age = np.where(rows >= 0, time - tracks.first_seen[np.maximum(rows, 0)], 0.0)
+            ok &= ~(part & (age > self.wait_time))
         t_row = tracks.index(target)
         fit = np.full(ok.shape, np.inf)
         for k in np.flatnonzero(ok):
@@ -433,7 +466,8 @@ class ClusterDetector:
         """Whether track ``tid`` passes the tests by which a track is taken for the hidden
         target, but its motion: not the target's own, not among ``others`` (seen beside
         it), not seen running on into a surface (:func:`~.candidates.grazing_ends`) in
-        ``reacquire_scans`` scans, has had ``reacquire_scans`` candidates, and its mean
+        ``reacquire_scans`` scans nor whole and slimmer than the target
+        (:func:`~.slices.too_slim`) in any, has had ``reacquire_scans`` candidates, and its mean
         apparent area not more than ``area_ratio`` times the target's signature while that is
         fresh (NaN, unknown: no test), and where the target can have flown at ``time`` since
         it was last ``seen`` (:meth:`~.hidden.LastSeen.reaches`)."""
@@ -447,6 +481,7 @@ class ClusterDetector:
             tid != target
             and tid not in others
             and self._grazing.get(tid, 0) < self.reacquire_scans
+            and tid not in self._slim
             and int(tracks.hits[row]) >= self.reacquire_scans
             # larger than the target's signature, while it is fresh: not it
             and not (fresh and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
