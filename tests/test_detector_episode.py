@@ -605,6 +605,31 @@ def test_a_look_alike_taken_for_the_hidden_target_gives_way_when_the_target_come
         assert not any(back), back
 
 
+@pytest.mark.parametrize(("review", "gives_way"), [({}, True), ({"review_time": 1.0}, False)])
+def test_the_target_out_again_seconds_later_takes_its_identity_back(raycast, review, gives_way):
+    """The target flies in view for 1 s at 2 m/s and hides; 0.5 s later a look-alike comes
+    out 0.6 m from where it hid, drifting across its course at 0.5 m/s, and is taken for it
+    at 1.7 s (its young track's velocity cannot tell it from the target's yet). The target
+    comes out on its course 2.5 s after it hid, 1.8 s after the choice: within the default
+    ``review_time`` of 3 s it fits the hidden target's prediction better and takes its
+    identity back; with a review of 1 s, over by then, it does not (``movers_cluster-013``:
+    a mover came out where the target hid behind a building)."""
+    det = ClusterDetector(
+        _flight(0), 3.0, confirmation=TrackConfirmation(confirm_scans=3), **review
+    )
+    out_at = _flight(10) + [0.0, 0.6, 0.0]
+    scenes = []
+    for k in range(45):
+        boxes = [_box(out_at + [0.05 * (k - 15), 0.0, 0.0], (0.8, 0.8, 0.8))] if k >= 15 else []
+        target = (tuple(_flight(k)), 0.5) if k <= 10 or k >= 35 else None
+        scenes.append((0.1 * k, boxes, target))
+    runs = _fly(raycast, scenes, det)
+    taken = [k for k, (_, f, s) in enumerate(runs) if 11 <= k < 35 and f.mask.any()]
+    assert taken and not any(_on_target(f, s) for _, f, s in runs[11:35]), "nothing to review"
+    back = [_on_target(f, s) for _, f, s in runs[40:]]
+    assert all(back) if gives_way else not any(back), back
+
+
 @pytest.mark.parametrize(("size_sigma", "gives_way"), [(0.69, True), (math.inf, False)])
 def test_the_review_weighs_size_once_the_signature_is_stale(raycast, size_sigma, gives_way):
     """The target (a sphere of 0.5 m) flies in view for 1 s and hides for 2.5 s, longer than

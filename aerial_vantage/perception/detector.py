@@ -84,7 +84,8 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    was, is not taken for it.
 6. **The choice stays open** (``review_time``): a look-alike that moves as the hidden target
    is predicted to may be taken for it a few scans before the target itself comes out,
-   whose young track cannot yet be tested (``reacquire_scans``). For ``review_time`` after
+   whose young track cannot yet be tested (``reacquire_scans``), or seconds before, the
+   target behind a building and a mover come out where it hid. For ``review_time`` after
    a track was taken for the hidden target, the hidden target's state at that moment is
    kept and predicted on; a track not seen beside the target before the choice that comes
    to pass the same tests, is no larger than the chosen track (``area_ratio``: the
@@ -95,7 +96,7 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    nothing, as an object coming out from behind an edge is seen in part; not in a scan of
    one row, where the area grows with the range) is the target, the chosen track another
    object. A deferred decision, as in multiple hypothesis tracking (Reid, "An algorithm
-   for tracking multiple targets", IEEE TAC 1979): two hypotheses, a window of a second.
+   for tracking multiple targets", IEEE TAC 1979): two hypotheses, a window of seconds.
 
 7. **The others' motion** (:mod:`.movers`): the tracks of this scan's other objects, with
    their velocities, are handed on (:attr:`Detection.movers`, then
@@ -172,7 +173,9 @@ class ClusterDetector:
         How long (s) after a track was taken for the hidden target the choice stays open
         (step 6 of the module docstring): a track that comes to fit the hidden target's
         prediction better within it -- one too young to be tested when the choice was made
-        -- is the target instead. 0: the choice is final.
+        -- is the target instead. 3 s: the prediction, with the tracks' white acceleration
+        of 2 m/s^2, has spread to some 6 m per axis by then (1.3 m at 1 s), still narrower
+        than the streets between the objects it weighs. 0: the choice is final.
     size_sigma : float
         The spread (ln units) of the target's typical apparent area, in the review (step 6
         of the module docstring): a track whose mean log area exceeds the hidden target's
@@ -197,7 +200,7 @@ class ClusterDetector:
         spread: float = 0.3,
         tracks: ObjectTrackConfig | None = None,
         reacquire_scans: int = 3,
-        review_time: float = 1.0,
+        review_time: float = 3.0,
         size_sigma: float = 0.69,
         wait_time: float = 1.0,
     ) -> None:
