@@ -182,6 +182,31 @@ def test_an_object_seen_beside_the_target_is_not_taken_for_it_when_the_target_hi
     np.testing.assert_array_equal(back.mask, both.target_mask)
 
 
+RING_ORIGIN = (0.0, 0.0, 1.0)
+RING_FAR = ((7.5, -8.0, -1.0), (7.8, 8.0, 3.0))
+"""The ring laser's place and the wall 7.5 m in front of it, behind every ring scene."""
+
+
+def _ring_flight(raycast, ring_laser, det, target, scene_at, scans):
+    """Run ``det`` and perception in the ring from ``RING_ORIGIN``: the target at ``target``
+    in the first scan, then ``scene_at(k)`` -> (boxes, target or None) in scans 1 ..
+    ``scans - 1``, ``RING_FAR`` behind; yield each (k, detection, scan) of those."""
+    perception = Perception()
+
+    def state(t):
+        return TrackerState(np.array(RING_ORIGIN), np.zeros(3), 0.0, t)
+
+    scan = raycast(RING_ORIGIN, [RING_FAR], target=(target, 0.5), **ring_laser)
+    found = det(scan, None, 0.0)
+    estimate = perception(scan.relabelled(found.mask), state(0.0)).target
+    for k in range(1, scans):
+        boxes, shown = scene_at(k)
+        scan = raycast(RING_ORIGIN, [RING_FAR, *boxes], target=shown, time=0.1 * k, **ring_laser)
+        found = det(scan, estimate, 0.1 * k)
+        yield k, found, scan
+        estimate = perception(scan.relabelled(found.mask), state(0.1 * k)).target
+
+
 def test_a_wall_end_once_seen_running_on_into_its_wall_is_never_the_hidden_target(
     raycast, ring_laser
 ):
@@ -192,28 +217,14 @@ def test_a_wall_end_once_seen_running_on_into_its_wall_is_never_the_hidden_targe
     when that has turned out of view), it is never taken for the hidden target: its track
     was seen running on into a surface (``grazing_ends``). The same piece never seen so is
     taken within half a second."""
-    origin, target = (0.0, 0.0, 1.0), (3.0, -1.0, 1.0)
-    far = ((7.5, -8.0, -1.0), (7.8, 8.0, 3.0))
+    target = (3.0, -1.0, 1.0)
     wall = ((1.0, 0.15, -1.0), (20.0, 0.45, 3.0))
     piece = ((1.0, 0.15, -1.0), (2.9, 0.45, 3.0))  # the part of the wall seen as one object
 
     def first_detection(boxes_at):
         det = ClusterDetector(target, 2.0, confirmation=TrackConfirmation(confirm_scans=1))
-        perception = Perception()
-
-        def state(t):
-            return TrackerState(np.array(origin), np.zeros(3), 0.0, t)
-
-        scan = raycast(origin, [far], target=(target, 0.5), **ring_laser)
-        found = det(scan, None, 0.0)
-        estimate = perception(scan.relabelled(found.mask), state(0.0)).target
-        for k in range(1, 60):
-            scan = raycast(origin, [far, boxes_at(k)], time=0.1 * k, **ring_laser)
-            found = det(scan, estimate, 0.1 * k)
-            if found.mask.any():
-                return 0.1 * k
-            estimate = perception(scan.relabelled(found.mask), state(0.1 * k)).target
-        return None
+        flight = _ring_flight(raycast, ring_laser, det, target, lambda k: ([boxes_at(k)], None), 60)
+        return next((0.1 * k for k, found, _ in flight if found.mask.any()), None)
 
     assert first_detection(lambda k: wall if k < 20 else piece) is None
     assert first_detection(lambda k: piece) == pytest.approx(0.4)
@@ -230,29 +241,19 @@ def test_a_wall_end_face_seen_from_a_doorway_is_never_the_hidden_target(
     is never taken for the hidden target, since no slice of the target seen whole is that
     thin (``too_slim``); with the test off (``min_slice_width = 0``) it is taken within half
     a second."""
-    origin, target = (0.0, 0.0, 1.0), (3.0, -1.8, 1.0)
-    far = ((7.5, -8.0, -1.0), (7.8, 8.0, 3.0))
+    target = (3.0, -1.8, 1.0)
     jamb = ((2.5, -0.1, -1.0), (7.5, 0.1, 3.0))
     config = DetectorConfig(min_slice_width=min_slice_width)
     det = ClusterDetector(
         target, 2.0, config=config, confirmation=TrackConfirmation(confirm_scans=1)
     )
-    perception = Perception()
-
-    def state(t):
-        return TrackerState(np.array(origin), np.zeros(3), 0.0, t)
-
-    scan = raycast(origin, [far], target=(target, 0.5), **ring_laser)
-    found = det(scan, None, 0.0)
-    estimate = perception(scan.relabelled(found.mask), state(0.0)).target
     first = None
-    for k in range(1, 40):
-        scan = raycast(origin, [far, jamb], time=0.1 * k, **ring_laser)
-        found = det(scan, estimate, 0.1 * k)
+    for k, found, scan in _ring_flight(
+        raycast, ring_laser, det, target, lambda k: ([jamb], None), 40
+    ):
         if found.mask.any() and first is None:
             first = 0.1 * k
             assert (found.mask == (scan.geom_ids == 1)).all()  # the face's rays, all of them
-        estimate = perception(scan.relabelled(found.mask), state(0.1 * k)).target
     assert (first is not None) == taken and (first is None or first <= 0.5)
 
 
@@ -731,25 +732,17 @@ def test_a_piece_seen_in_part_for_longer_than_wait_time_holds_the_choice_no_more
     target is not taken; it holds it only for ``wait_time`` after its track began: the
     target is taken 0.2 s after it came back (its track's ``reacquire_scans``), and with
     an unbounded wait never."""
-    origin, target = (0.0, 0.0, 1.0), (3.0, 1.0, 1.0)
-    far = ((7.5, -8.0, -1.0), (7.8, 8.0, 3.0))
+    target = (3.0, 1.0, 1.0)
     piece = ((-0.5, 2.9, -1.0), (0.5, 3.1, 3.0))  # across the view's edge, the +y axis
     det = ClusterDetector(
         target, 2.0, confirmation=TrackConfirmation(confirm_scans=1), wait_time=wait_time
     )
-    perception = Perception()
 
-    def state(t):
-        return TrackerState(np.array(origin), np.zeros(3), 0.0, t)
+    def scene_at(k):  # the piece from scan 1, the target back at scan 15
+        return [piece], ((3.0, -3.0, 1.0), 0.5) if k >= 15 else None
 
-    scan = raycast(origin, [far], target=(target, 0.5), **ring_laser)
-    found = det(scan, None, 0.0)
-    estimate = perception(scan.relabelled(found.mask), state(0.0)).target
     handed_out = []
-    for k in range(1, 30):
-        back = ((3.0, -3.0, 1.0), 0.5) if k >= 15 else None
-        scan = raycast(origin, [far, piece], target=back, time=0.1 * k, **ring_laser)
-        found = det(scan, estimate, 0.1 * k)
+    for k, found, scan in _ring_flight(raycast, ring_laser, det, target, scene_at, 30):
         handed_out.append(_on_target(found, scan))
         assert not (found.mask & (scan.geom_ids == 1)).any()  # the piece is never taken
         if k == 20 and not taken:  # the scene does what it says: the piece fits better
@@ -757,7 +750,6 @@ def test_a_piece_seen_in_part_for_longer_than_wait_time_holds_the_choice_no_more
             part = clipped(scan, c, det.config)
             d2 = {bool(part[i]): det.tracks.motion_d2(int(track[i]), hidden) for i in range(2)}
             assert d2[True] < d2[False] <= det.motion_gate, d2
-        estimate = perception(scan.relabelled(found.mask), state(0.1 * k)).target
     assert handed_out == ([False] * 16 + [True] * 13 if taken else [False] * 29)
 
 
