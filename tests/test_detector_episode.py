@@ -14,11 +14,12 @@ import pytest
 from aerial_vantage.experiment.episode import EpisodeStepper
 from aerial_vantage.experiment.metrics import StepRecord, detection_metrics, episode_metrics
 from aerial_vantage.perception import TrackerState
-from aerial_vantage.perception.candidates import clipped
+from aerial_vantage.perception.candidates import clipped, detect_clusters
 from aerial_vantage.perception.confirmation import TrackConfirmation
 from aerial_vantage.perception.connected import DetectorConfig
 from aerial_vantage.perception.detector import ClusterDetector
 from aerial_vantage.perception.pipeline import Perception
+from aerial_vantage.perception.tracks import ObjectTrackConfig
 from aerial_vantage.world.world_file import load_world, parse_world
 from aerial_vantage.world.world_writer import world_to_toml
 
@@ -782,3 +783,74 @@ def test_the_hidden_target_is_found_again_only_where_it_can_have_flown(raycast, 
         box = int(runs[-1][1].tracks.track[0])
         assert det.tracks.motion_d2(box, hidden) <= det.motion_gate
     assert any(f.mask.any() for _, f, _ in runs[appear:]) == taken
+
+
+@pytest.mark.parametrize("follow", [True, False])
+def test_the_target_passing_behind_a_nearer_edge_is_followed_seen_in_part(
+    raycast, ring_laser, follow
+):
+    """In the ring, the target flies at 1 m/s past the near end of a pillar 1.5 m from the
+    laser and behind it. While the pillar hides a part of it, one of its two border rays is
+    nearer: it is no candidate (``detect_clusters``), in some scans seen by none. With
+    ``follow_in_part`` its track, followed until then, takes it seen in part in every scan
+    it shows rays, under the identity it had; without (the default), it is lost in those
+    scans."""
+    pillar = ((1.5, 0.0, -1.0), (1.8, 1.2, 3.0))
+
+    def at(k):
+        return (3.0, -1.5 + 0.1 * k, 1.0)
+
+    det = ClusterDetector(at(0), 2.0, follow_in_part=follow)
+    flight = _ring_flight(raycast, ring_laser, det, at(0), lambda k: ([pillar], (at(k), 0.5)), 20)
+    first, lost, in_part, ids = None, 0, 0, set()
+    for _, found, scan in flight:
+        if not scan.target_mask.any():
+            continue
+        candidates = detect_clusters(scan, DetectorConfig())
+        in_part += int((candidates.labels[scan.target_mask] < 0).all())
+        if (found.mask & scan.target_mask).any():
+            ids.add(det.target_track)
+        else:
+            lost += 1
+        first = det.target_track if first is None else first
+    assert in_part >= 3  # the target seen by no candidate in some scans
+    if follow:
+        assert lost == 0 and ids == {first}
+    else:
+        assert lost >= in_part - 1
+
+
+@pytest.mark.parametrize("barred", [True, False])
+def test_a_mover_coming_out_where_the_target_went_behind_an_edge_is_not_followed(
+    raycast, ring_laser, barred
+):
+    """With ``follow_in_part``, the target flies behind the near end of a wall; as it is
+    hidden, a box comes out from behind that end, the other way, at 0.6 m/s: for a second it
+    is a group seen in part
+    beside the wall, where the target went, in the target's gate. But it grows as it comes
+    out, while the target's parts shrank as it went: past ``part_ratio`` times the least
+    part the track took it is not taken, and the box's part is handed on as the target in
+    one scan at most. Without the bar the track follows the box out."""
+    wall = ((1.5, 0.0, -1.0), (1.8, 4.0, 3.0))
+
+    def at(k):
+        return (3.0, -1.0 + 0.15 * k, 1.0)
+
+    def box(k):
+        low = 0.05 - 0.06 * max(k - 7, 0)  # behind the wall until scan 8, then out
+        return ((3.3, low, 0.7), (3.9, low + 0.6, 1.3))
+
+    tracks = None if barred else ObjectTrackConfig(part_ratio=1e9)
+    det = ClusterDetector(at(0), 2.0, tracks=tracks, follow_in_part=True)
+    flight = _ring_flight(
+        raycast, ring_laser, det, at(0), lambda k: ([wall, box(k)], (at(k), 0.5)), 19
+    )
+    taken, out = 0, 0
+    for _, found, scan in flight:
+        seen = scan.geom_ids == 2
+        in_part = (detect_clusters(scan, DetectorConfig()).labels[seen] < 0).all()
+        if seen.any() and in_part:  # the box seen in part: no candidate
+            out += 1
+            taken += int((found.mask & seen).any())
+    assert out >= 8  # out in part for most of a second, a candidate after
+    assert taken <= 1 if barred else taken >= out - 1

@@ -156,12 +156,18 @@ def _merge_fragments(
 
 
 def detect_clusters(
-    scan: RangeScan, config: DetectorConfig | None = None, *, fine: bool = True
+    scan: RangeScan,
+    config: DetectorConfig | None = None,
+    *,
+    fine: bool = True,
+    behind: bool = False,
 ) -> Detections:
     """Target candidates of ``scan`` from its ranges alone (steps 1 and 2 of the module
     docstring); ``scan.target_mask`` and ``scan.geom_ids`` are not read. ``fine = False``
     leaves out the second, finer segmentation of the large components (the first pass
-    alone).
+    alone). ``behind = True`` gives, in place of the candidates, the groups that pass every
+    test but the border's: objects seen past a nearer edge, in part (or slivers of
+    background between two edges).
 
     Components with too many rays for a target-sized object at their nearest range
     (:func:`_max_rays`) are dropped before any hit point is computed; of the rest, those
@@ -217,7 +223,8 @@ def detect_clusters(
     of_label = np.full(n + 1, -1, dtype=np.int64)  # the group of each component, or -1
     of_label[small_labels[small]] = group
     if keep.any():
-        keep &= _in_front(scan, labels, of_label, g, cfg.max_occluded_border, rays)
+        front = _in_front(scan, labels, of_label, g, cfg.max_occluded_border, rays)
+        keep &= ~front if behind else front
     lookup = np.full(g + 1, -1, dtype=np.int32)
     lookup[np.flatnonzero(keep)] = np.arange(int(keep.sum()), dtype=np.int32)
     cand = lookup[of_label]  # of_label -1 indexes lookup[g] = -1

@@ -65,9 +65,13 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    look-alike keeps its own track as long as it is seen, and a candidate is the target's
    only when it is assigned to the target's track, on its own (not shared with another
    object: another track's prediction in its box, or grown past the target's apparent
-   area). A target without a candidate of its own for more than ``coast_scans`` scans is
-   hidden: its track coasts and takes no candidate, and the target is found again only in
-   a track that was never seen in a scan beside it (those are other objects; beside: not
+   area). With ``follow_in_part`` (off by default), while the target's track is followed
+   and no candidate lies in its gate but another track's, the target seen in part past a
+   nearer edge -- a group that fails the border test alone -- is its candidate
+   (:func:`~.in_part.search_in_part`). A target without a candidate of its own for more
+   than ``coast_scans`` scans is hidden: its track coasts and takes no candidate, and the
+   target is found again only in a track that was never seen in a scan beside it (those
+   are other objects; beside: not
    within one box of the target's size, ``max_extent``, with its candidate, as the target's
    own fragments are -- its tail and its rotor's tip can lie 2 m apart), was not seen
    running on into a surface at grazing incidence in ``reacquire_scans`` scans
@@ -132,6 +136,7 @@ from aerial_vantage.perception.candidates import (
 from aerial_vantage.perception.confirmation import Association, Detection, TrackConfirmation
 from aerial_vantage.perception.connected import DetectorConfig
 from aerial_vantage.perception.hidden import LastSeen, Review
+from aerial_vantage.perception.in_part import search_in_part
 from aerial_vantage.perception.movers import moving_obstacles
 from aerial_vantage.perception.scene import TargetEstimate
 from aerial_vantage.perception.slices import too_slim
@@ -189,6 +194,13 @@ class ClusterDetector:
         an edge is seen whole within it; a wall's piece at the edge of the view, seen in part
         for as long as the view stays, holds it no longer. inf: as long as it is the best
         fit.
+    follow_in_part : bool
+        Whether the target's track, while it is followed, takes the target seen in part
+        past a nearer edge when no candidate lies in its gate, and hands it on as the
+        target's detection (:func:`~.in_part.search_in_part`). Off: measured on the
+        standard suite it raises the detection recall everywhere, but the part's centroid
+        pulls the target estimate back to the edge, and visible % falls a little (the
+        module's docstring).
     """
 
     def __init__(
@@ -203,6 +215,7 @@ class ClusterDetector:
         review_time: float = 3.0,
         size_sigma: float = 0.69,
         wait_time: float = 1.0,
+        follow_in_part: bool = False,
     ) -> None:
         c = np.asarray(cue, dtype=np.float64)
         if c.shape != (3,) or not np.isfinite(c).all():
@@ -223,6 +236,7 @@ class ClusterDetector:
         self.review_time = float(review_time)
         self.size_sigma = float(size_sigma)
         self.wait_time = float(wait_time)
+        self.follow_in_part = bool(follow_in_part)
         self.motion_gate = float(chi2.ppf(self.tracks.config.gate_probability, df=6))
         """The 6-dof chi-square quantile a track's (position, velocity) must fall within of
         the hidden target's to be taken for it."""
@@ -294,7 +308,12 @@ class ClusterDetector:
         row = tracks.index(target) if target is not None else -1
         hidden = row >= 0 and int(tracks.misses[row]) > tracks.config.coast_scans
         kept = () if target is None else (target,)
-        step = tracks.step(candidates, t, exclude=kept if hidden else (), keep=kept)
+        in_part = None
+        if target is not None and self.follow_in_part:  # followed behind a nearer edge
+            candidates, in_part = search_in_part(scan, candidates, tracks, target, t, self.config)
+        step = tracks.step(
+            candidates, t, exclude=kept if hidden else (), keep=kept, in_part=in_part
+        )
         # a track seen running on into a surface at grazing incidence in as many scans as a
         # track needs to be taken for the target is that surface's piece (a target's edge in
         # line with a wall behind it, now and then, is not), and one seen whole and slimmer

@@ -66,6 +66,10 @@ class ObjectTrackConfig:
     measurement_sigma: float = 0.3
     """Noise of a candidate's centroid per axis (m): the centroid of the visible part of an
     object moves by up to its radius as the view changes."""
+    part_ratio: float = 2.0
+    """The part of an object going behind an edge shrinks or holds; one of more than this
+    times the least part its track took since it was last seen whole is another object
+    coming out from behind that edge (:func:`~.in_part.search_in_part`)."""
     gate_probability: float = 0.99
     """A candidate may be assigned to a track when its d^2 is below the chi-square (3 dof)
     quantile of this probability."""
@@ -116,8 +120,10 @@ class ObjectTrackConfig:
             if not getattr(self, name) >= 0:
                 value = getattr(self, name)
                 raise ValueError(f"ObjectTrackConfig.{name} must be >= 0, got {value}")
-        if not self.area_ratio >= 1 or not self.signature_decay >= 0:
-            raise ValueError("ObjectTrackConfig: area_ratio >= 1, signature_decay >= 0")
+        if not self.area_ratio >= 1 or not self.part_ratio >= 1 or not self.signature_decay >= 0:
+            raise ValueError(
+                "ObjectTrackConfig: area_ratio >= 1, part_ratio >= 1, signature_decay >= 0"
+            )
         if self.coast_scans < 1 or self.signature_scans < 1:
             raise ValueError("ObjectTrackConfig: coast_scans >= 1, signature_scans >= 1")
         if not self.measurement_sigma > 0 or not 0 < self.gate_probability < 1:
@@ -236,6 +242,9 @@ class ObjectTracks:
         self._signed = np.zeros(0)  # time of each signature
         self._area_sum = np.zeros(0)  # sum of the log areas of each track's own candidates
         self._area_n = np.zeros(0)  # and their number
+        self.part_area = np.zeros(0)
+        """(n,) float64: the least log apparent area (ln m^2) of each track's candidates seen
+        in part since its last one seen whole, NaN when none."""
         self._next_id = 0
         self._time: float | None = None
 
@@ -286,6 +295,19 @@ class ObjectTracks:
             float(self._time or 0.0),
         )  # fmt: skip
 
+    def gate_d2(self, time: float, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(n, k) float64: the squared Mahalanobis distance of each of ``points`` (k, 3) (m)
+        from each track's position predicted to ``time`` (s), on its innovation variance:
+        those within :attr:`gate` may be its candidates."""
+        dt = max(float(time) - self._time, 0.0) if self._time is not None else 0.0
+        f, q = _transition(dt, self.config.accel_sigma)
+        s = (f @ self.covariance @ f.T + q)[:, 0, 0] + self.config.measurement_sigma**2
+        gap = (
+            np.asarray(points, dtype=np.float64).reshape(1, -1, 3)
+            - (self.position + dt * self.velocity)[:, None, :]
+        )
+        return np.sum(gap * gap, axis=2) / s[:, None]
+
     def motion_d2(self, a: int, b: int) -> float:
         """Squared Mahalanobis distance (6 dof) between the states (position, velocity) of
         tracks ``a`` and ``b`` (ids), on the sum of their covariances: whether they can be
@@ -299,11 +321,15 @@ class ObjectTracks:
         *,
         exclude: Collection[int] = (),
         keep: Collection[int] = (),
+        in_part: NDArray[np.bool_] | None = None,
     ) -> TrackStep:
         """Predict, assign, update and start tracks on one scan's ``detections`` taken at
         ``time`` (s). Tracks
         in ``exclude`` (ids) take no candidate (they coast); those in ``keep`` are not
-        dropped however long they go unseen."""
+        dropped however long they go unseen. The candidates ``in_part`` (k,) bool (objects
+        seen past a nearer edge) may be assigned only to a track followed until now (one
+        not more than ``coast_scans`` scans without a candidate of its own), start none,
+        and teach no signature."""
         cfg = self.config
         self._predict(float(time))
         stale = (float(time) - self.last_seen > cfg.timeout) & ~np.isin(self.ids, list(keep))
@@ -321,6 +347,8 @@ class ObjectTracks:
             gap = c[None, :, :] - self.position[:, None, :]  # (n, k, 3)
             d2 = np.sum(gap * gap, axis=2) / s[:, None]
             feasible = (d2 <= self.gate) & ~np.isin(self.ids, list(exclude))[:, None]
+            if in_part is not None:  # an object seen in part: only a followed track's
+                feasible &= ~in_part[None, :] | (self.misses <= cfg.coast_scans)[:, None]
             rows, cols = _assign(np.where(feasible, d2, np.inf), 3.0 * np.log(s), self.gate)
             # a track back after going unseen too long, on a fragment of an object in view
             # (within fragment_radius of the candidate of a track seen until now), is not
@@ -363,7 +391,10 @@ class ObjectTracks:
             if self.hits[r] >= cfg.signature_scans and la > sig + ratio and not shared[col]:
                 shared[col] = True
                 merged[int(self.ids[r])] = int(col)
-            if np.isfinite(la) and not shared[col]:
+            if in_part is not None and in_part[col]:  # a part tells nothing of the whole
+                self.part_area[r] = np.fmin(self.part_area[r], la)
+            elif np.isfinite(la) and not shared[col]:
+                self.part_area[r] = np.nan
                 self.signature[r] = np.fmax(sig, la)
                 self._signed[r] = float(time)
                 self._area_sum[r] += la
@@ -386,7 +417,7 @@ class ObjectTracks:
         # new tracks: the unassigned candidates that are not another's fragments, largest first
         claimed = list(c[track >= 0])
         for col in np.argsort(-np.asarray(detections.n_rays), kind="stable"):
-            if track[col] >= 0 or shared[col]:
+            if track[col] >= 0 or shared[col] or (in_part is not None and in_part[col]):
                 continue
             if claimed and np.min(np.linalg.norm(np.asarray(claimed) - c[col], axis=1)) <= (
                 cfg.fragment_radius
@@ -436,6 +467,7 @@ class ObjectTracks:
         self._signed = np.append(self._signed, time)
         self._area_sum = np.append(self._area_sum, log_area if np.isfinite(log_area) else 0.0)
         self._area_n = np.append(self._area_n, float(np.isfinite(log_area)))
+        self.part_area = np.append(self.part_area, np.nan)
         return tid
 
     def _keep_rows(self, keep: NDArray[np.bool_]) -> None:
@@ -446,7 +478,7 @@ class ObjectTracks:
 
 _TRACK_COLUMNS = (
     "ids", "position", "velocity", "covariance", "first_seen", "last_seen", "hits", "misses",
-    "unseen", "signature", "_signed", "_area_sum", "_area_n",
+    "unseen", "signature", "_signed", "_area_sum", "_area_n", "part_area",
 )  # fmt: skip
 """The per-track arrays of :class:`ObjectTracks`, one row per track, in lockstep."""
 

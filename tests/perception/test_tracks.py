@@ -119,6 +119,29 @@ def test_a_candidate_grown_past_its_tracks_signature_is_shared():
     assert not step.shared.any() and step.track[0] == tid
 
 
+def test_a_candidate_seen_in_part_goes_only_to_a_followed_track_and_starts_none():
+    """A candidate seen in part (past a nearer edge): the track followed until now takes it;
+    one far from every track starts no track; and a track unseen for more than
+    ``coast_scans`` scans, no longer followed, does not take it."""
+    tracks = ObjectTracks(3.0)
+    p0, v = (0.0, 0.0, 5.0), (1.0, 0.0, 0.0)
+    for k in range(10):
+        step = tracks.step(_detections((_at(k * DT, p0, v), 1.0, 0.4)), k * DT)
+    a = int(step.track[0])
+    step = tracks.step(_detections((_at(1.0, p0, v), 0.5, 0.2)), 1.0, in_part=np.array([True]))
+    assert step.track.tolist() == [a]
+    far = _detections((_at(1.1, p0, v), 1.0, 0.4), ((9.0, 9.0, 5.0), 0.5, 0.2))
+    step = tracks.step(far, 1.1, in_part=np.array([False, True]))
+    assert step.track.tolist() == [a, -1] and len(tracks) == 1
+    for k in range(12, 12 + tracks.config.coast_scans + 1):  # unseen: no longer followed
+        tracks.step(_detections(((9.0, -9.0, 5.0), 1.0, 0.4)), k * DT)
+    t = (12 + tracks.config.coast_scans + 1) * DT
+    step = tracks.step(_detections((_at(t, p0, v), 0.5, 0.2)), t, in_part=np.array([True]))
+    assert step.track.tolist() == [-1] and a in tracks.ids
+    step = tracks.step(_detections((_at(t + DT, p0, v), 1.0, 0.4)), t + DT)
+    assert step.track.tolist() == [a]  # seen whole, it is taken back as ever
+
+
 def test_a_fragment_beside_a_tracked_candidate_starts_no_track():
     tracks = ObjectTracks(3.0)
     tracks.step(_detections(((0.0, 0.0, 5.0), 1.0, 0.4)), 0.0)
