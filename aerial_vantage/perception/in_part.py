@@ -31,8 +31,9 @@ detection recall in every family (``planar_diffdrive`` vantage2d 0.960 to 0.977,
 0.861 to 0.939), but the visible part's centroid, handed on as the target's, holds the target
 estimate back at the edge by up to the target's length as it goes behind: visible % falls
 (vantage ``evasive`` -1.0 pp, servo2d ``planar_diffdrive`` -5.1 pp). Handing the part on as
-no detection while the track stays followed changed almost nothing. What it lacks is a
-perception that takes a part as a detection whose centre it predicts rather than measures.
+no detection while the track stays followed changed almost nothing; handing it on flagged,
+for the target estimate to predict the centre rather than measure it, did not mend servo2d
+(-7.9 pp) and cost vantage in ``movers_cluster`` (-3.4 pp).
 """
 
 from __future__ import annotations
