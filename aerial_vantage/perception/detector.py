@@ -140,13 +140,8 @@ from aerial_vantage.perception.in_part import search_in_part
 from aerial_vantage.perception.movers import moving_obstacles
 from aerial_vantage.perception.scene import TargetEstimate
 from aerial_vantage.perception.slices import too_slim
-from aerial_vantage.perception.tracks import (
-    ObjectTrackConfig,
-    ObjectTracks,
-    TrackStep,
-    motion_cost,
-    motion_d2,
-)
+from aerial_vantage.perception.track_state import motion_cost, motion_d2
+from aerial_vantage.perception.tracks import ObjectTrackConfig, ObjectTracks, TrackStep
 from aerial_vantage.sensing.scan import RangeScan
 
 
@@ -195,12 +190,8 @@ class ClusterDetector:
         for as long as the view stays, holds it no longer. inf: as long as it is the best
         fit.
     follow_in_part : bool
-        Whether the target's track, while it is followed, takes the target seen in part
-        past a nearer edge when no candidate lies in its gate, and hands it on as the
-        target's detection (:func:`~.in_part.search_in_part`). Off: measured on the
-        standard suite it raises the detection recall everywhere, but the part's centroid
-        pulls the target estimate back to the edge, and visible % falls a little (the
-        module's docstring).
+        Whether the target's followed track takes the target seen in part past a nearer
+        edge (:func:`~.in_part.search_in_part`; off: why, in its module's docstring).
     """
 
     def __init__(
@@ -393,7 +384,7 @@ class ClusterDetector:
         seen whole, not larger than the target's fresh signature), is not larger than the
         chosen track (its mean apparent area within ``area_ratio`` of the chosen track's),
         whose position and velocity are in the 6-dof gate of the hidden target's prediction
-        and are likelier under it than the chosen track's (:func:`~.tracks.motion_cost`:
+        and are likelier under it than the chosen track's (:func:`~.track_state.motion_cost`:
         a young track's vague state fits a vague prediction as well as any, and pays for it;
         plus :meth:`_size_cost` against the hidden target's typical size, but in a scan of
         one row); of several, the likeliest."""

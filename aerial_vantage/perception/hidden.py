@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from aerial_vantage.perception.tracks import TrackState
+from aerial_vantage.perception.track_state import TrackState
 
 
 @dataclass(frozen=True)

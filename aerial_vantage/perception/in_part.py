@@ -60,20 +60,21 @@ def search_in_part(
     (an id) is not followed at ``time`` (s), has a candidate of its own in its gate, or none
     is found in part there."""
     row = tracks.index(target)
-    if row < 0 or int(tracks.misses[row]) > tracks.config.coast_scans:
+    if row < 0 or not tracks.followed[row]:
         return candidates, None
     d2 = tracks.gate_d2(time, candidates.centroid)  # (n, k)
     # a candidate in the gate is the target's, unless another followed track predicts it
     # better (a pillar beside the target, say, with a track of its own)
-    others = (tracks.misses <= tracks.config.coast_scans) & (tracks.ids != target)
+    others = tracks.followed & (tracks.ids != target)
     theirs = (d2[others] < d2[row]).any(axis=0)
     if ((d2[row] <= tracks.gate) & ~theirs).any():
         return candidates, None
     behind = detect_clusters(scan, config, behind=True)
     near = tracks.gate_d2(time, behind.centroid)[row]
     # on rays of no candidate: the coarse and the fine segmentation can cut one object apart
-    held = [bool((candidates.labels[behind.mask(k)] >= 0).any()) for k in range(len(behind))]
-    near = np.where(np.array(held, dtype=bool), np.inf, near)
+    held = np.zeros(len(behind), dtype=bool)
+    held[behind.labels[(behind.labels >= 0) & (candidates.labels >= 0)]] = True
+    near = np.where(held, np.inf, near)
     # the part of an object going behind an edge shrinks, or holds: one that has grown past
     # part_ratio times the least part seen since the whole is another object coming out
     if behind.area is not None and np.isfinite(tracks.part_area[row]):

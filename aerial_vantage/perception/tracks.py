@@ -51,6 +51,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
 from aerial_vantage.perception.candidates import Detections
+from aerial_vantage.perception.track_state import TrackState, motion_d2, transition
 
 _INFEASIBLE = 1e9
 """Assignment cost of a pair outside the gate (never kept)."""
@@ -128,58 +129,6 @@ class ObjectTrackConfig:
             raise ValueError("ObjectTrackConfig: coast_scans >= 1, signature_scans >= 1")
         if not self.measurement_sigma > 0 or not 0 < self.gate_probability < 1:
             raise ValueError("ObjectTrackConfig: measurement_sigma > 0, gate_probability in (0, 1)")
-
-
-@dataclass(frozen=True, eq=False)
-class TrackState:
-    """One track's state at a time: what :meth:`ObjectTracks.state` copies out, to be
-    predicted on by itself (the hidden target as it was when another track was taken for
-    it)."""
-
-    position: NDArray[np.float64]
-    """(3,) float64 (m)."""
-    velocity: NDArray[np.float64]
-    """(3,) float64 (m/s)."""
-    covariance: NDArray[np.float64]
-    """(2, 2) float64: the (position, velocity) covariance per axis."""
-    time: float
-    """(s)."""
-
-    def predicted(self, time: float, accel_sigma: float) -> TrackState:
-        """The state at ``time`` (s): constant velocity, white acceleration ``accel_sigma``
-        (m/s^2), as the tracks predict."""
-        dt = max(float(time) - self.time, 0.0)
-        f, q = _transition(dt, accel_sigma)
-        return TrackState(
-            self.position + dt * self.velocity, self.velocity, f @ self.covariance @ f.T + q,
-            float(time),
-        )  # fmt: skip
-
-
-def motion_d2(a: TrackState, b: TrackState) -> float:
-    """Squared Mahalanobis distance (6 dof) between two states (position, velocity) of one
-    time, on the sum of their covariances: whether they can be one object."""
-    s = a.covariance + b.covariance
-    e = np.stack([a.position - b.position, a.velocity - b.velocity], axis=0)  # (2, 3)
-    return float(np.einsum("ia,ij,ja->", e, np.linalg.inv(s), e))
-
-
-def motion_cost(a: TrackState, b: TrackState) -> float:
-    """Twice the negative log-likelihood (up to a constant) of two states of one time being
-    one object: :func:`motion_d2` plus the log-determinant of the 6-dof covariance. Of two
-    states, the one with the lower cost is the likelier to be ``b``'s object: a vaguer state
-    fits a distant prediction more easily, and pays for it in the determinant (the tracks'
-    assignment cost, d^2 + 3 ln S, in 6 dof)."""
-    s = a.covariance + b.covariance
-    return motion_d2(a, b) + 3.0 * float(np.log(np.linalg.det(s)))
-
-
-def _transition(dt: float, accel_sigma: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The constant-velocity model's (2, 2) transition F and process noise Q (white
-    acceleration ``accel_sigma``) over ``dt`` (s), per axis."""
-    f = np.array([[1.0, dt], [0.0, 1.0]])
-    q = accel_sigma**2 * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
-    return f, q
 
 
 @dataclass(frozen=True, eq=False)
@@ -295,18 +244,29 @@ class ObjectTracks:
             float(self._time or 0.0),
         )  # fmt: skip
 
+    @property
+    def followed(self) -> NDArray[np.bool_]:
+        """(n,) bool: the tracks with a candidate of their own within ``coast_scans`` scans."""
+        return np.asarray(self.misses <= self.config.coast_scans, dtype=bool)
+
     def gate_d2(self, time: float, points: NDArray[np.float64]) -> NDArray[np.float64]:
         """(n, k) float64: the squared Mahalanobis distance of each of ``points`` (k, 3) (m)
         from each track's position predicted to ``time`` (s), on its innovation variance:
         those within :attr:`gate` may be its candidates."""
+        return self._gate(time, points)[0]
+
+    def _gate(
+        self, time: float, points: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`gate_d2` (n, k) and each track's innovation variance per axis S (n,)."""
         dt = max(float(time) - self._time, 0.0) if self._time is not None else 0.0
-        f, q = _transition(dt, self.config.accel_sigma)
+        f, q = transition(dt, self.config.accel_sigma)
         s = (f @ self.covariance @ f.T + q)[:, 0, 0] + self.config.measurement_sigma**2
         gap = (
             np.asarray(points, dtype=np.float64).reshape(1, -1, 3)
             - (self.position + dt * self.velocity)[:, None, :]
         )
-        return np.sum(gap * gap, axis=2) / s[:, None]
+        return np.sum(gap * gap, axis=2) / s[:, None], s
 
     def motion_d2(self, a: int, b: int) -> float:
         """Squared Mahalanobis distance (6 dof) between the states (position, velocity) of
@@ -343,12 +303,10 @@ class ObjectTracks:
         rows = np.zeros(0, dtype=np.int64)
         cols = np.zeros(0, dtype=np.int64)
         if k and n:
-            s = self.covariance[:, 0, 0] + cfg.measurement_sigma**2  # (n,)
-            gap = c[None, :, :] - self.position[:, None, :]  # (n, k, 3)
-            d2 = np.sum(gap * gap, axis=2) / s[:, None]
+            d2, s = self._gate(float(time), c)  # predicted to this scan above: dt = 0
             feasible = (d2 <= self.gate) & ~np.isin(self.ids, list(exclude))[:, None]
             if in_part is not None:  # an object seen in part: only a followed track's
-                feasible &= ~in_part[None, :] | (self.misses <= cfg.coast_scans)[:, None]
+                feasible &= ~in_part[None, :] | self.followed[:, None]
             rows, cols = _assign(np.where(feasible, d2, np.inf), 3.0 * np.log(s), self.gate)
             # a track back after going unseen too long, on a fragment of an object in view
             # (within fragment_radius of the candidate of a track seen until now), is not
@@ -362,7 +320,11 @@ class ObjectTracks:
             # a track back after going unseen too long, on a candidate an excluded track
             # (the hidden target) could explain as well, is a new identity
             held = np.isin(self.ids, list(exclude))
-            ambiguous = (d2[held] <= self.gate).any(axis=0) if held.any() else np.zeros(k, bool)
+            ambiguous = (
+                np.asarray((d2[held] <= self.gate).any(axis=0))
+                if held.any()
+                else np.zeros(k, dtype=bool)
+            )
             for r in rows[(self.unseen[rows] > cfg.coast_scans) & ambiguous[cols]]:
                 self.ids[r], self._next_id = self._next_id, self._next_id + 1
                 self.hits[r], self.first_seen[r] = 0, float(time)
@@ -433,7 +395,7 @@ class ObjectTracks:
         """Every track to ``time`` (constant velocity, white acceleration)."""
         if self._time is not None and len(self):
             dt = max(time - self._time, 0.0)
-            f, q = _transition(dt, self.config.accel_sigma)
+            f, q = transition(dt, self.config.accel_sigma)
             self.position = self.position + dt * self.velocity
             self.covariance = f @ self.covariance @ f.T + q
         self._time = time

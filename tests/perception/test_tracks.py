@@ -8,13 +8,8 @@ import numpy as np
 import pytest
 
 from aerial_vantage.perception.candidates import Detections
-from aerial_vantage.perception.tracks import (
-    ObjectTrackConfig,
-    ObjectTracks,
-    TrackState,
-    motion_cost,
-    motion_d2,
-)
+from aerial_vantage.perception.track_state import TrackState, motion_cost, motion_d2
+from aerial_vantage.perception.tracks import ObjectTrackConfig, ObjectTracks
 
 DT = 0.1
 
