@@ -406,6 +406,11 @@ class WorldConfig:
     """The target estimator's settings (``[perception]``, keys :data:`PERCEPTION_KEYS`):
     :class:`~aerial_vantage.perception.config.PerceptionConfig` fields over its defaults;
     empty for the defaults (``target_filter = "centroid"``)."""
+    detector: dict[str, Any] = field(default_factory=dict)
+    """The range-only detector's settings (``[detector]`` and its sub-tables
+    ``segmentation``, ``tracks``, ``confirmation`` as nested dicts; keys and checks in
+    :mod:`aerial_vantage.perception.detector_settings`); empty for the defaults. Read only
+    with ``[sensor] detector = "cluster"``."""
     source: str = "<memory>"
     """The file this world came from (for error messages)."""
 
@@ -430,6 +435,7 @@ _TOP_KEYS = (
     "planar",
     "movers",
     "perception",
+    "detector",
 )
 PERCEPTION_KEYS = (
     "target_filter",

@@ -187,7 +187,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
     from aerial_vantage.perception import TrackerState
     from aerial_vantage.perception.describe import describe_scene
-    from aerial_vantage.perception.detector import ClusterDetector
+    from aerial_vantage.perception.detector_settings import cluster_detector
     from aerial_vantage.perception.pipeline import Perception
     from aerial_vantage.sim import Simulation
     from aerial_vantage.world.geometry import points_in_boxes, world_boxes
@@ -210,7 +210,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         # the range-only detector, cued where the target was placed: its labels, not the
         # simulator's, are what perception is handed (as in an episode's first scan)
         cue = args.target if args.target is not None else far
-        found = ClusterDetector(cue, world.tracker.max_speed)(scan, None, sim.time)
+        found = cluster_detector(cue, world.tracker.max_speed, world.detector)(scan, None, sim.time)
         scan = scan.relabelled(found.mask)
     state = TrackerState(
         sim.body_position("tracker"), np.zeros(3), sim.heading("tracker"), sim.time

@@ -158,9 +158,10 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--set",
         action="append",
         metavar="TABLE.KEY=VALUE",
-        help="a [sensor], [tracker] or [perception] key written into every drawn world "
-        "(repeatable; checked as in a world file): sensor.detector=oracle, "
-        "tracker.odometry_sigma=0.05, ... -- the same episodes otherwise, to pair two runs",
+        help="a [sensor], [tracker], [perception] or [detector] key written into every drawn "
+        "world (repeatable; checked as in a world file): sensor.detector=oracle, "
+        "tracker.odometry_sigma=0.05, detector.follow_in_part=true, "
+        "detector.tracks.part_ratio=3, ... -- the same episodes otherwise, to pair two runs",
     )
     p.add_argument(
         "--sweep",

@@ -209,7 +209,7 @@ def bench_perception(world, s: BenchSettings) -> dict[str, Any]:
     the same scans, the range-only target detector's (``[sensor] detector = "cluster"``,
     which runs before perception), timed alternately with it."""
     from aerial_vantage.perception import TrackerState
-    from aerial_vantage.perception.detector import ClusterDetector
+    from aerial_vantage.perception.detector_settings import cluster_detector
     from aerial_vantage.perception.pipeline import Perception
     from aerial_vantage.sim.simulation import Simulation
 
@@ -228,7 +228,7 @@ def bench_perception(world, s: BenchSettings) -> dict[str, Any]:
         scans.append(sim.step(np.zeros(3)))
     perception = Perception()
     perception(scans[0], states[0])
-    detector = ClusterDetector(world.target.start, world.tracker.max_speed)
+    detector = cluster_detector(world.target.start, world.tracker.max_speed, world.detector)
     times, detector_times, planes = [], [], []
     estimate = None
     for scan, state in zip(scans[:-1], states, strict=True):

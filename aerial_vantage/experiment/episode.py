@@ -22,7 +22,7 @@ from aerial_vantage.config import LaserConfig, WorldConfig
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
 from aerial_vantage.perception import LocalScene, TrackerState
 from aerial_vantage.perception.config import PerceptionConfig
-from aerial_vantage.perception.detector import ClusterDetector
+from aerial_vantage.perception.detector_settings import cluster_detector
 from aerial_vantage.perception.pipeline import Perception
 from aerial_vantage.perception.planar import ring_row
 from aerial_vantage.perception.scene import GAP_OCCLUSION, TargetEstimate
@@ -206,7 +206,7 @@ class EpisodeStepper:
         # [sensor] detector = "cluster": the target's rays come from the range-only detector,
         # cued on the target's designated start; "oracle": from the geom labels.
         self.detector = (
-            ClusterDetector(world.target.start, world.tracker.max_speed)
+            cluster_detector(world.target.start, world.tracker.max_speed, world.detector)
             if sim.laser_config.detector == "cluster"
             else None
         )

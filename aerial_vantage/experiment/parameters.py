@@ -173,25 +173,28 @@ def with_perception(world: WorldConfig, perception: dict[str, Any] | None) -> Wo
     return dataclasses.replace(world, perception={**world.perception, **perception})
 
 
-SETTABLE_TABLES = ("sensor", "tracker", "perception")
-"""The world-file tables whose keys ``--set TABLE.KEY=VALUE`` changes in every drawn world."""
+SETTABLE_TABLES = ("sensor", "tracker", "perception", "detector")
+"""The world-file tables whose keys ``--set TABLE.KEY=VALUE`` changes in every drawn world
+(``detector`` also its sub-tables: ``--set detector.tracks.part_ratio=3``)."""
 
 
 def parse_world_sets(items: Sequence[str] | None) -> list[tuple[str, str, Any]]:
     """``--set sensor.detector=cluster`` values -> [(table, key, value)], in order (checked
-    against the world file's own rules when applied, :func:`with_world_sets`)."""
+    against the world file's own rules when applied, :func:`with_world_sets`); ``table`` is
+    dotted for a sub-table (``detector.tracks``)."""
     out = []
     for item in items or []:
         name, sep, text = item.partition("=")
-        table, dot, key = name.strip().partition(".")
-        if not sep or not dot or not key or "." in key:
+        parts = name.strip().split(".")
+        depth = 3 if parts[0] == "detector" else 2
+        if not sep or not 2 <= len(parts) <= depth or not all(parts):
             raise UserError(f"--set: expected TABLE.KEY=VALUE, got {item!r}")
-        if table not in SETTABLE_TABLES:
+        if parts[0] not in SETTABLE_TABLES:
             raise UserError(
                 f"--set {item}: expected a key of one of the tables {', '.join(SETTABLE_TABLES)}, "
-                f"got {table!r}"
+                f"got {parts[0]!r}"
             )
-        out.append((table, key, parse_value(text.strip())))
+        out.append((".".join(parts[:-1]), parts[-1], parse_value(text.strip())))
     return out
 
 
@@ -213,7 +216,12 @@ def with_world_sets(world: WorldConfig, sets: Sequence[tuple[str, str, Any]]) ->
 
     data = tomllib.loads(world_to_toml(world))
     for table, key, value in sets:
-        data.setdefault(table, {})[key] = value
+        where = data
+        for name in table.split("."):
+            where = where.setdefault(name, {})
+            if not isinstance(where, dict):
+                raise UserError(f"--set {table}.{key}: {name!r} is a key, not a table")
+        where[key] = value
     try:
         changed = parse_world(data, "--set")
     except WorldFileError as err:

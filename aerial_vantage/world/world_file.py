@@ -28,6 +28,7 @@ from aerial_vantage.world.movers import place_movers
 from aerial_vantage.world.table_reader import _REQUIRED, _Table
 from aerial_vantage.world.world_tables import (
     _parse_building,
+    _parse_detector,
     _parse_generator,
     _parse_movers,
     _parse_perception,
@@ -183,6 +184,7 @@ def parse_world(data: dict[str, Any], source: str = "<memory>") -> WorldConfig:
         movers=_parse_movers(top.tables("movers"), source),
         planar=_parse_planar(data["planar"], source) if "planar" in data else None,
         perception=_parse_perception(data["perception"], source) if "perception" in data else {},
+        detector=_parse_detector(data["detector"], source) if "detector" in data else {},
         safety_margin=top.number(
             "safety_margin", 0.5, what="a number >= 0 (m)", check=lambda v: v >= 0
         ),

@@ -1,6 +1,6 @@
 """The tables of a world file, one parser each: ``[[buildings]]``, ``[[walls]]``,
 ``[generator]``, ``[tracker]`` (with ``[tracker.params.NAME]``), ``[target]``, ``[sensor]``,
-``[perception]``, ``[planar]`` and ``[[movers]]``.
+``[perception]``, ``[detector]``, ``[planar]`` and ``[[movers]]``.
 
 Each parser reads its raw table (as read by tomllib) with a
 :class:`~aerial_vantage.world.table_reader._Table` and returns its frozen dataclass of
@@ -10,8 +10,10 @@ naming the file, the dotted key and what was expected. Checks that need the whol
 
 :func:`perception_value` checks a ``[perception]`` value with perception's own
 :class:`~aerial_vantage.perception.config.PerceptionConfig` (imported only when the table is
-present): the one import above the world layer, listed as such in the import contract
-(``pyproject.toml``), so that PerceptionConfig's rules are not copied here.
+present), and :func:`_parse_detector` a ``[detector]`` table with the detector's own classes
+(:mod:`~aerial_vantage.perception.detector_settings`): the two imports above the world
+layer, listed as such in the import contract (``pyproject.toml``), so that perception's rules
+are not copied here.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from aerial_vantage.config import (
     world_key,
     world_keys,
 )
+from aerial_vantage.errors import WorldFileError
 from aerial_vantage.world.table_reader import _REQUIRED, _is_number, _show, _Table, _vector
 
 
@@ -252,6 +255,43 @@ def _parse_perception(raw: Any, source: str) -> dict[str, Any]:
             out[key] = perception_value(key, value)
         except ValueError as err:
             raise t.error(key, str(err)) from None
+    return out
+
+
+def _parse_detector(raw: Any, source: str) -> dict[str, Any]:
+    """The ``[detector]`` table and its sub-tables, each checked by
+    :func:`~aerial_vantage.perception.detector_settings.check_detector_table` (the classes
+    that take the values; imported only when the table is present)."""
+    from aerial_vantage.perception.detector_settings import (
+        DETECTOR_KEYS,
+        DetectorSettingError,
+        check_detector_table,
+    )
+
+    subtables = tuple(name for name in DETECTOR_KEYS if name)
+    t = _Table(raw, source, "detector", None)
+    out: dict[str, Any] = {}
+    tables = {"": {k: v for k, v in t.data.items() if k not in subtables}}
+    for name in subtables:
+        if name in t.data:
+            tables[name] = _Table(t.data[name], source, f"detector.{name}", None).data
+    for name, table in tables.items():
+        prefix = f"detector.{name}" if name else "detector"
+        try:
+            checked = check_detector_table(name, table)
+        except DetectorSettingError as err:
+            if err.key is None:
+                raise WorldFileError(source, prefix, str(err)) from None
+            if not name and err.key not in DETECTOR_KEYS[""]:
+                err = DetectorSettingError(
+                    err.key,
+                    f"unknown key; expected one of {', '.join([*DETECTOR_KEYS[''], *subtables])}",
+                )
+            raise WorldFileError(source, f"{prefix}.{err.key}", str(err)) from None
+        if name:
+            out[name] = checked
+        else:
+            out.update(checked)
     return out
 
 

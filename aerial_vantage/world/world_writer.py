@@ -109,6 +109,12 @@ def world_to_toml(world: WorldConfig) -> str:
         parts.append(_toml_table("[planar]", _declared(world.planar)))
     if world.perception:
         parts.append(_toml_table("[perception]", sorted(world.perception.items())))
+    if world.detector:
+        own = [(k, v) for k, v in sorted(world.detector.items()) if not isinstance(v, dict)]
+        parts.append(_toml_table("[detector]", own))
+        for name, table in sorted(world.detector.items()):
+            if isinstance(table, dict):
+                parts.append(_toml_table(f"[detector.{name}]", sorted(table.items())))
     if world.generator is not None:
         g = world.generator
         parts.append(
