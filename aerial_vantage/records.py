@@ -13,6 +13,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+DETECTION_MISSES = ("few_returns", "no_candidate", "not_taken")
+"""Why the range-only detector missed a target the geom labels see
+(:attr:`StepRecord.detection_miss`): ``"few_returns"``, fewer of the target's returns than
+a candidate needs (``DetectorConfig.min_rays``) and none of them a candidate; ``"no_candidate"``,
+enough of them but no candidate on the target (seen in part past a nearer edge, joined to a
+surface, outside the size gates); ``"not_taken"``, a candidate on the target (half of its
+returns or more) that the association did not hand on."""
+
 VECTOR_FIELDS = ("tracker_pos", "tracker_vel", "target_pos", "target_vel", "command")
 
 
@@ -77,6 +85,10 @@ class StepRecord:
     mover_collision: bool = False
     """A contact onset of the tracker with a moving obstacle during the step (one of the
     ``collision`` onsets, or with a mover while already touching something else)."""
+    detection_miss: str = ""
+    """Ground truth: why the detector missed the target the geom labels see in this scan
+    (``oracle_detected`` and not ``detection_on_target``), one of :data:`DETECTION_MISSES`;
+    ``""`` otherwise, and always with the oracle."""
 
     @property
     def step_ms(self) -> float:

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from aerial_vantage.config import LaserConfig, WorldConfig
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
 from aerial_vantage.perception import LocalScene, TrackerState
+from aerial_vantage.perception.candidates import Detections
 from aerial_vantage.perception.config import PerceptionConfig
 from aerial_vantage.perception.detector_settings import cluster_detector
 from aerial_vantage.perception.pipeline import Perception
@@ -250,6 +251,7 @@ class EpisodeStepper:
         """The scan the last :meth:`perceive` handed perception: :attr:`scan` itself with the
         oracle, else relabelled by the detector (no geom labels)."""
         self._estimate: TargetEstimate | None = None  # perception's last target estimate
+        self._candidates: Detections | None = None  # the detector's last candidates
 
     @property
     def done(self) -> bool:
@@ -270,6 +272,7 @@ class EpisodeStepper:
         if self.detector is not None:
             detection = self.detector(scan, self._estimate, sim.time)
             scan, movers = scan.relabelled(detection.mask), detection.movers
+            self._candidates = detection.candidates
         self.perceived_scan = scan
         scene = self.perception(scan, self.state, planar=self.planar, movers=movers)
         self._estimate = scene.target
@@ -350,6 +353,7 @@ class EpisodeStepper:
         loss_reason = sim.target_loss_reason()
         separation = sim.separation()
         oracle_detected, on_target = self._detection_truth(bool(scene.target.detected))
+        miss = self._detection_miss() if oracle_detected and not on_target else ""
         record = StepRecord(
             step=k,
             time=sim.time,
@@ -377,6 +381,7 @@ class EpisodeStepper:
             loss_reason=loss_reason,
             oracle_detected=oracle_detected,
             detection_on_target=on_target,
+            detection_miss=miss,
         )
         collisions_before, mover_before = sim.collisions, sim.mover_collisions
         sense_before = sim.laser.sense_seconds
@@ -389,6 +394,23 @@ class EpisodeStepper:
         self.records.append(record)
         self.scene = None
         return record
+
+    def _detection_miss(self) -> str:
+        """Ground truth of a miss (the geom labels see the target, the detection handed on
+        is not on it): why, one of :data:`~aerial_vantage.records.DETECTION_MISSES`; ``""``
+        with the oracle."""
+        if self.detector is None or self._candidates is None:
+            return ""
+        truth = np.asarray(self.scan.target_mask, dtype=bool) & np.isfinite(self.scan.ranges)
+        labels = np.asarray(self._candidates.labels)
+        n_rays = np.asarray(self._candidates.n_rays)
+        on = labels[truth]
+        on = on[on >= 0]
+        if on.size and (2 * np.bincount(on, minlength=n_rays.size) >= n_rays).any():
+            return "not_taken"
+        if np.count_nonzero(truth) < self.detector.config.min_rays:
+            return "few_returns"
+        return "no_candidate"
 
     def _detection_truth(self, detected: bool) -> tuple[bool, bool]:
         """Ground truth of this step's detection: whether the geom labels put a return on the

@@ -54,11 +54,16 @@ Episode metrics (all from ground truth, never shown to a tracker):
 * ``false_track_steps`` — steps whose detection lay on something else;
 * ``wrong_object_s`` — time (s) the target estimate spent on a wrong object: tracked steps
   whose latest detection was off the target (the hold after it included).
+* ``missed_few_returns_steps``, ``missed_no_candidate_steps``, ``missed_not_taken_steps``
+  — the steps the recall misses, by why (``detection_miss``,
+  :data:`~aerial_vantage.records.DETECTION_MISSES`): too few of the target's returns for a
+  candidate; enough, but no candidate on the target; a candidate on it that was not handed
+  on. They sum to the oracle's steps the recall misses; 0 with the oracle.
 
 Per step (:class:`StepRecord`, the trajectory CSV): ``los``, ``exposure_depth`` (m, NaN
 without ``[planar]``), ``exposed``, ``separation`` (m), ``near_miss`` and ``loss_reason``
-(``""`` when visible, else ``"range"``, ``"fov"`` or ``"blocked"``), ``oracle_detected``
-and ``detection_on_target``.
+(``""`` when visible, else ``"range"``, ``"fov"`` or ``"blocked"``), ``oracle_detected``,
+``detection_on_target`` and ``detection_miss``.
 
 Times (``reacquire_s``, ``longest_loss_s``) are differences of the records' ``time``; a
 censored run ends one control period ``dt`` after its last record's time (``dt`` given, or
@@ -73,7 +78,7 @@ from typing import Any
 
 import numpy as np
 
-from aerial_vantage.records import VECTOR_FIELDS, StepRecord
+from aerial_vantage.records import DETECTION_MISSES, VECTOR_FIELDS, StepRecord
 
 
 def is_exposed(los: bool, depth: float, slack: float) -> bool:
@@ -188,6 +193,10 @@ def detection_metrics(records: list[StepRecord], dt: float) -> dict[str, Any]:
         "detection_precision": float(right.sum() / n_detected) if n_detected else float("nan"),
         "false_track_steps": int((detected & ~right).sum()),
         "wrong_object_s": float(on_wrong * dt),
+        **{
+            f"missed_{why}_steps": sum(r.detection_miss == why for r in records)
+            for why in DETECTION_MISSES
+        },
     }
 
 

@@ -103,6 +103,11 @@ class FamilyTrackerStats:
     NaN when none does."""
     false_track_steps: int | None = None
     """Steps whose detection lay on something else, summed; None when not reported."""
+    missed_few_returns_steps: int | None = None
+    missed_no_candidate_steps: int | None = None
+    missed_not_taken_steps: int | None = None
+    """The steps the recall missed, by why (the episode metrics of the same names), summed;
+    None when not reported."""
 
 
 @dataclass(frozen=True)
@@ -266,6 +271,9 @@ def _group(
         detection_recall_mean=_agg(np.mean, _finite(ok, "detection_recall")),
         detection_precision_mean=_agg(np.mean, _finite(ok, "detection_precision")),
         false_track_steps=_total(ok, "false_track_steps"),
+        missed_few_returns_steps=_total(ok, "missed_few_returns_steps"),
+        missed_no_candidate_steps=_total(ok, "missed_no_candidate_steps"),
+        missed_not_taken_steps=_total(ok, "missed_not_taken_steps"),
     )
 
 

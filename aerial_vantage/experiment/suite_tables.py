@@ -140,6 +140,7 @@ CSV_COLUMNS = (
     "collisions", "collision_episodes", "near_misses",
     "exposed_steps_mean", "min_separation", "step_ms_median",
     "detection_recall_mean", "detection_precision_mean", "false_track_steps",
+    "missed_few_returns_steps", "missed_no_candidate_steps", "missed_not_taken_steps",
 )  # fmt: skip
 """Columns of ``summary.csv``: one row per family x tracker, pooled rows last."""
 
