@@ -174,6 +174,36 @@ def test_detection_metrics_are_averaged_over_the_episodes_that_report_them():
     assert math.isnan(summarise_suite([rows[2]], {}).get("f", "servo").detection_recall_mean)
 
 
+def test_the_detector_s_misses_are_summed_and_shown_as_shares_of_the_missed_steps():
+    misses = ("missed_few_returns_steps", "missed_no_candidate_steps", "missed_not_taken_steps")
+    rows = [
+        row("f", "servo", 0, 80, **dict(zip(misses, (1, 4, 5), strict=True))),
+        row("f", "servo", 1, 90, **dict(zip(misses, (0, 6, 4), strict=True))),
+        row("f", "servo", 2, 70),  # an old row: no miss counts
+        row("g", "servo", 0, 80, **dict.fromkeys(misses, 0)),  # the oracle: no miss
+    ]
+    s = summarise_suite(rows, {})
+    g = s.get("f", "servo")
+    counts = (g.missed_few_returns_steps, g.missed_no_candidate_steps, g.missed_not_taken_steps)
+    assert counts == (1, 10, 9)
+    lines = markdown(s, rows, title="t").splitlines()
+    column = (
+        next(line for line in lines if "missed: few returns" in line)
+        .split("|")
+        .index(" missed: few returns / no candidate / not taken % ")
+    )
+
+    def cell(family: str) -> str:
+        at = lines.index(f"## {family}")
+        row_line = next(x for x in lines[at:] if x.startswith("| servo"))
+        return row_line.split("|")[column].strip()
+
+    assert cell("f") == "5 / 50 / 45"  # of the 20 missed steps
+    assert cell("g") == "-"  # no miss: no shares
+    assert s.get("g", "servo").missed_not_taken_steps == 0
+    assert "missed_not_taken_steps" in csv_text(s).splitlines()[0]
+
+
 def test_missing_optional_metrics_and_a_family_without_reference(tmp_path: Path, no_warnings):
     rows = paired_rows("ref", [50, 60], [70, 80]) + paired_rows("free", [10, 20], [30, 40])
     rows = [{**r, "near_misses": None} if r["seed"] == 0 else r for r in rows]

@@ -60,8 +60,21 @@ MD_HEADERS = (
     "tracker", "n ok (failed)", "visible % [CI]", "Δ vs ref pp [CI]", "W/T/L", "p",
     "lost: blocked / range / FoV %", "reacquire s (median)", "unrecovered",
     "collisions (episodes)", "near misses", "exposed steps", "detection recall / precision",
-    "step ms",
+    "missed: few returns / no candidate / not taken %", "step ms",
 )  # fmt: skip
+
+
+def _miss_shares(g: FamilyTrackerStats) -> str:
+    """The detector's misses by why, % of the missed steps ("-" without a miss)."""
+    counts = [
+        c
+        for c in (g.missed_few_returns_steps, g.missed_no_candidate_steps, g.missed_not_taken_steps)
+        if c is not None
+    ]
+    total = sum(counts)
+    if len(counts) < 3 or not total:
+        return "-"
+    return " / ".join(f"{100 * c / total:.0f}" for c in counts)
 
 
 def _md_cells(g: FamilyTrackerStats) -> list[str]:
@@ -80,6 +93,7 @@ def _md_cells(g: FamilyTrackerStats) -> list[str]:
         " / ".join(_num(x, "{:.3f}") for x in (g.detection_recall_mean, g.detection_precision_mean))
         if math.isfinite(g.detection_recall_mean)
         else "-",
+        _miss_shares(g),
         _num(g.step_ms_median, "{:.2f}"),
     ]
 
@@ -107,7 +121,8 @@ def markdown(
         "% in percentage points, paired by (world, seed) within the family; W/T/L counts the "
         "episodes with more / equal / fewer visible steps than the reference; p is the "
         "two-sided Wilcoxon signed-rank test (ties split between the signs). Loss reasons are "
-        "shares of the not-visible steps.",
+        "shares of the not-visible steps; the detector's misses (the recall's), shares of "
+        "the steps it missed a target the geom labels see.",
     ]
     sep = "|" + "|".join(["---"] + ["---:"] * (len(MD_HEADERS) - 1)) + "|"
     for family in (*summary.families, POOLED):
