@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aerial_vantage.config import LaserConfig, WorldConfig
+from aerial_vantage.experiment.detection_truth import detection_miss, detection_truth
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
 from aerial_vantage.perception import LocalScene, TrackerState
 from aerial_vantage.perception.candidates import Detections
@@ -352,8 +353,13 @@ class EpisodeStepper:
         los, depth = sim.tracker_los(), sim.tracker_exposure_depth()
         loss_reason = sim.target_loss_reason()
         separation = sim.separation()
-        oracle_detected, on_target = self._detection_truth(bool(scene.target.detected))
-        miss = self._detection_miss() if oracle_detected and not on_target else ""
+        oracle_detected, on_target = detection_truth(
+            self.scan, self.perceived_scan, bool(scene.target.detected)
+        )
+        miss = ""
+        candidates, detector = self._candidates, self.detector
+        if oracle_detected and not on_target and detector is not None and candidates is not None:
+            miss = detection_miss(self.scan, candidates, detector.config.min_rays)
         record = StepRecord(
             step=k,
             time=sim.time,
@@ -394,37 +400,6 @@ class EpisodeStepper:
         self.records.append(record)
         self.scene = None
         return record
-
-    def _detection_miss(self) -> str:
-        """Ground truth of a miss (the geom labels see the target, the detection handed on
-        is not on it): why, one of :data:`~aerial_vantage.records.DETECTION_MISSES`; ``""``
-        with the oracle."""
-        if self.detector is None or self._candidates is None:
-            return ""
-        truth = np.asarray(self.scan.target_mask, dtype=bool) & np.isfinite(self.scan.ranges)
-        labels = np.asarray(self._candidates.labels)
-        n_rays = np.asarray(self._candidates.n_rays)
-        on = labels[truth]
-        on = on[on >= 0]
-        if on.size and (2 * np.bincount(on, minlength=n_rays.size) >= n_rays).any():
-            return "not_taken"
-        if np.count_nonzero(truth) < self.detector.config.min_rays:
-            return "few_returns"
-        return "no_candidate"
-
-    def _detection_truth(self, detected: bool) -> tuple[bool, bool]:
-        """Ground truth of this step's detection: whether the geom labels put a return on the
-        target, and whether the detection handed to perception (``detected``) lies on it --
-        half of its returns or more on the target's geoms."""
-        truth = np.asarray(self.scan.target_mask, dtype=bool)
-        finite = np.isfinite(self.scan.ranges)
-        seen = bool(np.count_nonzero(truth & finite))
-        perceived = self.perceived_scan
-        if perceived is None or perceived is self.scan:  # the oracle: its own labels
-            return seen, detected
-        mask = np.asarray(perceived.target_mask, dtype=bool) & finite
-        n = np.count_nonzero(mask)
-        return seen, bool(detected and n and 2 * np.count_nonzero(mask & truth) >= n)
 
     def result(self) -> EpisodeResult:
         """The records so far and their metrics."""
