@@ -114,6 +114,10 @@ def test_bundled_suites_load_and_standard_has_the_families_the_benchmark_promise
             'worlds = ["single_wall"]\ntracker = { odometry_drift = 50.0 }',
             "family[0].tracker.odometry_drift",
         ),
+        (f"{CITY}\ndetector = {{ review = 1 }}", "family[0].detector.review"),
+        (f"{CITY}\ndetector = {{ wait_time = -1 }}", "family[0].detector"),
+        (f"{CITY}\ndetector = {{ tracks = {{ part_ratio = true }} }}", "detector.tracks.part"),
+        (f"{CITY}\ndetector = 3", "family[0].detector"),
     ],
 )
 def test_bad_family_is_one_error_naming_the_key(lines, key):
@@ -209,6 +213,28 @@ def test_a_family_chooses_the_detector_and_draws_the_same_worlds_otherwise():
         other, other_seed = draw_world(plain, plain.families[0], k)
         assert seed == other_seed and other.sensor.detector == "cluster"
         assert dataclasses.replace(world, sensor=other.sensor) == other
+
+
+def test_a_family_s_detector_table_lands_in_every_drawn_world_and_draws_nothing():
+    """``detector = {...}`` is the drawn worlds' ``[detector]`` (a worlds family's own table
+    merged under it, sub-table by sub-table) and consumes no draw."""
+    plain = parse(suite_text(CITY))
+    table = "\ndetector = { follow_in_part = true, tracks = { part_ratio = 3 } }"
+    tuned = parse(suite_text(CITY + table))
+    want = {"follow_in_part": True, "tracks": {"part_ratio": 3.0}}
+    for k in range(2):
+        world, seed = draw_world(tuned, tuned.families[0], k)
+        assert world.detector == want
+        assert parse_world(tomllib.loads(world_to_toml(world)), world.source) == world
+        other, other_seed = draw_world(plain, plain.families[0], k)
+        assert seed == other_seed and other.detector == {}
+        assert dataclasses.replace(world, detector={}) == other
+    from aerial_vantage.experiment.suite_draw import _merged
+
+    own = {"review_time": 2.0, "tracks": {"coast_scans": 3}}
+    assert _merged(own, want) == {
+        "review_time": 2.0, "follow_in_part": True, "tracks": {"coast_scans": 3, "part_ratio": 3.0},
+    }  # fmt: skip
 
 
 MOVERS = (

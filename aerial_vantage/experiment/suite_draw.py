@@ -49,6 +49,14 @@ def _draw_int(rng: np.random.Generator, r: tuple[int, int]) -> int:
     return int(rng.integers(r[0], r[1] + 1))
 
 
+def _merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """A ``[detector]`` table with ``over``'s keys over ``base``'s, sub-table by sub-table."""
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = {**out.get(key, {}), **value} if isinstance(value, dict) else value
+    return out
+
+
 def _sensor(base: LaserConfig, rng: np.random.Generator, draws: dict[str, Any]) -> LaserConfig:
     values: dict[str, Any] = {}
     for key, r in draws.items():
@@ -243,6 +251,8 @@ def draw_world(
             suite.source,
             f"family[{_family_index(suite, family)}].movers",
         )
+    if family.detector:
+        world = dataclasses.replace(world, detector=_merged(world.detector, family.detector))
     # Validated as its world file will be read back (placement, speeds, sensor bounds).
     checked = parse_world(tomllib.loads(world_to_toml(world)), f"{suite.source}: {world.name}")
     return dataclasses.replace(checked, source=suite.source), sim_seed

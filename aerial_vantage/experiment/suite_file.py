@@ -17,6 +17,8 @@ randomness. Keys::
                 speed_ratio, altitude }
     tracker = { max_speed, start_distance, odometry_sigma, odometry_drift }
     sensor  = { <any [sensor] field of a world file>, e.g. detector = "cluster" }
+    detector = { <a world file's [detector] table>, e.g. follow_in_part = true,
+                 tracks = { part_ratio = 3.0 } }
     planar  = { altitude, mobility = "point" | "diffdrive" }
     movers  = { count, size, speed, motion = "random" | "crossing" | [both],
                 shape = "box" | "sphere" | [both], target_sized, altitude }
@@ -107,6 +109,7 @@ _FAMILY_KEYS = (
     "target",
     "tracker",
     "sensor",
+    "detector",
     "planar",
     "movers",
     "exposure_slack",
@@ -173,6 +176,9 @@ class FamilyConfig:
     """The drawn crowd of moving obstacles (None: none)."""
     sensor: dict[str, Any] = field(default_factory=dict)
     """[sensor] overrides: field -> value or range."""
+    detector: dict[str, Any] = field(default_factory=dict)
+    """[detector] settings of every drawn world (as a world file's table, sub-tables as
+    nested dicts; fixed values, not drawn), over a worlds family's own."""
     planar_altitude: float | None = None
     mobility: str = "point"
     exposure_slack: float | None = None

@@ -49,6 +49,7 @@ from aerial_vantage.experiment.suite_file import (
 )
 from aerial_vantage.world.table_reader import _REQUIRED, _is_number, _show, _Table
 from aerial_vantage.world.world_file import load_world
+from aerial_vantage.world.world_tables import _parse_detector
 
 
 def _range(t: _Table, key: str, default: Any, *, what: str, check=None) -> Range:
@@ -315,6 +316,9 @@ def _parse_family(raw: Any, source: str, i: int, top: SuiteConfig, steps: int, e
         if "movers" in t.data
         else None,
         sensor=sensor,
+        detector=_parse_detector(t.data["detector"], source, f"{prefix}.detector")
+        if "detector" in t.data
+        else {},
         planar_altitude=planar_altitude,
         mobility=pl.string("mobility", "point", choices=MOBILITIES),
         exposure_slack=t.number("exposure_slack", None, what="a distance > 0 (m)", check=_positive)

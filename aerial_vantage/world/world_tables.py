@@ -258,10 +258,11 @@ def _parse_perception(raw: Any, source: str) -> dict[str, Any]:
     return out
 
 
-def _parse_detector(raw: Any, source: str) -> dict[str, Any]:
+def _parse_detector(raw: Any, source: str, where: str = "detector") -> dict[str, Any]:
     """The ``[detector]`` table and its sub-tables, each checked by
     :func:`~aerial_vantage.perception.detector_settings.check_detector_table` (the classes
-    that take the values; imported only when the table is present)."""
+    that take the values; imported only when the table is present). ``where``: the table's
+    dotted key in errors (a suite family's ``family[0].detector``)."""
     from aerial_vantage.perception.detector_settings import (
         DETECTOR_KEYS,
         DetectorSettingError,
@@ -269,14 +270,14 @@ def _parse_detector(raw: Any, source: str) -> dict[str, Any]:
     )
 
     subtables = tuple(name for name in DETECTOR_KEYS if name)
-    t = _Table(raw, source, "detector", None)
+    t = _Table(raw, source, where, None)
     out: dict[str, Any] = {}
     tables = {"": {k: v for k, v in t.data.items() if k not in subtables}}
     for name in subtables:
         if name in t.data:
-            tables[name] = _Table(t.data[name], source, f"detector.{name}", None).data
+            tables[name] = _Table(t.data[name], source, f"{where}.{name}", None).data
     for name, table in tables.items():
-        prefix = f"detector.{name}" if name else "detector"
+        prefix = f"{where}.{name}" if name else where
         try:
             checked = check_detector_table(name, table)
         except DetectorSettingError as err:
