@@ -417,6 +417,13 @@ def bad_commands(tmp: Path) -> list[tuple[str, list[str], str]]:
             ["suite", "quick", "--perception", "target_hold_steps=x", "--out", d],
             "--perception target_hold_steps",
         ),
+        ("run-set-refused", ["run", w, "--set", "detector.review_time=-1"], "detector"),
+        ("run-set-table", ["run", w, "--set", "weather.rain=1"], "--set"),
+        (
+            "batch-set-refused",
+            ["batch", w, "--set", "detector.tracks.coast_scans=0", "--out", d],
+            "detector.tracks",
+        ),
         (
             "suite-set-detector",
             ["suite", "quick", "--set", "detector.tracks.part_ratio=0.5", "--out", d],

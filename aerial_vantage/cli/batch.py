@@ -39,6 +39,7 @@ from aerial_vantage.experiment.parameters import (
     parse_param_args,
     parse_perception_args,
     parse_sweeps,
+    parse_world_sets,
     tracker_variants,
 )
 from aerial_vantage.experiment.results_file import batch_lock
@@ -158,6 +159,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         record_detail=args.record_detail or "low",
         variants=variants,
         perception=parse_perception_args(args.perception),
+        sets=parse_world_sets(args.set),
     )
     for line in seed_free_worlds(plan.worlds, plan.seeds):
         print(f"aerial-vantage: WARNING: {line}", file=sys.stderr, flush=True)
@@ -299,6 +301,14 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="a [perception] key over the world files' (repeatable): target_filter=imm or "
         "kalman for a target filter; target_accel_sigma, target_predict_horizon, ...",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="TABLE.KEY=VALUE",
+        help="a [sensor], [tracker], [perception] or [detector] key written into every world "
+        "(repeatable; checked as in a world file): sensor.detector=oracle, "
+        "detector.follow_in_part=true, detector.tracks.part_ratio=3, ...",
     )
     p.add_argument(
         "--sweep",

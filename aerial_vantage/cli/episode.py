@@ -100,10 +100,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         episode_params,
         parse_param_args,
         parse_perception_args,
+        parse_world_sets,
         with_perception,
+        with_world_sets,
     )
 
     world = with_perception(world, parse_perception_args(args.perception))
+    world = with_world_sets(world, parse_world_sets(args.set))
 
     cli_params = parse_param_args(args.param, [args.tracker], bare_to=args.tracker).get(
         args.tracker, {}
@@ -311,6 +314,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="KEY=VALUE",
         help="a [perception] key over the world files' (repeatable): target_filter=imm or "
         "kalman for a target filter; target_accel_sigma, target_predict_horizon, ...",
+    )
+    run.add_argument(
+        "--set",
+        action="append",
+        metavar="TABLE.KEY=VALUE",
+        help="a [sensor], [tracker], [perception] or [detector] key written into the world "
+        "(repeatable; checked as in a world file): sensor.detector=oracle, "
+        "detector.follow_in_part=true, detector.tracks.part_ratio=3, ...",
     )
     run.add_argument("--record", metavar="PATH.rrd", help="write a rerun recording")
     run.add_argument(

@@ -65,6 +65,7 @@ from aerial_vantage.experiment.parameters import (
     check_world_params,
     episode_params,
     with_perception,
+    with_world_sets,
 )
 from aerial_vantage.experiment.results_file import ResultsFile, _cell, batch_lock
 from aerial_vantage.world.world_file import load_world
@@ -192,9 +193,13 @@ def plan_batch(
     record_detail: str = "low",
     variants: Sequence[TrackerVariant] | None = None,
     perception: dict[str, Any] | None = None,
+    sets: Sequence[tuple[str, str, Any]] = (),
 ) -> BatchPlan:
     """Load / generate the worlds and list the episodes, seed-major (every world and tracker
     of seed 0, then of seed 1, ...), so that a batch stopped early covers all of them.
+    ``perception`` goes over every world's ``[perception]``, and ``sets`` (``--set``, as
+    :func:`~aerial_vantage.experiment.parameters.parse_world_sets` reads them) into its
+    tables.
 
     Raises
     ------
@@ -226,7 +231,7 @@ def plan_batch(
     worlds = [load_world(a) for a in world_args]
     generated = generated_worlds(generate, generator_seed) if generate else []
     worlds += generated
-    worlds = [with_perception(w, perception) for w in worlds]
+    worlds = [with_world_sets(with_perception(w, perception), sets) for w in worlds]
     if not worlds:
         raise UserError("batch: expected at least one WORLD or --generate N")
     names = [w.name for w in worlds]

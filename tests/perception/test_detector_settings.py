@@ -117,3 +117,27 @@ def test_set_writes_detector_keys_and_sub_table_keys_into_every_drawn_world():
     with pytest.raises(UserError, match="is a key, not a table"):
         plan_suite(suite, ["servo"], families=["corner_hug"], episodes=1,
                    sets=["detector.review_time=1", "detector.review_time.x=1"])  # fmt: skip
+
+
+def test_run_and_batch_take_set_as_the_suite_does(tmp_path):
+    """`run --set` and `batch --set` write the key into the world(s) they fly: a detector
+    that finds no candidate above the ground misses every step."""
+    import json
+
+    from aerial_vantage.cli import main
+    from aerial_vantage.experiment.batch import plan_batch
+    from aerial_vantage.experiment.parameters import parse_world_sets
+
+    blind = "detector.segmentation.ground_clearance=100"
+    metrics = tmp_path / "m.json"
+    argv = ["run", "single_wall", "--steps", "4", "--quiet", "--metrics", str(metrics)]
+    assert main([*argv, "--set", blind]) == 0
+    m = json.loads(metrics.read_text())
+    assert m["detection_recall"] == 0.0 and m["missed_no_candidate_steps"] == 4
+    assert main(argv) == 0
+    assert json.loads(metrics.read_text())["detection_recall"] == 1.0
+
+    sets = parse_world_sets([blind, "detector.follow_in_part=true"])
+    plan = plan_batch(["single_wall"], ["servo"], [0], steps=2, sets=sets)
+    want = {"follow_in_part": True, "segmentation": {"ground_clearance": 100.0}}
+    assert all(ep.world.detector == want for ep in plan.episodes)
