@@ -41,10 +41,13 @@ _SUBTABLES: dict[str, type] = {
 }
 """The sub-tables of ``[detector]``: the class each configures."""
 
-_NOT_SETTINGS = ("self", "cue", "speed_bound", *_SUBTABLES, "config")
+_ARGUMENT = {"segmentation": "config", "tracks": "tracks", "confirmation": "confirmation"}
+"""The ClusterDetector argument each sub-table's object is passed as."""
+
+_NOT_SETTINGS = ("self", "cue", "speed_bound", *_ARGUMENT.values())
 """ClusterDetector's arguments that are not ``[detector]`` keys: the cue and the speed bound
 come from the world's ``[target]`` and ``[tracker]``, the sub-configurations from the
-sub-tables (``config`` is ``segmentation``'s)."""
+sub-tables."""
 
 
 def _defaults(cls: type, skip: tuple[str, ...] = ("self",)) -> dict[str, Any]:
@@ -138,14 +141,7 @@ def cluster_detector(
     (as :func:`check_detector_table` checked them; sub-tables as nested mappings) over its
     defaults. Empty settings: ``ClusterDetector(cue, speed_bound)``."""
     settings = dict(settings or {})
-    subs = {name: settings.pop(name) for name in _SUBTABLES if name in settings}
-    return ClusterDetector(
-        cue,
-        speed_bound,
-        config=_build("segmentation", subs["segmentation"]) if "segmentation" in subs else None,
-        tracks=_build("tracks", subs["tracks"]) if "tracks" in subs else None,
-        confirmation=_build("confirmation", subs["confirmation"])
-        if "confirmation" in subs
-        else None,
-        **settings,
-    )
+    configs = {
+        _ARGUMENT[name]: _build(name, settings.pop(name)) for name in _SUBTABLES if name in settings
+    }
+    return ClusterDetector(cue, speed_bound, **configs, **settings)

@@ -270,25 +270,20 @@ def _parse_detector(raw: Any, source: str, where: str = "detector") -> dict[str,
     )
 
     subtables = tuple(name for name in DETECTOR_KEYS if name)
-    t = _Table(raw, source, where, None)
-    out: dict[str, Any] = {}
+    t = _Table(raw, source, where, (*DETECTOR_KEYS[""], *subtables))
     tables = {"": {k: v for k, v in t.data.items() if k not in subtables}}
     for name in subtables:
         if name in t.data:
-            tables[name] = _Table(t.data[name], source, f"{where}.{name}", None).data
+            known = tuple(DETECTOR_KEYS[name])
+            tables[name] = _Table(t.data[name], source, f"{where}.{name}", known).data
+    out: dict[str, Any] = {}
     for name, table in tables.items():
         prefix = f"{where}.{name}" if name else where
         try:
             checked = check_detector_table(name, table)
         except DetectorSettingError as err:
-            if err.key is None:
-                raise WorldFileError(source, prefix, str(err)) from None
-            if not name and err.key not in DETECTOR_KEYS[""]:
-                err = DetectorSettingError(
-                    err.key,
-                    f"unknown key; expected one of {', '.join([*DETECTOR_KEYS[''], *subtables])}",
-                )
-            raise WorldFileError(source, f"{prefix}.{err.key}", str(err)) from None
+            key = prefix if err.key is None else f"{prefix}.{err.key}"
+            raise WorldFileError(source, key, str(err)) from None
         if name:
             out[name] = checked
         else:
