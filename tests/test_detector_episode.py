@@ -65,6 +65,26 @@ def test_the_targets_own_fragments_are_handed_out_with_its_candidate(raycast):
     assert not (found.mask & cand.mask(part[2])).any()
 
 
+def test_a_piece_running_out_of_view_is_not_the_targets_fragment(raycast, ring_laser):
+    """A one-row ring: the target at 5 m, and beside it, 0.9 m away, a wall's piece cut by
+    the edge of the 180 deg view (clipped: only its visible part is known to fit in the
+    target's box). The piece is not handed out with the target's rays, and starts a track
+    of its own (it is no fragment of the target: its size is not known)."""
+    centre = (0.87, 4.92, 5.0)
+    piece = ((-0.5, 5.5, 0.0), (0.3, 5.9, 10.0))  # x < 0 lies past the view's edge
+    scan = raycast((0.0, 0.0, 5.0), [piece], target=(centre, 0.3), **ring_laser)
+    det = ClusterDetector(centre, 3.0)
+    found = det(scan, None, 0.0)
+    cand = found.candidates
+    part = int(cand.labels[scan.geom_ids == 0][0])  # the piece's candidate
+    assert len(cand) == 2 and clipped(scan, cand, det.config).tolist() == [
+        k == part for k in range(2)
+    ]
+    assert found.association.confirmed and found.association.index == 1 - part
+    np.testing.assert_array_equal(found.mask, scan.target_mask)
+    assert found.tracks.track[part] >= 0
+
+
 def test_a_candidate_seen_in_part_is_not_taken_while_searching(raycast):
     """Searching (the cue's first scan empty): a target-sized candidate at the edge of a
     180 deg laser's view, in the gate, is not taken, since what lies past the edge is not

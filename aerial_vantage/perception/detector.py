@@ -55,10 +55,10 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    the target's, V' <= V) and dt the time since that detection; before any detection, on
    the cue (the target's designated start). The centre moves on by the estimate's velocity
    (clipped to V) when it has one. The rays of the associated candidate, and of the
-   target's own fragments beside it (candidates of no track that fit in one target-sized
-   box with it), are the target's -- for perception's target estimate and for the rays its
-   discontinuity search treats as transparent -- once the track is confirmed; the other
-   candidates stay obstacles.
+   target's own fragments beside it (candidates of no track, seen whole, that fit in one
+   target-sized box with it), are the target's -- for perception's target estimate and
+   for the rays its discontinuity search treats as transparent -- once the track is
+   confirmed; the other candidates stay obstacles.
 5. **Identities** (:mod:`.tracks`): every candidate, not only the target's, has a track of
    its own (:class:`~.tracks.ObjectTracks`, one constant-velocity filter per object,
    assigned jointly each scan), and the target is the track the cue was taken on: a
@@ -302,9 +302,14 @@ class ClusterDetector:
         in_part = None
         if target is not None and self.follow_in_part:  # followed behind a nearer edge
             candidates, in_part = search_in_part(scan, candidates, tracks, target, t, self.config)
+        # seen running on out of sight: not compared with the hidden target while searching,
+        # and never another's fragment (its size is not known; a wall's piece beside the
+        # target would be taken for a part of it and its rays handed out as the target's)
+        seen_in_part = clipped(scan, candidates, self.config)
         step = tracks.step(
-            candidates, t, exclude=kept if hidden else (), keep=kept, in_part=in_part
-        )
+            candidates, t, exclude=kept if hidden else (), keep=kept, in_part=in_part,
+            clipped=seen_in_part,
+        )  # fmt: skip
         # a track seen running on into a surface at grazing incidence in as many scans as a
         # track needs to be taken for the target is that surface's piece (a target's edge in
         # line with a wall behind it, now and then, is not), and one seen whole and slimmer
@@ -319,7 +324,7 @@ class ClusterDetector:
         searching = target is None and self._start is not None and t > self._start
         # searching: a candidate seen in part only is not compared with the target, and it
         # holds the choice of another only while its track is young (``wait_time``)
-        part = clipped(scan, candidates, self.config) if hidden or searching else None
+        part = seen_in_part if hidden or searching else None
         eligible = self._eligible(step, hidden, t, part)
         if part is not None:
             eligible &= ~part
@@ -363,8 +368,10 @@ class ClusterDetector:
         if a.index >= 0 and a.confirmed:
             # the target's rays: its candidate's, and those of its own fragments (candidates
             # of no track that fit in one target-sized box with it), which would otherwise
-            # stand as obstacles beside it and edge occlusion planes of their own
+            # stand as obstacles beside it and edge occlusion planes of their own; a candidate
+            # seen running on out of sight is none (it has a track of its own, see above)
             own = (step.track < 0) & (candidates.joint_diagonal(a.index) <= self.config.max_extent)
+            own &= ~seen_in_part
             own[a.index] = True
             mask = np.isin(candidates.labels, np.flatnonzero(own))
             self._last = LastSeen(t, candidates.centroid[a.index])

@@ -32,7 +32,8 @@ ch. 6): each object has its own constant-velocity Kalman filter, and each scan:
    excluded track could explain as well, it takes a new identity: it may be that other
    object come out where it was predicted);
    an unassigned candidate starts a track unless it lies within ``fragment_radius`` of a
-   candidate with one (another fragment of that object).
+   candidate with one (another fragment of that object) and is seen whole: one the caller
+   says may run on out of sight (``clipped``) is of unknown size, and starts its own.
    A track without a candidate for ``timeout`` seconds is dropped, but for those the caller
    keeps.
 
@@ -282,6 +283,7 @@ class ObjectTracks:
         exclude: Collection[int] = (),
         keep: Collection[int] = (),
         in_part: NDArray[np.bool_] | None = None,
+        clipped: NDArray[np.bool_] | None = None,
     ) -> TrackStep:
         """Predict, assign, update and start tracks on one scan's ``detections`` taken at
         ``time`` (s). Tracks
@@ -289,7 +291,9 @@ class ObjectTracks:
         dropped however long they go unseen. The candidates ``in_part`` (k,) bool (objects
         seen past a nearer edge) may be assigned only to a track followed until now (one
         not more than ``coast_scans`` scans without a candidate of its own), start none,
-        and teach no signature."""
+        and teach no signature. The candidates ``clipped`` (k,) bool (seen running on out of
+        sight, :func:`~.candidates.clipped`) are not another's fragments: their size is not
+        known, and a wall's piece beside an object would be taken for a part of it."""
         cfg = self.config
         self._predict(float(time))
         stale = (float(time) - self.last_seen > cfg.timeout) & ~np.isin(self.ids, list(keep))
@@ -381,10 +385,11 @@ class ObjectTracks:
         for col in np.argsort(-np.asarray(detections.n_rays), kind="stable"):
             if track[col] >= 0 or shared[col] or (in_part is not None and in_part[col]):
                 continue
-            if claimed and np.min(np.linalg.norm(np.asarray(claimed) - c[col], axis=1)) <= (
-                cfg.fragment_radius
-            ):
-                continue
+            whole = clipped is None or not clipped[col]  # of a known size
+            if whole and claimed:  # another fragment of an object with a track
+                gap = np.linalg.norm(np.asarray(claimed) - c[col], axis=1)
+                if gap.min() <= cfg.fragment_radius:
+                    continue
             track[col] = self._start(c[col], float(time), float(areas[col]))
             claimed.append(c[col])
         return TrackStep(track, shared, merged, areas)

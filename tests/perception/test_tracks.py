@@ -146,6 +146,18 @@ def test_a_fragment_beside_a_tracked_candidate_starts_no_track():
     assert far.track[1] >= 0 and len(tracks) == 2
 
 
+def test_a_clipped_candidate_beside_a_tracked_one_starts_a_track_of_its_own():
+    """The same candidate 0.8 m from a tracked one is a fragment when seen whole, but starts a
+    track of its own when seen running on out of sight (``clipped``): its size is not known,
+    and a wall's piece beside the target would otherwise be taken for a part of it."""
+    pair = _detections(((0.0, 0.0, 5.0), 1.0, 0.4), ((0.8, 0.0, 5.0), 0.3, 0.1))
+    for clipped, started in (([False, False], False), ([False, True], True)):
+        tracks = ObjectTracks(3.0)
+        tracks.step(_detections(((0.0, 0.0, 5.0), 1.0, 0.4)), 0.0)
+        step = tracks.step(pair, DT, clipped=np.array(clipped))
+        assert bool(step.track[1] >= 0) is started and len(tracks) == 1 + started
+
+
 def test_a_track_back_on_a_fragment_of_an_object_in_view_does_not_take_it():
     """An object seen once 2 m from the target goes unseen; 0.5 s later the target is seen
     in two fragments, one where that object's loose prediction reaches. The fragment within
