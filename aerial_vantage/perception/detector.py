@@ -128,7 +128,6 @@ from scipy.stats import chi2
 
 from aerial_vantage.perception.against_surface import crowded, search_against_surface
 from aerial_vantage.perception.candidates import (
-    Detections,
     clipped,
     detect_clusters,
     grazing_ends,
@@ -302,9 +301,8 @@ class ClusterDetector:
         in_part = None
         if target is not None and self.follow_in_part:  # followed behind a nearer edge
             candidates, in_part = search_in_part(scan, candidates, tracks, target, t, self.config)
-        # seen running on out of sight: not compared with the hidden target while searching,
-        # and never another's fragment (its size is not known; a wall's piece beside the
-        # target would be taken for a part of it and its rays handed out as the target's)
+        # seen running on out of sight, of unknown size: never another's fragment (a wall's
+        # piece beside the target would be handed out as its rays), nor the target searched
         seen_in_part = clipped(scan, candidates, self.config)
         step = tracks.step(
             candidates, t, exclude=kept if hidden else (), keep=kept, in_part=in_part,
@@ -332,7 +330,7 @@ class ClusterDetector:
         if hidden:
             self._review = None
         elif self._review is not None:
-            rival = self._rival(scan, candidates, step, t)
+            rival = self._rival(scan, step, t, ~seen_in_part)
             if rival >= 0:  # the target is the rival; the track taken for it, another object
                 assert self._target is not None
                 self._beside.add(self._target)
@@ -383,7 +381,9 @@ class ClusterDetector:
         )  # fmt: skip
         return Detection(mask, candidates, a, centre, s, step, movers)
 
-    def _rival(self, scan: RangeScan, candidates: Detections, step: TrackStep, time: float) -> int:
+    def _rival(
+        self, scan: RangeScan, step: TrackStep, time: float, whole: NDArray[np.bool_]
+    ) -> int:
         """The candidate (index) of a rival of the track last taken for the hidden target,
         -1 for none (step 6 of the module docstring): within ``review_time`` of the choice,
         a track not seen beside the target before it, that now passes the tests the choice
@@ -394,7 +394,8 @@ class ClusterDetector:
         and are likelier under it than the chosen track's (:func:`~.track_state.motion_cost`:
         a young track's vague state fits a vague prediction as well as any, and pays for it;
         plus :meth:`_size_cost` against the hidden target's typical size, but in a scan of
-        one row); of several, the likeliest."""
+        one row); of several, the likeliest. ``whole`` (k,) bool: the candidates seen whole
+        (not :func:`~.candidates.clipped`)."""
         review, tracks, target = self._review, self.tracks, self._target
         assert review is not None and target is not None
         if time > review.until:
@@ -410,7 +411,6 @@ class ClusterDetector:
         size = review.size if scan.shape[0] > 1 else float("nan")
         best, best_cost = -1, motion_cost(chosen, prior) + self._size_cost(target, size)
         grown = np.log(tracks.config.area_ratio)
-        whole = ~clipped(scan, candidates, self.config)
         for k in np.flatnonzero((step.track >= 0) & ~step.shared & whole):
             tid = int(step.track[k])
             if not self._may_be_target(tid, review.known, review.seen, time) or (
