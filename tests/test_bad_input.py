@@ -1,10 +1,12 @@
 """The bad-input corpus: every bad world file and command line is one line on stderr naming
-the key, exit status 2, no traceback, and fast (an oversized sensor or city is refused before
-anything is allocated).
+the key, exit status 2, no traceback, and refused before anything heavy is built or run (an
+oversized sensor or city, a trillion seeds: refused by validation, not by a MuJoCo model
+compiled or an episode flown first).
 
-The cases run in-process through the CLI's ``main(argv)``; a handful run again as real
-subprocesses. Files of other kinds (suite files) join :data:`BAD_FILES` as more
-:class:`BadFile` entries with their own command.
+The cases run in-process through the CLI's ``main(argv)``, with the heavy work guarded
+(:func:`heavy_work`: reaching it fails the case); a handful run again as real subprocesses,
+for the console's view (stderr, exit status). Files of other kinds (suite files) join
+:data:`BAD_FILES` as more :class:`BadFile` entries with their own command.
 """
 
 from __future__ import annotations
@@ -12,17 +14,12 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
 from aerial_vantage.cli import main
-
-CASE_SECONDS = 10.0
-"""Longest a refused input may take (most take milliseconds); a subprocess's interpreter
-start and imports are measured apart and not counted (they take 2-12 s on a loaded machine)."""
 
 WORLD = """\
 name = "corpus"
@@ -335,31 +332,78 @@ SUITE_CASES: list[BadFile] = [
 BAD_FILES = WORLD_CASES + SUITE_CASES
 
 
-def run_main(argv: list[str], capsys) -> tuple[int, str, float]:
-    t0 = time.perf_counter()
+HEAVY_WORK = {
+    "mujoco.MjSpec.compile": "a MuJoCo model compiled",
+    "mujoco.MjModel.from_xml_path": "a MuJoCo model loaded",
+    "mujoco.MjModel.from_xml_string": "a MuJoCo model loaded",
+    "aerial_vantage.sim.simulation.Simulation.__init__": "a simulation built",
+    "aerial_vantage.experiment.episode.run_episode": "an episode run",
+    "aerial_vantage.experiment.executors.LocalExecutor.__init__": "batch workers started",
+    "aerial_vantage.experiment.executors.DaskExecutor.__init__": "batch workers started",
+}
+"""Where the heavy work of the CLI begins, by the dotted name :func:`heavy_work` replaces:
+compiling or loading a world's MuJoCo model (``build_world`` compiles through
+``MjSpec.compile``; ``export`` loads its MJCF back), building a :class:`Simulation` (its
+laser's rays and ``MjData``; guarded apart because a world compiled earlier in this process
+comes from the simulation's cache without a compile), flying an episode (``run``), and
+starting the worker processes in which every episode of ``batch`` and ``suite`` runs (out
+of a monkeypatch's reach, so their start is the last point this process sees)."""
+
+
+@pytest.fixture
+def heavy_work(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """Make every point of :data:`HEAVY_WORK` fail if it is reached; the list of those
+    reached, which must stay empty.
+
+    A bad input is to be refused by validation, before anything heavy is built or run
+    (the mechanism, not a time limit: a refusal that came only after a compile or an
+    episode could still be fast on a small world). The guard raises an AssertionError, and
+    also records where it was reached, since the code between may catch the error (a check
+    that builds each tracker once passes on whatever it raises) or report it as something
+    else. No case needs an exception: the checks that need the world's geometry (a start
+    or a waypoint inside a building, a ``--pose`` below the ground) test points against the
+    world's boxes, with no MuJoCo model compiled.
+    """
+    reached: list[str] = []
+
+    def refuse(what: str):
+        def guard(*args: object, **kwargs: object) -> None:
+            reached.append(what)
+            raise AssertionError(f"{what} before the bad input was refused")
+
+        return guard
+
+    for name, what in HEAVY_WORK.items():
+        monkeypatch.setattr(name, refuse(f"{what} ({name})"))
+    return reached
+
+
+def run_main(argv: list[str], capsys, heavy_work: list[str]) -> tuple[int, str]:
     code = main(argv)
-    elapsed = time.perf_counter() - t0
-    return code, capsys.readouterr().err, elapsed
+    err = capsys.readouterr().err
+    assert heavy_work == [], f"{heavy_work[0]}; stderr: {err}"
+    return code, err
 
 
-def assert_clean(code: int, err: str, elapsed: float, fragment: str) -> None:
+def assert_clean(code: int, err: str, fragment: str) -> None:
     lines = err.strip().splitlines()
     assert code == 2, err
     assert "Traceback" not in err
     assert len(lines) == 1, err
     assert fragment in lines[0], lines[0]
-    assert elapsed < CASE_SECONDS, f"{elapsed:.1f} s"
 
 
 @pytest.mark.parametrize("bad", BAD_FILES, ids=[b.case for b in BAD_FILES])
-def test_bad_file_is_one_line_exit_2(bad: BadFile, tmp_path: Path, capsys) -> None:
+def test_bad_file_is_one_line_exit_2(
+    bad: BadFile, tmp_path: Path, capsys, heavy_work: list[str]
+) -> None:
     path = tmp_path / bad.filename
     if isinstance(bad.text, bytes):
         path.write_bytes(bad.text)
     else:
         path.write_text(bad.text, encoding="utf-8")
-    code, err, elapsed = run_main([a.format(path=path) for a in bad.command], capsys)
-    assert_clean(code, err, elapsed, bad.key)
+    code, err = run_main([a.format(path=path) for a in bad.command], capsys, heavy_work)
+    assert_clean(code, err, bad.key)
     assert bad.filename in err  # the message names the file
     assert sorted(p.name for p in tmp_path.iterdir()) == [bad.filename]  # nothing written
 
@@ -521,12 +565,14 @@ COMMAND_CASES = [c[0] for c in bad_commands(Path("/nonexistent"))]
 
 
 @pytest.mark.parametrize("case", COMMAND_CASES)
-def test_bad_command_line_is_one_line_exit_2(case: str, tmp_path: Path, capsys) -> None:
+def test_bad_command_line_is_one_line_exit_2(
+    case: str, tmp_path: Path, capsys, heavy_work: list[str]
+) -> None:
     prepare(tmp_path)
     argv, fragment = {c: (a, f) for c, a, f in bad_commands(tmp_path)}[case]
     before = sorted(p.name for p in tmp_path.iterdir())
-    code, err, elapsed = run_main(argv, capsys)
-    assert_clean(code, err, elapsed, fragment)
+    code, err = run_main(argv, capsys, heavy_work)
+    assert_clean(code, err, fragment)
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
 
 
@@ -545,50 +591,42 @@ def subprocess_env(*extra: str) -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in paths if p)}
 
 
-@pytest.fixture(scope="module")
-def startup_seconds() -> float:
-    """Seconds a subprocess takes to start and import what the CLI imports, doing nothing."""
-    t0 = time.perf_counter()
-    subprocess.run(
-        [sys.executable, "-c", "import aerial_vantage.cli, aerial_vantage.experiment"],
-        check=True,
-        env=subprocess_env(),
-        timeout=60,
-    )
-    return time.perf_counter() - t0
-
-
 SUBPROCESS_FILES = ["name-parent", "rays-elevation", "dt-huge", "blocks-2000", "not-utf8"]
 SUBPROCESS_COMMANDS = ["pose-nan", "seeds-trillion", "metrics-unwritable", "blocks-2000"]
+"""Cases run again as subprocesses; each also runs in-process, where the heavy work is
+guarded (:func:`test_every_subprocess_case_also_runs_guarded`)."""
+
+
+def test_every_subprocess_case_also_runs_guarded() -> None:
+    assert set(SUBPROCESS_FILES) <= {b.case for b in BAD_FILES}
+    assert set(SUBPROCESS_COMMANDS) <= set(COMMAND_CASES)
 
 
 @pytest.mark.parametrize("case", SUBPROCESS_FILES)
-def test_bad_file_in_a_subprocess(case: str, tmp_path: Path, startup_seconds: float) -> None:
+def test_bad_file_in_a_subprocess(case: str, tmp_path: Path) -> None:
     bad = next(b for b in BAD_FILES if b.case == case)
     path = tmp_path / bad.filename
     path.write_bytes(bad.text if isinstance(bad.text, bytes) else bad.text.encode())
     argv = [a.format(path=path) for a in bad.command]
-    t0 = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, "-m", "aerial_vantage", *argv],
         capture_output=True,
         text=True,
         env=subprocess_env(),
-        timeout=60,
+        timeout=60,  # a hang guard, not a speed bound
     )
-    assert_clean(proc.returncode, proc.stderr, time.perf_counter() - t0 - startup_seconds, bad.key)
+    assert_clean(proc.returncode, proc.stderr, bad.key)
 
 
 @pytest.mark.parametrize("case", SUBPROCESS_COMMANDS)
-def test_bad_command_in_a_subprocess(case: str, tmp_path: Path, startup_seconds: float) -> None:
+def test_bad_command_in_a_subprocess(case: str, tmp_path: Path) -> None:
     prepare(tmp_path)
     argv, fragment = {c: (a, f) for c, a, f in bad_commands(tmp_path)}[case]
-    t0 = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, "-m", "aerial_vantage", *argv],
         capture_output=True,
         text=True,
         env=subprocess_env(),
-        timeout=60,
+        timeout=60,  # a hang guard, not a speed bound
     )
-    assert_clean(proc.returncode, proc.stderr, time.perf_counter() - t0 - startup_seconds, fragment)
+    assert_clean(proc.returncode, proc.stderr, fragment)
