@@ -874,3 +874,39 @@ def test_a_mover_coming_out_where_the_target_went_behind_an_edge_is_not_followed
             taken += int((found.mask & seen).any())
     assert out >= 8  # out in part for most of a second, a candidate after
     assert taken <= 1 if barred else taken >= out - 1
+
+
+@pytest.mark.parametrize(("rows", "taken_by"), [(1, 2.0), (3, None)])
+def test_in_a_scan_of_one_row_the_signature_does_not_bar_the_target_seen_wider(
+    raycast, ring_laser, rows, taken_by
+):
+    """The target, a sphere 0.3 m across, flies at 2 m/s 3 m in front of the laser for 1 s
+    (its size signature learnt), hides for 0.3 s, and comes back on its path seen three times
+    as wide (a box 1 m across). In a ring of one row an apparent area is pi r times the
+    width, growing with the range, and tells no size (as the review has it): the object is
+    taken back once its track has had ``reacquire_scans`` candidates. In a scan of three
+    rows the fresh signature bars it until it is older than ``signature_memory``."""
+    laser = dict(ring_laser)
+    if rows == 3:
+        laser.update(elevation_min_deg=-1.0, elevation_max_deg=1.0, elevation_resolution_deg=1.0)
+
+    def centre(k):
+        return (3.0, -1.5 + 0.2 * k, 1.0)
+
+    det = ClusterDetector(centre(0), 2.0, confirmation=TrackConfirmation(confirm_scans=1))
+    perception, estimate, taken = Perception(), None, []
+    for k in range(40):
+        shown = (centre(k), 0.15) if k <= 10 else None
+        boxes = [_box(centre(k), (0.4, 1.0, 0.4))] if k >= 14 else []
+        scan = raycast(RING_ORIGIN, [RING_FAR, *boxes], target=shown, time=0.1 * k, **laser)
+        assert scan.shape[0] == rows
+        found = det(scan, estimate, 0.1 * k)
+        if k >= 14 and found.mask.any():
+            taken.append(0.1 * k)
+        state = TrackerState(np.array(RING_ORIGIN), np.zeros(3), 0.0, 0.1 * k)
+        estimate = perception(scan.relabelled(found.mask), state).target
+    memory = det.tracks.config.signature_memory
+    if taken_by is not None:
+        assert taken and taken[0] <= taken_by, taken  # 1.4 s out, taken after three candidates
+    else:
+        assert taken and taken[0] > 1.0 + memory - 0.05  # not before the signature went stale

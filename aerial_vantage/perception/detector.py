@@ -84,8 +84,9 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    ``V * dt + max_extent`` from that detection's centroid: the gate's Gaussian grows past
    any speed) and is not larger than it (``area_ratio``; only while its size signature is
    fresh, ``signature_memory``: a stale one, learnt from another view, would bar the
-   target itself for ever): a passer-by that hides the target, or comes out where it
-   was, is not taken for it.
+   target itself for ever; and not in a scan of one row, whose areas grow with the range
+   and tell no size, as in step 6): a passer-by that hides the target, or comes out where
+   it was, is not taken for it.
 6. **The choice stays open** (``review_time``): a look-alike that moves as the hidden target
    is predicted to may be taken for it a few scans before the target itself comes out,
    whose young track cannot yet be tested (``reacquire_scans``), or seconds before, the
@@ -323,7 +324,7 @@ class ClusterDetector:
         # searching: a candidate seen in part only is not compared with the target, and it
         # holds the choice of another only while its track is young (``wait_time``)
         part = seen_in_part if hidden or searching else None
-        eligible = self._eligible(step, hidden, t, part)
+        eligible = self._eligible(step, hidden, t, part, sized=scan.shape[0] > 1)
         if part is not None:
             eligible &= ~part
         a = self.confirmation.update(candidates, centre, covariance, eligible=eligible)
@@ -408,12 +409,13 @@ class ClusterDetector:
         prior = review.prior.predicted(chosen.time, tracks.config.accel_sigma)
         # a scan of one row has no elevation: its candidates' areas grow with the range
         # (Detections.area) and tell no size
-        size = review.size if scan.shape[0] > 1 else float("nan")
+        sized = scan.shape[0] > 1
+        size = review.size if sized else float("nan")
         best, best_cost = -1, motion_cost(chosen, prior) + self._size_cost(target, size)
         grown = np.log(tracks.config.area_ratio)
         for k in np.flatnonzero((step.track >= 0) & ~step.shared & whole):
             tid = int(step.track[k])
-            if not self._may_be_target(tid, review.known, review.seen, time) or (
+            if not self._may_be_target(tid, review.known, review.seen, time, sized) or (
                 # nor larger than the chosen track: the identity never passes to a larger
                 # object (a surface's piece seen again where the hidden one stood)
                 tracks.mean_log_area(tid) > tracks.mean_log_area(target) + grown
@@ -441,9 +443,11 @@ class ClusterDetector:
         hidden: bool,
         time: float,
         part: NDArray[np.bool_] | None = None,
+        sized: bool = True,
     ) -> NDArray[np.bool_]:
         """(k,) bool: the candidates that may be taken for the target this scan (``part``
-        (k,) bool: those seen in part, or None).
+        (k,) bool: those seen in part, or None; ``sized``: the scan has more than one row,
+        whose areas tell a size).
 
         Before any: every candidate with a track (the cue's gate decides). While the
         target's track is followed: its own candidate, unless shared with another object.
@@ -472,7 +476,7 @@ class ClusterDetector:
             tid = int(step.track[k])
             d2 = tracks.motion_d2(tid, target) if t_row >= 0 else 0.0
             ok[k] = d2 <= self.motion_gate and self._may_be_target(
-                tid, self._beside, self._last, time
+                tid, self._beside, self._last, time, sized
             )
             fit[k] = d2
         # of several, the one whose motion fits the hidden target's best
@@ -481,7 +485,12 @@ class ClusterDetector:
         return ok
 
     def _may_be_target(
-        self, tid: int, others: Collection[int], seen: LastSeen | None, time: float
+        self,
+        tid: int,
+        others: Collection[int],
+        seen: LastSeen | None,
+        time: float,
+        sized: bool = True,
     ) -> bool:
         """Whether track ``tid`` passes the tests by which a track is taken for the hidden
         target, but its motion: not the target's own, not among ``others`` (seen beside
@@ -489,12 +498,15 @@ class ClusterDetector:
         ``reacquire_scans`` scans nor whole and slimmer than the target
         (:func:`~.slices.too_slim`) in any, has had ``reacquire_scans`` candidates, and its mean
         apparent area not more than ``area_ratio`` times the target's signature while that is
-        fresh (NaN, unknown: no test), and where the target can have flown at ``time`` since
-        it was last ``seen`` (:meth:`~.hidden.LastSeen.reaches`)."""
+        fresh (NaN, unknown: no test) and the scan ``sized`` (more than one row: in one row
+        an area grows with the range and tells no size), and where the target can have flown
+        at ``time`` since it was last ``seen`` (:meth:`~.hidden.LastSeen.reaches`)."""
         tracks, target = self.tracks, self._target
         assert target is not None
         t_row, row = tracks.index(target), tracks.index(tid)
+        # a scan of one row (``sized`` False) tells no size: its areas grow with the range
         fresh = t_row >= 0 and tracks.signature_age(target) <= tracks.config.signature_memory
+        fresh = fresh and sized
         grown = np.log(tracks.config.area_ratio)
         v, cfg = self.speed_bound, self.config
         return (
