@@ -324,14 +324,17 @@ class ClusterDetector:
         # searching: a candidate seen in part only is not compared with the target, and it
         # holds the choice of another only while its track is young (``wait_time``)
         part = seen_in_part if hidden or searching else None
-        eligible = self._eligible(step, hidden, t, part, sized=scan.shape[0] > 1)
+        # a scan of one row has no elevation: its candidates' areas grow with the range
+        # (Detections.area) and tell no size
+        sized = scan.shape[0] > 1
+        eligible = self._eligible(step, hidden, t, part, sized)
         if part is not None:
             eligible &= ~part
         a = self.confirmation.update(candidates, centre, covariance, eligible=eligible)
         if hidden:
             self._review = None
         elif self._review is not None:
-            rival = self._rival(scan, step, t, ~seen_in_part)
+            rival = self._rival(step, t, ~seen_in_part, sized)
             if rival >= 0:  # the target is the rival; the track taken for it, another object
                 assert self._target is not None
                 self._beside.add(self._target)
@@ -382,9 +385,7 @@ class ClusterDetector:
         )  # fmt: skip
         return Detection(mask, candidates, a, centre, s, step, movers)
 
-    def _rival(
-        self, scan: RangeScan, step: TrackStep, time: float, whole: NDArray[np.bool_]
-    ) -> int:
+    def _rival(self, step: TrackStep, time: float, whole: NDArray[np.bool_], sized: bool) -> int:
         """The candidate (index) of a rival of the track last taken for the hidden target,
         -1 for none (step 6 of the module docstring): within ``review_time`` of the choice,
         a track not seen beside the target before it, that now passes the tests the choice
@@ -396,7 +397,7 @@ class ClusterDetector:
         a young track's vague state fits a vague prediction as well as any, and pays for it;
         plus :meth:`_size_cost` against the hidden target's typical size, but in a scan of
         one row); of several, the likeliest. ``whole`` (k,) bool: the candidates seen whole
-        (not :func:`~.candidates.clipped`)."""
+        (not :func:`~.candidates.clipped`); ``sized``: the scan has more than one row."""
         review, tracks, target = self._review, self.tracks, self._target
         assert review is not None and target is not None
         if time > review.until:
@@ -407,9 +408,6 @@ class ClusterDetector:
             return -1
         chosen = tracks.state(target)
         prior = review.prior.predicted(chosen.time, tracks.config.accel_sigma)
-        # a scan of one row has no elevation: its candidates' areas grow with the range
-        # (Detections.area) and tell no size
-        sized = scan.shape[0] > 1
         size = review.size if sized else float("nan")
         best, best_cost = -1, motion_cost(chosen, prior) + self._size_cost(target, size)
         grown = np.log(tracks.config.area_ratio)
@@ -442,8 +440,8 @@ class ClusterDetector:
         step: TrackStep,
         hidden: bool,
         time: float,
-        part: NDArray[np.bool_] | None = None,
-        sized: bool = True,
+        part: NDArray[np.bool_] | None,
+        sized: bool,
     ) -> NDArray[np.bool_]:
         """(k,) bool: the candidates that may be taken for the target this scan (``part``
         (k,) bool: those seen in part, or None; ``sized``: the scan has more than one row,
@@ -490,7 +488,7 @@ class ClusterDetector:
         others: Collection[int],
         seen: LastSeen | None,
         time: float,
-        sized: bool = True,
+        sized: bool,
     ) -> bool:
         """Whether track ``tid`` passes the tests by which a track is taken for the hidden
         target, but its motion: not the target's own, not among ``others`` (seen beside
@@ -504,9 +502,8 @@ class ClusterDetector:
         tracks, target = self.tracks, self._target
         assert target is not None
         t_row, row = tracks.index(target), tracks.index(tid)
-        # a scan of one row (``sized`` False) tells no size: its areas grow with the range
         fresh = t_row >= 0 and tracks.signature_age(target) <= tracks.config.signature_memory
-        fresh = fresh and sized
+        fresh = fresh and sized  # and a scan that tells a size (more than one row)
         grown = np.log(tracks.config.area_ratio)
         v, cfg = self.speed_bound, self.config
         return (
