@@ -89,6 +89,9 @@ class StepRecord:
     """Ground truth: why the detector missed the target the geom labels see in this scan
     (``oracle_detected`` and not ``detection_on_target``), one of :data:`DETECTION_MISSES`;
     ``""`` otherwise, and always with the oracle."""
+    detection_on_mover: bool = False
+    """Ground truth: ``detected``, and half of the detection's returns or more hit a moving
+    obstacle's geoms (always False with the oracle)."""
 
     @property
     def step_ms(self) -> float:

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from aerial_vantage.experiment.detection_truth import detection_on_mover
 from aerial_vantage.experiment.episode import EpisodeStepper
 from aerial_vantage.experiment.metrics import StepRecord, detection_metrics, episode_metrics
 from aerial_vantage.perception import TrackerState
@@ -304,11 +305,14 @@ def test_relabelled_refuses_a_mask_of_another_shape(raycast):
         scan.relabelled(np.zeros(scan.shape, dtype=np.int32))
 
 
-def _record(k: int, seen: bool, detected: bool, right: bool, tracked: bool) -> StepRecord:
+def _record(
+    k: int, seen: bool, detected: bool, right: bool, tracked: bool, mover: bool = False
+) -> StepRecord:
     z = (0.0, 0.0, 0.0)
     return StepRecord(
         k, 0.1 * k, z, z, z, z, z, True, detected, tracked, False, True, math.nan, False, "",
         math.nan, math.nan, 0, 0.0, 0.0, 0.0, oracle_detected=seen, detection_on_target=right,
+        detection_on_mover=mover,
     )  # fmt: skip
 
 
@@ -331,6 +335,30 @@ def test_detection_metrics_count_recall_precision_false_tracks_and_time_on_a_wro
     assert {k: m[k] for k in m} == {k: episode_metrics(records, dt=0.1)[k] for k in m}
     empty = detection_metrics([], 0.1)
     assert math.isnan(empty["detection_recall"]) and math.isnan(empty["detection_precision"])
+
+
+def test_a_lock_is_the_longest_unbroken_stretch_on_a_wrong_object_and_on_a_mover():
+    """``wrong_object_s`` sums every step on a wrong object; a lock is one stretch without a
+    break: a detection back on the target or a step not tracked ends it. On a mover: the
+    stretches whose latest detection lay on a moving obstacle."""
+    # (oracle sees it, detected, on the target, tracked, on a mover)
+    steps = [
+        (True, True, False, True, False),  # one scan on a wall's piece
+        (True, True, True, True, False),
+        (True, True, False, True, True),  # a mover taken for the target ...
+        (False, False, False, True, False),  # ... held while nothing is detected
+        (False, True, False, True, True),
+        (False, True, False, True, False),  # on from the mover to a wall: still wrong
+        (False, False, False, False, False),  # not tracked: the stretch ends
+        (False, True, False, True, True),
+        (True, True, True, True, False),
+    ]
+    m = detection_metrics([_record(k, *s) for k, s in enumerate(steps)], 0.1)
+    assert m["wrong_object_s"] == pytest.approx(0.6)
+    assert m["longest_lock_s"] == pytest.approx(0.4)
+    assert m["longest_mover_lock_s"] == pytest.approx(0.3)
+    clean = detection_metrics([_record(k, True, True, True, True) for k in range(3)], 0.1)
+    assert (clean["longest_lock_s"], clean["longest_mover_lock_s"]) == (0.0, 0.0)
 
 
 def _world(detector: str):
@@ -910,3 +938,41 @@ def test_in_a_scan_of_one_row_the_signature_does_not_bar_the_target_seen_wider(
         assert taken and taken[0] <= taken_by, taken  # 1.4 s out, taken after three candidates
     else:
         assert taken and taken[0] > 1.0 + memory - 0.05  # not before the signature went stale
+
+
+def test_detection_on_mover_is_half_of_the_detection_s_returns_on_a_mover_s_geoms(raycast):
+    wall, mover = ((10.0, -8.0, 0.0), (11.0, 8.0, 10.0)), ((6.0, -0.5, 4.5), (6.6, 0.5, 5.5))
+    scan = raycast((0.0, 0.0, 5.0), [wall, mover])  # geom ids: the wall 0, the mover 1
+    on_mover, on_wall = scan.geom_ids == 1, scan.geom_ids == 0
+    assert on_mover.any() and on_wall.any()
+    assert detection_on_mover(scan, scan.relabelled(on_mover), True, {1})
+    assert not detection_on_mover(scan, scan.relabelled(on_wall), True, {1})
+    assert not detection_on_mover(scan, scan.relabelled(on_mover), False, {1})  # none handed on
+    assert not detection_on_mover(scan, scan.relabelled(on_mover), True, set())  # no movers
+    assert not detection_on_mover(scan, None, True, {1})  # the oracle detects the target only
+    # half of the returns or more: the mover's rays and as many of the wall's still count
+    some_wall = on_wall & (np.cumsum(on_wall.ravel()).reshape(on_wall.shape) <= on_mover.sum())
+    assert detection_on_mover(scan, scan.relabelled(on_mover | some_wall), True, {1})
+
+
+def test_an_episode_records_a_detection_on_a_mover_and_its_lock():
+    """In the bundled crowd, a detector that hands perception a mover's rays (read from the
+    geom labels) makes records whose detection lies on a mover, and a lock on it."""
+    stepper = EpisodeStepper("crowd", "servo", steps=30, seed=0)
+    assert stepper.detector is not None
+    inner, movers = stepper.detector, np.fromiter(stepper.sim.mover_geoms, dtype=np.int64)
+    assert movers.size
+
+    def on_a_mover(scan, estimate, time):
+        found = inner(scan, estimate, time)
+        return dataclasses.replace(found, mask=np.isin(scan.geom_ids, movers))
+
+    on_a_mover.config = inner.config  # type: ignore[attr-defined]
+    stepper.detector = on_a_mover  # type: ignore[assignment]
+    while not stepper.done:
+        stepper.advance(*stepper.plan(stepper.perceive()))
+    detected = [r for r in stepper.records if r.detected]
+    assert detected and all(r.detection_on_mover and not r.detection_on_target for r in detected)
+    m = stepper.result().metrics
+    assert m["longest_mover_lock_s"] > 1.0
+    assert m["longest_lock_s"] >= m["longest_mover_lock_s"]

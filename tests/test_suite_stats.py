@@ -265,3 +265,22 @@ def test_writers_produce_the_files_and_every_family(tmp_path: Path):
     assert (sde["n_ok"], sde["n_failed"], sde["visible_pct_mean"]) == ("0", "1", "")
     terminal = format_table(s)
     assert "corner" in terminal and "canyon" in terminal and "5/0/0" in terminal
+
+
+def test_locks_over_a_second_are_counted_with_the_longest_on_any_object_and_on_a_mover():
+    rows = [
+        row("f", "servo", 0, 80, longest_lock_s=1.0, longest_mover_lock_s=0.0),  # not over
+        row("f", "servo", 1, 90, longest_lock_s=2.4, longest_mover_lock_s=2.4),
+        row("f", "servo", 2, 70, longest_lock_s=1.1, longest_mover_lock_s=0.5),
+        row("f", "servo", 3, 70),  # an old row: no lock metrics
+    ]  # fmt: skip
+    s = summarise_suite(rows, {})
+    g = s.get("f", "servo")
+    assert (g.locks, g.mover_locks) == (2, 1)
+    assert (g.longest_lock_s, g.longest_mover_lock_s) == (2.4, 2.4)
+    assert "2 (2.4) / 1 (2.4)" in markdown(s, rows, title="t")
+    header = csv_text(s).splitlines()[0].split(",")
+    assert {"locks", "longest_lock_s", "mover_locks", "longest_mover_lock_s"} <= set(header)
+    old = summarise_suite([rows[3]], {}).get("f", "servo")
+    assert old.locks is None and math.isnan(old.longest_lock_s)
+    assert " - |" in markdown(summarise_suite([rows[3]], {}), [rows[3]], title="t")

@@ -2,13 +2,17 @@
 range-only detector) against what the detector handed perception.
 
 :func:`detection_truth` gives the step record's ``oracle_detected`` and
-``detection_on_target``, :func:`detection_miss` its ``detection_miss`` (why a target the geom
-labels see was missed, :data:`~aerial_vantage.records.DETECTION_MISSES`).
+``detection_on_target``, :func:`detection_on_mover` its ``detection_on_mover``,
+:func:`detection_miss` its ``detection_miss`` (why a target the geom labels see was missed,
+:data:`~aerial_vantage.records.DETECTION_MISSES`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Collection
+
 import numpy as np
+from numpy.typing import NDArray
 
 from aerial_vantage.perception.candidates import Detections
 from aerial_vantage.sensing.scan import RangeScan
@@ -26,9 +30,29 @@ def detection_truth(
     seen = bool(np.count_nonzero(truth & finite))
     if perceived is None or perceived is scan:
         return seen, detected
-    mask = np.asarray(perceived.target_mask, dtype=bool) & finite
+    return seen, detected and _mostly_on(perceived, truth)
+
+
+def detection_on_mover(
+    scan: RangeScan, perceived: RangeScan | None, detected: bool, mover_geoms: Collection[int]
+) -> bool:
+    """Whether the detection handed to perception (``detected``, with the labels of
+    ``perceived``) lies on a moving obstacle: half of its returns or more on ``mover_geoms``
+    (the simulation's ground truth, :attr:`~aerial_vantage.sim.state.SimulationState.mover_geoms`)
+    by the geom labels of ``scan``. False for the oracle (``perceived`` None or ``scan``),
+    which detects the target's geoms only."""
+    if not detected or perceived is None or perceived is scan or not mover_geoms:
+        return False
+    on = np.isin(scan.geom_ids, np.fromiter(mover_geoms, dtype=np.int64))
+    return _mostly_on(perceived, on)
+
+
+def _mostly_on(perceived: RangeScan, hits: NDArray[np.bool_]) -> bool:
+    """Whether half or more of the returns ``perceived`` labels as the target's (the
+    detection handed on) are ``hits`` (h, w) bool; False for a detection of no return."""
+    mask = np.asarray(perceived.target_mask, dtype=bool) & np.isfinite(perceived.ranges)
     n = np.count_nonzero(mask)
-    return seen, bool(detected and n and 2 * np.count_nonzero(mask & truth) >= n)
+    return bool(n and 2 * np.count_nonzero(mask & hits) >= n)
 
 
 def detection_miss(scan: RangeScan, candidates: Detections, min_rays: int) -> str:

@@ -19,7 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aerial_vantage.config import LaserConfig, WorldConfig
-from aerial_vantage.experiment.detection_truth import detection_miss, detection_truth
+from aerial_vantage.experiment.detection_truth import (
+    detection_miss,
+    detection_on_mover,
+    detection_truth,
+)
 from aerial_vantage.experiment.metrics import StepRecord, episode_metrics, is_exposed
 from aerial_vantage.perception import LocalScene, TrackerState
 from aerial_vantage.perception.candidates import Detections
@@ -353,9 +357,9 @@ class EpisodeStepper:
         los, depth = sim.tracker_los(), sim.tracker_exposure_depth()
         loss_reason = sim.target_loss_reason()
         separation = sim.separation()
-        oracle_detected, on_target = detection_truth(
-            self.scan, self.perceived_scan, bool(scene.target.detected)
-        )
+        detected = bool(scene.target.detected)
+        oracle_detected, on_target = detection_truth(self.scan, self.perceived_scan, detected)
+        on_mover = detection_on_mover(self.scan, self.perceived_scan, detected, sim.mover_geoms)
         miss = ""
         candidates, detector = self._candidates, self.detector
         if oracle_detected and not on_target and detector is not None and candidates is not None:
@@ -369,7 +373,7 @@ class EpisodeStepper:
             target_vel=tuple(sim.body_velocity("target")),
             command=tuple(command),
             visible=loss_reason == "",
-            detected=bool(scene.target.detected),
+            detected=detected,
             tracked=bool(scene.target.tracked),
             collision=False,
             los=los,
@@ -387,6 +391,7 @@ class EpisodeStepper:
             loss_reason=loss_reason,
             oracle_detected=oracle_detected,
             detection_on_target=on_target,
+            detection_on_mover=on_mover,
             detection_miss=miss,
         )
         collisions_before, mover_before = sim.collisions, sim.mover_collisions

@@ -53,7 +53,11 @@ Episode metrics (all from ground truth, never shown to a tracker):
   on the target (half of its returns or more); NaN without a detection;
 * ``false_track_steps`` — steps whose detection lay on something else;
 * ``wrong_object_s`` — time (s) the target estimate spent on a wrong object: tracked steps
-  whose latest detection was off the target (the hold after it included).
+  whose latest detection was off the target (the hold after it included);
+* ``longest_lock_s`` — the longest of those stretches without a break (s): a lock on a wrong
+  object, where ``wrong_object_s`` also sums the single scans off the target;
+* ``longest_mover_lock_s`` — the longest stretch (s) whose latest detection lay on a moving
+  obstacle (``detection_on_mover``): issue 27's lock on a mover;
 * ``missed_few_returns_steps``, ``missed_no_candidate_steps``, ``missed_not_taken_steps``
   — the steps the recall misses, by why (``detection_miss``,
   :data:`~aerial_vantage.records.DETECTION_MISSES`): too few of the target's returns for a
@@ -63,7 +67,7 @@ Episode metrics (all from ground truth, never shown to a tracker):
 Per step (:class:`StepRecord`, the trajectory CSV): ``los``, ``exposure_depth`` (m, NaN
 without ``[planar]``), ``exposed``, ``separation`` (m), ``near_miss`` and ``loss_reason``
 (``""`` when visible, else ``"range"``, ``"fov"`` or ``"blocked"``), ``oracle_detected``,
-``detection_on_target`` and ``detection_miss``.
+``detection_on_target``, ``detection_on_mover`` and ``detection_miss``.
 
 Times (``reacquire_s``, ``longest_loss_s``) are differences of the records' ``time``; a
 censored run ends one control period ``dt`` after its last record's time (``dt`` given, or
@@ -181,18 +185,24 @@ def detection_metrics(records: list[StepRecord], dt: float) -> dict[str, Any]:
     detected = np.array([r.detected for r in records], dtype=bool)
     right = np.array([r.detection_on_target for r in records], dtype=bool)
     # The estimate rests on a wrong object from a detection off the target until the next
-    # detection, as long as it is tracked.
-    wrong, on_wrong = False, 0
+    # detection, as long as it is tracked; a step not tracked ends a stretch.
+    wrong = on_mover = False
+    on_wrong, run, mover_run, longest, longest_mover = 0, 0, 0, 0, 0
     for r in records:
         if r.detected:
-            wrong = not r.detection_on_target
-        on_wrong += bool(wrong and r.tracked)
+            wrong, on_mover = not r.detection_on_target, r.detection_on_mover
+        run = run + 1 if wrong and r.tracked else 0
+        mover_run = mover_run + 1 if wrong and on_mover and r.tracked else 0
+        on_wrong += bool(run)
+        longest, longest_mover = max(longest, run), max(longest_mover, mover_run)
     n_seen, n_detected = int(seen.sum()), int(detected.sum())
     return {
         "detection_recall": float((seen & right).sum() / n_seen) if n_seen else float("nan"),
         "detection_precision": float(right.sum() / n_detected) if n_detected else float("nan"),
         "false_track_steps": int((detected & ~right).sum()),
         "wrong_object_s": float(on_wrong * dt),
+        "longest_lock_s": float(longest * dt),
+        "longest_mover_lock_s": float(longest_mover * dt),
         **{
             f"missed_{why}_steps": sum(r.detection_miss == why for r in records)
             for why in DETECTION_MISSES

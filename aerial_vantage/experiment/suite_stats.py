@@ -39,6 +39,10 @@ from scipy import stats
 POOLED = "pooled"
 """Family name of the per-tracker rows pooled over all families."""
 
+LOCK_SECONDS = 1.0
+"""A lock counted in :attr:`FamilyTrackerStats.locks`: the estimate on a wrong object for
+longer than this without a break (s; issue 27's bound for a lock on a mover)."""
+
 
 @dataclass(frozen=True)
 class Estimate:
@@ -108,6 +112,13 @@ class FamilyTrackerStats:
     missed_not_taken_steps: int | None = None
     """The steps the recall missed, by why (the episode metrics of the same names), summed;
     None when not reported."""
+    locks: int | None = None
+    mover_locks: int | None = None
+    """Episodes whose ``longest_lock_s`` (on any wrong object) or ``longest_mover_lock_s`` (on
+    a moving obstacle) exceeds :data:`LOCK_SECONDS`; None when not reported."""
+    longest_lock_s: float = math.nan
+    longest_mover_lock_s: float = math.nan
+    """The longest of those locks over the episodes (s); NaN when not reported."""
 
 
 @dataclass(frozen=True)
@@ -186,6 +197,13 @@ def _finite(rows: Sequence[dict[str, Any]], key: str) -> list[float]:
 def _total(rows: Sequence[dict[str, Any]], key: str) -> int | None:
     vals = _values(rows, key)
     return int(sum(vals)) if vals else None
+
+
+def _count_over(rows: Sequence[dict[str, Any]], key: str, bound: float) -> int | None:
+    """Rows whose ``key`` exceeds ``bound`` (a rounding's width aside: ten steps of 0.1 s
+    are a second); None when no row reports it."""
+    vals = _finite(rows, key)
+    return sum(v > bound + 1e-9 for v in vals) if vals else None
 
 
 def _agg(fn: Any, values: list[float]) -> float:
@@ -274,6 +292,10 @@ def _group(
         missed_few_returns_steps=_total(ok, "missed_few_returns_steps"),
         missed_no_candidate_steps=_total(ok, "missed_no_candidate_steps"),
         missed_not_taken_steps=_total(ok, "missed_not_taken_steps"),
+        locks=_count_over(ok, "longest_lock_s", LOCK_SECONDS),
+        mover_locks=_count_over(ok, "longest_mover_lock_s", LOCK_SECONDS),
+        longest_lock_s=_agg(np.max, _finite(ok, "longest_lock_s")),
+        longest_mover_lock_s=_agg(np.max, _finite(ok, "longest_mover_lock_s")),
     )
 
 

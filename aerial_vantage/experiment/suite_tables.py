@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from aerial_vantage.experiment.suite_stats import (
+    LOCK_SECONDS,
     POOLED,
     Estimate,
     FamilyTrackerStats,
@@ -60,7 +61,8 @@ MD_HEADERS = (
     "tracker", "n ok (failed)", "visible % [CI]", "Δ vs ref pp [CI]", "W/T/L", "p",
     "lost: blocked / range / FoV %", "reacquire s (median)", "unrecovered",
     "collisions (episodes)", "near misses", "exposed steps", "detection recall / precision",
-    "missed: few returns / no candidate / not taken %", "step ms",
+    "missed: few returns / no candidate / not taken %",
+    f"locks > {LOCK_SECONDS:g} s: any / on a mover (longest s)", "step ms",
 )  # fmt: skip
 
 
@@ -75,6 +77,17 @@ def _miss_shares(g: FamilyTrackerStats) -> str:
     if len(counts) < 3 or not total:
         return "-"
     return " / ".join(f"{100 * c / total:.0f}" for c in counts)
+
+
+def _locks(g: FamilyTrackerStats) -> str:
+    """The episodes with a lock over a second, on any wrong object and on a mover, each
+    with the longest lock (s): "2 (2.4) / 1 (2.4)"; "-" when not reported."""
+    if g.locks is None or g.mover_locks is None:
+        return "-"
+    return " / ".join(
+        f"{n} ({_num(longest, '{:.1f}')})"
+        for n, longest in ((g.locks, g.longest_lock_s), (g.mover_locks, g.longest_mover_lock_s))
+    )
 
 
 def _md_cells(g: FamilyTrackerStats) -> list[str]:
@@ -94,6 +107,7 @@ def _md_cells(g: FamilyTrackerStats) -> list[str]:
         if math.isfinite(g.detection_recall_mean)
         else "-",
         _miss_shares(g),
+        _locks(g),
         _num(g.step_ms_median, "{:.2f}"),
     ]
 
@@ -156,6 +170,7 @@ CSV_COLUMNS = (
     "exposed_steps_mean", "min_separation", "step_ms_median",
     "detection_recall_mean", "detection_precision_mean", "false_track_steps",
     "missed_few_returns_steps", "missed_no_candidate_steps", "missed_not_taken_steps",
+    "locks", "longest_lock_s", "mover_locks", "longest_mover_lock_s",
 )  # fmt: skip
 """Columns of ``summary.csv``: one row per family x tracker, pooled rows last."""
 

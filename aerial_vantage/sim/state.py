@@ -114,6 +114,12 @@ class SimulationState:
         """(k, 3) positions of the movers' centres (m), in order (``mover0, mover1, ...``)."""
         return self.data.xpos[self._mover_bodies].copy()
 
+    @property
+    def mover_geoms(self) -> frozenset[int]:
+        """Ground truth: the geom ids of the moving obstacles (what a scan's ``geom_ids``
+        show where a ray hit a mover)."""
+        return frozenset(self._mover_geoms)
+
     def sensor_position(self) -> NDArray[np.float64]:
         """(3,) position of the tracker's laser site (m)."""
         return self.data.site_xpos[self._site[TRACKER]].copy()
