@@ -766,7 +766,7 @@ def test_the_choice_waits_while_the_best_fit_for_the_hidden_target_is_seen_in_pa
     # prediction better than the box, seen whole, and both within the motion gate
     (box_d2, box_whole), (target_d2, target_whole) = fits[False], fits[True]
     assert box_whole and not target_whole
-    assert target_d2 < box_d2 <= det.motion_gate, fits
+    assert target_d2 < box_d2 <= det.identity.motion_gate, fits
 
 
 @pytest.mark.parametrize(("wait_time", "taken"), [(1.0, True), (math.inf, False)])
@@ -798,7 +798,7 @@ def test_a_piece_seen_in_part_for_longer_than_wait_time_holds_the_choice_no_more
             c, track, hidden = found.candidates, found.tracks.track, det.target_track
             part = clipped(scan, c, det.config)
             d2 = {bool(part[i]): det.tracks.motion_d2(int(track[i]), hidden) for i in range(2)}
-            assert d2[True] < d2[False] <= det.motion_gate, d2
+            assert d2[True] < d2[False] <= det.identity.motion_gate, d2
     assert handed_out == ([False] * 16 + [True] * 13 if taken else [False] * 29)
 
 
@@ -829,7 +829,7 @@ def test_the_hidden_target_is_found_again_only_where_it_can_have_flown(raycast, 
     hidden = det.target_track if not taken else None
     if hidden is not None:
         box = int(runs[-1][1].tracks.track[0])
-        assert det.tracks.motion_d2(box, hidden) <= det.motion_gate
+        assert det.tracks.motion_d2(box, hidden) <= det.identity.motion_gate
     assert any(f.mask.any() for _, f, _ in runs[appear:]) == taken
 
 

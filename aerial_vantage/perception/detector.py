@@ -115,13 +115,12 @@ Steps 1 and 2 are in :mod:`.connected` (:func:`~.connected.connected_returns`,
 :class:`~.connected.DetectorConfig`) and :mod:`.candidates`
 (:func:`~.candidates.detect_clusters`, :class:`~.candidates.Detections`), the gate and the
 confirmation of step 3 in :mod:`.confirmation` (:class:`~.confirmation.TrackConfirmation`),
-the tracks of step 5 in :mod:`.tracks`, step 7 in :mod:`.movers`; this module holds steps 4
-to 6.
+the tracks of step 5 in :mod:`.tracks`, the identity rules of steps 5 and 6 in
+:mod:`.identity` (:class:`~.identity.TargetIdentity`), step 7 in :mod:`.movers`; this module
+holds step 4.
 """
 
 from __future__ import annotations
-
-from collections.abc import Collection
 
 import numpy as np
 from numpy.typing import NDArray
@@ -135,13 +134,13 @@ from aerial_vantage.perception.candidates import (
 )
 from aerial_vantage.perception.confirmation import Association, Detection, TrackConfirmation
 from aerial_vantage.perception.connected import DetectorConfig
-from aerial_vantage.perception.hidden import LastSeen, Review
+from aerial_vantage.perception.hidden import LastSeen
+from aerial_vantage.perception.identity import TargetIdentity
 from aerial_vantage.perception.in_part import search_in_part
 from aerial_vantage.perception.movers import moving_obstacles
 from aerial_vantage.perception.scene import TargetEstimate
 from aerial_vantage.perception.slices import too_slim
-from aerial_vantage.perception.track_state import motion_cost, motion_d2
-from aerial_vantage.perception.tracks import ObjectTrackConfig, ObjectTracks, TrackStep
+from aerial_vantage.perception.tracks import ObjectTrackConfig, ObjectTracks
 from aerial_vantage.sensing.scan import RangeScan
 
 
@@ -228,33 +227,31 @@ class ClusterDetector:
         self.size_sigma = float(size_sigma)
         self.wait_time = float(wait_time)
         self.follow_in_part = bool(follow_in_part)
-        self.motion_gate = float(chi2.ppf(self.tracks.config.gate_probability, df=6))
-        """The 6-dof chi-square quantile a track's (position, velocity) must fall within of
-        the hidden target's to be taken for it."""
+        self.identity = TargetIdentity(
+            self.tracks, self.speed_bound, self.config.max_extent,
+            float(chi2.ppf(self.tracks.config.gate_probability, df=6)),
+            self.reacquire_scans, self.review_time, self.size_sigma, self.wait_time,
+        )  # fmt: skip
+        """Which track is the target's (steps 5 and 6 of the module docstring)."""
         self.reset()
 
     def reset(self) -> None:
         """Forget the track (a new episode): the next scan is gated on the cue."""
         self.confirmation.reset()
         self.tracks.reset()
+        self.identity.reset()
         self._start: float | None = None  # time of the first scan (the cue's)
-        self._last: LastSeen | None = None  # the last detection handed out
-        self._target: int | None = None  # the id of the target's track
-        self._beside: set[int] = set()  # tracks seen in a scan beside the target's candidate
-        self._grazing: dict[int, int] = {}  # scans each track was seen running on (grazing)
-        self._slim: set[int] = set()  # tracks seen whole and slimmer than the target
-        self._review: Review | None = None  # the open choice of the last reacquisition
 
     @property
     def target_track(self) -> int | None:
         """The id of the track taken for the target's (None before the first)."""
-        return self._target
+        return self.identity.target
 
     @property
     def others(self) -> frozenset[int]:
         """The ids of the tracks seen in a scan beside the target's candidate, not its
         fragments: other objects, never taken for the target."""
-        return frozenset(self._beside)
+        return frozenset(self.identity.beside)
 
     def predict(
         self, estimate: TargetEstimate | None, time: float
@@ -264,9 +261,10 @@ class ClusterDetector:
         if self._start is None:
             self._start = float(time)
         known = estimate is not None and bool(np.isfinite(estimate.position).all())
-        if not (known and estimate is not None and self._last is not None):
+        last = self.identity.last
+        if not (known and estimate is not None and last is not None):
             return self.cue, self.spread + self.speed_bound * max(float(time) - self._start, 0.0)
-        dt = max(float(time) - self._last.time, 0.0)
+        dt = max(float(time) - last.time, 0.0)
         centre = np.asarray(estimate.position, dtype=np.float64)
         v = np.asarray(estimate.velocity, dtype=np.float64)
         speed = float(np.linalg.norm(v))
@@ -288,14 +286,15 @@ class ClusterDetector:
             candidates = detect_clusters(scan, self.config)
             d2, gated = self.confirmation.gated(candidates, centre, covariance)
         nearest = int(np.argmin(np.where(gated, d2, np.inf))) if gated.any() else -1
-        if self._last is not None and (
+        identity = self.identity
+        if identity.last is not None and (
             nearest < 0 or crowded(scan, candidates, nearest, self.config.surface_touch)
         ):
             radius = self.confirmation.radius(s) + 0.5 * self.config.max_extent
             candidates = search_against_surface(
                 scan, candidates, gated, centre, radius, self.config
             )
-        tracks, target = self.tracks, self._target
+        tracks, target = self.tracks, identity.target
         row = tracks.index(target) if target is not None else -1
         hidden = row >= 0 and int(tracks.misses[row]) > tracks.config.coast_scans
         kept = () if target is None else (target,)
@@ -309,17 +308,10 @@ class ClusterDetector:
             candidates, t, exclude=kept if hidden else (), keep=kept, in_part=in_part,
             clipped=seen_in_part,
         )  # fmt: skip
-        # a track seen running on into a surface at grazing incidence in as many scans as a
-        # track needs to be taken for the target is that surface's piece (a target's edge in
-        # line with a wall behind it, now and then, is not), and one seen whole and slimmer
-        # than the target once is another object: neither is taken for the hidden target
-        for i in step.track[grazing_ends(scan, candidates, self.config)]:
-            if i >= 0:
-                self._grazing[int(i)] = self._grazing.get(int(i), 0) + 1
-        self._slim.update(int(i) for i in step.track[too_slim(scan, candidates, self.config)])
-        live = set(tracks.ids.tolist())
-        self._grazing = {i: n for i, n in self._grazing.items() if i in live}
-        self._slim &= live
+        identity.observe(
+            step, grazing_ends(scan, candidates, self.config),
+            too_slim(scan, candidates, self.config),
+        )  # fmt: skip
         searching = target is None and self._start is not None and t > self._start
         # searching: a candidate seen in part only is not compared with the target, and it
         # holds the choice of another only while its track is young (``wait_time``)
@@ -327,46 +319,36 @@ class ClusterDetector:
         # a scan of one row has no elevation: its candidates' areas grow with the range
         # (Detections.area) and tell no size
         sized = scan.shape[0] > 1
-        eligible = self._eligible(step, hidden, t, part, sized)
+        eligible = identity.eligible(step, hidden, t, part, sized)
         if part is not None:
             eligible &= ~part
         a = self.confirmation.update(candidates, centre, covariance, eligible=eligible)
         if hidden:
-            self._review = None
-        elif self._review is not None:
-            rival = self._rival(step, t, ~seen_in_part, sized)
+            identity.review = None
+        elif identity.review is not None:
+            rival = identity.rival(step, t, ~seen_in_part, sized)
             if rival >= 0:  # the target is the rival; the track taken for it, another object
-                assert self._target is not None
-                self._beside.add(self._target)
-                self._target = None  # the rival takes the identity below, a new acquisition
+                identity.overturn()  # the rival takes the identity below
                 a = Association(rival, a.confirmed, a.d2)
+        apart = np.zeros(step.track.shape, dtype=bool)
         if a.index >= 0:
             taken = int(step.track[a.index])
-            if taken != self._target:  # (re)acquired: the target's identity passes to it
-                if self._target is not None:
-                    if hidden and self.review_time > 0:  # the choice stays open a while
-                        self._review = Review(
-                            tracks.state(self._target), t + self.review_time,
-                            frozenset(self._beside), tracks.mean_log_area(self._target),
-                            self._last,
-                        )  # fmt: skip
-                    tracks.inherit(taken, self._target)
+            if taken != identity.target:  # (re)acquired: the target's identity passes to it
                 # the track's own scans count towards the confirmation, and on the first
                 # scan the cue is the confirmation: the target is designated there ("we
                 # start with a known target", sec. 3.8)
                 conf = self.confirmation
                 hits = int(tracks.hits[tracks.index(taken)])
-                if self._target is None and t == self._start:
+                if identity.target is None and t == self._start:
                     hits = max(hits, conf.confirm_scans)
-                self._target = taken
+                identity.pass_to(taken, hidden, t)
                 conf.hits = max(conf.hits, hits)
                 conf.confirmed = conf.confirmed or conf.hits >= conf.confirm_scans
                 a = Association(a.index, conf.confirmed, a.d2)
             # the other objects of this scan are known not to be the target, but for its own
             # fragments: those that fit in one target-sized box with its candidate
             apart = candidates.joint_diagonal(a.index) > self.config.max_extent
-            self._beside.update(int(i) for i in step.track[apart] if i >= 0)
-        self._beside &= set(tracks.ids.tolist())
+        identity.seen_beside(step.track[apart])
         if a.index >= 0 and a.confirmed:
             # the target's rays: its candidate's, and those of its own fragments (candidates
             # of no track that fit in one target-sized box with it), which would otherwise
@@ -376,143 +358,11 @@ class ClusterDetector:
             own &= ~seen_in_part
             own[a.index] = True
             mask = np.isin(candidates.labels, np.flatnonzero(own))
-            self._last = LastSeen(t, candidates.centroid[a.index])
+            identity.last = LastSeen(t, candidates.centroid[a.index])
         else:
             mask = np.zeros(scan.shape, dtype=bool)
         movers = moving_obstacles(
-            scan, tracks, step, candidates, target=self._target, taken=a.index,
+            scan, tracks, step, candidates, target=identity.target, taken=a.index,
             max_extent=self.config.max_extent, min_hits=self.reacquire_scans,
         )  # fmt: skip
         return Detection(mask, candidates, a, centre, s, step, movers)
-
-    def _rival(self, step: TrackStep, time: float, whole: NDArray[np.bool_], sized: bool) -> int:
-        """The candidate (index) of a rival of the track last taken for the hidden target,
-        -1 for none (step 6 of the module docstring): within ``review_time`` of the choice,
-        a track not seen beside the target before it, that now passes the tests the choice
-        was made by (``reacquire_scans`` candidates, its candidate of this scan its own and
-        seen whole, not larger than the target's fresh signature), is not larger than the
-        chosen track (its mean apparent area within ``area_ratio`` of the chosen track's),
-        whose position and velocity are in the 6-dof gate of the hidden target's prediction
-        and are likelier under it than the chosen track's (:func:`~.track_state.motion_cost`:
-        a young track's vague state fits a vague prediction as well as any, and pays for it;
-        plus :meth:`_size_cost` against the hidden target's typical size, but in a scan of
-        one row); of several, the likeliest. ``whole`` (k,) bool: the candidates seen whole
-        (not :func:`~.candidates.clipped`); ``sized``: the scan has more than one row."""
-        review, tracks, target = self._review, self.tracks, self._target
-        assert review is not None and target is not None
-        if time > review.until:
-            self._review = None
-            return -1
-        t_row = tracks.index(target)
-        if t_row < 0:
-            return -1
-        chosen = tracks.state(target)
-        prior = review.prior.predicted(chosen.time, tracks.config.accel_sigma)
-        size = review.size if sized else float("nan")
-        best, best_cost = -1, motion_cost(chosen, prior) + self._size_cost(target, size)
-        grown = np.log(tracks.config.area_ratio)
-        for k in np.flatnonzero((step.track >= 0) & ~step.shared & whole):
-            tid = int(step.track[k])
-            if not self._may_be_target(tid, review.known, review.seen, time, sized) or (
-                # nor larger than the chosen track: the identity never passes to a larger
-                # object (a surface's piece seen again where the hidden one stood)
-                tracks.mean_log_area(tid) > tracks.mean_log_area(target) + grown
-            ):
-                continue
-            state = tracks.state(tid)
-            if motion_d2(state, prior) > self.motion_gate:
-                continue
-            cost = motion_cost(state, prior) + self._size_cost(tid, size)
-            if cost < best_cost:
-                best, best_cost = int(k), cost
-        return best
-
-    def _size_cost(self, tid: int, size: float) -> float:
-        """The size's term of twice the negative log-likelihood of track ``tid`` being
-        the object of typical log apparent area ``size`` (ln m^2): the squared excess of
-        its mean log area over ``size``, in ``size_sigma``; 0 for a track no larger (an
-        object is seen in part more often than whole) or when either is unknown."""
-        gap = (self.tracks.mean_log_area(tid) - size) / self.size_sigma
-        return float(gap * gap) if np.isfinite(gap) and gap > 0 else 0.0
-
-    def _eligible(
-        self,
-        step: TrackStep,
-        hidden: bool,
-        time: float,
-        part: NDArray[np.bool_] | None,
-        sized: bool,
-    ) -> NDArray[np.bool_]:
-        """(k,) bool: the candidates that may be taken for the target this scan (``part``
-        (k,) bool: those seen in part, or None; ``sized``: the scan has more than one row,
-        whose areas tell a size).
-
-        Before any: every candidate with a track (the cue's gate decides). While the
-        target's track is followed: its own candidate, unless shared with another object.
-        Once it is hidden (or gone): a candidate whose track was never seen beside the
-        target, has had ``reacquire_scans`` candidates, whose position and velocity are
-        consistent with the hidden target's prediction (6-dof gate), and whose mean apparent
-        area is not more than ``area_ratio`` times the target's signature; of several, the
-        one whose motion fits the target's best (least 6-dof d^2), even one seen in part,
-        which is then not taken: the choice waits (step 3 of the module docstring) -- but
-        only for a track younger than ``wait_time``: the target coming out from behind an
-        edge is seen whole within a second, while a surface's piece at the edge of the view
-        is seen in part for as long as the view stays, and would hold the choice for ever."""
-        tracks, target = self.tracks, self._target
-        ok = (step.track >= 0) & ~step.shared
-        if target is None:
-            return ok
-        if not hidden:
-            return ok & (step.track == target)
-        if part is not None:
-            rows = np.array([tracks.index(int(i)) for i in step.track.tolist()], dtype=np.int64)
-            age = np.where(rows >= 0, time - tracks.first_seen[np.maximum(rows, 0)], 0.0)
-            ok &= ~(part & (age > self.wait_time))
-        t_row = tracks.index(target)
-        fit = np.full(ok.shape, np.inf)
-        for k in np.flatnonzero(ok):
-            tid = int(step.track[k])
-            d2 = tracks.motion_d2(tid, target) if t_row >= 0 else 0.0
-            ok[k] = d2 <= self.motion_gate and self._may_be_target(
-                tid, self._beside, self._last, time, sized
-            )
-            fit[k] = d2
-        # of several, the one whose motion fits the hidden target's best
-        if ok.sum() > 1:
-            ok &= fit == np.min(fit[ok])
-        return ok
-
-    def _may_be_target(
-        self,
-        tid: int,
-        others: Collection[int],
-        seen: LastSeen | None,
-        time: float,
-        sized: bool,
-    ) -> bool:
-        """Whether track ``tid`` passes the tests by which a track is taken for the hidden
-        target, but its motion: not the target's own, not among ``others`` (seen beside
-        it), not seen running on into a surface (:func:`~.candidates.grazing_ends`) in
-        ``reacquire_scans`` scans nor whole and slimmer than the target
-        (:func:`~.slices.too_slim`) in any, has had ``reacquire_scans`` candidates, and its mean
-        apparent area not more than ``area_ratio`` times the target's signature while that is
-        fresh (NaN, unknown: no test) and the scan ``sized`` (more than one row: in one row
-        an area grows with the range and tells no size), and where the target can have flown
-        at ``time`` since it was last ``seen`` (:meth:`~.hidden.LastSeen.reaches`)."""
-        tracks, target = self.tracks, self._target
-        assert target is not None
-        t_row, row = tracks.index(target), tracks.index(tid)
-        fresh = t_row >= 0 and tracks.signature_age(target) <= tracks.config.signature_memory
-        fresh = fresh and sized  # and a scan that tells a size (more than one row)
-        grown = np.log(tracks.config.area_ratio)
-        v, cfg = self.speed_bound, self.config
-        return (
-            tid != target
-            and tid not in others
-            and self._grazing.get(tid, 0) < self.reacquire_scans
-            and tid not in self._slim
-            and int(tracks.hits[row]) >= self.reacquire_scans
-            # larger than the target's signature, while it is fresh: not it
-            and not (fresh and tracks.mean_log_area(tid) > tracks.signature[t_row] + grown)
-            and (seen is None or seen.reaches(tracks.position[row], time, v, cfg.max_extent))
-        )
