@@ -80,8 +80,8 @@ def _miss_shares(g: FamilyTrackerStats) -> str:
 
 
 def _locks(g: FamilyTrackerStats) -> str:
-    """The episodes with a lock over a second, on any wrong object and on a mover, each
-    with the longest lock (s): "2 (2.4) / 1 (2.4)"; "-" when not reported."""
+    """The episodes with a lock over :data:`LOCK_SECONDS`, on any wrong object and on a
+    mover, each with the longest lock (s): "2 (2.4) / 1 (2.4)"; "-" when not reported."""
     if g.locks is None or g.mover_locks is None:
         return "-"
     return " / ".join(

@@ -222,15 +222,11 @@ class ClusterDetector:
         self.config = config or DetectorConfig()
         self.confirmation = confirmation or TrackConfirmation()
         self.tracks = ObjectTracks(self.speed_bound, tracks)
-        self.reacquire_scans = int(reacquire_scans)
-        self.review_time = float(review_time)
-        self.size_sigma = float(size_sigma)
-        self.wait_time = float(wait_time)
         self.follow_in_part = bool(follow_in_part)
         self.identity = TargetIdentity(
             self.tracks, self.speed_bound, self.config.max_extent,
             float(chi2.ppf(self.tracks.config.gate_probability, df=6)),
-            self.reacquire_scans, self.review_time, self.size_sigma, self.wait_time,
+            int(reacquire_scans), float(review_time), float(size_sigma), float(wait_time),
         )  # fmt: skip
         """Which track is the target's (steps 5 and 6 of the module docstring)."""
         self.reset()
@@ -241,6 +237,26 @@ class ClusterDetector:
         self.tracks.reset()
         self.identity.reset()
         self._start: float | None = None  # time of the first scan (the cue's)
+
+    @property
+    def reacquire_scans(self) -> int:
+        """As the parameter (held by :attr:`identity`, which decides by it)."""
+        return self.identity.reacquire_scans
+
+    @property
+    def review_time(self) -> float:
+        """As the parameter (held by :attr:`identity`)."""
+        return self.identity.review_time
+
+    @property
+    def size_sigma(self) -> float:
+        """As the parameter (held by :attr:`identity`)."""
+        return self.identity.size_sigma
+
+    @property
+    def wait_time(self) -> float:
+        """As the parameter (held by :attr:`identity`)."""
+        return self.identity.wait_time
 
     @property
     def target_track(self) -> int | None:
