@@ -24,6 +24,7 @@ from aerial_vantage.perception.candidates import (
     _points_of,
     _ray_areas,
     _target_sized,
+    _widest,
 )
 from aerial_vantage.perception.connected import DetectorConfig, _wraps
 from aerial_vantage.sensing.scan import RangeScan
@@ -150,7 +151,7 @@ def detect_against_surface(
     area = np.bincount(group, weights=_ray_areas(scan, rays[inside]), minlength=g)
     near = np.full(g, np.inf)
     np.minimum.at(near, group, np.asarray(scan.ranges, dtype=np.float64).ravel()[rays[inside]])
-    keep = _target_sized(count, lo, hi, cfg, _lone_far(scan, count, near, cfg))
+    keep = _target_sized(count, lo, hi, cfg, _lone_far(scan, count, near, cfg), _widest(scan, cfg))
     of_label = np.full(m + 1, -1, dtype=np.int64)
     of_label[ids] = merged
     ray_group = np.zeros(h * w, dtype=np.int32)

@@ -219,7 +219,9 @@ def detect_clusters(
     np.add.at(g_area, group, area[small])
     g_near = np.full(g, np.inf)
     np.minimum.at(g_near, group, near[small])
-    keep = _target_sized(g_count, g_lo, g_hi, cfg, _lone_far(scan, g_count, g_near, cfg))
+    keep = _target_sized(
+        g_count, g_lo, g_hi, cfg, _lone_far(scan, g_count, g_near, cfg), _widest(scan, cfg)
+    )
     of_label = np.full(n + 1, -1, dtype=np.int64)  # the group of each component, or -1
     of_label[small_labels[small]] = group
     if keep.any():
@@ -245,21 +247,30 @@ def _target_sized(
     hi: NDArray[np.float64],
     cfg: DetectorConfig,
     lone: NDArray[np.bool_] | None = None,
+    widest: float | None = None,
 ) -> NDArray[np.bool_]:
     """(g,) bool: the groups of ``count`` (g,) returns in the boxes ``lo`` .. ``hi`` (g, 3)
     (m) that pass the candidate tests of size (``min_rays``, the diagonal within
-    ``[min_extent, max_extent]``, the height at most ``max_height``) and of the ground
-    (the lowest point above ``ground_z + ground_clearance``). The groups ``lone`` (g,)
-    bool, single returns as far as a whole target may return (:func:`_lone_far`), need not
-    pass the first two."""
+    ``[min_extent, widest]``, ``max_extent`` by default, the height at most ``max_height``)
+    and of the ground (the lowest point above ``ground_z + ground_clearance``). The groups
+    ``lone`` (g,) bool, single returns as far as a whole target may return
+    (:func:`_lone_far`), need not pass the first two."""
     diag = np.linalg.norm(hi - lo, axis=1)
     keep = (count >= cfg.min_rays) & (diag >= cfg.min_extent)
     if lone is not None:
         keep |= lone
-    keep &= diag <= cfg.max_extent
+    keep &= diag <= (cfg.max_extent if widest is None else widest)
     keep &= hi[:, 2] - lo[:, 2] <= cfg.max_height
     keep &= lo[:, 2] > cfg.ground_z + cfg.ground_clearance
     return keep
+
+
+def _widest(scan: RangeScan, cfg: DetectorConfig) -> float:
+    """The largest diagonal (m) of a candidate in ``scan``: ``max_extent``, and in a scan of
+    one row, which cuts the target along a chord, ``max_slice_width`` if less."""
+    if scan.shape[0] == 1:
+        return min(cfg.max_extent, cfg.max_slice_width)
+    return cfg.max_extent
 
 
 def _lone_far(

@@ -54,6 +54,14 @@ class DetectorConfig:
     """The least width (m) of the target where a scan of one row cuts it and sees it whole
     (:mod:`~.slices`): its fuselage, 0.44 m wide nose-on, cut up to 0.14 m off its centre.
     A track seen narrower is never taken for the hidden target."""
+    max_slice_width: float = 2.5
+    """Largest bounding-box diagonal of a candidate in a scan of one row (m): a level ring
+    cuts the helicopter along one chord, never longer than its bounding box's diagonal
+    (1.78 m from the rotor's tip to the tail fin, 1.5 m across the rotor, 0.62 m high:
+    2.3 m level, 2.4 m whatever its attitude; 0.1 m more for the laser's range noise).
+    The ring has no rows to merge a target's fragments across, which ``max_extent``'s
+    slack is for, while a wall's piece seen in it, as wide as the gap it is seen through,
+    is often wider. ``max_extent`` still bounds it."""
     max_height: float = 1.5
     """Largest vertical side of a candidate's bounding box (m): the helicopter stands 0.62 m
     from skids to rotor level, but banks hard when it manoeuvres (the evasive target's tilt
@@ -92,6 +100,7 @@ class DetectorConfig:
             "min_side",
             "max_extent",
             "min_slice_width",
+            "max_slice_width",
             "max_height",
             "ground_clearance",
             "merge_gap",

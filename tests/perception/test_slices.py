@@ -106,3 +106,67 @@ altitude = 1.0
             assert scan.shape[0] == 1 and not slim[k], (angle, distance)
             widths.append(float(np.linalg.norm(found.extent[k])))
     assert min(widths) == pytest.approx(nose_on, abs=0.02)
+
+
+PIECE = ((5.0, -1.4, -1.0), (5.2, 1.4, 3.0))
+"""A free-standing wall's piece 2.8 m wide, 5 m in front of the laser, before the far wall."""
+
+
+def test_a_piece_wider_than_any_cut_of_the_target_is_no_candidate_in_a_ring(raycast, ring_laser):
+    """A ring cuts the target along a chord no longer than ``max_slice_width``: a 2.8 m piece
+    seen in front of the far wall is no candidate there, while the target beside it is. The
+    bound is the test: at ``max_slice_width = 3`` the piece is a candidate, and so it is in
+    a scan of three rows, where ``max_extent`` (3 m) alone bounds a candidate."""
+    target = ((3.0, 2.5, 1.0), 0.5)
+    scan = raycast((0.0, 0.0, 1.0), [FAR_WALL, PIECE], target=target, **ring_laser)
+    piece = np.isin(scan.geom_ids, [1])
+    found = detect_clusters(scan, DetectorConfig())
+    assert len(found) == 1 and (found.labels[scan.target_mask] == 0).all()
+    assert (found.labels[piece] < 0).all()
+    wider = detect_clusters(scan, DetectorConfig(max_slice_width=3.0))
+    (k,) = {int(i) for i in wider.labels[piece]}
+    assert len(wider) == 2 and np.linalg.norm(wider.extent[k]) == pytest.approx(2.8, abs=0.1)
+    rows = {**ring_laser, "elevation_min_deg": -1.0, "elevation_max_deg": 1.0}
+    scan = raycast((0.0, 0.0, 1.0), [FAR_WALL, PIECE], target=target, **rows)
+    assert scan.shape[0] == 3
+    found = detect_clusters(scan, DetectorConfig())
+    assert len(found) == 2 and (found.labels[np.isin(scan.geom_ids, [1])] >= 0).all()
+
+
+@pytest.mark.parametrize(("altitude", "widest"), [(0.64, 1.9), (1.0, 0.84)])
+def test_no_cut_of_the_helicopter_by_a_ring_is_wider_than_max_slice_width(altitude, widest):
+    """The helicopter model seen by a 0.5 deg ring from 16 directions, 1.5 and 4 m away: with
+    the ring 0.05 m below the tracker's centre at 1 m, at 0.31 m above the target's centre
+    (its rotor's plane, with the tail fin) the returns span up to 1.9 m, through its centre
+    0.84 m; no cut is wider than ``max_slice_width``, and every one is a candidate."""
+    spans = []
+    for angle in np.radians(np.arange(0, 360, 22.5)):
+        for distance in (1.5, 4.0):
+            x, y = 10.0 + distance * np.cos(angle), distance * np.sin(angle)
+            raw = tomllib.loads(
+                f"""
+name = "ring"
+[tracker]
+start = [{x:.3f}, {y:.3f}, 1.0]
+max_speed = 2.0
+[target]
+start = [10.0, 0.0, {altitude}]
+max_speed = 2.0
+motion = "waypoints"
+waypoints = [[10.0, 0.0, {altitude}]]
+[sensor]
+elevation_min_deg = 0.0
+elevation_max_deg = 0.0
+azimuth_resolution_deg = 0.5
+max_range = 8.0
+[planar]
+altitude = 1.0
+"""
+            )
+            scan = Simulation(parse_world(raw, "ring"), seed=0).sweep()
+            found = detect_clusters(scan, DetectorConfig())
+            (k,) = {int(i) for i in found.labels[scan.target_mask & np.isfinite(scan.ranges)]}
+            assert k >= 0, (angle, distance)
+            spans.append(float(np.linalg.norm(found.extent[k])))
+    assert max(spans) == pytest.approx(widest, abs=0.05)
+    assert max(spans) < DetectorConfig().max_slice_width
