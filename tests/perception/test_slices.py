@@ -70,18 +70,12 @@ def test_a_slice_seen_in_part_is_never_too_slim(raycast, ring_laser):
     assert not _found(scan)[1].any()
 
 
-@pytest.mark.parametrize(("altitude", "nose_on"), [(1.0, 0.40), (1.09, 0.29)])
-def test_the_helicopter_is_never_too_slim_in_a_ring(altitude, nose_on):
-    """The helicopter model as a 0.5 deg ring sees it from eight directions, 1.5 and 7.5 m
-    away, the ring (0.05 m below the tracker's centre) 0.05 or 0.14 m below the target's
-    centre: nose-on its returns span 0.40 m or 0.29 m, and with the ray spacing at either
-    side it is never narrower than ``min_slice_width``."""
-    widths = []
-    for angle in np.radians(np.arange(0, 360, 45)):
-        for distance in (1.5, 7.5):
-            x, y = 10.0 + distance * np.cos(angle), distance * np.sin(angle)
-            raw = tomllib.loads(
-                f"""
+def _helicopter_in_a_ring(angle: float, distance: float, altitude: float):
+    """The scan of a 0.5 deg, 8 m ring at 1 m (the planar tracker's laser) of the hovering
+    helicopter model at (10, 0, ``altitude``), seen from ``distance`` m at ``angle`` (rad)."""
+    x, y = 10.0 + distance * np.cos(angle), distance * np.sin(angle)
+    raw = tomllib.loads(
+        f"""
 name = "ring"
 [tracker]
 start = [{x:.3f}, {y:.3f}, 1.0]
@@ -99,8 +93,20 @@ max_range = 8.0
 [planar]
 altitude = 1.0
 """
-            )
-            scan = Simulation(parse_world(raw, "ring"), seed=0).sweep()
+    )
+    return Simulation(parse_world(raw, "ring"), seed=0).sweep()
+
+
+@pytest.mark.parametrize(("altitude", "nose_on"), [(1.0, 0.40), (1.09, 0.29)])
+def test_the_helicopter_is_never_too_slim_in_a_ring(altitude, nose_on):
+    """The helicopter model as a 0.5 deg ring sees it from eight directions, 1.5 and 7.5 m
+    away, the ring (0.05 m below the tracker's centre) 0.05 or 0.14 m below the target's
+    centre: nose-on its returns span 0.40 m or 0.29 m, and with the ray spacing at either
+    side it is never narrower than ``min_slice_width``."""
+    widths = []
+    for angle in np.radians(np.arange(0, 360, 45)):
+        for distance in (1.5, 7.5):
+            scan = _helicopter_in_a_ring(angle, distance, altitude)
             found, slim = _found(scan)
             k = int(found.labels[scan.target_mask][0])
             assert scan.shape[0] == 1 and not slim[k], (angle, distance)
@@ -142,28 +148,7 @@ def test_no_cut_of_the_helicopter_by_a_ring_is_wider_than_max_slice_width(altitu
     spans = []
     for angle in np.radians(np.arange(0, 360, 22.5)):
         for distance in (1.5, 4.0):
-            x, y = 10.0 + distance * np.cos(angle), distance * np.sin(angle)
-            raw = tomllib.loads(
-                f"""
-name = "ring"
-[tracker]
-start = [{x:.3f}, {y:.3f}, 1.0]
-max_speed = 2.0
-[target]
-start = [10.0, 0.0, {altitude}]
-max_speed = 2.0
-motion = "waypoints"
-waypoints = [[10.0, 0.0, {altitude}]]
-[sensor]
-elevation_min_deg = 0.0
-elevation_max_deg = 0.0
-azimuth_resolution_deg = 0.5
-max_range = 8.0
-[planar]
-altitude = 1.0
-"""
-            )
-            scan = Simulation(parse_world(raw, "ring"), seed=0).sweep()
+            scan = _helicopter_in_a_ring(angle, distance, altitude)
             found = detect_clusters(scan, DetectorConfig())
             (k,) = {int(i) for i in found.labels[scan.target_mask & np.isfinite(scan.ranges)]}
             assert k >= 0, (angle, distance)
