@@ -18,7 +18,8 @@ finds the target as a real laser tracker would, after the segmentation of sec. 3
    whose boxes come within ``merge_gap`` are one object's fragments (the rotor and the
    fuselage, with background seen between them) and are merged.
 2. **Candidates.** A component is kept when it is target-sized (``min_rays`` returns, its
-   bounding box diagonal within ``[min_extent, max_extent]``, its height at most
+   bounding box diagonal within ``[min_extent, max_extent]`` -- in a scan of one row, which
+   cuts the target along a chord, at most ``max_slice_width`` --, its height at most
    ``max_height``; a lone return where the grid's rays lie more than the target's smallest
    side ``min_side`` apart, as a whole target far away may return no more), clear of the
    ground (its lowest point above ``ground_z + ground_clearance``) and in front of what
