@@ -321,14 +321,13 @@ class ClusterDetector:
         # seen running on out of sight, of unknown size: never another's fragment (a wall's
         # piece beside the target would be handed out as its rays), nor the target searched
         seen_in_part = clipped(scan, candidates, self.config)
+        # seen whole and slimmer than the target can be: never the target's, even followed
+        slim = too_slim(scan, candidates, self.config)
         step = tracks.step(
             candidates, t, exclude=kept if hidden else (), keep=kept, in_part=in_part,
-            clipped=seen_in_part,
+            clipped=seen_in_part, barred=slim,
         )  # fmt: skip
-        identity.observe(
-            step, grazing_ends(scan, candidates, self.config),
-            too_slim(scan, candidates, self.config),
-        )  # fmt: skip
+        identity.observe(step, grazing_ends(scan, candidates, self.config), slim)
         searching = target is None and self._start is not None and t > self._start
         # searching: a candidate seen in part only is not compared with the target, and it
         # holds the choice of another only while its track is young (``wait_time``)

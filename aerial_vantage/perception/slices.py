@@ -14,7 +14,8 @@ step), and no ray beside it returns nearer or drops out (nothing hides a part of
 returns can then fall short of its silhouette by up to one ray spacing at either side.
 
 This project's, not the thesis': :class:`~.detector.ClusterDetector` never takes a track
-seen so in a scan for the hidden target.
+seen so in a scan for the hidden target, nor gives a candidate seen so to the target's own
+track while it is followed.
 """
 
 from __future__ import annotations

@@ -284,6 +284,7 @@ class ObjectTracks:
         keep: Collection[int] = (),
         in_part: NDArray[np.bool_] | None = None,
         clipped: NDArray[np.bool_] | None = None,
+        barred: NDArray[np.bool_] | None = None,
     ) -> TrackStep:
         """Predict, assign, update and start tracks on one scan's ``detections`` taken at
         ``time`` (s). Tracks
@@ -293,7 +294,9 @@ class ObjectTracks:
         not more than ``coast_scans`` scans without a candidate of its own), start none,
         and teach no signature. The candidates ``clipped`` (k,) bool (seen running on out of
         sight, :func:`~.candidates.clipped`) are not another's fragments: their size is not
-        known, and a wall's piece beside an object would be taken for a part of it."""
+        known, and a wall's piece beside an object would be taken for a part of it. The
+        candidates ``barred`` (k,) bool (known not to be the object of the tracks in
+        ``keep``: seen whole, and slimmer than it can be) are assigned to none of those."""
         cfg = self.config
         self._predict(float(time))
         stale = (float(time) - self.last_seen > cfg.timeout) & ~np.isin(self.ids, list(keep))
@@ -311,6 +314,8 @@ class ObjectTracks:
             feasible = (d2 <= self.gate) & ~np.isin(self.ids, list(exclude))[:, None]
             if in_part is not None:  # an object seen in part: only a followed track's
                 feasible &= ~in_part[None, :] | self.followed[:, None]
+            if barred is not None:  # never the kept tracks' object
+                feasible &= ~(np.isin(self.ids, list(keep))[:, None] & barred[None, :])
             rows, cols = _assign(np.where(feasible, d2, np.inf), 3.0 * np.log(s), self.gate)
             # a track back after going unseen too long, on a fragment of an object in view
             # (within fragment_radius of the candidate of a track seen until now), is not

@@ -1,6 +1,7 @@
 """Every candidate's own track (perception/tracks.py): identities kept through a crossing, a
 merge and a growth past the signature, fragments that start no track, and a new identity for
-a track that comes back where a hidden (excluded) track could be."""
+a track that comes back where a hidden (excluded) track could be, and a candidate barred from
+the kept (target's) track."""
 
 from __future__ import annotations
 
@@ -293,3 +294,18 @@ def test_the_assignment_leaves_a_far_pair_unmade_rather_than_complete_the_match(
     assert list(zip(rows, cols, strict=True)) == [(0, 0)]
     assert _assign(np.array([[0.34]]), np.array([8.7]), gate)[0].size == 1
     assert _assign(np.array([[3.0]]), np.array([8.7]), gate)[0].size == 0
+
+
+def test_a_barred_candidate_is_never_assigned_to_a_kept_track():
+    """The target tracked for three scans, then a candidate 0.4 m off, in its gate: it is
+    assigned to the target's (kept) track, unless it is barred (seen whole and slimmer than
+    the target can be), when it starts a track of its own."""
+    free, barred = ObjectTracks(3.0), ObjectTracks(3.0)
+    for tracks in (free, barred):
+        for k in range(3):
+            step = tracks.step(_detections(((6.0, 0.0, 5.0), 0.8, 0.6)), DT * k)
+    (a,) = step.track.tolist()
+    nearby = _detections(((6.0, 0.4, 5.0), 0.8, 0.6))
+    assert free.step(nearby, 3 * DT, keep=(a,)).track.tolist() == [a]
+    (other,) = barred.step(nearby, 3 * DT, keep=(a,), barred=np.array([True])).track.tolist()
+    assert other not in (a, -1)
