@@ -151,7 +151,7 @@ def detect_against_surface(
     area = np.bincount(group, weights=_ray_areas(scan, rays[inside]), minlength=g)
     near = np.full(g, np.inf)
     np.minimum.at(near, group, np.asarray(scan.ranges, dtype=np.float64).ravel()[rays[inside]])
-    keep = _target_sized(count, lo, hi, cfg, _lone_far(scan, count, near, cfg), _widest(scan, cfg))
+    keep = _target_sized(count, lo, hi, cfg, _widest(scan, cfg), _lone_far(scan, count, near, cfg))
     of_label = np.full(m + 1, -1, dtype=np.int64)
     of_label[ids] = merged
     ray_group = np.zeros(h * w, dtype=np.int32)

@@ -220,7 +220,7 @@ def detect_clusters(
     g_near = np.full(g, np.inf)
     np.minimum.at(g_near, group, near[small])
     keep = _target_sized(
-        g_count, g_lo, g_hi, cfg, _lone_far(scan, g_count, g_near, cfg), _widest(scan, cfg)
+        g_count, g_lo, g_hi, cfg, _widest(scan, cfg), _lone_far(scan, g_count, g_near, cfg)
     )
     of_label = np.full(n + 1, -1, dtype=np.int64)  # the group of each component, or -1
     of_label[small_labels[small]] = group
@@ -246,12 +246,12 @@ def _target_sized(
     lo: NDArray[np.float64],
     hi: NDArray[np.float64],
     cfg: DetectorConfig,
+    widest: float,
     lone: NDArray[np.bool_] | None = None,
-    widest: float | None = None,
 ) -> NDArray[np.bool_]:
     """(g,) bool: the groups of ``count`` (g,) returns in the boxes ``lo`` .. ``hi`` (g, 3)
     (m) that pass the candidate tests of size (``min_rays``, the diagonal within
-    ``[min_extent, widest]``, ``max_extent`` by default, the height at most ``max_height``)
+    ``[min_extent, widest]``, :func:`_widest` of the scan, the height at most ``max_height``)
     and of the ground (the lowest point above ``ground_z + ground_clearance``). The groups
     ``lone`` (g,) bool, single returns as far as a whole target may return
     (:func:`_lone_far`), need not pass the first two."""
@@ -259,7 +259,7 @@ def _target_sized(
     keep = (count >= cfg.min_rays) & (diag >= cfg.min_extent)
     if lone is not None:
         keep |= lone
-    keep &= diag <= (cfg.max_extent if widest is None else widest)
+    keep &= diag <= widest
     keep &= hi[:, 2] - lo[:, 2] <= cfg.max_height
     keep &= lo[:, 2] > cfg.ground_z + cfg.ground_clearance
     return keep
